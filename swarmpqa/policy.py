@@ -47,6 +47,9 @@ class Policy(Protocol):
     def seed(self, seed: int | None) -> None:
         """Reseed the policy's own ``numpy.random.Generator``."""
 
+    def train(self, mode: bool = True) -> None:
+        """Switch between training (explore, learn) and evaluation (greedy, frozen) behaviour."""
+
     def save(self, path: str | Path) -> None:
         """Write what was learned (and the config that made it) under ``path``."""
 
@@ -56,6 +59,11 @@ class Policy(Protocol):
 
 class PolicyBase:
     """Convenience base with no-op ``learn``/``reset``/``save``/``load`` for fixed policies."""
+
+    training: bool = True
+
+    def train(self, mode: bool = True) -> None:
+        self.training = bool(mode)
 
     def learn(self, observations, actions, rewards, next_observations, terminations, truncations,
               infos) -> None:  # noqa: D401 - protocol method
