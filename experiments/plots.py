@@ -1,0 +1,180 @@
+"""Figures for the experiment reports (matplotlib, Agg backend, imported lazily).
+
+Every function takes already-aggregated numbers (means with CI bounds), so the tidy CSV tables are
+always written before any figure is drawn and a plotting problem can never lose data. Trajectory pictures
+and GIFs go through ``swarmpqa.render`` (the lead's renderer) when it has the function, with a small
+matplotlib/Pillow fallback here otherwise.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from experiments.runner import atomic_write_bytes
+
+# {panel title: {series label: (x, mean, low, high)}}
+Curves = Mapping[str, Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]]
+# {panel title: {category: {series label: (mean, low, high)}}}
+Bars = Mapping[str, Mapping[Any, Mapping[str, tuple[float, float, float]]]]
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError as err:  # pragma: no cover - matplotlib is a core dependency
+        raise ImportError("plots need matplotlib: pip install matplotlib") from err
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    _pyplot().close(fig)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _grid(n: int, size: tuple[float, float] = (5.0, 3.6)):
+    plt = _pyplot()
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n])
+
+
+def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, title: str | None = None,
+                logx: bool = False, ylim: tuple[float, float] | None = None) -> Path:
+    """One panel per entry; each series drawn as its mean line with a shaded CI band."""
+    fig, axes = _grid(len(panels))
+    for ax, (ptitle, series) in zip(axes, panels.items()):
+        for label, (x, m, lo, hi) in series.items():
+            x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
+            (line,) = ax.plot(x, m, marker="o" if len(x) <= 12 else None, ms=3, label=str(label))
+            band = np.isfinite(lo) & np.isfinite(hi)
+            if band.any():
+                ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_title(str(ptitle), fontsize=10)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        if logx:
+            ax.set_xscale("log", base=2)
+        if ylim:
+            ax.set_ylim(*ylim)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:
+    """Grouped bars with CI error bars: categories on x, one bar per series within a category."""
+    fig, axes = _grid(len(panels))
+    for ax, (ptitle, cats) in zip(axes, panels.items()):
+        labels = list(dict.fromkeys(s for c in cats.values() for s in c))
+        width = 0.8 / max(len(labels), 1)
+        for j, label in enumerate(labels):
+            xs, ms, errs = [], [], [[], []]
+            for i, c in enumerate(cats):
+                if label not in cats[c]:
+                    continue
+                m, lo, hi = cats[c][label]
+                xs.append(i + (j - (len(labels) - 1) / 2) * width)
+                ms.append(m)
+                errs[0].append(m - lo if np.isfinite(lo) else 0.0)
+                errs[1].append(hi - m if np.isfinite(hi) else 0.0)
+            ax.bar(xs, ms, width=width, yerr=errs, capsize=3, label=str(label))
+        ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+        ax.set_title(str(ptitle), fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------------------------------- pictures
+def _draw_obstacles(ax, obstacles: Sequence[Any]) -> None:
+    from matplotlib.patches import Circle, Polygon
+
+    for ob in obstacles:
+        verts = getattr(ob, "vertices", None)
+        if verts is not None and len(verts) >= 3:
+            ax.add_patch(Polygon(np.asarray(verts, float), closed=True, color="0.45"))
+        else:
+            ax.add_patch(Circle(tuple(np.asarray(ob.center, float)), float(ob.radius), color="0.45"))
+
+
+def plot_trajectories(obstacles: Sequence[Any], trajectories: Sequence[np.ndarray], goals: np.ndarray,
+                      path: str | Path, arena: tuple[float, float] = (600.0, 400.0),
+                      title: str | None = None) -> Path:
+    """Obstacles, each robot's path (start dot, line, end cross) and goal star.
+
+    Prefers ``swarmpqa.render.plot_trajectories(obstacles, trajectories, goals, path)``; falls back to the
+    matplotlib drawing here when the renderer is absent or has another signature.
+    """
+    path = Path(path)
+    try:
+        from swarmpqa import render
+
+        render.plot_trajectories(obstacles, [np.asarray(t) for t in trajectories], np.asarray(goals), path)
+        if path.exists():
+            return path
+    except (ImportError, AttributeError, TypeError):
+        pass
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 7.5 * arena[1] / arena[0]))
+    _draw_obstacles(ax, obstacles)
+    colors = plt.get_cmap("tab10")
+    for i, traj in enumerate(trajectories):
+        t = np.asarray(traj, float)
+        c = colors(i % 10)
+        ax.plot(t[:, 0], t[:, 1], color=c, lw=1.3)
+        ax.plot(*t[0], "o", color=c, ms=5)
+        ax.plot(*t[-1], "x", color=c, ms=6)
+        ax.plot(*np.asarray(goals, float)[i], "*", color=c, ms=12, mec="k", mew=0.5)
+    ax.set_xlim(0, arena[0])
+    ax.set_ylim(0, arena[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> Path:
+    """Write RGB frames (``(H, W, 3)`` uint8) as an animated GIF, atomically.
+
+    Uses ``swarmpqa.render.save_gif`` when present (it writes to a temp name that is then moved), else Pillow.
+    """
+    path = Path(path)
+    if not frames:
+        raise ValueError("save_gif needs at least one frame")
+    try:
+        from swarmpqa import render
+
+        tmp = path.with_name(f".{path.stem}.partial.gif")
+        render.save_gif(list(frames), tmp)
+        tmp.replace(path)
+        return path
+    except (ImportError, AttributeError, TypeError):
+        pass
+    from PIL import Image
+
+    images = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
+    buf = io.BytesIO()
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                   loop=0)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -1,0 +1,317 @@
+"""Run many independent experiment runs, survive kills, and scale out.
+
+An experiment is a list of *run specs*: frozen dataclasses whose fields say everything a run needs. A
+module-level *run function* ``fn(spec) -> dict`` turns one spec into a JSON-ready result; it must be a
+pure function of the spec (every seed derived from it with :func:`seed_sequence`), so that the same spec
+gives the same result on any backend, in any process, in any order.
+
+:func:`execute` runs the specs that have no result yet and writes one file per finished run under
+``<out>/runs/<key>.json``, atomically (temp file + ``os.replace``), from the driver process. A kill at any
+moment therefore loses at most the runs in flight, and a rerun with the same ``--out`` skips every run
+whose file is there and matches its spec. Backends: ``"process"`` (a local process pool, the default; one
+worker runs in-process) and ``"ray"`` (``ray.init(address=...)``; an optional extra). Both call the same
+run function and give the same records.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import multiprocessing
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BACKENDS = ("process", "ray")
+RunFn = Callable[[Any], dict]
+
+
+# ------------------------------------------------------------------------------------------- keys and seeds
+def spec_dict(spec: Any) -> dict[str, Any]:
+    """The spec as a JSON-ready dict (tuples become lists)."""
+    if not dataclasses.is_dataclass(spec) or isinstance(spec, type):
+        raise ValueError(f"a run spec must be a dataclass instance, got {type(spec).__name__}")
+    return json.loads(json.dumps(dataclasses.asdict(spec), sort_keys=True))
+
+
+def _digest(material: Any) -> bytes:
+    return hashlib.sha256(json.dumps(material, sort_keys=True).encode()).digest()
+
+
+def run_key(spec: Any) -> str:
+    """A deterministic, file-name-safe key: the spec's ``label`` (if it has one) plus a hash of its fields."""
+    label = getattr(spec, "label", None)
+    label = label() if callable(label) else label
+    h = _digest(spec_dict(spec)).hex()[:12]
+    if not label:
+        return h
+    safe = "".join(c if c.isalnum() or c in "-_.=" else "-" for c in str(label))
+    return f"{safe}-{h}"
+
+
+def seed_sequence(*material: Any) -> np.random.SeedSequence:
+    """A ``SeedSequence`` whose entropy is a hash of ``material`` (JSON-serialisable parts of a run key)."""
+    return np.random.SeedSequence(int.from_bytes(_digest(list(material))[:16], "little"))
+
+
+def derive_seeds(*material: Any, n: int) -> list[int]:
+    """``n`` independent 32-bit seeds derived from ``material`` with :func:`seed_sequence`."""
+    return [int(s.generate_state(1)[0]) for s in seed_sequence(*material).spawn(n)]
+
+
+# ---------------------------------------------------------------------------------------- atomic files
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temp file in the same folder and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Binary twin of :func:`atomic_write_text` (for PNG/GIF bytes rendered in memory)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_json(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON, atomically; NaN is written as ``null``."""
+    return atomic_write_text(path, json.dumps(_json_safe(obj), indent=1, sort_keys=True) + "\n")
+
+
+def atomic_write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
+                     fieldnames: Sequence[str] | None = None) -> Path:
+    """Write ``rows`` (dicts) as a CSV with a header, atomically; columns: union of keys, in order seen."""
+    if fieldnames is None:
+        seen: dict[str, None] = {}
+        for row in rows:
+            for k in row:
+                seen.setdefault(k, None)
+        fieldnames = list(seen)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(fieldnames), extrasaction="raise", lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _csv_cell(row.get(k)) for k in fieldnames})
+    return atomic_write_text(path, buf.getvalue())
+
+
+def read_csv(path: str | Path) -> list[dict[str, str]]:
+    """Read a CSV written by :func:`atomic_write_csv` (all cells as strings)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _csv_cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, float) and not np.isfinite(v):
+        return ""
+    if isinstance(v, (list, tuple, dict)):
+        return json.dumps(v)
+    return v
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _json_safe(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if np.isfinite(x) else None
+    return x
+
+
+# ---------------------------------------------------------------------------------------- result store
+class ResultStore:
+    """One JSON file per finished run under ``<out>/runs/``; a file counts only if it matches its spec."""
+
+    def __init__(self, out_dir: str | Path) -> None:
+        self.out_dir = Path(out_dir)
+        self.runs_dir = self.out_dir / "runs"
+
+    def path(self, key: str) -> Path:
+        return self.runs_dir / f"{key}.json"
+
+    def load(self, spec: Any) -> dict | None:
+        """The finished record of ``spec``, or ``None`` if absent, unreadable or made by another spec."""
+        key = run_key(spec)
+        try:
+            record = json.loads(self.path(key).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if not isinstance(record, dict) or record.get("key") != key or record.get("spec") != spec_dict(spec):
+            return None
+        if "result" not in record:
+            return None
+        return record
+
+    def save(self, spec: Any, result: dict, elapsed_s: float) -> dict:
+        record = {"key": run_key(spec), "spec": spec_dict(spec), "result": _json_safe(result),
+                  "elapsed_s": round(float(elapsed_s), 3), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
+        atomic_write_json(self.path(record["key"]), record)
+        return record
+
+
+# ---------------------------------------------------------------------------------------- execution
+def _timed_call(fn: RunFn, spec: Any) -> tuple[dict, float]:
+    """Run ``fn(spec)`` and time it; module level so that process pools and Ray can ship it."""
+    t0 = time.perf_counter()
+    result = fn(spec)
+    if not isinstance(result, dict):
+        raise TypeError(f"run function must return a dict, got {type(result).__name__}")
+    return result, time.perf_counter() - t0
+
+
+def _progress(total: int, initial: int, desc: str, enabled: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="run", disable=not enabled, dynamic_ncols=True,
+                smoothing=0.1)
+
+
+def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: int = 1,
+            backend: str = "process", address: str | None = None, desc: str = "runs",
+            progress: bool = True) -> list[dict]:
+    """Run every spec without a finished result; return all records in the order of ``specs``.
+
+    ``workers`` bounds the local process pool (1 runs in this process) or the local Ray instance's CPUs
+    (ignored when ``address`` joins an existing cluster). Finished runs are saved as they complete.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    keys = [run_key(s) for s in specs]
+    if len(set(keys)) != len(keys):
+        raise ValueError("two run specs have the same key; every run must differ in some field")
+    store = ResultStore(out_dir)
+    records: dict[str, dict] = {}
+    for spec, key in zip(specs, keys):
+        rec = store.load(spec)
+        if rec is not None:
+            records[key] = rec
+    todo = [s for s, k in zip(specs, keys) if k not in records]
+    bar = _progress(len(specs), len(specs) - len(todo), desc, progress)
+    try:
+        if not todo:
+            pass
+        elif backend == "ray":
+            _run_ray(todo, fn, store, records, bar, workers, address)
+        elif workers == 1 or len(todo) == 1:
+            for spec in todo:
+                result, dt = _timed_call(fn, spec)
+                records[run_key(spec)] = store.save(spec, result, dt)
+                bar.update(1)
+        else:
+            _run_pool(todo, fn, store, records, bar, workers)
+    finally:
+        bar.close()
+    return [records[k] for k in keys]
+
+
+def _run_pool(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, workers: int) -> None:
+    ctx = multiprocessing.get_context("spawn")  # no inherited threads or torch state from the driver
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+    try:
+        pending = {pool.submit(_timed_call, fn, spec): spec for spec in todo}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                spec = pending.pop(fut)
+                result, dt = fut.result()
+                records[run_key(spec)] = store.save(spec, result, dt)
+                bar.update(1)
+    except BaseException:
+        for fut in list(pending):
+            fut.cancel()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _run_ray(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, workers: int,
+             address: str | None) -> None:
+    try:
+        import ray
+    except ImportError as err:  # pragma: no cover - depends on the optional extra
+        raise ImportError("--backend ray needs the optional extra: pip install -e '.[ray]'") from err
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    pending: dict = {}
+    try:
+        remote = ray.remote(num_cpus=1)(_timed_call)
+        fn_ref = ray.put(fn)
+        pending = {remote.remote(fn_ref, spec): spec for spec in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                spec = pending.pop(ref)
+                result, dt = ray.get(ref)
+                records[run_key(spec)] = store.save(spec, result, dt)
+                bar.update(1)
+    except BaseException:
+        for ref in list(pending):
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# ---------------------------------------------------------------------------------------- tidy tables
+def collect_tables(records: Iterable[Mapping[str, Any]],
+                   spec_columns: Sequence[str]) -> dict[str, list[dict]]:
+    """Concatenate every record's ``result["tables"][name]`` rows, each prefixed with ``spec_columns``.
+
+    A run function returns its tidy rows as ``{"tables": {"periods": [{...}, ...], ...}}``; this puts the
+    run's identifying fields (strategy, density, seed, ...) in front of each row and joins all runs.
+    """
+    out: dict[str, list[dict]] = {}
+    for rec in records:
+        spec = rec["spec"]
+        head = {c: spec[c] for c in spec_columns}
+        for name, rows in rec["result"].get("tables", {}).items():
+            dest = out.setdefault(name, [])
+            dest.extend({**head, **row} for row in rows)
+    return out

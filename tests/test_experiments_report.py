@@ -1,0 +1,61 @@
+"""Tests of experiments.report: confidence intervals, tests, provenance."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from scipy import stats
+
+from experiments import report
+
+
+def test_mean_ci_matches_t_interval():
+    x = [1.0, 2.0, 4.0, 7.0]
+    m, lo, hi, n = report.mean_ci(x)
+    ref = stats.t.interval(0.95, 3, loc=np.mean(x), scale=stats.sem(x))
+    assert n == 4 and m == 3.5 and np.allclose([lo, hi], ref)
+
+
+def test_mean_ci_edge_cases():
+    assert report.mean_ci([])[3] == 0 and math.isnan(report.mean_ci([])[0])
+    m, lo, hi, n = report.mean_ci([2.0, float("nan")])
+    assert (m, n) == (2.0, 1) and math.isnan(lo) and math.isnan(hi)
+
+
+def test_compare_detects_a_clear_difference_and_pairs():
+    rng = np.random.default_rng(0)
+    a = rng.normal(10, 1, 12)
+    b = a - 3 + rng.normal(0, 0.1, 12)
+    res = report.compare(a, b, paired=True)
+    assert res["diff"] > 2.5 and res["paired_p"] < 1e-6
+    assert res["welch_p"] < 1e-3 and res["mannwhitney_p"] < 1e-3
+    assert res["diff_lo"] < res["diff"] < res["diff_hi"]
+    assert report.verdict(res).startswith("higher") and "significant" in report.verdict(res)
+
+
+def test_compare_no_difference_is_not_significant():
+    res = report.compare([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], paired=True)
+    assert res["diff"] == 0 and res["paired_p"] == 1.0
+    assert "not significant" in report.verdict(res)
+    assert "too few" in report.verdict(report.compare([1.0], [2.0]))
+
+
+def test_group_by_and_per_unit():
+    rows = [{"s": "pqa", "seed": 0, "v": 1}, {"s": "pqa", "seed": 0, "v": 3}, {"s": "ra", "seed": 1, "v": 5}]
+    u = report.per_unit(rows, ["s"], "seed", lambda g: float(np.mean([r["v"] for r in g])))
+    assert u == {("pqa",): {0: 2.0}, ("ra",): {1: 5.0}}
+
+
+def test_write_config_has_provenance(tmp_path):
+    p = report.write_config(tmp_path, "toy", {"seeds": 2}, runs=["a"])
+    data = json.loads(p.read_text())
+    assert data["experiment"] == "toy" and data["args"] == {"seeds": 2} and data["runs"] == ["a"]
+    assert data["packages"]["numpy"] == np.__version__ and "commit" in data["git"]
+
+
+def test_markdown_table_and_fmt():
+    t = report.markdown_table(["a", "b"], [[1, report.fmt_ci(1.0, 0.5, 1.5)]])
+    assert t.splitlines()[0] == "| a | b |" and "1 [0.5, 1.5]" in t
+    assert report.fmt_ci(float("nan"), 0, 0) == "n/a"
