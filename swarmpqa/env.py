@@ -1,0 +1,368 @@
+"""The swarm world as a PettingZoo ``ParallelEnv``.
+
+## Description
+N circular robots in a 600 x 400 arena with static obstacles each try to reach their own goal. Every
+moving obstacle a robot meets is another (learning) robot. This is the world of Li, Li & Zhang (2006)
+"Q-learning based method of adaptive path planning for mobile robot", made multi-robot.
+
+## Action space
+``Discrete(6)`` per agent: turn by 0, -20, -40, +20, +40 or -180 degrees relative to the current
+heading (positive = left), then move ``robot.step_length`` forward through pymunk sub-steps.
+
+## Observation space
+A flat ``float32`` ``Box`` per agent with the named layout of :class:`swarmpqa.layout.ObsLayout`
+(``env.obs_layout.split(obs)``): 7 sonar ranges and what each ray hit, heading, speed, goal bearing and
+distance, the k nearest robots' relative position and velocity with a mask.
+
+## Rewards
+Named terms in ``infos[agent]["reward_terms"]`` (see :mod:`swarmpqa.rewards`): ``static`` (the paper's
+eq. 1), ``dynamic``, ``goal``, ``task``; the scalar reward is their ``rewards.weights`` mix.
+
+## Episode end
+A robot's *period* ends at its goal (terminated; in lifelong mode it gets a new goal instead), at a
+contact with a wall, obstacle or robot (terminated when ``crash_ends_period``), or when the episode
+reaches ``max_steps`` (truncated). Finished robots leave ``env.agents`` and the physics world; on that
+step ``infos[agent]["metrics"]`` holds the period's metrics (:mod:`swarmpqa.metrics`).
+
+## Arguments
+``SwarmEnv(config=None, render_mode=None, scenario=None, reward_terms=None, sensor_model=None)``:
+a :class:`~swarmpqa.config.SwarmConfig` and optional components replacing the defaults (a scenario
+generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options)`` maps flat options
+(``n_agents=8, obstacle_density=0.2, scenario="doorway"``) onto the config.
+
+``reset(seed=None, options=None)`` options: ``keep_map`` (keep the obstacles, redraw starts and goals),
+``start_distance`` (start about this far from the goal: the paper's curriculum), ``starts``, ``goals``
+((n, 2) arrays) and ``headings`` ((n,)).
+
+## Version history
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Mapping
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from swarmpqa.config import SwarmConfig, config_from_kwargs
+from swarmpqa.layout import ObsLayout
+from swarmpqa.metrics import PeriodTracker
+from swarmpqa.rewards import RewardTerms, StepOutcome
+from swarmpqa.scenarios import Placement, Scenario, make_scenario
+from swarmpqa.sensors import SonarModel, StaticGeometry
+from swarmpqa.world.freespace import FreeSpace
+from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, PhysicsWorld
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+class SwarmEnv(ParallelEnv):
+    """Multi-robot adaptive path planning among static obstacles (see the module docstring)."""
+
+    metadata = {"name": "swarmpqa_v0", "render_modes": ["human", "rgb_array"], "render_fps": 20,
+                "is_parallelizable": True}
+
+    def __init__(self, config: SwarmConfig | None = None, render_mode: str | None = None,
+                 scenario: Scenario | None = None, reward_terms: RewardTerms | None = None,
+                 sensor_model: SonarModel | None = None) -> None:
+        self.config = config if config is not None else SwarmConfig()
+        if not isinstance(self.config, SwarmConfig):
+            raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"got {render_mode!r}")
+        self.render_mode = render_mode
+        self.scenario = scenario if scenario is not None else make_scenario(self.config.scenario.name)
+        self.reward_terms = reward_terms if reward_terms is not None else RewardTerms(self.config)
+        self.sensor_model = sensor_model if sensor_model is not None else SonarModel(self.config)
+        n = self.config.scenario.n_agents
+        self.possible_agents = [f"robot_{i}" for i in range(n)]
+        self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.obs_layout = ObsLayout.from_config(self.config)
+        lo, hi = self.obs_layout.bounds()
+        self._obs_lo, self._obs_hi = lo, hi
+        self._turns = np.asarray(self.config.robot.turn_angles)
+        self._observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(len(self._turns)) for a in self.possible_agents}
+        self.agents: list[str] = []
+        self.world: PhysicsWorld | None = None
+        self.free: FreeSpace | None = None
+        self._rng = np.random.default_rng()
+        self._viewer = None
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        self._check_agent(agent)
+        return self._action_spaces[agent]
+
+    def _check_agent(self, agent: Any) -> None:
+        if agent not in self.agent_index:
+            raise ValueError(f"unknown agent {agent!r}; possible agents are robot_0..robot_"
+                             f"{len(self.possible_agents) - 1}")
+
+    # ------------------------------------------------------------------ state accessors
+    @property
+    def positions(self) -> np.ndarray:
+        return self.world.positions
+
+    @property
+    def headings(self) -> np.ndarray:
+        return self.world.headings
+
+    @property
+    def active(self) -> np.ndarray:
+        """(n,) bool: robot still in its period (in ``agents``)."""
+        act = np.zeros(len(self.possible_agents), bool)
+        act[[self.agent_index[a] for a in self.agents]] = True
+        return act
+
+    @property
+    def occupancy(self) -> np.ndarray:
+        from swarmpqa.world.geometry import Grid, occupancy
+
+        return occupancy(self.world.obstacles, Grid.for_world(self.config.world))
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
+        options = dict(options or {})
+        known = {"keep_map", "start_distance", "starts", "goals", "headings"}
+        for k in options:
+            if k not in known:
+                raise ValueError(f"unknown reset option {k!r}; known: {sorted(known)}")
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        keep = bool(options.get("keep_map", False)) and self.world is not None
+        n = len(self.possible_agents)
+        if keep:
+            obstacles, free = self.world.obstacles, self.free
+            placement = self.scenario.place(self.config, self._rng, free, options.get("start_distance"))
+        else:
+            obstacles, free, placement = self._new_map(options.get("start_distance"))
+        starts, goals, headings = placement.starts, placement.goals, placement.headings
+        starts = self._option_array(options, "starts", starts, (n, 2))
+        goals = self._option_array(options, "goals", goals, (n, 2))
+        headings = self._option_array(options, "headings", headings, (n,))
+        self.free = free
+        self.world = PhysicsWorld(self.config, obstacles, starts, _wrap(headings))
+        self.geometry = StaticGeometry(obstacles) if not keep else self.geometry
+        self.goals = np.array(goals, float)
+        self.velocities = np.zeros((n, 2))
+        self.tracker = PeriodTracker(n)
+        self.tracker.begin(np.arange(n), starts, self.goals)
+        self.agents = list(self.possible_agents)
+        self.num_steps = 0
+        self.trajectory = [self.world.positions.copy()]
+        idx = np.arange(n)
+        readings = self.sensor_model.sense(self.geometry, self.world.positions, self.world.headings,
+                                           self.world.in_space, idx)
+        obs = self._observe(idx, readings, np.zeros(n))
+        infos = {a: {"reward_terms": dict.fromkeys(self.reward_terms.names, 0.0), "events": [],
+                     "outcome": None} for a in self.agents}
+        return {a: obs[i] for i, a in enumerate(self.agents)}, infos
+
+    def _new_map(self, start_distance: float | None) -> tuple[list, FreeSpace, Placement]:
+        last: Exception | None = None
+        for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
+            obstacles = self.scenario.obstacles(self.config, self._rng)
+            free = FreeSpace(self.config, obstacles)
+            try:
+                return obstacles, free, self.scenario.place(self.config, self._rng, free, start_distance)
+            except ValueError as err:
+                last = err
+        raise ValueError(f"could not build a map with reachable starts and goals: {last}")
+
+    @staticmethod
+    def _option_array(options: Mapping[str, Any], key: str, default: np.ndarray, shape: tuple) -> np.ndarray:
+        if key not in options or options[key] is None:
+            return default
+        arr = np.asarray(options[key], dtype=float)
+        if arr.shape != shape or not np.isfinite(arr).all():
+            raise ValueError(f"reset option {key!r} must be a finite array of shape {shape}, got {arr.shape}")
+        return arr
+
+    # ------------------------------------------------------------------ step
+    def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+        for a in actions:
+            self._check_agent(a)
+            if a not in self.agents:
+                raise ValueError(f"agent {a!r} is not live (finished its period); act only for env.agents")
+        out = np.empty(len(self.agents), dtype=np.int64)
+        n_actions = len(self._turns)
+        for k, a in enumerate(self.agents):
+            if a not in actions:
+                raise ValueError(f"no action for live agent {a!r}")
+            v = actions[a]
+            if isinstance(v, np.ndarray) and v.shape in ((), (1,)):
+                v = v.reshape(()).item() if np.issubdtype(v.dtype, np.integer) else v
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                raise ValueError(f"action for agent {a!r} must be an int in [0, {n_actions}), got {v!r} "
+                                 f"({type(v).__name__})")
+            if not 0 <= int(v) < n_actions:
+                raise ValueError(f"action for agent {a!r} must be in [0, {n_actions}), got {int(v)}")
+            out[k] = int(v)
+        return out
+
+    def step(self, actions: Mapping[str, Any]):
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        acts = self._validate(actions)  # raises before any state changes
+        agents = self.agents
+        idx = np.fromiter((self.agent_index[a] for a in agents), dtype=np.int64, count=len(agents))
+        world, cfg = self.world, self.config
+        before = world.positions[idx].copy()
+        dist_before = np.linalg.norm(self.goals[idx] - before, axis=1)
+        contacts = world.step(idx, _wrap(world.headings[idx] + self._turns[acts]))
+        after = world.positions[idx]
+        disp = after - before
+        self.velocities[idx] = disp
+        moved = np.linalg.norm(disp, axis=1)
+        dist_after = np.linalg.norm(self.goals[idx] - after, axis=1)
+        self.num_steps += 1
+
+        hit_static = np.zeros(len(idx), bool)
+        hit_robot = np.zeros(len(idx), bool)
+        first_partner: dict[int, str] = {}
+        for k, i in enumerate(idx.tolist()):
+            got = contacts.by_robot.get(i)
+            if got:
+                kinds = {kind for kind, _ in got}
+                hit_static[k] = bool(kinds & {WALL, OBSTACLE})
+                hit_robot[k] = ROBOT in kinds
+                first_partner[k] = PARTNER_NAMES[min(got)[0]]
+        arrived = dist_after <= cfg.robot.goal_radius
+        readings = self.sensor_model.sense(self.geometry, world.positions, world.headings, world.in_space, idx)
+        gaps = readings.nb_dist - 2 * cfg.robot.radius
+        terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
+                                              arrived, dist_before, dist_after))
+        scalar = self.reward_terms.scalar(terms)
+        self.tracker.record(idx, moved, gaps[:, 0] if gaps.shape[1] else np.full(len(idx), np.inf))
+        obs = self._observe(idx, readings, moved)
+
+        crashed = hit_static | hit_robot
+        lifelong = cfg.scenario.lifelong
+        term = (arrived & ~lifelong) | (crashed & cfg.crash_ends_period)
+        trunc = np.full(len(idx), self.num_steps >= cfg.max_steps) & ~term
+        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        names = self.reward_terms.names
+        term_l, trunc_l, scalar_l = term.tolist(), trunc.tolist(), scalar.tolist()
+        columns = [terms[nm].tolist() for nm in names]
+        for k, a in enumerate(agents):
+            i = int(idx[k])
+            observations[a] = obs[k]
+            rewards[a] = scalar_l[k]
+            terminations[a] = term_l[k]
+            truncations[a] = trunc_l[k]
+            outcome = None
+            if arrived[k]:
+                outcome = "goal"
+            elif crashed[k]:
+                outcome = "collision"
+            elif trunc_l[k]:
+                outcome = "timeout"
+            info = {"reward_terms": {nm: col[k] for nm, col in zip(names, columns)},
+                    "events": contacts.events(i), "outcome": outcome}
+            if outcome is not None and (term_l[k] or trunc_l[k] or (outcome == "goal" and lifelong)):
+                info["metrics"] = self.tracker.finish(i, outcome, first_partner.get(k), self.free)
+            infos[a] = info
+        for k, a in enumerate(agents):
+            i = int(idx[k])
+            if term_l[k] or trunc_l[k]:
+                world.remove(i)
+            elif lifelong and arrived[k]:
+                self._new_goal(i)
+        self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
+        self.trajectory.append(world.positions.copy())
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _new_goal(self, i: int) -> None:
+        cand = self.free.cell_centers(self.free.main_placeable())
+        d = np.linalg.norm(cand - self.world.positions[i], axis=1)
+        pool = np.flatnonzero(d >= self.config.scenario.min_start_goal_distance)
+        if not len(pool):
+            pool = np.arange(len(cand))
+        self.goals[i] = cand[pool[int(self._rng.integers(len(pool)))]]
+        self.tracker.begin(np.array([i]), self.world.positions[i][None], self.goals[i][None])
+
+    # ------------------------------------------------------------------ observations
+    def _observe(self, idx: np.ndarray, readings, moved: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        lay = self.obs_layout
+        sl = lay.slices
+        m = len(idx)
+        obs = np.zeros((m, lay.size), np.float32)
+        pos = self.world.positions[idx]
+        hd = self.world.headings[idx]
+        c, s = np.cos(hd), np.sin(hd)
+        obs[:, sl["ranges"]] = readings.ranges / cfg.sensors.max_range
+        obs[:, sl["hit_kind"]] = readings.kinds
+        obs[:, sl["heading"]] = np.stack([c, s], axis=1)
+        obs[:, sl["speed"]] = (moved / cfg.robot.step_length)[:, None]
+        to_goal = self.goals[idx] - pos
+        gx = c * to_goal[:, 0] + s * to_goal[:, 1]
+        gy = -s * to_goal[:, 0] + c * to_goal[:, 1]
+        gd = np.hypot(gx, gy)
+        safe = np.where(gd > 0, gd, 1.0)
+        diag = float(np.hypot(cfg.world.width, cfg.world.height))
+        obs[:, sl["goal"]] = np.stack([np.where(gd > 0, gx / safe, 1.0), gy / safe, gd / diag], axis=1)
+        k = lay.k_neighbors
+        if k:
+            nb = readings.nb_index  # (m, k)
+            mask = nb >= 0
+            j = np.where(mask, nb, 0)
+            rel = self.world.positions[j] - pos[:, None, :]  # (m, k, 2)
+            vel = self.velocities[j] - self.velocities[idx][:, None, :]
+            cc, ss = c[:, None], s[:, None]
+            feat = np.stack([(cc * rel[..., 0] + ss * rel[..., 1]) / cfg.sensors.neighbor_range,
+                             (-ss * rel[..., 0] + cc * rel[..., 1]) / cfg.sensors.neighbor_range,
+                             (cc * vel[..., 0] + ss * vel[..., 1]) / cfg.robot.step_length,
+                             (-ss * vel[..., 0] + cc * vel[..., 1]) / cfg.robot.step_length], axis=-1)
+            feat *= mask[..., None]
+            obs[:, sl["neighbors"]] = feat.reshape(m, 4 * k)
+            obs[:, sl["neighbor_mask"]] = mask
+        np.clip(obs, self._obs_lo, self._obs_hi, out=obs)
+        return obs
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from swarmpqa import render as _render
+
+        frame = _render.frame(self)
+        if self.render_mode == "human":
+            self._viewer = _render.show(frame, self._viewer)
+            return None
+        return frame
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            from swarmpqa import render as _render
+
+            _render.close(self._viewer)
+            self._viewer = None
+
+
+def parallel_env(render_mode: str | None = None, **options: Any) -> SwarmEnv:
+    """A :class:`SwarmEnv` from flat options (``n_agents=8, obstacle_density=0.1, scenario="random"``)."""
+    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode)
+
+
+@functools.wraps(parallel_env)
+def env(**options: Any):
+    """The AEC version (PettingZoo's ``parallel_to_aec`` wrapper) for AEC-only libraries."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(**options))

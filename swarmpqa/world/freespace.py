@@ -1,0 +1,102 @@
+"""Free space on a coarse path grid: where robots may be placed, what is reachable, shortest paths.
+
+Built once per map. A path cell is *passable* when its centre is at least one robot radius from every
+obstacle and wall (the robot centre's configuration space); it is a *placement* cell when that margin
+is ``radius + clearance``. Reachability is connectivity of passable cells (4-neighbour, so no diagonal
+squeeze between corners), and shortest paths are Dijkstra distances on the 8-connected passable grid
+(diagonals only where both side cells are passable), so they overestimate the true geodesic by at most
+~8 % plus one cell.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from swarmpqa.config import SwarmConfig
+from swarmpqa.world.geometry import Grid, Obstacle, occupancy, wall_margin
+
+
+class FreeSpace:
+    """Passable / placement masks, connected components and cached shortest-path fields."""
+
+    def __init__(self, config: SwarmConfig, obstacles: list[Obstacle]) -> None:
+        w = config.world
+        self.grid = Grid(2 * w.grid_cell, (math.ceil(w.height / (2 * w.grid_cell)),
+                                           math.ceil(w.width / (2 * w.grid_cell))))
+        r = config.robot.radius
+        margin = r + config.scenario.clearance
+        self.passable = ~(occupancy(obstacles, self.grid, inflate=r)
+                          | wall_margin(self.grid, w.width, w.height, r))
+        self.placeable = self.passable & ~(occupancy(obstacles, self.grid, inflate=margin)
+                                           | wall_margin(self.grid, w.width, w.height, margin))
+        self.labels, n = ndimage.label(self.passable)
+        sizes = np.bincount(self.labels.ravel(), minlength=n + 1)
+        sizes[0] = 0
+        self.main_label = int(sizes.argmax()) if n else 0
+        self._graph = None
+        self._fields: dict[int, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ placement
+    def cell_centers(self, mask: np.ndarray) -> np.ndarray:
+        """World coordinates (k, 2) of the centres of the True cells of ``mask``."""
+        rows, cols = np.nonzero(mask)
+        return np.stack([(cols + 0.5) * self.grid.cell, (rows + 0.5) * self.grid.cell], axis=1)
+
+    def main_placeable(self) -> np.ndarray:
+        """Placement cells in the largest connected component (all mutually reachable)."""
+        return self.placeable & (self.labels == self.main_label)
+
+    def label_at(self, xy: np.ndarray) -> np.ndarray:
+        rows, cols = self.grid.index(xy)
+        return self.labels[rows, cols]
+
+    def reachable(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each point of ``a`` (..., 2) can reach the matching point of ``b``."""
+        la, lb = self.label_at(a), self.label_at(b)
+        return (la > 0) & (la == lb)
+
+    # ------------------------------------------------------------------ shortest paths
+    def _build_graph(self) -> None:
+        h, w = self.passable.shape
+        ids = np.arange(h * w).reshape(h, w)
+        p = self.passable
+        rows, cols, wts = [], [], []
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            src = p[max(0, -dr):h - max(0, dr), max(0, -dc):w - max(0, dc)]
+            r0, c0 = max(0, -dr), max(0, -dc)
+            dst = p[r0 + dr:r0 + dr + src.shape[0], c0 + dc:c0 + dc + src.shape[1]]
+            ok = src & dst
+            if dr and dc:  # diagonal: both side cells must be free too
+                side1 = p[r0 + dr:r0 + dr + src.shape[0], c0:c0 + src.shape[1]]
+                side2 = p[r0:r0 + src.shape[0], c0 + dc:c0 + dc + src.shape[1]]
+                ok &= side1 & side2
+            a = ids[r0:r0 + src.shape[0], c0:c0 + src.shape[1]][ok]
+            b = ids[r0 + dr:r0 + dr + src.shape[0], c0 + dc:c0 + dc + src.shape[1]][ok]
+            rows.append(a)
+            cols.append(b)
+            wts.append(np.full(len(a), math.hypot(dr, dc) * self.grid.cell))
+        r, c, wt = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+        self._graph = coo_matrix((wt, (r, c)), shape=(h * w, h * w)).tocsr()
+
+    def distance_field(self, goal: np.ndarray) -> np.ndarray:
+        """Path-grid distances to ``goal`` (inf where unreachable); cached per goal cell."""
+        rows, cols = self.grid.index(np.asarray(goal, float))
+        key = int(rows) * self.passable.shape[1] + int(cols)
+        if key not in self._fields:
+            if self._graph is None:
+                self._build_graph()
+            self._fields[key] = dijkstra(self._graph, directed=False, indices=key).reshape(self.passable.shape)
+        return self._fields[key]
+
+    def shortest_path(self, start: np.ndarray, goal: np.ndarray) -> float:
+        """Shortest collision-free centre path length from ``start`` to ``goal`` (nan if none)."""
+        if not bool(self.reachable(np.asarray(start), np.asarray(goal))):
+            return float("nan")
+        rows, cols = self.grid.index(np.asarray(start, float))
+        d = float(self.distance_field(goal)[rows, cols])
+        return d if math.isfinite(d) else float("nan")
