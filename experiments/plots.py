@@ -52,8 +52,15 @@ def _grid(n: int, size: tuple[float, float] = (5.0, 3.6)):
     return fig, list(axes.flat[:n])
 
 
-def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, title: str | None = None,
-                logx: bool = False, ylim: tuple[float, float] | None = None) -> Path:
+def plot_curves(
+    panels: Curves,
+    path: str | Path,
+    xlabel: str,
+    ylabel: str,
+    title: str | None = None,
+    logx: bool = False,
+    ylim: tuple[float, float] | None = None,
+) -> Path:
     """One panel per entry; each series drawn as its mean line with a shaded CI band."""
     fig, axes = _grid(len(panels))
     for ax, (ptitle, series) in zip(axes, panels.items()):
@@ -116,34 +123,41 @@ def _draw_obstacles(ax, obstacles: Sequence[Any]) -> None:
             ax.add_patch(Circle(tuple(np.asarray(ob.center, float)), float(ob.radius), color="0.45"))
 
 
-def plot_trajectories(obstacles: Sequence[Any], trajectories: Sequence[np.ndarray], goals: np.ndarray,
-                      path: str | Path, arena: tuple[float, float] = (600.0, 400.0),
-                      title: str | None = None) -> Path:
-    """Obstacles, each robot's path (start dot, line, end cross) and goal star.
+def plot_trajectories(
+    obstacles: Sequence[Any],
+    positions: np.ndarray,
+    goals: np.ndarray,
+    path: str | Path,
+    arena: tuple[float, float] = (600.0, 400.0),
+    title: str | None = None,
+    radius: float | None = None,
+) -> Path:
+    """Obstacles, each robot's path (``positions``: ``(T, n, 2)`` or ``(T, 2)``) and its goal star.
 
-    Prefers ``swarmpqa.render.plot_trajectories(obstacles, trajectories, goals, path)``; falls back to the
-    matplotlib drawing here when the renderer is absent or has another signature.
+    Uses ``swarmpqa.render.plot_trajectories`` (the lead's renderer); falls back to the small matplotlib
+    drawing here when that module is absent.
     """
-    path = Path(path)
     try:
         from swarmpqa import render
-
-        render.plot_trajectories(obstacles, [np.asarray(t) for t in trajectories], np.asarray(goals), path)
-        if path.exists():
-            return path
-    except (ImportError, AttributeError, TypeError):
-        pass
+    except ImportError:
+        render = None
+    if render is not None and hasattr(render, "plot_trajectories"):
+        return render.plot_trajectories(
+            obstacles, np.asarray(positions, float), np.asarray(goals, float), path, arena, title, radius
+        )
+    traj = np.asarray(positions, float)
+    traj = traj[:, None, :] if traj.ndim == 2 else traj
+    goals = np.asarray(goals, float).reshape(-1, 2)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 7.5 * arena[1] / arena[0]))
     _draw_obstacles(ax, obstacles)
     colors = plt.get_cmap("tab10")
-    for i, traj in enumerate(trajectories):
-        t = np.asarray(traj, float)
+    for i in range(traj.shape[1]):
         c = colors(i % 10)
-        ax.plot(t[:, 0], t[:, 1], color=c, lw=1.3)
-        ax.plot(*t[0], "o", color=c, ms=5)
-        ax.plot(*t[-1], "x", color=c, ms=6)
-        ax.plot(*np.asarray(goals, float)[i], "*", color=c, ms=12, mec="k", mew=0.5)
+        ax.plot(traj[:, i, 0], traj[:, i, 1], color=c, lw=1.3)
+        ax.plot(*traj[0, i], "o", color=c, ms=5)
+        if i < len(goals):
+            ax.plot(*goals[i], "*", color=c, ms=12, mec="k", mew=0.5)
     ax.set_xlim(0, arena[0])
     ax.set_ylim(0, arena[1])
     ax.set_aspect("equal")
@@ -157,24 +171,21 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: Sequence[np.ndarra
 def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> Path:
     """Write RGB frames (``(H, W, 3)`` uint8) as an animated GIF, atomically.
 
-    Uses ``swarmpqa.render.save_gif`` when present (it writes to a temp name that is then moved), else Pillow.
+    Uses ``swarmpqa.render.save_gif`` when present, else Pillow directly.
     """
-    path = Path(path)
     if not frames:
         raise ValueError("save_gif needs at least one frame")
     try:
         from swarmpqa import render
-
-        tmp = path.with_name(f".{path.stem}.partial.gif")
-        render.save_gif(list(frames), tmp)
-        tmp.replace(path)
-        return path
-    except (ImportError, AttributeError, TypeError):
-        pass
+    except ImportError:
+        render = None
+    if render is not None and hasattr(render, "save_gif"):
+        return render.save_gif(list(frames), path, fps=fps)
     from PIL import Image
 
     images = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
     buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),
-                   loop=0)
+    images[0].save(
+        buf, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0
+    )
     return atomic_write_bytes(path, buf.getvalue())

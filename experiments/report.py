@@ -164,6 +164,17 @@ def fmt_ci(m: float, lo: float, hi: float, digits: int = 3) -> str:
     return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
+def fmt_metric(row: Mapping[str, Any], metric: str, digits: int = 3) -> str:
+    """:func:`fmt_ci` of ``row[metric]`` with its ``_lo``/``_hi`` bounds (a results-table row)."""
+    return fmt_ci(row[metric], row[f"{metric}_lo"], row[f"{metric}_hi"], digits)
+
+
+def fmt_diff(test: Mapping[str, Any], digits: int = 3) -> str:
+    """:func:`fmt_ci` of a :func:`compare` result's difference and its CI (``n/a`` where missing)."""
+    return fmt_ci(test.get("diff", math.nan), test.get("diff_lo", math.nan), test.get("diff_hi", math.nan),
+                  digits)
+
+
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     """A GitHub-flavoured markdown table."""
     lines = ["| " + " | ".join(str(h) for h in headers) + " |", "|" + "---|" * len(headers)]

@@ -35,7 +35,7 @@ def test_curves_and_bars(tmp_path):
 def test_trajectories_and_gif(tmp_path):
     obs = [_Ob("circle", (100.0, 100.0), 20.0, None),
            _Ob("rect", (300.0, 200.0), 20.0, np.array([[280, 180], [320, 180], [320, 220], [280, 220.0]]))]
-    trajs = [np.array([[10.0, 10], [50, 60], [90, 90]]), np.array([[500.0, 300], [400, 250]])]
+    trajs = np.array([[[10.0, 10], [500.0, 300]], [[50, 60], [400, 250]], [[90, 90], [400, 250]]])
     goals = np.array([[100.0, 150], [350, 250]])
     assert _is_image(plots.plot_trajectories(obs, trajs, goals, tmp_path / "t.png"), "PNG")
     frames = [np.full((20, 30, 3), i * 40, np.uint8) for i in range(4)]

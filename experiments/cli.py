@@ -1,0 +1,101 @@
+"""Command-line helpers shared by the experiments: list-valued flags with clear errors, worker counts,
+and the mapping from a study's *strategy* names to a registered policy and its options."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+# strategy name -> options of the layered learner (``make_policy("layered", env, seed=..., **options)``)
+LAYERED_STRATEGIES: dict[str, dict[str, Any]] = {
+    "pqa": {"strategy": "pqa"},
+    "ra": {"strategy": "random"},
+    "boltzmann": {"strategy": "boltzmann"},
+    "epsilon_greedy": {"strategy": "epsilon_greedy"},
+    "pqa_all": {"strategy": "pqa_all"},
+    "pqa_fixed": {"strategy": "pqa", "coordinator": "fixed"},
+    "ra_fixed": {"strategy": "random", "coordinator": "fixed"},
+}
+LAYERED = "layered"
+NO_STRATEGY = "-"
+
+
+def policy_options(policy: str, strategy: str) -> tuple[str, dict[str, Any]]:
+    """The registry name and factory options for ``policy`` run with ``strategy``.
+
+    The layered learner takes one of :data:`LAYERED_STRATEGIES`; every other registered policy runs with
+    its defaults and the strategy ``"-"``.
+    """
+    if policy == LAYERED:
+        if strategy not in LAYERED_STRATEGIES:
+            raise ValueError(f"unknown strategy {strategy!r}; known: {sorted(LAYERED_STRATEGIES)}")
+        return LAYERED, dict(LAYERED_STRATEGIES[strategy])
+    if strategy != NO_STRATEGY:
+        raise ValueError(f"policy {policy!r} takes no strategy, got {strategy!r}")
+    return policy, {}
+
+
+def list_of(conv: Callable[[str], Any], what: str, choices: Sequence[Any] | None = None,
+            lo: float | None = None, hi: float | None = None) -> Callable[[str], list[Any]]:
+    """An argparse ``type=`` that parses ``"a,b,c"`` into a non-empty, duplicate-free list.
+
+    Each item is converted with ``conv`` and checked against ``choices`` or the closed range ``[lo, hi]``;
+    a bad item raises ``argparse.ArgumentTypeError`` naming it, so argparse prints a clear usage error.
+    """
+    def parse(text: str) -> list[Any]:
+        items = [t.strip() for t in str(text).split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated list of {what}, got {text!r}")
+        out = []
+        for t in items:
+            try:
+                v = conv(t)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{t!r} is not a valid {what}") from None
+            if choices is not None and v not in choices:
+                raise argparse.ArgumentTypeError(f"{t!r} is not a known {what}; choose from "
+                                                 f"{', '.join(map(str, choices))}")
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                raise argparse.ArgumentTypeError(f"{what} {t!r} must lie in [{lo}, {hi}]")
+            if v in out:
+                raise argparse.ArgumentTypeError(f"{what} {t!r} is given twice")
+            out.append(v)
+        return out
+
+    return parse
+
+
+def bounded_int(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type=`` for an int in ``[lo, hi]``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{v} must lie in [{lo}, {hi if hi is not None else 'inf'}]")
+        return v
+
+    return parse
+
+
+def default_workers() -> int:
+    """One worker per CPU this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def out_dir(arg: str | None, experiment: str) -> Path:
+    """``--out`` as an absolute path, defaulting to ``runs/<experiment>`` under the working directory."""
+    return (Path(arg) if arg else Path.cwd() / "runs" / experiment).expanduser().resolve()
+
+
+def limit_threads() -> None:
+    """One BLAS/torch thread per worker process (inherited by spawned workers): the machine is shared."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")

@@ -1,0 +1,141 @@
+"""One episode (training period) of any :class:`swarmpqa.policy.Policy` on a swarm env, summarised.
+
+Both experiments drive the env through :func:`run_episode`, so a layered Q-learner, DQN, APF or ORCA are
+measured by exactly the same loop. The per-robot numbers come from the env's ``infos[a]["metrics"]``
+(written on the step a robot's period ends); contacts are counted from the per-step ``events`` so that
+runs with ``crash_ends_period=False`` see every bump, split by partner (wall, obstacle, robot).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+PARTNERS = ("obstacle", "wall", "robot")
+ROBOT_FIELDS = ("success", "outcome", "partner", "steps", "path_length", "shortest_path", "path_efficiency",
+                "min_separation")
+
+
+@dataclass
+class Episode:
+    """What one episode left behind.
+
+    ``robots``: one tidy row per robot (robot index, success, outcome, partner, steps, path length,
+    shortest path, path efficiency, min separation, contacts by partner, return). ``team``: one row
+    (completion, team success, makespan, steps, contacts). ``positions``: ``(T + 1, n, 2)`` robot centres
+    after each step (only when recorded), ``done_at``: ``(n,)`` the step each robot left at, ``actions``:
+    ``(T, n)`` ints (-1 for robots no longer live), ``starts``/``goals``/``headings`` at reset.
+    """
+
+    robots: list[dict[str, Any]]
+    team: dict[str, Any]
+    positions: np.ndarray | None = None
+    actions: np.ndarray | None = None
+    done_at: np.ndarray | None = None
+    starts: np.ndarray | None = None
+    goals: np.ndarray | None = None
+    headings: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def trajectories(self) -> list[np.ndarray]:
+        """Each robot's path, cut at the step it left the env: a list of ``(t_i + 1, 2)`` arrays."""
+        if self.positions is None or self.done_at is None:
+            raise ValueError("this episode was run without record=True")
+        return [self.positions[: int(t) + 1, i] for i, t in enumerate(self.done_at)]
+
+
+def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapping[str, Any] | None = None,
+                learn: bool = True, record: bool = False) -> Episode:
+    """Reset ``env`` (``seed``, ``options``), run ``policy`` until every robot has left, return the summary.
+
+    With ``learn`` the policy's ``learn`` is called after every parallel step (a training period); without
+    it the policy only acts (set ``policy.train(False)`` beforehand for a greedy evaluation). With
+    ``record`` the positions after every step and the actions are kept for pictures and replays.
+    """
+    obs, infos = env.reset(seed=seed, options=dict(options) if options else None)
+    policy.reset(obs, infos)
+    names = list(env.possible_agents)
+    index = {a: i for i, a in enumerate(names)}
+    n = len(names)
+    contacts = {a: Counter() for a in names}
+    returns = dict.fromkeys(names, 0.0)
+    metrics: dict[str, Mapping[str, Any]] = {}
+    outcomes: dict[str, str | None] = dict.fromkeys(names, None)
+    done_at = np.zeros(n, dtype=int)
+    starts = np.array(env.positions, float, copy=True)
+    goals = np.array(env.goals, float, copy=True)
+    headings = np.array(env.headings, float, copy=True)
+    pos_log = [starts.copy()] if record else None
+    act_log: list[np.ndarray] = []
+    steps = 0
+    while env.agents:
+        actions = policy.act(obs, infos)
+        nxt, rew, term, trunc, infos = env.step(actions)
+        if learn:
+            policy.learn(obs, actions, rew, nxt, term, trunc, infos)
+        steps += 1
+        for a, r in rew.items():
+            returns[a] += float(r)
+        for a, info in infos.items():
+            for ev in info.get("events", ()):
+                contacts[a][ev.get("partner")] += 1
+            if "metrics" in info:
+                metrics[a] = info["metrics"]
+        for a in actions:
+            if term.get(a) or trunc.get(a):
+                outcomes[a] = infos.get(a, {}).get("outcome") or ("timeout" if trunc.get(a) else "collision")
+                done_at[index[a]] = steps
+        if record:
+            pos_log.append(np.array(env.positions, float, copy=True))
+            row = np.full(n, -1, dtype=np.int64)
+            for a, act in actions.items():
+                row[index[a]] = int(act)
+            act_log.append(row)
+        obs = nxt
+    robots = [_robot_row(i, a, metrics.get(a), outcomes[a], done_at[i], contacts[a], returns[a])
+              for i, a in enumerate(names)]
+    team = _team_row(robots, steps)
+    ep = Episode(robots, team, done_at=done_at, starts=starts, goals=goals, headings=headings)
+    if record:
+        ep.positions = np.stack(pos_log)
+        ep.actions = np.stack(act_log) if act_log else np.zeros((0, n), np.int64)
+    return ep
+
+
+def _robot_row(i: int, name: str, m: Mapping[str, Any] | None, outcome: str | None, done_at: int,
+               contacts: Counter, ret: float) -> dict[str, Any]:
+    m = dict(m or {})
+    row: dict[str, Any] = {"robot": i}
+    for k in ROBOT_FIELDS:
+        v = m.get(k)
+        if isinstance(v, (np.floating, np.integer, np.bool_)):
+            v = v.item()
+        row[k] = v
+    row["outcome"] = row["outcome"] or outcome
+    row["success"] = bool(row["success"]) if row["success"] is not None else row["outcome"] == "goal"
+    if row["steps"] is None:
+        row["steps"] = int(done_at)
+    for p in PARTNERS:
+        row[f"contacts_{p}"] = int(contacts.get(p, 0))
+    row["timeout"] = row["outcome"] == "timeout"
+    row["return"] = float(ret)
+    return row
+
+
+def _team_row(robots: list[dict[str, Any]], steps: int) -> dict[str, Any]:
+    succ = [r["success"] for r in robots]
+    team_success = all(succ)
+    return {
+        "n_robots": len(robots),
+        "completion": float(np.mean(succ)) if succ else math.nan,
+        "team_success": bool(team_success),
+        "makespan": float(max(r["steps"] for r in robots)) if team_success else math.nan,
+        "episode_steps": int(steps),
+        "timeouts": int(sum(r["timeout"] for r in robots)),
+        **{f"contacts_{p}": int(sum(r[f"contacts_{p}"] for r in robots)) for p in PARTNERS},
+    }
