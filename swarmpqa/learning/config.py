@@ -1,0 +1,247 @@
+"""The frozen, validated configuration of the layered Q-learner (:class:`LayeredQConfig`).
+
+Every knob of :mod:`swarmpqa.learning` lives here; ``__post_init__`` rejects a bad value with a
+``ValueError`` that names the field (``"LayeredQConfig.gamma must be in [0, 1), got 1.5"``). Distances are
+world units (the env's pixels), angles degrees. :meth:`LayeredQConfig.to_dict` / :meth:`from_dict` give a
+JSON round trip (used by ``save``/``load``), and :func:`strategy_preset` maps the strategy names the
+experiments use onto the per-behaviour strategies.
+
+Strategy presets (``strategy=`` of the factories; the name picks the *static-avoidance* strategy, the
+behaviour in which the paper compares PQA with RA):
+
+================== ============== ============== ==============
+preset             static         dynamic        goal
+================== ============== ============== ==============
+``random`` (RA)    random         boltzmann      boltzmann
+``boltzmann``      boltzmann      boltzmann      boltzmann
+``pqa``            pqa            boltzmann      boltzmann
+``epsilon_greedy`` epsilon_greedy boltzmann      boltzmann
+``greedy``         greedy         greedy         greedy
+``pqa_all``        pqa            pqa            pqa
+================== ============== ============== ==============
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+BEHAVIOURS = ("static", "dynamic", "goal")
+STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
+PRESETS = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy", "pqa_all")
+COORDINATORS = ("learned", "fixed")
+TRAINING_MODES = ("online", "two_phase")
+REWARD_TERMS = ("static", "dynamic", "goal", "task")
+
+
+def strategy_preset(name: str) -> dict[str, str]:
+    """Per-behaviour strategy names of a preset (see the module docstring's table)."""
+    if name not in PRESETS:
+        raise ValueError(f"strategy must be one of {PRESETS}, got {name!r}")
+    if name == "pqa_all":
+        return {"static_strategy": "pqa", "dynamic_strategy": "pqa", "goal_strategy": "pqa"}
+    if name == "greedy":
+        return {"static_strategy": "greedy", "dynamic_strategy": "greedy", "goal_strategy": "greedy"}
+    return {"static_strategy": name, "dynamic_strategy": "boltzmann", "goal_strategy": "boltzmann"}
+
+
+def _fail(name: str, msg: str, value: Any) -> None:
+    raise ValueError(f"LayeredQConfig.{name} {msg}, got {value!r}")
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _edges(cfg: Any, name: str, allow_empty: bool = True) -> None:
+    v = getattr(cfg, name)
+    if not isinstance(v, (tuple, list)) or not all(_number(e) for e in v):
+        _fail(name, "must be a tuple of finite numbers", v)
+    v = tuple(float(e) for e in v)
+    if (not v and not allow_empty) or any(e <= 0 for e in v) or any(b <= a for a, b in zip(v, v[1:])):
+        _fail(name, "must be strictly increasing positive bin edges", v)
+    object.__setattr__(cfg, name, v)
+
+
+def _int(cfg: Any, name: str, lo: int, hi: int) -> None:
+    v = getattr(cfg, name)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        _fail(name, f"must be an int in [{lo}, {hi}]", v)
+
+
+@dataclass(frozen=True)
+class LayeredQConfig:
+    """All knobs of the layered Q-learner.
+
+    Learning (paper eq. 4-6): ``gamma`` discount; ``k`` the base of the behaviours' selection
+    probabilities ``p ~ k**Q`` (k > 1: larger is greedier); ``learning_rate`` ``None`` for the paper's
+    schedule ``a_n = 1 / (1 + n(s, a))`` (n counts the visit being made, so the first update uses 1/2),
+    or a constant in (0, 1].
+
+    Strategies: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
+    ``random, boltzmann, pqa, epsilon_greedy, greedy``; ``coordinator_strategy`` the same for the
+    learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default) --
+    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy;
+    ``rank_decay`` in (0, 1): PQA multiplies the ``k**Q`` weight of the action ranked r (0 = best) by
+    ``rank_decay**r``; ``turnaround_deg`` the half-width of the paper's turn-around window around 180
+    degrees (15 gives 165-195); ``min_prob`` a floor that keeps every probability non-zero;
+    ``predict_steps`` how many steps ahead the dynamic prior predicts the neighbours' positions.
+
+    State abstraction (see :mod:`swarmpqa.learning.discretize` for the state counts): ``range_edges``
+    bin edges of each sonar reading (rim distance); ``speed_edges`` of the speed (fraction of a step);
+    ``heading_bins`` world-heading sectors (1 drops the heading); ``dynamic_neighbors`` how many nearest
+    robots the dynamic state encodes, each by ``dynamic_sectors`` bearing sectors x distance bins
+    (``dynamic_edges``, centre-to-centre, up to the env's neighbour range) x closing/receding;
+    ``goal_sectors`` x ``goal_edges`` for goal approach; the coordinator's state is static danger
+    (``static_danger_edges`` on the nearest static reading) x dynamic danger (``dynamic_edges`` on the
+    nearest robot) x ``coordinator_goal_sectors``.
+
+    Layering: ``behaviours`` the enabled subset of ``static, dynamic, goal``; ``coordinator``
+    ``learned`` or ``fixed`` (subsumption: static when a static danger level reaches
+    ``fixed_static_level``, else dynamic when the robot danger reaches ``fixed_dynamic_level``, else goal);
+    ``coordinator_k`` the coordinator's ``k``; ``coordinator_prior`` the logit bonus of the
+    fixed-priority choice in the learned coordinator (0 = learn from scratch); ``coordinator_reward``
+    weights of the reward terms the coordinator learns from (the task reward by default);
+    ``shared_table`` one table for the whole swarm instead of one per robot; ``off_policy`` every
+    behaviour learns from every transition (else only the active one); ``training_mode`` ``online``
+    or ``two_phase`` (behaviours pre-trained in sub-task worlds by
+    :func:`swarmpqa.learning.training.pretrain_behaviours`, then coordination), with
+    ``coordination_trains_behaviours`` whether the behaviours keep learning in the second phase.
+    """
+
+    gamma: float = 0.9
+    k: float = 10.0
+    learning_rate: float | None = None
+    static_strategy: str = "pqa"
+    dynamic_strategy: str = "boltzmann"
+    goal_strategy: str = "boltzmann"
+    coordinator_strategy: str = "pqa"
+    epsilon: float = 0.1
+    rank_decay: float = 0.5
+    turnaround_deg: float = 15.0
+    min_prob: float = 1e-6
+    predict_steps: float = 2.0
+    range_edges: tuple[float, ...] = (10.0, 30.0)
+    speed_edges: tuple[float, ...] = (0.5,)
+    heading_bins: int = 4
+    dynamic_neighbors: int = 1
+    dynamic_sectors: int = 8
+    dynamic_edges: tuple[float, ...] = (20.0, 40.0)
+    goal_sectors: int = 8
+    goal_edges: tuple[float, ...] = (25.0, 100.0)
+    static_danger_edges: tuple[float, ...] = (10.0, 30.0)
+    coordinator_goal_sectors: int = 4
+    behaviours: tuple[str, ...] = BEHAVIOURS
+    coordinator: str = "learned"
+    coordinator_k: float = 1000.0
+    coordinator_prior: float = 2.0
+    coordinator_reward: tuple[tuple[str, float], ...] = (("task", 1.0),)
+    fixed_static_level: int = 1
+    fixed_dynamic_level: int = 1
+    shared_table: bool = False
+    off_policy: bool = True
+    training_mode: str = "online"
+    coordination_trains_behaviours: bool = True
+
+    def __post_init__(self) -> None:
+        if not _number(self.gamma) or not 0 <= self.gamma < 1:
+            _fail("gamma", "must be in [0, 1)", self.gamma)
+        for name in ("k", "coordinator_k"):
+            if not _number(getattr(self, name)) or getattr(self, name) <= 1:
+                _fail(name, "must be a finite number > 1", getattr(self, name))
+        lr = self.learning_rate
+        if lr is not None and (not _number(lr) or not 0 < lr <= 1):
+            _fail("learning_rate", "must be None (visit schedule) or in (0, 1]", lr)
+        for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
+            if getattr(self, name) not in STRATEGIES:
+                _fail(name, f"must be one of {STRATEGIES}", getattr(self, name))
+        if not _number(self.epsilon) or not 0 <= self.epsilon <= 1:
+            _fail("epsilon", "must be in [0, 1]", self.epsilon)
+        if not _number(self.rank_decay) or not 0 < self.rank_decay < 1:
+            _fail("rank_decay", "must be in (0, 1)", self.rank_decay)
+        if not _number(self.turnaround_deg) or not 0 <= self.turnaround_deg < 90:
+            _fail("turnaround_deg", "must be in [0, 90)", self.turnaround_deg)
+        if not _number(self.min_prob) or not 0 < self.min_prob < 0.01:
+            _fail("min_prob", "must be in (0, 0.01)", self.min_prob)
+        if not _number(self.predict_steps) or self.predict_steps < 0:
+            _fail("predict_steps", "must be a finite number >= 0", self.predict_steps)
+        for name in ("range_edges", "speed_edges", "dynamic_edges", "goal_edges", "static_danger_edges"):
+            _edges(self, name)
+        _int(self, "heading_bins", 1, 36)
+        _int(self, "dynamic_neighbors", 0, 3)
+        _int(self, "dynamic_sectors", 1, 36)
+        _int(self, "goal_sectors", 1, 36)
+        _int(self, "coordinator_goal_sectors", 1, 36)
+        n_static_levels = len(self.static_danger_edges) + 1
+        n_dyn_levels = len(self.dynamic_edges) + 1
+        _int(self, "fixed_static_level", 1, n_static_levels - 1 if n_static_levels > 1 else 1)
+        _int(self, "fixed_dynamic_level", 1, n_dyn_levels - 1 if n_dyn_levels > 1 else 1)
+        b = self.behaviours
+        if isinstance(b, str) or not isinstance(b, (tuple, list)) or not b or len(set(b)) != len(b) \
+                or any(x not in BEHAVIOURS for x in b):
+            _fail("behaviours", f"must be a non-empty subset of {BEHAVIOURS} without repeats", b)
+        object.__setattr__(self, "behaviours", tuple(x for x in BEHAVIOURS if x in b))
+        if self.coordinator not in COORDINATORS:
+            _fail("coordinator", f"must be one of {COORDINATORS}", self.coordinator)
+        if not _number(self.coordinator_prior) or self.coordinator_prior < 0:
+            _fail("coordinator_prior", "must be a finite number >= 0", self.coordinator_prior)
+        cr = self.coordinator_reward
+        items = tuple(cr.items()) if isinstance(cr, Mapping) else cr
+        try:
+            items = tuple(sorted((str(t), float(w)) for t, w in items))
+        except (TypeError, ValueError):
+            _fail("coordinator_reward", "must map reward terms to weights", cr)
+        if not items or any(t not in REWARD_TERMS or not math.isfinite(w) for t, w in items) \
+                or len({t for t, _ in items}) != len(items):
+            _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
+        object.__setattr__(self, "coordinator_reward", items)
+        for name in ("shared_table", "off_policy", "coordination_trains_behaviours"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(name, "must be a bool", getattr(self, name))
+        if self.training_mode not in TRAINING_MODES:
+            _fail("training_mode", f"must be one of {TRAINING_MODES}", self.training_mode)
+
+    # ------------------------------------------------------------------ helpers
+    def strategy_of(self, behaviour: str) -> str:
+        """The strategy name of ``behaviour`` (``static``, ``dynamic``, ``goal`` or ``coordinator``)."""
+        return getattr(self, f"{behaviour}_strategy")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict that :meth:`from_dict` turns back into an equal config."""
+        d = dataclasses.asdict(self)
+        d["coordinator_reward"] = dict(self.coordinator_reward)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> LayeredQConfig:
+        """Build from a dict (as :meth:`to_dict` writes it); unknown keys raise ``ValueError``."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"LayeredQConfig must come from a mapping, got {type(data).__name__}")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown LayeredQConfig keys {unknown}; known: {sorted(names)}")
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**kw)
+
+    def replace(self, **changes: Any) -> LayeredQConfig:
+        """A validated copy with ``changes`` (unknown names raise ``ValueError``)."""
+        return self.from_dict({**self.to_dict(), **changes})
+
+
+def make_config(config: LayeredQConfig | None = None, strategy: str | None = None,
+                coordinator: str | None = None, **options: Any) -> LayeredQConfig:
+    """A config from a base, a strategy preset, a coordinator name and field overrides (in that order)."""
+    base = config if config is not None else LayeredQConfig()
+    if not isinstance(base, LayeredQConfig):
+        raise ValueError(f"config must be a LayeredQConfig, got {type(base).__name__}")
+    changes: dict[str, Any] = {}
+    if strategy is not None:
+        changes.update(strategy_preset(strategy))
+    if coordinator is not None:
+        changes["coordinator"] = coordinator
+    changes.update(options)
+    return base.replace(**changes) if changes else base

@@ -1,0 +1,101 @@
+"""Behaviour coordination: which basic behaviour drives each robot this step.
+
+* :class:`FixedPriorityCoordinator` -- subsumption, the baseline. Danger decides: a static danger level
+  at or above ``fixed_static_level`` hands control to static avoidance, a robot danger level at or above
+  ``fixed_dynamic_level`` to dynamic avoidance (the higher level wins, static wins ties), otherwise goal
+  approach drives. Disabled behaviours never win.
+* :class:`LearnedCoordinator` -- the paper's coordination learning (its Fig. 2): a Q-table over the
+  enabled behaviours on the compact coordinator state (static danger, robot danger, goal sector) of
+  :class:`~swarmpqa.learning.discretize.CoordinatorDiscretiser`, trained on the task reward (or the mix
+  in ``coordinator_reward``). Its selection is a strategy of :mod:`swarmpqa.learning.strategies`; with
+  ``pqa`` (the default) the prior is the fixed-priority choice, weighted by ``coordinator_prior``, so an
+  untrained coordinator starts out as the subsumption baseline and the task reward moves it from there.
+
+Both work on all robots at once and return behaviour indices into ``behaviours`` (the enabled subset).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmpqa.learning.config import LayeredQConfig
+from swarmpqa.learning.discretize import CoordinatorDiscretiser
+from swarmpqa.learning.qtable import QTable
+from swarmpqa.learning.strategies import MixedSelector, Strategy
+
+
+class FixedPriorityCoordinator:
+    """Subsumption by danger level (see the module docstring)."""
+
+    name = "fixed"
+    learns = False
+
+    def __init__(self, behaviours: tuple[str, ...], config: LayeredQConfig,
+                 discretiser: CoordinatorDiscretiser) -> None:
+        self.behaviours = behaviours
+        self.discretiser = discretiser
+        self._has = {b: b in behaviours for b in ("static", "dynamic", "goal")}
+        self._index = {b: i for i, b in enumerate(behaviours)}
+        self._static_level = config.fixed_static_level
+        self._dynamic_level = config.fixed_dynamic_level
+        fallback = "goal" if self._has["goal"] else behaviours[0]
+        self._fallback = self._index[fallback]
+
+    def choose_from_levels(self, static_level: np.ndarray, robot_level: np.ndarray,
+                           allowed: frozenset[str] | None = None) -> np.ndarray:
+        """Behaviour index per robot for the given danger levels (``allowed`` restricts the winners)."""
+        ok = self._has if allowed is None else {b: self._has[b] and b in allowed for b in self._has}
+        n = len(static_level)
+        zero = np.zeros(n, np.int64)
+        s = np.where(static_level >= self._static_level, static_level, 0) if ok["static"] else zero
+        d = np.where(robot_level >= self._dynamic_level, robot_level, 0) if ok["dynamic"] else zero
+        out = np.full(n, self._fallback, np.int64)
+        if ok["dynamic"]:
+            out[(d > s)] = self._index["dynamic"]
+        if ok["static"]:
+            out[(s >= d) & (s > 0)] = self._index["static"]
+        return out
+
+    def choose(self, levels: tuple[np.ndarray, np.ndarray], states: np.ndarray | None, tables: np.ndarray,
+               training: bool) -> np.ndarray:
+        return self.choose_from_levels(*levels)
+
+
+class LearnedCoordinator(FixedPriorityCoordinator):
+    """Q-learning over the behaviours (see the module docstring)."""
+
+    name = "learned"
+    learns = True
+
+    def __init__(self, behaviours: tuple[str, ...], config: LayeredQConfig,
+                 discretiser: CoordinatorDiscretiser, n_tables: int, strategy: Strategy) -> None:
+        super().__init__(behaviours, config, discretiser)
+        self.qtable = QTable(n_tables, discretiser.n_states, len(behaviours), config.gamma,
+                             config.learning_rate)
+        self.prior_weight = float(config.coordinator_prior)
+        self.set_strategy(strategy)
+
+    def set_strategy(self, strategy: Strategy) -> None:
+        """Install the training strategy (and derive its greedy evaluation counterpart)."""
+        self.strategy = strategy
+        self._train = MixedSelector([strategy])
+        self._eval = MixedSelector([strategy.greedy()])
+
+    def prior(self, levels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """``(n, B)`` logits: ``coordinator_prior`` on the fixed-priority choice, 0 elsewhere."""
+        fixed = self.choose_from_levels(*levels)
+        logits = np.zeros((len(fixed), len(self.behaviours)))
+        logits[np.arange(len(fixed)), fixed] = self.prior_weight
+        return logits
+
+    def choose(self, levels: tuple[np.ndarray, np.ndarray], states: np.ndarray, tables: np.ndarray,
+               training: bool) -> np.ndarray:
+        q = self.qtable.values(tables, states)
+        sel = self._train if training else self._eval
+        prior = self.prior(levels) if sel.uses_prior else None
+        return sel.select(np.zeros(len(q), np.int64), q, prior)
+
+    def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
+              next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:
+        self.qtable.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique)
+

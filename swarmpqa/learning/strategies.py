@@ -1,0 +1,211 @@
+"""Action-selection strategies: interchangeable objects, each with its own ``numpy.random.Generator``.
+
+Every strategy is one member of a single family, so that a whole swarm whose robots use different
+behaviours (and hence strategies) is served by one vectorised draw (:class:`MixedSelector`)::
+
+    p(a | s) = (1 - eps) * softmax(q_scale * Q(s, .) + prior_scale * prior(.)) + eps / A,
+
+then floored at ``min_prob`` and renormalised, so no probability is ever zero while learning (the
+evaluation strategy ``greedy`` has no floor: it is an exact argmax).
+
+=================== ============ ============= ======= ==========================================
+strategy            q_scale      prior_scale   eps     meaning
+=================== ============ ============= ======= ==========================================
+``random``          0            0             0       the paper's RA: uniform
+``boltzmann``       ln k         0             0       eq. 4: ``p ~ k ** Q``
+``pqa``             ln k         1             0       eq. 4 weighted by the PQA rank prior
+``epsilon_greedy``  huge         0             eps     greedy (ties uniform), eps uniform
+``greedy``          huge         0 or 1        0       argmax Q; ties go to the prior when it has
+                                                       one (PQA-trained behaviours), else uniform
+=================== ============ ============= ======= ==========================================
+
+``prior`` rows are log-weights from :mod:`swarmpqa.learning.priors` (``rank * ln(rank_decay)``). With
+``q_scale`` huge, Q differences below ~1e-9 count as ties.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+GREEDY_SCALE = 1e9
+
+
+def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) and rng >= 0):
+        return np.random.default_rng(rng)
+    raise ValueError(f"rng must be a numpy.random.Generator, a seed >= 0 or None, got {rng!r}")
+
+
+def probabilities(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon,
+                  min_prob) -> np.ndarray:
+    """Selection probabilities ``(n, A)`` of the family; every parameter is a scalar or ``(n,)``."""
+    q = np.asarray(q, dtype=float)
+    qs = np.asarray(q_scale, dtype=float)
+    logits = q * (qs[:, None] if qs.ndim else qs)
+    if prior is not None:
+        ps = np.asarray(prior_scale, dtype=float)
+        logits = logits + prior * (ps[:, None] if ps.ndim else ps)
+    logits -= logits.max(axis=1, keepdims=True)
+    p = np.exp(logits)
+    p /= p.sum(axis=1, keepdims=True)
+    eps = np.asarray(epsilon, dtype=float)
+    if eps.any():
+        e = eps[:, None] if eps.ndim else eps
+        p = (1.0 - e) * p + e / q.shape[1]
+    floor = np.asarray(min_prob, dtype=float)
+    if floor.any():
+        np.maximum(p, floor[:, None] if floor.ndim else floor, out=p)
+        p /= p.sum(axis=1, keepdims=True)
+    return p
+
+
+def sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Inverse-CDF draw of one action per row of ``p`` for uniforms ``u`` in [0, 1)."""
+    cdf = np.cumsum(p, axis=1)
+    a = (cdf < (u * cdf[:, -1])[:, None]).sum(axis=1)
+    return np.minimum(a, p.shape[1] - 1)
+
+
+class Strategy:
+    """Base: the family's parameters plus a generator. Subclasses only set the parameters."""
+
+    name = "strategy"
+    uses_prior = False
+
+    def __init__(self, rng: np.random.Generator | int | None = None, min_prob: float = 1e-6) -> None:
+        if isinstance(min_prob, bool) or not isinstance(min_prob, (int, float)) or not 0 < min_prob < 0.01:
+            raise ValueError(f"min_prob must be a number in (0, 0.01), got {min_prob!r}")
+        self.rng = _as_rng(rng)
+        self.min_prob = min_prob
+        self.q_scale, self.prior_scale, self.epsilon = 0.0, 0.0, 0.0
+
+    def probabilities(self, q: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        """``(n, A)`` selection probabilities for Q rows ``q`` ``(n, A)`` and prior logits ``prior``."""
+        if self.uses_prior and prior is None:
+            raise ValueError(f"strategy {self.name!r} needs prior logits")
+        return probabilities(q, prior if self.prior_scale else None, self.q_scale, self.prior_scale,
+                             self.epsilon, self.min_prob)
+
+    def select(self, q: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+        """One action per row, drawn with this strategy's generator."""
+        p = self.probabilities(q, prior)
+        return sample(p, self.rng.random(len(p)))
+
+    def greedy(self) -> Strategy:
+        """The evaluation counterpart: greedy in Q, ties broken by this strategy's prior if it has one."""
+        return GreedyStrategy(self.rng, tie_prior=self.uses_prior)
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(q_scale={self.q_scale:g}, prior_scale={self.prior_scale:g}, "
+                f"epsilon={self.epsilon:g})")
+
+
+class RandomStrategy(Strategy):
+    """The paper's RA: every action equally likely, whatever Q says."""
+
+    name = "random"
+
+
+class BoltzmannStrategy(Strategy):
+    """Eq. 4: ``p(a|s) ~ k ** Q(s, a)`` with ``k > 1``."""
+
+    name = "boltzmann"
+
+    def __init__(self, k: float, rng=None, min_prob: float = 1e-6) -> None:
+        super().__init__(rng, min_prob)
+        if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 1):
+            raise ValueError(f"k must be a finite number > 1, got {k!r}")
+        self.k = float(k)
+        self.q_scale = math.log(self.k)
+
+
+class PQAStrategy(BoltzmannStrategy):
+    """The paper's PQA: eq. 4 weighted by the prior rank of each action (``rank_decay ** rank``)."""
+
+    name = "pqa"
+    uses_prior = True
+
+    def __init__(self, k: float, rng=None, min_prob: float = 1e-6) -> None:
+        super().__init__(k, rng, min_prob)
+        self.prior_scale = 1.0
+
+
+class EpsilonGreedyStrategy(Strategy):
+    """Greedy in Q (ties uniform) with probability ``1 - epsilon``, else uniform."""
+
+    name = "epsilon_greedy"
+
+    def __init__(self, epsilon: float, rng=None, min_prob: float = 1e-6) -> None:
+        super().__init__(rng, min_prob)
+        if not (isinstance(epsilon, (int, float)) and 0 <= epsilon <= 1):
+            raise ValueError(f"epsilon must be in [0, 1], got {epsilon!r}")
+        self.q_scale, self.epsilon = GREEDY_SCALE, float(epsilon)
+
+
+class GreedyStrategy(Strategy):
+    """Argmax Q for evaluation; ties go to the prior's best action (``tie_prior``) or are uniform."""
+
+    name = "greedy"
+
+    def __init__(self, rng=None, min_prob: float = 1e-6, tie_prior: bool = False) -> None:
+        super().__init__(rng, min_prob)
+        self.min_prob = 0.0  # an exact argmax: evaluation never explores
+        self.q_scale = GREEDY_SCALE
+        self.prior_scale = 1.0 if tie_prior else 0.0
+        self.tie_prior = bool(tie_prior)
+        self.uses_prior = self.tie_prior
+
+    def greedy(self) -> Strategy:
+        return self
+
+
+def make_strategy(name: str, rng: np.random.Generator | int | None = None, *, k: float = 10.0,
+                  epsilon: float = 0.1, min_prob: float = 1e-6) -> Strategy:
+    """A strategy by name: ``random``, ``boltzmann``, ``pqa``, ``epsilon_greedy`` or ``greedy``."""
+    if name == "random":
+        return RandomStrategy(rng, min_prob)
+    if name == "boltzmann":
+        return BoltzmannStrategy(k, rng, min_prob)
+    if name == "pqa":
+        return PQAStrategy(k, rng, min_prob)
+    if name == "epsilon_greedy":
+        return EpsilonGreedyStrategy(epsilon, rng, min_prob)
+    if name == "greedy":
+        return GreedyStrategy(rng, min_prob)
+    raise ValueError(f"unknown strategy {name!r}; known: random, boltzmann, pqa, epsilon_greedy, greedy")
+
+
+class MixedSelector:
+    """One vectorised draw for a batch whose row ``i`` follows ``strategies[which[i]]``.
+
+    Each strategy's own generator supplies the uniforms of its rows (one ``random(n)`` call per strategy
+    per step, so the stream of every generator depends only on the batch sizes).
+    """
+
+    def __init__(self, strategies: Sequence[Strategy]) -> None:
+        self.strategies = list(strategies)
+        self._qs = np.array([s.q_scale for s in strategies])
+        self._ps = np.array([s.prior_scale for s in strategies])
+        self._eps = np.array([s.epsilon for s in strategies])
+        self._floor = np.array([s.min_prob for s in strategies])
+        self.uses_prior = bool(self._ps.any())
+
+    def probabilities(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        eps = self._eps[which] if self._eps.any() else 0.0
+        floor = self._floor[which] if self._floor.any() else 0.0
+        return probabilities(q, prior if self.uses_prior else None, self._qs[which], self._ps[which], eps,
+                             floor)
+
+    def select(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+        p = self.probabilities(which, q, prior)
+        n = len(p)
+        if len(self.strategies) == 1:
+            u = self.strategies[0].rng.random(n)
+        else:
+            u = np.choose(which, [s.rng.random(n) for s in self.strategies])
+        return sample(p, u)
