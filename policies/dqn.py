@@ -1,0 +1,278 @@
+"""Deep Q-learning (DQN) for the swarm, in torch: parameter-shared or independent learners.
+
+* ``shared=True`` (default): one Q-network and one replay buffer for all robots (parameter sharing:
+  every robot's transitions train the same net, the usual choice for homogeneous swarms).
+* ``shared=False``: independent DQN, one network, target and buffer per robot of ``possible_agents``.
+
+Each learner has a uniform replay buffer (:class:`policies.replay.ReplayBuffer`), a target network
+(hard copy every ``target_update`` gradient steps, or Polyak averaging with ``tau < 1``), double-DQN
+targets and a Huber loss. Exploration is epsilon-greedy, decayed linearly over ``eps_decay_steps``
+parallel env steps; ``train(False)`` makes it greedy and stops learning (the study's evaluation mode).
+Runs on the CPU with ``torch.set_num_threads(num_threads)`` (1 by default) or on a GPU when one is
+present (``device="auto"``); ``device="cpu"`` forces the CPU. All randomness comes from the policy's own
+``numpy.random.Generator`` and a local ``torch.Generator`` for the weights: no global RNG is touched.
+
+:meth:`DQNPolicy.save` writes ``dqn.json`` (config, shapes, counters) and ``dqn.pt`` (networks, targets,
+optimisers; the replay buffer is not saved) under a folder; :meth:`DQNPolicy.load` checks the shapes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from policies.common import agent_names, check_seed, live_only, stack
+from policies.qnet import QNetwork, pick_device
+from policies.replay import ReplayBuffer
+from swarmpqa.policy import PolicyBase
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Hyper-parameters of :class:`DQNPolicy` (steps are parallel env steps unless said otherwise)."""
+
+    shared: bool = True
+    hidden: tuple[int, ...] = (128, 128)
+    lr: float = 1e-3
+    gamma: float = 0.99
+    batch_size: int = 64
+    buffer_size: int = 50_000
+    learning_starts: int = 500      # transitions in a buffer before the first update
+    train_every: int = 1
+    gradient_steps: int = 1
+    target_update: int = 250        # gradient steps between target updates
+    tau: float = 1.0                # 1 = hard copy, < 1 = Polyak averaging
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_decay_steps: int = 5_000
+    double: bool = True
+    max_grad_norm: float = 10.0
+    device: str = "auto"
+    num_threads: int | None = 1
+
+    def __post_init__(self) -> None:
+        for name in ("shared", "double"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"dqn.{name} must be a bool, got {getattr(self, name)!r}")
+        hidden = tuple(self.hidden) if isinstance(self.hidden, (tuple, list)) else None
+        if not hidden or not all(_int(h, 1) for h in hidden):
+            raise ValueError(f"dqn.hidden must be a non-empty tuple of ints >= 1, got {self.hidden!r}")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
+        for name in ("batch_size", "buffer_size", "train_every", "gradient_steps", "target_update",
+                     "eps_decay_steps"):
+            if not _int(getattr(self, name), 1):
+                raise ValueError(f"dqn.{name} must be an int >= 1, got {getattr(self, name)!r}")
+        if not _int(self.learning_starts, 0):
+            raise ValueError(f"dqn.learning_starts must be an int >= 0, got {self.learning_starts!r}")
+        for name, closed_unit in (("lr", False), ("max_grad_norm", False), ("tau", True)):
+            v = getattr(self, name)  # > 0, and <= 1 for tau
+            if not (_num(v) and v > 0 and (v <= 1 or not closed_unit)):
+                raise ValueError(f"dqn.{name} must be a number > 0{' and <= 1' if closed_unit else ''}, "
+                                 f"got {v!r}")
+        for name in ("gamma", "eps_start", "eps_end"):
+            v = getattr(self, name)
+            if not (_num(v) and 0 <= v <= 1):
+                raise ValueError(f"dqn.{name} must be a number in [0, 1], got {v!r}")
+        if not isinstance(self.device, str):
+            raise ValueError(f"dqn.device must be a string ('auto', 'cpu', 'cuda', ...), got {self.device!r}")
+        if self.num_threads is not None and not _int(self.num_threads, 1):
+            raise ValueError(f"dqn.num_threads must be None or an int >= 1, got {self.num_threads!r}")
+
+    @classmethod
+    def from_options(cls, options: Mapping[str, Any]) -> DQNConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown dqn option(s) {unknown}; known: {sorted(known)}")
+        return cls(**options)
+
+
+def _int(v: Any, lo: int) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+class _Learner:
+    """One Q-network with its target, optimiser and replay buffer."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, n_actions: int, cfg: DQNConfig,
+                 device: torch.device, generator: torch.Generator, rng: np.random.Generator) -> None:
+        self.net = QNetwork(low, high, n_actions, cfg.hidden, generator).to(device)
+        self.target = QNetwork(low, high, n_actions, cfg.hidden, generator).to(device)
+        self.target.load_state_dict(self.net.state_dict())
+        self.target.requires_grad_(False)
+        self.optim = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+        self.buffer = ReplayBuffer(cfg.buffer_size, len(low), rng)
+
+
+class DQNPolicy(PolicyBase):
+    """DQN over all robots of a swarm env (see the module docstring)."""
+
+    def __init__(self, agents: list[str], low: np.ndarray, high: np.ndarray, n_actions: int,
+                 config: DQNConfig | None = None, seed: int | None = None, env: Any = None) -> None:
+        self.env = env  # only to skip agents that left env.agents (see policies.common.live_only)
+        self.config = cfg = config or DQNConfig()
+        if cfg.num_threads is not None:
+            torch.set_num_threads(cfg.num_threads)
+        self.agents, self.n_actions = list(agents), int(n_actions)
+        self.obs_dim = int(np.asarray(low).shape[0])
+        self.device = pick_device(cfg.device)
+        seed = check_seed(seed)
+        self._rng = np.random.default_rng(seed)
+        gen = torch.Generator().manual_seed(int(self._rng.integers(2**62)))
+        n = 1 if cfg.shared else len(self.agents)
+        self.learners = [_Learner(low, high, n_actions, cfg, self.device, gen, self._rng) for _ in range(n)]
+        self._slot = {a: (0 if cfg.shared else i) for i, a in enumerate(self.agents)}
+        self.env_steps = self.grad_steps = 0
+        self.last_loss: float | None = None
+
+    # ------------------------------------------------------------------------------- protocol
+    def seed(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(check_seed(seed))
+        for learner in self.learners:
+            learner.buffer.rng = self._rng
+
+    @property
+    def epsilon(self) -> float:
+        """Current exploration rate (0 in evaluation mode)."""
+        if not self.training:
+            return 0.0
+        c = self.config
+        frac = min(self.env_steps / c.eps_decay_steps, 1.0)
+        return c.eps_start + frac * (c.eps_end - c.eps_start)
+
+    def q_values(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """Q-values per live agent, ``agent -> (n_actions,)``."""
+        names, obs = stack(observations)
+        out: dict[str, np.ndarray] = {}
+        with torch.no_grad():
+            for slot, rows in self._groups(names).items():
+                x = torch.as_tensor(obs[rows], device=self.device)
+                q = self.learners[slot].net(x).cpu().numpy()
+                out.update({names[r]: q[j] for j, r in enumerate(rows)})
+        return out
+
+    def act(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> dict[str, int]:
+        observations = live_only(self.env, observations)
+        q = self.q_values(observations)
+        eps = self.epsilon
+        actions = {}
+        for a in observations:  # fixed order -> reproducible draws
+            if eps > 0 and self._rng.random() < eps:
+                actions[a] = int(self._rng.integers(self.n_actions))
+            else:
+                actions[a] = int(np.argmax(q[a]))
+        return actions
+
+    def learn(self, observations, actions, rewards, next_observations, terminations, truncations,
+              infos) -> None:
+        if not self.training:
+            return
+        per_slot: dict[int, list[tuple]] = {}
+        for a, act in actions.items():
+            if a not in self._slot:
+                raise ValueError(f"dqn policy was built for {self.agents}; unknown agent {a!r}")
+            nxt = next_observations.get(a, observations[a])
+            done = float(bool(terminations.get(a, False)))
+            per_slot.setdefault(self._slot[a], []).append(
+                (observations[a], int(act), float(rewards.get(a, 0.0)), nxt, done))
+        for slot, rows in per_slot.items():
+            o, ac, r, n, d = (np.asarray(col) for col in zip(*rows))
+            self.learners[slot].buffer.add(o.astype(np.float32), ac, r, n.astype(np.float32), d)
+        self.env_steps += 1
+        c = self.config
+        if self.env_steps % c.train_every:
+            return
+        for learner in self.learners:
+            if len(learner.buffer) >= max(c.learning_starts, 1):
+                for _ in range(c.gradient_steps):
+                    self.last_loss = self._update(learner)
+
+    def _update(self, learner: _Learner) -> float:
+        c = self.config
+        o, a, r, n, d = (torch.as_tensor(x, device=self.device) for x in learner.buffer.sample(c.batch_size))
+        with torch.no_grad():
+            q_next = learner.target(n)
+            if c.double:
+                best = learner.net(n).argmax(dim=1, keepdim=True)
+                v_next = q_next.gather(1, best).squeeze(1)
+            else:
+                v_next = q_next.max(dim=1).values
+            target = r + c.gamma * (1.0 - d) * v_next
+        q = learner.net(o).gather(1, a.view(-1, 1)).squeeze(1)
+        loss = nn.functional.smooth_l1_loss(q, target)
+        learner.optim.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(learner.net.parameters(), c.max_grad_norm)
+        learner.optim.step()
+        self.grad_steps += 1
+        if self.grad_steps % c.target_update == 0:
+            with torch.no_grad():
+                for p, tp in zip(learner.net.parameters(), learner.target.parameters()):
+                    tp.mul_(1.0 - c.tau).add_(p, alpha=c.tau)
+        return float(loss.item())
+
+    def _groups(self, names: list[str]) -> dict[int, list[int]]:
+        groups: dict[int, list[int]] = {}
+        for i, a in enumerate(names):
+            if a not in self._slot:
+                raise ValueError(f"dqn policy was built for {self.agents}; unknown agent {a!r}")
+            groups.setdefault(self._slot[a], []).append(i)
+        return groups
+
+    # ------------------------------------------------------------------------------- checkpoints
+    def _meta(self) -> dict[str, Any]:
+        return {"policy": "dqn", "config": asdict(self.config), "agents": self.agents,
+                "obs_dim": self.obs_dim, "n_actions": self.n_actions}
+
+    def save(self, path: str | Path) -> None:
+        folder = Path(path)
+        folder.mkdir(parents=True, exist_ok=True)
+        meta = self._meta() | {"env_steps": self.env_steps, "grad_steps": self.grad_steps}
+        (folder / "dqn.json").write_text(json.dumps(meta, indent=1))
+        torch.save({"nets": [ln.net.state_dict() for ln in self.learners],
+                    "targets": [ln.target.state_dict() for ln in self.learners],
+                    "optims": [ln.optim.state_dict() for ln in self.learners]}, folder / "dqn.pt")
+
+    def load(self, path: str | Path) -> None:
+        folder = Path(path)
+        try:
+            meta = json.loads((folder / "dqn.json").read_text())
+            state = torch.load(folder / "dqn.pt", map_location=self.device, weights_only=True)
+        except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
+            raise ValueError(f"cannot read dqn checkpoint under {str(folder)!r}: {err}") from err
+        mine = self._meta()
+        for key in ("agents", "obs_dim", "n_actions"):
+            if meta.get(key) != mine[key]:
+                raise ValueError(f"dqn checkpoint {key} = {meta.get(key)!r}, this policy has {mine[key]!r}")
+        if meta.get("config", {}).get("shared") != self.config.shared or \
+                tuple(meta.get("config", {}).get("hidden", ())) != self.config.hidden:
+            raise ValueError("dqn checkpoint was saved with a different 'shared'/'hidden' setting")
+        try:
+            for ln, net, tgt, opt in zip(self.learners, state["nets"], state["targets"], state["optims"],
+                                         strict=True):
+                ln.net.load_state_dict(net)
+                ln.target.load_state_dict(tgt)
+                ln.optim.load_state_dict(opt)
+        except (KeyError, RuntimeError, ValueError) as err:
+            raise ValueError(f"dqn checkpoint under {str(folder)!r} does not fit this policy: {err}") from err
+        self.env_steps, self.grad_steps = int(meta.get("env_steps", 0)), int(meta.get("grad_steps", 0))
+
+
+def make(env: Any, seed: int | None = None, **options: Any) -> DQNPolicy:
+    """Build a :class:`DQNPolicy` for ``env``; ``options`` are :class:`DQNConfig` fields."""
+    agents = agent_names(env)
+    space = env.observation_space(agents[0])
+    return DQNPolicy(agents, space.low, space.high, int(env.action_space(agents[0]).n),
+                     DQNConfig.from_options(options), seed=seed, env=env)

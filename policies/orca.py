@@ -1,0 +1,270 @@
+"""ORCA (optimal reciprocal collision avoidance) through the maintained ``pyrvo`` bindings of RVO2.
+
+**A privileged baseline.** Unlike the learners and :mod:`policies.apf`, ORCA does not use the
+observation: it reads the true robot states (``env.positions``, ``env.velocities``, ``env.goals``,
+``env.headings``) and the obstacle polygons (``env.world.obstacles``; circles become circumscribed
+polygons, the arena walls four boxes just outside it). Report it as an upper reference, not as a peer.
+
+Each step every live robot gets a preferred velocity of speed ``step_length`` (less when closer to the
+goal) pointing either straight at its goal (``guidance="straight"``: plain ORCA, which stalls behind
+obstacles like any local planner) or, by default (``guidance="path"``), down the env's shortest-path
+distance field (``env.free.distance_field(goal)``, the grid the A* reference uses): the usual pairing of
+ORCA with a global planner in crowd simulation. RVO2 computes the collision-free ORCA velocities of all robots at once, and each
+ORCA velocity is mapped to the nearest of the discrete actions *in velocity space*: action ``i`` moves
+the robot by ``step_length`` along ``heading + turn_angles[i]``. Because the robot cannot slow down or
+turn more than the action table allows, the nearest action may not be safe even when ORCA's velocity
+is; so actions whose move would come within the ORCA radius of an obstacle edge (checked at the
+move's middle and end; RVO2's own ``query_visibility`` ignores the radius near edges, so it is not used)
+or end within ``2 * radius`` (the ORCA radius, with its skin) of another robot's ORCA-predicted position are skipped while a safe one is
+left. The RVO2 simulator is rebuilt on every
+:meth:`ORCAPolicy.reset` (obstacles change per map) and lazily when the obstacle list changes. Needs the
+``orca`` extra (``pip install -e '.[orca]'``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.common import env_config, live_only, turn_angles, unwrap
+from swarmpqa.policy import PolicyBase
+
+try:
+    import pyrvo
+except ImportError as err:  # pragma: no cover - exercised only without the extra
+    raise ImportError("policies.orca needs the 'pyrvo' package: pip install -e '.[orca]'") from err
+
+
+@dataclass(frozen=True)
+class ORCAConfig:
+    """RVO2 parameters, in world units and control steps (``None`` = derived from the env config).
+
+    ``neighbor_dist`` defaults to the sensors' ``neighbor_range``, ``radius`` to the robot radius plus
+    ``d_min`` (a small safety skin), ``max_speed`` to ``step_length``; ``circle_sides`` is the polygon
+    resolution of circular obstacles.
+    """
+
+    neighbor_dist: float | None = None
+    max_neighbors: int = 10
+    time_horizon: float = 8.0
+    time_horizon_obst: float = 4.0
+    radius: float | None = None
+    max_speed: float | None = None
+    circle_sides: int = 12
+    wall_thickness: float = 20.0
+    guidance: str = "path"
+    lookahead: int = 3              # path-grid cells scanned around the robot for the next waypoint
+
+    def __post_init__(self) -> None:
+        for name in ("neighbor_dist", "radius", "max_speed"):
+            v = getattr(self, name)
+            if v is not None and not _positive(v):
+                raise ValueError(f"orca.{name} must be None or a finite number > 0, got {v!r}")
+        for name in ("time_horizon", "time_horizon_obst", "wall_thickness"):
+            if not _positive(getattr(self, name)):
+                raise ValueError(f"orca.{name} must be a finite number > 0, got {getattr(self, name)!r}")
+        if self.guidance not in ("path", "straight"):
+            raise ValueError(f"orca.guidance must be 'path' or 'straight', got {self.guidance!r}")
+        for name, lo in (("max_neighbors", 1), ("circle_sides", 3), ("lookahead", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"orca.{name} must be an int >= {lo}, got {v!r}")
+
+    @classmethod
+    def from_options(cls, options: Mapping[str, Any]) -> ORCAConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown orca option(s) {unknown}; known: {sorted(known)}")
+        return cls(**options)
+
+
+def _positive(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+
+
+def _ccw(poly: np.ndarray) -> np.ndarray:
+    """``poly`` (m, 2) in counter-clockwise order (RVO2's convention for solid obstacles)."""
+    x, y = poly[:, 0], poly[:, 1]
+    area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return poly if area > 0 else poly[::-1]
+
+
+def obstacle_polygons(obstacles: list[Any], width: float, height: float, circle_sides: int = 12,
+                      wall: float = 20.0) -> list[np.ndarray]:
+    """Every obstacle as a CCW ``(m, 2)`` polygon, plus four wall boxes just outside the arena."""
+    polys = []
+    for ob in obstacles:
+        if getattr(ob, "vertices", None) is not None:
+            poly = np.asarray(ob.vertices, dtype=float)
+        else:  # a circle: circumscribe it so the polygon never under-approximates it
+            t = np.linspace(0.0, 2 * np.pi, circle_sides, endpoint=False)
+            r = float(ob.radius) / math.cos(math.pi / circle_sides)
+            poly = np.stack([ob.center[0] + r * np.cos(t), ob.center[1] + r * np.sin(t)], axis=1)
+        polys.append(_ccw(poly))
+    w, h, t = float(width), float(height), float(wall)
+    for x0, y0, x1, y1 in ((-t, -t, 0, h + t), (w, -t, w + t, h + t), (0, -t, w, 0), (0, h, w, h + t)):
+        polys.append(np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], dtype=float))
+    return polys
+
+
+def _edge_distance(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Distance from each point ``(..., 2)`` to the nearest of the segments ``edges`` ``(E, 2, 2)``."""
+    a, b = edges[:, 0], edges[:, 1]                                            # (E, 2)
+    ab = b - a
+    rel = points[..., None, :] - a                                             # (..., E, 2)
+    t = np.clip((rel * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(rel - t[..., None] * ab, axis=-1).min(axis=-1)
+
+
+class ORCAPolicy(PolicyBase):
+    """ORCA for every live robot of one env (see the module docstring). Deterministic; seed is a no-op."""
+
+    def __init__(self, env: Any, config: ORCAConfig | None = None) -> None:
+        self.env = env
+        self.config = config or ORCAConfig()
+        cfg = env_config(env)
+        c = self.config
+        self.turn = turn_angles(env)                                           # (A,)
+        self.step_length = float(cfg.robot.step_length)
+        self.goal_radius = float(cfg.robot.goal_radius)
+        self.robot_radius = float(cfg.robot.radius)
+        self.width, self.height = float(cfg.world.width), float(cfg.world.height)
+        self.neighbor_dist = float(c.neighbor_dist or cfg.sensors.neighbor_range)
+        self.radius = float(c.radius or cfg.robot.radius + cfg.sensors.d_min)
+        self.max_speed = float(c.max_speed or cfg.robot.step_length)
+        self._sim: Any = None
+        self._signature: tuple | None = None
+
+    def seed(self, seed: int | None) -> None:
+        return None
+
+    # ------------------------------------------------------------------------------- RVO2 world
+    def _obstacles(self) -> list[Any]:
+        world = getattr(unwrap(self.env), "world", None)
+        return list(getattr(world, "obstacles", None) or [])
+
+    def _build(self) -> None:
+        obstacles = self._obstacles()
+        c = self.config
+        sim = pyrvo.RVOSimulator(1.0, self.neighbor_dist, c.max_neighbors, c.time_horizon,
+                                 c.time_horizon_obst, self.radius, self.max_speed)
+        polys = obstacle_polygons(obstacles, self.width, self.height, c.circle_sides, c.wall_thickness)
+        for poly in polys:
+            sim.add_obstacle([tuple(map(float, v)) for v in poly])
+        sim.process_obstacles()
+        self._sim, self._signature = sim, self._signature_of(obstacles)
+        self._edges = np.concatenate([np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in polys])  # (E,2,2)
+
+    @staticmethod
+    def _signature_of(obstacles: list[Any]) -> tuple:
+        return (len(obstacles),) + tuple(tuple(map(float, ob.center)) for ob in obstacles[:3])
+
+    def reset(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> None:
+        self._build()
+
+    # ------------------------------------------------------------------------------- control
+    def velocities(self, agents: list[str]) -> np.ndarray:
+        """ORCA's new velocity (world frame, units per step) for each of ``agents``: ``(n, 2)``."""
+        if self._sim is None or self._signature != self._signature_of(self._obstacles()):
+            self._build()
+        base = unwrap(self.env)
+        idx = np.array([base.agent_index[a] for a in agents], dtype=int)
+        pos = np.asarray(base.positions, dtype=float)[idx]                     # (n, 2)
+        vel = np.asarray(base.velocities, dtype=float)[idx]                    # (n, 2)
+        goal = np.asarray(base.goals, dtype=float)[idx]                        # (n, 2)
+        to_goal = goal - pos
+        dist = np.linalg.norm(to_goal, axis=1, keepdims=True)
+        way = self._waypoints(pos, goal) if self.config.guidance == "path" else to_goal
+        norm = np.linalg.norm(way, axis=1, keepdims=True)
+        pref = way / np.maximum(norm, 1e-9) * np.minimum(dist, self.max_speed)
+        c, sim = self.config, self._sim
+        sim.clear_agents()
+        for p, v, q in zip(pos, vel, pref):
+            i = sim.add_agent((float(p[0]), float(p[1])), self.neighbor_dist, c.max_neighbors,
+                              c.time_horizon, c.time_horizon_obst, self.radius, self.max_speed,
+                              (float(v[0]), float(v[1])))
+            sim.set_agent_pref_velocity(i, (float(q[0]), float(q[1])))
+        sim.do_step()
+        out = np.empty((len(agents), 2))
+        for i in range(len(agents)):
+            v = sim.get_agent_velocity(i)
+            out[i] = (v.x, v.y)
+        return out
+
+    def _waypoints(self, pos: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Direction ``(n, 2)`` to the lowest-distance path cell within ``lookahead`` cells of each robot.
+
+        Falls back to the straight line where the env has no free-space grid, where the goal is within
+        ``lookahead`` cells, or where no nearby cell has a finite distance.
+        """
+        free = getattr(unwrap(self.env), "free", None)
+        out = goal - pos
+        if free is None:
+            return out
+        k, grid = self.config.lookahead, free.grid
+        rows, cols = grid.index(pos)
+        for i in range(len(pos)):
+            if np.linalg.norm(out[i]) <= k * grid.cell:
+                continue
+            field = free.distance_field(goal[i])
+            r0, c0 = max(int(rows[i]) - k, 0), max(int(cols[i]) - k, 0)
+            win = field[r0:int(rows[i]) + k + 1, c0:int(cols[i]) + k + 1]
+            if not np.isfinite(win).any():
+                continue
+            r, c = np.unravel_index(int(np.argmin(win)), win.shape)
+            out[i] = ((c0 + c + 0.5) * grid.cell - pos[i, 0], (r0 + r + 0.5) * grid.cell - pos[i, 1])
+        return out
+
+    def act(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> dict[str, int]:
+        agents = list(live_only(self.env, observations))
+        if not agents:
+            return {}
+        base = unwrap(self.env)
+        v = self.velocities(agents)                                            # (n, 2)
+        idx = [base.agent_index[a] for a in agents]
+        pos = np.asarray(base.positions, dtype=float)[idx]                     # (n, 2)
+        heading = np.asarray(base.headings, dtype=float)[idx]
+        ang = heading[:, None] + self.turn[None, :]                            # (n, A)
+        moves = self.step_length * np.stack([np.cos(ang), np.sin(ang)], axis=2)  # (n, A, 2)
+        err = np.linalg.norm(moves - v[:, None, :], axis=2)                    # (n, A)
+        end = pos[:, None, :] + moves                                          # (n, A, 2)
+        ok = np.ones_like(err, dtype=bool)
+        for probe in (end, pos[:, None, :] + moves / 2):
+            ok &= _edge_distance(probe, self._edges) >= self.radius
+        # robots in turn: against the moves already chosen, and the others' ORCA-predicted places
+        others = pos + v                                                       # (n, 2)
+        choice = np.empty(len(agents), dtype=int)
+        for i in range(len(agents)):
+            gap = np.linalg.norm(end[i][:, None, :] - others[None, :, :], axis=2)  # (A, n)
+            gap[:, i] = np.inf
+            safe = ok[i] & (gap >= 2 * self.radius).all(axis=1)
+            if not safe.any():
+                safe = ok[i] if ok[i].any() else np.ones_like(safe)
+            choice[i] = int(np.argmin(np.where(safe, err[i], np.inf)))
+            others[i] = end[i, choice[i]]
+        return {a: int(k) for a, k in zip(agents, choice)}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        (Path(path) / "orca.json").write_text(json.dumps({"policy": "orca", "config": asdict(self.config)}))
+
+    def load(self, path: str | Path) -> None:
+        file = Path(path) / "orca.json"
+        try:
+            cfg = ORCAConfig(**json.loads(file.read_text())["config"])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ValueError(f"cannot read orca checkpoint {str(file)!r}: {err}") from err
+        if cfg != self.config:
+            raise ValueError(f"orca checkpoint {str(file)!r} has config {cfg}, this policy {self.config}")
+
+
+def make(env: Any, seed: int | None = None, **options: Any) -> ORCAPolicy:
+    """Build an :class:`ORCAPolicy` bound to ``env`` (it reads that env's state every step)."""
+    return ORCAPolicy(env, ORCAConfig.from_options(options))

@@ -1,0 +1,53 @@
+"""The DQN's torch Q-network: an MLP whose weights are drawn from an explicit ``torch.Generator``.
+
+Seeding the initialisation through a local generator (instead of ``torch.manual_seed``) keeps the
+global torch RNG untouched, so two policies built with the same seed are identical whatever else ran.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class QNetwork(nn.Module):
+    """``obs -> Q(obs, .)``: inputs rescaled to [-1, 1] by the observation bounds, then an MLP."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, n_actions: int, hidden: Sequence[int],
+                 generator: torch.Generator) -> None:
+        super().__init__()
+        low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
+        finite = np.isfinite(low) & np.isfinite(high) & (high > low)
+        centre = np.where(finite, (low + high) / 2, 0.0)
+        half = np.where(finite, (high - low) / 2, 1.0)
+        self.register_buffer("offset", torch.as_tensor(centre, dtype=torch.float32))
+        self.register_buffer("scale", torch.as_tensor(half, dtype=torch.float32))
+        layers: list[nn.Module] = []
+        width = len(low)
+        for h in hidden:
+            layers += [nn.Linear(width, int(h)), nn.ReLU()]
+            width = int(h)
+        layers.append(nn.Linear(width, n_actions))
+        self.body = nn.Sequential(*layers)
+        for layer in self.body:
+            if isinstance(layer, nn.Linear):  # torch's default Linear init, from our generator
+                nn.init.kaiming_uniform_(layer.weight, a=math.sqrt(5), generator=generator)
+                bound = 1.0 / math.sqrt(layer.in_features)
+                nn.init.uniform_(layer.bias, -bound, bound, generator=generator)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:  # (B, D) -> (B, A)
+        return self.body((obs - self.offset) / self.scale)
+
+
+def pick_device(name: str) -> torch.device:
+    """``"auto"``: the GPU when one is present, else the CPU; otherwise ``torch.device(name)``."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        return torch.device(name)
+    except RuntimeError as err:
+        raise ValueError(f"dqn.device {name!r} is not a torch device: {err}") from err
