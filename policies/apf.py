@@ -16,8 +16,10 @@ The policy uses **only the observation** (no env state), so it is a fair, non-pr
 A *safety filter* first drops actions whose one-step move would end within ``margin`` of a sonar hit
 (sector check between the two rays around the new heading) or of a neighbour's predicted position;
 when every action is unsafe the filter is ignored. APF has the classical local minima (a goal behind
-a concave obstacle); ``noise`` (radians, standard deviation) jitters the force direction to escape
-them and draws from the policy's own generator. Everything is batched over the live agents.
+a concave obstacle); ``noise`` (radians, standard deviation, 0.2 by default; 0 makes the policy
+deterministic) jitters the force direction to escape them and draws from the policy's own generator
+(10 seeded maps, 8 robots, 1000 steps, 20 % density: 50 % of the robots reach their goal without
+noise, 84 % with 0.2). Everything is batched over the live agents.
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ class APFConfig:
     robot_influence: float | None = None
     margin: float | None = None
     predict: float = 1.0
-    noise: float = 0.0
+    noise: float = 0.2
     reverse_cone: float = 15.0
     safety: bool = True
 

@@ -2,23 +2,26 @@
 
 **A privileged baseline.** Unlike the learners and :mod:`policies.apf`, ORCA does not use the
 observation: it reads the true robot states (``env.positions``, ``env.velocities``, ``env.goals``,
-``env.headings``) and the obstacle polygons (``env.world.obstacles``; circles become circumscribed
-polygons, the arena walls four boxes just outside it). Report it as an upper reference, not as a peer.
+``env.headings``), the obstacle polygons (``env.world.obstacles``; circles become circumscribed
+polygons, the arena walls four boxes just outside it) and, for guidance, the env's free-space grid
+(``env.free``). Report it as an upper reference, not as a peer of the observation-only policies.
 
-Each step every live robot gets a preferred velocity of speed ``step_length`` (less when closer to the
-goal) pointing either straight at its goal (``guidance="straight"``: plain ORCA, which stalls behind
+Each step every live robot gets a preferred velocity of speed ``step_length`` (less near the goal)
+pointing either straight at its goal (``guidance="straight"``: plain ORCA, which stalls behind
 obstacles like any local planner) or, by default (``guidance="path"``), down the env's shortest-path
-distance field (``env.free.distance_field(goal)``, the grid the A* reference uses): the usual pairing of
-ORCA with a global planner in crowd simulation. RVO2 computes the collision-free ORCA velocities of all robots at once, and each
-ORCA velocity is mapped to the nearest of the discrete actions *in velocity space*: action ``i`` moves
-the robot by ``step_length`` along ``heading + turn_angles[i]``. Because the robot cannot slow down or
-turn more than the action table allows, the nearest action may not be safe even when ORCA's velocity
-is; so actions whose move would come within the ORCA radius of an obstacle edge (checked at the
-move's middle and end; RVO2's own ``query_visibility`` ignores the radius near edges, so it is not used)
-or end within ``2 * radius`` (the ORCA radius, with its skin) of another robot's ORCA-predicted position are skipped while a safe one is
-left. The RVO2 simulator is rebuilt on every
-:meth:`ORCAPolicy.reset` (obstacles change per map) and lazily when the obstacle list changes. Needs the
-``orca`` extra (``pip install -e '.[orca]'``).
+distance field (``env.free.distance_field(goal)``, the grid of the A* reference): the usual pairing of
+ORCA with a global planner in crowd simulation. RVO2 computes the ORCA velocities of all robots at
+once, and each is mapped to the nearest discrete action *in velocity space*: action ``i`` moves the
+robot by ``step_length`` along ``heading + turn_angles[i]``.
+
+The robot can neither slow down nor turn more than the action table allows, so the nearest action
+may be unsafe even when ORCA's velocity is not. Actions are therefore skipped (while a safe one is
+left) when the move's middle or end comes within the ORCA radius of an obstacle edge (RVO2's own
+``query_visibility`` ignores the radius near edges, so it is not used), or ends within twice that
+radius of another robot: of its already chosen move (robots are resolved in order) or else of its
+ORCA-predicted place. The RVO2 simulator is rebuilt on every :meth:`ORCAPolicy.reset` (the obstacles
+change per map) and lazily when the obstacle list changes. Needs the ``orca`` extra
+(``pip install -e '.[orca]'``).
 """
 
 from __future__ import annotations
@@ -160,7 +163,8 @@ class ORCAPolicy(PolicyBase):
             sim.add_obstacle([tuple(map(float, v)) for v in poly])
         sim.process_obstacles()
         self._sim, self._signature = sim, self._signature_of(obstacles)
-        self._edges = np.concatenate([np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in polys])  # (E,2,2)
+        # every polygon side as a segment, (E, 2, 2), for the safety check of the discrete moves
+        self._edges = np.concatenate([np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in polys])
 
     @staticmethod
     def _signature_of(obstacles: list[Any]) -> tuple:
