@@ -90,6 +90,9 @@ _REGISTRY: dict[str, PolicyFactory | str] = {
     "apf": "policies.apf:make",
     "orca": "policies.orca:make",
     "dqn": "policies.dqn:make",
+    # trained elsewhere (experiments/sb3_ppo.py, experiments/benchmarl_mappo.py), loaded with path=...
+    "sb3_ppo": "policies.sb3:make",
+    "mappo": "policies.torchrl_mappo:make",
 }
 _ENTRY_POINT_GROUP = "swarmpqa.policies"
 

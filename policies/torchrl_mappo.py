@@ -1,0 +1,162 @@
+"""TorchRL side of the swarm: the env as a TorchRL ``PettingZooWrapper`` and a MAPPO actor as a Policy.
+
+* :func:`torchrl_env` wraps a padded swarm env (:func:`policies.adapters.padded`: fixed agent set,
+  float infos) in TorchRL's ``PettingZooWrapper`` with all robots in one group ``"agents"``, so a
+  parameter-shared actor sees ``("agents", "observation")`` of shape ``(n_agents, obs_dim)``.
+* :class:`MAPPOPolicy` drives the swarm with a TorchRL ``MultiAgentMLP`` actor (the network BenchMARL's
+  MLP model builds), e.g. one trained by BenchMARL's MAPPO (:meth:`MAPPOPolicy.from_benchmarl`, see
+  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training. Evaluation takes
+  the most likely action; training mode draws from the softmax with the policy's own generator.
+  ``learn`` is a no-op: train with BenchMARL/TorchRL and wrap the result. Needs the ``benchmarl``
+  extra (torch, torchrl).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+from torchrl.modules import MultiAgentMLP
+
+from policies.adapters import padded
+from policies.common import agent_names, check_seed, live_only
+from swarmpqa import parallel_env
+from swarmpqa.policy import PolicyBase
+
+GROUP = "agents"
+
+
+def torchrl_env(seed: int | None = None, device: str | torch.device = "cpu", **env_options: Any
+                ) -> PettingZooWrapper:
+    """A padded swarm env (flat ``env_options`` of :func:`swarmpqa.parallel_env`) as a TorchRL env."""
+    env = padded(parallel_env(**env_options))
+    with warnings.catch_warnings():  # "tested with pettingzoo 1.24.3": this env is tested here instead
+        warnings.filterwarnings("ignore", message="PettingZoo in TorchRL is tested")
+        return PettingZooWrapper(env, categorical_actions=True, use_mask=False, seed=seed, device=device,
+                                 group_map={GROUP: list(env.possible_agents)})
+
+
+def _activation_name(cls: type) -> str:
+    name = cls.__name__
+    if getattr(nn, name, None) is not cls:
+        raise ValueError(f"activation {cls!r} is not a torch.nn class, it cannot be saved by name")
+    return name
+
+
+class MAPPOPolicy(PolicyBase):
+    """A ``MultiAgentMLP`` actor (observations -> action logits per robot) as a swarm Policy."""
+
+    def __init__(self, actor: MultiAgentMLP, agents: Sequence[str], seed: int | None = None,
+                 env: Any = None) -> None:
+        if not isinstance(actor, MultiAgentMLP):
+            raise ValueError(f"actor must be a torchrl MultiAgentMLP, got {type(actor).__name__}")
+        if actor.n_agents != len(agents):
+            raise ValueError(f"actor is for {actor.n_agents} agents, the env has {len(agents)}")
+        self.actor, self.agents, self.env = actor.eval(), list(agents), env
+        self._index = {a: i for i, a in enumerate(self.agents)}
+        self.seed(seed)
+
+    @classmethod
+    def from_benchmarl(cls, experiment: Any, env: Any, seed: int | None = None) -> MAPPOPolicy:
+        """Take the trained actor network out of a BenchMARL ``Experiment`` (group ``"agents"``)."""
+        nets = [m for m in experiment.policy.modules() if isinstance(m, MultiAgentMLP)]
+        if len(nets) != 1:
+            raise ValueError(f"expected one MultiAgentMLP in the experiment's policy, found {len(nets)}")
+        src = nets[0]
+        actor = _build(src.n_agent_inputs, src.n_agent_outputs, src.n_agents, src.num_cells, src.depth,
+                       src.activation_class, src.share_params, src.centralized)
+        actor.load_state_dict(src.state_dict())
+        return cls(actor.to("cpu"), agent_names(env), seed=seed, env=env)
+
+    def seed(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(check_seed(seed))
+
+    def logits(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """Action logits per agent in ``observations``; absent robots are fed zeros."""
+        full = np.zeros((len(self.agents), self.actor.n_agent_inputs), np.float32)  # (n_agents, D)
+        for a, o in observations.items():
+            if a not in self._index:
+                raise ValueError(f"MAPPO policy was built for {self.agents}; unknown agent {a!r}")
+            full[self._index[a]] = o
+        param = next(self.actor.parameters())
+        with torch.no_grad():
+            out = self.actor(torch.as_tensor(full, device=param.device)[None])[0].cpu().numpy()
+        return {a: out[self._index[a]].astype(np.float64) for a in observations}
+
+    def act(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> dict[str, int]:
+        logits = self.logits(live_only(self.env, observations))
+        if not self.training:
+            return {a: int(np.argmax(z)) for a, z in logits.items()}
+        out = {}
+        for a, z in logits.items():
+            p = np.exp(z - z.max())
+            out[a] = int(self._rng.choice(len(p), p=p / p.sum()))
+        return out
+
+    def _meta(self) -> dict[str, Any]:
+        a = self.actor
+        cells = a.num_cells if isinstance(a.num_cells, int) or a.num_cells is None else list(a.num_cells)
+        return {"policy": "mappo", "agents": self.agents, "n_agent_inputs": a.n_agent_inputs,
+                "n_agent_outputs": a.n_agent_outputs, "num_cells": cells, "depth": a.depth,
+                "activation": _activation_name(a.activation_class), "share_params": a.share_params,
+                "centralized": a.centralized}
+
+    def save(self, path: str | Path) -> None:
+        folder = Path(path)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "mappo.json").write_text(json.dumps(self._meta(), indent=1))
+        torch.save(self.actor.state_dict(), folder / "mappo.pt")
+
+    def load(self, path: str | Path) -> None:
+        self.actor = load_actor(path, self.agents).eval()
+
+
+def _build(inputs: int, outputs: int, n_agents: int, num_cells: Any, depth: Any, activation: type,
+           share_params: bool, centralized: bool) -> MultiAgentMLP:
+    return MultiAgentMLP(n_agent_inputs=inputs, n_agent_outputs=outputs, n_agents=n_agents,
+                         centralized=centralized, share_params=share_params, num_cells=num_cells,
+                         depth=depth, activation_class=activation)
+
+
+def load_actor(path: str | Path, agents: Sequence[str]) -> MultiAgentMLP:
+    """The actor written by :meth:`MAPPOPolicy.save`; a corrupt or mismatched folder raises ValueError."""
+    folder = Path(path)
+    try:
+        meta = json.loads((folder / "mappo.json").read_text())
+        state = torch.load(folder / "mappo.pt", map_location="cpu", weights_only=True)
+        if meta.get("policy") != "mappo":
+            raise ValueError(f"not a MAPPO checkpoint: {meta.get('policy')!r}")
+        if list(meta["agents"]) != list(agents):
+            raise ValueError(f"saved for agents {meta['agents']}, this env has {list(agents)}")
+        actor = _build(meta["n_agent_inputs"], meta["n_agent_outputs"], len(agents), meta["num_cells"],
+                       meta["depth"], getattr(nn, meta["activation"]), meta["share_params"],
+                       meta["centralized"])
+        actor.load_state_dict(state)
+    except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
+        raise ValueError(f"cannot read a MAPPO actor from {str(folder)!r}: {err}") from err
+    return actor
+
+
+def make(env: Any, seed: int | None = None, path: str | Path | None = None,
+         hidden: Sequence[int] = (256, 256)) -> MAPPOPolicy:
+    """A :class:`MAPPOPolicy` for ``env``: loaded from ``path``, or untrained with ``hidden`` layers.
+
+    A fresh actor (parameter-shared, decentralised, Tanh, like BenchMARL's default MLP) draws its
+    weights under ``seed`` without touching the global torch RNG.
+    """
+    agents = agent_names(env)
+    if path is not None:
+        return MAPPOPolicy(load_actor(path, agents), agents, seed=seed, env=env)
+    space = env.observation_space(agents[0])
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0 if seed is None else check_seed(seed))
+        actor = _build(int(space.shape[0]), int(env.action_space(agents[0]).n), len(agents),
+                       [int(h) for h in hidden], None, nn.Tanh, True, False)
+    return MAPPOPolicy(actor, agents, seed=seed, env=env)
