@@ -50,7 +50,8 @@ class PaperSpec:
     fraction), ``seed`` (world replicate), ``start_point`` (task index on that world), ``periods``
     (training periods), ``max_steps`` (step limit of a period), ``first_distance``/``final_distance``
     (curriculum start-goal distances, world units), ``ramp`` (fraction of the periods over which the
-    distance grows), ``policy`` (registry name of the learner).
+    distance grows), ``eval_max_steps`` (step limit of the greedy period after training: a greedy path
+    that has not arrived by then is looping), ``policy`` (registry name of the learner).
     """
 
     strategy: str
@@ -62,6 +63,7 @@ class PaperSpec:
     first_distance: float = 40.0
     final_distance: float = 300.0
     ramp: float = 0.5
+    eval_max_steps: int = 1000
     policy: str = cli.LAYERED
 
     def __post_init__(self) -> None:
@@ -83,6 +85,8 @@ class PaperSpec:
             ),
             ("final_distance", self.final_distance < 600.0, "must be below the arena width"),
             ("ramp", 0.0 <= self.ramp <= 1.0, "must be in [0, 1]"),
+            ("eval_max_steps", isinstance(self.eval_max_steps, int) and self.eval_max_steps >= 1,
+             "must be an int >= 1"),
         ]
         for name, ok, msg in checks:
             if not ok:
@@ -100,13 +104,12 @@ class PaperSpec:
         return float(self.first_distance + frac * (self.final_distance - self.first_distance))
 
 
-def make_env(spec: PaperSpec):
-    """The single-robot world of the paper at ``spec.density``."""
+def make_env(spec: PaperSpec, max_steps: int | None = None):
+    """The single-robot world of the paper at ``spec.density`` (periods of ``spec.max_steps`` steps)."""
     from swarmpqa.env import parallel_env
 
-    return parallel_env(
-        n_agents=1, obstacle_density=spec.density, scenario="random", max_steps=spec.max_steps
-    )
+    steps = spec.max_steps if max_steps is None else max_steps
+    return parallel_env(n_agents=1, obstacle_density=spec.density, scenario="random", max_steps=steps)
 
 
 def task_seeds(spec: PaperSpec) -> dict[str, Any]:
@@ -165,8 +168,13 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
         total += ep.robots[0]["steps"]
         rows.append({"period": p, "start_distance": d, **_period_row(ep), "cum_steps": total})
     policy.train(False)
+    # the same map (built from the same seed; only the step limit differs), for the greedy period
+    eval_env = make_env(spec, max_steps=spec.eval_max_steps)
+    eval_env.reset(seed=seeds["map"])
+    if _map_rows(eval_env) != _map_rows(env):
+        raise RuntimeError("the evaluation env did not rebuild the training map from its seed")
     ev = run_episode(
-        env,
+        eval_env,
         policy,
         seed=seeds["eval"],
         learn=False,

@@ -105,7 +105,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write ``obj`` as indented JSON, atomically; NaN is written as ``null``."""
-    return atomic_write_text(path, json.dumps(_json_safe(obj), indent=1, sort_keys=True) + "\n")
+    return atomic_write_text(path, json.dumps(json_ready(obj), indent=1, sort_keys=True) + "\n")
 
 
 def atomic_write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
@@ -141,13 +141,14 @@ def _csv_cell(v: Any) -> Any:
     return v
 
 
-def _json_safe(x: Any) -> Any:
+def json_ready(x: Any) -> Any:
+    """``x`` with numpy scalars/arrays made plain and non-finite floats made ``None`` (what JSON can hold)."""
     if isinstance(x, Mapping):
-        return {str(k): _json_safe(v) for k, v in x.items()}
+        return {str(k): json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
+        return [json_ready(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _json_safe(x.tolist())
+        return json_ready(x.tolist())
     if isinstance(x, (np.bool_, bool)):
         return bool(x)
     if isinstance(x, np.integer):
@@ -182,7 +183,7 @@ class ResultStore:
         return record
 
     def save(self, spec: Any, result: dict, elapsed_s: float) -> dict:
-        record = {"key": run_key(spec), "spec": spec_dict(spec), "result": _json_safe(result),
+        record = {"key": run_key(spec), "spec": spec_dict(spec), "result": json_ready(result),
                   "elapsed_s": round(float(elapsed_s), 3), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
         atomic_write_json(self.path(record["key"]), record)
         return record
