@@ -74,7 +74,10 @@ def plot_curves(
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         if logx:
+            ticks = sorted({float(v) for _, (x, *_) in series.items() for v in x})
             ax.set_xscale("log", base=2)
+            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            ax.minorticks_off()
         if ylim:
             ax.set_ylim(*ylim)
         ax.grid(alpha=0.3)
