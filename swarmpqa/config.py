@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping
+from typing import Any
 
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 OBSTACLE_SHAPES = ("rect", "circle", "polygon")
@@ -239,7 +240,7 @@ class SwarmConfig:
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "SwarmConfig":
+    def from_dict(cls, data: Mapping[str, Any]) -> SwarmConfig:
         """Build from nested dicts (``{"world": {...}, "max_steps": 100}``); unknown keys raise."""
         if not isinstance(data, Mapping):
             raise ValueError(f"config must be a mapping, got {type(data).__name__}")
@@ -261,7 +262,7 @@ class SwarmConfig:
         d["rewards"]["weights"] = dict(self.rewards.weights)
         return _jsonable(d)
 
-    def replace(self, **flat: Any) -> "SwarmConfig":
+    def replace(self, **flat: Any) -> SwarmConfig:
         """A copy with flat options changed (the keys of :func:`config_from_kwargs`)."""
         return config_from_kwargs(self, **flat)
 

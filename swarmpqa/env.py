@@ -41,12 +41,14 @@ generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options
 from __future__ import annotations
 
 import functools
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from swarmpqa import _kernels
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import PeriodTracker
@@ -87,6 +89,7 @@ class SwarmEnv(ParallelEnv):
         lo, hi = self.obs_layout.bounds()
         self._obs_lo, self._obs_hi = lo, hi
         self._turns = np.asarray(self.config.robot.turn_angles)
+        self._diag = float(np.hypot(self.config.world.width, self.config.world.height))
         self._observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(len(self._turns)) for a in self.possible_agents}
         self.agents: list[str] = []
@@ -153,7 +156,7 @@ class SwarmEnv(ParallelEnv):
         headings = self._option_array(options, "headings", headings, (n,))
         self.free = free
         self.world = PhysicsWorld(self.config, obstacles, starts, _wrap(headings))
-        self.geometry = StaticGeometry(obstacles) if not keep else self.geometry
+        self.geometry = StaticGeometry(obstacles, self.config) if not keep else self.geometry
         self.goals = np.array(goals, float)
         self.velocities = np.zeros((n, 2))
         self.tracker = PeriodTracker(n)
@@ -275,7 +278,7 @@ class SwarmEnv(ParallelEnv):
             if outcome is not None and (term_l[k] or trunc_l[k] or (outcome == "goal" and lifelong)):
                 info["metrics"] = self.tracker.finish(i, outcome, first_partner.get(k), self.free)
             infos[a] = info
-        for k, a in enumerate(agents):
+        for k in range(len(agents)):
             i = int(idx[k])
             if term_l[k] or trunc_l[k]:
                 world.remove(i)
@@ -298,41 +301,16 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ observations
     def _observe(self, idx: np.ndarray, readings, moved: np.ndarray) -> np.ndarray:
+        """The (m, D) float32 observations of robots ``idx`` (layout: :mod:`swarmpqa.layout`)."""
         cfg = self.config
-        lay = self.obs_layout
-        sl = lay.slices
-        m = len(idx)
-        obs = np.zeros((m, lay.size), np.float32)
-        pos = self.world.positions[idx]
-        hd = self.world.headings[idx]
-        c, s = np.cos(hd), np.sin(hd)
-        obs[:, sl["ranges"]] = readings.ranges / cfg.sensors.max_range
-        obs[:, sl["hit_kind"]] = readings.kinds
-        obs[:, sl["heading"]] = np.stack([c, s], axis=1)
-        obs[:, sl["speed"]] = (moved / cfg.robot.step_length)[:, None]
-        to_goal = self.goals[idx] - pos
-        gx = c * to_goal[:, 0] + s * to_goal[:, 1]
-        gy = -s * to_goal[:, 0] + c * to_goal[:, 1]
-        gd = np.hypot(gx, gy)
-        safe = np.where(gd > 0, gd, 1.0)
-        diag = float(np.hypot(cfg.world.width, cfg.world.height))
-        obs[:, sl["goal"]] = np.stack([np.where(gd > 0, gx / safe, 1.0), gy / safe, gd / diag], axis=1)
-        k = lay.k_neighbors
-        if k:
-            nb = readings.nb_index  # (m, k)
-            mask = nb >= 0
-            j = np.where(mask, nb, 0)
-            rel = self.world.positions[j] - pos[:, None, :]  # (m, k, 2)
-            vel = self.velocities[j] - self.velocities[idx][:, None, :]
-            cc, ss = c[:, None], s[:, None]
-            feat = np.stack([(cc * rel[..., 0] + ss * rel[..., 1]) / cfg.sensors.neighbor_range,
-                             (-ss * rel[..., 0] + cc * rel[..., 1]) / cfg.sensors.neighbor_range,
-                             (cc * vel[..., 0] + ss * vel[..., 1]) / cfg.robot.step_length,
-                             (-ss * vel[..., 0] + cc * vel[..., 1]) / cfg.robot.step_length], axis=-1)
-            feat *= mask[..., None]
-            obs[:, sl["neighbors"]] = feat.reshape(m, 4 * k)
-            obs[:, sl["neighbor_mask"]] = mask
-        np.clip(obs, self._obs_lo, self._obs_hi, out=obs)
+        sl = self.obs_layout.slices
+        obs = np.empty((len(idx), self.obs_layout.size), np.float32)
+        _kernels.assemble_obs(
+            idx, self.world.positions, self.world.headings, self.velocities, self.goals, readings.ranges,
+            readings.kinds, readings.nb_index, np.asarray(moved, float), cfg.sensors.max_range,
+            cfg.robot.step_length, cfg.sensors.neighbor_range, self._diag, sl["hit_kind"].start,
+            sl["heading"].start, sl["speed"].start, sl["goal"].start, sl["neighbors"].start,
+            sl["neighbor_mask"].start, self._obs_lo, self._obs_hi, obs)
         return obs
 
     # ------------------------------------------------------------------ rendering

@@ -27,8 +27,8 @@ name           width                 meaning
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -48,7 +48,7 @@ class ObsLayout:
     max_range: float
 
     @classmethod
-    def from_config(cls, config: SwarmConfig) -> "ObsLayout":
+    def from_config(cls, config: SwarmConfig) -> ObsLayout:
         s = config.sensors
         return cls(s.n_rays, s.k_neighbors, s.ray_angles, s.max_range)
 

@@ -21,9 +21,10 @@ Third-party packages register a policy with :func:`register_policy` or through t
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Mapping
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 Obs = Mapping[str, Any]
 Actions = dict[str, int]

@@ -57,7 +57,7 @@ class _Context:
     states: np.ndarray  # (n, B) state of each behaviour, offsets included
     prior_idx: np.ndarray | None  # (n, B) row of the stacked prior table
     levels: tuple[np.ndarray, np.ndarray]  # coordinator danger levels
-    coord_states: np.ndarray | None  # (n,) learned coordinator's state
+    coord_states: np.ndarray  # (n,) coordinator state
     source: Any = None  # the observation dict this came from
 
     def subset(self, keep: np.ndarray) -> _Context:
@@ -65,7 +65,7 @@ class _Context:
         return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
                         None if self.prior_idx is None else self.prior_idx[keep],
                         (self.levels[0][keep], self.levels[1][keep]),
-                        None if self.coord_states is None else self.coord_states[keep], self.source)
+                        self.coord_states[keep], self.source)
 
 
 class LayeredQAgent:
@@ -188,7 +188,7 @@ class LayeredQAgent:
             ctx, behaviour = last[1], last[2]
         else:  # act was not called on this dict: rebuild, and assume the coordinator's greedy choice
             ctx = self._context(observations, names)
-            behaviour = self.coordinator.choose(ctx.levels, ctx.coord_states, ctx.tables, False)
+            behaviour = self.coordinator.choose(ctx.coord_states, ctx.tables, False)
         acts = self._actions(actions, names)
         terms = self._reward_terms(infos, names)  # (n, 4)
         terminal = np.fromiter((bool(terminations.get(a, False)) for a in names), bool, len(names))
@@ -280,7 +280,7 @@ class LayeredQAgent:
                     rows = np.full(n, t.n_bins)  # no dynamic prior wanted: the "clear" row
                 prior_idx[:, j] = rows + self._prior_offsets[j]
         levels = self.coord_discretiser.levels(f)
-        coord_states = self.coord_discretiser(f, levels) if self.coordinator.learns else None
+        coord_states = self.coord_discretiser(f, levels)
         tables = np.zeros(n, np.int64) if self.config.shared_table else idx
         return _Context(names, tables, tables * self.qtable.n_states, states, prior_idx, levels, coord_states,
                         observations)
@@ -291,7 +291,7 @@ class LayeredQAgent:
                 return np.full(len(ctx.names), self.behaviours.index("goal"), np.int64)
             allowed = frozenset((self.subtask, "goal"))
             return FixedPriorityCoordinator.choose_from_levels(self.coordinator, *ctx.levels, allowed=allowed)
-        return self.coordinator.choose(ctx.levels, ctx.coord_states, ctx.tables, self.training)
+        return self.coordinator.choose(ctx.coord_states, ctx.tables, self.training)
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
         behaviour = self._choose_behaviour(ctx)

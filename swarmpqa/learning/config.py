@@ -105,6 +105,8 @@ class LayeredQConfig:
     ``coordinator_k`` the coordinator's ``k``; ``coordinator_prior`` the logit bonus of the
     fixed-priority choice in the learned coordinator (0 = learn from scratch); ``coordinator_reward``
     weights of the reward terms the coordinator learns from (the task reward by default);
+    ``coordinator_mask`` lets only applicable behaviours compete (static / dynamic avoidance only where
+    a static / robot danger is sensed, goal approach always);
     ``shared_table`` one table for the whole swarm instead of one per robot; ``off_policy`` every
     behaviour learns from every transition (else only the active one); ``training_mode`` ``online``
     or ``two_phase`` (behaviours pre-trained in sub-task worlds by
@@ -139,6 +141,7 @@ class LayeredQConfig:
     coordinator_k: float = 1000.0
     coordinator_prior: float = 2.0
     coordinator_reward: tuple[tuple[str, float], ...] = (("task", 1.0),)
+    coordinator_mask: bool = True
     fixed_static_level: int = 1
     fixed_dynamic_level: int = 1
     shared_table: bool = False
@@ -198,7 +201,7 @@ class LayeredQConfig:
                 or len({t for t, _ in items}) != len(items):
             _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
         object.__setattr__(self, "coordinator_reward", items)
-        for name in ("shared_table", "off_policy", "coordination_trains_behaviours"):
+        for name in ("shared_table", "off_policy", "coordination_trains_behaviours", "coordinator_mask"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, "must be a bool", getattr(self, name))
         if self.training_mode not in TRAINING_MODES:

@@ -9,9 +9,13 @@
   :class:`~swarmpqa.learning.discretize.CoordinatorDiscretiser`, trained on the task reward (or the mix
   in ``coordinator_reward``). Its selection is a strategy of :mod:`swarmpqa.learning.strategies`; with
   ``pqa`` (the default) the prior is the fixed-priority choice, weighted by ``coordinator_prior``, so an
-  untrained coordinator starts out as the subsumption baseline and the task reward moves it from there.
+  untrained coordinator starts out close to the subsumption baseline and the task reward moves it from
+  there. With ``coordinator_mask`` only *applicable* behaviours compete: static avoidance when a static
+  danger is sensed, dynamic avoidance when a robot is, goal approach always (so a lone robot never
+  wastes a step on dynamic avoidance); the bootstrap max runs over the same set.
 
-Both work on all robots at once and return behaviour indices into ``behaviours`` (the enabled subset).
+Both work on all robots at once. Every quantity they need is a function of the coordinator state, so
+it is tabulated once per state (choice, prior, mask) and a step is a table lookup.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ class FixedPriorityCoordinator:
         self._dynamic_level = config.fixed_dynamic_level
         fallback = "goal" if self._has["goal"] else behaviours[0]
         self._fallback = self._index[fallback]
+        static_lv, robot_lv = discretiser.state_levels()
+        self.choice_table = self.choose_from_levels(static_lv, robot_lv)  # (S,) behaviour per state
 
     def choose_from_levels(self, static_level: np.ndarray, robot_level: np.ndarray,
                            allowed: frozenset[str] | None = None) -> np.ndarray:
@@ -56,9 +62,9 @@ class FixedPriorityCoordinator:
             out[(s >= d) & (s > 0)] = self._index["static"]
         return out
 
-    def choose(self, levels: tuple[np.ndarray, np.ndarray], states: np.ndarray | None, tables: np.ndarray,
-               training: bool) -> np.ndarray:
-        return self.choose_from_levels(*levels)
+    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
+        """Behaviour index per robot for coordinator states ``states`` ``(n,)``."""
+        return self.choice_table[states]
 
 
 class LearnedCoordinator(FixedPriorityCoordinator):
@@ -72,7 +78,16 @@ class LearnedCoordinator(FixedPriorityCoordinator):
         super().__init__(behaviours, config, discretiser)
         self.qtable = QTable(n_tables, discretiser.n_states, len(behaviours), config.gamma,
                              config.learning_rate)
-        self.prior_weight = float(config.coordinator_prior)
+        n_states, nb = discretiser.n_states, len(behaviours)
+        self.prior_table = np.zeros((n_states, nb))  # (S, B) logits
+        self.prior_table[np.arange(n_states), self.choice_table] = float(config.coordinator_prior)
+        self.mask_table = np.ones((n_states, nb), bool)  # (S, B) applicable behaviours
+        if config.coordinator_mask:
+            static_lv, robot_lv = discretiser.state_levels()
+            for b, lv in (("static", static_lv), ("dynamic", robot_lv)):
+                if b in self._index and "goal" in self._index:
+                    self.mask_table[:, self._index[b]] = lv >= 1
+        self._masked = not self.mask_table.all()
         self.set_strategy(strategy)
 
     def set_strategy(self, strategy: Strategy) -> None:
@@ -81,21 +96,15 @@ class LearnedCoordinator(FixedPriorityCoordinator):
         self._train = MixedSelector([strategy])
         self._eval = MixedSelector([strategy.greedy()])
 
-    def prior(self, levels: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """``(n, B)`` logits: ``coordinator_prior`` on the fixed-priority choice, 0 elsewhere."""
-        fixed = self.choose_from_levels(*levels)
-        logits = np.zeros((len(fixed), len(self.behaviours)))
-        logits[np.arange(len(fixed)), fixed] = self.prior_weight
-        return logits
-
-    def choose(self, levels: tuple[np.ndarray, np.ndarray], states: np.ndarray, tables: np.ndarray,
-               training: bool) -> np.ndarray:
+    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
         q = self.qtable.values(tables, states)
         sel = self._train if training else self._eval
-        prior = self.prior(levels) if sel.uses_prior else None
-        return sel.select(np.zeros(len(q), np.int64), q, prior)
+        prior = self.prior_table[states] if sel.uses_prior else None
+        mask = self.mask_table[states] if self._masked else None
+        return sel.select(np.zeros(len(q), np.int64), q, prior, mask)
 
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
               next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:
-        self.qtable.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique)
-
+        valid = self.mask_table[next_states] if self._masked else None
+        self.qtable.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique,
+                           valid_next=valid)

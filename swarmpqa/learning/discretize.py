@@ -142,6 +142,11 @@ class CoordinatorDiscretiser:
         self.n_goal = config.coordinator_goal_sectors
         self.n_states = self.n_static * self.n_dynamic * self.n_goal
 
+    def state_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(static_level, robot_level)`` of every coordinator state, each ``(n_states,)``."""
+        s = np.arange(self.n_states) // self.n_goal
+        return s // self.n_dynamic, s % self.n_dynamic
+
     def levels(self, f: Features) -> tuple[np.ndarray, np.ndarray]:
         """``(static_level, robot_level)``, each ``(n,)`` int64, 0 = no danger."""
         static = (self.n_static - 1) - bins(f.ranges.min(axis=1), self.static_edges)

@@ -55,20 +55,28 @@ class QTable:
         return self._q_rows[self.rows(tables, states)]
 
     # ------------------------------------------------------------------ learning
-    def targets(self, rewards: np.ndarray, next_rows: np.ndarray, terminal: np.ndarray) -> np.ndarray:
-        """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal``."""
-        boot = self._q_rows[next_rows].max(axis=1)
+    def targets(self, rewards: np.ndarray, next_rows: np.ndarray, terminal: np.ndarray,
+                valid: np.ndarray | None = None) -> np.ndarray:
+        """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal``.
+
+        ``valid`` (``(m, A)`` bool) limits the max to the actions available in ``s'``.
+        """
+        nq = self._q_rows[next_rows]
+        boot = (nq if valid is None else np.where(valid, nq, -np.inf)).max(axis=1)
         return rewards + np.where(terminal, 0.0, self.gamma * boot)
 
     def update(self, tables: np.ndarray, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-               next_states: np.ndarray, terminal: np.ndarray, unique: bool = False) -> None:
+               next_states: np.ndarray, terminal: np.ndarray, unique: bool = False,
+               valid_next: np.ndarray | None = None) -> None:
         """Apply one batch of transitions (all arrays ``(m,)``).
 
         ``unique=True`` promises that no (table, state, action) occurs twice in the batch (one robot,
-        one table each), which allows a cheaper path; the result is the same.
+        one table each), which allows a cheaper path; the result is the same. ``valid_next`` limits the
+        bootstrap max to the actions available in each next state.
         """
         rows = self.rows(tables, states)
-        target = self.targets(np.asarray(rewards, dtype=float), self.rows(tables, next_states), terminal)
+        target = self.targets(np.asarray(rewards, dtype=float), self.rows(tables, next_states), terminal,
+                              valid_next)
         self.apply(rows * self.n_actions + actions, target, unique)
 
     def apply(self, flat: np.ndarray, target: np.ndarray, unique: bool = False) -> None:

@@ -15,12 +15,13 @@ strategy            q_scale      prior_scale   eps     meaning
 ``boltzmann``       ln k         0             0       eq. 4: ``p ~ k ** Q``
 ``pqa``             ln k         1             0       eq. 4 weighted by the PQA rank prior
 ``epsilon_greedy``  huge         0             eps     greedy (ties uniform), eps uniform
-``greedy``          huge         0 or 1        0       argmax Q; ties go to the prior when it has
-                                                       one (PQA-trained behaviours), else uniform
+``greedy``          huge         0 or large    0       argmax Q; ties go to the prior's best action
+                                                       when it has one (PQA-trained behaviours),
+                                                       else they are drawn uniformly
 =================== ============ ============= ======= ==========================================
 
-``prior`` rows are log-weights from :mod:`swarmpqa.learning.priors` (``rank * ln(rank_decay)``). With
-``q_scale`` huge, Q differences below ~1e-9 count as ties.
+``prior`` rows are log-weights from :mod:`swarmpqa.learning.priors` (``rank * ln(rank_decay)``). For the
+greedy strategies (``q_scale = 1e9``) Q differences below about 1e-6 count as ties.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 
 GREEDY_SCALE = 1e9
+GREEDY_PRIOR_SCALE = 1e3  # a greedy tie-break by the prior must not turn into a draw from it
 
 
 def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -42,24 +44,34 @@ def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
 
 
 def probabilities(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon,
-                  min_prob) -> np.ndarray:
-    """Selection probabilities ``(n, A)`` of the family; every parameter is a scalar or ``(n,)``."""
+                  min_prob, mask: np.ndarray | None = None) -> np.ndarray:
+    """Selection probabilities ``(n, A)`` of the family; every parameter is a scalar or ``(n,)``.
+
+    ``mask`` (``(n, A)`` bool, at least one True per row) removes actions altogether: they get
+    probability 0, the floor and epsilon apply to the others.
+    """
     q = np.asarray(q, dtype=float)
     qs = np.asarray(q_scale, dtype=float)
     logits = q * (qs[:, None] if qs.ndim else qs)
     if prior is not None:
         ps = np.asarray(prior_scale, dtype=float)
         logits = logits + prior * (ps[:, None] if ps.ndim else ps)
+    if mask is not None:
+        logits = np.where(mask, logits, -np.inf)
     logits -= logits.max(axis=1, keepdims=True)
     p = np.exp(logits)
     p /= p.sum(axis=1, keepdims=True)
     eps = np.asarray(epsilon, dtype=float)
     if eps.any():
         e = eps[:, None] if eps.ndim else eps
-        p = (1.0 - e) * p + e / q.shape[1]
+        width = q.shape[1] if mask is None else mask.sum(axis=1, keepdims=True)
+        p = (1.0 - e) * p + e / width
     floor = np.asarray(min_prob, dtype=float)
     if floor.any():
         np.maximum(p, floor[:, None] if floor.ndim else floor, out=p)
+    if mask is not None:
+        p *= mask
+    if floor.any() or mask is not None:
         p /= p.sum(axis=1, keepdims=True)
     return p
 
@@ -84,16 +96,19 @@ class Strategy:
         self.min_prob = min_prob
         self.q_scale, self.prior_scale, self.epsilon = 0.0, 0.0, 0.0
 
-    def probabilities(self, q: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
-        """``(n, A)`` selection probabilities for Q rows ``q`` ``(n, A)`` and prior logits ``prior``."""
+    def probabilities(self, q: np.ndarray, prior: np.ndarray | None = None,
+                      mask: np.ndarray | None = None) -> np.ndarray:
+        """``(n, A)`` selection probabilities for Q rows ``q`` ``(n, A)`` and prior logits ``prior``
+        (``mask``: the allowed actions of each row, all by default)."""
         if self.uses_prior and prior is None:
             raise ValueError(f"strategy {self.name!r} needs prior logits")
         return probabilities(q, prior if self.prior_scale else None, self.q_scale, self.prior_scale,
-                             self.epsilon, self.min_prob)
+                             self.epsilon, self.min_prob, mask)
 
-    def select(self, q: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+    def select(self, q: np.ndarray, prior: np.ndarray | None = None,
+               mask: np.ndarray | None = None) -> np.ndarray:
         """One action per row, drawn with this strategy's generator."""
-        p = self.probabilities(q, prior)
+        p = self.probabilities(q, prior, mask)
         return sample(p, self.rng.random(len(p)))
 
     def greedy(self) -> Strategy:
@@ -156,7 +171,7 @@ class GreedyStrategy(Strategy):
         super().__init__(rng, min_prob)
         self.min_prob = 0.0  # an exact argmax: evaluation never explores
         self.q_scale = GREEDY_SCALE
-        self.prior_scale = 1.0 if tie_prior else 0.0
+        self.prior_scale = GREEDY_PRIOR_SCALE if tie_prior else 0.0
         self.tie_prior = bool(tie_prior)
         self.uses_prior = self.tie_prior
 
@@ -195,14 +210,16 @@ class MixedSelector:
         self._floor = np.array([s.min_prob for s in strategies])
         self.uses_prior = bool(self._ps.any())
 
-    def probabilities(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+    def probabilities(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
+                      mask: np.ndarray | None = None) -> np.ndarray:
         eps = self._eps[which] if self._eps.any() else 0.0
         floor = self._floor[which] if self._floor.any() else 0.0
         return probabilities(q, prior if self.uses_prior else None, self._qs[which], self._ps[which], eps,
-                             floor)
+                             floor, mask)
 
-    def select(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
-        p = self.probabilities(which, q, prior)
+    def select(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
+               mask: np.ndarray | None = None) -> np.ndarray:
+        p = self.probabilities(which, q, prior, mask)
         n = len(p)
         if len(self.strategies) == 1:
             u = self.strategies[0].rng.random(n)

@@ -41,52 +41,75 @@ class Scenario:
 
     def place(self, config: SwarmConfig, rng: np.random.Generator, free: FreeSpace,
               start_distance: float | None = None) -> Placement:
-        """Random goals, then starts (about ``start_distance`` from their goal if given)."""
+        """Random goals, then starts (about ``start_distance`` from their goal if given).
+
+        Points are path-grid cell centres in the largest free component, at least two radii plus
+        ``clearance`` apart. Sampling is by rejection against a mask of still-free cells, so placing
+        hundreds of robots in a large arena stays cheap.
+        """
         n = config.scenario.n_agents
-        cand = free.cell_centers(free.main_placeable())  # (F, 2)
-        if len(cand) == 0:
-            raise ValueError("no free space to place robots: lower world.obstacle_density")
-        sep = 2 * config.robot.radius + config.scenario.clearance
+        sampler = _Sampler(free, 2 * config.robot.radius + config.scenario.clearance, rng)
         dist = start_distance if start_distance is not None else config.scenario.start_distance
-        goals = _pick(cand, n, sep, rng, [], "goal")
-        starts: list[np.ndarray] = []
-        for i in range(n):
-            d = np.linalg.norm(cand - goals[i], axis=1)
-            ok = _separated(cand, starts + list(goals), sep)
+        goals = [sampler.draw(lambda p: True, "goal") for _ in range(n)]
+        starts = []
+        for g in goals:
             if dist is None:
-                pool = ok & (d >= config.scenario.min_start_goal_distance)
-                if not pool.any():
-                    pool = ok & (d >= d[ok].max() / 2) if ok.any() else ok
+                lo = config.scenario.min_start_goal_distance
+                starts.append(sampler.draw(lambda p, g=g, lo=lo: np.hypot(*(p - g)) >= lo, "start", soft=True))
             else:
-                tol = max(free.grid.cell, 0.05 * dist)
-                pool = ok & (np.abs(d - dist) <= tol)
-                if not pool.any() and ok.any():  # nearest achievable distance
-                    gap = np.where(ok, np.abs(d - dist), np.inf)
-                    pool = gap <= gap.min() + free.grid.cell
-            if not pool.any():
-                raise ValueError(f"cannot place {n} robots (scenario.n_agents) with clearance "
-                                 f"{config.scenario.clearance} in this map")
-            idx = np.flatnonzero(pool)
-            starts.append(cand[idx[int(rng.integers(len(idx)))]])
+                starts.append(sampler.ring(g, dist))
         headings = rng.uniform(-np.pi, np.pi, n)
         return Placement(np.array(starts), np.array(goals), headings)
 
 
-def _separated(cand: np.ndarray, placed: list[np.ndarray], sep: float) -> np.ndarray:
-    if not placed:
-        return np.ones(len(cand), bool)
-    pts = np.asarray(placed)
-    d2 = ((cand[:, None, :] - pts[None]) ** 2).sum(-1)
-    return (d2 >= sep**2).all(axis=1)
+class _Sampler:
+    """Draws separated points from the free cells of a :class:`FreeSpace` by rejection."""
 
+    def __init__(self, free: FreeSpace, sep: float, rng: np.random.Generator) -> None:
+        self.free, self.sep, self.rng = free, sep, rng
+        self.mask = free.main_placeable().copy()
+        self.cells = np.argwhere(self.mask)  # (F, 2) rows, cols
+        if not len(self.cells):
+            raise ValueError("no free space to place robots: lower world.obstacle_density")
+        cell = free.grid.cell
+        self.reach = int(np.ceil(sep / cell))
+        off = np.arange(-self.reach, self.reach + 1) * cell
+        self.disc = off[:, None] ** 2 + off[None, :] ** 2 < sep**2
 
-def _pick(cand: np.ndarray, n: int, sep: float, rng: np.random.Generator, placed: list[np.ndarray],
-          what: str) -> list[np.ndarray]:
-    out: list[np.ndarray] = []
-    for _ in range(n):
-        ok = _separated(cand, placed + out, sep)
-        idx = np.flatnonzero(ok)
-        if not len(idx):
-            raise ValueError(f"cannot place {n} {what}s (scenario.n_agents) apart in the free space")
-        out.append(cand[idx[int(rng.integers(len(idx)))]])
-    return out
+    def _xy(self, rc: np.ndarray) -> np.ndarray:
+        return (rc[::-1] + 0.5) * self.free.grid.cell
+
+    def _take(self, rc: np.ndarray) -> np.ndarray:
+        r, c, k = int(rc[0]), int(rc[1]), self.reach
+        h, w = self.mask.shape
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+        self.mask[r0:r1, c0:c1] &= ~self.disc[r0 - r + k:r1 - r + k, c0 - c + k:c1 - c + k]
+        return self._xy(rc)
+
+    def draw(self, pred, what: str, soft: bool = False) -> np.ndarray:
+        for _ in range(2000):
+            rc = self.cells[int(self.rng.integers(len(self.cells)))]
+            if self.mask[rc[0], rc[1]] and pred(self._xy(rc)):
+                return self._take(rc)
+        left = np.argwhere(self.mask)  # exhaustive fallback, still deterministic
+        ok = [rc for rc in left if pred(self._xy(rc))] or (list(left) if soft else [])
+        if not ok:
+            raise ValueError(f"cannot place every robot's {what} (scenario.n_agents) apart in the free space")
+        return self._take(ok[int(self.rng.integers(len(ok)))])
+
+    def ring(self, goal: np.ndarray, dist: float) -> np.ndarray:
+        """A free point about ``dist`` from ``goal`` (the nearest achievable distance if none is)."""
+        grid = self.free.grid
+        tol = max(grid.cell, 0.05 * dist)
+        for _ in range(400):
+            t = self.rng.uniform(0, 2 * np.pi)
+            p = goal + dist * np.array([np.cos(t), np.sin(t)])
+            r, c = grid.index(p)
+            if self.mask[r, c] and abs(np.hypot(*(self._xy(np.array([r, c])) - goal)) - dist) <= tol:
+                return self._take(np.array([r, c]))
+        left = np.argwhere(self.mask)
+        if not len(left):
+            raise ValueError("cannot place every robot's start (scenario.n_agents) apart in the free space")
+        gap = np.abs(np.hypot(*((left[:, ::-1] + 0.5) * grid.cell - goal).T) - dist)
+        pool = np.flatnonzero(gap <= gap.min() + grid.cell)
+        return self._take(left[pool[int(self.rng.integers(len(pool)))]])

@@ -84,7 +84,7 @@ class Grid:
     shape: tuple[int, int]  # (rows along y, cols along x)
 
     @classmethod
-    def for_world(cls, config: WorldConfig) -> "Grid":
+    def for_world(cls, config: WorldConfig) -> Grid:
         return cls(config.grid_cell, (math.ceil(config.height / config.grid_cell),
                                       math.ceil(config.width / config.grid_cell)))
 

@@ -1,11 +1,14 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
-A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so collision
-handlers never leak across episodes. Contacts are collected into a per-step :class:`Contacts` record,
-never stored on shapes. One control step: every live robot is given its new heading and a velocity of
-``step_length`` per time unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then
-velocities are zeroed and one settle sub-step lets the solver push apart what touched, so no robot ends
-a step inside an obstacle, a wall or another robot.
+A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
+leaks across episodes. Contacts are collected into a per-step :class:`Contacts` record, never stored on
+shapes: the space's contact list is read in one batch call after every sub-step (no Python collision
+callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
+
+One control step: every live robot gets its new heading and a velocity of ``step_length`` per time
+unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then velocities are zeroed and one
+settle sub-step lets the solver push apart what touched, so no robot ends a step inside an obstacle, a
+wall or another robot (beyond the solver's slop).
 """
 
 from __future__ import annotations
@@ -14,12 +17,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
+import pymunk.batch as pbatch
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle
 
 ROBOT, OBSTACLE, WALL = 1, 2, 3
 PARTNER_NAMES = {ROBOT: "robot", OBSTACLE: "obstacle", WALL: "wall"}
+_F = pbatch.BodyFields
+_READ = _F.BODY_ID | _F.POSITION
+_WRITE = _F.ANGLE | _F.VELOCITY
+_W_LAYOUT = pbatch.get_body_layout(_WRITE)
+_A_IDS = pbatch.ArbiterFields.BODY_A_ID | pbatch.ArbiterFields.BODY_B_ID
+_W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
 
 
 @dataclass
@@ -55,26 +65,25 @@ class PhysicsWorld:
         space.collision_bias = 1e-6  # resolve ~all remaining overlap within a sub-step
         space.iterations = 10
         self.space = space
-        self._owner: dict[pymunk.Shape, tuple[int, int]] = {}
-        static = space.static_body
-        # walls: thick segments just outside the arena
+        # every wall and obstacle sits on its own static body, so a contact's body ids name its partner
+        self._owner: dict[int, tuple[int, int]] = {}
         t = 10.0
         for i, (a, b) in enumerate([((-t, -t), (w + t, -t)), ((w + t, -t), (w + t, h + t)),
                                     ((w + t, h + t), (-t, h + t)), ((-t, h + t), (-t, -t))]):
-            seg = pymunk.Segment(static, a, b, t)
-            seg.collision_type = WALL
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            seg = pymunk.Segment(body, a, b, t)
             seg.friction = 0.0
-            space.add(seg)
-            self._owner[seg] = (WALL, i)
+            space.add(body, seg)
+            self._owner[body.id] = (WALL, i)
         for j, ob in enumerate(self.obstacles):
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
             if ob.vertices is None:
-                shape = pymunk.Circle(static, ob.radius, ob.center)
+                shape = pymunk.Circle(body, ob.radius, ob.center)
             else:
-                shape = pymunk.Poly(static, ob.vertices, radius=0.0)
-            shape.collision_type = OBSTACLE
+                shape = pymunk.Poly(body, ob.vertices, radius=0.0)
             shape.friction = 0.0
-            space.add(shape)
-            self._owner[shape] = (OBSTACLE, j)
+            space.add(body, shape)
+            self._owner[body.id] = (OBSTACLE, j)
         self.bodies: list[pymunk.Body] = []
         r = config.robot.radius
         for i, (p, a) in enumerate(zip(positions, headings)):
@@ -82,55 +91,101 @@ class PhysicsWorld:
             body.position = (float(p[0]), float(p[1]))
             body.angle = float(a)
             shape = pymunk.Circle(body, r)
-            shape.collision_type = ROBOT
             shape.friction = 0.0
             shape.elasticity = 0.0
             space.add(body, shape)
-            self._owner[shape] = (ROBOT, i)
+            self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
         self.in_space = np.ones(len(self.bodies), bool)
+        self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
+        self._abuf = pbatch.Buffer()
+        self._pending: list[np.ndarray] = []
+        ids = np.array(sorted(self._owner), dtype=np.uintp)
+        self._sorted_ids = ids
+        self._owner_kind = np.array([self._owner[int(i)][0] for i in ids], dtype=np.int64)
+        self._owner_ident = np.array([self._owner[int(i)][1] for i in ids], dtype=np.int64)
+        self._buf = pbatch.Buffer()
+        self._order = self._space_order()
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.headings = np.array(headings, dtype=float).reshape(-1)
-        self._contacts = Contacts()
-        space.on_collision(ROBOT, None, pre_solve=self._on_contact)
 
     # ------------------------------------------------------------------ contacts
-    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        a, b = arbiter.shapes
-        ka, ia = self._owner[a]
-        kb, ib = self._owner[b]
-        if ka == ROBOT:
-            self._contacts.add(ia, kb, ib)
-        if kb == ROBOT:
-            self._contacts.add(ib, ka, ia)
+    def _collect(self) -> None:
+        """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks)."""
+        buf = self._abuf
+        buf.clear()
+        pbatch.get_space_arbiters(self.space, _A_IDS, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        if len(ids):
+            self._pending.append(ids.copy())
+
+    def _contacts_of_step(self) -> Contacts:
+        """Map the collected body ids to (robot, partner kind, partner id), deduplicated."""
+        contacts = Contacts()
+        if not self._pending:
+            return contacts
+        pos = np.searchsorted(self._sorted_ids, np.concatenate(self._pending)).reshape(-1, 2)
+        self._pending = []
+        n = len(self._sorted_ids)
+        code = np.unique(pos[:, 0] * n + pos[:, 1])
+        pos = np.stack([code // n, code % n], axis=1)
+        kind, ident = self._owner_kind[pos], self._owner_ident[pos]  # (p, 2)
+        for (ka, kb), (ia, ib) in zip(kind.tolist(), ident.tolist()):
+            if ka == ROBOT:
+                contacts.add(ia, kb, ib)
+            if kb == ROBOT:
+                contacts.add(ib, ka, ia)
+        return contacts
 
     # ------------------------------------------------------------------ stepping
+    def _space_order(self) -> np.ndarray:
+        """Robot index of each body in the space's internal order (used by the batch API).
+
+        The batch API also lists the static body (index -1 here); it is written with its own
+        zero angle and velocity and its position is ignored.
+        """
+        self._buf.clear()
+        pbatch.get_space_bodies(self.space, _F.BODY_ID, self._buf)
+        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+        order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
+        self._robot_rows = np.flatnonzero(order >= 0)
+        return order
+
+    def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
+        """Set angle and velocity of every body in the space (rows in robot-index order)."""
+        order, rows = self._order, self._robot_rows
+        rec = np.zeros((len(order), _W_STRIDE))
+        rec[rows, _W_ANGLE] = angles[order[rows]]
+        rec[rows, _W_VEL:_W_VEL + 2] = vel[order[rows]]
+        self._buf.clear()
+        self._buf.set_float_buf(rec.tobytes())
+        pbatch.set_space_bodies(self.space, _WRITE, self._buf)
+
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
-        """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward."""
-        self._contacts = Contacts()
+        """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.
+
+        Robots in the space that are not ``moving`` get zero velocity (they may still be pushed).
+        """
+        self._pending = []
         cfg = self.config.robot
-        speed = cfg.step_length
-        bodies = self.bodies
         self.headings[moving] = new_headings
-        vx = speed * np.cos(new_headings)
-        vy = speed * np.sin(new_headings)
-        for k, i in enumerate(moving.tolist()):
-            b = bodies[i]
-            b.angle = float(new_headings[k])
-            b.velocity = (float(vx[k]), float(vy[k]))
+        vel = np.zeros_like(self.positions)
+        vel[moving, 0] = cfg.step_length * np.cos(new_headings)
+        vel[moving, 1] = cfg.step_length * np.sin(new_headings)
+        self._write(self.headings, vel)
         dt = 1.0 / cfg.n_substeps
         for _ in range(cfg.n_substeps):
             self.space.step(dt)
-        for i in moving.tolist():
-            bodies[i].velocity = (0.0, 0.0)
+            self._collect()
+        zero = np.zeros_like(vel)
+        self._write(self.headings, zero)
         self.space.step(dt)  # settle: resolve residual overlap with zero commanded velocity
-        for i in np.flatnonzero(self.in_space).tolist():
-            b = bodies[i]
-            b.velocity = (0.0, 0.0)
-            p = b.position
-            self.positions[i, 0] = p.x
-            self.positions[i, 1] = p.y
-        return self._contacts
+        self._collect()
+        self._buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, self._buf)
+        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        self.positions[self._order[self._robot_rows]] = xy[self._robot_rows]
+        return self._contacts_of_step()
 
     def remove(self, index: int) -> None:
         """Take robot ``index`` out of the space (it finished its period); its last pose is kept."""
@@ -138,6 +193,7 @@ class PhysicsWorld:
             body = self.bodies[index]
             self.space.remove(body, *body.shapes)
             self.in_space[index] = False
+            self._order = self._space_order()
 
     def teleport(self, index: int, position: np.ndarray) -> None:
         """Move robot ``index`` to ``position`` (lifelong goals and tests); updates the array too."""

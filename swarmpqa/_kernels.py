@@ -1,0 +1,217 @@
+"""Compiled inner loops of the sonar (numba, cached on disk after the first call).
+
+The sensor model casts every ray of every observing robot against the walls, the static obstacles
+near it (looked up in a uniform bucket grid built once per map) and the robots near it (a bucket grid
+rebuilt every step by counting sort), and finds the k nearest robots in the same pass. Everything is
+O(robots x local density), so the cost per robot stays flat as the swarm grows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+HIT_NOTHING, HIT_WALL, HIT_OBSTACLE, HIT_ROBOT = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def bucket_obstacles(cx, cy, rad, reach, cell, nx, ny):
+    """CSR buckets: obstacle j is listed in every cell within ``reach + rad[j]`` of its centre's box."""
+    n = cx.shape[0]
+    counts = np.zeros(nx * ny + 1, np.int64)
+    for pass_ in range(2):
+        fill = counts.copy() if pass_ == 1 else counts
+        if pass_ == 1:
+            items = np.empty(counts[-1], np.int64)
+        for j in range(n):
+            r = reach + rad[j]
+            c0 = max(int((cx[j] - r) / cell), 0)
+            c1 = min(int((cx[j] + r) / cell), nx - 1)
+            r0 = max(int((cy[j] - r) / cell), 0)
+            r1 = min(int((cy[j] + r) / cell), ny - 1)
+            for row in range(r0, r1 + 1):
+                for col in range(c0, c1 + 1):
+                    c = row * nx + col
+                    if pass_ == 0:
+                        counts[c + 1] += 1
+                    else:
+                        items[fill[c]] = j
+                        fill[c] += 1
+        if pass_ == 0:
+            for c in range(nx * ny):
+                counts[c + 1] += counts[c]
+    return counts, items
+
+
+@njit(cache=True)
+def _ray_circle(px, py, ux, uy, cx, cy, r):
+    qx, qy = cx - px, cy - py
+    proj = qx * ux + qy * uy
+    disc = r * r - (qx * qx + qy * qy - proj * proj)
+    if disc < 0.0:
+        return np.inf
+    t = proj - math.sqrt(disc)
+    return t if t >= 0.0 else np.inf
+
+
+@njit(cache=True)
+def cast(pos, hd, in_space, observers, ray_angles, radius, max_range, width, height, k, nb_range,
+         ob_start, ob_items, ob_cell, ob_nx, ob_ny, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1,
+         ax, ay, ex, ey, ranges, kinds, ids, nb_idx, nb_dist):
+    """Fill ``ranges/kinds/ids`` (m, R) and ``nb_idx/nb_dist`` (m, k) for the ``observers``."""
+    n_all = pos.shape[0]
+    n_rays = ray_angles.shape[0]
+    t_cap = radius + max_range
+    # robot buckets (cell >= both the ray reach and the neighbour range, so 3x3 cells suffice)
+    rcell = max(t_cap + radius, nb_range)
+    rnx = int(width / rcell) + 1
+    rny = int(height / rcell) + 1
+    rstart = np.zeros(rnx * rny + 1, np.int64)
+    rc = np.empty(n_all, np.int64)
+    for j in range(n_all):
+        if in_space[j]:
+            col = min(max(int(pos[j, 0] / rcell), 0), rnx - 1)
+            row = min(max(int(pos[j, 1] / rcell), 0), rny - 1)
+            rc[j] = row * rnx + col
+            rstart[rc[j] + 1] += 1
+    for c in range(rnx * rny):
+        rstart[c + 1] += rstart[c]
+    fill = rstart.copy()
+    ritems = np.empty(rstart[-1], np.int64)
+    for j in range(n_all):
+        if in_space[j]:
+            ritems[fill[rc[j]]] = j
+            fill[rc[j]] += 1
+
+    for o in range(observers.shape[0]):
+        i = observers[o]
+        px, py = pos[i, 0], pos[i, 1]
+        for q in range(n_rays):
+            a = hd[i] + ray_angles[q]
+            ux, uy = math.cos(a), math.sin(a)
+            best, kind, ident = t_cap, HIT_NOTHING, -1
+            # walls
+            if ux > 1e-12:
+                t, w = (width - px) / ux, 1
+            elif ux < -1e-12:
+                t, w = -px / ux, 3
+            else:
+                t, w = np.inf, -1
+            if uy > 1e-12:
+                ty, wy = (height - py) / uy, 2
+            elif uy < -1e-12:
+                ty, wy = -py / uy, 0
+            else:
+                ty, wy = np.inf, -1
+            if ty < t:
+                t, w = ty, wy
+            if t < best:
+                best, kind, ident = t, HIT_WALL, w
+            # static obstacles in this robot's bucket
+            col = min(max(int(px / ob_cell), 0), ob_nx - 1)
+            row = min(max(int(py / ob_cell), 0), ob_ny - 1)
+            c = row * ob_nx + col
+            for s in range(ob_start[c], ob_start[c + 1]):
+                j = ob_items[s]
+                dx, dy = ob_cx[j] - px, ob_cy[j] - py
+                proj = dx * ux + dy * uy
+                # cull: obstacle entirely behind the ray or farther than the best hit
+                if proj + ob_rad[j] < 0.0 or proj - ob_rad[j] > best:
+                    continue
+                if dx * dx + dy * dy - proj * proj > ob_rad[j] * ob_rad[j]:
+                    continue
+                if ob_circle[j]:
+                    t = _ray_circle(px, py, ux, uy, ob_cx[j], ob_cy[j], ob_rad[j])
+                    if t < best:
+                        best, kind, ident = t, HIT_OBSTACLE, j
+                    continue
+                for e in range(ob_e0[j], ob_e1[j]):
+                    qx, qy = ax[e] - px, ay[e] - py
+                    den = ux * ey[e] - uy * ex[e]
+                    if abs(den) < 1e-12:
+                        continue
+                    t = (qx * ey[e] - qy * ex[e]) / den
+                    sv = (qx * uy - qy * ux) / den
+                    if t >= 0.0 and 0.0 <= sv <= 1.0 and t < best:
+                        best, kind, ident = t, HIT_OBSTACLE, j
+            ranges[o, q] = best
+            kinds[o, q] = kind
+            ids[o, q] = ident
+        # robots in the 3x3 neighbouring cells: rays and k nearest
+        for kk in range(k):
+            nb_idx[o, kk] = -1
+            nb_dist[o, kk] = np.inf
+        col = min(max(int(px / rcell), 0), rnx - 1)
+        row = min(max(int(py / rcell), 0), rny - 1)
+        for rr in range(max(row - 1, 0), min(row + 2, rny)):
+            for cc in range(max(col - 1, 0), min(col + 2, rnx)):
+                c = rr * rnx + cc
+                for s in range(rstart[c], rstart[c + 1]):
+                    j = ritems[s]
+                    if j == i:
+                        continue
+                    dx, dy = pos[j, 0] - px, pos[j, 1] - py
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d <= nb_range and k > 0 and d < nb_dist[o, k - 1]:
+                        m = k - 1
+                        while m > 0 and (nb_dist[o, m - 1] > d or (nb_dist[o, m - 1] == d and nb_idx[o, m - 1] > j)):
+                            nb_dist[o, m] = nb_dist[o, m - 1]
+                            nb_idx[o, m] = nb_idx[o, m - 1]
+                            m -= 1
+                        nb_dist[o, m] = d
+                        nb_idx[o, m] = j
+                    if d > t_cap + radius:
+                        continue
+                    for q in range(n_rays):
+                        a = hd[i] + ray_angles[q]
+                        t = _ray_circle(px, py, math.cos(a), math.sin(a), pos[j, 0], pos[j, 1], radius)
+                        if t < ranges[o, q]:
+                            ranges[o, q] = t
+                            kinds[o, q] = HIT_ROBOT
+                            ids[o, q] = j
+        for q in range(n_rays):
+            v = ranges[o, q] - radius
+            ranges[o, q] = min(max(v, 0.0), max_range)
+
+
+@njit(cache=True)
+def assemble_obs(idx, pos, hd, vel, goals, ranges, kinds, nb_idx, moved, max_range, step_length, nb_range,
+                 diag, off_hit, off_head, off_speed, off_goal, off_nb, off_mask, lo, hi, obs):
+    """Write the flat observation rows (see :mod:`swarmpqa.layout`) of robots ``idx`` into ``obs``."""
+    m, n_rays = ranges.shape
+    k = nb_idx.shape[1]
+    for o in range(m):
+        i = idx[o]
+        c, s = math.cos(hd[i]), math.sin(hd[i])
+        for q in range(n_rays):
+            obs[o, q] = ranges[o, q] / max_range
+            obs[o, off_hit + q] = kinds[o, q]
+        obs[o, off_head] = c
+        obs[o, off_head + 1] = s
+        obs[o, off_speed] = moved[o] / step_length
+        tx, ty = goals[i, 0] - pos[i, 0], goals[i, 1] - pos[i, 1]
+        gx, gy = c * tx + s * ty, -s * tx + c * ty
+        gd = math.sqrt(gx * gx + gy * gy)
+        if gd > 0.0:
+            obs[o, off_goal], obs[o, off_goal + 1] = gx / gd, gy / gd
+        else:
+            obs[o, off_goal], obs[o, off_goal + 1] = 1.0, 0.0
+        obs[o, off_goal + 2] = gd / diag
+        for kk in range(k):
+            j = nb_idx[o, kk]
+            b = off_nb + 4 * kk
+            if j < 0:
+                obs[o, b] = obs[o, b + 1] = obs[o, b + 2] = obs[o, b + 3] = 0.0
+                obs[o, off_mask + kk] = 0.0
+                continue
+            rx, ry = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
+            vx, vy = vel[j, 0] - vel[i, 0], vel[j, 1] - vel[i, 1]
+            obs[o, b] = (c * rx + s * ry) / nb_range
+            obs[o, b + 1] = (-s * rx + c * ry) / nb_range
+            obs[o, b + 2] = (c * vx + s * vy) / step_length
+            obs[o, b + 3] = (-s * vx + c * vy) / step_length
+            obs[o, off_mask + kk] = 1.0
+        for d in range(obs.shape[1]):
+            obs[o, d] = min(max(obs[o, d], lo[d]), hi[d])
