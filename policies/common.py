@@ -76,10 +76,11 @@ def live_only(env: Any, observations: Mapping[str, Any]) -> Mapping[str, Any]:
     After a step the env returns observations for every agent that acted, including the ones that just
     finished and left ``env.agents``; a loop that feeds those straight back into ``act`` would then
     send actions for finished robots, which the env rejects. Policies bound to an env call this so they
-    answer only for live agents (``env=None`` keeps everything).
+    answer only for live agents. ``env=None``, and an env with no live agents at all (not reset yet,
+    or the episode is over, when no loop acts anyway), keep everything.
     """
     agents = getattr(env, "agents", None) if env is not None else None
-    if agents is None:
+    if not agents:
         return observations
     live = set(agents)
     return {a: o for a, o in observations.items() if a in live}

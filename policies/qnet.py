@@ -22,16 +22,18 @@ class QNetwork(nn.Module):
         super().__init__()
         low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
         finite = np.isfinite(low) & np.isfinite(high) & (high > low)
-        centre = np.where(finite, (low + high) / 2, 0.0)
-        half = np.where(finite, (high - low) / 2, 1.0)
+        centre, half = np.zeros_like(low), np.ones_like(low)
+        centre[finite] = (low[finite] + high[finite]) / 2
+        half[finite] = (high[finite] - low[finite]) / 2
         self.register_buffer("offset", torch.as_tensor(centre, dtype=torch.float32))
         self.register_buffer("scale", torch.as_tensor(half, dtype=torch.float32))
         layers: list[nn.Module] = []
         width = len(low)
-        for h in hidden:
-            layers += [nn.Linear(width, int(h)), nn.ReLU()]
-            width = int(h)
-        layers.append(nn.Linear(width, n_actions))
+        with torch.random.fork_rng(devices=[]):  # nn.Linear's own init draws from the global RNG
+            for h in hidden:
+                layers += [nn.Linear(width, int(h)), nn.ReLU()]
+                width = int(h)
+            layers.append(nn.Linear(width, n_actions))
         self.body = nn.Sequential(*layers)
         for layer in self.body:
             if isinstance(layer, nn.Linear):  # torch's default Linear init, from our generator
