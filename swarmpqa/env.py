@@ -41,6 +41,7 @@ generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options
 from __future__ import annotations
 
 import functools
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -138,9 +139,9 @@ class SwarmEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
         options = dict(options or {})
         known = {"keep_map", "start_distance", "starts", "goals", "headings"}
-        for k in options:
-            if k not in known:
-                raise ValueError(f"unknown reset option {k!r}; known: {sorted(known)}")
+        unknown = sorted(set(options) - known)
+        if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
+            warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(known)}", stacklevel=2)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         keep = bool(options.get("keep_map", False)) and self.world is not None
@@ -162,6 +163,7 @@ class SwarmEnv(ParallelEnv):
         self.tracker = PeriodTracker(n)
         self.tracker.begin(np.arange(n), starts, self.goals)
         self.agents = list(self.possible_agents)
+        self._idx_for = None
         self.num_steps = 0
         self.trajectory = [self.world.positions.copy()]
         idx = np.arange(n)
@@ -221,24 +223,32 @@ class SwarmEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         acts = self._validate(actions)  # raises before any state changes
         agents = self.agents
-        idx = np.fromiter((self.agent_index[a] for a in agents), dtype=np.int64, count=len(agents))
+        if self._idx_for is not agents:
+            self._idx = np.array([self.agent_index[a] for a in agents], dtype=np.int64)
+            self._idx_for = agents
+        idx = self._idx
         world, cfg = self.world, self.config
-        before = world.positions[idx].copy()
-        dist_before = np.linalg.norm(self.goals[idx] - before, axis=1)
+        before = world.positions[idx]  # fancy indexing copies
         contacts = world.step(idx, _wrap(world.headings[idx] + self._turns[acts]))
         after = world.positions[idx]
         disp = after - before
         self.velocities[idx] = disp
-        moved = np.linalg.norm(disp, axis=1)
-        dist_after = np.linalg.norm(self.goals[idx] - after, axis=1)
+        moved = np.sqrt((disp * disp).sum(axis=1))
+        goals = self.goals[idx]
+        dist_before = np.sqrt(((goals - before) ** 2).sum(axis=1))
+        dist_after = np.sqrt(((goals - after) ** 2).sum(axis=1))
         self.num_steps += 1
 
-        hit_static = np.zeros(len(idx), bool)
-        hit_robot = np.zeros(len(idx), bool)
+        m = len(idx)
+        hit_static = np.zeros(m, bool)
+        hit_robot = np.zeros(m, bool)
         first_partner: dict[int, str] = {}
-        for k, i in enumerate(idx.tolist()):
-            got = contacts.by_robot.get(i)
-            if got:
+        if contacts.by_robot:
+            row = {i: k for k, i in enumerate(idx.tolist())}
+            for i, got in contacts.by_robot.items():
+                k = row.get(i)
+                if k is None:
+                    continue
                 kinds = {kind for kind, _ in got}
                 hit_static[k] = bool(kinds & {WALL, OBSTACLE})
                 hit_robot[k] = ROBOT in kinds
@@ -249,42 +259,38 @@ class SwarmEnv(ParallelEnv):
         terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
                                               arrived, dist_before, dist_after))
         scalar = self.reward_terms.scalar(terms)
-        self.tracker.record(idx, moved, gaps[:, 0] if gaps.shape[1] else np.full(len(idx), np.inf))
+        self.tracker.record(idx, moved, gaps[:, 0] if gaps.shape[1] else np.full(m, np.inf))
         obs = self._observe(idx, readings, moved)
 
         crashed = hit_static | hit_robot
         lifelong = cfg.scenario.lifelong
-        term = (arrived & ~lifelong) | (crashed & cfg.crash_ends_period)
-        trunc = np.full(len(idx), self.num_steps >= cfg.max_steps) & ~term
-        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        term = (arrived & (not lifelong)) | (crashed & cfg.crash_ends_period)
+        trunc = ~term if self.num_steps >= cfg.max_steps else np.zeros(m, bool)
         names = self.reward_terms.names
-        term_l, trunc_l, scalar_l = term.tolist(), trunc.tolist(), scalar.tolist()
-        columns = [terms[nm].tolist() for nm in names]
-        for k, a in enumerate(agents):
-            i = int(idx[k])
-            observations[a] = obs[k]
-            rewards[a] = scalar_l[k]
-            terminations[a] = term_l[k]
-            truncations[a] = trunc_l[k]
-            outcome = None
-            if arrived[k]:
-                outcome = "goal"
-            elif crashed[k]:
-                outcome = "collision"
-            elif trunc_l[k]:
-                outcome = "timeout"
-            info = {"reward_terms": {nm: col[k] for nm, col in zip(names, columns)},
-                    "events": contacts.events(i), "outcome": outcome}
-            if outcome is not None and (term_l[k] or trunc_l[k] or (outcome == "goal" and lifelong)):
-                info["metrics"] = self.tracker.finish(i, outcome, first_partner.get(k), self.free)
-            infos[a] = info
-        for k in range(len(agents)):
-            i = int(idx[k])
+        term_l, trunc_l = term.tolist(), trunc.tolist()
+        observations = dict(zip(agents, obs))
+        rewards = dict(zip(agents, scalar.tolist()))
+        terminations = dict(zip(agents, term_l))
+        truncations = dict(zip(agents, trunc_l))
+        infos = {a: {"reward_terms": dict(zip(names, row)), "events": [], "outcome": None}
+                 for a, row in zip(agents, terms.tolist())}
+        for i in contacts.by_robot:
+            a = self.possible_agents[i]
+            if a in infos:
+                infos[a]["events"] = contacts.events(i)
+        ends = np.flatnonzero(arrived | crashed | trunc)
+        for k in ends.tolist():
+            a, i = agents[k], int(idx[k])
+            outcome = "goal" if arrived[k] else "collision" if crashed[k] else "timeout"
+            infos[a]["outcome"] = outcome
+            if term_l[k] or trunc_l[k] or (outcome == "goal" and lifelong):
+                infos[a]["metrics"] = self.tracker.finish(i, outcome, first_partner.get(k), self.free)
             if term_l[k] or trunc_l[k]:
                 world.remove(i)
             elif lifelong and arrived[k]:
                 self._new_goal(i)
-        self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
+        if len(ends):
+            self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
         self.trajectory.append(world.positions.copy())
         if self.render_mode == "human":
             self.render()

@@ -41,19 +41,27 @@ class PeriodTracker:
         self.min_separation[index] = np.minimum(self.min_separation[index], gaps)
 
     def finish(self, i: int, outcome: str, partner: str | None, free: FreeSpace) -> dict:
-        """The metrics dict of robot ``i``'s finished period."""
+        """The metrics dict of robot ``i``'s finished period.
+
+        Undefined values are ``None`` (not NaN, so infos compare equal and serialise to JSON):
+        ``shortest_path`` when the goal is unreachable on the grid, ``path_efficiency`` unless the
+        robot reached its goal, ``min_separation`` when no other robot came within sensing range.
+        ``path_efficiency`` = shortest grid path / path flown; the grid path overestimates the true
+        geodesic by up to ~8 %, so values slightly above 1 are possible for near-straight flights.
+        """
         shortest = free.shortest_path(self.starts[i], self.goals[i])
         flown = float(self.path_length[i])
-        efficiency = shortest / flown if outcome == "goal" and flown > 0 and math.isfinite(shortest) else float("nan")
+        ok = outcome == "goal" and flown > 0 and math.isfinite(shortest)
+        sep = float(self.min_separation[i])
         return {
             "success": outcome == "goal",
             "outcome": outcome,
             "partner": partner,
             "steps": int(self.steps[i]),
             "path_length": flown,
-            "shortest_path": float(shortest),
-            "path_efficiency": float(min(efficiency, 1.0)) if math.isfinite(efficiency) else float("nan"),
-            "min_separation": float(self.min_separation[i]),
+            "shortest_path": float(shortest) if math.isfinite(shortest) else None,
+            "path_efficiency": shortest / flown if ok else None,
+            "min_separation": sep if math.isfinite(sep) else None,
             "start": [float(v) for v in self.starts[i]],
             "goal": [float(v) for v in self.goals[i]],
         }

@@ -1,17 +1,20 @@
-"""Named reward terms, computed for all robots at once.
+"""Named reward terms, computed for all robots that acted in one compiled pass.
 
-Each term is a ``(m,)`` array over the robots that acted this step; the env reports every term in
+Each term is a ``(m,)`` column over the robots that acted this step; the env reports every term in
 ``infos[agent]["reward_terms"]`` and mixes them into the scalar reward with ``config.rewards.weights``.
 
 * ``static``  -- the paper's eq. (1) on the wall/obstacle readings: -1 when a reading is at or below
   ``d_min`` or the robot touched a wall/obstacle; ``-k * sum(1/d_i)`` over readings in
   ``(d_min, d_max]`` with ``k = d_min / n_rays`` (so the value lies in [-1, 0)); 0 when no reading is
   within ``d_max``.
-* ``dynamic`` -- the same form on the gaps to other robots (robot readings and neighbour rim gaps);
-  -1 on robot contact.
+* ``dynamic`` -- the same form on the gaps to other robots (robot readings and neighbour rim gaps, with
+  ``k = d_min / (n_rays + k_neighbors)``); -1 on robot contact.
 * ``goal``    -- progress towards the goal this step in step lengths, clipped to [-1, 1]; ``arrival``
   on arrival.
 * ``task``    -- ``arrival`` on arrival, ``collision`` on a contact, else ``step_cost``.
+
+:func:`eq1` is the plain numpy form of eq. (1), the reference the compiled kernel is tested against.
+A different reward set is a class with the same ``names`` / ``__call__`` and is passed to the env.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
@@ -40,41 +44,70 @@ class StepOutcome:
 
 def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float) -> np.ndarray:
     """The paper's eq. (1) per row of ``distances`` (m, R): -1, -k*sum(1/d) in band, or 0."""
+    distances = np.asarray(distances, float)
     collide = (distances <= d_min).any(axis=1)
     band = (distances > d_min) & (distances <= d_max)
     inv = np.where(band, 1.0 / np.maximum(distances, d_min), 0.0).sum(axis=1)
     return np.where(collide, -1.0, -k * inv)
 
 
+@njit(cache=True)
+def _terms(ranges, kinds, gaps, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max, k_s, k_d,
+           step, arrival, collision, step_cost, out):
+    m, n_rays = ranges.shape
+    for o in range(m):
+        s_col, s_sum, d_col, d_sum = False, 0.0, False, 0.0
+        for q in range(n_rays):
+            d = ranges[o, q]
+            kd = kinds[o, q]
+            if kd == HIT_WALL or kd == HIT_OBSTACLE:
+                if d <= d_min:
+                    s_col = True
+                elif d <= d_max:
+                    s_sum += 1.0 / d
+            elif kd == HIT_ROBOT:
+                if d <= d_min:
+                    d_col = True
+                elif d <= d_max:
+                    d_sum += 1.0 / d
+        for j in range(gaps.shape[1]):
+            d = gaps[o, j]
+            if d <= d_min:
+                d_col = True
+            elif d <= d_max:
+                d_sum += 1.0 / d
+        out[o, 0] = -1.0 if (s_col or hit_static[o]) else -k_s * s_sum
+        out[o, 1] = -1.0 if (d_col or hit_robot[o]) else -k_d * d_sum
+        if arrived[o]:
+            out[o, 2] = arrival
+            out[o, 3] = arrival
+        else:
+            out[o, 2] = min(max((dist_before[o] - dist_after[o]) / step, -1.0), 1.0)
+            out[o, 3] = collision if (hit_static[o] or hit_robot[o]) else step_cost
+
+
 class RewardTerms:
-    """Computes the four named terms from a :class:`StepOutcome`."""
+    """Computes the four named terms from a :class:`StepOutcome` as an ``(m, 4)`` array."""
 
     names = ("static", "dynamic", "goal", "task")
 
     def __init__(self, config: SwarmConfig) -> None:
         self.config = config
         s = config.sensors
-        self.d_min, self.d_max = s.d_min, s.d_max
-        self.k = s.d_min / s.n_rays
-        self.k_dyn = s.d_min / max(s.n_rays + s.k_neighbors, 1)
-        self.step = config.robot.step_length
+        self.k_static = s.d_min / s.n_rays
+        self.k_dynamic = s.d_min / max(s.n_rays + s.k_neighbors, 1)
+        w = config.rewards.weight_map
+        self.weights = np.array([w.get(n, 0.0) for n in self.names])
 
-    def __call__(self, out: StepOutcome) -> dict[str, np.ndarray]:
-        r = self.config.rewards
-        is_static = (out.kinds == HIT_WALL) | (out.kinds == HIT_OBSTACLE)
-        static_d = np.where(is_static, out.ranges, np.inf)
-        static = np.where(out.hit_static, -1.0, eq1(static_d, self.d_min, self.d_max, self.k))
-        robot_d = np.concatenate([np.where(out.kinds == HIT_ROBOT, out.ranges, np.inf), out.nb_gap], axis=1)
-        dynamic = np.where(out.hit_robot, -1.0, eq1(robot_d, self.d_min, self.d_max, self.k_dyn))
-        progress = np.clip((out.dist_before - out.dist_after) / self.step, -1.0, 1.0)
-        goal = np.where(out.arrived, r.arrival, progress)
-        crashed = out.hit_static | out.hit_robot
-        task = np.where(out.arrived, r.arrival, np.where(crashed, r.collision, r.step_cost))
-        return {"static": static, "dynamic": dynamic, "goal": goal, "task": task}
+    def __call__(self, out: StepOutcome) -> np.ndarray:
+        """Columns in :attr:`names` order."""
+        c = self.config
+        res = np.empty((len(out.ranges), len(self.names)))
+        _terms(out.ranges, out.kinds, out.nb_gap, out.hit_static, out.hit_robot, out.arrived, out.dist_before,
+               out.dist_after, c.sensors.d_min, c.sensors.d_max, self.k_static, self.k_dynamic, c.robot.step_length,
+               c.rewards.arrival, c.rewards.collision, c.rewards.step_cost, res)
+        return res
 
-    def scalar(self, terms: dict[str, np.ndarray]) -> np.ndarray:
-        """The weighted sum of the terms (config.rewards.weights)."""
-        total = np.zeros_like(terms["task"])
-        for name, w in self.config.rewards.weight_map.items():
-            total = total + w * terms[name]
-        return total
+    def scalar(self, terms: np.ndarray) -> np.ndarray:
+        """The weighted sum of the terms (``config.rewards.weights``)."""
+        return terms @ self.weights

@@ -1,0 +1,153 @@
+"""Throughput benchmark: agent-steps per second of the swarm env vs MPE2's ``simple_spread``.
+
+    python -m experiments.bench                 # 8, 32, 128, 512 agents, 5 interleaved repeats
+    python -m experiments.bench --agents 8,128 --repeats 3 --seconds 0.5
+
+Both envs take uniformly random actions in one process. Ours runs at 10 % obstacle density with 7
+sonar rays per robot; the arena grows with the agent count (600 x 400 per 8 robots) so that crowding
+stays the same and per-agent cost can be compared across sizes. Robots bounce off on contact and get
+a new goal on arrival (``crash_ends_period=False, lifelong=True``) so every robot acts on every step
+(steady state; resets are timed separately). The two envs are measured alternately, ``--repeats``
+times each, and medians are reported with the ratio; MPE2's cost grows with the square of the agent
+count, so its large sizes run few steps. The layered learner's selection + update cost per
+agent-step is reported beside the env step (``experiments.bench_learner``) when available.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+from typing import Callable
+
+import numpy as np
+
+
+def _time_loop(step: Callable[[], int], seconds: float, min_steps: int) -> float:
+    """Agent-steps per second of ``step`` (returns agents stepped) over at least ``seconds``."""
+    n, k = 0, 0
+    t0 = time.perf_counter()
+    while True:
+        n += step()
+        k += 1
+        el = time.perf_counter() - t0
+        if el >= seconds and k >= min_steps:
+            return n / el
+
+
+def swarm_runner(n_agents: int, seed: int = 0):
+    import swarmpqa
+
+    scale = math.sqrt(n_agents / 8)
+    env = swarmpqa.parallel_env(n_agents=n_agents, obstacle_density=0.1, width=600 * scale, height=400 * scale,
+                                crash_ends_period=False, lifelong=True, max_steps=10**9)
+    t = time.perf_counter()
+    env.reset(seed=seed)
+    reset_ms = (time.perf_counter() - t) * 1e3
+    rng = np.random.default_rng(seed)
+    agents = list(env.agents)
+
+    def step() -> int:
+        acts = rng.integers(6, size=len(agents)).tolist()
+        env.step(dict(zip(agents, acts)))
+        return len(agents)
+
+    for _ in range(20):
+        step()
+    return step, reset_ms, env
+
+
+def mpe2_runner(n_agents: int, seed: int = 0):
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=10**9)
+    env.reset(seed=seed)
+    agents = list(env.agents)
+    spaces = [env.action_space(a) for a in agents]
+    for i, sp in enumerate(spaces):
+        sp.seed(seed + i)
+
+    def step() -> int:
+        env.step({a: sp.sample() for a, sp in zip(agents, spaces)})
+        return len(agents)
+
+    step()
+    return step
+
+
+def episodic_rate(n_agents: int, steps: int, seed: int = 0) -> float:
+    """Agent-steps/s with the paper's rules (a crash ends a robot's period), resets included."""
+    import swarmpqa
+
+    env = swarmpqa.parallel_env(n_agents=n_agents, obstacle_density=0.1)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    n = 0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        if not env.agents:
+            env.reset()
+        acts = rng.integers(6, size=len(env.agents)).tolist()
+        env.step(dict(zip(env.agents, acts)))
+        n += len(acts)
+    return n / (time.perf_counter() - t0)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--agents", default="8,32,128,512", help="comma-separated agent counts")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per env (median reported)")
+    p.add_argument("--seconds", type=float, default=1.0, help="minimum seconds per measurement")
+    p.add_argument("--no-mpe2", action="store_true", help="skip the MPE2 peer")
+    args = p.parse_args(argv)
+    try:
+        counts = [int(x) for x in args.agents.split(",") if x.strip()]
+    except ValueError:
+        p.error(f"--agents must be comma-separated integers, got {args.agents!r}")
+    if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0:
+        p.error("--agents must be positive, --repeats >= 1, --seconds > 0")
+    print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
+    rows = []
+    for n in counts:
+        ours, reset_ms, _ = swarm_runner(n)
+        peer = None if args.no_mpe2 else mpe2_runner(n)
+        a, b = [], []
+        for _ in range(args.repeats):
+            a.append(_time_loop(ours, args.seconds, 5))
+            if peer is not None:
+                b.append(_time_loop(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
+        ra, rb = statistics.median(a), (statistics.median(b) if b else float("nan"))
+        rows.append((n, ra, rb, reset_ms))
+        print(f"  measured n={n}", flush=True)
+    base = rows[0][1] / rows[0][0] if rows else 1.0
+    print()
+    print("| agents | swarmpqa agent-steps/s | MPE2 simple_spread agent-steps/s | ratio | µs per env step | "
+          "per-agent rate vs first row | reset ms |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for n, ra, rb, reset_ms in rows:
+        ratio = ra / rb if rb == rb else float("nan")
+        print(f"| {n} | {ra:,.0f} | {rb:,.0f} | {ratio:.1f}x | {n / ra * 1e6:,.0f} | {ra / n / base:.2f} | "
+              f"{reset_ms:.0f} |")
+    print()
+    print(f"episodic (crash ends a period, resets included), 8 agents: {episodic_rate(8, 4000):,.0f} agent-steps/s")
+    try:
+        from experiments.bench_learner import measure_learner
+    except ImportError:
+        print("learner benchmark not available (experiments.bench_learner missing)")
+        return
+    print()
+    print("| agents | learner µs per agent-step (select + update) | env µs per agent-step | learner / env |")
+    print("|---:|---:|---:|---:|")
+    for n, ra, _, _ in rows:
+        res = measure_learner(n_agents=n, steps=max(50, 4000 // n), seed=0)
+        us = float(res["us_per_agent_step"])
+        env_us = 1e6 / ra
+        print(f"| {n} | {us:.2f} | {env_us:.2f} | {us / env_us:.0%} |")
+
+
+if __name__ == "__main__":
+    main()
