@@ -78,6 +78,7 @@ def train(args: Args, out: Path):
 
     from policies.benchmarl_task import SwarmTask
 
+    out.mkdir(parents=True, exist_ok=True)
     task = SwarmTask.from_options(n_agents=args.agents, obstacle_density=args.density,
                                   max_steps=args.max_steps)
     cfg = ExperimentConfig.get_from_yaml()
