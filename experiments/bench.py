@@ -123,14 +123,14 @@ def main(argv: list[str] | None = None) -> None:
         ra, rb = statistics.median(a), (statistics.median(b) if b else float("nan"))
         rows.append((n, ra, rb, reset_ms))
         print(f"  measured n={n}", flush=True)
-    base = rows[0][1] / rows[0][0] if rows else 1.0
+    base = rows[0][1] if rows else 1.0
     print()
     print("| agents | swarmpqa agent-steps/s | MPE2 simple_spread agent-steps/s | ratio | µs per env step | "
           "per-agent rate vs first row | reset ms |")
     print("|---:|---:|---:|---:|---:|---:|---:|")
     for n, ra, rb, reset_ms in rows:
         ratio = ra / rb if rb == rb else float("nan")
-        print(f"| {n} | {ra:,.0f} | {rb:,.0f} | {ratio:.1f}x | {n / ra * 1e6:,.0f} | {ra / n / base:.2f} | "
+        print(f"| {n} | {ra:,.0f} | {rb:,.0f} | {ratio:.1f}x | {n / ra * 1e6:,.0f} | {ra / base:.2f} | "
               f"{reset_ms:.0f} |")
     print()
     print(f"episodic (crash ends a period, resets included), 8 agents: {episodic_rate(8, 4000):,.0f} agent-steps/s")

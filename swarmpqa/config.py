@@ -84,7 +84,7 @@ class RobotConfig:
     radius: float = 5.0
     step_length: float = 5.0
     turn_angles_deg: tuple[float, ...] = (0.0, -20.0, -40.0, 20.0, 40.0, -180.0)
-    n_substeps: int = 3
+    n_substeps: int = 2
     goal_radius: float = 10.0
 
     def __post_init__(self) -> None:

@@ -59,6 +59,8 @@ from swarmpqa.sensors import SonarModel, StaticGeometry
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, PhysicsWorld
 
+_INT_TYPES = {int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32, np.uint64}
+
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
@@ -87,6 +89,7 @@ class SwarmEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.obs_layout = ObsLayout.from_config(self.config)
+        self._slices = self.obs_layout.slices
         lo, hi = self.obs_layout.bounds()
         self._obs_lo, self._obs_hi = lo, hi
         self._turns = np.asarray(self.config.robot.turn_angles)
@@ -196,15 +199,27 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ step
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """The actions of ``self.agents`` as an int array; ``ValueError`` naming the agent otherwise."""
         if not isinstance(actions, Mapping):
             raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+        agents = self.agents
+        if len(actions) == len(agents):
+            try:
+                vals = [actions[a] for a in agents]
+            except KeyError:
+                vals = None
+            # fast path: plain ints in range (bools and floats take the checked path below)
+            if vals is not None and {type(v) for v in vals} <= _INT_TYPES:
+                arr = np.array(vals, dtype=np.int64)
+                if arr.min() >= 0 and arr.max() < len(self._turns):
+                    return arr
         for a in actions:
             self._check_agent(a)
-            if a not in self.agents:
+            if a not in agents:
                 raise ValueError(f"agent {a!r} is not live (finished its period); act only for env.agents")
-        out = np.empty(len(self.agents), dtype=np.int64)
+        out = np.empty(len(agents), dtype=np.int64)
         n_actions = len(self._turns)
-        for k, a in enumerate(self.agents):
+        for k, a in enumerate(agents):
             if a not in actions:
                 raise ValueError(f"no action for live agent {a!r}")
             v = actions[a]
@@ -309,7 +324,7 @@ class SwarmEnv(ParallelEnv):
     def _observe(self, idx: np.ndarray, readings, moved: np.ndarray) -> np.ndarray:
         """The (m, D) float32 observations of robots ``idx`` (layout: :mod:`swarmpqa.layout`)."""
         cfg = self.config
-        sl = self.obs_layout.slices
+        sl = self._slices
         obs = np.empty((len(idx), self.obs_layout.size), np.float32)
         _kernels.assemble_obs(
             idx, self.world.positions, self.world.headings, self.velocities, self.goals, readings.ranges,
