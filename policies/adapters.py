@@ -11,7 +11,8 @@ robots that finish (PettingZoo semantics) and puts nested dicts, lists and strin
 
 SuperSuit's black death detail worth knowing: it ends the episode one step after the last robot
 finished (its done test is ``(terminations & truncations).all()``, true only on that empty step), and
-it ignores the actions of finished robots.
+it ignores the actions of finished robots. That last step reaches :class:`NumericInfos` with no
+robot left, which answers it with empty dicts itself instead of stepping a finished env.
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ class NumericInfos(BaseParallelWrapper):
         return obs, {a: numeric_info(i) for a, i in infos.items()}
 
     def step(self, actions):
+        if not self.env.agents:  # SuperSuit's black death steps once more after the last robot left
+            return {}, {}, {}, {}, {}
         obs, rew, term, trunc, infos = self.env.step(actions)
         return obs, rew, term, trunc, {a: numeric_info(i) for a, i in infos.items()}
 

@@ -117,13 +117,18 @@ def obstacle_polygons(obstacles: list[Any], width: float, height: float, circle_
     return polys
 
 
-def _edge_distance(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Distance from each point ``(..., 2)`` to the nearest of the segments ``edges`` ``(E, 2, 2)``."""
+def _segment_distances(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Distance from each point ``(..., 2)`` to each segment of ``edges`` ``(E, 2, 2)``: ``(..., E)``."""
     a, b = edges[:, 0], edges[:, 1]                                            # (E, 2)
     ab = b - a
     rel = points[..., None, :] - a                                             # (..., E, 2)
     t = np.clip((rel * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(rel - t[..., None] * ab, axis=-1).min(axis=-1)
+    return np.linalg.norm(rel - t[..., None] * ab, axis=-1)
+
+
+def _edge_distance(points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Distance from each point ``(..., 2)`` to the nearest of the segments ``edges`` ``(E, 2, 2)``."""
+    return _segment_distances(points, edges).min(axis=-1)
 
 
 class ORCAPolicy(PolicyBase):
@@ -142,6 +147,7 @@ class ORCAPolicy(PolicyBase):
         self.neighbor_dist = float(c.neighbor_dist or cfg.sensors.neighbor_range)
         self.radius = float(c.radius or cfg.robot.radius + cfg.sensors.d_min)
         self.max_speed = float(c.max_speed or cfg.robot.step_length)
+        self.n_robots = len(unwrap(env).possible_agents)
         self._sim: Any = None
         self._signature: tuple | None = None
 
@@ -162,6 +168,11 @@ class ORCAPolicy(PolicyBase):
         for poly in polys:
             sim.add_obstacle([tuple(map(float, v)) for v in poly])
         sim.process_obstacles()
+        # one RVO2 agent per robot for the whole episode, moved each step: pyrvo's clear_agents leaves
+        # dangling agent pointers in RVO2's kd-tree (it only ever appends), so agents are never removed
+        for k in range(self.n_robots):
+            sim.add_agent(self._parking(k), self.neighbor_dist, c.max_neighbors, c.time_horizon,
+                          c.time_horizon_obst, self.radius, self.max_speed, (0.0, 0.0))
         self._sim, self._signature = sim, self._signature_of(obstacles)
         # every polygon side as a segment, (E, 2, 2), for the safety check of the discrete moves
         self._edges = np.concatenate([np.stack([q, np.roll(q, -1, axis=0)], axis=1) for q in polys])
@@ -188,19 +199,26 @@ class ORCAPolicy(PolicyBase):
         way = self._waypoints(pos, goal) if self.config.guidance == "path" else to_goal
         norm = np.linalg.norm(way, axis=1, keepdims=True)
         pref = way / np.maximum(norm, 1e-9) * np.minimum(dist, self.max_speed)
-        c, sim = self.config, self._sim
-        sim.clear_agents()
-        for p, v, q in zip(pos, vel, pref):
-            i = sim.add_agent((float(p[0]), float(p[1])), self.neighbor_dist, c.max_neighbors,
-                              c.time_horizon, c.time_horizon_obst, self.radius, self.max_speed,
-                              (float(v[0]), float(v[1])))
-            sim.set_agent_pref_velocity(i, (float(q[0]), float(q[1])))
+        sim, live = self._sim, set(idx.tolist())
+        for k in range(self.n_robots):  # finished robots wait far outside, out of everyone's range
+            if k not in live:
+                sim.set_agent_position(k, self._parking(k))
+                sim.set_agent_velocity(k, (0.0, 0.0))
+                sim.set_agent_pref_velocity(k, (0.0, 0.0))
+        for k, p, v, q in zip(idx.tolist(), pos, vel, pref):
+            sim.set_agent_position(k, (float(p[0]), float(p[1])))
+            sim.set_agent_velocity(k, (float(v[0]), float(v[1])))
+            sim.set_agent_pref_velocity(k, (float(q[0]), float(q[1])))
         sim.do_step()
         out = np.empty((len(agents), 2))
-        for i in range(len(agents)):
-            v = sim.get_agent_velocity(i)
+        for i, k in enumerate(idx.tolist()):
+            v = sim.get_agent_velocity(k)
             out[i] = (v.x, v.y)
         return out
+
+    def _parking(self, k: int) -> tuple[float, float]:
+        """Where robot ``k``'s RVO2 agent waits while it is not live: far apart from everything."""
+        return (-1e5 - 10 * self.neighbor_dist * k, -1e5)
 
     def _waypoints(self, pos: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Direction ``(n, 2)`` to the lowest-distance path cell within ``lookahead`` cells of each robot.
@@ -226,6 +244,22 @@ class ORCAPolicy(PolicyBase):
             out[i] = ((c0 + c + 0.5) * grid.cell - pos[i, 0], (r0 + r + 0.5) * grid.cell - pos[i, 1])
         return out
 
+    def _clear_of_obstacles(self, pos: np.ndarray, moves: np.ndarray) -> np.ndarray:
+        """``(n, A)`` bool: the move's middle and end keep the ORCA radius from every obstacle edge.
+
+        A move is at most ``step_length`` long, so only edges within ``radius + step_length`` of the
+        robot now can be hit; the others are skipped.
+        """
+        n, n_act = moves.shape[:2]
+        ok = np.ones((n, n_act), dtype=bool)
+        now = _segment_distances(pos, self._edges)                             # (n, E)
+        near = now < self.radius + self.step_length
+        for i in np.flatnonzero(near.any(axis=1)):
+            probes = pos[i] + np.concatenate([moves[i], moves[i] / 2])          # (2A, 2)
+            d = _segment_distances(probes, self._edges[near[i]]).min(axis=1)
+            ok[i] = (d[:n_act] >= self.radius) & (d[n_act:] >= self.radius)
+        return ok
+
     def act(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> dict[str, int]:
         agents = list(live_only(self.env, observations))
         if not agents:
@@ -239,9 +273,7 @@ class ORCAPolicy(PolicyBase):
         moves = self.step_length * np.stack([np.cos(ang), np.sin(ang)], axis=2)  # (n, A, 2)
         err = np.linalg.norm(moves - v[:, None, :], axis=2)                    # (n, A)
         end = pos[:, None, :] + moves                                          # (n, A, 2)
-        ok = np.ones_like(err, dtype=bool)
-        for probe in (end, pos[:, None, :] + moves / 2):
-            ok &= _edge_distance(probe, self._edges) >= self.radius
+        ok = self._clear_of_obstacles(pos, moves)
         # robots in turn: against the moves already chosen, and the others' ORCA-predicted places
         others = pos + v                                                       # (n, 2)
         choice = np.empty(len(agents), dtype=int)
