@@ -18,8 +18,8 @@ A *safety filter* first drops actions whose one-step move would end within ``mar
 when every action is unsafe the filter is ignored. APF has the classical local minima (a goal behind
 a concave obstacle); ``noise`` (radians, standard deviation, 0.2 by default; 0 makes the policy
 deterministic) jitters the force direction to escape them and draws from the policy's own generator
-(10 seeded maps, 8 robots, 1000 steps, 20 % density: 50 % of the robots reach their goal without
-noise, 84 % with 0.2). Everything is batched over the live agents.
+(10 seeded maps, 8 robots, 1000 steps: at 20 % density 48 % of the robots reach their goal without
+noise and 84 % with 0.2; at 10 %, 84 % and 95 %). Everything is batched over the live agents.
 """
 
 from __future__ import annotations
