@@ -1,6 +1,6 @@
 """Train parameter-shared MAPPO on the swarm with BenchMARL (TorchRL), then evaluate it as a swarm Policy.
 
-    python -m experiments.benchmarl_mappo                 # ~6k frames, a minute on one CPU core
+    python -m experiments.benchmarl_mappo                 # 6k frames, about 30 s on one CPU core
     python -m experiments.benchmarl_mappo --frames 200000 --agents 8 --density 0.1
     python -m experiments.benchmarl_mappo --quick         # a few hundred frames: the smoke test
 
