@@ -209,7 +209,7 @@ class SwarmEnv(ParallelEnv):
             except KeyError:
                 vals = None
             # fast path: plain ints in range (bools and floats take the checked path below)
-            if vals is not None and {type(v) for v in vals} <= _INT_TYPES:
+            if vals is not None and agents and {type(v) for v in vals} <= _INT_TYPES:
                 arr = np.array(vals, dtype=np.int64)
                 if arr.min() >= 0 and arr.max() < len(self._turns):
                     return arr
@@ -238,6 +238,8 @@ class SwarmEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         acts = self._validate(actions)  # raises before any state changes
         agents = self.agents
+        if not agents:  # nothing live (wrappers such as SuperSuit's black death still step once)
+            return {}, {}, {}, {}, {}
         if self._idx_for is not agents:
             self._idx = np.array([self.agent_index[a] for a in agents], dtype=np.int64)
             self._idx_for = agents

@@ -206,3 +206,11 @@ def test_rgb_array_render():
     frame = env.render()
     assert frame.shape == (400, 600, 3) and frame.dtype == np.uint8
     assert make().render() is None
+
+
+def test_step_with_no_live_agents_returns_empty_dicts():
+    env = make(n_agents=1)
+    env.reset(seed=0, options={"starts": [[20.0, 200.0]], "goals": [[300.0, 200.0]], "headings": [np.pi]})
+    while env.agents:
+        env.step({"robot_0": 0})
+    assert env.step({}) == ({}, {}, {}, {}, {})
