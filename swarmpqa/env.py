@@ -306,7 +306,7 @@ class SwarmEnv(ParallelEnv):
                 world.remove(i)
             elif lifelong and arrived[k]:
                 self._new_goal(i)
-        if len(ends):
+        if (term | trunc).any():
             self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
         self.trajectory.append(world.positions.copy())
         if self.render_mode == "human":
