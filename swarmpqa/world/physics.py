@@ -9,6 +9,10 @@ One control step: every live robot gets its new heading and a velocity of ``step
 unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then velocities are zeroed and one
 settle sub-step lets the solver push apart what touched, so no robot ends a step inside an obstacle, a
 wall or another robot (beyond the solver's slop).
+
+The space keeps contacts for one step only (``collision_persistence = 1``): chipmunk's cached arbiter
+set, which the batch API reads, otherwise still lists pairs that separated up to two steps ago, and
+they would be reported as contacts of a step in which nothing touched.
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ class PhysicsWorld:
         space.collision_slop = 0.01
         space.collision_bias = 1e-6  # resolve ~all remaining overlap within a sub-step
         space.iterations = 10
+        space.collision_persistence = 1  # the arbiter list then holds only this step's contacts
         self.space = space
         # every wall and obstacle sits on its own static body, so a contact's body ids name its partner
         self._owner: dict[int, tuple[int, int]] = {}
