@@ -6,9 +6,12 @@ shapes: the space's contact list is read in one batch call after every sub-step 
 callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
 
 One control step: every live robot gets its new heading and a velocity of ``step_length`` per time
-unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then velocities are zeroed and one
-settle sub-step lets the solver push apart what touched, so no robot ends a step inside an obstacle, a
-wall or another robot (beyond the solver's slop).
+unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then velocities are zeroed and
+settle sub-steps let the solver push apart what touched until no contact overlaps by more than
+``SETTLE_TOLERANCE`` (at most ``MAX_SETTLE`` of them), so no robot ends a step inside an obstacle, a wall
+or another robot. One settle step is not enough in a wedge (a robot squeezed between a wall and an
+obstacle): chipmunk applies a step's overlap correction in the next step's position update, and a push
+out of one shape can land the robot in the other, which that step's collision pass has not seen yet.
 
 The space keeps contacts for one step only (``collision_persistence = 1``): chipmunk's cached arbiter
 set, which the batch API reads, otherwise still lists pairs that separated up to two steps ago, and
@@ -32,7 +35,12 @@ _F = pbatch.BodyFields
 _READ = _F.BODY_ID | _F.POSITION
 _WRITE = _F.ANGLE | _F.VELOCITY
 _W_LAYOUT = pbatch.get_body_layout(_WRITE)
-_A_IDS = pbatch.ArbiterFields.BODY_A_ID | pbatch.ArbiterFields.BODY_B_ID
+_AF = pbatch.ArbiterFields
+_A_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 | _AF.DISTANCE_2
+_A_LAYOUT = pbatch.get_arbiter_layout(_A_FIELDS)
+_A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
+SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
+MAX_SETTLE = 12  # settle sub-steps at most per control step
 _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
 
 
@@ -115,14 +123,23 @@ class PhysicsWorld:
         self.headings = np.array(headings, dtype=float).reshape(-1)
 
     # ------------------------------------------------------------------ contacts
-    def _collect(self) -> None:
-        """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks)."""
+    def _collect(self) -> float:
+        """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks).
+
+        Returns the deepest overlap among them (0 when nothing overlaps).
+        """
         buf = self._abuf
         buf.clear()
-        pbatch.get_space_arbiters(self.space, _A_IDS, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
-        if len(ids):
-            self._pending.append(ids.copy())
+        pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
+        ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        if not len(ints):
+            return 0.0
+        ints = ints.reshape(-1, _A_INT_STRIDE)
+        self._pending.append(ints[:, :2].copy())
+        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, _A_FLOAT_STRIDE)
+        count = ints[:, 2]
+        deepest = np.where(count >= 2, np.minimum(dist[:, 0], dist[:, 1]), dist[:, 0])
+        return float(max(-deepest.min(), 0.0))
 
     def _contacts_of_step(self) -> Contacts:
         """Map the collected body ids to (robot, partner kind, partner id), deduplicated."""
@@ -183,9 +200,11 @@ class PhysicsWorld:
             self.space.step(dt)
             self._collect()
         zero = np.zeros_like(vel)
-        self._write(self.headings, zero)
-        self.space.step(dt)  # settle: resolve residual overlap with zero commanded velocity
-        self._collect()
+        for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
+            self._write(self.headings, zero)
+            self.space.step(dt)
+            if self._collect() <= SETTLE_TOLERANCE:
+                break
         self._buf.clear()
         pbatch.get_space_bodies(self.space, _READ, self._buf)
         xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
