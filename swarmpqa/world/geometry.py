@@ -117,14 +117,17 @@ def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tup
     else:
         v = np.asarray(obstacle.vertices)
         e = np.roll(v, -1, axis=0) - v  # (m, 2) edges of the CCW outline
-        # signed distance to each edge line (positive outside); inside all grown half-planes
+        # signed distance to each edge line (positive outside); inside = inside every half-plane
         nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
-        d = (X[..., None] - v[:, 0]) * nrm[:, 0] + (Y[..., None] - v[:, 1]) * nrm[:, 1]
-        mask = (d <= inflate).all(axis=-1)
-        if inflate > 0:  # round the grown corners: outside a corner's disc is outside
-            near_corner = (d > 0).sum(axis=-1) >= 2
-            dv = np.min((X[..., None] - v[:, 0]) ** 2 + (Y[..., None] - v[:, 1]) ** 2, axis=-1)
-            mask &= ~near_corner | (dv <= inflate**2)
+        rx, ry = X[..., None] - v[:, 0], Y[..., None] - v[:, 1]  # (..., m) offsets from each vertex
+        d = rx * nrm[:, 0] + ry * nrm[:, 1]
+        mask = (d <= 0).all(axis=-1)
+        if inflate > 0:
+            # within ``inflate`` of the outline: exact distance to the nearest edge segment (a half-plane
+            # test with rounded corners misses cells near obtuse corners and over-marks acute ones)
+            t = np.clip((rx * e[:, 0] + ry * e[:, 1]) / (e * e).sum(axis=1), 0.0, 1.0)
+            d2 = (rx - t * e[:, 0]) ** 2 + (ry - t * e[:, 1]) ** 2
+            mask |= d2.min(axis=-1) <= inflate**2
     return (r0, r1, c0, c1), mask
 
 
