@@ -1,0 +1,137 @@
+"""Shared helpers of the environment tests: exact geometry and envs on hand-built maps.
+
+The helpers are handed out as fixtures (``obstacle_distance``, ``overlaps``, ``layout_env``) so that test
+modules need not import this file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from swarmpqa.config import SwarmConfig, config_from_kwargs
+from swarmpqa.env import SwarmEnv
+from swarmpqa.scenarios import Scenario
+from swarmpqa.world.geometry import Obstacle
+
+
+class ObstacleDistance:
+    """Exact signed distances (negative inside) from points to every obstacle of a map, vectorised."""
+
+    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
+        self.n = len(obstacles)
+        self.circles = np.array([j for j, o in enumerate(obstacles) if o.vertices is None], dtype=np.int64)
+        self.polys = np.array([j for j, o in enumerate(obstacles) if o.vertices is not None], dtype=np.int64)
+        self.cc = np.array([obstacles[j].center for j in self.circles], float).reshape(-1, 2)
+        self.cr = np.array([obstacles[j].radius for j in self.circles], float)
+        verts = [np.asarray(obstacles[j].vertices, float) for j in self.polys]
+        self.starts = np.cumsum([0] + [len(v) for v in verts[:-1]]).astype(np.int64)
+        self.v = np.concatenate(verts) if verts else np.zeros((0, 2))
+        self.e = np.concatenate([np.roll(v, -1, axis=0) - v for v in verts]) if verts else np.zeros((0, 2))
+        self.nrm = np.stack([self.e[:, 1], -self.e[:, 0]], axis=1) / np.linalg.norm(self.e, axis=1, keepdims=True) \
+            if verts else np.zeros((0, 2))
+        self.e2 = (self.e * self.e).sum(axis=1)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """(m, n_obstacles) signed distances of ``points`` (m, 2)."""
+        p = np.asarray(points, float).reshape(-1, 2)
+        out = np.empty((len(p), self.n))
+        if len(self.circles):
+            out[:, self.circles] = np.linalg.norm(p[:, None, :] - self.cc[None], axis=-1) - self.cr
+        if len(self.polys):
+            rel = p[:, None, :] - self.v[None]  # (m, E, 2)
+            side = (rel * self.nrm).sum(-1)  # signed distance to each edge line
+            t = np.clip((rel * self.e).sum(-1) / self.e2, 0.0, 1.0)
+            seg = np.linalg.norm(rel - t[..., None] * self.e, axis=-1)  # distance to each edge segment
+            inside = np.maximum.reduceat(side, self.starts, axis=1)
+            outside = np.minimum.reduceat(seg, self.starts, axis=1)
+            out[:, self.polys] = np.where(inside <= 0, inside, outside)
+        return out
+
+
+def wall_distances(points: np.ndarray, width: float, height: float) -> np.ndarray:
+    """(m, 4) distances to the walls in the env's wall order: bottom, right, top, left."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    return np.stack([p[:, 1], width - p[:, 0], height - p[:, 1], p[:, 0]], axis=1)
+
+
+_LAST: list = [None, None]  # the obstacle list last measured and its ObstacleDistance
+
+
+def _distance_of(obstacles: list[Obstacle]) -> ObstacleDistance:
+    if _LAST[0] is not obstacles:
+        _LAST[:] = [obstacles, ObstacleDistance(obstacles)]
+    return _LAST[1]
+
+
+def overlaps(env: SwarmEnv) -> dict[str, float]:
+    """The deepest overlap of any robot still in the world into a wall, an obstacle and another robot."""
+    cfg = env.config
+    r = cfg.robot.radius
+    live = np.flatnonzero(env.world.in_space)
+    out = {"wall": 0.0, "obstacle": 0.0, "robot": 0.0}
+    if not len(live):
+        return out
+    p = env.positions[live]
+    out["wall"] = float(max((r - wall_distances(p, cfg.world.width, cfg.world.height)).max(), 0.0))
+    if env.world.obstacles:
+        out["obstacle"] = float(max((r - _distance_of(env.world.obstacles)(p)).max(), 0.0))
+    if len(live) > 1:
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+        d[np.diag_indices(len(live))] = np.inf
+        out["robot"] = float(max(2 * r - d.min(), 0.0))
+    return out
+
+
+class FixedLayout(Scenario):
+    """A scenario whose map is exactly the given obstacles (no random clutter)."""
+
+    name = "fixed"
+
+    def __init__(self, obstacles: Sequence[Obstacle]) -> None:
+        self.fixed = list(obstacles)
+
+    def obstacles(self, config: SwarmConfig, rng: np.random.Generator) -> list[Obstacle]:
+        return list(self.fixed)
+
+
+def layout_env(obstacles: Sequence[Obstacle], starts, goals, headings=None, seed: int = 0, **options):
+    """A reset env on a hand-built map with the robots placed exactly (``n_agents = len(starts)``).
+
+    ``options`` are flat config options (``crash_ends_period=False, max_steps=50``).
+    """
+    starts = np.asarray(starts, float).reshape(-1, 2)
+    n = len(starts)
+    config = config_from_kwargs(n_agents=n, obstacle_density=0.0, **options)
+    env = SwarmEnv(config, scenario=FixedLayout(obstacles))
+    reset_options = {"starts": starts, "goals": np.asarray(goals, float).reshape(n, 2)}
+    if headings is not None:
+        reset_options["headings"] = np.asarray(headings, float).reshape(n)
+    obs, infos = env.reset(seed=seed, options=reset_options)
+    return env, obs
+
+
+@pytest.fixture
+def obstacle_distance():
+    """``ObstacleDistance(obstacles)(points)`` -> (m, n_obstacles) signed distances."""
+    return ObstacleDistance
+
+
+@pytest.fixture
+def walls():
+    """``walls(points, width, height)`` -> (m, 4) distances to the bottom, right, top, left walls."""
+    return wall_distances
+
+
+@pytest.fixture(name="overlaps")
+def overlaps_fixture():
+    """``overlaps(env)`` -> deepest overlap into a wall / an obstacle / a robot of the robots in the world."""
+    return overlaps
+
+
+@pytest.fixture(name="layout_env")
+def layout_env_fixture():
+    """``layout_env(obstacles, starts, goals, headings, **flat_options)`` -> (env, obs) after reset."""
+    return layout_env
