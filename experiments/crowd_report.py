@@ -11,7 +11,8 @@ Final metrics come from the greedy evaluation episodes, reduced to one number pe
 ``contacts_obstacle``/``contacts_wall``/``contacts_robot`` (per robot and episode), ``timeout_rate``,
 ``path_efficiency`` (A* shortest path on the map / path flown, arrivals only), ``min_separation`` (closest
 rim-to-rim gap to another robot), ``team_success`` (all robots of an episode arrived) and ``makespan``
-(steps until the last robot arrived, episodes with team success).
+(steps until the last robot arrived, episodes with team success); beside them ``train_completion``, the
+completion rate over all training periods (selection strategy and learning on).
 """
 
 from __future__ import annotations
@@ -40,8 +41,10 @@ METRICS = {
     "min_separation": ("min separation", "higher"),
     "team_success": ("team success", "higher"),
     "makespan": ("makespan", "lower"),
+    "train_completion": ("completion rate during training", "higher"),
 }
 TESTED = (
+    "train_completion",
     "completion",
     "steps_to_goal",
     "contacts_robot",
@@ -80,6 +83,7 @@ def seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, An
     """One row per (method, setting, seed): the final metrics over its evaluation episodes."""
     keys = ["method", *SETTING, "seed"]
     team_groups = report.group_by([t for t in teams if t["phase"] == "eval"], keys)
+    train_groups = report.group_by([r for r in robots if r["phase"] == "train"], keys)
     rows = []
     for key, grp in report.group_by([r for r in robots if r["phase"] == "eval"], keys).items():
         arrived = [r for r in grp if r["success"]]
@@ -99,6 +103,7 @@ def seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, An
                 "min_separation": _finite_mean(r["min_separation"] for r in grp),
                 "team_success": float(np.mean([bool(t["team_success"]) for t in tg])) if tg else math.nan,
                 "makespan": _finite_mean(t["makespan"] for t in tg),
+                "train_completion": _finite_mean(bool(r["success"]) for r in train_groups.get(key, [])),
             }
         )
     return rows

@@ -23,6 +23,7 @@ SHOWN = (
     "min_separation",
     "team_success",
     "makespan",
+    "train_completion",
 )
 
 
@@ -100,7 +101,8 @@ def summary_markdown(
     if "layered:pqa" in methods and "layered:ra" in methods:
         for s in settings:
             lines.append(f"- {panel_name(s)}:")
-            for m in ("completion", "steps_to_goal", "contacts_robot", "contacts_obstacle", "team_success"):
+            for m in ("train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
+                      "team_success"):
                 lines.append(
                     f"  - {_sentence(_test(tests, s, 'layered:pqa', 'layered:ra', m), m, 'PQA', 'RA')}."
                 )

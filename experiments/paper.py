@@ -10,9 +10,11 @@ collision or after 5000 steps; the start is moved farther from the goal period b
 
 What a *start point* is here: an independent training task on the world's map, with its own goal and a
 fresh learner. Its periods keep the map and the goal (reset options ``keep_map`` and ``goals``) and place
-the start ``start_distance`` from the goal (in a direction the env draws, "to cover more origination
-spaces"), growing linearly from ``first_distance`` to ``final_distance`` over the first ``ramp`` fraction of
-the periods, then held there. After training, one greedy period (``policy.train(False)``) from the final
+the start about ``start_distance`` from the goal, in a random direction ("to cover more origination
+spaces"; :class:`experiments.curriculum.RingStarts`, handed to ``reset`` as ``starts``: the env's own
+``start_distance`` option measures from the scenario's goal, not from a ``goals`` override), growing
+linearly from ``first_distance`` to ``final_distance`` over the first ``ramp`` fraction of the periods, then
+held there. After training, one greedy period (``policy.train(False)``) from the final
 distance gives the learned path of Fig. 7.
 
 Seeds: a *seed* is one replicate world. The map, the goals, every period's start and the learner's own
@@ -34,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from experiments import cli
+from experiments.curriculum import RingStarts
 from experiments.episodes import Episode, run_episode
 from experiments.runner import derive_seeds, execute
 
@@ -152,6 +155,13 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
     env.reset(seed=seeds["map"])
     env.reset(seed=seeds["goal"], options={"keep_map": True})
     goal = np.array(env.goals, float, copy=True)  # (1, 2)
+    cfg = env.config
+    ring = RingStarts(env.occupancy, cfg.world.grid_cell, cfg.robot.radius + cfg.scenario.clearance)
+
+    def options_at(distance: float, seed: int) -> dict[str, Any]:
+        start = ring.draw(goal[0], distance, np.random.default_rng(seed))
+        return {"keep_map": True, "goals": goal, "starts": start[None]}
+
     name, options = cli.policy_options(spec.policy, spec.strategy)
     policy = make_policy(name, env, seed=seeds["learner"], **options)
     policy.train(True)
@@ -163,7 +173,7 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
             policy,
             seed=seeds["periods"][p],
             learn=True,
-            options={"keep_map": True, "goals": goal, "start_distance": d},
+            options=options_at(d, seeds["periods"][p]),
         )
         total += ep.robots[0]["steps"]
         rows.append({"period": p, "start_distance": d, **_period_row(ep), "cum_steps": total})
@@ -179,7 +189,7 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
         seed=seeds["eval"],
         learn=False,
         record=True,
-        options={"keep_map": True, "goals": goal, "start_distance": spec.final_distance},
+        options=options_at(spec.final_distance, seeds["eval"]),
     )
     eval_row = {"start_distance": spec.final_distance, **_period_row(ev)}
     path = np.round(ev.trajectories()[0], 1).tolist()
@@ -193,8 +203,9 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
 
 
 def _period_row(ep: Episode) -> dict[str, Any]:
-    r = ep.robots[0]
+    r = {**ep.robots[0], "start_goal_distance": float(np.hypot(*(ep.starts[0] - ep.goals[0])))}
     keys = (
+        "start_goal_distance",
         "success",
         "outcome",
         "partner",

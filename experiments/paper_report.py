@@ -75,6 +75,9 @@ def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> d
         "collision_pct": 100.0 * outcomes.count("collision") / max(len(outcomes), 1),
         "timeout_pct": 100.0 * outcomes.count("timeout") / max(len(outcomes), 1),
         "steps_completed": float(steps[succ].mean()) if n_succ else math.nan,
+        "distance_completed": float(np.mean([r["start_distance"] for r in periods if r["success"]]))
+        if n_succ
+        else math.nan,
         "steps_per_completion": float(steps.sum() / n_succ) if n_succ else math.nan,
         "first_completion_steps": float(np.mean(firsts)) if firsts else math.nan,
         "never_completed_tasks": censored,
@@ -102,7 +105,7 @@ def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
         for m in METRICS:
             mean, lo, hi, n = report.mean_ci([g[m] for g in grp])
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
-        for m in ("collision_pct", "timeout_pct"):
+        for m in ("collision_pct", "timeout_pct", "distance_completed"):
             row[m] = report.nanmean(g[m] for g in grp)
         row["never_completed_tasks"] = int(sum(g["never_completed_tasks"] for g in grp))
         rows.append(row)

@@ -126,7 +126,9 @@ def _reading(results: list[Mapping], strategies: Sequence[str]) -> list[str]:
         out.append(
             f"- {r['strategy']} at {100 * r['density']:g} %: {r['completion_pct']:.1f} % of periods "
             f"completed, {r['collision_pct']:.1f} % ended in a collision, {r['timeout_pct']:.1f} % at "
-            f"the step limit; greedy path after training reached the goal in "
+            f"the step limit; the completed periods started on average {r['distance_completed']:.0f} units "
+            f"from the goal (the curriculum runs from the first to the final distance); greedy path after "
+            f"training reached the goal in "
             f"{100 * r['eval_success']:.0f} % of tasks; {r['never_completed_tasks']} task(s) never "
             f"completed during training (their first-completion steps are censored at the total)."
         )
