@@ -75,7 +75,7 @@ def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> d
         "collision_pct": 100.0 * outcomes.count("collision") / max(len(outcomes), 1),
         "timeout_pct": 100.0 * outcomes.count("timeout") / max(len(outcomes), 1),
         "steps_completed": float(steps[succ].mean()) if n_succ else math.nan,
-        "distance_completed": float(np.mean([r["start_distance"] for r in periods if r["success"]]))
+        "distance_completed": float(np.mean([r["start_goal_distance"] for r in periods if r["success"]]))
         if n_succ
         else math.nan,
         "steps_per_completion": float(steps.sum() / n_succ) if n_succ else math.nan,
