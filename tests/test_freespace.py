@@ -1,0 +1,129 @@
+"""Free space: placement and passable cells, reachability and shortest paths on the path grid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from swarmpqa.config import SwarmConfig, config_from_kwargs
+from swarmpqa.world.freespace import FreeSpace
+from swarmpqa.world.geometry import generate_obstacles, rect
+
+CFG = SwarmConfig()
+R = CFG.robot.radius
+CELL = 2 * CFG.world.grid_cell  # the path grid's cell
+
+
+def centre(i: int, j: int) -> np.ndarray:
+    """World coordinates of path-grid cell (row i, col j)."""
+    return np.array([(j + 0.5) * CELL, (i + 0.5) * CELL])
+
+
+@pytest.mark.parametrize(("a", "b"), [
+    ((12, 12), (12, 137)),  # horizontal
+    ((12, 12), (87, 12)),  # vertical
+    ((12, 12), (87, 87)),  # diagonal
+    ((12, 12), (87, 137)),  # about 31 degrees
+    ((80, 10), (30, 140)),  # about -21 degrees: the octile metric's worst direction is 22.5
+    ((95, 20), (60, 110)),
+])
+def test_shortest_path_in_an_empty_arena(a, b):
+    free = FreeSpace(CFG, [])
+    s, g = centre(*a), centre(*b)
+    d = free.shortest_path(s, g)
+    ratio = d / np.linalg.norm(g - s)
+    assert 1.0 - 1e-9 <= ratio <= 1.09
+    assert d == pytest.approx(free.shortest_path(g, s))  # symmetric
+
+
+def test_random_long_paths_in_an_empty_arena():
+    free = FreeSpace(CFG, [])
+    rng = np.random.default_rng(0)
+    n = 0
+    while n < 40:
+        s, g = rng.uniform([10, 10], [590, 390]), rng.uniform([10, 10], [590, 390])
+        e = np.linalg.norm(g - s)
+        if e < 150:
+            continue
+        ratio = free.shortest_path(s, g) / e
+        # both ends snap to a cell centre (at most half a cell diagonal each); the octile metric adds
+        # at most 8.3 % (1.0824 at 22.5 degrees)
+        slack = CELL * math.sqrt(2) / e
+        assert 1.0 - slack <= ratio <= 1.0824 * (1.0 + slack) + 1e-9
+        n += 1
+
+
+def test_a_wall_without_gap_splits_the_arena():
+    wall = rect(300.0, 200.0, 10.0, 440.0)
+    free = FreeSpace(CFG, [wall])
+    left, right = np.array([100.0, 200.0]), np.array([500.0, 200.0])
+    assert not free.reachable(left, right)
+    assert math.isnan(free.shortest_path(left, right))
+    assert free.reachable(left, np.array([100.0, 50.0]))
+    assert free.shortest_path(left, np.array([100.0, 50.0])) == pytest.approx(150.0, abs=CELL)
+    # no passable cell within a radius of the wall
+    xs = free.cell_centers(free.passable)[:, 0]
+    assert not ((xs > 295 - R) & (xs < 305 + R)).any()
+    # vectorised over point arrays
+    got = free.reachable(np.array([left, left, right]), np.array([right, left, right]))
+    np.testing.assert_array_equal(got, [False, True, True])
+
+
+def test_path_through_a_door_goes_around():
+    door = 30.0  # wide enough for one robot
+    top = rect(300.0, 200 + door / 2 + 110, 10.0, 220.0)
+    bottom = rect(300.0, 200 - door / 2 - 110, 10.0, 220.0)
+    free = FreeSpace(CFG, [top, bottom])
+    s, g = np.array([202.0, 350.0]), np.array([398.0, 350.0])
+    d = free.shortest_path(s, g)
+    via_door = 2 * math.hypot(98.0, 350.0 - (200 + door / 2 - R))  # straight lines to the door's corner
+    assert via_door <= d <= 1.09 * via_door + 2 * CELL
+
+
+def test_blocked_goal_has_no_path():
+    free = FreeSpace(CFG, [rect(300.0, 200.0, 40.0, 40.0)])
+    assert math.isnan(free.shortest_path(np.array([100.0, 100.0]), np.array([300.0, 200.0])))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_placement_and_passable_cells_keep_their_margins(seed, obstacle_distance, walls):
+    cfg = config_from_kwargs(obstacle_density=0.2, clearance=6.0)
+    obs = generate_obstacles(cfg.world, np.random.default_rng(seed))
+    free = FreeSpace(cfg, obs)
+    dist = obstacle_distance(obs)
+    for mask, margin in ((free.placeable, R + 6.0), (free.passable, R)):
+        pts = free.cell_centers(mask)
+        assert len(pts) > 1000
+        assert dist(pts).min() >= margin - 1e-9
+        assert walls(pts, 600.0, 400.0).min() >= margin - 1e-9
+    assert not (free.placeable & ~free.passable).any()
+    # every passable cell that is *not* marked: really within a radius of something
+    blocked = free.cell_centers(~free.passable)
+    near = np.minimum(dist(blocked).min(axis=1), walls(blocked, 600.0, 400.0).min(axis=1))
+    assert (near <= R + 1e-9).all()
+
+
+def test_main_placeable_cells_are_mutually_reachable():
+    cfg = config_from_kwargs(obstacle_density=0.3)
+    obs = generate_obstacles(cfg.world, np.random.default_rng(4))
+    free = FreeSpace(cfg, obs)
+    pts = free.cell_centers(free.main_placeable())
+    assert len(pts) > 100
+    assert (free.label_at(pts) == free.main_label).all()
+    rng = np.random.default_rng(0)
+    a, b = pts[rng.integers(len(pts), size=20)], pts[rng.integers(len(pts), size=20)]
+    assert free.reachable(a, b).all()
+    for s, g in zip(a[:5], b[:5]):
+        d = free.shortest_path(s, g)
+        assert np.isfinite(d) and d >= np.linalg.norm(g - s) - 2 * CELL
+
+
+def test_distance_field_is_cached_per_goal_cell():
+    free = FreeSpace(CFG, [rect(300.0, 200.0, 10.0, 200.0)])
+    f1 = free.distance_field(np.array([100.0, 100.0]))
+    f2 = free.distance_field(np.array([101.0, 101.0]))  # same cell
+    assert f1 is f2
+    assert f1[free.grid.index(np.array([100.0, 100.0]))] == 0.0
+    assert np.isinf(f1[~free.passable]).all()
