@@ -28,23 +28,22 @@ next ``act`` when it is called with that same dict, so each observation is proce
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from itertools import chain, repeat
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from swarmpqa.config import SwarmConfig
+from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
-from swarmpqa.learning.discretize import CoordinatorDiscretiser, make_discretiser
+from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
 from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_observations
-from swarmpqa.learning.priors import PriorTable
-from swarmpqa.learning.qtable import QTable
-from swarmpqa.learning.strategies import MixedSelector, make_strategy
-
-TERMS = ("static", "dynamic", "goal", "task")
+from swarmpqa.learning.strategies import make_strategy
 
 
 @dataclass
@@ -54,18 +53,13 @@ class _Context:
     names: list[str]
     tables: np.ndarray  # (n,) table of each robot
     base: np.ndarray  # (n,) first row of that table in the flat (T*S, A) view
-    states: np.ndarray  # (n, B) state of each behaviour, offsets included
-    prior_idx: np.ndarray | None  # (n, B) row of the stacked prior table
-    levels: tuple[np.ndarray, np.ndarray]  # coordinator danger levels
-    coord_states: np.ndarray  # (n,) coordinator state
+    states: np.ndarray  # (n, 2B + 1): behaviour states (offsets included), coordinator state, prior rows
     source: Any = None  # the observation dict this came from
 
     def subset(self, keep: np.ndarray) -> _Context:
         pick = np.flatnonzero(keep)
         return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
-                        None if self.prior_idx is None else self.prior_idx[keep],
-                        (self.levels[0][keep], self.levels[1][keep]),
-                        self.coord_states[keep], self.source)
+                        self.source)
 
 
 class LayeredQAgent:
@@ -91,62 +85,47 @@ class LayeredQAgent:
         self.geometry = SensorGeometry.from_config(env_config)
         self.agent_names = agents
         self.agent_index = {a: i for i, a in enumerate(agents)}
-        self.n_actions = len(self.geometry.turn_angles)
         self.behaviours = cfg.behaviours
-        lay = self.geometry.layout
-        self.discretisers = [make_discretiser(b, cfg, lay.n_rays, lay.k_neighbors) for b in self.behaviours]
-        sizes = [d.n_states for d in self.discretisers]
-        self.offsets = np.cumsum([0] + sizes[:-1]).astype(np.int64)
         self.n_tables = 1 if cfg.shared_table else len(agents)
-        self.qtable = QTable(self.n_tables, int(sum(sizes)), self.n_actions, cfg.gamma, cfg.learning_rate)
-        self._term_cols = np.array([TERMS.index(b) for b in self.behaviours])
-        weights = dict(cfg.coordinator_reward)
-        self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
         want_dyn = "dynamic" in self.behaviours and cfg.dynamic_strategy == "pqa"
         self.extractor = FeatureExtractor(self.geometry, cfg.dynamic_neighbors, cfg.predict_steps, want_dyn)
-        self._build_priors()
+        self.layer = BehaviourLayer(cfg, self.geometry, self.n_tables, self.extractor.columns)
+        self.qtable = self.layer.qtable
+        self.discretisers = self.layer.discretisers
+        self.n_actions = self.layer.n_actions
         self.coord_discretiser = CoordinatorDiscretiser(cfg)
+        # one encoder: behaviour states (offset into the shared table), coordinator state, prior rows
+        nb = len(self.behaviours)
+        self.encoder = StateEncoder(self.discretisers + [self.coord_discretiser] + self.layer.prior_indexers,
+                                    [*self.layer.offsets.tolist()] + [0] * (nb + 1), self.extractor.columns)
+        weights = dict(cfg.coordinator_reward)
+        self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
+        self._n_cols = 2 * len(self.behaviours) + 1
+        self._aranges: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
         self.pretrained = False
         self._lifelong = env_config.scenario.lifelong
         self._crash_ends = env_config.crash_ends_period
+        self.coordinator: FixedPriorityCoordinator | None = None
         self.seed(seed)
         self.reset()
 
-    # ------------------------------------------------------------------ construction helpers
-    def _build_priors(self) -> None:
-        """Stack the behaviours' prior tables into one, so a step needs a single gather."""
-        cfg, turns = self.config, np.asarray(self.geometry.turn_angles)
-        tables, offsets, start = [], [], 0
-        for b in self.behaviours:
-            kind = "goal" if b == "goal" else "pqa"
-            t = PriorTable(kind, turns, cfg.rank_decay, cfg.turnaround_deg)
-            tables.append(t)
-            offsets.append(start)
-            start += len(t.rows)
-        self.prior_tables = tables
-        self._prior_offsets = offsets
-        self._prior_rows = np.vstack([t.rows for t in tables])
-
     def seed(self, seed: int | None) -> None:
-        """Reseed every generator (one per behaviour strategy and one for the coordinator)."""
+        """Reseed the generators: one shared by the behaviours' strategies, one for the coordinator."""
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                                  or seed < 0):
             raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
         self._seed = None if seed is None else int(seed)
         cfg = self.config
-        seqs = np.random.SeedSequence(self._seed).spawn(len(self.behaviours) + 1)
-        rngs = [np.random.default_rng(s) for s in seqs]
-        self.strategies = [make_strategy(cfg.strategy_of(b), rng, k=cfg.k, epsilon=cfg.epsilon,
-                                         min_prob=cfg.min_prob) for b, rng in zip(self.behaviours, rngs)]
-        self._train_selector = MixedSelector(self.strategies)
-        self._eval_selector = MixedSelector([s.greedy() for s in self.strategies])
-        coord_strategy = make_strategy(cfg.coordinator_strategy, rngs[-1], k=cfg.coordinator_k,
+        behaviour_rng, coord_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(self._seed).spawn(2))
+        self.layer.set_generator(behaviour_rng)
+        self.strategies = self.layer.strategies
+        coord_strategy = make_strategy(cfg.coordinator_strategy, coord_rng, k=cfg.coordinator_k,
                                        epsilon=cfg.epsilon, min_prob=cfg.min_prob)
         if cfg.coordinator == "fixed":
             self.coordinator = FixedPriorityCoordinator(self.behaviours, cfg, self.coord_discretiser)
-        elif isinstance(getattr(self, "coordinator", None), LearnedCoordinator):
+        elif isinstance(self.coordinator, LearnedCoordinator):
             self.coordinator.set_strategy(coord_strategy)  # keep what it learned
         else:
             self.coordinator = LearnedCoordinator(self.behaviours, cfg, self.coord_discretiser, self.n_tables,
@@ -188,23 +167,25 @@ class LayeredQAgent:
             ctx, behaviour = last[1], last[2]
         else:  # act was not called on this dict: rebuild, and assume the coordinator's greedy choice
             ctx = self._context(observations, names)
-            behaviour = self.coordinator.choose(ctx.coord_states, ctx.tables, False)
+            behaviour = self.coordinator.choose(ctx.states[:, len(self.behaviours)], ctx.tables, False)
+        n = len(names)
         acts = self._actions(actions, names)
         terms = self._reward_terms(infos, names)  # (n, 4)
-        terminal = np.fromiter((bool(terminations.get(a, False)) for a in names), bool, len(names))
-        done = terminal | np.fromiter((bool(truncations.get(a, False)) for a in names), bool, len(names))
+        terminal = np.fromiter(map(terminations.get, names, repeat(False)), bool, n)
+        done = terminal | np.fromiter(map(truncations.get, names, repeat(False)), bool, n)
         nxt = self._context(next_observations, names, fallback=observations)
-        self._pending = (next_observations, nxt, done)
-        self._finished.update(a for a, d in zip(names, done.tolist()) if d)
+        live = names
+        if done.any():
+            live = [a for a, d in zip(names, done.tolist()) if not d]
+            self._finished.update(a for a, d in zip(names, done.tolist()) if d)
+        self._pending = (next_observations, nxt, done, live)
         if self.training:
             self._update(ctx, behaviour, acts, terms, nxt, terminal)
 
     # ------------------------------------------------------------------ inspection
     def behaviour_table(self, behaviour: str) -> np.ndarray:
         """The ``(n_tables, n_states, n_actions)`` view of ``behaviour``'s Q-values."""
-        j = self.behaviours.index(behaviour)
-        lo = int(self.offsets[j])
-        return self.qtable.q[:, lo:lo + self.discretisers[j].n_states]
+        return self.layer.table(behaviour)
 
     def describe(self) -> str:
         """The state abstraction, one line per table."""
@@ -227,9 +208,12 @@ class LayeredQAgent:
 
     # ------------------------------------------------------------------ internals
     def _live(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None) -> list[str]:
+        pending = self._pending
+        if pending is not None and pending[0] is observations:  # learn saw who finished
+            return pending[3]
         if infos is None:
-            finished = getattr(self, "_finished", ())
-            return [a for a in observations if a not in finished]
+            finished = self._finished
+            return [a for a in observations if a not in finished] if finished else list(observations)
         return [a for a in observations if not self._period_over((infos.get(a) or {}).get("outcome"))]
 
     def _period_over(self, outcome: str | None) -> bool:
@@ -244,10 +228,10 @@ class LayeredQAgent:
     def _context_for(self, observations: Mapping[str, Any], names: list[str]) -> _Context:
         pending = self._pending
         if pending is not None and pending[0] is observations:
-            ctx, done = pending[1], pending[2]
-            if ctx.names == names:
+            ctx, done, live = pending[1:]
+            if names is ctx.names:
                 return ctx
-            if [a for a, d in zip(ctx.names, done.tolist()) if not d] == names:
+            if names is live:
                 return ctx.subset(~done)
         return self._context(observations, names)
 
@@ -258,57 +242,38 @@ class LayeredQAgent:
         except KeyError as err:
             raise ValueError(f"unknown agent {err.args[0]!r}; this learner drives {self.agent_names[0]}.."
                              f"{self.agent_names[-1]}") from None
-        x = stack_observations(observations, names, self.geometry.layout.size, fallback)
-        f = self.extractor(x)
-        n, nb = len(names), len(self.behaviours)
-        states = np.empty((n, nb), np.int64)
-        for j, d in enumerate(self.discretisers):
-            states[:, j] = d(f)
-        states += self.offsets
-        prior_idx = None
-        if self._train_selector.uses_prior or self._eval_selector.uses_prior:
-            prior_idx = np.empty((n, nb), np.int64)
-            for j, b in enumerate(self.behaviours):
-                t = self.prior_tables[j]
-                if b == "static":
-                    rows = t.index(f.static_alpha, f.static_clear)
-                elif b == "goal":
-                    rows = t.index(f.goal_bearing)
-                elif f.dynamic_alpha is not None:
-                    rows = t.index(f.dynamic_alpha, f.dynamic_clear)
-                else:
-                    rows = np.full(n, t.n_bins)  # no dynamic prior wanted: the "clear" row
-                prior_idx[:, j] = rows + self._prior_offsets[j]
-        levels = self.coord_discretiser.levels(f)
-        coord_states = self.coord_discretiser(f, levels)
-        tables = np.zeros(n, np.int64) if self.config.shared_table else idx
-        return _Context(names, tables, tables * self.qtable.n_states, states, prior_idx, levels, coord_states,
-                        observations)
+        f = self.extractor(stack_observations(observations, names, self.geometry.layout.size, fallback))
+        tables = np.zeros(len(names), np.int64) if self.config.shared_table else idx
+        return _Context(names, tables, tables * self.qtable.n_states, self.encoder(f), observations)
+
+    def _rows_of(self, n: int) -> np.ndarray:
+        """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""
+        got = self._aranges.get(n)
+        if got is None:
+            got = self._aranges[n] = np.arange(n, dtype=np.int64) * self._n_cols
+        return got
 
     def _choose_behaviour(self, ctx: _Context) -> np.ndarray:
-        if self.subtask is not None:
-            if self.subtask == "goal":
-                return np.full(len(ctx.names), self.behaviours.index("goal"), np.int64)
-            allowed = frozenset((self.subtask, "goal"))
-            return FixedPriorityCoordinator.choose_from_levels(self.coordinator, *ctx.levels, allowed=allowed)
-        return self.coordinator.choose(ctx.coord_states, ctx.tables, self.training)
+        coord_states = ctx.states[:, len(self.behaviours)]
+        if self.subtask is None:
+            return self.coordinator.choose(coord_states, ctx.tables, self.training)
+        if self.subtask == "goal":
+            return np.full(len(ctx.names), self.behaviours.index("goal"), np.int64)
+        levels = self.coord_discretiser.levels(coord_states)
+        return self.coordinator.choose_from_levels(*levels, allowed=frozenset((self.subtask, "goal")))
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
         behaviour = self._choose_behaviour(ctx)
-        n = len(behaviour)
-        rows = np.arange(n)
-        state = ctx.states[rows, behaviour]
-        q = self.qtable._q_rows[ctx.base + state]
-        selector = self._train_selector if self.training else self._eval_selector
-        prior = self._prior_rows[ctx.prior_idx[rows, behaviour]] if selector.uses_prior else None
-        return behaviour, selector.select(behaviour, q, prior)
+        at = self._rows_of(len(behaviour)) + behaviour
+        rows = ctx.base + ctx.states.take(at)
+        prior = ctx.states.take(at + len(self.behaviours) + 1)
+        return behaviour, self.layer.select(behaviour, rows, prior, self.training)
 
     def _learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
         """Which behaviours learn from this step: None = all columns (off-policy), else per-row column."""
         if self.subtask is not None:
             return np.full(len(behaviour), self.behaviours.index(self.subtask), np.int64)
-        frozen = self.pretrained and not self.config.coordination_trains_behaviours
-        if frozen:
+        if self.pretrained and not self.config.coordination_trains_behaviours:
             return np.empty(0, np.int64)
         return None if self.config.off_policy else behaviour
 
@@ -316,33 +281,33 @@ class LayeredQAgent:
                 nxt: _Context, terminal: np.ndarray) -> None:
         cols = self._learning_columns(behaviour)
         unique = not self.config.shared_table
-        q = self.qtable
-        if cols is None:  # every behaviour, one (n * B) batch
-            rows = (ctx.base[:, None] + ctx.states).ravel()
-            next_rows = (nxt.base[:, None] + nxt.states).ravel()
-            r = terms[:, self._term_cols].ravel()
-            a = np.repeat(acts, len(self.behaviours))
-            term = np.repeat(terminal, len(self.behaviours))
+        q, nb = self.qtable, len(self.behaviours)
+        if cols is None:  # every behaviour, one (n, B) batch
+            rows = ctx.base[:, None] + ctx.states[:, :nb]
+            next_rows = nxt.base[:, None] + nxt.states[:, :nb]
+            r = terms.take(self.layer.term_columns, axis=1)
+            a = acts[:, None]
         elif len(cols):
-            k = np.arange(len(cols))
-            rows = ctx.base + ctx.states[k, cols]
-            next_rows = nxt.base + nxt.states[k, cols]
-            r = terms[k, self._term_cols[cols]]
-            a, term = acts, terminal
+            at = self._rows_of(len(cols)) + cols
+            rows = ctx.base + ctx.states.take(at)
+            next_rows = nxt.base + nxt.states.take(at)
+            r = terms[np.arange(len(cols)), self.layer.term_columns[cols]]
+            a = acts
         else:
             rows = None
         if rows is not None:
-            q.apply(rows * q.n_actions + a, q.targets(r, next_rows, term), unique)
+            q.apply((rows * q.n_actions + a).ravel(), q.targets(r, next_rows, terminal).ravel(), unique)
         if self.coordinator.learns and self.subtask is None:
-            self.coordinator.learn(ctx.tables, ctx.coord_states, behaviour, terms @ self._coord_w,
-                                   nxt.coord_states, terminal, unique)
+            c = len(self.behaviours)
+            self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self._coord_w),
+                                   nxt.states[:, c], terminal, unique)
 
     def _actions(self, actions: Mapping[str, int], names: list[str]) -> np.ndarray:
         try:
-            acts = np.fromiter((int(actions[a]) for a in names), np.int64, len(names))
+            acts = np.fromiter(map(actions.__getitem__, names), np.int64, len(names))
         except (TypeError, ValueError) as err:
             raise ValueError(f"actions must be ints in [0, {self.n_actions}): {err}") from None
-        if ((acts < 0) | (acts >= self.n_actions)).any():
+        if acts.min() < 0 or acts.max() >= self.n_actions:
             bad = [a for a, v in zip(names, acts.tolist()) if not 0 <= v < self.n_actions]
             raise ValueError(f"actions of agents {bad} are outside [0, {self.n_actions})")
         return acts
@@ -350,12 +315,15 @@ class LayeredQAgent:
     @staticmethod
     def _reward_terms(infos: Mapping[str, dict], names: list[str]) -> np.ndarray:
         try:
-            rows = [(rt["static"], rt["dynamic"], rt["goal"], rt["task"])
-                    for rt in (infos[a]["reward_terms"] for a in names)]
-        except (KeyError, TypeError) as err:
+            flat = chain.from_iterable(map(_TERMS_OF, map(_REWARD_TERMS, map(infos.__getitem__, names))))
+            return np.fromiter(flat, float, 4 * len(names)).reshape(len(names), 4)
+        except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"learn needs infos[agent]['reward_terms'] with the terms {TERMS} for every "
                              f"agent that acted (missing {err})") from None
-        return np.asarray(rows, dtype=float)
+
+
+_REWARD_TERMS = operator.itemgetter("reward_terms")
+_TERMS_OF = operator.itemgetter(*TERMS)
 
 
 # ---------------------------------------------------------------------- factories

@@ -10,7 +10,8 @@
   in ``coordinator_reward``). Its selection is a strategy of :mod:`swarmpqa.learning.strategies`; with
   ``pqa`` (the default) the prior is the fixed-priority choice, weighted by ``coordinator_prior``, so an
   untrained coordinator starts out close to the subsumption baseline and the task reward moves it from
-  there. With ``coordinator_mask`` only *applicable* behaviours compete: static avoidance when a static
+  there (the coordinator's choice has no ``min_prob`` floor). With ``coordinator_mask`` only
+  *applicable* behaviours compete: static avoidance when a static
   danger is sensed, dynamic avoidance when a robot is, goal approach always (so a lone robot never
   wastes a step on dynamic avoidance); the bootstrap max runs over the same set.
 
@@ -25,7 +26,7 @@ import numpy as np
 from swarmpqa.learning.config import LayeredQConfig
 from swarmpqa.learning.discretize import CoordinatorDiscretiser
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.learning.strategies import MixedSelector, Strategy
+from swarmpqa.learning.strategies import Strategy, sample
 
 
 class FixedPriorityCoordinator:
@@ -91,17 +92,27 @@ class LearnedCoordinator(FixedPriorityCoordinator):
         self.set_strategy(strategy)
 
     def set_strategy(self, strategy: Strategy) -> None:
-        """Install the training strategy (and derive its greedy evaluation counterpart)."""
+        """Install the training strategy (and derive its greedy evaluation counterpart).
+
+        Per coordinator state the prior and the mask fold into one logit offset (``-inf`` for an
+        inapplicable behaviour), so a choice is ``softmax(q_scale * Q + offset)``: no ``min_prob`` floor
+        here, the masked behaviours must stay at exactly 0. Epsilon-greedy takes the general path.
+        """
         self.strategy = strategy
-        self._train = MixedSelector([strategy])
-        self._eval = MixedSelector([strategy.greedy()])
+        masked = np.where(self.mask_table, 0.0, -np.inf)
+        self._modes = {}
+        for training, s in ((True, strategy), (False, strategy.greedy())):
+            offset = None if s.epsilon else s.prior_scale * self.prior_table + masked
+            self._modes[training] = (s, offset)
 
     def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
+        s, offset = self._modes[training]
         q = self.qtable.values(tables, states)
-        sel = self._train if training else self._eval
-        prior = self.prior_table[states] if sel.uses_prior else None
-        mask = self.mask_table[states] if self._masked else None
-        return sel.select(np.zeros(len(q), np.int64), q, prior, mask)
+        if offset is None:
+            mask = self.mask_table.take(states, axis=0) if self._masked else None
+            return s.select(q, self.prior_table.take(states, axis=0), mask)
+        logits = q * s.q_scale + offset.take(states, axis=0)
+        return sample(np.exp(logits - logits.max(axis=1, keepdims=True)), s.rng.random(len(q)))
 
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
               next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:

@@ -1,12 +1,33 @@
-"""Per-step features of the whole swarm, computed once and shared by discretisers and priors.
+"""Per-step features of the whole swarm, computed once and shared by the discretisers and the priors.
 
-The observation dict is turned into one ``(n, D)`` array (:func:`stack_observations`), and
-:class:`FeatureExtractor` derives, in a fixed handful of numpy operations over all robots, everything the
-state abstractions and the PQA priors need: static ranges in world units (rays that hit a *robot* are
-treated as clear, since robots are the dynamic behaviour's business), speed, world heading, goal
-bearing and distance, the nearest robots' bearing / distance / closing flag, and the directions of the
-repulsion vectors (the paper's ``F``, eq. 3) from the static obstacles and from the *predicted*
-positions of the neighbours. All angles come out of a single batched ``arctan2``.
+The observation dict becomes one ``(n, D)`` array (:func:`stack_observations`), and
+:class:`FeatureExtractor` derives, in a fixed handful of numpy operations over all robots, one ``(n, C)``
+matrix of named scalar columns (:class:`Features`) plus the direction angles of the priors:
+
+================= ===========================================================================
+column            meaning (world units, angles as *turns*: fraction of a full circle in [0, 1))
+================= ===========================================================================
+``range{i}``      sonar reading i (rim distance); a ray that hit a *robot* reads as clear, since
+                  robots are the dynamic behaviour's business
+``min_range``     the nearest of those readings
+``speed``         distance moved last step / step length
+``goal_dist``     distance to the goal
+``heading_turn``  world heading (0 = +x axis, counter-clockwise)
+``goal_turn``     goal bearing relative to the heading (0 = straight ahead, to the left)
+``static_turn``   direction of the static repulsion ``F`` (0 when nothing is in view)
+``dynamic_turn``  direction of the repulsion from the predicted robots (only when a strategy uses it)
+``nb_dist{j}``    centre distance of the j-th nearest robot (0 where the slot is empty)
+``nb_turn{j}``    its bearing relative to the heading (0 where empty)
+``nb_closing{j}`` 1 where the gap to it is shrinking
+``nb_present{j}`` 1 where the slot holds a robot
+``nb_nearest``    distance of the nearest robot, ``inf`` when none is sensed
+================= ===========================================================================
+
+The static repulsion is the paper's ``F`` (eq. 3): the sum of unit vectors pointing away from the
+static obstacles in view, each weighted ``1/d - 1/max_range``; the dynamic one is the same over the
+*predicted* positions of the neighbours ``predict_steps`` steps ahead. :class:`Features` also carries
+them as angles (``static_alpha``, ``dynamic_alpha``) with ``static_clear`` / ``dynamic_clear`` flags.
+All angles come out of a single batched ``arctan2``; everything is float64.
 """
 
 from __future__ import annotations
@@ -20,6 +41,8 @@ import numpy as np
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import HIT_ROBOT, ObsLayout
+
+_INV_TWO_PI = 1.0 / (2 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -54,39 +77,36 @@ class SensorGeometry:
 
 @dataclass
 class Features:
-    """Features of ``n`` robots (row i = the i-th observation). Angles in radians, lengths world units."""
+    """Features of ``n`` robots: ``values[:, columns[name]]`` is the named column (see the module doc)."""
 
-    ranges: np.ndarray  # (n, R) static rim distances; robot hits read as max_range
-    speed: np.ndarray  # (n,) fraction of a step moved last step
-    heading: np.ndarray  # (n,) world heading
-    goal_bearing: np.ndarray  # (n,) relative to the heading, + = left
-    goal_dist: np.ndarray  # (n,)
-    nb_mask: np.ndarray  # (n, kd) bool: slot holds a robot
-    nb_bearing: np.ndarray  # (n, kd)
-    nb_dist: np.ndarray  # (n, kd) centre to centre; neighbor_range where empty
-    nb_closing: np.ndarray  # (n, kd) bool: the gap is shrinking
-    static_alpha: np.ndarray  # (n,) direction of the static repulsion F
+    values: np.ndarray  # (n, C)
+    columns: Mapping[str, int]
+    static_alpha: np.ndarray  # (n,) radians, direction of the static repulsion F
     static_clear: np.ndarray  # (n,) bool: no static obstacle in view
-    dynamic_alpha: np.ndarray | None = None  # (n,) direction of the repulsion from predicted robots
+    goal_bearing: np.ndarray  # (n,) radians, relative to the heading
+    dynamic_alpha: np.ndarray | None = None  # (n,) radians, repulsion from the predicted robots
     dynamic_clear: np.ndarray | None = None  # (n,) bool: no robot in view
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.values[:, self.columns[name]]
 
     @property
     def n(self) -> int:
-        return len(self.speed)
+        return len(self.values)
 
 
 def stack_observations(observations: Mapping[str, Any], names: Sequence[str], size: int,
                        fallback: Mapping[str, Any] | None = None) -> np.ndarray:
-    """Rows of ``observations[name]`` for ``names`` as one ``(n, size)`` float32 array.
+    """Rows of ``observations[name]`` for ``names`` as one ``(n, size)`` float64 array.
 
     A name missing from ``observations`` takes its row from ``fallback`` (used for a robot whose next
-    observation is absent: a terminal step needs none). Wrong widths raise ``ValueError``.
+    observation is absent: a terminal step needs none). Wrong widths and NaN raise ``ValueError``.
     """
     if not names:
-        return np.zeros((0, size), np.float32)
+        return np.zeros((0, size))
     try:
         rows = [observations[a] if a in observations else fallback[a] for a in names]
-        x = np.asarray(rows, dtype=np.float32)
+        x = np.asarray(rows, dtype=np.float64)
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"observations must be arrays of width {size} for agents {list(names)}: {err}") \
             from err
@@ -111,68 +131,69 @@ class FeatureExtractor:
         self.g = geometry
         lay = geometry.layout
         sl = lay.slices
-        # at least the nearest robot: the coordinator's danger level reads it
-        self.kd = min(max(dynamic_neighbors, 1), lay.k_neighbors)
         self.k_all = lay.k_neighbors
-        self.want_dynamic_prior = bool(want_dynamic_prior) and lay.k_neighbors > 0
+        self.kd = min(max(dynamic_neighbors, 1), self.k_all)  # the coordinator reads the nearest robot
+        self.want_dynamic_prior = bool(want_dynamic_prior) and self.k_all > 0
         self.predict = float(predict_steps)
+        r, kd = lay.n_rays, self.kd
         self._ranges, self._kinds = sl["ranges"], sl["hit_kind"]
-        self._heading, self._speed, self._goal = sl["heading"], sl["speed"], sl["goal"]
+        self._speed = sl["speed"].start
+        self._goal_dist = sl["goal"].start + 2
         self._nb, self._mask = sl["neighbors"], sl["neighbor_mask"]
+        h, g = sl["heading"].start, sl["goal"].start
+        self._ycols = np.array([h + 1, g + 1])  # sin parts read straight from the observation
+        self._xcols = np.array([h, g])
+        self._mask_cols = np.arange(self._mask.start, self._mask.start + kd)
         ang = np.asarray(geometry.ray_angles)
-        # the unit vector pointing from each ray's hit back towards the robot (away from the obstacle)
-        self._away = -np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (R, 2)
+        self._away = -np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (R, 2): from each hit to the robot
         self._inv_range = 1.0 / geometry.max_range
+        names = [f"range{i}" for i in range(r)] + ["min_range", "speed", "goal_dist", "heading_turn",
+                                                   "goal_turn", "static_turn"]
+        names += [f"nb_turn{j}" for j in range(kd)] + (["dynamic_turn"] if self.want_dynamic_prior else [])
+        names += [f"nb_dist{j}" for j in range(kd)] + [f"nb_closing{j}" for j in range(kd)]
+        names += [f"nb_present{j}" for j in range(kd)] + ["nb_nearest"]
+        self.columns = {name: i for i, name in enumerate(names)}
 
     def __call__(self, x: np.ndarray) -> Features:
-        g = self.g
-        n = len(x)
-        ranges = x[:, self._ranges] * np.float32(g.max_range)  # (n, R) world units
-        ranges[x[:, self._kinds] == HIT_ROBOT] = g.max_range
-        # static repulsion: weight 1/d - 1/max_range of each ray that sees something
-        w = 1.0 / np.maximum(ranges, g.d_min) - self._inv_range  # (n, R), 0 where clear
-        np.maximum(w, 0.0, out=w)
-        f = w @ self._away  # (n, 2)
-        static_clear = ~(w > 0).any(axis=1)
-        ys = [x[:, self._heading.start + 1], x[:, self._goal.start + 1], f[:, 1]]
-        xs = [x[:, self._heading.start], x[:, self._goal.start], f[:, 0]]
-        kd = self.kd
-        nb = x[:, self._nb].reshape(n, self.k_all, 4) if self.k_all else None
-        mask = x[:, self._mask] > 0.5 if self.k_all else np.zeros((n, 0), bool)
+        g, n, kd = self.g, len(x), self.kd
+        ranges = np.where(x[:, self._kinds] == HIT_ROBOT, g.max_range, x[:, self._ranges] * g.max_range)
+        min_range = ranges.min(axis=1)
+        w = 1.0 / np.maximum(ranges, g.d_min) - self._inv_range  # (n, R) repulsion weight, 0 when clear
+        f = w @ self._away  # (n, 2) the paper's F
+        f += 0.0  # -0.0 -> +0.0, so that "nothing in view" (F = 0) has direction 0, not pi
+        ys, xs = [x.take(self._ycols, axis=1), f[:, 1:]], [x.take(self._xcols, axis=1), f[:, :1]]
         if kd:
-            ys.append(nb[:, :kd, 1])
-            xs.append(nb[:, :kd, 0])
+            nb = x[:, self._nb].reshape(n, self.k_all, 4)
+            rel = nb[:, :kd]
+            ys.append(rel[..., 1])
+            xs.append(rel[..., 0])
+            present = x.take(self._mask_cols, axis=1)
+            dist = np.hypot(rel[..., 0], rel[..., 1]) * g.neighbor_range  # 0 where empty
+            closing = (rel[..., 0] * rel[..., 2] + rel[..., 1] * rel[..., 3]) < 0
+            nearest = np.where(present[:, 0] > 0.5, dist[:, 0], np.inf)
         dyn_f = None
         if self.want_dynamic_prior:
             scale = self.predict * g.step_length / g.neighbor_range
-            pred = nb[:, :, :2] + scale * nb[:, :, 2:]  # (n, k, 2) predicted positions / neighbor_range
-            dist = np.sqrt((pred * pred).sum(-1)) * g.neighbor_range  # (n, k) world units
-            gap = np.maximum(dist - 2 * g.radius, g.d_min)
-            wd = np.where(mask, 1.0 / gap - 1.0 / g.neighbor_range, 0.0)
+            pred = nb[..., :2] + scale * nb[..., 2:]  # (n, k, 2) predicted positions / neighbor_range
+            pdist = np.hypot(pred[..., 0], pred[..., 1])  # (n, k), / neighbor_range
+            gap = np.maximum(pdist * g.neighbor_range - 2 * g.radius, g.d_min)
+            wd = np.where(x[:, self._mask] > 0.5, 1.0 / gap - 1.0 / g.neighbor_range, 0.0)
             np.maximum(wd, 0.0, out=wd)
-            unit = pred / np.maximum(dist / g.neighbor_range, 1e-9)[..., None]
-            dyn_f = -(wd[..., None] * unit).sum(1)  # (n, 2)
-            ys.append(dyn_f[:, 1])
-            xs.append(dyn_f[:, 0])
-        angles = np.arctan2(np.column_stack(ys), np.column_stack(xs))  # (n, 3 + kd [+1])
+            dyn_f = -(wd[..., None] * pred / np.maximum(pdist, 1e-9)[..., None]).sum(axis=1)  # (n, 2)
+            dyn_f += 0.0
+            ys.append(dyn_f[:, 1:])
+            xs.append(dyn_f[:, :1])
+        angles = np.arctan2(np.concatenate(ys, axis=1), np.concatenate(xs, axis=1))  # (n, 3 + kd [+ 1])
+        turns = (angles * _INV_TWO_PI) % 1.0  # heading, goal, static F, robots..., [dynamic F]
+        parts = [ranges, min_range[:, None], x[:, self._speed:self._speed + 1],
+                 x[:, self._goal_dist:self._goal_dist + 1] * g.diagonal, turns]
         if kd:
-            rel = nb[:, :kd]
-            nb_dist = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2) * g.neighbor_range
-            closing = (rel[..., 0] * rel[..., 2] + rel[..., 1] * rel[..., 3]) < 0
-            nb_mask = mask[:, :kd]
-            nb_dist = np.where(nb_mask, nb_dist, g.neighbor_range)
-            nb_bearing = angles[:, 3:3 + kd]
+            parts += [dist, closing, present, nearest[:, None]]
         else:
-            nb_mask = np.zeros((n, 0), bool)
-            nb_dist = nb_bearing = np.zeros((n, 0))
-            closing = nb_mask
-        feats = Features(
-            ranges=ranges, speed=x[:, self._speed.start], heading=angles[:, 0],
-            goal_bearing=angles[:, 1], goal_dist=x[:, self._goal.start + 2] * g.diagonal,
-            nb_mask=nb_mask, nb_bearing=nb_bearing, nb_dist=nb_dist, nb_closing=closing & nb_mask,
-            static_alpha=angles[:, 2], static_clear=static_clear)
+            parts.append(np.full((n, 1), np.inf))
+        feats = Features(np.concatenate(parts, axis=1), self.columns, static_alpha=angles[:, 2],
+                         static_clear=min_range >= g.max_range, goal_bearing=angles[:, 1])
         if dyn_f is not None:
             feats.dynamic_alpha = angles[:, -1]
-            feats.dynamic_clear = ~mask.any(axis=1) if mask.shape[1] else np.ones(n, bool)
-            feats.dynamic_clear |= ~(np.abs(dyn_f) > 0).any(axis=1)
+            feats.dynamic_clear = ~(np.abs(dyn_f) > 0).any(axis=1)
         return feats

@@ -23,8 +23,8 @@ The same machinery gives the priors *beyond the paper*: the dynamic prior uses t
 *predicted* positions of the nearby robots (cases 1-4 the same way), the goal prior ranks the actions by
 their angular distance to the goal bearing itself (no bisector, no forced case).
 
-:class:`PriorTable` precomputes the rank logits on a 0.1-degree grid of ``alpha`` so that the learner's
-hot path is a table lookup; the functions :func:`pqa_ranking` and :func:`pqa_logits` are exact.
+:class:`PriorTable` tabulates the rank logits exactly, one row per interval of ``alpha`` on which the
+ranking is constant, so that the learner's hot path is a table lookup.
 """
 
 from __future__ import annotations
@@ -125,35 +125,55 @@ def goal_logits(bearing: np.ndarray, turn_angles: np.ndarray, rank_decay: float)
 
 
 class PriorTable:
-    """Rank logits of a prior, tabulated over the direction angle on a ``resolution``-degree grid.
+    """Rank logits of a prior, exact and tabulated over the direction angle.
 
-    ``kind`` is ``"pqa"`` (repulsion direction: bisector rank plus the forced cases, the last row being
-    the "nothing in view" case) or ``"goal"`` (attraction: rank by the angle itself).
+    The ranking is piecewise constant in the direction ``alpha``: it changes only where two actions are
+    equally far from the predicted direction, and (``"pqa"``) at the edges of the turn-around window. The
+    table has one row per interval between those breakpoints (``breakpoints``, in turns of ``alpha``), so
+    the row of an angle is the number of breakpoints ``<=`` it -- a sum of threshold tests, which is how
+    :class:`~swarmpqa.learning.discretize.StateEncoder` computes it for the whole swarm. ``kind`` is
+    ``"pqa"`` (repulsion direction: bisector rank plus the forced cases; row ``clear_row`` is the
+    "nothing in view" case) or ``"goal"`` (attraction: rank by the angle itself).
     """
 
-    def __init__(self, kind: str, turn_angles: np.ndarray, rank_decay: float, turnaround_deg: float = 15.0,
-                 resolution: float = 0.1) -> None:
+    def __init__(self, kind: str, turn_angles: np.ndarray, rank_decay: float,
+                 turnaround_deg: float = 15.0) -> None:
         if kind not in ("pqa", "goal"):
             raise ValueError(f"prior kind must be 'pqa' or 'goal', got {kind!r}")
         self.kind = kind
-        self.n_bins = int(round(360.0 / resolution))
-        self._scale = self.n_bins / _TWO_PI
-        centres = (np.arange(self.n_bins) + 0.5) / self._scale
         turns = np.asarray(turn_angles, dtype=float)
+        mids = (turns[:, None] + turns[None, :]) / 2  # equal distance from two actions (pairs a < b)
+        iu = np.triu_indices(len(turns), 1)
+        beta = np.concatenate([mids[iu], mids[iu] + math.pi])
         if kind == "pqa":
-            rows = pqa_logits(centres, np.zeros(self.n_bins, bool), turns, rank_decay, turnaround_deg)
-            clear = pqa_logits(np.zeros(1), np.ones(1, bool), turns, rank_decay, turnaround_deg)
-            rows = np.vstack([rows, clear])
+            w = math.radians(turnaround_deg)
+            # alpha = 2 * beta; the window [pi - w, pi + w] is closed, so its upper edge moves up one ulp
+            edges = np.concatenate([2 * beta, [math.pi - w, math.pi]]) / _TWO_PI % 1.0
+            edges = np.append(edges, np.nextafter((math.pi + w) / _TWO_PI, 1.0))
         else:
-            rows = goal_logits(centres, turns, rank_decay)
-        self.rows = rows  # (n_bins [+1], A)
+            edges = beta / _TWO_PI % 1.0
+        edges = np.unique(np.round(edges, 12))
+        self.breakpoints = edges[edges > 0]  # (K,) turns; interval i = [bp_{i-1}, bp_i)
+        lo = np.concatenate([[0.0], self.breakpoints])
+        hi = np.concatenate([self.breakpoints, [1.0]])
+        centres = (lo + hi) / 2 * _TWO_PI
+        if kind == "pqa":
+            rows = pqa_logits(centres, np.zeros(len(centres), bool), turns, rank_decay, turnaround_deg)
+            clear = pqa_logits(np.zeros(1), np.ones(1, bool), turns, rank_decay, turnaround_deg)
+            self.rows = np.vstack([rows, clear])  # (K + 2, A)
+            self.clear_row = len(centres)
+        else:
+            self.rows = goal_logits(centres, turns, rank_decay)  # (K + 1, A)
+            self.clear_row = None
 
     def index(self, angle: np.ndarray, clear: np.ndarray | None = None) -> np.ndarray:
         """Row index of each angle (radians); ``clear`` rows point at the "nothing in view" row."""
-        idx = (np.floor((np.asarray(angle) % _TWO_PI) * self._scale)).astype(np.int64)
-        np.minimum(idx, self.n_bins - 1, out=idx)
+        turn = (np.asarray(angle, dtype=float) / _TWO_PI) % 1.0
+        idx = np.searchsorted(self.breakpoints, turn, side="right").astype(np.int64)
         if clear is not None:
-            idx[clear] = self.n_bins
+            if self.clear_row is None:
+                raise ValueError("a goal prior has no 'nothing in view' row")
+            idx = np.where(clear, self.clear_row, idx)
         return idx
 
     def __call__(self, angle: np.ndarray, clear: np.ndarray | None = None) -> np.ndarray:

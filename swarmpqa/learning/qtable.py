@@ -41,7 +41,7 @@ class QTable:
         self.learning_rate = learning_rate
         self.q = np.zeros((self.n_tables, self.n_states, self.n_actions))  # (T, S, A)
         self.n = np.zeros((self.n_tables, self.n_states, self.n_actions), dtype=np.int32)  # visits
-        self._q_rows = self.q.reshape(-1, self.n_actions)  # views (T*S, A) and (T*S*A,)
+        self.q_rows = self.q.reshape(-1, self.n_actions)  # views: (T*S, A) rows, (T*S*A,) entries
         self._q_flat = self.q.reshape(-1)
         self._n_flat = self.n.reshape(-1)
 
@@ -52,18 +52,21 @@ class QTable:
 
     def values(self, tables: np.ndarray, states: np.ndarray) -> np.ndarray:
         """``(m, A)`` Q-values of the given (table, state) pairs."""
-        return self._q_rows[self.rows(tables, states)]
+        return self.q_rows.take(self.rows(tables, states), axis=0)
 
     # ------------------------------------------------------------------ learning
     def targets(self, rewards: np.ndarray, next_rows: np.ndarray, terminal: np.ndarray,
                 valid: np.ndarray | None = None) -> np.ndarray:
         """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal``.
 
-        ``valid`` (``(m, A)`` bool) limits the max to the actions available in ``s'``.
+        ``next_rows`` and ``rewards`` are ``(m,)`` or ``(m, k)`` (k transitions per robot, sharing the
+        robot's ``terminal`` flag of shape ``(m,)``); ``valid`` (``(m, A)`` bool) limits the max to the
+        actions available in ``s'``.
         """
-        nq = self._q_rows[next_rows]
-        boot = (nq if valid is None else np.where(valid, nq, -np.inf)).max(axis=1)
-        return rewards + np.where(terminal, 0.0, self.gamma * boot)
+        nq = self.q_rows.take(next_rows, axis=0)  # (m[, k], A)
+        boot = (nq if valid is None else np.where(valid, nq, -np.inf)).max(axis=-1)
+        boot[terminal] = 0.0
+        return rewards + self.gamma * boot
 
     def update(self, tables: np.ndarray, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
                next_states: np.ndarray, terminal: np.ndarray, unique: bool = False,
@@ -86,8 +89,9 @@ class QTable:
         if unique:
             visits = nf[flat] + 1
             nf[flat] = visits
+            q_old = qf[flat]
             step = (1.0 / (1.0 + visits)) if lr is None else lr
-            qf[flat] += step * (target - qf[flat])
+            qf[flat] = q_old + step * (target - q_old)
             return
         q_old, n_old = qf[flat], nf[flat]
         np.add.at(nf, flat, 1)

@@ -43,44 +43,53 @@ def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
     raise ValueError(f"rng must be a numpy.random.Generator, a seed >= 0 or None, got {rng!r}")
 
 
-def probabilities(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon,
-                  min_prob, mask: np.ndarray | None = None) -> np.ndarray:
-    """Selection probabilities ``(n, A)`` of the family; every parameter is a scalar or ``(n,)``.
+def _scaled(x, scale):
+    """``x * scale`` with ``scale`` a scalar or a per-row ``(n,)`` array."""
+    sc = np.asarray(scale, dtype=float)
+    return x * (sc[:, None] if sc.ndim else sc)
 
-    ``mask`` (``(n, A)`` bool, at least one True per row) removes actions altogether: they get
-    probability 0, the floor and epsilon apply to the others.
+
+def weights(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon, min_prob,
+            mask: np.ndarray | None = None) -> np.ndarray:
+    """Unnormalised selection weights ``(n, A)`` of the family (rows sum to anything > 0).
+
+    Every parameter is a scalar or ``(n,)``. ``prior`` is added as ``prior_scale * prior`` (pass
+    ``prior_scale=1`` for rows already scaled). ``mask`` (``(n, A)`` bool, at least one True per row)
+    removes actions altogether: they get weight 0; the floor and epsilon apply to the others. The floor
+    is relative: an action gets at least ``min_prob`` of its row's total before flooring, which is the
+    same as flooring the normalised probabilities and renormalising.
     """
-    q = np.asarray(q, dtype=float)
-    qs = np.asarray(q_scale, dtype=float)
-    logits = q * (qs[:, None] if qs.ndim else qs)
+    logits = _scaled(np.asarray(q, dtype=float), q_scale)
     if prior is not None:
-        ps = np.asarray(prior_scale, dtype=float)
-        logits = logits + prior * (ps[:, None] if ps.ndim else ps)
+        logits += _scaled(prior, prior_scale) if np.ndim(prior_scale) or prior_scale != 1 else prior
     if mask is not None:
         logits = np.where(mask, logits, -np.inf)
-    logits -= logits.max(axis=1, keepdims=True)
-    p = np.exp(logits)
-    p /= p.sum(axis=1, keepdims=True)
+    p = np.exp(logits - logits.max(axis=1, keepdims=True))
     eps = np.asarray(epsilon, dtype=float)
     if eps.any():
         e = eps[:, None] if eps.ndim else eps
-        width = q.shape[1] if mask is None else mask.sum(axis=1, keepdims=True)
-        p = (1.0 - e) * p + e / width
+        width = p.shape[1] if mask is None else mask.sum(axis=1, keepdims=True)
+        p = (1.0 - e) * p / p.sum(axis=1, keepdims=True) + e / width
+        if mask is not None:
+            p *= mask
     floor = np.asarray(min_prob, dtype=float)
     if floor.any():
-        np.maximum(p, floor[:, None] if floor.ndim else floor, out=p)
-    if mask is not None:
-        p *= mask
-    if floor.any() or mask is not None:
-        p /= p.sum(axis=1, keepdims=True)
+        low = p.sum(axis=1, keepdims=True) * (floor[:, None] if floor.ndim else floor)
+        p = np.maximum(p, low if mask is None else low * mask)
     return p
 
 
+def probabilities(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon,
+                  min_prob, mask: np.ndarray | None = None) -> np.ndarray:
+    """Selection probabilities ``(n, A)`` of the family (:func:`weights`, normalised)."""
+    p = weights(q, prior, q_scale, prior_scale, epsilon, min_prob, mask)
+    return p / p.sum(axis=1, keepdims=True)
+
+
 def sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Inverse-CDF draw of one action per row of ``p`` for uniforms ``u`` in [0, 1)."""
-    cdf = np.cumsum(p, axis=1)
-    a = (cdf < (u * cdf[:, -1])[:, None]).sum(axis=1)
-    return np.minimum(a, p.shape[1] - 1)
+    """Inverse-CDF draw of one action per row of the (unnormalised) weights ``p``, uniforms ``u`` in [0, 1)."""
+    cdf = np.add.accumulate(p, axis=1)
+    return (cdf >= (u * cdf[:, -1])[:, None]).argmax(axis=1)
 
 
 class Strategy:
@@ -108,7 +117,10 @@ class Strategy:
     def select(self, q: np.ndarray, prior: np.ndarray | None = None,
                mask: np.ndarray | None = None) -> np.ndarray:
         """One action per row, drawn with this strategy's generator."""
-        p = self.probabilities(q, prior, mask)
+        if self.uses_prior and prior is None:
+            raise ValueError(f"strategy {self.name!r} needs prior logits")
+        p = weights(q, prior if self.prior_scale else None, self.q_scale, self.prior_scale, self.epsilon,
+                    self.min_prob, mask)
         return sample(p, self.rng.random(len(p)))
 
     def greedy(self) -> Strategy:
@@ -198,8 +210,8 @@ def make_strategy(name: str, rng: np.random.Generator | int | None = None, *, k:
 class MixedSelector:
     """One vectorised draw for a batch whose row ``i`` follows ``strategies[which[i]]``.
 
-    Each strategy's own generator supplies the uniforms of its rows (one ``random(n)`` call per strategy
-    per step, so the stream of every generator depends only on the batch sizes).
+    Each strategy's own generator supplies the uniforms of its rows; strategies that share one generator
+    (the agent's behaviours do) cost a single ``random(n)`` call per step.
     """
 
     def __init__(self, strategies: Sequence[Strategy]) -> None:
@@ -209,20 +221,33 @@ class MixedSelector:
         self._eps = np.array([s.epsilon for s in strategies])
         self._floor = np.array([s.min_prob for s in strategies])
         self.uses_prior = bool(self._ps.any())
+        self._rngs = list({id(s.rng): s.rng for s in strategies}.values())
+        self._rng_of = np.array([[r is s.rng for r in self._rngs].index(True) for s in strategies])
+
+    @staticmethod
+    def _per_row(values: np.ndarray, which: np.ndarray):
+        """A scalar when every strategy agrees, else the per-row values."""
+        return values[0] if (values == values[0]).all() else values.take(which)
+
+    def weights(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
+                mask: np.ndarray | None = None, prescaled: bool = False) -> np.ndarray:
+        """Unnormalised weights; ``prescaled`` says ``prior`` rows already carry their prior scale."""
+        use = prior if self.uses_prior else None
+        ps = 1.0 if prescaled else self._per_row(self._ps, which)
+        return weights(q, use, self._per_row(self._qs, which), ps, self._per_row(self._eps, which),
+                       self._per_row(self._floor, which), mask)
 
     def probabilities(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
-                      mask: np.ndarray | None = None) -> np.ndarray:
-        eps = self._eps[which] if self._eps.any() else 0.0
-        floor = self._floor[which] if self._floor.any() else 0.0
-        return probabilities(q, prior if self.uses_prior else None, self._qs[which], self._ps[which], eps,
-                             floor, mask)
+                      mask: np.ndarray | None = None, prescaled: bool = False) -> np.ndarray:
+        p = self.weights(which, q, prior, mask, prescaled)
+        return p / p.sum(axis=1, keepdims=True)
 
     def select(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
-               mask: np.ndarray | None = None) -> np.ndarray:
-        p = self.probabilities(which, q, prior, mask)
+               mask: np.ndarray | None = None, prescaled: bool = False) -> np.ndarray:
+        p = self.weights(which, q, prior, mask, prescaled)
         n = len(p)
-        if len(self.strategies) == 1:
-            u = self.strategies[0].rng.random(n)
+        if len(self._rngs) == 1:
+            u = self._rngs[0].random(n)
         else:
-            u = np.choose(which, [s.rng.random(n) for s in self.strategies])
+            u = np.choose(self._rng_of.take(which), [r.random(n) for r in self._rngs])
         return sample(p, u)
