@@ -1,0 +1,94 @@
+"""Frames, trajectory pictures and GIFs."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+import numpy as np
+import pytest
+from PIL import Image
+
+from swarmpqa import parallel_env
+from swarmpqa import render as rnd
+from swarmpqa.world.geometry import circle
+
+matplotlib.use("Agg")
+
+
+def test_rgb_array_frame():
+    env = parallel_env(render_mode="rgb_array", n_agents=4, obstacle_density=0.1)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (400, 600, 3) and frame.dtype == np.uint8
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 5
+    # obstacles are drawn dark grey, the background is near white
+    assert (frame == 90).all(axis=-1).mean() > 0.05
+    assert (frame[0, 0] > 240).all()
+    env.step({a: 0 for a in env.agents})
+    assert not np.array_equal(env.render(), frame)
+
+
+def test_frame_puts_things_where_they_are(layout_env):
+    # one obstacle and two robots at known places; the picture's y axis points up
+    env, _ = layout_env([circle(300.0, 300.0, 20.0)], [(100.0, 50.0), (500.0, 200.0)], [(400.0, 80.0)] * 2,
+                        [0.0, math.pi])
+    frame = rnd.frame(env)
+    assert tuple(frame[400 - 300, 300]) == (90, 90, 90)  # obstacle centre
+    assert tuple(frame[400 - 300, 300 + 25]) != (90, 90, 90)  # beside it
+    assert tuple(frame[400 - 52, 97]) == rnd._COLORS[0]  # inside robot 0, behind its heading line
+    assert tuple(frame[400 - 198, 503]) == rnd._COLORS[1]  # robot 1 faces left: behind is +x
+    assert tuple(frame[400 - 80, 400]) != rnd._COLORS[0]  # goal rings are outlines only
+    half = rnd.frame(env, scale=0.5)
+    assert half.shape == (200, 300, 3)
+
+
+def test_render_mode_none_returns_nothing():
+    env = parallel_env(n_agents=2)
+    env.reset(seed=0)
+    assert env.render() is None
+
+
+def test_human_mode_shows_and_closes():
+    env = parallel_env(render_mode="human", n_agents=2)
+    env.reset(seed=0)
+    env.step({a: 0 for a in env.agents})  # draws into a matplotlib window (Agg here)
+    assert env._viewer is not None
+    env.close()
+    assert env._viewer is None
+    import matplotlib.pyplot as plt
+
+    plt.ioff()  # show() switched interactive mode on; leave pyplot as we found it
+
+
+def test_plot_episode_writes_a_png(tmp_path):
+    env = parallel_env(n_agents=3, obstacle_density=0.1, max_steps=20)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    while env.agents:
+        env.step({a: int(rng.integers(6)) for a in env.agents})
+    out = rnd.plot_episode(env, tmp_path / "sub" / "ep.png", title="episode")
+    assert out == tmp_path / "sub" / "ep.png" and out.exists()
+    with Image.open(out) as img:
+        assert img.format == "PNG"
+        w, h = img.size
+        assert w > 300 and h > 200
+        assert len(np.unique(np.asarray(img.convert("RGB")).reshape(-1, 3), axis=0)) > 10
+    assert not list(tmp_path.glob("sub/*.tmp.png"))
+
+
+def test_save_gif_writes_all_frames(tmp_path):
+    env = parallel_env(render_mode="rgb_array", n_agents=3, obstacle_density=0.1)
+    env.reset(seed=2)
+    frames = [env.render()]
+    for _ in range(4):
+        env.step({a: 0 for a in env.agents})
+        frames.append(env.render())
+    out = rnd.save_gif(frames, tmp_path / "ep.gif", fps=10)
+    with Image.open(out) as img:
+        assert img.format == "GIF"
+        assert img.n_frames == 5
+        assert img.size == (600, 400)
+        assert img.info["duration"] == 100
+    with pytest.raises(ValueError, match="frame"):
+        rnd.save_gif([], tmp_path / "none.gif")
