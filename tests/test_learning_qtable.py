@@ -5,8 +5,6 @@ import pytest
 
 from swarmpqa.learning.qtable import QTable
 
-I = np.array([0])
-
 
 def _one(q: QTable, s, a, r, s2, terminal, table=0):
     q.update(np.array([table]), np.array([s]), np.array([a]), np.array([r], float), np.array([s2]),

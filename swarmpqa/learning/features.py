@@ -197,3 +197,37 @@ class FeatureExtractor:
             feats.dynamic_alpha = angles[:, -1]
             feats.dynamic_clear = ~(np.abs(dyn_f) > 0).any(axis=1)
         return feats
+
+
+def make_observation(layout: ObsLayout, *, ranges: Sequence[float] | None = None,
+                     kinds: Sequence[int] | None = None, heading: float = 0.0, speed: float = 1.0,
+                     goal_bearing: float = 0.0, goal_distance: float = 0.5,
+                     neighbors: Sequence[Sequence[float]] = ()) -> np.ndarray:
+    """One observation vector of ``layout`` from named parts (for tests, examples and replays).
+
+    ``ranges`` are fractions of ``max_range`` (1 = nothing, the default), ``kinds`` the ``HIT_*`` codes
+    (default: obstacle where a range is below 1), ``heading`` and ``goal_bearing`` radians, ``goal_distance``
+    a fraction of the arena diagonal, ``neighbors`` rows ``(x ahead, y left, vx, vy)`` already scaled as
+    in the layout (positions / neighbor_range, velocities / step_length), nearest first.
+    """
+    from swarmpqa.layout import HIT_NOTHING, HIT_OBSTACLE
+
+    obs = np.zeros(layout.size, np.float32)
+    sl = layout.slices
+    r = np.ones(layout.n_rays) if ranges is None else np.asarray(ranges, dtype=float)
+    if r.shape != (layout.n_rays,):
+        raise ValueError(f"ranges must have {layout.n_rays} entries, got {r.shape}")
+    k = np.where(r < 1.0, HIT_OBSTACLE, HIT_NOTHING) if kinds is None else np.asarray(kinds)
+    nb = np.asarray(neighbors, dtype=float).reshape(-1, 4)
+    if len(nb) > layout.k_neighbors:
+        raise ValueError(f"at most {layout.k_neighbors} neighbours fit the layout, got {len(nb)}")
+    obs[sl["ranges"]] = r
+    obs[sl["hit_kind"]] = k
+    obs[sl["heading"]] = (math.cos(heading), math.sin(heading))
+    obs[sl["speed"]] = speed
+    obs[sl["goal"]] = (math.cos(goal_bearing), math.sin(goal_bearing), goal_distance)
+    nbs = obs[sl["neighbors"]].reshape(layout.k_neighbors, 4)
+    nbs[:len(nb)] = nb
+    obs[sl["neighbors"]] = nbs.ravel()
+    obs[sl["neighbor_mask"].start:sl["neighbor_mask"].start + len(nb)] = 1.0
+    return obs
