@@ -31,6 +31,7 @@ import numpy as np
 
 from experiments import cli
 from experiments.episodes import run_episode
+from experiments.report import git_revision
 from experiments.runner import BACKENDS, derive_seeds, execute
 
 EXPERIMENT = "crowd"
@@ -311,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         address=args.address,
         desc="crowd runs",
         progress=not args.no_progress,
+        provenance={"git": git_revision()["commit"]},
     )
     summary = crowd_report.build_report(out, records, args)
     print(crowd_report.terminal_table(summary))

@@ -305,7 +305,9 @@ def build_report(out: Path, records: list[Mapping], args: Namespace) -> dict[str
     replay_note = _replay(out, records, make_gif=not args.no_gif)
     from experiments.crowd_summary import summary_markdown
 
-    atomic_write_text(out / "summary.md", summary_markdown(results, tests, args, replay_note, figs))
+    note = report.revision_note(records)
+    text = summary_markdown(results, tests, args, replay_note, figs) + (f"\n{note}\n" if note else "")
+    atomic_write_text(out / "summary.md", text)
     return {"results": results, "tests": tests, "figures": figs}
 
 

@@ -38,6 +38,7 @@ import numpy as np
 from experiments import cli
 from experiments.curriculum import RingStarts
 from experiments.episodes import Episode, run_episode
+from experiments.report import git_revision
 from experiments.runner import derive_seeds, execute
 
 EXPERIMENT = "paper"
@@ -333,9 +334,8 @@ def main(argv: list[str] | None = None) -> int:
 
     paper_report.write_run_config(out, args, specs)
     t0 = time.perf_counter()
-    records = execute(
-        specs, run_paper, out, workers=args.workers, desc="paper runs", progress=not args.no_progress
-    )
+    records = execute(specs, run_paper, out, workers=args.workers, desc="paper runs",
+                      progress=not args.no_progress, provenance={"git": git_revision()["commit"]})
     summary = paper_report.build_report(out, records, args)
     from experiments.paper_summary import terminal_table
 

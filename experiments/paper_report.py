@@ -9,9 +9,12 @@ one start point of one world, the finer unit used as a second view):
 
 * ``completion_pct`` -- percent of training periods that reached the goal (Fig. 6);
 * ``steps_completed`` -- mean steps of the periods that reached the goal (Fig. 5, the literal reading);
+* ``completion_final_pct``, ``steps_completed_final`` -- the same two, over the periods of the
+  curriculum's hold phase only (every start at the final distance): the comparison at equal task length,
+  free of the bias that a strategy completing mostly the early, short periods has short completions;
 * ``steps_per_completion`` -- all training steps / completed periods (the learning cost of one success);
-* ``first_completion_steps`` -- training steps spent before the first completion (censored at the total
-  when a task never completed; the count of such tasks is reported);
+* ``first_completion_steps`` (per-unit tables only) -- training steps spent before the first completion
+  (censored at the total when a task never completed; the count of such tasks is reported);
 * ``eval_success`` -- the greedy period after training reached the goal.
 """
 
@@ -32,8 +35,9 @@ SPEC_COLUMNS = ("strategy", "density", "seed", "start_point")
 METRICS = {
     "completion_pct": ("completion % of training periods", "higher"),
     "steps_completed": ("mean steps of completed periods", "lower"),
+    "completion_final_pct": ("completion % at the final distance", "higher"),
+    "steps_completed_final": ("mean steps of completed periods at the final distance", "lower"),
     "steps_per_completion": ("training steps per completed period", "lower"),
-    "first_completion_steps": ("training steps before the first completion", "lower"),
     "eval_success": ("greedy path after training reached the goal (fraction)", "higher"),
 }
 
@@ -68,6 +72,7 @@ def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> d
             firsts.append(rows[-1]["cum_steps"])
             censored += 1
     outcomes = [r["outcome"] for r in periods]
+    final = np.array([bool(r["at_final"]) for r in periods])
     return {
         "tasks": tasks,
         "periods": len(periods),
@@ -79,6 +84,10 @@ def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> d
         if n_succ
         else math.nan,
         "steps_per_completion": float(steps.sum() / n_succ) if n_succ else math.nan,
+        "efficiency_completed": report.nanmean(float(r["path_efficiency"]) for r in periods
+                                               if r["success"] and r["path_efficiency"] is not None),
+        "completion_final_pct": 100.0 * float(succ[final].mean()) if final.any() else math.nan,
+        "steps_completed_final": float(steps[succ & final].mean()) if (succ & final).any() else math.nan,
         "first_completion_steps": float(np.mean(firsts)) if firsts else math.nan,
         "never_completed_tasks": censored,
         "eval_success": float(np.mean([bool(r["success"]) for r in evals])) if evals else math.nan,
@@ -105,7 +114,7 @@ def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
         for m in METRICS:
             mean, lo, hi, n = report.mean_ci([g[m] for g in grp])
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
-        for m in ("collision_pct", "timeout_pct", "distance_completed"):
+        for m in ("collision_pct", "timeout_pct", "distance_completed", "efficiency_completed"):
             row[m] = report.nanmean(g[m] for g in grp)
         row["never_completed_tasks"] = int(sum(g["never_completed_tasks"] for g in grp))
         rows.append(row)
@@ -251,6 +260,8 @@ def build_report(out: Path, records: list[Mapping], args: Namespace) -> dict[str
     """Write every table, figure and ``summary.md``; return what the terminal table needs."""
     tables = collect_tables(records, SPEC_COLUMNS)
     periods, evals = tables.get("periods", []), tables.get("eval", [])
+    for r in periods:  # the curriculum's hold phase: every strategy flies the same, full distance
+        r["at_final"] = r["start_distance"] >= args.final_distance - 1e-6
     atomic_write_csv(out / "periods.csv", periods)
     atomic_write_csv(out / "eval.csv", evals)
     seed_units = unit_table(periods, evals, ["seed"])
@@ -266,20 +277,14 @@ def build_report(out: Path, records: list[Mapping], args: Namespace) -> dict[str
 
     figs = {}
     figs["fig5"] = plots.plot_bars(
-        {
-            "average steps of task completion": _bars(results, "steps_completed"),
-            "training steps per completed period": _bars(results, "steps_per_completion"),
-        },
-        out / "fig5_steps.png",
-        "steps",
-        title="Fig. 5 analogue (95 % CI over seeds)",
-    )
+        {"average steps of task completion": _bars(results, "steps_completed"),
+         "... at the final distance": _bars(results, "steps_completed_final"),
+         "training steps per completed period": _bars(results, "steps_per_completion")},
+        out / "fig5_steps.png", "steps", title="Fig. 5 analogue (95 % CI over seeds)")
     figs["fig6"] = plots.plot_bars(
-        {"completion % of training periods": _bars(results, "completion_pct")},
-        out / "fig6_completion.png",
-        "percent",
-        title="Fig. 6 analogue (95 % CI over seeds)",
-    )
+        {"completion % of training periods": _bars(results, "completion_pct"),
+         "... at the final distance": _bars(results, "completion_final_pct")},
+        out / "fig6_completion.png", "percent", title="Fig. 6 analogue (95 % CI over seeds)")
     window = max(1, args.periods // 10)
     figs["fig6_curve"] = plots.plot_curves(
         curves(periods, "success", window),
@@ -300,5 +305,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace) -> dict[str
     from experiments.paper_summary import summary_markdown
 
     text = summary_markdown(results, tests, strategies, densities, args, fig7_how)
+    note = report.revision_note(records)
+    text += f"\n{note}\n" if note else ""
     atomic_write_text(out / "summary.md", text)
     return {"results": results, "tests": tests, "figures": figs}

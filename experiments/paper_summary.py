@@ -69,8 +69,10 @@ def summary_markdown(
         for d in densities:
             for m, what in (
                 ("steps_completed", "PQA needs fewer steps to complete the task than RA"),
+                ("steps_completed_final", "... at the final distance, where every period is equally long"),
                 ("steps_per_completion", "PQA needs fewer training steps per completion than RA"),
                 ("completion_pct", "PQA completes the task more often than RA"),
+                ("completion_final_pct", "... at the final distance"),
             ):
                 t, tt = _get(tests, "pqa vs ra", d, m), _get(tests, "pqa vs ra", d, m, "task")
                 lines.append(
@@ -120,7 +122,8 @@ def summary_markdown(
 
 
 def _reading(results: list[Mapping], strategies: Sequence[str]) -> list[str]:
-    """Plain-words notes computed from the results: what ends the periods, and censoring."""
+    """Plain-words notes computed from the results: what ends the periods, and how far the completed
+    periods started (the curriculum makes a strategy that only completes short periods look fast)."""
     out = []
     for r in results:
         out.append(
@@ -128,10 +131,37 @@ def _reading(results: list[Mapping], strategies: Sequence[str]) -> list[str]:
             f"completed, {r['collision_pct']:.1f} % ended in a collision, {r['timeout_pct']:.1f} % at "
             f"the step limit; the completed periods started on average {r['distance_completed']:.0f} units "
             f"from the goal (the curriculum runs from the first to the final distance); greedy path after "
-            f"training reached the goal in "
-            f"{100 * r['eval_success']:.0f} % of tasks; {r['never_completed_tasks']} task(s) never "
-            f"completed during training (their first-completion steps are censored at the total)."
+            f"training reached the goal in {100 * r['eval_success']:.0f} % of tasks."
         )
+    by = {(r["strategy"], r["density"]): r for r in results}
+    for d in sorted({r["density"] for r in results}):
+        pqa, ra = by.get(("pqa", d)), by.get(("ra", d))
+        if not (pqa and ra) or not np.isfinite(pqa["distance_completed"] * ra["distance_completed"]):
+            continue
+        ratio = ra["distance_completed"] / pqa["distance_completed"]
+        if ratio < 0.9:
+            out.append(
+                f"- {100 * d:g} %: RA's completed periods started {ra['distance_completed']:.0f} units from the "
+                f"goal on average, PQA's {pqa['distance_completed']:.0f}: RA completes mostly the short, early "
+                "periods of the curriculum, so its mean steps over completed periods is short by selection, "
+                "not by skill; the final-distance rows compare equally long tasks."
+            )
+        if np.isfinite(ra["efficiency_completed"] * pqa["efficiency_completed"]):
+            more = "more" if ra["efficiency_completed"] > pqa["efficiency_completed"] else "less"
+            out.append(
+                f"- {100 * d:g} %: the completed periods' path efficiency (A* length / path flown) is "
+                f"{ra['efficiency_completed']:.2f} for RA and {pqa['efficiency_completed']:.2f} for PQA: RA's "
+                f"completions are {more} direct"
+                + (" (a wandering random walk crashes before it arrives, so RA only completes the lucky, "
+                   "near-straight runs, while PQA also survives and completes winding ones)" if more == "more"
+                   else "") + "."
+            )
+        else:
+            out.append(
+                f"- {100 * d:g} %: RA's and PQA's completed periods started about equally far from the goal "
+                f"({ra['distance_completed']:.0f} and {pqa['distance_completed']:.0f} units), so their step "
+                "counts compare like with like."
+            )
     return out
 
 

@@ -207,6 +207,22 @@ def git_revision(cwd: str | Path | None = None) -> dict[str, Any]:
     return {"commit": sha, "dirty": dirty}
 
 
+def code_revisions(records: Iterable[Mapping[str, Any]]) -> list[str]:
+    """The distinct git commits (``provenance.git``) the records were made with, in first-seen order."""
+    revs = [str((r.get("provenance") or {}).get("git")) for r in records]
+    return list(dict.fromkeys(revs))
+
+
+def revision_note(records: Sequence[Mapping[str, Any]]) -> str:
+    """A warning sentence when resumed runs mix code revisions, else an empty string."""
+    revs = code_revisions(records)
+    if len(revs) <= 1:
+        return ""
+    return (f"**Note:** these {len(records)} runs were made by {len(revs)} code revisions "
+            f"({', '.join(r[:10] for r in revs)}): runs resumed across a code change; rerun with a fresh --out "
+            "for results of one revision.")
+
+
 def write_config(out_dir: str | Path, experiment: str, args: Mapping[str, Any], **extra: Any) -> Path:
     """Write ``<out>/config.json``: experiment, arguments, extras (env config, seeds, runs), provenance."""
     data = {"experiment": experiment, "args": dict(args), **extra, "packages": package_versions(),

@@ -164,9 +164,10 @@ def json_ready(x: Any) -> Any:
 class ResultStore:
     """One JSON file per finished run under ``<out>/runs/``; a file counts only if it matches its spec."""
 
-    def __init__(self, out_dir: str | Path) -> None:
+    def __init__(self, out_dir: str | Path, provenance: Mapping[str, Any] | None = None) -> None:
         self.out_dir = Path(out_dir)
         self.runs_dir = self.out_dir / "runs"
+        self.provenance = json_ready(dict(provenance or {}))  # stamped on every record saved
 
     def path(self, key: str) -> Path:
         return self.runs_dir / f"{key}.json"
@@ -185,8 +186,10 @@ class ResultStore:
         return record
 
     def save(self, spec: Any, result: dict, elapsed_s: float) -> dict:
+        """Write the record of a finished run, with the store's provenance (e.g. the code revision)."""
         record = {"key": run_key(spec), "spec": spec_dict(spec), "result": json_ready(result),
-                  "elapsed_s": round(float(elapsed_s), 3), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
+                  "elapsed_s": round(float(elapsed_s), 3), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                  "provenance": self.provenance}
         atomic_write_json(self.path(record["key"]), record)
         return record
 
@@ -210,11 +213,13 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
 
 def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: int = 1,
             backend: str = "process", address: str | None = None, desc: str = "runs",
-            progress: bool = True) -> list[dict]:
+            progress: bool = True, provenance: Mapping[str, Any] | None = None) -> list[dict]:
     """Run every spec without a finished result; return all records in the order of ``specs``.
 
     ``workers`` bounds the local process pool (1 runs in this process) or the local Ray instance's CPUs
-    (ignored when ``address`` joins an existing cluster). Finished runs are saved as they complete.
+    (ignored when ``address`` joins an existing cluster). Finished runs are saved as they complete, each
+    with ``provenance`` (say, the git revision) so that a report can tell when resumed runs mix code
+    versions: a run's key depends on its spec only.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -223,7 +228,7 @@ def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: in
     keys = [run_key(s) for s in specs]
     if len(set(keys)) != len(keys):
         raise ValueError("two run specs have the same key; every run must differ in some field")
-    store = ResultStore(out_dir)
+    store = ResultStore(out_dir, provenance)
     records: dict[str, dict] = {}
     for spec, key in zip(specs, keys):
         rec = store.load(spec)

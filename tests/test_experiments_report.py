@@ -59,3 +59,10 @@ def test_markdown_table_and_fmt():
     t = report.markdown_table(["a", "b"], [[1, report.fmt_ci(1.0, 0.5, 1.5)]])
     assert t.splitlines()[0] == "| a | b |" and "1 [0.5, 1.5]" in t
     assert report.fmt_ci(float("nan"), 0, 0) == "n/a"
+
+
+def test_revision_note_only_when_runs_mix_code_versions():
+    same = [{"provenance": {"git": "abc"}}, {"provenance": {"git": "abc"}}]
+    assert report.code_revisions(same) == ["abc"] and report.revision_note(same) == ""
+    mixed = same + [{"provenance": {"git": "def"}}]
+    assert "2 code revisions" in report.revision_note(mixed)

@@ -97,3 +97,9 @@ def test_execute_rejects_bad_arguments(tmp_path):
         runner.execute([ToySpec("a", 0)], toy_run, tmp_path, workers=0)
     with pytest.raises(ValueError, match="same key"):
         runner.execute([ToySpec("a", 0), ToySpec("a", 0)], toy_run, tmp_path)
+
+
+def test_records_carry_provenance(tmp_path):
+    recs = runner.execute([ToySpec("p", 0)], toy_run, tmp_path, progress=False, provenance={"git": "abc"})
+    assert recs[0]["provenance"] == {"git": "abc"}
+    assert json.loads(runner.ResultStore(tmp_path).path(recs[0]["key"]).read_text())["provenance"] == {"git": "abc"}
