@@ -102,11 +102,12 @@ def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> P
 def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals: np.ndarray,
                       path: str | Path, world_size: tuple[float, float] = (600.0, 400.0),
                       title: str | None = None, radius: float | None = None) -> Path:
-    """Draw obstacles, each robot's flown path ((T, n, 2) array, NaN-free) and goals into a PNG."""
-    import matplotlib
+    """Draw obstacles, each robot's flown path ((T, n, 2) array, NaN-free) and goals into a PNG.
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    Drawn on a bare :class:`matplotlib.figure.Figure` (no pyplot), so the caller's backend, open
+    windows and interactive state are left alone.
+    """
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon
 
     traj = np.asarray(trajectories, float)
@@ -114,7 +115,8 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
         traj = traj[:, None, :]
     goals = np.asarray(goals, float).reshape(-1, 2)
     w, h = world_size
-    fig, ax = plt.subplots(figsize=(7.5, 7.5 * h / w))
+    fig = Figure(figsize=(7.5, 7.5 * h / w))
+    ax = fig.subplots()
     for ob in obstacles:
         if ob.vertices is None:
             ax.add_patch(Circle(ob.center, ob.radius, color="0.35"))
@@ -139,7 +141,6 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.png")
     fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
     tmp.replace(path)
     return path
 
