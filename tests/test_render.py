@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import matplotlib
 import numpy as np
@@ -92,3 +95,20 @@ def test_save_gif_writes_all_frames(tmp_path):
         assert img.info["duration"] == 100
     with pytest.raises(ValueError, match="frame"):
         rnd.save_gif([], tmp_path / "none.gif")
+
+
+def test_plot_episode_leaves_the_callers_matplotlib_alone(tmp_path):
+    """Drawing a file must not switch the pyplot backend nor touch open figures (it used to call use())."""
+    script = f"""
+import matplotlib, matplotlib.pyplot as plt
+fig = plt.figure()
+from swarmpqa import parallel_env, render
+env = parallel_env(n_agents=2)
+env.reset(seed=0)
+render.plot_episode(env, {str(tmp_path / "ep.png")!r})
+assert matplotlib.get_backend() == "pdf", matplotlib.get_backend()
+assert plt.get_fignums() == [fig.number], plt.get_fignums()
+"""
+    env = {**os.environ, "MPLBACKEND": "pdf"}
+    subprocess.run([sys.executable, "-c", script], check=True, env=env, timeout=120)
+    assert (tmp_path / "ep.png").exists()
