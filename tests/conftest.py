@@ -113,25 +113,25 @@ def layout_env(obstacles: Sequence[Obstacle], starts, goals, headings=None, seed
     return env, obs
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def obstacle_distance():
     """``ObstacleDistance(obstacles)(points)`` -> (m, n_obstacles) signed distances."""
     return ObstacleDistance
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def walls():
     """``walls(points, width, height)`` -> (m, 4) distances to the bottom, right, top, left walls."""
     return wall_distances
 
 
-@pytest.fixture(name="overlaps")
+@pytest.fixture(scope="session", name="overlaps")
 def overlaps_fixture():
     """``overlaps(env)`` -> deepest overlap into a wall / an obstacle / a robot of the robots in the world."""
     return overlaps
 
 
-@pytest.fixture(name="layout_env")
+@pytest.fixture(scope="session", name="layout_env")
 def layout_env_fixture():
     """``layout_env(obstacles, starts, goals, headings, **flat_options)`` -> (env, obs) after reset."""
     return layout_env
