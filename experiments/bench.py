@@ -79,22 +79,31 @@ def mpe2_runner(n_agents: int, seed: int = 0):
     return step
 
 
-def episodic_rate(n_agents: int, steps: int, seed: int = 0) -> float:
-    """Agent-steps/s with the paper's rules (a crash ends a robot's period), resets included."""
+def paper_rules_rates(n_agents: int, steps: int, seed: int = 0) -> tuple[float, float, float]:
+    """The default rules (a crash ends a robot's period, robots leave, the episode resets).
+
+    Returns agent-steps/s of the steps alone, agent-steps/s with the resets included, and the median
+    warm reset time in ms.
+    """
     import swarmpqa
 
-    env = swarmpqa.parallel_env(n_agents=n_agents, obstacle_density=0.1)
+    scale = math.sqrt(n_agents / 8)
+    env = swarmpqa.parallel_env(n_agents=n_agents, obstacle_density=0.1, width=600 * scale, height=400 * scale)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
-    n = 0
-    t0 = time.perf_counter()
+    n, t_step, t_reset, resets = 0, 0.0, [], 0
     for _ in range(steps):
         if not env.agents:
+            t0 = time.perf_counter()
             env.reset()
+            t_reset.append(time.perf_counter() - t0)
+            resets += 1
         acts = rng.integers(6, size=len(env.agents)).tolist()
+        t0 = time.perf_counter()
         env.step(dict(zip(env.agents, acts)))
+        t_step += time.perf_counter() - t0
         n += len(acts)
-    return n / (time.perf_counter() - t0)
+    return n / t_step, n / (t_step + sum(t_reset)), 1e3 * statistics.median(t_reset or [float("nan")])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -125,15 +134,24 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  measured n={n}", flush=True)
     base = rows[0][1] if rows else 1.0
     print()
+    print("Steady state (robots bounce off on contact and get new goals: every robot acts every step):")
+    print()
     print("| agents | swarmpqa agent-steps/s | MPE2 simple_spread agent-steps/s | ratio | µs per env step | "
-          "per-agent rate vs first row | reset ms |")
+          "per-agent rate vs first row | first reset ms |")
     print("|---:|---:|---:|---:|---:|---:|---:|")
     for n, ra, rb, reset_ms in rows:
         ratio = ra / rb if rb == rb else float("nan")
         print(f"| {n} | {ra:,.0f} | {rb:,.0f} | {ratio:.1f}x | {n / ra * 1e6:,.0f} | {ra / base:.2f} | "
               f"{reset_ms:.0f} |")
     print()
-    print(f"episodic (crash ends a period, resets included), 8 agents: {episodic_rate(8, 4000):,.0f} agent-steps/s")
+    print("Default rules (a crash ends a robot's period; the episode resets when all have finished):")
+    print()
+    print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | warm reset ms |")
+    print("|---:|---:|---:|---:|---:|")
+    for n, _, rb, _ in rows:
+        steps_only, with_resets, reset_ms = paper_rules_rates(n, max(300, 30000 // n))
+        ratio = steps_only / rb if rb == rb else float("nan")
+        print(f"| {n} | {steps_only:,.0f} | {ratio:.1f}x | {with_resets:,.0f} | {reset_ms:.1f} |")
     try:
         from experiments.bench_learner import measure_learner
     except ImportError:

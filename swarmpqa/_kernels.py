@@ -8,6 +8,7 @@ O(robots x local density), so the cost per robot stays flat as the swarm grows.
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -215,3 +216,83 @@ def assemble_obs(idx, pos, hd, vel, goals, ranges, kinds, nb_idx, moved, max_ran
             obs[o, off_mask + kk] = 1.0
         for d in range(obs.shape[1]):
             obs[o, d] = min(max(obs[o, d], lo[d]), hi[d])
+
+
+@njit(cache=True)
+def static_clearance(pos, observers, radius, width, height, limit, ob_start, ob_items, ob_cell, ob_nx, ob_ny,
+                     ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey, out):
+    """Rim-to-nearest wall/obstacle distance of each observer in any direction, capped at ``limit``."""
+    for o in range(observers.shape[0]):
+        i = observers[o]
+        px, py = pos[i, 0], pos[i, 1]
+        best = min(px, width - px, py, height - py) - radius
+        if best > limit:
+            best = limit
+        col = min(max(int(px / ob_cell), 0), ob_nx - 1)
+        row = min(max(int(py / ob_cell), 0), ob_ny - 1)
+        c = row * ob_nx + col
+        for s in range(ob_start[c], ob_start[c + 1]):
+            j = ob_items[s]
+            dc = math.sqrt((ob_cx[j] - px) ** 2 + (ob_cy[j] - py) ** 2)
+            if dc - ob_rad[j] - radius >= best:
+                continue
+            if ob_circle[j]:
+                d = dc - ob_rad[j] - radius
+            else:
+                d2 = np.inf
+                for e in range(ob_e0[j], ob_e1[j]):
+                    qx, qy = px - ax[e], py - ay[e]
+                    ll = ex[e] * ex[e] + ey[e] * ey[e]
+                    t = (qx * ex[e] + qy * ey[e]) / ll if ll > 0 else 0.0
+                    t = min(max(t, 0.0), 1.0)
+                    dx, dy = qx - t * ex[e], qy - t * ey[e]
+                    d2 = min(d2, dx * dx + dy * dy)
+                d = math.sqrt(d2) - radius
+            if d < best:
+                best = d
+        out[o] = best
+
+
+@njit(cache=True)
+def astar(passable, r0, c0, r1, c1, cell):
+    """Shortest 8-connected path length from cell (r0, c0) to (r1, c1) over ``passable`` (inf if none).
+
+    Diagonal moves need both side cells passable (no corner cutting), as in ``FreeSpace``'s graph;
+    the octile heuristic is admissible and consistent, so the first pop of the goal is optimal.
+    """
+    h, w = passable.shape
+    if not (passable[r0, c0] and passable[r1, c1]):
+        return np.inf
+    sq2 = math.sqrt(2.0)
+    g = np.full(h * w, np.inf)
+    closed = np.zeros(h * w, np.bool_)
+    start, goal = r0 * w + c0, r1 * w + c1
+    g[start] = 0.0
+    heap = [(0.0, start)]
+    drs = (0, 0, 1, -1, 1, 1, -1, -1)
+    dcs = (1, -1, 0, 0, 1, -1, 1, -1)
+    while heap:
+        _, u = heapq.heappop(heap)
+        if u == goal:
+            return g[u] * cell
+        if closed[u]:
+            continue
+        closed[u] = True
+        ur, uc = u // w, u % w
+        for k in range(8):
+            vr, vc = ur + drs[k], uc + dcs[k]
+            if vr < 0 or vr >= h or vc < 0 or vc >= w or not passable[vr, vc]:
+                continue
+            if k >= 4:
+                if not (passable[ur, vc] and passable[vr, uc]):
+                    continue
+                step = sq2
+            else:
+                step = 1.0
+            v = vr * w + vc
+            nd = g[u] + step
+            if nd < g[v]:
+                g[v] = nd
+                dr, dc = abs(vr - r1), abs(vc - c1)
+                heapq.heappush(heap, (nd + max(dr, dc) + (sq2 - 1.0) * min(dr, dc), v))
+    return np.inf

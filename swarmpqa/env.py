@@ -172,6 +172,7 @@ class SwarmEnv(ParallelEnv):
         idx = np.arange(n)
         readings = self.sensor_model.sense(self.geometry, self.world.positions, self.world.headings,
                                            self.world.in_space, idx)
+        self._clear = self._can_glide(readings, readings.nb_dist - 2 * self.config.robot.radius)
         obs = self._observe(idx, readings, np.zeros(n))
         infos = {a: {"reward_terms": dict.fromkeys(self.reward_terms.names, 0.0), "events": [],
                      "outcome": None} for a in self.agents}
@@ -246,7 +247,9 @@ class SwarmEnv(ParallelEnv):
         idx = self._idx
         world, cfg = self.world, self.config
         before = world.positions[idx]  # fancy indexing copies
-        contacts = world.step(idx, _wrap(world.headings[idx] + self._turns[acts]))
+        turned = _wrap(world.headings[idx] + self._turns[acts])
+        # nothing within reach of any robot: the solver would find no contact, so skip it
+        contacts = world.glide(idx, turned) if self._clear else world.step(idx, turned)
         after = world.positions[idx]
         disp = after - before
         self.velocities[idx] = disp
@@ -273,6 +276,7 @@ class SwarmEnv(ParallelEnv):
         arrived = dist_after <= cfg.robot.goal_radius
         readings = self.sensor_model.sense(self.geometry, world.positions, world.headings, world.in_space, idx)
         gaps = readings.nb_dist - 2 * cfg.robot.radius
+        self._clear = self._can_glide(readings, gaps)
         terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
                                               arrived, dist_before, dist_after))
         scalar = self.reward_terms.scalar(terms)
@@ -312,6 +316,13 @@ class SwarmEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    def _can_glide(self, readings, gaps: np.ndarray) -> bool:
+        """Whether the next step provably touches nothing (see :meth:`PhysicsWorld.glide`)."""
+        if readings.clearance is None or not len(gaps) or gaps.shape[1] == 0:
+            return False
+        step = self.config.robot.step_length
+        return bool(readings.clearance.min() > step + 0.5 and gaps[:, 0].min() > 2 * step + 0.5)
 
     def _new_goal(self, i: int) -> None:
         cand = self.free.cell_centers(self.free.main_placeable())

@@ -30,6 +30,7 @@ class Readings:
     hit_ids: np.ndarray  # (m, R) obstacle / robot / wall index hit, -1 for nothing
     nb_index: np.ndarray  # (m, k) neighbour robot indices nearest first, -1 where empty
     nb_dist: np.ndarray  # (m, k) centre-to-centre distances, inf where empty
+    clearance: np.ndarray | None = None  # (m,) rim gap to the nearest wall/obstacle, capped
 
 
 class StaticGeometry:
@@ -73,6 +74,8 @@ class SonarModel:
         s = config.sensors
         self.ray_angles = np.asarray(s.ray_angles, float)
         self.k = s.k_neighbors
+        # clearance only matters up to a few steps (it decides whether a step can touch anything)
+        self.clearance_cap = 4.0 * config.robot.step_length
 
     def sense(self, geometry: StaticGeometry, positions: np.ndarray, headings: np.ndarray,
               in_space: np.ndarray, observers: np.ndarray) -> Readings:
@@ -89,4 +92,8 @@ class SonarModel:
                       cfg.robot.radius, cfg.sensors.max_range, cfg.world.width, cfg.world.height, self.k,
                       cfg.sensors.neighbor_range, g.start, g.items, g.cell, g.nx, g.ny, g.cx, g.cy, g.rad,
                       g.is_circle, g.e0, g.e1, g.ax, g.ay, g.ex, g.ey, ranges, kinds, ids, nb_idx, nb_dist)
-        return Readings(observers, ranges, kinds, ids, nb_idx, nb_dist)
+        clearance = np.empty(m)
+        _kernels.static_clearance(positions, np.asarray(observers, np.int64), cfg.robot.radius, cfg.world.width,
+                                  cfg.world.height, self.clearance_cap, g.start, g.items, g.cell, g.nx, g.ny, g.cx,
+                                  g.cy, g.rad, g.is_circle, g.e0, g.e1, g.ax, g.ay, g.ex, g.ey, clearance)
+        return Readings(observers, ranges, kinds, ids, nb_idx, nb_dist, clearance)

@@ -17,6 +17,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from swarmpqa import _kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Grid, Obstacle, occupancy, wall_margin
 
@@ -94,9 +95,20 @@ class FreeSpace:
         return self._fields[key]
 
     def shortest_path(self, start: np.ndarray, goal: np.ndarray) -> float:
-        """Shortest collision-free centre path length from ``start`` to ``goal`` (nan if none)."""
-        if not bool(self.reachable(np.asarray(start), np.asarray(goal))):
+        """Shortest collision-free centre path length from ``start`` to ``goal`` (nan if none).
+
+        A* (compiled) on the same 8-connected passable grid as :meth:`distance_field`, so one query
+        explores only the cells near the straight line instead of the whole map; a cached distance
+        field is used when one exists for this goal.
+        """
+        start, goal = np.asarray(start, float), np.asarray(goal, float)
+        if not bool(self.reachable(start, goal)):
             return float("nan")
-        rows, cols = self.grid.index(np.asarray(start, float))
-        d = float(self.distance_field(goal)[rows, cols])
+        rs, cs = self.grid.index(start)
+        rg, cg = self.grid.index(goal)
+        key = int(rg) * self.passable.shape[1] + int(cg)
+        if key in self._fields:
+            d = float(self._fields[key][rs, cs])
+        else:
+            d = float(_kernels.astar(self.passable, int(rs), int(cs), int(rg), int(cg), self.grid.cell))
         return d if math.isfinite(d) else float("nan")

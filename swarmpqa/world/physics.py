@@ -42,6 +42,9 @@ _A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
 SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
 MAX_SETTLE = 12  # settle sub-steps at most per control step
 _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
+_POSE = _F.ANGLE | _F.POSITION
+_P_LAYOUT = pbatch.get_body_layout(_POSE)
+_P_ANGLE, _P_POS, _P_STRIDE = _P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0], _P_LAYOUT.float_stride
 
 
 @dataclass
@@ -112,11 +115,7 @@ class PhysicsWorld:
         self.in_space = np.ones(len(self.bodies), bool)
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
         self._abuf = pbatch.Buffer()
-        self._pending: list[np.ndarray] = []
-        ids = np.array(sorted(self._owner), dtype=np.uintp)
-        self._sorted_ids = ids
-        self._owner_kind = np.array([self._owner[int(i)][0] for i in ids], dtype=np.int64)
-        self._owner_ident = np.array([self._owner[int(i)][1] for i in ids], dtype=np.int64)
+        self._pending: set[tuple[int, int]] = set()
         self._buf = pbatch.Buffer()
         self._order = self._space_order()
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
@@ -126,37 +125,37 @@ class PhysicsWorld:
     def _collect(self) -> float:
         """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks).
 
-        Returns the deepest overlap among them (0 when nothing overlaps).
+        Returns the deepest overlap among them (0 when nothing overlaps). A step has a handful of
+        contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
         """
         buf = self._abuf
         buf.clear()
         pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
-        ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
-        if not len(ints):
+        ints = memoryview(buf.int_buf()).cast("P").tolist()
+        if not ints:
             return 0.0
-        ints = ints.reshape(-1, _A_INT_STRIDE)
-        self._pending.append(ints[:, :2].copy())
-        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, _A_FLOAT_STRIDE)
-        count = ints[:, 2]
-        deepest = np.where(count >= 2, np.minimum(dist[:, 0], dist[:, 1]), dist[:, 0])
-        return float(max(-deepest.min(), 0.0))
+        floats = memoryview(buf.float_buf()).cast("d").tolist()
+        pending = self._pending
+        deepest = 0.0
+        si, sf = _A_INT_STRIDE, _A_FLOAT_STRIDE
+        for r in range(len(ints) // si):
+            pending.add((ints[r * si], ints[r * si + 1]))
+            d = floats[r * sf] if ints[r * si + 2] < 2 else min(floats[r * sf], floats[r * sf + 1])
+            deepest = min(deepest, d)
+        return -deepest
 
     def _contacts_of_step(self) -> Contacts:
-        """Map the collected body ids to (robot, partner kind, partner id), deduplicated."""
+        """Map the collected body-id pairs to (robot, partner kind, partner id), deduplicated."""
         contacts = Contacts()
-        if not self._pending:
-            return contacts
-        pos = np.searchsorted(self._sorted_ids, np.concatenate(self._pending)).reshape(-1, 2)
-        self._pending = []
-        n = len(self._sorted_ids)
-        code = np.unique(pos[:, 0] * n + pos[:, 1])
-        pos = np.stack([code // n, code % n], axis=1)
-        kind, ident = self._owner_kind[pos], self._owner_ident[pos]  # (p, 2)
-        for (ka, kb), (ia, ib) in zip(kind.tolist(), ident.tolist()):
+        owner = self._owner
+        for a, b in self._pending:
+            ka, ia = owner[a]
+            kb, ib = owner[b]
             if ka == ROBOT:
                 contacts.add(ia, kb, ib)
             if kb == ROBOT:
                 contacts.add(ib, ka, ia)
+        self._pending = set()
         return contacts
 
     # ------------------------------------------------------------------ stepping
@@ -171,24 +170,48 @@ class PhysicsWorld:
         ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
         order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
         self._robot_rows = np.flatnonzero(order >= 0)
+        self._row_robot = order[self._robot_rows]
+        # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
+        self._rec = np.zeros((len(order), _W_STRIDE))
+        self._wbuf = pbatch.Buffer()
+        self._wbuf.set_float_buf(self._rec.reshape(-1))
+        self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
+        self._pbuf = pbatch.Buffer()
+        self._pbuf.set_float_buf(self._pose.reshape(-1))
         return order
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
         """Set angle and velocity of every body in the space (rows in robot-index order)."""
-        order, rows = self._order, self._robot_rows
-        rec = np.zeros((len(order), _W_STRIDE))
-        rec[rows, _W_ANGLE] = angles[order[rows]]
-        rec[rows, _W_VEL:_W_VEL + 2] = vel[order[rows]]
-        self._buf.clear()
-        self._buf.set_float_buf(rec.tobytes())
-        pbatch.set_space_bodies(self.space, _WRITE, self._buf)
+        rec, rows, robots = self._rec, self._robot_rows, self._row_robot
+        rec[rows, _W_ANGLE] = angles[robots]
+        rec[rows, _W_VEL] = vel[robots, 0]
+        rec[rows, _W_VEL + 1] = vel[robots, 1]
+        pbatch.set_space_bodies(self.space, _WRITE, self._wbuf)
+
+    def glide(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
+        """The step of :meth:`step` when nothing can touch: move straight, without the solver.
+
+        The caller guarantees it (every robot's clearance exceeds one step, every robot gap two
+        steps), so pymunk would move each body by exactly ``step_length`` along its heading and find no
+        contact; this writes that result into the bodies in one batch call instead.
+        """
+        cfg = self.config.robot
+        self.headings[moving] = new_headings
+        self.positions[moving, 0] += cfg.step_length * np.cos(new_headings)
+        self.positions[moving, 1] += cfg.step_length * np.sin(new_headings)
+        pose, rows, robots = self._pose, self._robot_rows, self._row_robot
+        pose[rows, _P_ANGLE] = self.headings[robots]
+        pose[rows, _P_POS] = self.positions[robots, 0]
+        pose[rows, _P_POS + 1] = self.positions[robots, 1]
+        pbatch.set_space_bodies(self.space, _POSE, self._pbuf)
+        return Contacts()
 
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.
 
         Robots in the space that are not ``moving`` get zero velocity (they may still be pushed).
         """
-        self._pending = []
+        self._pending = set()
         cfg = self.config.robot
         self.headings[moving] = new_headings
         vel = np.zeros_like(self.positions)
@@ -208,7 +231,7 @@ class PhysicsWorld:
         self._buf.clear()
         pbatch.get_space_bodies(self.space, _READ, self._buf)
         xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
-        self.positions[self._order[self._robot_rows]] = xy[self._robot_rows]
+        self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
 
     def remove(self, index: int) -> None:
