@@ -193,7 +193,9 @@ class PhysicsWorld:
 
         The caller guarantees it (every robot's clearance exceeds one step, every robot gap two
         steps), so pymunk would move each body by exactly ``step_length`` along its heading and find no
-        contact; this writes that result into the bodies in one batch call instead.
+        contact; this writes that result into the bodies in one batch call instead. Moved shapes are
+        reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
+        (a solver step refreshes the index itself; a glide would leave it one step behind).
         """
         cfg = self.config.robot
         self.headings[moving] = new_headings
@@ -204,6 +206,9 @@ class PhysicsWorld:
         pose[rows, _P_POS] = self.positions[robots, 0]
         pose[rows, _P_POS + 1] = self.positions[robots, 1]
         pbatch.set_space_bodies(self.space, _POSE, self._pbuf)
+        reindex, bodies = self.space.reindex_shapes_for_body, self.bodies
+        for i in np.asarray(moving).tolist():
+            reindex(bodies[i])
         return Contacts()
 
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
