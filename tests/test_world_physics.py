@@ -192,3 +192,20 @@ def test_physics_world_direct_step_and_teleport():
     contacts = world.step(np.array([1]), np.array([0.0]))
     assert contacts.events(1) == [{"partner": "obstacle", "partner_id": 0}]
     assert world.positions[1, 0] <= 185.0 + 0.05
+
+
+def test_pymunk_queries_see_the_robots_after_every_step(layout_env):
+    """The space's index follows the robots on both paths (solver step and contact-free glide)."""
+    import pymunk
+
+    env, _ = layout_env([circle(250.0, 200.0, 20.0)], [(100.0, 200.0), (300.0, 100.0)], [FAR, FAR], [0.0, 0.0],
+                        crash_ends_period=False, max_steps=200)
+    glided = solved = 0
+    for _ in range(40):
+        clear = env._clear  # whether this step takes the contact-free path
+        env.step({a: STRAIGHT for a in env.agents})
+        glided, solved = glided + clear, solved + (not clear)
+        for i, body in enumerate(env.world.bodies):
+            hit = env.world.space.point_query_nearest(tuple(env.positions[i]), 0.0, pymunk.ShapeFilter())
+            assert hit is not None and hit.shape.body is body, (env.num_steps, i)
+    assert glided and solved  # both paths were exercised
