@@ -187,9 +187,15 @@ def tests_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
 
 
 # ---------------------------------------------------------------------------------------- figures
+def robots(n: int) -> str:
+    """``"1 robot"``, ``"8 robots"``."""
+    return f"{n} robot{'' if n == 1 else 's'}"
+
+
 def panel_name(setting: Sequence[Any]) -> str:
+    """``"random, 10 % obstacles, 8 robots"`` for a (scenario, density, agent count) setting."""
     scen, d, n = setting
-    return f"{scen}, {100 * d:g} % obstacles, {n} robots"
+    return f"{scen}, {100 * d:g} % obstacles, {robots(n)}"
 
 
 def _figures(out: Path, results: list[Mapping], curves: list[Mapping]) -> dict[str, Path]:
@@ -214,7 +220,7 @@ def _figures(out: Path, results: list[Mapping], curves: list[Mapping]) -> dict[s
         for r in results:
             if r["n_agents"] != n_show:
                 continue
-            bars.setdefault(f"{r['scenario']}, {n_show} robots", {}).setdefault(
+            bars.setdefault(f"{r['scenario']}, {robots(n_show)}", {}).setdefault(
                 f"{100 * r['density']:g} %", {}
             )[r["method"]] = (r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
         figs[f"final_{metric}"] = plots.plot_bars(

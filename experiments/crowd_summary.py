@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import report
-from experiments.crowd_report import METRICS, SETTING, panel_name
+from experiments.crowd_report import METRICS, SETTING, panel_name, robots
 
 SHOWN = (
     "completion",
@@ -68,7 +68,7 @@ def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
     rho = stats.spearmanr([x for x, _ in ok], [y for _, y in ok]).statistic if len(ok) >= 3 else math.nan
     word = "rises" if y1 > y0 else "falls" if y1 < y0 else "stays"
     tail = f", Spearman rho = {rho:+.2f}" if np.isfinite(rho) else ""
-    return f"{word} from {y0:.3g} ({x0} robots) to {y1:.3g} ({x1} robots){tail}"
+    return f"{word} from {y0:.3g} ({robots(x0)}) to {y1:.3g} ({robots(x1)}){tail}"
 
 
 def summary_markdown(

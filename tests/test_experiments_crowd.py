@@ -116,7 +116,7 @@ def test_kill_mid_run_loses_no_finished_run(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     done = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
-    assert done, "no run finished before the kill"
+    assert 0 < len(done) < 8, f"the kill should land mid-study, found {len(done)} of 8 runs finished"
     for text in done.values():
         json.loads(text)  # every file that is there is whole
     res = _cli(*args, cwd=tmp_path)
