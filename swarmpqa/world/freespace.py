@@ -11,6 +11,7 @@ squeeze between corners), and shortest paths are Dijkstra distances on the 8-con
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 from scipy import ndimage
@@ -23,7 +24,15 @@ from swarmpqa.world.geometry import Grid, Obstacle, occupancy, wall_margin
 
 
 class FreeSpace:
-    """Passable / placement masks, connected components and cached shortest-path fields."""
+    """Passable / placement masks, connected components and cached shortest-path fields.
+
+    The distance fields (one Dijkstra run per goal cell, 120 kB each on the default arena) are kept in
+    a least-recently-used cache of at most ``FIELD_CACHE_BYTES``: a map kept over many episodes with
+    random goals (``keep_map``) would otherwise hold one field per goal cell ever asked for, up to
+    1.8 GB on the default arena.
+    """
+
+    FIELD_CACHE_BYTES = 512 * 2**20
 
     def __init__(self, config: SwarmConfig, obstacles: list[Obstacle]) -> None:
         w = config.world
@@ -40,7 +49,7 @@ class FreeSpace:
         sizes[0] = 0
         self.main_label = int(sizes.argmax()) if n else 0
         self._graph = None
-        self._fields: dict[int, np.ndarray] = {}
+        self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
 
     # ------------------------------------------------------------------ placement
     def cell_centers(self, mask: np.ndarray) -> np.ndarray:
@@ -88,11 +97,17 @@ class FreeSpace:
         """Path-grid distances to ``goal`` (inf where unreachable); cached per goal cell."""
         rows, cols = self.grid.index(np.asarray(goal, float))
         key = int(rows) * self.passable.shape[1] + int(cols)
-        if key not in self._fields:
+        field = self._fields.get(key)
+        if field is None:
             if self._graph is None:
                 self._build_graph()
-            self._fields[key] = dijkstra(self._graph, directed=False, indices=key).reshape(self.passable.shape)
-        return self._fields[key]
+            field = dijkstra(self._graph, directed=False, indices=key).reshape(self.passable.shape)
+            self._fields[key] = field
+            if len(self._fields) * field.nbytes > self.FIELD_CACHE_BYTES and len(self._fields) > 1:
+                self._fields.popitem(last=False)
+        else:
+            self._fields.move_to_end(key)
+        return field
 
     def shortest_path(self, start: np.ndarray, goal: np.ndarray) -> float:
         """Shortest collision-free centre path length from ``start`` to ``goal`` (nan if none).
