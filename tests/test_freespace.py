@@ -127,3 +127,37 @@ def test_distance_field_is_cached_per_goal_cell():
     assert f1 is f2
     assert f1[free.grid.index(np.array([100.0, 100.0]))] == 0.0
     assert np.isinf(f1[~free.passable]).all()
+
+
+def test_distance_field_cache_is_bounded_least_recently_used():
+    free = FreeSpace(CFG, [rect(300.0, 200.0, 10.0, 200.0)])
+    field_bytes = free.passable.size * 8
+    free.FIELD_CACHE_BYTES = 3 * field_bytes  # room for three fields
+    goals = [np.array([50.0 + 40 * k, 60.0]) for k in range(5)]
+    first = free.distance_field(goals[0])
+    free.distance_field(goals[1])
+    free.distance_field(goals[2])
+    assert free.distance_field(goals[0]) is first  # a hit refreshes it
+    free.distance_field(goals[3])  # evicts goals[1], the least recently used
+    free.distance_field(goals[4])  # evicts goals[2]
+    assert len(free._fields) == 3
+    assert free.distance_field(goals[0]) is first
+    again = free.distance_field(goals[1])  # recomputed, same values
+    np.testing.assert_array_equal(again, FreeSpace(CFG, [rect(300.0, 200.0, 10.0, 200.0)]).distance_field(goals[1]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_astar_shortest_paths_match_the_dijkstra_field(seed):
+    cfg = config_from_kwargs(obstacle_density=0.25)
+    obs = generate_obstacles(cfg.world, np.random.default_rng(seed))
+    free = FreeSpace(cfg, obs)
+    pts = free.cell_centers(free.main_placeable())
+    rng = np.random.default_rng(seed)
+    for _ in range(6):
+        goal = pts[rng.integers(len(pts))]
+        starts = pts[rng.integers(len(pts), size=8)]
+        fresh = FreeSpace(cfg, obs)  # no cached field: shortest_path runs A*
+        astar = [fresh.shortest_path(s, goal) for s in starts]
+        field = free.distance_field(goal)
+        want = [field[free.grid.index(s)] for s in starts]
+        np.testing.assert_allclose(astar, want, rtol=1e-9)
