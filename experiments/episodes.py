@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,6 @@ class Episode:
     starts: np.ndarray | None = None
     goals: np.ndarray | None = None
     headings: np.ndarray | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def trajectories(self) -> list[np.ndarray]:
         """Each robot's path, cut at the step it left the env: a list of ``(t_i + 1, 2)`` arrays."""

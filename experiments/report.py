@@ -3,7 +3,7 @@
 * :func:`mean_ci` -- mean and a t-distribution confidence interval over independent units (seeds).
 * :func:`compare` -- does group ``a`` differ from group ``b``: Welch's t-test, the Mann-Whitney U test,
   and, where the units pair up (same seeds and maps), the paired t-test and Wilcoxon signed-rank test.
-* :func:`group_by`, :func:`per_unit` -- the small tidy-table helpers the summaries are built from.
+* :func:`group_by`, :func:`nanmean` -- the small tidy-table helpers the summaries are built from.
 * :func:`write_config` -- ``config.json`` with the arguments, seeds, package versions and git revision.
 * :func:`markdown_table` -- a GitHub-flavoured table for ``summary.md`` and the terminal.
 """
@@ -14,7 +14,7 @@ import math
 import platform
 import subprocess
 import sys
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -137,15 +137,6 @@ def group_by(rows: Iterable[Mapping[str, Any]], keys: Sequence[str]) -> dict[tup
     out: dict[tuple, list[Mapping[str, Any]]] = {}
     for row in rows:
         out.setdefault(tuple(row[k] for k in keys), []).append(row)
-    return out
-
-
-def per_unit(rows: Iterable[Mapping[str, Any]], group_keys: Sequence[str], unit_key: str,
-             value: Callable[[list[Mapping[str, Any]]], float]) -> dict[tuple, dict[Any, float]]:
-    """Reduce rows to one number per unit (seed) within each group: ``{group: {unit: value(rows)}}``."""
-    out: dict[tuple, dict[Any, float]] = {}
-    for key, grp in group_by(rows, list(group_keys) + [unit_key]).items():
-        out.setdefault(key[:-1], {})[key[-1]] = value(grp)
     return out
 
 

@@ -42,10 +42,11 @@ def test_compare_no_difference_is_not_significant():
     assert "too few" in report.verdict(report.compare([1.0], [2.0]))
 
 
-def test_group_by_and_per_unit():
-    rows = [{"s": "pqa", "seed": 0, "v": 1}, {"s": "pqa", "seed": 0, "v": 3}, {"s": "ra", "seed": 1, "v": 5}]
-    u = report.per_unit(rows, ["s"], "seed", lambda g: float(np.mean([r["v"] for r in g])))
-    assert u == {("pqa",): {0: 2.0}, ("ra",): {1: 5.0}}
+def test_group_by_keeps_first_seen_order_and_nanmean_skips_missing():
+    rows = [{"s": "ra", "v": 1}, {"s": "pqa", "v": 3}, {"s": "ra", "v": 5}]
+    groups = report.group_by(rows, ["s"])
+    assert list(groups) == [("ra",), ("pqa",)] and [r["v"] for r in groups[("ra",)]] == [1, 5]
+    assert report.nanmean([1.0, float("nan"), None, 3.0]) == 2.0 and math.isnan(report.nanmean([]))
 
 
 def test_write_config_has_provenance(tmp_path):
