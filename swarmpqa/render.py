@@ -25,8 +25,14 @@ def _pil():
     return Image, ImageDraw
 
 
+def _require_reset(env: Any) -> None:
+    if getattr(env, "world", None) is None:
+        raise RuntimeError("call reset() before rendering: the env has no world yet")
+
+
 def frame(env: Any, scale: float = 1.0) -> np.ndarray:
     """An ``(H, W, 3)`` uint8 picture of the env's current state (y axis pointing up)."""
+    _require_reset(env)
     Image, ImageDraw = _pil()
     cfg = env.config
     W, H = int(cfg.world.width * scale), int(cfg.world.height * scale)
@@ -147,5 +153,6 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
 
 def plot_episode(env: Any, path: str | Path, title: str | None = None) -> Path:
     """The trajectory picture of the env's episode so far (``env.trajectory``)."""
+    _require_reset(env)
     return plot_trajectories(env.world.obstacles, np.asarray(env.trajectory), env.goals, path,
                              (env.config.world.width, env.config.world.height), title, env.config.robot.radius)
