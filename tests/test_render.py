@@ -112,3 +112,11 @@ assert plt.get_fignums() == [fig.number], plt.get_fignums()
     env = {**os.environ, "MPLBACKEND": "pdf"}
     subprocess.run([sys.executable, "-c", script], check=True, env=env, timeout=120)
     assert (tmp_path / "ep.png").exists()
+
+
+def test_rendering_before_reset_says_so(tmp_path):
+    env = parallel_env(render_mode="rgb_array", n_agents=2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.render()
+    with pytest.raises(RuntimeError, match="reset"):
+        rnd.plot_episode(env, tmp_path / "x.png")
