@@ -23,6 +23,7 @@ import json
 import multiprocessing
 import os
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -253,9 +254,20 @@ def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: in
     return [records[k] for k in keys]
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Pool-worker initializer: leave when the driver dies (a SIGKILLed driver cannot stop its pool)."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
+
+
 def _run_pool(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, workers: int) -> None:
     ctx = multiprocessing.get_context("spawn")  # no inherited threads or torch state from the driver
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
     try:
         pending = {pool.submit(_timed_call, fn, spec): spec for spec in todo}
         while pending:

@@ -103,18 +103,41 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
         assert json.loads(p.read_text())["result"] == json.loads(before[p.name])["result"]
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _children(pid: int) -> list[int]:
+    """Child process ids of ``pid`` (Linux ``/proc``)."""
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(c) for c in text.split()]
+
+
 @pytest.mark.slow
 def test_kill_mid_run_loses_no_finished_run(tmp_path):
     out = tmp_path / "crowd"
-    args = [*SMOKE, "--seeds", "4", "--workers", "1", "--out", str(out)]
+    args = [*SMOKE, "--seeds", "4", "--workers", "2", "--out", str(out)]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "experiments.crowd", *args], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and not list((out / "runs").glob("*.json")):
         time.sleep(0.02)
+    workers = _children(proc.pid)  # the pool's processes (and its resource tracker)
+    assert workers or not Path(f"/proc/{proc.pid}/task").exists(), "expected pool worker processes"
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)], "pool workers outlived the killed driver"
     done = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
     assert 0 < len(done) < 8, f"the kill should land mid-study, found {len(done)} of 8 runs finished"
     for text in done.values():
