@@ -9,9 +9,10 @@
 A *run* is one (policy, strategy, scenario, density, agent count, seed): the swarm trains for
 ``--train-periods`` periods on one map (each period: new starts and goals on the kept map, every robot
 learning at once), then flies ``--eval-episodes`` greedy episodes (``policy.train(False)``, no learning).
-The map, every period's starts and goals, the evaluation episodes and the learner's seed derive
-(``numpy.random.SeedSequence``) from (scenario, density, agent count, seed) only, never from the policy or
-strategy, so every strategy meets the same maps and the same tasks: comparisons are paired over seeds.
+The map derives (``numpy.random.SeedSequence``) from (scenario, density, seed), every period's starts and
+goals, the evaluation episodes and the learner's seed from (scenario, density, agent count, seed); never
+from the policy or strategy, so every strategy meets the same maps and the same tasks (comparisons are
+paired over seeds) and every agent count of a sweep the same maps.
 Fixed policies (random, apf, orca) skip the training phase.
 
 Outputs in the run directory (``runs/crowd`` unless ``--out``): ``config.json``, tidy CSV tables, PNG
@@ -108,9 +109,11 @@ def make_env(spec: CrowdSpec, render_mode: str | None = None):
 
 
 def run_seeds(spec: CrowdSpec) -> dict[str, Any]:
-    """Every seed of a run, from (scenario, density, agent count, seed): never from policy or strategy."""
-    map_seed, learner_seed, train_seed, eval_seed = derive_seeds(
-        EXPERIMENT, spec.scenario, spec.density, spec.n_agents, spec.seed, n=4
+    """Every seed of a run, never from policy or strategy: the map from (scenario, density, seed), so the
+    congestion sweep puts 1 to 32 robots on the same maps; tasks and learner also from the agent count."""
+    (map_seed,) = derive_seeds(EXPERIMENT, "map", spec.scenario, spec.density, spec.seed, n=1)
+    learner_seed, train_seed, eval_seed = derive_seeds(
+        EXPERIMENT, spec.scenario, spec.density, spec.n_agents, spec.seed, n=3
     )
     train = np.random.default_rng(train_seed).integers(0, 2**31 - 1, size=spec.train_periods)
     ev = np.random.default_rng(eval_seed).integers(0, 2**31 - 1, size=spec.eval_episodes)

@@ -161,3 +161,8 @@ def test_process_pool_and_ray_give_identical_results(tmp_path):
         ray.shutdown()
     assert [r["key"] for r in pooled] == [r["key"] for r in remote]
     assert [r["result"] for r in pooled] == [r["result"] for r in remote]
+
+
+def test_congestion_sweep_shares_maps_across_agent_counts():
+    few, many = crowd.run_seeds(_spec(n_agents=2)), crowd.run_seeds(_spec(n_agents=8))
+    assert few["map"] == many["map"] and few["eval"] != many["eval"]
