@@ -17,10 +17,20 @@ OUTCOMES = ("goal", "collision", "timeout")
 
 
 class PeriodTracker:
-    """Running statistics of each robot's current period."""
+    """Running statistics of each robot's current period.
 
-    def __init__(self, n: int) -> None:
+    ``goal_radius`` is the arrival distance: a robot stops as soon as it is that close to its goal, so
+    the shortest flight it could have made is the shortest path minus ``goal_radius``, and
+    ``path_efficiency`` compares the flown path with that. With the default 0 the efficiency is the
+    full start-to-goal path over the flown one, which overstates it by about ``goal_radius / flown``
+    (1.33 for a straight 40-unit period with the default 10-unit goal radius).
+    """
+
+    def __init__(self, n: int, goal_radius: float = 0.0) -> None:
+        if not (math.isfinite(goal_radius) and goal_radius >= 0):
+            raise ValueError(f"goal_radius must be a finite number >= 0, got {goal_radius!r}")
         self.n = n
+        self.goal_radius = float(goal_radius)
         self.steps = np.zeros(n, dtype=np.int64)
         self.path_length = np.zeros(n)
         self.min_separation = np.full(n, np.inf)
@@ -46,8 +56,9 @@ class PeriodTracker:
         Undefined values are ``None`` (not NaN, so infos compare equal and serialise to JSON):
         ``shortest_path`` when the goal is unreachable on the grid, ``path_efficiency`` unless the
         robot reached its goal, ``min_separation`` when no other robot came within sensing range.
-        ``path_efficiency`` = shortest grid path / path flown; the grid path overestimates the true
-        geodesic by up to ~8 %, so values slightly above 1 are possible for near-straight flights.
+        ``path_efficiency`` = (shortest grid path - ``goal_radius``) / path flown; the grid path
+        overestimates the true geodesic by up to ~8 %, so values slightly above 1 are possible for
+        near-straight flights.
         """
         shortest = free.shortest_path(self.starts[i], self.goals[i])
         flown = float(self.path_length[i])
@@ -60,7 +71,7 @@ class PeriodTracker:
             "steps": int(self.steps[i]),
             "path_length": flown,
             "shortest_path": float(shortest) if math.isfinite(shortest) else None,
-            "path_efficiency": shortest / flown if ok else None,
+            "path_efficiency": max(shortest - self.goal_radius, 0.0) / flown if ok else None,
             "min_separation": sep if math.isfinite(sep) else None,
             "start": [float(v) for v in self.starts[i]],
             "goal": [float(v) for v in self.goals[i]],
