@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from swarmpqa.config import SwarmConfig
 from swarmpqa.metrics import PeriodTracker
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.geometry import circle, rect
@@ -62,7 +63,8 @@ def test_scripted_robot_reaches_its_goal(layout_env, start, goal):
     assert euclid - env.config.robot.goal_radius <= m["path_length"] <= 1.1 * euclid
     assert m["shortest_path"] == pytest.approx(euclid, rel=0.09)
     assert 0.8 < m["path_efficiency"] <= 1.1
-    assert m["path_efficiency"] == pytest.approx(m["shortest_path"] / m["path_length"])
+    reach = m["shortest_path"] - env.tracker.goal_radius
+    assert m["path_efficiency"] == pytest.approx(reach / m["path_length"])
     assert m["min_separation"] is None  # nobody else around
     assert m["start"] == list(start) and m["goal"] == list(goal)
     assert env.agents == []
@@ -152,8 +154,6 @@ def test_lifelong_periods_restart_the_statistics(layout_env):
 
 
 def test_tracker_directly():
-    from swarmpqa.config import SwarmConfig
-
     free = FreeSpace(SwarmConfig(), [])
     t = PeriodTracker(2)
     t.begin(np.arange(2), np.array([[10.0, 10.0], [50.0, 50.0]]), np.array([[110.0, 10.0], [50.0, 150.0]]))
@@ -166,3 +166,19 @@ def test_tracker_directly():
     assert m1["steps"] == 1 and m1["min_separation"] == 12.0 and m1["path_efficiency"] is None
     t.begin(np.array([1]), np.array([[0.0, 0.0]]), np.array([[1.0, 1.0]]))
     assert t.steps[1] == 0 and t.path_length[1] == 0 and np.isinf(t.min_separation[1])
+
+
+def test_efficiency_counts_the_flight_to_the_goal_disc():
+    """A robot stops within ``goal_radius``: a straight 40-unit period flies 30 units, efficiency 1."""
+    free = FreeSpace(SwarmConfig(), [])
+    start, goal = np.array([[102.0, 202.0]]), np.array([[142.0, 202.0]])  # path-grid cell centres
+    for radius, want in ((10.0, 1.0), (0.0, 40.0 / 30.0)):
+        t = PeriodTracker(1, goal_radius=radius)
+        t.begin(np.array([0]), start, goal)
+        for _ in range(6):
+            t.record(np.array([0]), np.array([5.0]), np.array([np.inf]))
+        m = t.finish(0, "goal", None, free)
+        assert m["shortest_path"] == pytest.approx(40.0)
+        assert m["path_efficiency"] == pytest.approx(want)
+    with pytest.raises(ValueError, match="goal_radius"):
+        PeriodTracker(2, goal_radius=-1.0)
