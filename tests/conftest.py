@@ -1,7 +1,8 @@
 """Shared helpers of the environment tests: exact geometry and envs on hand-built maps.
 
-The helpers are handed out as fixtures (``obstacle_distance``, ``overlaps``, ``layout_env``) so that test
-modules need not import this file.
+The helpers are handed out as session-scoped fixtures (``obstacle_distance``, ``walls``, ``overlaps``,
+``layout_env``; pure functions, so hypothesis tests may use them too) so that test modules need not
+import this file.
 """
 
 from __future__ import annotations

@@ -63,7 +63,7 @@ def test_random_scenario_keeps_the_minimum_start_goal_distance():
 @pytest.mark.parametrize("dist", [30.0, 100.0, 200.0])
 def test_start_distance_option_is_honoured(dist):
     env = parallel_env(n_agents=8, obstacle_density=0.1)
-    tol = max(env.free.grid.cell if env.free else 4.0, 0.05 * dist)
+    tol = max(2 * env.config.world.grid_cell, 0.05 * dist)  # one path-grid cell or 5 %
     for seed in (0, 1, 2):
         env.reset(seed=seed, options={"start_distance": dist})
         got = np.linalg.norm(env.goals - env.positions, axis=1)
