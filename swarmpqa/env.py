@@ -163,7 +163,7 @@ class SwarmEnv(ParallelEnv):
         self.geometry = StaticGeometry(obstacles, self.config) if not keep else self.geometry
         self.goals = np.array(goals, float)
         self.velocities = np.zeros((n, 2))
-        self.tracker = PeriodTracker(n)
+        self.tracker = PeriodTracker(n, goal_radius=self.config.robot.goal_radius)
         self.tracker.begin(np.arange(n), starts, self.goals)
         self.agents = list(self.possible_agents)
         self._idx_for = None
