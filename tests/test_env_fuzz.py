@@ -12,39 +12,38 @@ from swarmpqa import parallel_env
 from swarmpqa.config import SCENARIOS
 
 TOL = 0.3  # deepest overlap any robot may end a step with
-REACH = 1.0  # a contact partner lies this close to the robot's sweep of the step (see sweep())
-_TRI = np.array([(a, b) for a in np.linspace(0, 1, 9) for b in np.linspace(0, 1, 9) if a + b <= 1 + 1e-9])
 
 
-def sweep(start: np.ndarray, target: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Points of the triangle start / commanded target / end: where a robot can have been in a step.
+def check_events(env, infos, before, obstacle_distance, walls):
+    """Every contact partner was within reach of the robot at some moment of this step.
 
-    A robot first moves towards its commanded target and is deflected on contact, so it stays close
-    to this triangle; squeezed between several shapes, the solver's push-out can carry it a fraction of
-    a sub-step outside (0.68 units seen with three obstacles), hence ``REACH``.
+    A robot's path in one step is at most ``step_length`` long (no restitution, no friction: contacts
+    only take speed away) plus the solver's push-outs, each less than a sub-step's move; at the
+    contact it was a radius from the partner. So the rim gaps to the partner at the start and at the
+    end of the step add up to at most that path length (an ellipse around the path; for two robots,
+    twice the step). Measured over 36 700 contacts of random rollouts, the excess over
+    ``step_length`` stayed below 1.5; a contact remembered from an earlier step breaks the bound by
+    about a whole step or more.
     """
-    return start + _TRI[:, :1] * (target - start) + _TRI[:, 1:] * (end - start)
-
-
-def check_events(env, infos, before, targets, obstacle_distance, walls):
     cfg = env.config
-    r = cfg.robot.radius
+    r, L = cfg.robot.radius, cfg.robot.step_length
+    slack = L / cfg.robot.n_substeps + 0.5
     after = env.positions
     dist = obstacle_distance(env.world.obstacles) if env.world.obstacles else None
     for a, info in infos.items():
         i = env.agent_index[a]
-        pts = sweep(before[i], targets[i], after[i])
+        ends = np.stack([before[i], after[i]])
         for ev in info["events"]:
             kind, j = ev["partner"], ev["partner_id"]
             if kind == "wall":
-                gap = walls(pts, cfg.world.width, cfg.world.height)[:, j].min() - r
+                excess = (walls(ends, cfg.world.width, cfg.world.height)[:, j] - r).sum() - L
             elif kind == "obstacle":
-                gap = dist(pts)[:, j].min() - r
+                excess = (dist(ends)[:, j] - r).sum() - L
             else:
-                assert j != i
-                other = sweep(before[j], targets[j], after[j])
-                gap = np.linalg.norm(pts[:, None] - other[None], axis=-1).min() - 2 * r
-            assert gap <= REACH, (env.num_steps, a, ev, gap)
+                assert j != i and env.possible_agents[j] in infos  # the partner was live this step
+                gaps = np.linalg.norm(np.stack([before[j], after[j]]) - ends, axis=1) - 2 * r
+                excess = gaps.sum() - 2 * L
+            assert excess <= slack, (env.num_steps, a, ev, excess)
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -63,8 +62,6 @@ def test_random_rollouts_keep_the_invariants(seed, n_agents, density, scenario, 
                        crash_ends_period=crash_ends_period, lifelong=lifelong, max_steps=steps)
     obs, infos = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    turns = np.asarray(env.config.robot.turn_angles)
-    L = env.config.robot.step_length
     assert set(obs) == set(infos) == set(env.agents) == set(env.possible_agents)
     for a, o in obs.items():
         assert env.observation_space(a).contains(o)
@@ -73,11 +70,6 @@ def test_random_rollouts_keep_the_invariants(seed, n_agents, density, scenario, 
         live = list(env.agents)
         actions = {a: int(rng.integers(6)) for a in live}
         before = env.positions.copy()
-        targets = before.copy()
-        for a, act in actions.items():
-            i = env.agent_index[a]
-            h = env.headings[i] + turns[act]
-            targets[i] = before[i] + L * np.array([math.cos(h), math.sin(h)])
         obs, rewards, term, trunc, infos = env.step(actions)
 
         assert set(obs) == set(rewards) == set(term) == set(trunc) == set(infos) == set(live)
@@ -112,7 +104,7 @@ def test_random_rollouts_keep_the_invariants(seed, n_agents, density, scenario, 
 
         ov = overlaps(env)
         assert max(ov.values()) < TOL, (env.num_steps, ov)
-        check_events(env, infos, before, targets, obstacle_distance, walls)
+        check_events(env, infos, before, obstacle_distance, walls)
         assert env.num_steps <= steps
     assert env.num_steps <= steps
     assert ended == set(env.possible_agents)
