@@ -38,7 +38,7 @@ from experiments.runner import BACKENDS, derive_seeds, execute
 EXPERIMENT = "crowd"
 FIXED_POLICIES = frozenset({"random", "apf", "orca"})
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
-DEFAULT = {"seeds": 5, "train_periods": 80, "eval_episodes": 10, "max_steps": 400}
+DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400}
 QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60}
 
 
