@@ -5,7 +5,10 @@
 stays ``n_agents``; the arena grows when ``n_agents`` would not fit the default one), timing the env's
 ``step`` on the way. It then replays the recorded transitions through a fresh learner with the same seed
 and times ``act`` and ``learn`` alone. The replay passes each step's ``next_observations`` dict to the
-next ``act``, as a training loop does, so the learner's feature cache works as in real use.
+next ``act``, as a training loop does, so the learner's feature cache works as in real use. The
+recording is replayed twice: the first pass touches the fresh tables' memory for the first time (a
+one-off cost of a new learner, reported as ``cold``), the second is the steady state that a long
+training run sees.
 
 ``python -m experiments.bench_learner --agents 8,128 --steps 300`` prints one line per swarm size.
 """
@@ -32,9 +35,11 @@ def _env(n_agents: int, seed: int) -> Any:
 def measure_learner(n_agents: int, steps: int, seed: int) -> dict[str, Any]:
     """µs per agent-step of ``act`` + ``learn`` of the layered PQA learner on recorded observations.
 
-    Returns ``n_agents``, ``steps``, ``us_per_agent_step`` (act + learn), ``act_us_per_agent_step``,
-    ``learn_us_per_agent_step``, ``env_us_per_agent_step`` (the env's own step, measured while
-    recording) and ``learner_to_env`` (the ratio of the two).
+    Returns ``n_agents``, ``steps``, ``us_per_agent_step`` (act + learn, tables warm: the second replay
+    of the recording), ``act_us_per_agent_step``, ``learn_us_per_agent_step``, ``cold_us_per_agent_step``
+    (the first replay, on fresh tables whose memory is touched for the first time),
+    ``env_us_per_agent_step`` (the env's own step, measured while recording) and ``learner_to_env``
+    (warm learner / env).
     """
     if isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
         raise ValueError(f"n_agents must be an int >= 1, got {n_agents!r}")
@@ -60,27 +65,35 @@ def measure_learner(n_agents: int, steps: int, seed: int) -> dict[str, Any]:
             break
 
     fresh = make_layered_pqa(env, seed=seed)
-    fresh.reset(record[0][0], record[0][1])
-    act_time = learn_time = 0.0
-    for o, inf, actions, rew, nxt, term, trunc, nxt_inf in record:
-        t0 = time.perf_counter()
-        fresh.act(o, inf)
-        t1 = time.perf_counter()
-        fresh.learn(o, actions, rew, nxt, term, trunc, nxt_inf)
-        t2 = time.perf_counter()
-        act_time += t1 - t0
-        learn_time += t2 - t1
     us = 1e6 / max(agent_steps, 1)
+    cold = _replay(fresh, record)  # first touches of the fresh tables (page faults) included
+    act_time, learn_time = _replay(fresh, record)  # the steady state of a long training run
     out = {
         "n_agents": n_agents,
         "steps": len(record),
         "us_per_agent_step": (act_time + learn_time) * us,
         "act_us_per_agent_step": act_time * us,
         "learn_us_per_agent_step": learn_time * us,
+        "cold_us_per_agent_step": sum(cold) * us,
         "env_us_per_agent_step": env_time * us,
     }
     out["learner_to_env"] = out["us_per_agent_step"] / max(out["env_us_per_agent_step"], 1e-12)
     return out
+
+
+def _replay(agent: Any, record: list) -> tuple[float, float]:
+    """Seconds spent in ``act`` and in ``learn`` replaying ``record`` through ``agent``."""
+    agent.reset(record[0][0], record[0][1])
+    act_time = learn_time = 0.0
+    for o, inf, actions, rew, nxt, term, trunc, nxt_inf in record:
+        t0 = time.perf_counter()
+        agent.act(o, inf)
+        t1 = time.perf_counter()
+        agent.learn(o, actions, rew, nxt, term, trunc, nxt_inf)
+        t2 = time.perf_counter()
+        act_time += t1 - t0
+        learn_time += t2 - t1
+    return act_time, learn_time
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -96,8 +109,9 @@ def main(argv: list[str] | None = None) -> None:
     for n in sizes:
         r = measure_learner(n, args.steps, args.seed)
         print(f"{n:4d} agents: learner {r['us_per_agent_step']:7.2f} us/agent-step (act "
-              f"{r['act_us_per_agent_step']:.2f}, learn {r['learn_us_per_agent_step']:.2f}); env "
-              f"{r['env_us_per_agent_step']:7.2f}; learner/env {100 * r['learner_to_env']:.1f} %")
+              f"{r['act_us_per_agent_step']:.2f}, learn {r['learn_us_per_agent_step']:.2f}; cold "
+              f"{r['cold_us_per_agent_step']:.2f}); env {r['env_us_per_agent_step']:7.2f}; "
+              f"learner/env {100 * r['learner_to_env']:.1f} %")
 
 
 if __name__ == "__main__":

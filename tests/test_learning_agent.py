@@ -144,3 +144,28 @@ def test_describe_lists_every_table():
     text = agent.describe()
     assert "17496 states" in text and "coordinator" in text
     assert agent.behaviour_table("goal").shape == (4, 24, 6)
+
+
+def test_goal_approach_steers_and_leaves_the_half_turn_to_avoidance():
+    env = _env(n=4, density=0.0, steps=60)
+    steer = make_layered_pqa(env, seed=0, behaviours=("goal",))
+    free = make_layered_pqa(env, seed=0, behaviours=("goal",), goal_max_turn_deg=180.0)
+    used = {name: {v for step in _episode(env, p, seed=2) for v in step.values()}
+            for name, p in (("steer", steer), ("free", free))}
+    assert 5 not in used["steer"] and 5 in used["free"]
+    assert steer.layer.action_mask.tolist() == [[True] * 5 + [False]]
+
+
+def test_evaluation_epsilon_mixes_in_random_actions():
+    env = _env(n=4, density=0.0, steps=40)
+    picks = {}
+    for eps in (0.0, 0.5):
+        agent = make_layered_pqa(env, seed=0, behaviours=("goal",), eval_epsilon=eps)
+        agent.behaviour_table("goal")[..., 0] = 1.0  # straight ahead is best everywhere
+        agent.train(False)
+        picks[eps] = [v for step in _episode(env, agent, seed=1, learn=False) for v in step.values()]
+    assert set(picks[0.0]) == {0}
+    share = np.mean(np.array(picks[0.5]) != 0)
+    assert 0.25 < share < 0.55  # 0.5 * 4/5 of the steps take one of the other allowed actions
+    with pytest.raises(ValueError, match="eval_epsilon"):
+        make_layered_pqa(env, eval_epsilon=2.0)

@@ -54,12 +54,10 @@ class _Context:
     tables: np.ndarray  # (n,) table of each robot
     base: np.ndarray  # (n,) first row of that table in the flat (T*S, A) view
     states: np.ndarray  # (n, 2B + 1): behaviour states (offsets included), coordinator state, prior rows
-    source: Any = None  # the observation dict this came from
 
     def subset(self, keep: np.ndarray) -> _Context:
         pick = np.flatnonzero(keep)
-        return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
-                        self.source)
+        return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep])
 
 
 class LayeredQAgent:
@@ -209,8 +207,8 @@ class LayeredQAgent:
     # ------------------------------------------------------------------ internals
     def _live(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None) -> list[str]:
         pending = self._pending
-        if pending is not None and pending[0] is observations:  # learn saw who finished
-            return pending[3]
+        if pending is not None and pending[0] is observations and len(observations) == len(pending[1].names):
+            return pending[3]  # learn saw who finished
         if infos is None:
             finished = self._finished
             return [a for a in observations if a not in finished] if finished else list(observations)
@@ -244,7 +242,7 @@ class LayeredQAgent:
                              f"{self.agent_names[-1]}") from None
         f = self.extractor(stack_observations(observations, names, self.geometry.layout.size, fallback))
         tables = np.zeros(len(names), np.int64) if self.config.shared_table else idx
-        return _Context(names, tables, tables * self.qtable.n_states, self.encoder(f), observations)
+        return _Context(names, tables, tables * self.qtable.n_states, self.encoder(f))
 
     def _rows_of(self, n: int) -> np.ndarray:
         """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""
@@ -282,6 +280,7 @@ class LayeredQAgent:
         cols = self._learning_columns(behaviour)
         unique = not self.config.shared_table
         q, nb = self.qtable, len(self.behaviours)
+        mask = self.layer.action_mask if self.layer.masked else None  # bootstrap over allowed actions
         if cols is None:  # every behaviour, one (n, B) batch
             rows = ctx.base[:, None] + ctx.states[:, :nb]
             next_rows = nxt.base[:, None] + nxt.states[:, :nb]
@@ -293,10 +292,12 @@ class LayeredQAgent:
             next_rows = nxt.base + nxt.states.take(at)
             r = terms[np.arange(len(cols)), self.layer.term_columns[cols]]
             a = acts
+            mask = None if mask is None else mask.take(cols, axis=0)
         else:
             rows = None
         if rows is not None:
-            q.apply((rows * q.n_actions + a).ravel(), q.targets(r, next_rows, terminal).ravel(), unique)
+            target = q.targets(r, next_rows, terminal, mask)
+            q.apply((rows * q.n_actions + a).ravel(), target.ravel(), unique)
         if self.coordinator.learns and self.subtask is None:
             c = len(self.behaviours)
             self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self._coord_w),

@@ -63,6 +63,14 @@ class BehaviourLayer:
         self.qtable = QTable(n_tables, int(sum(sizes)), self.n_actions, config.gamma, config.learning_rate)
         self.term_columns = np.array([TERMS.index(b) for b in self.names])
         turns = np.asarray(geometry.turn_angles)
+        # (B, A) the actions each behaviour may choose (goal approach steers; avoidance may turn around)
+        self.action_mask = np.ones((len(self.names), self.n_actions), bool)
+        if "goal" in self.names:
+            limit = np.radians(config.goal_max_turn_deg) + 1e-9
+            allowed = np.abs((turns + np.pi) % (2 * np.pi) - np.pi) <= limit
+            if allowed.any():
+                self.action_mask[self.names.index("goal")] = allowed
+        self.masked = not self.action_mask.all()
         self.prior_tables = [PriorTable("goal" if b == "goal" else "pqa", turns, config.rank_decay,
                                         config.turnaround_deg) for b in self.names]
         sizes = [len(t.rows) for t in self.prior_tables]
@@ -92,8 +100,10 @@ class BehaviourLayer:
         self.strategies: list[Strategy] = [
             make_strategy(cfg.strategy_of(b), rng, k=cfg.k, epsilon=cfg.epsilon, min_prob=cfg.min_prob)
             for b in self.names]
-        self._selectors = {True: MixedSelector(self.strategies),
-                           False: MixedSelector([s.greedy() for s in self.strategies])}
+        evaluation = [s.greedy() for s in self.strategies]
+        for g in evaluation:
+            g.epsilon = cfg.eval_epsilon
+        self._selectors = {True: MixedSelector(self.strategies), False: MixedSelector(evaluation)}
         # the stacked prior rows, each behaviour's block scaled for its training / evaluation strategy
         self._scaled = {}
         for mode, sel in self._selectors.items():
@@ -111,7 +121,8 @@ class BehaviourLayer:
         q = self.qtable.q_rows.take(rows, axis=0)
         scaled = self._scaled[training]
         prior = scaled.take(prior_rows, axis=0) if scaled is not None else None
-        return self._selectors[training].select(which, q, prior, prescaled=True)
+        mask = self.action_mask.take(which, axis=0) if self.masked else None
+        return self._selectors[training].select(which, q, prior, mask, prescaled=True)
 
     def table(self, name: str) -> np.ndarray:
         """The ``(n_tables, n_states, n_actions)`` view of behaviour ``name``'s Q-values."""

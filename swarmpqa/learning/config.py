@@ -84,11 +84,18 @@ class LayeredQConfig:
     Strategies: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
     ``random, boltzmann, pqa, epsilon_greedy, greedy``; ``coordinator_strategy`` the same for the
     learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default) --
-    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy;
+    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy; ``eval_epsilon`` the
+    chance that an evaluation step (``train(False)``) takes a uniformly random allowed action instead of
+    the greedy one (0: strictly greedy; e.g. 0.05, the convention of DQN evaluations, breaks the
+    deterministic loops a greedy reactive policy can fall into in front of an obstacle);
     ``rank_decay`` in (0, 1): PQA multiplies the ``k**Q`` weight of the action ranked r (0 = best) by
     ``rank_decay**r``; ``turnaround_deg`` the half-width of the paper's turn-around window around 180
     degrees (15 gives 165-195); ``min_prob`` a floor that keeps every probability non-zero;
-    ``predict_steps`` how many steps ahead the dynamic prior predicts the neighbours' positions.
+    ``predict_steps`` how many steps ahead the dynamic prior predicts the neighbours' positions;
+    ``goal_max_turn_deg`` the largest turn goal approach may choose: by default 90, so the half turn is
+    left to the avoidance behaviours (PQA's case 2). Goal approach that may turn around undoes every
+    avoidance turn-around at once and locks the robot into a two-step cycle in front of an obstacle
+    between the robot and its goal; 180 allows every action.
 
     State abstraction (see :mod:`swarmpqa.learning.discretize` for the state counts): ``range_edges``
     bin edges of each sonar reading (rim distance); ``speed_edges`` of the speed (fraction of a step);
@@ -122,10 +129,12 @@ class LayeredQConfig:
     goal_strategy: str = "boltzmann"
     coordinator_strategy: str = "pqa"
     epsilon: float = 0.1
+    eval_epsilon: float = 0.0
     rank_decay: float = 0.5
     turnaround_deg: float = 15.0
     min_prob: float = 1e-6
     predict_steps: float = 2.0
+    goal_max_turn_deg: float = 90.0
     range_edges: tuple[float, ...] = (10.0, 30.0)
     speed_edges: tuple[float, ...] = (0.5,)
     heading_bins: int = 4
@@ -161,8 +170,9 @@ class LayeredQConfig:
         for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
             if getattr(self, name) not in STRATEGIES:
                 _fail(name, f"must be one of {STRATEGIES}", getattr(self, name))
-        if not _number(self.epsilon) or not 0 <= self.epsilon <= 1:
-            _fail("epsilon", "must be in [0, 1]", self.epsilon)
+        for name in ("epsilon", "eval_epsilon"):
+            if not _number(getattr(self, name)) or not 0 <= getattr(self, name) <= 1:
+                _fail(name, "must be in [0, 1]", getattr(self, name))
         if not _number(self.rank_decay) or not 0 < self.rank_decay < 1:
             _fail("rank_decay", "must be in (0, 1)", self.rank_decay)
         if not _number(self.turnaround_deg) or not 0 <= self.turnaround_deg < 90:
@@ -171,6 +181,8 @@ class LayeredQConfig:
             _fail("min_prob", "must be in (0, 0.01)", self.min_prob)
         if not _number(self.predict_steps) or self.predict_steps < 0:
             _fail("predict_steps", "must be a finite number >= 0", self.predict_steps)
+        if not _number(self.goal_max_turn_deg) or not 0 <= self.goal_max_turn_deg <= 180:
+            _fail("goal_max_turn_deg", "must be in [0, 180]", self.goal_max_turn_deg)
         for name in ("range_edges", "speed_edges", "dynamic_edges", "goal_edges", "static_danger_edges"):
             _edges(self, name)
         _int(self, "heading_bins", 1, 36)

@@ -60,8 +60,8 @@ class QTable:
         """``r + gamma * max_a' Q(s', a')``, without the bootstrap where ``terminal``.
 
         ``next_rows`` and ``rewards`` are ``(m,)`` or ``(m, k)`` (k transitions per robot, sharing the
-        robot's ``terminal`` flag of shape ``(m,)``); ``valid`` (``(m, A)`` bool) limits the max to the
-        actions available in ``s'``.
+        robot's ``terminal`` flag of shape ``(m,)``); ``valid`` (bool, broadcastable to the gathered
+        ``(m[, k], A)`` values) limits the max to the actions available in ``s'``.
         """
         nq = self.q_rows.take(next_rows, axis=0)  # (m[, k], A)
         boot = (nq if valid is None else np.where(valid, nq, -np.inf)).max(axis=-1)
