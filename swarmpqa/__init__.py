@@ -1,8 +1,8 @@
 """swarmpqa: multi-robot adaptive path planning with layered Q-learning (PQA) in a PettingZoo world."""
 
 from swarmpqa.config import SwarmConfig, config_from_kwargs
-from swarmpqa.env import SwarmEnv, env, parallel_env
+from swarmpqa.env import SwarmEnv, aec_env, parallel_env
 from swarmpqa.layout import ObsLayout
 
 __version__ = "0.1.0"
-__all__ = ["SwarmConfig", "SwarmEnv", "ObsLayout", "config_from_kwargs", "env", "parallel_env", "__version__"]
+__all__ = ["SwarmConfig", "SwarmEnv", "ObsLayout", "config_from_kwargs", "aec_env", "parallel_env", "__version__"]

@@ -40,7 +40,6 @@ generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options
 
 from __future__ import annotations
 
-import functools
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -372,8 +371,7 @@ def parallel_env(render_mode: str | None = None, **options: Any) -> SwarmEnv:
     return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode)
 
 
-@functools.wraps(parallel_env)
-def env(**options: Any):
+def aec_env(**options: Any):
     """The AEC version (PettingZoo's ``parallel_to_aec`` wrapper) for AEC-only libraries."""
     from pettingzoo.utils.conversions import parallel_to_aec
 

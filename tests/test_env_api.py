@@ -35,7 +35,7 @@ def test_pettingzoo_seed_test():
 
 
 def test_aec_wrapper_passes_the_aec_api_test():
-    api_test(swarmpqa.env(n_agents=3, max_steps=200), num_cycles=300)
+    api_test(swarmpqa.aec_env(n_agents=3, max_steps=200), num_cycles=300)
 
 
 def test_spaces_built_once_and_named_layout():
