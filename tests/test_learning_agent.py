@@ -156,16 +156,16 @@ def test_goal_approach_steers_and_leaves_the_half_turn_to_avoidance():
     assert steer.layer.action_mask.tolist() == [[True] * 5 + [False]]
 
 
-def test_evaluation_epsilon_mixes_in_random_actions():
-    env = _env(n=4, density=0.0, steps=40)
+def test_stochastic_evaluation_draws_from_the_training_strategies_without_learning():
+    env = _env(n=4, density=0.1, steps=40)
     picks = {}
-    for eps in (0.0, 0.5):
-        agent = make_layered_pqa(env, seed=0, behaviours=("goal",), eval_epsilon=eps)
+    for mode in ("greedy", "stochastic"):
+        agent = make_layered_pqa(env, seed=0, behaviours=("goal",), evaluation=mode)
         agent.behaviour_table("goal")[..., 0] = 1.0  # straight ahead is best everywhere
         agent.train(False)
-        picks[eps] = [v for step in _episode(env, agent, seed=1, learn=False) for v in step.values()]
-    assert set(picks[0.0]) == {0}
-    share = np.mean(np.array(picks[0.5]) != 0)
-    assert 0.25 < share < 0.55  # 0.5 * 4/5 of the steps take one of the other allowed actions
-    with pytest.raises(ValueError, match="eval_epsilon"):
-        make_layered_pqa(env, eval_epsilon=2.0)
+        picks[mode] = [v for step in _episode(env, agent, seed=1) for v in step.values()]
+        assert (agent.behaviour_table("goal")[..., 1:] == 0).all()  # frozen
+    assert set(picks["greedy"]) == {0}
+    assert 0.2 < np.mean(np.array(picks["stochastic"]) != 0) < 0.8  # k**Q with k=10: about half straight
+    with pytest.raises(ValueError, match="evaluation"):
+        make_layered_pqa(env, evaluation="sampled")

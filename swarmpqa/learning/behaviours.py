@@ -100,9 +100,7 @@ class BehaviourLayer:
         self.strategies: list[Strategy] = [
             make_strategy(cfg.strategy_of(b), rng, k=cfg.k, epsilon=cfg.epsilon, min_prob=cfg.min_prob)
             for b in self.names]
-        evaluation = [s.greedy() for s in self.strategies]
-        for g in evaluation:
-            g.epsilon = cfg.eval_epsilon
+        evaluation = self.strategies if cfg.evaluation == "stochastic" else [s.greedy() for s in self.strategies]
         self._selectors = {True: MixedSelector(self.strategies), False: MixedSelector(evaluation)}
         # the stacked prior rows, each behaviour's block scaled for its training / evaluation strategy
         self._scaled = {}

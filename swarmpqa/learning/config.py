@@ -34,6 +34,7 @@ STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
 PRESETS = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy", "pqa_all")
 COORDINATORS = ("learned", "fixed")
 TRAINING_MODES = ("online", "two_phase")
+EVALUATIONS = ("greedy", "stochastic")
 REWARD_TERMS = ("static", "dynamic", "goal", "task")
 
 
@@ -84,10 +85,10 @@ class LayeredQConfig:
     Strategies: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
     ``random, boltzmann, pqa, epsilon_greedy, greedy``; ``coordinator_strategy`` the same for the
     learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default) --
-    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy; ``eval_epsilon`` the
-    chance that an evaluation step (``train(False)``) takes a uniformly random allowed action instead of
-    the greedy one (0: strictly greedy; e.g. 0.05, the convention of DQN evaluations, breaks the
-    deterministic loops a greedy reactive policy can fall into in front of an obstacle);
+    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy; ``evaluation`` what
+    ``train(False)`` does: ``greedy`` (argmax Q, ties to the prior; the protocol's evaluation) or
+    ``stochastic`` (the training strategies' own draws, frozen: a greedy reactive policy can lock into a
+    loop in front of an obstacle that hides the goal, which the trained stochastic policy escapes);
     ``rank_decay`` in (0, 1): PQA multiplies the ``k**Q`` weight of the action ranked r (0 = best) by
     ``rank_decay**r``; ``turnaround_deg`` the half-width of the paper's turn-around window around 180
     degrees (15 gives 165-195); ``min_prob`` a floor that keeps every probability non-zero;
@@ -129,7 +130,7 @@ class LayeredQConfig:
     goal_strategy: str = "boltzmann"
     coordinator_strategy: str = "pqa"
     epsilon: float = 0.1
-    eval_epsilon: float = 0.0
+    evaluation: str = "greedy"
     rank_decay: float = 0.5
     turnaround_deg: float = 15.0
     min_prob: float = 1e-6
@@ -170,9 +171,10 @@ class LayeredQConfig:
         for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
             if getattr(self, name) not in STRATEGIES:
                 _fail(name, f"must be one of {STRATEGIES}", getattr(self, name))
-        for name in ("epsilon", "eval_epsilon"):
-            if not _number(getattr(self, name)) or not 0 <= getattr(self, name) <= 1:
-                _fail(name, "must be in [0, 1]", getattr(self, name))
+        if not _number(self.epsilon) or not 0 <= self.epsilon <= 1:
+            _fail("epsilon", "must be in [0, 1]", self.epsilon)
+        if self.evaluation not in EVALUATIONS:
+            _fail("evaluation", f"must be one of {EVALUATIONS}", self.evaluation)
         if not _number(self.rank_decay) or not 0 < self.rank_decay < 1:
             _fail("rank_decay", "must be in (0, 1)", self.rank_decay)
         if not _number(self.turnaround_deg) or not 0 <= self.turnaround_deg < 90:

@@ -89,6 +89,7 @@ class LearnedCoordinator(FixedPriorityCoordinator):
                 if b in self._index and "goal" in self._index:
                     self.mask_table[:, self._index[b]] = lv >= 1
         self._masked = not self.mask_table.all()
+        self._stochastic_eval = config.evaluation == "stochastic"
         self.set_strategy(strategy)
 
     def set_strategy(self, strategy: Strategy) -> None:
@@ -101,7 +102,8 @@ class LearnedCoordinator(FixedPriorityCoordinator):
         self.strategy = strategy
         masked = np.where(self.mask_table, 0.0, -np.inf)
         self._modes = {}
-        for training, s in ((True, strategy), (False, strategy.greedy())):
+        evaluation = strategy if self._stochastic_eval else strategy.greedy()
+        for training, s in ((True, strategy), (False, evaluation)):
             offset = None if s.epsilon else s.prior_scale * self.prior_table + masked
             self._modes[training] = (s, offset)
 
