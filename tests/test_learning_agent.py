@@ -12,9 +12,9 @@ def _env(n=4, density=0.1, steps=120, **kw):
     return parallel_env(n_agents=n, obstacle_density=density, max_steps=steps, **kw)
 
 
-def _episode(env, agent, seed, learn=True, pass_infos=True):
+def _episode(env, agent, seed, learn=True, pass_infos=True, options=None):
     """Run one episode; returns the list of per-step action dicts."""
-    obs, infos = env.reset(seed=seed)
+    obs, infos = env.reset(seed=seed, options=options)
     agent.reset(obs, infos)
     log = []
     while env.agents:
@@ -47,7 +47,8 @@ def test_factories_and_registry_build_policies():
 def test_acts_only_for_live_robots_until_the_swarm_is_empty(pass_infos):
     env = _env(n=6, density=0.2, steps=150)
     agent = make_layered_pqa(env, seed=1)
-    log = _episode(env, agent, seed=3, pass_infos=pass_infos)
+    # starts close to the goals: robots arrive (or crash) one after another
+    log = _episode(env, agent, seed=3, pass_infos=pass_infos, options={"start_distance": 30.0})
     sizes = [len(a) for a in log]
     assert sizes[0] == 6 and min(sizes) < 6  # robots left on the way
     assert all(isinstance(v, int) and 0 <= v < 6 for step in log for v in step.values())

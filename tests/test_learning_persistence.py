@@ -38,7 +38,7 @@ def test_round_trip_restores_tables_and_the_random_stream(tmp_path):
 def test_mismatched_learner_is_rejected(tmp_path):
     env, _ = _trained(tmp_path)
     with pytest.raises(ValueError, match="rank_decay"):
-        make_layered_pqa(env, rank_decay=0.3).load(tmp_path / "ckpt")
+        make_layered_pqa(env, rank_decay=0.5).load(tmp_path / "ckpt")
     bigger = parallel_env(n_agents=4, obstacle_density=0.1, max_steps=60)
     with pytest.raises(ValueError, match="agents"):
         make_layered_pqa(bigger).load(tmp_path / "ckpt")

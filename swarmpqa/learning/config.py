@@ -131,7 +131,7 @@ class LayeredQConfig:
     coordinator_strategy: str = "pqa"
     epsilon: float = 0.1
     evaluation: str = "greedy"
-    rank_decay: float = 0.5
+    rank_decay: float = 0.3
     turnaround_deg: float = 15.0
     min_prob: float = 1e-6
     predict_steps: float = 2.0
