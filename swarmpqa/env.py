@@ -144,19 +144,26 @@ class SwarmEnv(ParallelEnv):
         unknown = sorted(set(options) - known)
         if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
             warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(known)}", stacklevel=2)
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
         keep = bool(options.get("keep_map", False)) and self.world is not None
         n = len(self.possible_agents)
+        # every option is checked before anything (the RNG included) changes
+        given_goals = self._option_array(options, "goals", None, (n, 2))
+        given_starts = self._option_array(options, "starts", None, (n, 2))
+        given_headings = self._option_array(options, "headings", None, (n,))
+        dist = options.get("start_distance")
+        if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
+            raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
         if keep:
             obstacles, free = self.world.obstacles, self.free
-            placement = self.scenario.place(self.config, self._rng, free, options.get("start_distance"))
+            placement = self.scenario.place(self.config, self._rng, free, options.get("start_distance"), given_goals)
         else:
-            obstacles, free, placement = self._new_map(options.get("start_distance"))
+            obstacles, free, placement = self._new_map(options.get("start_distance"), given_goals)
         starts, goals, headings = placement.starts, placement.goals, placement.headings
-        starts = self._option_array(options, "starts", starts, (n, 2))
-        goals = self._option_array(options, "goals", goals, (n, 2))
-        headings = self._option_array(options, "headings", headings, (n,))
+        starts = starts if given_starts is None else given_starts
+        goals = goals if given_goals is None else given_goals
+        headings = headings if given_headings is None else given_headings
         self.free = free
         self.world = PhysicsWorld(self.config, obstacles, starts, _wrap(headings))
         self.geometry = StaticGeometry(obstacles, self.config) if not keep else self.geometry
@@ -177,13 +184,14 @@ class SwarmEnv(ParallelEnv):
                      "outcome": None} for a in self.agents}
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
-    def _new_map(self, start_distance: float | None) -> tuple[list, FreeSpace, Placement]:
+    def _new_map(self, start_distance: float | None, goals: np.ndarray | None = None
+                 ) -> tuple[list, FreeSpace, Placement]:
         last: Exception | None = None
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
             obstacles = self.scenario.obstacles(self.config, self._rng)
             free = FreeSpace(self.config, obstacles)
             try:
-                return obstacles, free, self.scenario.place(self.config, self._rng, free, start_distance)
+                return obstacles, free, self.scenario.place(self.config, self._rng, free, start_distance, goals)
             except ValueError as err:
                 last = err
         raise ValueError(f"could not build a map with reachable starts and goals: {last}")

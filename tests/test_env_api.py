@@ -214,3 +214,24 @@ def test_step_with_no_live_agents_returns_empty_dicts():
     while env.agents:
         env.step({"robot_0": 0})
     assert env.step({}) == ({}, {}, {}, {}, {})
+
+
+def test_start_distance_is_measured_from_given_goals():
+    env = make(n_agents=1, obstacle_density=0.1)
+    env.reset(seed=0)
+    goal = env.goals.copy()
+    for d in (30.0, 90.0, 200.0):
+        env.reset(options={"keep_map": True, "goals": goal, "start_distance": d})
+        np.testing.assert_array_equal(env.goals, goal)
+        assert np.linalg.norm(env.positions[0] - goal[0]) == pytest.approx(d, rel=0.06, abs=4.0)
+
+
+def test_bad_reset_option_leaves_the_rng_untouched():
+    a, b = make(), make()
+    a.reset(seed=3)
+    b.reset(seed=3)
+    with pytest.raises(ValueError, match="headings"):
+        a.reset(options={"headings": np.zeros(2)})
+    a.reset()
+    b.reset()
+    np.testing.assert_array_equal(a.positions, b.positions)

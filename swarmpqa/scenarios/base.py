@@ -40,8 +40,8 @@ class Scenario:
         return generate_obstacles(config.world, rng, keep_out=keep_out, fixed=fixed)
 
     def place(self, config: SwarmConfig, rng: np.random.Generator, free: FreeSpace,
-              start_distance: float | None = None) -> Placement:
-        """Random goals, then starts (about ``start_distance`` from their goal if given).
+              start_distance: float | None = None, goals: np.ndarray | None = None) -> Placement:
+        """Random goals (or the given ``goals``), then starts about ``start_distance`` from them.
 
         Points are path-grid cell centres in the largest free component, at least two radii plus
         ``clearance`` apart. Sampling is by rejection against a mask of still-free cells, so placing
@@ -50,7 +50,12 @@ class Scenario:
         n = config.scenario.n_agents
         sampler = _Sampler(free, 2 * config.robot.radius + config.scenario.clearance, rng)
         dist = start_distance if start_distance is not None else config.scenario.start_distance
-        goals = [sampler.draw(lambda p: True, "goal") for _ in range(n)]
+        if goals is None:
+            goals = [sampler.draw(lambda p: True, "goal") for _ in range(n)]
+        else:
+            goals = [np.asarray(g, float) for g in goals]
+            for g in goals:
+                sampler.block(g)
         starts = []
         for g in goals:
             if dist is None:
@@ -85,6 +90,10 @@ class _Sampler:
         r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
         self.mask[r0:r1, c0:c1] &= ~self.disc[r0 - r + k:r1 - r + k, c0 - c + k:c1 - c + k]
         return self._xy(rc)
+
+    def block(self, point: np.ndarray) -> None:
+        """Keep the disc around ``point`` (a given goal) free of other placements."""
+        self._take(np.array(self.free.grid.index(np.asarray(point, float))))
 
     def draw(self, pred, what: str, soft: bool = False) -> np.ndarray:
         for _ in range(2000):

@@ -37,7 +37,7 @@ class _TwoSided(Scenario):
         return (0.02 * w, 0.18 * w, 0.2 * h, 0.8 * h), (0.82 * w, 0.98 * w, 0.2 * h, 0.8 * h)
 
     def place(self, config: SwarmConfig, rng: np.random.Generator, free: FreeSpace,
-              start_distance: float | None = None) -> Placement:
+              start_distance: float | None = None, goals: np.ndarray | None = None) -> Placement:
         n = config.scenario.n_agents
         sep = 2 * config.robot.radius + config.scenario.clearance + 2
         left, right = (_slots(*z, sep) for z in self.zones(config))
@@ -111,7 +111,7 @@ class CircleSwapScenario(Scenario):
         return [], (X - cx) ** 2 + (Y - cy) ** 2 <= reach**2
 
     def place(self, config: SwarmConfig, rng: np.random.Generator, free: FreeSpace,
-              start_distance: float | None = None) -> Placement:
+              start_distance: float | None = None, goals: np.ndarray | None = None) -> Placement:
         n = config.scenario.n_agents
         cx, cy, r = self.ring(config)
         sep = 2 * config.robot.radius + config.scenario.clearance
