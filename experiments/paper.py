@@ -11,8 +11,7 @@ collision or after 5000 steps; the start is moved farther from the goal period b
 What a *start point* is here: an independent training task on the world's map, with its own goal and a
 fresh learner. Its periods keep the map and the goal (reset options ``keep_map`` and ``goals``) and place
 the start about ``start_distance`` from the goal, in a random direction ("to cover more origination
-spaces"; :class:`experiments.curriculum.RingStarts`, handed to ``reset`` as ``starts``: the env's own
-``start_distance`` option measures from the scenario's goal, not from a ``goals`` override), growing
+spaces"; the env's ``start_distance`` reset option, drawn around the given goal on its free space), growing
 linearly from ``first_distance`` to ``final_distance`` over the first ``ramp`` fraction of the periods, then
 held there. After training, one greedy period (``policy.train(False)``) from the final
 distance gives the learned path of Fig. 7.
@@ -36,7 +35,6 @@ from typing import Any
 import numpy as np
 
 from experiments import cli
-from experiments.curriculum import RingStarts
 from experiments.episodes import Episode, run_episode
 from experiments.report import git_revision
 from experiments.runner import derive_seeds, execute
@@ -156,12 +154,10 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
     env.reset(seed=seeds["map"])
     env.reset(seed=seeds["goal"], options={"keep_map": True})
     goal = np.array(env.goals, float, copy=True)  # (1, 2)
-    cfg = env.config
-    ring = RingStarts(env.occupancy, cfg.world.grid_cell, cfg.robot.radius + cfg.scenario.clearance)
 
     def options_at(distance: float, seed: int) -> dict[str, Any]:
-        start = ring.draw(goal[0], distance, np.random.default_rng(seed))
-        return {"keep_map": True, "goals": goal, "starts": start[None]}
+        # the env draws the start (seeded by the period's reset seed) about ``distance`` from the goal
+        return {"keep_map": True, "goals": goal, "start_distance": distance}
 
     name, options = cli.policy_options(spec.policy, spec.strategy)
     policy = make_policy(name, env, seed=seeds["learner"], **options)
