@@ -305,10 +305,11 @@ class LayeredQAgent:
 
     def _actions(self, actions: Mapping[str, int], names: list[str]) -> np.ndarray:
         try:
-            acts = np.fromiter(map(actions.__getitem__, names), np.int64, len(names))
+            values = list(map(actions.__getitem__, names))
+            acts = np.fromiter(values, np.int64, len(names))
         except (TypeError, ValueError) as err:
             raise ValueError(f"actions must be ints in [0, {self.n_actions}): {err}") from None
-        if acts.min() < 0 or acts.max() >= self.n_actions:
+        if min(values) < 0 or max(values) >= self.n_actions:
             bad = [a for a, v in zip(names, acts.tolist()) if not 0 <= v < self.n_actions]
             raise ValueError(f"actions of agents {bad} are outside [0, {self.n_actions})")
         return acts

@@ -112,7 +112,7 @@ def stack_observations(observations: Mapping[str, Any], names: Sequence[str], si
             from err
     if x.ndim != 2 or x.shape[1] != size:
         raise ValueError(f"observations must have width {size}, got array of shape {x.shape}")
-    if not np.isfinite(x).all():
+    if not np.isfinite(x.sum()):  # NaN and inf survive the sum
         bad = [names[i] for i in np.flatnonzero(~np.isfinite(x).all(axis=1))]
         raise ValueError(f"observations of agents {bad} contain NaN or inf")
     return x

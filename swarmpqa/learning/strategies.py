@@ -45,8 +45,14 @@ def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
 
 def _scaled(x, scale):
     """``x * scale`` with ``scale`` a scalar or a per-row ``(n,)`` array."""
-    sc = np.asarray(scale, dtype=float)
-    return x * (sc[:, None] if sc.ndim else sc)
+    if np.ndim(scale):
+        return x * np.asarray(scale, dtype=float)[:, None]
+    return x * float(scale)
+
+
+def _column(x) -> np.ndarray | float:
+    """A per-row parameter as a column for broadcasting; a scalar stays a scalar."""
+    return np.asarray(x, dtype=float)[:, None] if np.ndim(x) else float(x)
 
 
 def weights(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsilon, min_prob,
@@ -65,16 +71,14 @@ def weights(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsil
     if mask is not None:
         logits = np.where(mask, logits, -np.inf)
     p = np.exp(logits - logits.max(axis=1, keepdims=True))
-    eps = np.asarray(epsilon, dtype=float)
-    if eps.any():
-        e = eps[:, None] if eps.ndim else eps
+    if np.any(epsilon):
+        e = _column(epsilon)
         width = p.shape[1] if mask is None else mask.sum(axis=1, keepdims=True)
         p = (1.0 - e) * p / p.sum(axis=1, keepdims=True) + e / width
         if mask is not None:
             p *= mask
-    floor = np.asarray(min_prob, dtype=float)
-    if floor.any():
-        low = p.sum(axis=1, keepdims=True) * (floor[:, None] if floor.ndim else floor)
+    if np.any(min_prob):
+        low = p.sum(axis=1, keepdims=True) * _column(min_prob)
         p = np.maximum(p, low if mask is None else low * mask)
     return p
 
@@ -223,11 +227,12 @@ class MixedSelector:
         self.uses_prior = bool(self._ps.any())
         self._rngs = list({id(s.rng): s.rng for s in strategies}.values())
         self._rng_of = np.array([[r is s.rng for r in self._rngs].index(True) for s in strategies])
+        # a parameter every strategy shares is passed as a scalar (no per-row gather)
+        self._uniform = {id(v): bool((v == v[0]).all()) for v in (self._qs, self._ps, self._eps, self._floor)}
 
-    @staticmethod
-    def _per_row(values: np.ndarray, which: np.ndarray):
+    def _per_row(self, values: np.ndarray, which: np.ndarray):
         """A scalar when every strategy agrees, else the per-row values."""
-        return values[0] if (values == values[0]).all() else values.take(which)
+        return float(values[0]) if self._uniform[id(values)] else values.take(which)
 
     def weights(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
                 mask: np.ndarray | None = None, prescaled: bool = False) -> np.ndarray:
