@@ -99,7 +99,7 @@ class LayeredQAgent:
         weights = dict(cfg.coordinator_reward)
         self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
         self._n_cols = 2 * len(self.behaviours) + 1
-        self._aranges: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._aranges: dict[int, np.ndarray] = {}
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
         self.pretrained = False
@@ -116,7 +116,8 @@ class LayeredQAgent:
             raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
         self._seed = None if seed is None else int(seed)
         cfg = self.config
-        behaviour_rng, coord_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(self._seed).spawn(2))
+        seqs = np.random.SeedSequence(self._seed).spawn(2)
+        behaviour_rng, coord_rng = (np.random.default_rng(s) for s in seqs)
         self.layer.set_generator(behaviour_rng)
         self.strategies = self.layer.strategies
         coord_strategy = make_strategy(cfg.coordinator_strategy, coord_rng, k=cfg.coordinator_k,
@@ -133,7 +134,8 @@ class LayeredQAgent:
 
     # ------------------------------------------------------------------ protocol
     def train(self, mode: bool = True) -> None:
-        """Training (explore with the strategies, learn) or evaluation (greedy, frozen)."""
+        """Training (explore with the strategies, learn) or evaluation (frozen; greedy unless the config's
+        ``evaluation`` is ``stochastic``)."""
         self.training = bool(mode)
 
     def reset(self, observations: Mapping[str, Any] | None = None,
