@@ -296,3 +296,17 @@ def astar(passable, r0, c0, r1, c1, cell):
                 dr, dc = abs(vr - r1), abs(vc - c1)
                 heapq.heappush(heap, (nd + max(dr, dc) + (sq2 - 1.0) * min(dr, dc), v))
     return np.inf
+
+
+@njit(cache=True)
+def motion(idx, before, pos, goals, goal_radius, velocities, moved, dist_before, dist_after, arrived):
+    """Per-robot bookkeeping of one step: displacement (into ``velocities``), distance flown, goal distances."""
+    for o in range(idx.shape[0]):
+        i = idx[o]
+        dx, dy = pos[i, 0] - before[o, 0], pos[i, 1] - before[o, 1]
+        velocities[i, 0], velocities[i, 1] = dx, dy
+        moved[o] = math.sqrt(dx * dx + dy * dy)
+        gx, gy = goals[i, 0], goals[i, 1]
+        dist_before[o] = math.sqrt((gx - before[o, 0]) ** 2 + (gy - before[o, 1]) ** 2)
+        dist_after[o] = math.sqrt((gx - pos[i, 0]) ** 2 + (gy - pos[i, 1]) ** 2)
+        arrived[o] = dist_after[o] <= goal_radius

@@ -257,16 +257,13 @@ class SwarmEnv(ParallelEnv):
         turned = _wrap(world.headings[idx] + self._turns[acts])
         # nothing within reach of any robot: the solver would find no contact, so skip it
         contacts = world.glide(idx, turned) if self._clear else world.step(idx, turned)
-        after = world.positions[idx]
-        disp = after - before
-        self.velocities[idx] = disp
-        moved = np.sqrt((disp * disp).sum(axis=1))
-        goals = self.goals[idx]
-        dist_before = np.sqrt(((goals - before) ** 2).sum(axis=1))
-        dist_after = np.sqrt(((goals - after) ** 2).sum(axis=1))
+        m = len(idx)
+        moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
+        arrived = np.empty(m, bool)
+        _kernels.motion(idx, before, world.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
+                        dist_before, dist_after, arrived)
         self.num_steps += 1
 
-        m = len(idx)
         hit_static = np.zeros(m, bool)
         hit_robot = np.zeros(m, bool)
         first_partner: dict[int, str] = {}
@@ -280,7 +277,6 @@ class SwarmEnv(ParallelEnv):
                 hit_static[k] = bool(kinds & {WALL, OBSTACLE})
                 hit_robot[k] = ROBOT in kinds
                 first_partner[k] = PARTNER_NAMES[min(got)[0]]
-        arrived = dist_after <= cfg.robot.goal_radius
         readings = self.sensor_model.sense(self.geometry, world.positions, world.headings, world.in_space, idx)
         gaps = readings.nb_dist - 2 * cfg.robot.radius
         self._clear = self._can_glide(readings, gaps)

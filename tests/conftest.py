@@ -7,15 +7,22 @@ import this file.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.env import SwarmEnv
 from swarmpqa.scenarios import Scenario
 from swarmpqa.world.geometry import Obstacle
+
+# CI runs a fixed set of fuzz examples (reproducible, never flaky); local runs keep exploring new ones
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 class ObstacleDistance:

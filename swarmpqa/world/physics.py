@@ -115,9 +115,11 @@ class PhysicsWorld:
         self.in_space = np.ones(len(self.bodies), bool)
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
         self._abuf = pbatch.Buffer()
+        self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
         self._buf = pbatch.Buffer()
         self._order = self._space_order()
+        self._order_stale = False
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.headings = np.array(headings, dtype=float).reshape(-1)
 
@@ -132,6 +134,7 @@ class PhysicsWorld:
         buf.clear()
         pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
         ints = memoryview(buf.int_buf()).cast("P").tolist()
+        self._deep = []
         if not ints:
             return 0.0
         floats = memoryview(buf.float_buf()).cast("d").tolist()
@@ -139,9 +142,12 @@ class PhysicsWorld:
         deepest = 0.0
         si, sf = _A_INT_STRIDE, _A_FLOAT_STRIDE
         for r in range(len(ints) // si):
-            pending.add((ints[r * si], ints[r * si + 1]))
+            a, b = ints[r * si], ints[r * si + 1]
+            pending.add((a, b))
             d = floats[r * sf] if ints[r * si + 2] < 2 else min(floats[r * sf], floats[r * sf + 1])
             deepest = min(deepest, d)
+            if d < -SETTLE_TOLERANCE:  # robots in this overlap (static partners are not robots)
+                self._deep += [self._owner[x][1] for x in (a, b) if self._owner[x][0] == ROBOT]
         return -deepest
 
     def _contacts_of_step(self) -> Contacts:
@@ -197,6 +203,8 @@ class PhysicsWorld:
         reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
         (a solver step refreshes the index itself; a glide would leave it one step behind).
         """
+        if self._order_stale:
+            self._order, self._order_stale = self._space_order(), False
         cfg = self.config.robot
         self.headings[moving] = new_headings
         self.positions[moving, 0] += cfg.step_length * np.cos(new_headings)
@@ -217,7 +225,10 @@ class PhysicsWorld:
         Robots in the space that are not ``moving`` get zero velocity (they may still be pushed).
         """
         self._pending = set()
+        if self._order_stale:
+            self._order, self._order_stale = self._space_order(), False
         cfg = self.config.robot
+        start = self.positions.copy()
         self.headings[moving] = new_headings
         vel = np.zeros_like(self.positions)
         vel[moving, 0] = cfg.step_length * np.cos(new_headings)
@@ -233,11 +244,46 @@ class PhysicsWorld:
             self.space.step(dt)
             if self._collect() <= SETTLE_TOLERANCE:
                 break
+        else:
+            self._roll_back(start)
         self._buf.clear()
         pbatch.get_space_bodies(self.space, _READ, self._buf)
         xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
+
+    def _roll_back(self, start: np.ndarray) -> None:
+        """Return robots the solver could not push free (wedged in a narrowing gap) to their start.
+
+        Every robot's start of step was free of walls and obstacles, so a rolled-back robot can only
+        overlap robots that moved into its place; those are rolled back too, until no two robots
+        overlap. No solver step follows (its stale push-out velocity would move the robots again).
+        """
+        back = set(self._deep)
+        todo = list(back)
+        pos = self._current_positions()
+        two_r = 2 * self.config.robot.radius - SETTLE_TOLERANCE
+        live = np.flatnonzero(self.in_space)
+        while todo:
+            for i in todo:
+                pos[i] = start[i]
+            d = np.linalg.norm(pos[live][:, None, :] - pos[todo][None], axis=-1)  # (live, todo)
+            hit = {int(live[k]) for k in np.flatnonzero((d < two_r).sum(axis=1) > np.isin(live, todo))}
+            todo = sorted(hit - back)
+            back |= hit
+        for i in sorted(back):
+            body = self.bodies[i]
+            body.position = (float(start[i, 0]), float(start[i, 1]))
+            body.velocity = (0.0, 0.0)
+            self.space.reindex_shapes_for_body(body)
+
+    def _current_positions(self) -> np.ndarray:
+        self._buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, self._buf)
+        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        pos = self.positions.copy()
+        pos[self._row_robot] = xy[self._robot_rows]
+        return pos
 
     def remove(self, index: int) -> None:
         """Take robot ``index`` out of the space (it finished its period); its last pose is kept."""
@@ -245,7 +291,7 @@ class PhysicsWorld:
             body = self.bodies[index]
             self.space.remove(body, *body.shapes)
             self.in_space[index] = False
-            self._order = self._space_order()
+            self._order_stale = True  # rebuilt once, at the next step, however many robots leave now
 
     def teleport(self, index: int, position: np.ndarray) -> None:
         """Move robot ``index`` to ``position`` (lifelong goals and tests); updates the array too."""
