@@ -237,15 +237,16 @@ class PhysicsWorld:
         dt = 1.0 / cfg.n_substeps
         for _ in range(cfg.n_substeps):
             self.space.step(dt)
-            self._collect()
-        zero = np.zeros_like(vel)
-        for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
-            self._write(self.headings, zero)
-            self.space.step(dt)
-            if self._collect() <= SETTLE_TOLERANCE:
-                break
-        else:
-            self._roll_back(start)
+            depth = self._collect()
+        if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
+            zero = np.zeros_like(vel)
+            for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
+                self._write(self.headings, zero)
+                self.space.step(dt)
+                if self._collect() <= SETTLE_TOLERANCE:
+                    break
+            else:
+                self._roll_back(start)
         self._buf.clear()
         pbatch.get_space_bodies(self.space, _READ, self._buf)
         xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
