@@ -299,8 +299,10 @@ def astar(passable, r0, c0, r1, c1, cell):
 
 
 @njit(cache=True)
-def motion(idx, before, pos, goals, goal_radius, velocities, moved, dist_before, dist_after, arrived):
-    """Per-robot bookkeeping of one step: displacement (into ``velocities``), distance flown, goal distances."""
+def motion(idx, before, pos, goals, goal_radius, velocities, moved, dist_before, dist_after, arrived, steps,
+           path_length):
+    """Per-robot bookkeeping of one step: displacement (into ``velocities``), distance flown, goal distances;
+    the period tracker's ``steps`` and ``path_length`` (indexed by robot) are advanced in place."""
     for o in range(idx.shape[0]):
         i = idx[o]
         dx, dy = pos[i, 0] - before[o, 0], pos[i, 1] - before[o, 1]
@@ -310,3 +312,5 @@ def motion(idx, before, pos, goals, goal_radius, velocities, moved, dist_before,
         dist_before[o] = math.sqrt((gx - before[o, 0]) ** 2 + (gy - before[o, 1]) ** 2)
         dist_after[o] = math.sqrt((gx - pos[i, 0]) ** 2 + (gy - pos[i, 1]) ** 2)
         arrived[o] = dist_after[o] <= goal_radius
+        steps[i] += 1
+        path_length[i] += moved[o]

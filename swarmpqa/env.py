@@ -216,11 +216,10 @@ class SwarmEnv(ParallelEnv):
                 vals = [actions[a] for a in agents]
             except KeyError:
                 vals = None
-            # fast path: plain ints in range (bools and floats take the checked path below)
-            if vals is not None and agents and {type(v) for v in vals} <= _INT_TYPES:
-                arr = np.array(vals, dtype=np.int64)
-                if arr.min() >= 0 and arr.max() < len(self._turns):
-                    return arr
+            # fast path: plain ints in range (bools, floats and the rest take the checked path below)
+            if vals is not None and agents and {type(v) for v in vals} <= _INT_TYPES \
+                    and 0 <= min(vals) and max(vals) < len(self._turns):
+                return np.array(vals, dtype=np.int64)
         for a in actions:
             self._check_agent(a)
             if a not in agents:
@@ -261,7 +260,7 @@ class SwarmEnv(ParallelEnv):
         moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
         arrived = np.empty(m, bool)
         _kernels.motion(idx, before, world.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
-                        dist_before, dist_after, arrived)
+                        dist_before, dist_after, arrived, self.tracker.steps, self.tracker.path_length)
         self.num_steps += 1
 
         hit_static = np.zeros(m, bool)
@@ -283,7 +282,8 @@ class SwarmEnv(ParallelEnv):
         terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
                                               arrived, dist_before, dist_after))
         scalar = self.reward_terms.scalar(terms)
-        self.tracker.record(idx, moved, gaps[:, 0] if gaps.shape[1] else np.full(m, np.inf))
+        if gaps.shape[1]:  # steps and path length were counted by the motion kernel
+            self.tracker.record_separation(idx, gaps[:, 0])
         obs = self._observe(idx, readings, moved)
 
         crashed = hit_static | hit_robot
@@ -302,8 +302,9 @@ class SwarmEnv(ParallelEnv):
             a = self.possible_agents[i]
             if a in infos:
                 infos[a]["events"] = contacts.events(i)
-        ends = np.flatnonzero(arrived | crashed | trunc)
-        for k in ends.tolist():
+        ended = False
+        for k in np.flatnonzero(arrived | crashed | trunc).tolist():
+            ended = True
             a, i = agents[k], int(idx[k])
             outcome = "goal" if arrived[k] else "collision" if crashed[k] else "timeout"
             infos[a]["outcome"] = outcome
@@ -313,7 +314,7 @@ class SwarmEnv(ParallelEnv):
                 world.remove(i)
             elif lifelong and arrived[k]:
                 self._new_goal(i)
-        if (term | trunc).any():
+        if ended and (term | trunc).any():
             self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
         self.trajectory.append(world.positions.copy())
         if self.render_mode == "human":

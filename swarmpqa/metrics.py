@@ -44,6 +44,10 @@ class PeriodTracker:
         self.starts[index] = starts
         self.goals[index] = goals
 
+    def record_separation(self, index: np.ndarray, gaps: np.ndarray) -> None:
+        """Fold this step's nearest rim-to-rim robot gaps (m,) into the running minimum."""
+        self.min_separation[index] = np.minimum(self.min_separation[index], gaps)
+
     def record(self, index: np.ndarray, moved: np.ndarray, gaps: np.ndarray) -> None:
         """``moved`` (m,) distance flown this step; ``gaps`` (m,) nearest rim-to-rim robot gap."""
         self.steps[index] += 1
