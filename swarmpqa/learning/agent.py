@@ -242,9 +242,9 @@ class LayeredQAgent:
         except KeyError as err:
             raise ValueError(f"unknown agent {err.args[0]!r}; this learner drives {self.agent_names[0]}.."
                              f"{self.agent_names[-1]}") from None
-        f = self.extractor(stack_observations(observations, names, self.geometry.layout.size, fallback))
+        f = self.extractor.values(stack_observations(observations, names, self.geometry.layout.size, fallback))
         tables = np.zeros(len(names), np.int64) if self.config.shared_table else idx
-        return _Context(names, tables, tables * self.qtable.n_states, self.encoder(f))
+        return _Context(names, tables, tables * self.qtable.n_states, self.encoder.encode(f))
 
     def _rows_of(self, n: int) -> np.ndarray:
         """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""

@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning.config import LayeredQConfig
 from swarmpqa.learning.features import Features
 
@@ -217,5 +218,13 @@ class StateEncoder:
         self._bias = np.array([d.bias + o for d, o in zip(discretisers, offsets)], float)
 
     def __call__(self, f: Features) -> np.ndarray:
+        return self.encode(f.values)
+
+    def encode(self, values: np.ndarray) -> np.ndarray:
+        """The states of a bare ``(n, C)`` feature matrix (one compiled pass, :func:`reference` in numpy)."""
+        return _k.encode(values, self._cols, self._thresholds, self._weights, self._bias)
+
+    def reference(self, f: Features) -> np.ndarray:
+        """The numpy formulation of :meth:`encode` (the same integers)."""
         hits = np.greater_equal(f.values.take(self._cols, axis=1), self._thresholds)
         return (hits.dot(self._weights) + self._bias).astype(np.int64)

@@ -41,6 +41,7 @@ import numpy as np
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import HIT_ROBOT, ObsLayout
+from swarmpqa.learning import _kernels as _k
 
 _INV_TWO_PI = 1.0 / (2 * math.pi)
 
@@ -153,8 +154,40 @@ class FeatureExtractor:
         names += [f"nb_dist{j}" for j in range(kd)] + [f"nb_closing{j}" for j in range(kd)]
         names += [f"nb_present{j}" for j in range(kd)] + ["nb_nearest"]
         self.columns = {name: i for i, name in enumerate(names)}
+        self._min_col = self.columns["min_range"]
+        self._scale = self.predict * geometry.step_length / geometry.neighbor_range
 
     def __call__(self, x: np.ndarray) -> Features:
+        values, angles, dyn_clear = self._compute(x)
+        feats = Features(values, self.columns, static_alpha=angles[:, 2],
+                         static_clear=values[:, self._min_col] >= self.g.max_range, goal_bearing=angles[:, 1])
+        if self.want_dynamic_prior:
+            feats.dynamic_alpha = angles[:, -1]
+            feats.dynamic_clear = dyn_clear
+        return feats
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """Only the ``(n, C)`` feature matrix of :class:`Features` (the learner's hot path)."""
+        return self._compute(x)[0]
+
+    def _compute(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # compiled loops (swarmpqa.learning._kernels) around the two numpy calls whose rounding they
+        # cannot reproduce: the BLAS product F = w @ away and the vectorised arctan2
+        g, lay = self.g, self.g.layout
+        r = lay.n_rays
+        w = _k.static_weights(x, self._ranges.start, self._kinds.start, r, g.max_range, g.d_min, self._inv_range)
+        f = w @ self._away  # (n, 2) the paper's F
+        values, ys, xs, dyn_clear = _k.features(
+            x, f, self._ranges.start, self._kinds.start, r, self._speed, self._goal_dist, int(self._xcols[0]),
+            int(self._xcols[1]), self._nb.start, self.k_all, self.kd, self._mask.start, g.max_range, g.d_min,
+            g.neighbor_range, g.diagonal, self.want_dynamic_prior, self._scale, 2 * g.radius,
+            1.0 / g.neighbor_range, len(self.columns))
+        angles = np.arctan2(ys, xs, out=ys)  # heading, goal, static F, robots..., [dynamic F]
+        _k.fill_turns(values, angles, r + 3)
+        return values, angles, dyn_clear
+
+    def reference(self, x: np.ndarray) -> Features:
+        """The numpy formulation of :meth:`__call__` (same numbers; kept as the readable definition)."""
         g, n, kd = self.g, len(x), self.kd
         ranges = np.where(x[:, self._kinds] == HIT_ROBOT, g.max_range, x[:, self._ranges] * g.max_range)
         min_range = ranges.min(axis=1)

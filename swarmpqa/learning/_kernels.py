@@ -1,0 +1,145 @@
+"""Compiled hot path of the layered Q-learner (numba, cached on disk after the first call).
+
+Each kernel is the loop form of a batch of small numpy operations elsewhere in this package, written
+so that it computes *the same floating-point operations in the same order* (no fastmath, no
+reassociation): the states, the draws and the Q updates of a seeded run do not depend on which path
+ran. The reference numpy code stays where it was (it documents the maths and serves the tests):
+
+* :func:`features` -- :meth:`swarmpqa.learning.features.FeatureExtractor.__call__` (values and angles);
+* :func:`encode` -- :meth:`swarmpqa.learning.discretize.StateEncoder.__call__`;
+* :func:`select` -- :func:`swarmpqa.learning.strategies.weights` followed by ``sample``;
+* :func:`bootstrap_targets` / :func:`apply_update` -- :meth:`swarmpqa.learning.qtable.QTable.targets`
+  and :meth:`~swarmpqa.learning.qtable.QTable.apply`.
+
+Random numbers are never drawn here: the callers draw their uniforms with their own generators and pass
+them in, so the generators are consumed exactly as by the numpy path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_INV_TWO_PI = 1.0 / (2 * math.pi)
+_HIT_ROBOT = 3.0
+
+
+@njit(cache=True)
+def static_weights(x, ranges0, kinds0, n_rays, max_range, d_min, inv_range):
+    """``(n, R)`` repulsion weights ``1 / max(range, d_min) - 1 / max_range`` (robot hits read as clear).
+
+    The caller forms ``F = w @ away`` with numpy: BLAS sums the rays in its own order, and the direction
+    of a symmetric ``F`` (an exact zero component) depends on that order.
+    """
+    n = x.shape[0]
+    w = np.empty((n, n_rays))
+    for i in range(n):
+        for r in range(n_rays):
+            v = max_range if x[i, kinds0 + r] == _HIT_ROBOT else x[i, ranges0 + r] * max_range
+            w[i, r] = 1.0 / max(v, d_min) - inv_range
+    return w
+
+
+@njit(cache=True)
+def features(x, f, ranges0, kinds0, n_rays, speed_col, goal_dist_col, heading_col, goal_col, nb0, k_all, kd,
+             mask0, max_range, d_min, neighbor_range, diagonal, want_dyn, scale, two_radius,
+             inv_neighbor_range, n_cols):
+    """From observations ``x`` and the static repulsion ``f`` ``(n, 2)``: the feature values ``(n, C)``
+    without the turn columns, the ``(y, x)`` arguments ``(n, 3 + kd [+ 1])`` of the angles, and the
+    dynamic-clear flags ``(n,)``.
+
+    The angles themselves come from numpy's ``arctan2`` (its vectorised implementation rounds differently
+    from libm's ``atan2`` in the last bit), then :func:`turns_and_states` finishes the values.
+    """
+    n = x.shape[0]
+    n_ang = 3 + kd + (1 if want_dyn else 0)
+    values = np.empty((n, n_cols))
+    ys_all = np.empty((n, n_ang))
+    xs_all = np.empty((n, n_ang))
+    dyn_clear = np.ones(n, np.bool_)
+    for i in range(n):
+        row = x[i]
+        ys = ys_all[i]
+        xs = xs_all[i]
+        mn = np.inf
+        for r in range(n_rays):
+            v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
+            values[i, r] = v
+            if v < mn:
+                mn = v
+        fx = f[i, 0] + 0.0
+        fy = f[i, 1] + 0.0
+        ys[0] = row[heading_col + 1]
+        xs[0] = row[heading_col]
+        ys[1] = row[goal_col + 1]
+        xs[1] = row[goal_col]
+        ys[2] = fy
+        xs[2] = fx
+        c = n_rays
+        values[i, c] = mn
+        values[i, c + 1] = row[speed_col]
+        values[i, c + 2] = row[goal_dist_col] * diagonal
+        for j in range(kd):
+            b = nb0 + 4 * j
+            ys[3 + j] = row[b + 1]
+            xs[3 + j] = row[b]
+        if want_dyn:
+            dx = 0.0
+            dy = 0.0
+            for j in range(k_all):
+                b = nb0 + 4 * j
+                px = row[b] + scale * row[b + 2]
+                py = row[b + 1] + scale * row[b + 3]
+                pd = math.hypot(px, py)
+                gap = max(pd * neighbor_range - two_radius, d_min)
+                wd = 1.0 / gap - inv_neighbor_range if row[mask0 + j] > 0.5 else 0.0
+                wd = max(wd, 0.0)
+                m = max(pd, 1e-9)
+                dx += wd * px / m
+                dy += wd * py / m
+            dx = -dx + 0.0
+            dy = -dy + 0.0
+            ys[n_ang - 1] = dy
+            xs[n_ang - 1] = dx
+            dyn_clear[i] = not (abs(dx) > 0 or abs(dy) > 0)
+        c = n_rays + 3 + n_ang
+        if kd:
+            for j in range(kd):
+                b = nb0 + 4 * j
+                values[i, c + j] = math.hypot(row[b], row[b + 1]) * neighbor_range
+                values[i, c + kd + j] = 1.0 if (row[b] * row[b + 2] + row[b + 1] * row[b + 3]) < 0 else 0.0
+                values[i, c + 2 * kd + j] = row[mask0 + j]
+            values[i, c + 3 * kd] = values[i, c] if row[mask0] > 0.5 else np.inf
+        else:
+            values[i, c] = np.inf
+    return values, ys_all, xs_all, dyn_clear
+
+
+@njit(cache=True)
+def fill_turns(values, angles, first):
+    """Write the angles as turns, ``(angle / 2 pi) % 1``, into columns ``first..`` of ``values``."""
+    n, m = angles.shape
+    for i in range(n):
+        for a in range(m):
+            values[i, first + a] = (angles[i, a] * _INV_TWO_PI) % 1.0
+
+
+@njit(cache=True)
+def encode(values, cols, thresholds, weights, bias):
+    """``(n, K)`` int64 states: ``bias + sum(weights[t] * [values[:, cols[t]] >= thresholds[t]])``."""
+    n = values.shape[0]
+    n_terms, k = weights.shape
+    out = np.empty((n, k), np.int64)
+    acc = np.empty(k)
+    for i in range(n):
+        for j in range(k):
+            acc[j] = 0.0
+        for t in range(n_terms):
+            if values[i, cols[t]] >= thresholds[t]:
+                for j in range(k):
+                    acc[j] += weights[t, j]
+        for j in range(k):
+            out[i, j] = np.int64(acc[j] + bias[j])
+    return out
