@@ -143,3 +143,55 @@ def encode(values, cols, thresholds, weights, bias):
         for j in range(k):
             out[i, j] = np.int64(acc[j] + bias[j])
     return out
+
+
+@njit(cache=True)
+def q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, valid, valid_idx, gamma, lr, unique):
+    """One batch of Q updates (``QTable.targets`` then ``QTable.apply``) on the flat tables ``qf``, ``nf``.
+
+    Transition ``t`` moves entry ``flat[t]`` towards ``rewards[t] + gamma * max Q(next_rows[t], .)``
+    (the max over the actions ``valid[valid_idx[t]]`` allows, with no bootstrap where
+    ``terminal[t // group]``). Every target is read before any entry changes. ``lr <= 0`` means the
+    visit-count rate ``1 / (1 + n)``; a constant rate is only handled here when ``unique``.
+    """
+    m = flat.shape[0]
+    target = np.empty(m)
+    masked = valid.shape[0] > 0
+    for t in range(m):
+        if terminal[t // group]:
+            boot = 0.0
+        else:
+            b = next_rows[t] * n_actions
+            boot = -np.inf
+            for a in range(n_actions):
+                if masked and not valid[valid_idx[t], a]:
+                    continue
+                v = qf[b + a]
+                if v > boot or (v != v):
+                    boot = v
+        target[t] = rewards[t] + gamma * boot
+    if unique:
+        for t in range(m):
+            f = flat[t]
+            visits = nf[f] + 1
+            nf[f] = visits
+            q_old = qf[f]
+            step = (1.0 / (1.0 + visits)) if lr <= 0 else lr
+            qf[f] = q_old + step * (target[t] - q_old)
+        return
+    q_old = np.empty(m)
+    n_old = np.empty(m, nf.dtype)
+    for t in range(m):
+        q_old[t] = qf[flat[t]]
+        n_old[t] = nf[flat[t]]
+    for t in range(m):
+        nf[flat[t]] += 1
+    for t in range(m):
+        qf[flat[t]] = q_old[t] * (n_old[t] + 1)
+    for t in range(m):
+        qf[flat[t]] += target[t]
+    out = np.empty(m)
+    for t in range(m):
+        out[t] = qf[flat[t]] / (nf[flat[t]] + 1)
+    for t in range(m):
+        qf[flat[t]] = out[t]

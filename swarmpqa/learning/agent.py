@@ -100,6 +100,7 @@ class LayeredQAgent:
         self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
         self._n_cols = 2 * len(self.behaviours) + 1
         self._aranges: dict[int, np.ndarray] = {}
+        self._tiles: dict[int, np.ndarray] = {}
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
         self.pretrained = False
@@ -269,6 +270,13 @@ class LayeredQAgent:
         prior = ctx.states.take(at + len(self.behaviours) + 1)
         return behaviour, self.layer.select(behaviour, rows, prior, self.training)
 
+    def _behaviour_of(self, m: int) -> np.ndarray:
+        """Behaviour index of each transition of a row-major ``(m / B, B)`` batch."""
+        got = self._tiles.get(m)
+        if got is None:
+            got = self._tiles[m] = np.tile(np.arange(len(self.behaviours), dtype=np.int64), m // len(self.behaviours))
+        return got
+
     def _learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
         """Which behaviours learn from this step: None = all columns (off-policy), else per-row column."""
         if self.subtask is not None:
@@ -283,23 +291,19 @@ class LayeredQAgent:
         unique = not self.config.shared_table
         q, nb = self.qtable, len(self.behaviours)
         mask = self.layer.action_mask if self.layer.masked else None  # bootstrap over allowed actions
-        if cols is None:  # every behaviour, one (n, B) batch
+        if cols is None:  # every behaviour, one (n, B) batch, row-major
             rows = ctx.base[:, None] + ctx.states[:, :nb]
             next_rows = nxt.base[:, None] + nxt.states[:, :nb]
             r = terms.take(self.layer.term_columns, axis=1)
-            a = acts[:, None]
+            flat = (rows * q.n_actions + acts[:, None]).ravel()
+            q.batch_update(flat, next_rows.ravel(), r.ravel(), terminal, nb, mask,
+                           None if mask is None else self._behaviour_of(len(flat)), unique)
         elif len(cols):
             at = self._rows_of(len(cols)) + cols
             rows = ctx.base + ctx.states.take(at)
             next_rows = nxt.base + nxt.states.take(at)
             r = terms[np.arange(len(cols)), self.layer.term_columns[cols]]
-            a = acts
-            mask = None if mask is None else mask.take(cols, axis=0)
-        else:
-            rows = None
-        if rows is not None:
-            target = q.targets(r, next_rows, terminal, mask)
-            q.apply((rows * q.n_actions + a).ravel(), target.ravel(), unique)
+            q.batch_update(rows * q.n_actions + acts, next_rows, r, terminal, 1, mask, cols, unique)
         if self.coordinator.learns and self.subtask is None:
             c = len(self.behaviours)
             self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self._coord_w),

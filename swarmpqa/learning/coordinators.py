@@ -118,6 +118,10 @@ class LearnedCoordinator(FixedPriorityCoordinator):
 
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
               next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:
-        valid = self.mask_table[next_states] if self._masked else None
-        self.qtable.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique,
-                           valid_next=valid)
+        q = self.qtable
+        flat = (tables * q.n_states + states) * q.n_actions + behaviours
+        if self._masked:  # the bootstrap max runs over the behaviours applicable in the next state
+            q.batch_update(flat, q.rows(tables, next_states), rewards, terminal, 1, self.mask_table, next_states,
+                           unique)
+        else:
+            q.batch_update(flat, q.rows(tables, next_states), rewards, terminal, unique=unique)

@@ -23,6 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmpqa.learning import _kernels as _k
+
+_NO_MASK = np.zeros((0, 1), bool)
+_NO_INDEX = np.zeros(0, np.int64)
+
 
 class QTable:
     """``n_tables`` Q-tables of shape ``(n_states, n_actions)`` with visit counts."""
@@ -44,6 +49,7 @@ class QTable:
         self.q_rows = self.q.reshape(-1, self.n_actions)  # views: (T*S, A) rows, (T*S*A,) entries
         self._q_flat = self.q.reshape(-1)
         self._n_flat = self.n.reshape(-1)
+        self._aranges: dict[int, np.ndarray] = {}
 
     # ------------------------------------------------------------------ reading
     def rows(self, tables: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -78,9 +84,42 @@ class QTable:
         bootstrap max to the actions available in each next state.
         """
         rows = self.rows(tables, states)
-        target = self.targets(np.asarray(rewards, dtype=float), self.rows(tables, next_states), terminal,
-                              valid_next)
-        self.apply(rows * self.n_actions + actions, target, unique)
+        next_rows = self.rows(tables, next_states)
+        if valid_next is None:
+            self.batch_update(rows * self.n_actions + actions, next_rows, rewards, terminal, unique=unique)
+        else:  # per-transition masks: the rows of valid_next are the transitions themselves
+            self.batch_update(rows * self.n_actions + actions, next_rows, rewards, terminal, unique=unique,
+                              valid=valid_next, valid_idx=self._arange(len(rows)))
+
+    def batch_update(self, flat: np.ndarray, next_rows: np.ndarray, rewards: np.ndarray, terminal: np.ndarray,
+                     group: int = 1, valid: np.ndarray | None = None, valid_idx: np.ndarray | None = None,
+                     unique: bool = False) -> None:
+        """:meth:`targets` then :meth:`apply` in one compiled pass (the same numbers).
+
+        Transition ``t`` updates flat entry ``flat[t]`` from ``rewards[t]`` and next row ``next_rows[t]``
+        (all ``(m,)``), terminal when ``terminal[t // group]``; ``valid[valid_idx[t]]`` (bool rows of
+        width ``n_actions``) limits its bootstrap max.
+        """
+        lr = self.learning_rate
+        if lr is not None and not unique:  # the constant-rate batch formula stays in numpy
+            m = len(flat)
+            shape = (m // group, group)
+            mask = None if valid is None else valid.take(valid_idx, axis=0).reshape(*shape, self.n_actions)
+            target = self.targets(np.asarray(rewards, float).reshape(shape), np.reshape(next_rows, shape),
+                                  terminal, mask)
+            self.apply(flat, target.ravel(), unique)
+            return
+        if valid is None:
+            valid, valid_idx = _NO_MASK, _NO_INDEX
+        _k.q_update(self._q_flat, self._n_flat, self.n_actions, flat, next_rows,
+                    np.asarray(rewards, dtype=float), terminal, group, valid, valid_idx, self.gamma,
+                    0.0 if lr is None else float(lr), unique)
+
+    def _arange(self, m: int) -> np.ndarray:
+        got = self._aranges.get(m)
+        if got is None:
+            got = self._aranges[m] = np.arange(m, dtype=np.int64)
+        return got
 
     def apply(self, flat: np.ndarray, target: np.ndarray, unique: bool = False) -> None:
         """Move the entries at flat indices ``flat`` towards ``target`` (the update rule itself)."""
