@@ -195,3 +195,99 @@ def q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, valid
         out[t] = qf[flat[t]] / (nf[flat[t]] + 1)
     for t in range(m):
         qf[flat[t]] = out[t]
+
+
+@njit(cache=True)
+def _row_sum(p, i):
+    """``p[i].sum()`` as numpy adds a short contiguous row (its pairwise sum, sequential below 8)."""
+    m = p.shape[1]
+    if m < 8:
+        s = 0.0
+        for a in range(m):
+            s += p[i, a]
+        return s
+    r = np.empty(8)
+    for a in range(8):
+        r[a] = p[i, a]
+    j = 8
+    while j < m - (m % 8):
+        for a in range(8):
+            r[a] += p[i, j + a]
+        j += 8
+    s = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while j < m:
+        s += p[i, j]
+        j += 1
+    return s
+
+
+@njit(cache=True)
+def logits(q_rows, rows, which, q_scale, prior_table, prior_rows, use_prior, mask_table, masked):
+    """Shifted logits ``(n, A)``: ``q_scale[which] * Q[rows] + prior[prior_rows]``, masked actions at
+    ``-inf``, minus each row's max (``strategies.weights`` up to its ``exp``, which numpy then takes)."""
+    n = rows.shape[0]
+    na = q_rows.shape[1]
+    out = np.empty((n, na))
+    for i in range(n):
+        r = rows[i]
+        s = q_scale[which[i]]
+        mx = -np.inf
+        for a in range(na):
+            v = q_rows[r, a] * s
+            if use_prior:
+                v += prior_table[prior_rows[i], a]
+            if masked and not mask_table[which[i], a]:
+                v = -np.inf
+            out[i, a] = v
+            if v > mx or v != v:
+                mx = v
+        for a in range(na):
+            out[i, a] -= mx
+    return out
+
+
+@njit(cache=True)
+def sample_weights(p, which, epsilon, min_prob, mask_table, masked, u):
+    """From ``p = exp(logits)``: the epsilon mix and the floor of ``strategies.weights`` (each applied
+    to the whole batch when any row has it, as there), then the inverse-CDF draw of ``sample`` with the
+    uniforms ``u``. ``p`` is overwritten."""
+    n, na = p.shape
+    any_eps = False
+    any_floor = False
+    for i in range(n):
+        if epsilon[which[i]] != 0:
+            any_eps = True
+        if min_prob[which[i]] != 0:
+            any_floor = True
+    out = np.zeros(n, np.int64)
+    for i in range(n):
+        b = which[i]
+        if any_eps:
+            e = epsilon[b]
+            total = _row_sum(p, i)
+            width = na
+            if masked:
+                width = 0
+                for a in range(na):
+                    if mask_table[b, a]:
+                        width += 1
+            for a in range(na):
+                p[i, a] = (1.0 - e) * p[i, a] / total + e / width
+                if masked:
+                    p[i, a] *= 1.0 if mask_table[b, a] else 0.0
+        if any_floor:
+            low = _row_sum(p, i) * min_prob[b]
+            for a in range(na):
+                lo = low * (1.0 if mask_table[b, a] else 0.0) if masked else low
+                if not p[i, a] >= lo:
+                    p[i, a] = lo if p[i, a] == p[i, a] else p[i, a]
+        acc = 0.0
+        for a in range(na):
+            acc += p[i, a]
+            p[i, a] = acc
+        level = u[i] * acc
+        for a in range(na):
+            if p[i, a] >= level:
+                out[i] = a
+                break
+    return out

@@ -116,11 +116,10 @@ class BehaviourLayer:
     def select(self, which: np.ndarray, rows: np.ndarray, prior_rows: np.ndarray, training: bool) -> np.ndarray:
         """Actions for robots driven by behaviours ``which``, whose Q rows are ``rows`` (flat table rows)
         and whose prior rows (in the stacked prior table) are ``prior_rows``."""
-        q = self.qtable.q_rows.take(rows, axis=0)
         scaled = self._scaled[training]
-        prior = scaled.take(prior_rows, axis=0) if scaled is not None else None
-        mask = self.action_mask.take(which, axis=0) if self.masked else None
-        return self._selectors[training].select(which, q, prior, mask, prescaled=True)
+        return self._selectors[training].select_rows(self.qtable.q_rows, rows, which,
+                                                     self._prior_rows if scaled is None else scaled, prior_rows,
+                                                     self.action_mask, self.masked)
 
     def table(self, name: str) -> np.ndarray:
         """The ``(n_tables, n_states, n_actions)`` view of behaviour ``name``'s Q-values."""

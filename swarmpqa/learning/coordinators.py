@@ -23,10 +23,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning.config import LayeredQConfig
 from swarmpqa.learning.discretize import CoordinatorDiscretiser
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.learning.strategies import Strategy, sample
+from swarmpqa.learning.strategies import Strategy
+
+_NO_MASK = np.zeros((1, 1), bool)
+_ZERO = np.zeros(1)
 
 
 class FixedPriorityCoordinator:
@@ -90,6 +94,7 @@ class LearnedCoordinator(FixedPriorityCoordinator):
                     self.mask_table[:, self._index[b]] = lv >= 1
         self._masked = not self.mask_table.all()
         self._stochastic_eval = config.evaluation == "stochastic"
+        self._zero_rows: dict[int, np.ndarray] = {}
         self.set_strategy(strategy)
 
     def set_strategy(self, strategy: Strategy) -> None:
@@ -109,12 +114,21 @@ class LearnedCoordinator(FixedPriorityCoordinator):
 
     def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
         s, offset = self._modes[training]
-        q = self.qtable.values(tables, states)
         if offset is None:
+            q = self.qtable.values(tables, states)
             mask = self.mask_table.take(states, axis=0) if self._masked else None
             return s.select(q, self.prior_table.take(states, axis=0), mask)
-        logits = q * s.q_scale + offset.take(states, axis=0)
-        return sample(np.exp(logits - logits.max(axis=1, keepdims=True)), s.rng.random(len(q)))
+        n = len(states)
+        z = _k.logits(self.qtable.q_rows, self.qtable.rows(tables, states), self._zeros(n),
+                      np.array([s.q_scale]), offset, states, True, _NO_MASK, False)
+        np.exp(z, out=z)  # softmax(q_scale * Q + offset), drawn as strategies.sample does
+        return _k.sample_weights(z, self._zeros(n), _ZERO, _ZERO, _NO_MASK, False, s.rng.random(n))
+
+    def _zeros(self, n: int) -> np.ndarray:
+        got = self._zero_rows.get(n)
+        if got is None:
+            got = self._zero_rows[n] = np.zeros(n, np.int64)
+        return got
 
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
               next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:

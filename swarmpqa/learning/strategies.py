@@ -31,6 +31,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from swarmpqa.learning import _kernels as _k
+
 GREEDY_SCALE = 1e9
 GREEDY_PRIOR_SCALE = 1e3  # a greedy tie-break by the prior must not turn into a draw from it
 
@@ -250,9 +252,21 @@ class MixedSelector:
     def select(self, which: np.ndarray, q: np.ndarray, prior: np.ndarray | None,
                mask: np.ndarray | None = None, prescaled: bool = False) -> np.ndarray:
         p = self.weights(which, q, prior, mask, prescaled)
-        n = len(p)
+        return sample(p, self.uniforms(which))
+
+    def uniforms(self, which: np.ndarray) -> np.ndarray:
+        """One uniform per row, from the generator of the row's strategy (one call per generator)."""
+        n = len(which)
         if len(self._rngs) == 1:
-            u = self._rngs[0].random(n)
-        else:
-            u = np.choose(self._rng_of.take(which), [r.random(n) for r in self._rngs])
-        return sample(p, u)
+            return self._rngs[0].random(n)
+        return np.choose(self._rng_of.take(which), [r.random(n) for r in self._rngs])
+
+    def select_rows(self, q_rows: np.ndarray, rows: np.ndarray, which: np.ndarray, prior_table: np.ndarray,
+                    prior_rows: np.ndarray, mask_table: np.ndarray, masked: bool) -> np.ndarray:
+        """:meth:`select` on gathered rows, compiled: row ``i`` has Q-values ``q_rows[rows[i]]``, prior
+        ``prior_table[prior_rows[i]]`` (already scaled) and allowed actions ``mask_table[which[i]]``
+        (when ``masked``). The draws and the result are those of :meth:`select`."""
+        z = _k.logits(q_rows, rows, which, self._qs, prior_table, prior_rows, self.uses_prior, mask_table,
+                      masked)
+        np.exp(z, out=z)
+        return _k.sample_weights(z, which, self._eps, self._floor, mask_table, masked, self.uniforms(which))
