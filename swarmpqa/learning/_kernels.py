@@ -127,10 +127,12 @@ def fill_turns(values, angles, first):
 
 
 @njit(cache=True)
-def encode(values, cols, thresholds, weights, bias):
-    """``(n, K)`` int64 states: ``bias + sum(weights[t] * [values[:, cols[t]] >= thresholds[t]])``."""
+def encode(values, cols, thresholds, term_col, term_weight, bias):
+    """``(n, K)`` int64 states: ``bias[k] + sum(term_weight[t] * [values[:, cols[t]] >= thresholds[t]])``
+    over the terms ``t`` of column ``k = term_col[t]`` (integer-valued sums: exact in any order)."""
     n = values.shape[0]
-    n_terms, k = weights.shape
+    n_terms = cols.shape[0]
+    k = bias.shape[0]
     out = np.empty((n, k), np.int64)
     acc = np.empty(k)
     for i in range(n):
@@ -138,8 +140,7 @@ def encode(values, cols, thresholds, weights, bias):
             acc[j] = 0.0
         for t in range(n_terms):
             if values[i, cols[t]] >= thresholds[t]:
-                for j in range(k):
-                    acc[j] += weights[t, j]
+                acc[term_col[t]] += term_weight[t]
         for j in range(k):
             out[i, j] = np.int64(acc[j] + bias[j])
     return out

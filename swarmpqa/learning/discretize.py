@@ -216,13 +216,15 @@ class StateEncoder:
         for i, (k, (_, _, w)) in enumerate(terms):
             self._weights[i, k] = w
         self._bias = np.array([d.bias + o for d, o in zip(discretisers, offsets)], float)
+        self._term_col = np.array([k for k, _ in terms], np.int64)  # each term feeds one column
+        self._term_weight = np.array([w for _, (_, _, w) in terms], float)
 
     def __call__(self, f: Features) -> np.ndarray:
         return self.encode(f.values)
 
     def encode(self, values: np.ndarray) -> np.ndarray:
         """The states of a bare ``(n, C)`` feature matrix (one compiled pass, :func:`reference` in numpy)."""
-        return _k.encode(values, self._cols, self._thresholds, self._weights, self._bias)
+        return _k.encode(values, self._cols, self._thresholds, self._term_col, self._term_weight, self._bias)
 
     def reference(self, f: Features) -> np.ndarray:
         """The numpy formulation of :meth:`encode` (the same integers)."""
