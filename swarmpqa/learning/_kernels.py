@@ -292,3 +292,32 @@ def sample_weights(p, which, epsilon, min_prob, mask_table, masked, u):
                 out[i] = a
                 break
     return out
+
+
+@njit(cache=True)
+def layered_update(qf, nf, n_actions, base, states, next_base, next_states, acts, terms, term_cols, terminal,
+                   cols, mask, gamma, lr, unique):
+    """The behaviours' batch of one step, gathered and applied in one pass (:func:`q_update`).
+
+    Robot ``i`` updates behaviour column ``j`` -- every column in turn when ``cols`` is empty (off-policy),
+    else ``cols[i]`` -- at row ``base[i] + states[i, j]`` with action ``acts[i]``, reward
+    ``terms[i, term_cols[j]]`` and next row ``next_base[i] + next_states[i, j]``; ``mask[j]`` (when it has
+    rows) limits the bootstrap max. Transitions are ordered robot-major, as the numpy path ravels them.
+    """
+    n = base.shape[0]
+    nb = term_cols.shape[0]
+    every = cols.shape[0] == 0
+    group = nb if every else 1
+    m = n * group
+    flat = np.empty(m, np.int64)
+    next_rows = np.empty(m, np.int64)
+    rewards = np.empty(m)
+    valid_idx = np.empty(m, np.int64)
+    for t in range(m):
+        i = t // group
+        j = t % group if every else cols[i]
+        flat[t] = (base[i] + states[i, j]) * n_actions + acts[i]
+        next_rows[t] = next_base[i] + next_states[i, j]
+        rewards[t] = terms[i, term_cols[j]]
+        valid_idx[t] = j
+    q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, mask, valid_idx, gamma, lr, unique)

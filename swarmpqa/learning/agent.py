@@ -38,12 +38,16 @@ from typing import Any
 import numpy as np
 
 from swarmpqa.config import SwarmConfig
+from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
 from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
 from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_observations
 from swarmpqa.learning.strategies import make_strategy
+
+_ALL = np.zeros(0, np.int64)  # layered_update: every behaviour column
+_NO_MASK = np.zeros((0, 1), bool)
 
 
 @dataclass
@@ -291,7 +295,13 @@ class LayeredQAgent:
         unique = not self.config.shared_table
         q, nb = self.qtable, len(self.behaviours)
         mask = self.layer.action_mask if self.layer.masked else None  # bootstrap over allowed actions
-        if cols is None:  # every behaviour, one (n, B) batch, row-major
+        if q.learning_rate is None or unique:  # gather and update in one compiled pass
+            if cols is None or len(cols):
+                _k.layered_update(q._q_flat, q._n_flat, q.n_actions, ctx.base, ctx.states, nxt.base, nxt.states,
+                                  acts, terms, self.layer.term_columns, terminal, _ALL if cols is None else cols,
+                                  _NO_MASK if mask is None else mask, q.gamma,
+                                  0.0 if q.learning_rate is None else float(q.learning_rate), unique)
+        elif cols is None:  # every behaviour, one (n, B) batch, row-major
             rows = ctx.base[:, None] + ctx.states[:, :nb]
             next_rows = nxt.base[:, None] + nxt.states[:, :nb]
             r = terms.take(self.layer.term_columns, axis=1)
