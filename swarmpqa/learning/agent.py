@@ -105,6 +105,7 @@ class LayeredQAgent:
         self._n_cols = 2 * len(self.behaviours) + 1
         self._aranges: dict[int, np.ndarray] = {}
         self._tiles: dict[int, np.ndarray] = {}
+        self._tables_of: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}  # (tables, base) per names
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
         self.pretrained = False
@@ -242,14 +243,20 @@ class LayeredQAgent:
 
     def _context(self, observations: Mapping[str, Any], names: list[str],
                  fallback: Mapping[str, Any] | None = None) -> _Context:
-        try:
-            idx = np.fromiter((self.agent_index[a] for a in names), np.int64, len(names))
-        except KeyError as err:
-            raise ValueError(f"unknown agent {err.args[0]!r}; this learner drives {self.agent_names[0]}.."
-                             f"{self.agent_names[-1]}") from None
+        key = tuple(names)
+        got = self._tables_of.get(key)
+        if got is None:
+            try:
+                idx = np.fromiter((self.agent_index[a] for a in names), np.int64, len(names))
+            except KeyError as err:
+                raise ValueError(f"unknown agent {err.args[0]!r}; this learner drives {self.agent_names[0]}.."
+                                 f"{self.agent_names[-1]}") from None
+            tables = np.zeros(len(names), np.int64) if self.config.shared_table else idx
+            if len(self._tables_of) > 64:  # swarms shrink and regrow: keep the recent sets only
+                self._tables_of.clear()
+            got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
         f = self.extractor.values(stack_observations(observations, names, self.geometry.layout.size, fallback))
-        tables = np.zeros(len(names), np.int64) if self.config.shared_table else idx
-        return _Context(names, tables, tables * self.qtable.n_states, self.encoder.encode(f))
+        return _Context(names, got[0], got[1], self.encoder.encode(f))
 
     def _rows_of(self, n: int) -> np.ndarray:
         """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""

@@ -110,17 +110,17 @@ class LearnedCoordinator(FixedPriorityCoordinator):
         evaluation = strategy if self._stochastic_eval else strategy.greedy()
         for training, s in ((True, strategy), (False, evaluation)):
             offset = None if s.epsilon else s.prior_scale * self.prior_table + masked
-            self._modes[training] = (s, offset)
+            self._modes[training] = (s, offset, np.array([s.q_scale]))
 
     def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
-        s, offset = self._modes[training]
+        s, offset, q_scale = self._modes[training]
         if offset is None:
             q = self.qtable.values(tables, states)
             mask = self.mask_table.take(states, axis=0) if self._masked else None
             return s.select(q, self.prior_table.take(states, axis=0), mask)
         n = len(states)
         z = _k.logits(self.qtable.q_rows, self.qtable.rows(tables, states), self._zeros(n),
-                      np.array([s.q_scale]), offset, states, True, _NO_MASK, False)
+                      q_scale, offset, states, True, _NO_MASK, False)
         np.exp(z, out=z)  # softmax(q_scale * Q + offset), drawn as strategies.sample does
         return _k.sample_weights(z, self._zeros(n), _ZERO, _ZERO, _NO_MASK, False, s.rng.random(n))
 
