@@ -138,9 +138,8 @@ def encode(values, cols, thresholds, term_col, term_weight, bias):
     for i in range(n):
         for j in range(k):
             acc[j] = 0.0
-        for t in range(n_terms):
-            if values[i, cols[t]] >= thresholds[t]:
-                acc[term_col[t]] += term_weight[t]
+        for t in range(n_terms):  # branch-free: adding weight * 0.0 leaves an integer sum unchanged
+            acc[term_col[t]] += term_weight[t] * (1.0 if values[i, cols[t]] >= thresholds[t] else 0.0)
         for j in range(k):
             out[i, j] = np.int64(acc[j] + bias[j])
     return out
