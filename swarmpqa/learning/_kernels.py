@@ -43,16 +43,20 @@ def static_weights(x, ranges0, kinds0, n_rays, max_range, d_min, inv_range):
 
 
 @njit(cache=True)
-def features(x, f, ranges0, kinds0, n_rays, speed_col, goal_dist_col, heading_col, goal_col, nb0, k_all, kd,
-             mask0, max_range, d_min, neighbor_range, diagonal, want_dyn, scale, two_radius,
-             inv_neighbor_range, n_cols):
+def features(x, f, ints, floats):
     """From observations ``x`` and the static repulsion ``f`` ``(n, 2)``: the feature values ``(n, C)``
     without the turn columns, the ``(y, x)`` arguments ``(n, 3 + kd [+ 1])`` of the angles, and the
-    dynamic-clear flags ``(n,)``.
+    dynamic-clear flags ``(n,)``. ``ints`` and ``floats`` pack the layout and the sensor constants (one
+    array each, so a call costs little to dispatch; see ``FeatureExtractor``).
 
     The angles themselves come from numpy's ``arctan2`` (its vectorised implementation rounds differently
     from libm's ``atan2`` in the last bit), then :func:`turns_and_states` finishes the values.
     """
+    ranges0, kinds0, n_rays, speed_col, goal_dist_col = ints[0], ints[1], ints[2], ints[3], ints[4]
+    heading_col, goal_col, nb0, k_all, kd, mask0 = ints[5], ints[6], ints[7], ints[8], ints[9], ints[10]
+    want_dyn, n_cols = ints[11] != 0, ints[12]
+    max_range, d_min, neighbor_range, diagonal = floats[0], floats[1], floats[2], floats[3]
+    scale, two_radius, inv_neighbor_range = floats[4], floats[5], floats[6]
     n = x.shape[0]
     n_ang = 3 + kd + (1 if want_dyn else 0)
     values = np.empty((n, n_cols))

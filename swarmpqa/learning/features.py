@@ -141,9 +141,9 @@ class FeatureExtractor:
         self._speed = sl["speed"].start
         self._goal_dist = sl["goal"].start + 2
         self._nb, self._mask = sl["neighbors"], sl["neighbor_mask"]
-        h, g = sl["heading"].start, sl["goal"].start
-        self._ycols = np.array([h + 1, g + 1])  # sin parts read straight from the observation
-        self._xcols = np.array([h, g])
+        h, g_start = sl["heading"].start, sl["goal"].start
+        self._ycols = np.array([h + 1, g_start + 1])  # sin parts read straight from the observation
+        self._xcols = np.array([h, g_start])
         self._mask_cols = np.arange(self._mask.start, self._mask.start + kd)
         ang = np.asarray(geometry.ray_angles)
         self._away = -np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (R, 2): from each hit to the robot
@@ -155,7 +155,13 @@ class FeatureExtractor:
         names += [f"nb_present{j}" for j in range(kd)] + ["nb_nearest"]
         self.columns = {name: i for i, name in enumerate(names)}
         self._min_col = self.columns["min_range"]
-        self._scale = self.predict * geometry.step_length / geometry.neighbor_range
+        g = geometry
+        self._kernel_ints = np.array([self._ranges.start, self._kinds.start, r, self._speed, self._goal_dist,
+                                      h, g_start, self._nb.start, self.k_all, kd, self._mask.start,
+                                      int(self.want_dynamic_prior), len(self.columns)], np.int64)
+        self._kernel_floats = np.array([g.max_range, g.d_min, g.neighbor_range, g.diagonal,
+                                        self.predict * g.step_length / g.neighbor_range, 2 * g.radius,
+                                        1.0 / g.neighbor_range], np.float64)
 
     def __call__(self, x: np.ndarray) -> Features:
         values, angles, dyn_clear = self._compute(x)
@@ -177,11 +183,7 @@ class FeatureExtractor:
         r = lay.n_rays
         w = _k.static_weights(x, self._ranges.start, self._kinds.start, r, g.max_range, g.d_min, self._inv_range)
         f = w @ self._away  # (n, 2) the paper's F
-        values, ys, xs, dyn_clear = _k.features(
-            x, f, self._ranges.start, self._kinds.start, r, self._speed, self._goal_dist, int(self._xcols[0]),
-            int(self._xcols[1]), self._nb.start, self.k_all, self.kd, self._mask.start, g.max_range, g.d_min,
-            g.neighbor_range, g.diagonal, self.want_dynamic_prior, self._scale, 2 * g.radius,
-            1.0 / g.neighbor_range, len(self.columns))
+        values, ys, xs, dyn_clear = _k.features(x, f, self._kernel_ints, self._kernel_floats)
         angles = np.arctan2(ys, xs, out=ys)  # heading, goal, static F, robots..., [dynamic F]
         _k.fill_turns(values, angles, r + 3)
         return values, angles, dyn_clear
