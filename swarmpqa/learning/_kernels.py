@@ -324,3 +324,17 @@ def layered_update(qf, nf, n_actions, base, states, next_base, next_states, acts
         rewards[t] = terms[i, term_cols[j]]
         valid_idx[t] = j
     q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, mask, valid_idx, gamma, lr, unique)
+
+
+@njit(cache=True)
+def table_update(qf, nf, n_states, n_actions, tables, states, actions, rewards, next_states, terminal, valid,
+                 gamma, lr, unique):
+    """``QTable.update`` in one pass: rows ``tables * n_states + states``; the bootstrap of transition
+    ``t`` runs over ``valid[next_states[t]]`` when ``valid`` has rows (a per-state mask)."""
+    m = tables.shape[0]
+    flat = np.empty(m, np.int64)
+    next_rows = np.empty(m, np.int64)
+    for t in range(m):
+        flat[t] = (tables[t] * n_states + states[t]) * n_actions + actions[t]
+        next_rows[t] = tables[t] * n_states + next_states[t]
+    q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, 1, valid, next_states, gamma, lr, unique)

@@ -31,6 +31,7 @@ from swarmpqa.learning.strategies import Strategy
 
 _NO_MASK = np.zeros((1, 1), bool)
 _ZERO = np.zeros(1)
+_NO_ROWS = np.zeros((0, 1), bool)
 
 
 class FixedPriorityCoordinator:
@@ -133,9 +134,12 @@ class LearnedCoordinator(FixedPriorityCoordinator):
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
               next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:
         q = self.qtable
-        flat = (tables * q.n_states + states) * q.n_actions + behaviours
-        if self._masked:  # the bootstrap max runs over the behaviours applicable in the next state
-            q.batch_update(flat, q.rows(tables, next_states), rewards, terminal, 1, self.mask_table, next_states,
-                           unique)
-        else:
-            q.batch_update(flat, q.rows(tables, next_states), rewards, terminal, unique=unique)
+        if q.learning_rate is not None and not unique:  # the constant-rate batch formula (numpy)
+            q.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique,
+                     valid_next=self.mask_table[next_states] if self._masked else None)
+            return
+        # the bootstrap max runs over the behaviours applicable in the next state
+        _k.table_update(q._q_flat, q._n_flat, q.n_states, q.n_actions, tables, states, behaviours,
+                        np.asarray(rewards, dtype=float), next_states, terminal,
+                        self.mask_table if self._masked else _NO_ROWS, q.gamma,
+                        0.0 if q.learning_rate is None else float(q.learning_rate), unique)
