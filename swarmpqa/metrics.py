@@ -49,10 +49,14 @@ class PeriodTracker:
         self.min_separation[index] = np.minimum(self.min_separation[index], gaps)
 
     def record(self, index: np.ndarray, moved: np.ndarray, gaps: np.ndarray) -> None:
-        """``moved`` (m,) distance flown this step; ``gaps`` (m,) nearest rim-to-rim robot gap."""
+        """``moved`` (m,) distance flown this step; ``gaps`` (m,) nearest rim-to-rim robot gap.
+
+        The env advances ``steps`` and ``path_length`` inside its compiled motion pass and calls only
+        :meth:`record_separation`; this is the same bookkeeping for callers without that pass.
+        """
         self.steps[index] += 1
         self.path_length[index] += moved
-        self.min_separation[index] = np.minimum(self.min_separation[index], gaps)
+        self.record_separation(index, gaps)
 
     def finish(self, i: int, outcome: str, partner: str | None, free: FreeSpace) -> dict:
         """The metrics dict of robot ``i``'s finished period.
