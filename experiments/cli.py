@@ -82,6 +82,13 @@ def bounded_int(lo: int, hi: int | None = None) -> Callable[[str], int]:
     return parse
 
 
+def fill_budget(args: Any, budget: dict[str, Any]) -> None:
+    """Set every budget flag the user left at ``None`` to its value in ``budget`` (default or --quick)."""
+    for k, v in budget.items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
+
+
 def default_workers() -> int:
     """One worker per CPU this process may use."""
     try:

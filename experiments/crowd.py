@@ -246,10 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
-    budget = QUICK if args.quick else DEFAULT
-    for k, v in budget.items():
-        if getattr(args, k) is None:
-            setattr(args, k, v)
+    cli.fill_budget(args, QUICK if args.quick else DEFAULT)
     from swarmpqa.policy import registered_policies
 
     known = registered_policies()

@@ -288,10 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
-    budget = QUICK if args.quick else FULL
-    for k, v in budget.items():
-        if getattr(args, k) is None:
-            setattr(args, k, v)
+    cli.fill_budget(args, QUICK if args.quick else FULL)
     if not 40.0 <= args.final_distance < 600.0:
         parser.error(f"--final-distance must lie in [40, 600), got {args.final_distance}")
     if "pqa" not in args.strategies or "ra" not in args.strategies:
