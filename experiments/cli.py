@@ -1,5 +1,6 @@
 """Command-line helpers shared by the experiments: list-valued flags with clear errors, worker counts,
-and the mapping from a study's *strategy* names to a registered policy and its options."""
+budgets, and the mapping from a study's (policy, strategy) to a registered policy and its options (the
+strategy names are the layered learner's own vocabulary, :mod:`swarmpqa.learning.config`)."""
 
 from __future__ import annotations
 
@@ -9,33 +10,32 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-# strategy name -> options of the layered learner (``make_policy("layered", env, seed=..., **options)``)
-LAYERED_STRATEGIES: dict[str, dict[str, Any]] = {
-    "pqa": {"strategy": "pqa"},
-    "ra": {"strategy": "random"},
-    "boltzmann": {"strategy": "boltzmann"},
-    "epsilon_greedy": {"strategy": "epsilon_greedy"},
-    "pqa_all": {"strategy": "pqa_all"},
-    "pqa_fixed": {"strategy": "pqa", "coordinator": "fixed"},
-    "ra_fixed": {"strategy": "random", "coordinator": "fixed"},
-}
+from swarmpqa.learning.config import STRATEGY_ALIASES, STRATEGY_NAMES, canonical_strategy
+
 LAYERED = "layered"
 NO_STRATEGY = "-"
+# every name --strategies accepts: the layered learner's strategy vocabulary, aliases included
+STRATEGY_CHOICES = (*STRATEGY_NAMES, *STRATEGY_ALIASES)
+
+
+def canonical_method(policy: str, strategy: str) -> tuple[str, str]:
+    """``(policy, strategy)`` with the strategy in the vocabulary's own spelling (``random`` -> ``ra``);
+    raises ``ValueError`` for an unknown strategy, or any strategy but ``"-"`` for another policy."""
+    if policy == LAYERED:
+        return policy, canonical_strategy(strategy)
+    if strategy != NO_STRATEGY:
+        raise ValueError(f"policy {policy!r} takes no strategy, got {strategy!r}")
+    return policy, strategy
 
 
 def policy_options(policy: str, strategy: str) -> tuple[str, dict[str, Any]]:
     """The registry name and factory options for ``policy`` run with ``strategy``.
 
-    The layered learner takes one of :data:`LAYERED_STRATEGIES`; every other registered policy runs with
-    its defaults and the strategy ``"-"``.
+    The layered learner takes a name of ``swarmpqa.learning.config.STRATEGY_NAMES`` (or an alias) and
+    passes it on unchanged; every other registered policy runs with its defaults and the strategy ``"-"``.
     """
-    if policy == LAYERED:
-        if strategy not in LAYERED_STRATEGIES:
-            raise ValueError(f"unknown strategy {strategy!r}; known: {sorted(LAYERED_STRATEGIES)}")
-        return LAYERED, dict(LAYERED_STRATEGIES[strategy])
-    if strategy != NO_STRATEGY:
-        raise ValueError(f"policy {policy!r} takes no strategy, got {strategy!r}")
-    return policy, {}
+    policy, strategy = canonical_method(policy, strategy)
+    return (policy, {"strategy": strategy}) if policy == LAYERED else (policy, {})
 
 
 def list_of(conv: Callable[[str], Any], what: str, choices: Sequence[Any] | None = None,
@@ -53,8 +53,8 @@ def list_of(conv: Callable[[str], Any], what: str, choices: Sequence[Any] | None
         for t in items:
             try:
                 v = conv(t)
-            except ValueError:
-                raise argparse.ArgumentTypeError(f"{t!r} is not a valid {what}") from None
+            except ValueError as err:
+                raise argparse.ArgumentTypeError(f"{t!r} is not a valid {what} ({err})") from None
             if choices is not None and v not in choices:
                 raise argparse.ArgumentTypeError(f"{t!r} is not a known {what}; choose from "
                                                  f"{', '.join(map(str, choices))}")
@@ -66,6 +66,12 @@ def list_of(conv: Callable[[str], Any], what: str, choices: Sequence[Any] | None
         return out
 
     return parse
+
+
+def strategy_list() -> Callable[[str], list[str]]:
+    """An argparse ``type=`` for ``--strategies``: names of the vocabulary (aliases allowed), each turned
+    into its canonical spelling, so ``ra,random`` is one strategy given twice."""
+    return list_of(canonical_strategy, "strategy")
 
 
 def bounded_int(lo: int, hi: int | None = None) -> Callable[[str], int]:
@@ -83,10 +89,10 @@ def bounded_int(lo: int, hi: int | None = None) -> Callable[[str], int]:
 
 
 def fill_budget(args: Any, budget: dict[str, Any]) -> None:
-    """Set every budget flag the user left at ``None`` to its value in ``budget`` (default or --quick)."""
+    """Set every flag the user left at ``None`` to (a copy of) its value in ``budget``."""
     for k, v in budget.items():
         if getattr(args, k) is None:
-            setattr(args, k, v)
+            setattr(args, k, list(v) if isinstance(v, list) else v)
 
 
 def default_workers() -> int:

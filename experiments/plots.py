@@ -1,9 +1,8 @@
-"""Figures for the experiment reports (matplotlib, Agg backend, imported lazily).
+"""Curve and bar figures for the experiment reports (matplotlib, Agg backend, imported lazily).
 
-Every function takes already-aggregated numbers (means with CI bounds), so the tidy CSV tables are
+Every function takes already-aggregated numbers (means with interval bounds), so the tidy CSV tables are
 always written before any figure is drawn and a plotting problem can never lose data. Trajectory pictures
-and GIFs go through ``swarmpqa.render`` (the lead's renderer) when it has the function, with a small
-matplotlib/Pillow fallback here otherwise.
+and GIFs are drawn by :mod:`swarmpqa.render`.
 """
 
 from __future__ import annotations
@@ -25,10 +24,8 @@ Bars = Mapping[str, Mapping[Any, Mapping[str, tuple[float, float, float]]]]
 
 
 def _pyplot():
-    try:
-        import matplotlib
-    except ImportError as err:  # pragma: no cover - matplotlib is a core dependency
-        raise ImportError("plots need matplotlib: pip install matplotlib") from err
+    import matplotlib  # a core dependency
+
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
@@ -112,83 +109,3 @@ def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = N
     if title:
         fig.suptitle(title)
     return _save(fig, path)
-
-
-# ---------------------------------------------------------------------------------------- pictures
-def _draw_obstacles(ax, obstacles: Sequence[Any]) -> None:
-    from matplotlib.patches import Circle, Polygon
-
-    for ob in obstacles:
-        verts = getattr(ob, "vertices", None)
-        if verts is not None and len(verts) >= 3:
-            ax.add_patch(Polygon(np.asarray(verts, float), closed=True, color="0.45"))
-        else:
-            ax.add_patch(Circle(tuple(np.asarray(ob.center, float)), float(ob.radius), color="0.45"))
-
-
-def plot_trajectories(
-    obstacles: Sequence[Any],
-    positions: np.ndarray,
-    goals: np.ndarray,
-    path: str | Path,
-    arena: tuple[float, float] = (600.0, 400.0),
-    title: str | None = None,
-    radius: float | None = None,
-) -> Path:
-    """Obstacles, each robot's path (``positions``: ``(T, n, 2)`` or ``(T, 2)``) and its goal star.
-
-    Uses ``swarmpqa.render.plot_trajectories`` (the lead's renderer); falls back to the small matplotlib
-    drawing here when that module is absent.
-    """
-    try:
-        from swarmpqa import render
-    except ImportError:
-        render = None
-    if render is not None and hasattr(render, "plot_trajectories"):
-        return render.plot_trajectories(
-            obstacles, np.asarray(positions, float), np.asarray(goals, float), path, arena, title, radius
-        )
-    traj = np.asarray(positions, float)
-    traj = traj[:, None, :] if traj.ndim == 2 else traj
-    goals = np.asarray(goals, float).reshape(-1, 2)
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 7.5 * arena[1] / arena[0]))
-    _draw_obstacles(ax, obstacles)
-    colors = plt.get_cmap("tab10")
-    for i in range(traj.shape[1]):
-        c = colors(i % 10)
-        ax.plot(traj[:, i, 0], traj[:, i, 1], color=c, lw=1.3)
-        ax.plot(*traj[0, i], "o", color=c, ms=5)
-        if i < len(goals):
-            ax.plot(*goals[i], "*", color=c, ms=12, mec="k", mew=0.5)
-    ax.set_xlim(0, arena[0])
-    ax.set_ylim(0, arena[1])
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    if title:
-        ax.set_title(title, fontsize=10)
-    return _save(fig, path)
-
-
-def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> Path:
-    """Write RGB frames (``(H, W, 3)`` uint8) as an animated GIF, atomically.
-
-    Uses ``swarmpqa.render.save_gif`` when present, else Pillow directly.
-    """
-    if not frames:
-        raise ValueError("save_gif needs at least one frame")
-    try:
-        from swarmpqa import render
-    except ImportError:
-        render = None
-    if render is not None and hasattr(render, "save_gif"):
-        return render.save_gif(list(frames), path, fps=fps)
-    from PIL import Image
-
-    images = [Image.fromarray(np.asarray(f, np.uint8)) for f in frames]
-    buf = io.BytesIO()
-    images[0].save(
-        buf, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0
-    )
-    return atomic_write_bytes(path, buf.getvalue())

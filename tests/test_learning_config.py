@@ -4,7 +4,13 @@ import json
 
 import pytest
 
-from swarmpqa.learning.config import LayeredQConfig, make_config, strategy_preset
+from swarmpqa.learning.config import (
+    STRATEGY_NAMES,
+    LayeredQConfig,
+    canonical_strategy,
+    make_config,
+    strategy_preset,
+)
 
 
 @pytest.mark.parametrize("field, value", [
@@ -46,3 +52,15 @@ def test_presets():
     assert (c.static_strategy, c.coordinator, c.epsilon) == ("epsilon_greedy", "fixed", 0.2)
     with pytest.raises(ValueError, match="config"):
         make_config(config={"gamma": 0.5})
+
+
+def test_strategy_vocabulary_aliases_and_fixed_coordinator():
+    assert canonical_strategy("random") == "ra" and canonical_strategy("ra") == "ra"
+    assert strategy_preset("ra") == strategy_preset("random")
+    assert strategy_preset("pqa_fixed") == {**strategy_preset("pqa"), "coordinator": "fixed"}
+    assert make_config(strategy="ra_fixed").coordinator == "fixed"
+    assert make_config(strategy="ra_fixed", coordinator="learned").coordinator == "learned"
+    for name in STRATEGY_NAMES:
+        make_config(strategy=name)
+    with pytest.raises(ValueError, match="strategy"):
+        canonical_strategy("ppo")

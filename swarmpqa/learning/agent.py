@@ -360,10 +360,11 @@ def _env_parts(env: Any) -> tuple[SwarmConfig, list[str]]:
     return config, list(base.possible_agents)
 
 
-def make_layered(env: Any, seed: int | None = None, strategy: str = "pqa", coordinator: str = "learned",
+def make_layered(env: Any, seed: int | None = None, strategy: str = "pqa", coordinator: str | None = None,
                  config: LayeredQConfig | None = None, **options: Any) -> LayeredQAgent:
-    """A :class:`LayeredQAgent` for ``env``: ``strategy`` a preset of :mod:`swarmpqa.learning.config`
-    (random, boltzmann, pqa, epsilon_greedy, greedy, pqa_all), ``coordinator`` learned or fixed,
+    """A :class:`LayeredQAgent` for ``env``: ``strategy`` a name of ``swarmpqa.learning.config.STRATEGY_NAMES``
+    (pqa, ra or random, boltzmann, epsilon_greedy, greedy, pqa_all, pqa_fixed, ra_fixed), ``coordinator``
+    learned or fixed (default: the config's, learned, or fixed for a ``*_fixed`` strategy),
     ``options`` any :class:`LayeredQConfig` field (``shared_table=True``, ``k=20``, ...)."""
     env_config, agents = _env_parts(env)
     return LayeredQAgent(env_config, agents, make_config(config, strategy, coordinator, **options), seed)

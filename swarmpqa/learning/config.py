@@ -19,6 +19,11 @@ preset             static         dynamic        goal
 ``greedy``         greedy         greedy         greedy
 ``pqa_all``        pqa            pqa            pqa
 ================== ============== ============== ==============
+
+The strategy vocabulary (:data:`STRATEGY_NAMES`, one list for ``make_policy("layered", strategy=...)`` and
+the experiments' ``--strategies``): the presets above, ``ra`` for ``random`` (the paper's name; both are
+accepted, :func:`canonical_strategy` gives the study's spelling), and ``pqa_fixed`` / ``ra_fixed``, the
+same presets with the fixed-priority coordinator (an explicit ``coordinator=`` still wins).
 """
 
 from __future__ import annotations
@@ -32,16 +37,32 @@ from typing import Any
 BEHAVIOURS = ("static", "dynamic", "goal")
 STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
 PRESETS = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy", "pqa_all")
+# the strategy vocabulary of the factories and the experiments (see the module docstring)
+STRATEGY_NAMES = ("pqa", "ra", "boltzmann", "epsilon_greedy", "greedy", "pqa_all", "pqa_fixed", "ra_fixed")
+STRATEGY_ALIASES = {"random": "ra", "random_fixed": "ra_fixed"}
+_FIXED_SUFFIX = "_fixed"
 COORDINATORS = ("learned", "fixed")
 TRAINING_MODES = ("online", "two_phase")
 EVALUATIONS = ("greedy", "stochastic")
 REWARD_TERMS = ("static", "dynamic", "goal", "task")
 
 
+def canonical_strategy(name: str) -> str:
+    """The study's spelling of a strategy name (``"random"`` -> ``"ra"``); unknown names raise."""
+    canon = STRATEGY_ALIASES.get(name, name) if isinstance(name, str) else name
+    if canon not in STRATEGY_NAMES:
+        known = sorted({*STRATEGY_NAMES, *STRATEGY_ALIASES})
+        raise ValueError(f"strategy must be one of {known}, got {name!r}")
+    return canon
+
+
 def strategy_preset(name: str) -> dict[str, str]:
-    """Per-behaviour strategy names of a preset (see the module docstring's table)."""
-    if name not in PRESETS:
-        raise ValueError(f"strategy must be one of {PRESETS}, got {name!r}")
+    """Config fields of a strategy name: per-behaviour strategies (see the module docstring's table), plus
+    ``coordinator`` for the ``*_fixed`` names."""
+    canon = canonical_strategy(name)
+    if canon.endswith(_FIXED_SUFFIX):
+        return {**strategy_preset(canon.removesuffix(_FIXED_SUFFIX)), "coordinator": "fixed"}
+    name = "random" if canon == "ra" else canon
     if name == "pqa_all":
         return {"static_strategy": "pqa", "dynamic_strategy": "pqa", "goal_strategy": "pqa"}
     if name == "greedy":
@@ -251,7 +272,8 @@ class LayeredQConfig:
 
 def make_config(config: LayeredQConfig | None = None, strategy: str | None = None,
                 coordinator: str | None = None, **options: Any) -> LayeredQConfig:
-    """A config from a base, a strategy preset, a coordinator name and field overrides (in that order)."""
+    """A config from a base, a strategy name, a coordinator name and field overrides (in that order: a
+    ``coordinator`` given here overrides a ``*_fixed`` strategy's)."""
     base = config if config is not None else LayeredQConfig()
     if not isinstance(base, LayeredQConfig):
         raise ValueError(f"config must be a LayeredQConfig, got {type(base).__name__}")

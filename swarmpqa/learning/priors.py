@@ -9,7 +9,7 @@ and distinguishes four cases:
 3. ``90 <= alpha < 165`` (obstacle to the front right): rank the actions, left turns first;
 4. ``195 < alpha <= 270`` (obstacle to the front left): rank the actions, right turns first.
 
-Our general rule (``/work/shared/DESIGN.md``): the *predicted direction* ``beta`` is the bisector of
+Our general rule: the *predicted direction* ``beta`` is the bisector of
 "keep going" and "flee" -- the direction of ``heading + F/|F|``, i.e. ``beta = alpha / 2`` with alpha
 wrapped to (-180, 180] -- and the actions are ranked by the angular distance between their turn angle
 and ``beta`` (ties to the lower action index). For ``alpha`` in [90, 165) that gives

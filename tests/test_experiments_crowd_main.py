@@ -1,9 +1,9 @@
-"""Tests of experiments.crowd: specs, seeds, CLI errors, a smoke run with every output, resume after an
-interrupted run, and identical results from the process pool and Ray backends."""
+"""Tests of ``python -m experiments.crowd``: a smoke run with every output, resume after an interrupted run
+(a killed driver loses no finished run and leaves no worker behind), and identical results from the
+process pool and Ray backends."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -15,55 +15,17 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from experiments import crowd, runner
+from experiments import runner
+from experiments.crowd.run import run_crowd
+from experiments.crowd.spec import CrowdSpec
 
 SMOKE = ["--quick", "--agents", "2", "--densities", "0.1", "--no-progress"]
 
 
-def _cli(*args: str, cwd: Path, **kw) -> subprocess.CompletedProcess:
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.run([sys.executable, "-m", "experiments.crowd", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=180, **kw)
-
-
-def _spec(strategy: str = "pqa", seed: int = 0, **kw) -> crowd.CrowdSpec:
-    base = {"policy": "layered", "strategy": strategy, "scenario": "random", "density": 0.1, "n_agents": 2,
-            "seed": seed, "train_periods": 2, "eval_episodes": 1, "max_steps": 40}
-    return crowd.CrowdSpec(**{**base, **kw})
-
-
-def test_spec_validation_and_method_names():
-    assert _spec().method == "layered:pqa"
-    assert crowd.CrowdSpec("apf", "-", "random", 0.1, 2, 0, 0, 1, 10).method == "apf"
-    with pytest.raises(ValueError, match="scenario"):
-        _spec(scenario="maze")
-    with pytest.raises(ValueError, match="takes no strategy"):
-        crowd.CrowdSpec("apf", "pqa", "random", 0.1, 2, 0, 0, 1, 10)
-
-
-def test_seeds_shared_across_methods():
-    assert crowd.run_seeds(_spec("pqa")) == crowd.run_seeds(_spec("ra"))
-    assert crowd.run_seeds(_spec("pqa", seed=1))["map"] != crowd.run_seeds(_spec("pqa"))["map"]
-
-
-def test_run_is_a_pure_function_of_its_spec():
-    spec = _spec(record=True)
-    a, b = crowd.run_crowd(spec), crowd.run_crowd(spec)
-    assert runner.json_ready(a) == runner.json_ready(b)  # NaN-free form: NaN != NaN
-    robots = a["tables"]["robots"]
-    assert len(robots) == spec.n_agents * (spec.train_periods + spec.eval_episodes)
-    assert {r["phase"] for r in robots} == {"train", "eval"}
-    assert len(a["replay"]["actions"]) + 1 == len(a["replay"]["positions"])
-
-
-@pytest.mark.parametrize("flags,message", [
-    (["--agents", "0"], "agent count"), (["--policy", "nosuch"], "unknown policy"),
-    (["--strategies", "pqa,zzz"], "strategy"), (["--scenario", "maze"], "scenario"),
-    (["--address", "x:1"], "--backend ray"), (["--agents", "5000"], "agent count"),
-])
-def test_bad_flags_exit_with_a_clear_message(tmp_path, flags, message):
-    res = _cli(*flags, cwd=tmp_path)
-    assert res.returncode == 2 and message in res.stderr, res.stderr
+                          capture_output=True, text=True, timeout=180)
 
 
 @pytest.mark.slow
@@ -72,9 +34,6 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
     res = _cli(*SMOKE, "--workers", "1", "--out", str(out), cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
     assert str(out / "summary.md") in res.stdout and "layered:pqa" in res.stdout
-    for name in ("robots.csv", "teams.csv", "per_seed.csv", "results.csv", "curves.csv", "tests.csv"):
-        with open(out / name) as fh:
-            assert list(csv.DictReader(fh)), name
     for name in ("learning_curves.png", "final_completion.png", "final_contacts_robot.png", "trajectory.png"):
         with Image.open(out / name) as im:
             assert im.format == "PNG"
@@ -84,10 +43,6 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
     assert cfg["experiment"] == "crowd" and cfg["git"]["commit"] and cfg["packages"]["numpy"]
     summary = (out / "summary.md").read_text()
     assert "## PQA against RA" in summary and "matched the recorded positions exactly" in summary
-    with open(out / "robots.csv") as fh:
-        rows = list(csv.DictReader(fh))
-    wanted = {"contacts_obstacle", "contacts_wall", "contacts_robot", "path_efficiency", "min_separation"}
-    assert wanted <= set(rows[0])
 
     # resume: a finished run is skipped; a missing and a half-written run file are redone, same results
     files = sorted((out / "runs").glob("*.json"))
@@ -101,6 +56,8 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
     assert keep.stat().st_mtime_ns == mtime
     for p in (gone, torn):
         assert json.loads(p.read_text())["result"] == json.loads(before[p.name])["result"]
+    reused = len(files) - len({gone, torn})
+    assert f"{reused} of {len(files)} runs were reused" in (out / "summary.md").read_text()
 
 
 def _alive(pid: int) -> bool:
@@ -152,17 +109,12 @@ def test_kill_mid_run_loses_no_finished_run(tmp_path):
 @pytest.mark.slow
 def test_process_pool_and_ray_give_identical_results(tmp_path):
     ray = pytest.importorskip("ray")
-    specs = [_spec(s, seed) for s in ("pqa", "ra") for seed in (0, 1)]
-    pooled = runner.execute(specs, crowd.run_crowd, tmp_path / "pool", workers=2, progress=False)
+    specs = [CrowdSpec("layered", s, "random", 0.1, 2, seed, 2, 1, 40) for s in ("pqa", "ra") for seed in (0, 1)]
+    pooled = runner.execute(specs, run_crowd, tmp_path / "pool", workers=2, progress=False)
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
-        remote = runner.execute(specs, crowd.run_crowd, tmp_path / "ray", backend="ray", progress=False)
+        remote = runner.execute(specs, run_crowd, tmp_path / "ray", backend="ray", progress=False)
     finally:
         ray.shutdown()
     assert [r["key"] for r in pooled] == [r["key"] for r in remote]
     assert [r["result"] for r in pooled] == [r["result"] for r in remote]
-
-
-def test_congestion_sweep_shares_maps_across_agent_counts():
-    few, many = crowd.run_seeds(_spec(n_agents=2)), crowd.run_seeds(_spec(n_agents=8))
-    assert few["map"] == many["map"] and few["eval"] != many["eval"]

@@ -1,0 +1,65 @@
+"""The crowd study's metrics vocabulary: the names, labels and good directions of every reported metric,
+the columns that identify a run and a setting, and the names of settings in prose and figures.
+
+Final metrics come from the greedy evaluation episodes, reduced to one number per seed (the unit of the
+intervals and the paired tests, since every method meets the same maps and tasks):
+``completion`` (robots reaching their goal), ``steps_to_goal`` (mean steps of the robots that arrived:
+conditional on arriving), ``contacts_obstacle``/``contacts_wall``/``contacts_robot`` (per robot and
+episode), ``timeout_rate``, ``path_efficiency`` (A* shortest path on the map / path flown, arrivals
+only), ``min_separation`` (closest rim-to-rim gap to another robot, robots that met one), ``met_rate``
+(robot-episodes in which another robot came within neighbour-sensing range), ``team_success`` (all robots
+of an episode arrived) and ``makespan`` (steps until the last robot arrived, episodes with team success);
+beside them ``train_completion``, the completion rate over all training periods (selection strategy and
+learning on).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+SPEC_COLUMNS = ("policy", "strategy", "scenario", "density", "n_agents", "seed")
+SETTING = ("scenario", "density", "n_agents")
+# name: (label, the better direction or None where neither is better)
+METRICS: dict[str, tuple[str, str | None]] = {
+    "completion": ("completion rate", "higher"),
+    "steps_to_goal": ("steps to goal (arrived robots)", "lower"),
+    "contacts_obstacle": ("obstacle contacts / robot", "lower"),
+    "contacts_wall": ("wall contacts / robot", "lower"),
+    "contacts_robot": ("robot contacts / robot", "lower"),
+    "timeout_rate": ("timeout rate", "lower"),
+    "path_efficiency": ("path efficiency (arrived robots)", "higher"),
+    "min_separation": ("min separation (robots that met one)", "higher"),
+    "met_rate": ("met another robot (share of robot-episodes)", None),
+    "team_success": ("team success", "higher"),
+    "makespan": ("makespan (team successes)", "lower"),
+    "train_completion": ("completion rate during training", "higher"),
+}
+# metrics with a paired test between methods
+TESTED = ("train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
+          "team_success", "path_efficiency")
+# PQA against RA, in this order, in the summary
+HEADLINE = ("train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
+            "team_success")
+PQA, RA = "layered:pqa", "layered:ra"
+
+
+def method_of(row: Mapping[str, Any]) -> str:
+    """``"layered:pqa"`` for a row of the learner with a strategy, else the policy name."""
+    return row["policy"] if row["strategy"] == "-" else f"{row['policy']}:{row['strategy']}"
+
+
+def setting_of(row: Mapping[str, Any]) -> tuple:
+    """The (scenario, density, agent count) of a row."""
+    return tuple(row[k] for k in SETTING)
+
+
+def robots(n: int) -> str:
+    """``"1 robot"``, ``"8 robots"``."""
+    return f"{n} robot{'' if n == 1 else 's'}"
+
+
+def panel_name(setting: Sequence[Any]) -> str:
+    """``"random, 10 % obstacles, 8 robots"`` for a (scenario, density, agent count) setting."""
+    scen, d, n = setting
+    return f"{scen}, {100 * d:g} % obstacles, {robots(n)}"

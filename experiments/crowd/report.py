@@ -1,0 +1,69 @@
+"""Everything ``python -m experiments.crowd`` writes after its runs, in a fixed order: the raw tables
+(``robots.csv``: every robot of every episode, train and eval; ``teams.csv``: every episode), then the
+statistics tables (``per_seed.csv``, ``results.csv``, ``train_curves.csv``, ``tests.csv``), then the
+figures, then ``summary.md``; and ``config.json`` before the runs start."""
+
+from __future__ import annotations
+
+from argparse import Namespace
+from collections.abc import Collection, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from experiments import provenance
+from experiments.crowd import figures, tables
+from experiments.crowd.metrics import SPEC_COLUMNS, method_of
+from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
+from experiments.crowd.summary import summary_markdown
+from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
+from experiments.tables import fmt_metric, markdown_table
+
+
+def write_run_config(out: Path, args: Namespace, specs: Sequence[CrowdSpec]) -> Path:
+    """``config.json``: arguments, the env config of every setting, every run's spec and seeds."""
+    envs = {}
+    for s in specs:
+        key = f"{s.scenario}/d{s.density:g}/n{s.n_agents}"
+        if key not in envs:
+            envs[key] = make_env(s).config.to_dict()
+    runs = [{"spec": spec_dict(s), "seeds": {k: v for k, v in run_seeds(s).items() if k in ("map", "learner")}}
+            for s in specs]
+    return provenance.write_config(out, "crowd", vars(args), env_config=envs, runs=runs)
+
+
+def build_report(out: Path, records: list[Mapping], args: Namespace,
+                 reused_keys: Collection[str] = ()) -> dict[str, Any]:
+    """Write every table, figure and ``summary.md``; return what the terminal table needs."""
+    raw = collect_tables(records, SPEC_COLUMNS)
+    robots, teams = raw.get("robots", []), raw.get("teams", [])
+    for row in robots + teams:
+        row["method"] = method_of(row)
+    atomic_write_csv(out / "robots.csv", robots)
+    atomic_write_csv(out / "teams.csv", teams)
+    seeds = tables.seed_table(robots, teams)
+    results = tables.results_table(seeds)
+    curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
+    tests = tables.tests_table(seeds)
+    for name, rows in (("per_seed", seeds), ("results", results), ("train_curves", curves), ("tests", tests)):
+        atomic_write_csv(out / f"{name}.csv", rows)
+    figs = {}
+    learning = figures.learning_figure(out, curves)
+    if learning:
+        figs["learning"] = learning
+    figs.update(figures.final_bars(out, results))
+    figs.update(figures.congestion_figures(out, results))
+    replay_figs, replay_note = figures.replay_figures(out, records, make_gif=not args.no_gif)
+    figs.update(replay_figs)
+    note = provenance.reuse_note(records, reused_keys)
+    atomic_write_text(out / "summary.md", summary_markdown(results, tests, args, replay_note, figs, note))
+    return {"results": results, "tests": tests, "figures": figs}
+
+
+def terminal_table(summary: Mapping[str, Any]) -> str:
+    """The short results table printed at the end of a run."""
+    head = ["method", "scenario", "density", "robots", "completion", "steps to goal", "robot contacts",
+            "team success"]
+    rows = [[r["method"], r["scenario"], f"{100 * r['density']:g} %", r["n_agents"],
+             *(fmt_metric(r, m) for m in ("completion", "steps_to_goal", "contacts_robot", "team_success"))]
+            for r in summary["results"]]
+    return markdown_table(head, rows)

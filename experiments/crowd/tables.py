@@ -1,0 +1,116 @@
+"""The crowd study's statistics tables, computed from the raw per-robot and per-team rows.
+
+Order of work (one way): raw rows (``robots``, ``teams``) -> per-seed metrics (:func:`seed_table`) ->
+mean and interval over seeds (:func:`results_table`) and paired tests (:func:`tests_table`); training
+curves (:func:`train_curves_table`) straight from the raw training rows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from experiments import stats
+from experiments.crowd.metrics import METRICS, PQA, RA, SETTING, TESTED
+from experiments.episodes import PARTNERS
+from experiments.tables import group_by, nanmean
+
+KEYS = ["method", *SETTING]
+
+
+def _rate(rows: list[Mapping], pred) -> float:
+    return float(np.mean([bool(pred(r)) for r in rows])) if rows else math.nan
+
+
+def seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, Any]]:
+    """One row per (method, setting, seed): the final metrics over its evaluation episodes (see
+    :mod:`experiments.crowd.metrics`), and the completion rate during training."""
+    keys = [*KEYS, "seed"]
+    team_groups = group_by([t for t in teams if t["phase"] == "eval"], keys)
+    train_groups = group_by([r for r in robots if r["phase"] == "train"], keys)
+    rows = []
+    for key, grp in group_by([r for r in robots if r["phase"] == "eval"], keys).items():
+        arrived = [r for r in grp if r["success"]]
+        tg = team_groups.get(key, [])
+        rows.append({
+            **dict(zip(keys, key)),
+            "robot_episodes": len(grp),
+            "completion": _rate(grp, lambda r: r["success"]),
+            "steps_to_goal": nanmean(r["steps"] for r in arrived),
+            **{f"contacts_{p}": float(np.mean([r[f"contacts_{p}"] for r in grp])) for p in PARTNERS},
+            "timeout_rate": _rate(grp, lambda r: r["timeout"]),
+            "path_efficiency": nanmean(r["path_efficiency"] for r in arrived),
+            "min_separation": nanmean(r["min_separation"] for r in grp),
+            "met_rate": _rate(grp, lambda r: r["min_separation"] is not None),
+            "team_success": _rate(tg, lambda t: t["team_success"]),
+            "makespan": nanmean(t["makespan"] for t in tg),
+            "train_completion": _rate(train_groups.get(key, []), lambda r: r["success"]),
+        })
+    return rows
+
+
+def results_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
+    """Mean and 95 % bootstrap interval over seeds of every metric per (method, setting)."""
+    rows = []
+    for key, grp in group_by(seed_rows, KEYS).items():
+        row: dict[str, Any] = {**dict(zip(KEYS, key)), "seeds": len(grp)}
+        for m in METRICS:
+            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+        rows.append(row)
+    return rows
+
+
+def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any]]:
+    """Training curves: completion and steps to goal (arrived robots) per window of training periods,
+    one value per seed, then mean and interval over seeds."""
+    rows = []
+    train = [r for r in robots if r["phase"] == "train"]
+    for key, grp in group_by(train, KEYS).items():
+        per_seed = group_by(grp, ["seed"])
+        n_ep = max(r["episode"] for r in grp) + 1
+        for w0 in range(0, n_ep, window):
+            inside = [[r for r in g if w0 <= r["episode"] < w0 + window] for g in per_seed.values()]
+            comp = stats.mean_ci(_rate(g, lambda r: r["success"]) for g in inside)
+            steps = stats.mean_ci(nanmean(r["steps"] for r in g if r["success"]) for g in inside)
+            rows.append({
+                **dict(zip(KEYS, key)),
+                "period": w0 + min(window, n_ep - w0) / 2,
+                "window": window,
+                **{f"completion{s}": v for s, v in zip(("", "_lo", "_hi"), comp[:3])},
+                **{f"steps_to_goal{s}": v for s, v in zip(("", "_lo", "_hi"), steps[:3])},
+            })
+    return rows
+
+
+def tests_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
+    """Paired tests over the seeds both methods have, per setting and metric: every method against
+    ``layered:ra`` and, for the others, against ``layered:pqa``."""
+    methods = list(dict.fromkeys(r["method"] for r in seed_rows))
+    refs = [m for m in (RA, PQA) if m in methods]
+    rows = []
+    for setting, grp in group_by(seed_rows, list(SETTING)).items():
+        by = {(r["method"], r["seed"]): r for r in grp}
+        for ref in refs:
+            for m in methods:
+                if m in refs[: refs.index(ref) + 1]:
+                    continue
+                seeds = sorted({s for (mm, s) in by if mm == m} & {s for (mm, s) in by if mm == ref})
+                for metric in TESTED:
+                    res = stats.compare([by[(m, s)][metric] for s in seeds], [by[(ref, s)][metric] for s in seeds],
+                                        paired=True)
+                    rows.append({**dict(zip(SETTING, setting)), "method": m, "reference": ref, "metric": metric,
+                                 **res, "verdict": stats.verdict(res)})
+    return rows
+
+
+def find_test(tests: list[Mapping], setting: tuple, method: str, ref: str, metric: str) -> Mapping:
+    """The row of :func:`tests_table` for (setting, method, reference, metric), or ``{}``."""
+    for t in tests:
+        if (tuple(t[k] for k in SETTING), t["method"], t["reference"], t["metric"]) == (setting, method, ref,
+                                                                                        metric):
+            return t
+    return {}

@@ -1,0 +1,80 @@
+"""The paper reproduction's command line: flags, budgets, and the list of run specs they mean."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from experiments import cli
+from experiments.paper.spec import PaperSpec
+
+USAGE = """\
+    python -m experiments.paper                      # the published protocol, default seeds
+    python -m experiments.paper --quick              # a smoke budget (seconds)
+    python -m experiments.paper --seeds 5 --workers 2
+"""
+DEFAULT_STRATEGIES = ("pqa", "ra", "boltzmann")
+DEFAULT_DENSITIES = (0.1, 0.2)
+FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0}
+QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0}
+EXECUTION_FLAGS = ("out", "workers", "no_progress")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.paper",
+        description="Reproduce section IV of the paper: PQA vs RA for one robot among static obstacles "
+                    "(Fig. 5-7).",
+        epilog=USAGE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--quick", action="store_true", help=f"smoke budget for tests: {QUICK}")
+    p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
+                   help=f"replicate worlds (maps and learners) per density (default {FULL['seeds']})")
+    p.add_argument("--periods", type=cli.bounded_int(1, 100_000), default=None,
+                   help="training periods per start point (default 200, as published)")
+    p.add_argument("--start-points", type=cli.bounded_int(1, 100), default=None,
+                   help="start points (independent tasks) per world (default 5, as published)")
+    p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
+                   help="step limit of one period (default 5000, as published)")
+    p.add_argument("--final-distance", type=float, default=None,
+                   help="start-goal distance the curriculum ends at (default 300)")
+    p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5),
+                   default=list(DEFAULT_DENSITIES), help="obstacle densities, comma-separated (default 0.1,0.2)")
+    p.add_argument("--strategies", type=cli.strategy_list(), default=list(DEFAULT_STRATEGIES),
+                   help=f"comma-separated, from {', '.join(cli.STRATEGY_CHOICES)} (default pqa,ra,boltzmann)")
+    p.add_argument("--out", default=None,
+                   help="run directory to write or resume (default: a new runs/paper-<hash>-<time>)")
+    p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),
+                   help="local worker processes (default: the CPUs available)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    cli.fill_budget(args, QUICK if args.quick else FULL)
+    if not 40.0 <= args.final_distance < 600.0:
+        parser.error(f"--final-distance must lie in [40, 600), got {args.final_distance}")
+    if "pqa" not in args.strategies or "ra" not in args.strategies:
+        print("note: the verdict compares pqa with ra; include both in --strategies to get it", file=sys.stderr)
+    return args
+
+
+def identity(args: argparse.Namespace) -> dict[str, Any]:
+    """The arguments that decide the results (everything but :data:`EXECUTION_FLAGS`)."""
+    return {k: v for k, v in sorted(vars(args).items()) if k not in EXECUTION_FLAGS}
+
+
+def make_specs(args: argparse.Namespace) -> list[PaperSpec]:
+    first = min(40.0, args.final_distance)
+    return [
+        PaperSpec(strategy=s, density=float(d), seed=seed, start_point=k, periods=args.periods,
+                  max_steps=args.max_steps, first_distance=first, final_distance=args.final_distance)
+        for d in args.densities
+        for seed in range(args.seeds)
+        for k in range(args.start_points)
+        for s in args.strategies
+    ]

@@ -1,0 +1,96 @@
+"""The paper reproduction's figures (Fig. 5-7 analogues), drawn from its tables."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from experiments import plots, stats
+from experiments.tables import group_by, nanmean
+
+
+def _bars(results: list[Mapping], metric: str) -> dict[str, dict[str, tuple[float, float, float]]]:
+    out: dict[str, dict[str, tuple[float, float, float]]] = {}
+    for r in results:
+        out.setdefault(f"{100 * r['density']:g} % obstacles", {})[r["strategy"]] = (
+            r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
+    return out
+
+
+def curves(periods: list[Mapping], value: str, window: int) -> dict[str, dict[str, tuple]]:
+    """Per density panel and strategy: windowed mean of ``value`` per seed, then mean and interval over
+    seeds (``success`` in percent)."""
+    scale = 100.0 if value == "success" else 1.0
+    panels: dict[str, dict[str, tuple]] = {}
+    for (strategy, density), grp in group_by(periods, ["strategy", "density"]).items():
+        per_seed = group_by(grp, ["seed"])
+        n_periods = max(r["period"] for r in grp) + 1
+        x, m, lo, hi = [], [], [], []
+        for w0 in range(0, n_periods, window):
+            vals = [nanmean(float(r[value]) for r in rows if w0 <= r["period"] < w0 + window)
+                    for rows in per_seed.values()]
+            mean, l_, h_, _ = stats.mean_ci(vals)
+            x.append(w0 + min(window, n_periods - w0) / 2)
+            m.append(scale * mean)
+            lo.append(scale * l_)
+            hi.append(scale * h_)
+        panels.setdefault(f"{100 * density:g} % obstacles", {})[strategy] = (x, m, lo, hi)
+    return panels
+
+
+def bar_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
+    """Fig. 5 (steps) and Fig. 6 (completion) analogues."""
+    title = "(95 % bootstrap interval over seeds)"
+    return {
+        "fig5": plots.plot_bars(
+            {"average steps of task completion": _bars(results, "steps_completed"),
+             "... at the final distance": _bars(results, "steps_completed_final"),
+             "training steps per completed period": _bars(results, "steps_per_completion")},
+            out / "fig5_steps.png", "steps", title=f"Fig. 5 analogue {title}"),
+        "fig6": plots.plot_bars(
+            {"completion % of training periods": _bars(results, "completion_pct"),
+             "... at the final distance": _bars(results, "completion_final_pct")},
+            out / "fig6_completion.png", "percent", title=f"Fig. 6 analogue {title}"),
+    }
+
+
+def curve_figures(out: Path, periods: list[Mapping], n_periods: int) -> dict[str, Path]:
+    """Training completion and steps per period against training periods, in windows."""
+    window = max(1, n_periods // 10)
+    return {
+        "fig6_curve": plots.plot_curves(curves(periods, "success", window), out / "fig6_completion_curve.png",
+                                        "training period", f"completion % (windows of {window})", ylim=(-2, 102)),
+        "learning": plots.plot_curves(curves(periods, "steps", window), out / "learning_curves.png",
+                                      "training period", f"steps per period (windows of {window})"),
+    }
+
+
+def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, str]:
+    """Fig. 7: the greedy PQA path at the lowest density; the first run (seed, start point order) whose
+    greedy path reached the goal, else the first run. Returns the picture and a sentence saying which."""
+    from swarmpqa import render
+
+    cands = [r for r in records if r["spec"]["strategy"] == "pqa"]
+    if not cands:
+        return None, "no PQA run, so no Fig. 7."
+    d = min(r["spec"]["density"] for r in cands)
+    cands = sorted((r for r in cands if r["spec"]["density"] == d),
+                   key=lambda r: (r["spec"]["seed"], r["spec"]["start_point"]))
+    ok = [r for r in cands if r["result"]["tables"]["eval"][0]["success"]]
+    pick = ok[0] if ok else cands[0]
+    ev = pick["result"]["tables"]["eval"][0]
+    obstacles = [SimpleNamespace(**o) for o in pick["result"]["map"]]
+    spec = pick["spec"]
+    title = (f"greedy PQA path, {100 * d:g} % obstacles, seed {spec['seed']}, start point "
+             f"{spec['start_point']}: {ev['outcome']} after {ev['steps']} steps")
+    path = render.plot_trajectories(obstacles, np.asarray(pick["result"]["path"], float),
+                                    np.asarray([pick["result"]["goal"]]), out / "fig7_trajectory.png",
+                                    title=title, radius=5.0)
+    how = (f"Fig. 7 shows the first of the {len(cands)} PQA runs at {100 * d:g} % (in seed, start-point "
+           f"order) whose greedy path reached its goal; {len(ok)} of {len(cands)} did." if ok else
+           f"none of the {len(cands)} greedy PQA paths at {100 * d:g} % reached its goal; Fig. 7 shows the first "
+           "one as it is.")
+    return path, how

@@ -1,0 +1,31 @@
+"""The paper reproduction's metrics vocabulary.
+
+Metrics, per (strategy, density) and *unit* (a seed: one world with its start points pooled; or a task:
+one start point of one world, the finer unit used as a second view):
+
+* ``completion_pct`` -- percent of training periods that reached the goal (Fig. 6);
+* ``steps_completed`` -- mean steps of the periods that reached the goal (Fig. 5, the literal reading;
+  conditional on completing);
+* ``completion_final_pct``, ``steps_completed_final`` -- the same two, over the periods of the
+  curriculum's hold phase only (every start at the final distance): the comparison at equal task length,
+  free of the bias that a strategy completing mostly the early, short periods has short completions;
+* ``steps_per_completion`` -- all training steps / completed periods (the learning cost of one success);
+* ``first_completion_steps`` (per-unit tables only) -- training steps spent before the first completion
+  (censored at the total when a task never completed; the count of such tasks is reported);
+* ``eval_success`` -- the greedy period after training reached the goal.
+"""
+
+from __future__ import annotations
+
+SPEC_COLUMNS = ("strategy", "density", "seed", "start_point")
+# name: (label, the direction the paper claims is better)
+METRICS = {
+    "completion_pct": ("completion % of training periods", "higher"),
+    "steps_completed": ("mean steps of completed periods", "lower"),
+    "completion_final_pct": ("completion % at the final distance", "higher"),
+    "steps_completed_final": ("mean steps of completed periods at the final distance", "lower"),
+    "steps_per_completion": ("training steps per completed period", "lower"),
+    "eval_success": ("greedy path after training reached the goal (fraction)", "higher"),
+}
+# the strategy pairs compared, in this order
+PAIRS = (("pqa", "ra"), ("boltzmann", "ra"), ("pqa", "boltzmann"))

@@ -1,0 +1,55 @@
+"""Everything ``python -m experiments.paper`` writes after its runs, in a fixed order: the raw tables
+(``periods.csv``, ``eval.csv``), the statistics tables (``per_seed.csv``, ``per_task.csv``,
+``results.csv``, ``tests.csv``), the figures, then ``summary.md``; and ``config.json`` before the runs."""
+
+from __future__ import annotations
+
+from argparse import Namespace
+from collections.abc import Collection, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from experiments import provenance
+from experiments.paper import figures, tables
+from experiments.paper.metrics import SPEC_COLUMNS
+from experiments.paper.spec import PaperSpec, make_env, task_seeds
+from experiments.paper.summary import summary_markdown
+from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
+
+
+def write_run_config(out: Path, args: Namespace, specs: Sequence[PaperSpec]) -> Path:
+    """``config.json``: arguments, the env config of each density, every run's spec and seeds."""
+    envs = {}
+    for spec in specs:
+        if str(spec.density) not in envs:
+            envs[str(spec.density)] = make_env(spec).config.to_dict()
+    runs = [{"spec": spec_dict(s), "seeds": {k: v for k, v in task_seeds(s).items() if k != "periods"}}
+            for s in specs]
+    return provenance.write_config(out, "paper", vars(args), env_config=envs, runs=runs)
+
+
+def build_report(out: Path, records: list[Mapping], args: Namespace,
+                 reused_keys: Collection[str] = ()) -> dict[str, Any]:
+    """Write every table, figure and ``summary.md``; return what the terminal table needs."""
+    raw = collect_tables(records, SPEC_COLUMNS)
+    periods, evals = raw.get("periods", []), raw.get("eval", [])
+    for r in periods:  # the curriculum's hold phase: every strategy flies the same, full distance
+        r["at_final"] = r["start_distance"] >= args.final_distance - 1e-6
+    atomic_write_csv(out / "periods.csv", periods)
+    atomic_write_csv(out / "eval.csv", evals)
+    seed_units = tables.unit_table(periods, evals, ["seed"])
+    task_units = tables.unit_table(periods, evals, ["seed", "start_point"])
+    results = tables.results_table(seed_units)
+    strategies = list(dict.fromkeys(r["strategy"] for r in results))
+    densities = sorted({r["density"] for r in results})
+    tests = tables.tests_table(seed_units, task_units, strategies, densities)
+    for name, rows in (("per_seed", seed_units), ("per_task", task_units), ("results", results), ("tests", tests)):
+        atomic_write_csv(out / f"{name}.csv", rows)
+    figs = {**figures.bar_figures(out, results), **figures.curve_figures(out, periods, args.periods)}
+    fig7, fig7_how = figures.trajectory_figure(out, records)
+    if fig7:
+        figs["fig7"] = fig7
+    note = provenance.reuse_note(records, reused_keys)
+    text = summary_markdown(results, tests, strategies, densities, args, fig7_how, note)
+    atomic_write_text(out / "summary.md", text)
+    return {"results": results, "tests": tests, "figures": figs}

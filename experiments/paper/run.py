@@ -1,0 +1,63 @@
+"""One run of the paper reproduction: one learner through the curriculum, then one greedy period."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from experiments import cli
+from experiments.episodes import Episode, run_episode
+from experiments.paper.spec import PaperSpec, make_env, map_rows, task_seeds
+
+PERIOD_FIELDS = ("start_goal_distance", "success", "outcome", "partner", "steps", "path_length", "shortest_path",
+                 "path_efficiency", "contacts_obstacle", "contacts_wall", "return")
+
+
+def period_row(ep: Episode) -> dict[str, Any]:
+    """The tidy row of a one-robot episode."""
+    r = {**ep.robots[0], "start_goal_distance": float(np.hypot(*(ep.starts[0] - ep.goals[0])))}
+    return {k: r[k] for k in PERIOD_FIELDS}
+
+
+def run_paper(spec: PaperSpec) -> dict[str, Any]:
+    """Train one learner through the curriculum, then fly one greedy period; return tidy rows.
+
+    A pure function of ``spec``, like every run function of :mod:`experiments.runner`.
+    """
+    from swarmpqa.policy import make_policy
+
+    seeds = task_seeds(spec)
+    env = make_env(spec)
+    env.reset(seed=seeds["map"])
+    env.reset(seed=seeds["goal"], options={"keep_map": True})
+    goal = np.array(env.goals, float, copy=True)  # (1, 2)
+
+    def options_at(distance: float) -> dict[str, Any]:
+        # the env draws the start (seeded by the period's reset seed) about ``distance`` from the goal
+        return {"keep_map": True, "goals": goal, "start_distance": distance}
+
+    name, options = cli.policy_options(spec.policy, spec.strategy)
+    policy = make_policy(name, env, seed=seeds["learner"], **options)
+    policy.train(True)
+    rows, total = [], 0
+    for p in range(spec.periods):
+        d = spec.distance(p)
+        ep = run_episode(env, policy, seed=seeds["periods"][p], learn=True, options=options_at(d))
+        total += ep.robots[0]["steps"]
+        rows.append({"period": p, "start_distance": d, **period_row(ep), "cum_steps": total})
+    policy.train(False)
+    # the same map (built from the same seed; only the step limit differs), for the greedy period
+    eval_env = make_env(spec, max_steps=spec.eval_max_steps)
+    eval_env.reset(seed=seeds["map"])
+    if map_rows(eval_env) != map_rows(env):
+        raise RuntimeError("the evaluation env did not rebuild the training map from its seed")
+    ev = run_episode(eval_env, policy, seed=seeds["eval"], learn=False, record=True,
+                     options=options_at(spec.final_distance))
+    return {
+        "tables": {"periods": rows, "eval": [{"start_distance": spec.final_distance, **period_row(ev)}]},
+        "path": np.round(ev.trajectories()[0], 1).tolist(),
+        "goal": goal[0].tolist(),
+        "map": map_rows(env),
+        "train_steps": total,
+    }

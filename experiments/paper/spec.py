@@ -1,0 +1,114 @@
+"""The paper reproduction's run spec, its env and its seeds.
+
+Protocol (section IV, as we read it): a 600 x 400 world with obstacles at 10 % and 20 % area density;
+five *start points* per world; 200 training periods per start point; a period ends at the goal, at a
+collision or after 5000 steps; the start is moved farther from the goal period by period (curriculum).
+
+What a *start point* is here: an independent training task on the world's map, with its own goal and a
+fresh learner. Its periods keep the map and the goal (reset options ``keep_map`` and ``goals``) and place
+the start about ``start_distance`` from the goal, in a random direction (the env's ``start_distance``
+reset option, drawn around the given goal on its free space), growing linearly from ``first_distance`` to
+``final_distance`` over the first ``ramp`` fraction of the periods, then held there.
+
+Seeds: a *seed* is one replicate world. The map, the goals, every period's start and the learner's own
+seed derive (``numpy.random.SeedSequence``) from (density, seed, start point) only, never from the
+strategy, so every strategy meets exactly the same maps, goals and start sequence: the comparison is
+paired.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from experiments import cli
+from experiments.runner import derive_seeds
+
+EXPERIMENT = "paper"
+
+
+@dataclass(frozen=True)
+class PaperSpec:
+    """One run: one learner trained from one start point of one world.
+
+    Fields (all validated): ``strategy`` (a name of the layered learner's strategy vocabulary, stored in
+    its canonical spelling), ``density`` (obstacle area fraction), ``seed`` (world replicate),
+    ``start_point`` (task index on that world), ``periods`` (training periods), ``max_steps`` (step limit
+    of a period), ``first_distance``/``final_distance`` (curriculum start-goal distances, world units),
+    ``ramp`` (fraction of the periods over which the distance grows), ``eval_max_steps`` (step limit of the
+    greedy period after training: a greedy path that has not arrived by then is looping), ``policy``
+    (registry name of the learner).
+    """
+
+    strategy: str
+    density: float
+    seed: int
+    start_point: int
+    periods: int = 200
+    max_steps: int = 5000
+    first_distance: float = 40.0
+    final_distance: float = 300.0
+    ramp: float = 0.5
+    eval_max_steps: int = 1000
+    policy: str = cli.LAYERED
+
+    def __post_init__(self) -> None:
+        _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on an unknown strategy
+        object.__setattr__(self, "strategy", strategy)
+        checks = [
+            ("density", 0.0 <= self.density <= 0.5, "must be in [0, 0.5]"),
+            ("seed", isinstance(self.seed, int) and self.seed >= 0, "must be an int >= 0"),
+            ("start_point", isinstance(self.start_point, int) and self.start_point >= 0, "must be an int >= 0"),
+            ("periods", isinstance(self.periods, int) and self.periods >= 1, "must be an int >= 1"),
+            ("max_steps", isinstance(self.max_steps, int) and self.max_steps >= 1, "must be an int >= 1"),
+            ("first_distance", 0 < self.first_distance <= self.final_distance, "must be > 0 and <= final_distance"),
+            ("final_distance", self.final_distance < 600.0, "must be below the arena width"),
+            ("ramp", 0.0 <= self.ramp <= 1.0, "must be in [0, 1]"),
+            ("eval_max_steps", isinstance(self.eval_max_steps, int) and self.eval_max_steps >= 1,
+             "must be an int >= 1"),
+        ]
+        for name, ok, msg in checks:
+            if not ok:
+                raise ValueError(f"PaperSpec.{name} {msg}, got {getattr(self, name)!r}")
+
+    def label(self) -> str:
+        return f"{self.strategy}-d{self.density:g}-s{self.seed}-p{self.start_point}"
+
+    def distance(self, period: int) -> float:
+        """The curriculum: start-goal distance of training period ``period`` (0-based)."""
+        n_ramp = max(1, round(self.ramp * self.periods))
+        if n_ramp == 1:
+            return float(self.final_distance)
+        frac = min(1.0, period / (n_ramp - 1))
+        return float(self.first_distance + frac * (self.final_distance - self.first_distance))
+
+
+def make_env(spec: PaperSpec, max_steps: int | None = None):
+    """The single-robot world of the paper at ``spec.density`` (periods of ``spec.max_steps`` steps)."""
+    from swarmpqa.env import parallel_env
+
+    steps = spec.max_steps if max_steps is None else max_steps
+    return parallel_env(n_agents=1, obstacle_density=spec.density, scenario="random", max_steps=steps)
+
+
+def task_seeds(spec: PaperSpec) -> dict[str, Any]:
+    """Every seed of a run, derived from (density, seed, start point): never from the strategy."""
+    (map_seed,) = derive_seeds(EXPERIMENT, "map", spec.density, spec.seed, n=1)
+    goal_seed, learner_seed, period_seed, eval_seed = derive_seeds(
+        EXPERIMENT, "task", spec.density, spec.seed, spec.start_point, n=4
+    )
+    periods = np.random.default_rng(period_seed).integers(0, 2**31 - 1, size=spec.periods)
+    return {"map": map_seed, "goal": goal_seed, "learner": learner_seed, "eval": eval_seed,
+            "periods": [int(s) for s in periods]}
+
+
+def map_rows(env) -> list[dict[str, Any]]:
+    """The env's obstacles as JSON-ready rows (kind, centre, radius, vertices)."""
+    rows = []
+    for ob in env.world.obstacles:
+        verts = None if ob.vertices is None else np.round(np.asarray(ob.vertices, float), 2).tolist()
+        rows.append({"kind": ob.kind, "center": np.round(np.asarray(ob.center, float), 2).tolist(),
+                     "radius": float(ob.radius), "vertices": verts})
+    return rows

@@ -1,0 +1,165 @@
+"""The words of the paper reproduction's ``summary.md`` and its terminal table, one function per section;
+every verdict is computed from the result and test tables of :mod:`experiments.paper.tables`."""
+
+from __future__ import annotations
+
+import math
+from argparse import Namespace
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from experiments import stats
+from experiments.paper.metrics import METRICS
+from experiments.paper.tables import density_comparison, find_test
+from experiments.tables import fmt_diff, fmt_metric, fmt_p, markdown_table, smoke_banner
+
+CLAIMS = (
+    ("steps_completed", "PQA needs fewer steps to complete the task than RA"),
+    ("steps_completed_final", "... at the final distance, where every period is equally long"),
+    ("steps_per_completion", "PQA needs fewer training steps per completion than RA"),
+    ("completion_pct", "PQA completes the task more often than RA"),
+    ("completion_final_pct", "... at the final distance"),
+)
+
+
+def claim(test: Mapping, want: str) -> str:
+    """The verdict on one claim of the paper (``want``: the direction it claims, ``"lower"`` or
+    ``"higher"``): ``reproduced`` or ``contradicted`` only from a significant test over at least
+    ``stats.MIN_UNITS`` units; else ``not reproduced (no detectable difference)`` or ``no verdict``."""
+    d = stats.decision(test)
+    if d == "no data":
+        return "untestable (no data)"
+    if d == "too few units":
+        return f"no verdict ({int(test.get('n', 0))} units, fewer than {stats.MIN_UNITS})"
+    if d == "no detectable difference":
+        return "not reproduced (no detectable difference)"
+    return "reproduced" if d == want else "contradicted (significant, opposite direction)"
+
+
+def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float]) -> list[str]:
+    lines = ["# Paper reproduction: PQA vs RA, one robot among static obstacles (Fig. 5-7)", ""]
+    lines += smoke_banner(args.quick)
+    lines += [
+        f"Protocol: {args.seeds} world(s) per density x {args.start_points} start points x {args.periods} "
+        f"training periods, at most {args.max_steps} steps a period, curriculum of start distances up to "
+        f"{args.final_distance:g}; strategies {', '.join(strategies)}; densities "
+        f"{', '.join(f'{100 * d:g} %' for d in densities)}. Each metric is reduced to one value per seed (its "
+        "start points pooled); tables show the mean over seeds with a 95 % percentile-bootstrap interval; "
+        "tests are paired t over seeds (same maps, goals and starts for every strategy), with the per-task "
+        f"view (seed x start point) beside it; no verdict from fewer than {stats.MIN_UNITS} units.",
+        "",
+    ]
+    return lines
+
+
+def results_section(results: Sequence[Mapping]) -> list[str]:
+    head = ["density", "strategy", "seeds"] + [METRICS[m][0] for m in METRICS]
+    rows = [[f"{100 * r['density']:g} %", r["strategy"], r["seeds"]] + [fmt_metric(r, m) for m in METRICS]
+            for r in results]
+    return ["## Results", "", markdown_table(head, rows), ""]
+
+
+def _claim_line(tests: Sequence[Mapping], d: float, metric: str, what: str) -> str:
+    t, tt = find_test(tests, "pqa vs ra", d, metric), find_test(tests, "pqa vs ra", d, metric, "task")
+    want = METRICS[metric][1]
+    return (f"- {100 * d:g} %: *{what}*: **{claim(t, want)}**. PQA - RA = {fmt_diff(t)} ({_p(t)} over "
+            f"{int(t.get('n', 0))} seeds; over {int(tt.get('n', 0))} tasks: {claim(tt, want)}, {_p(tt)}).")
+
+
+def _p(t: Mapping) -> str:
+    return f"{t.get('test') or 'test'} p = {fmt_p(t.get('p', math.nan))}"
+
+
+def verdict_section(tests: Sequence[Mapping], strategies: Sequence[str], densities: Sequence[float]) -> list[str]:
+    lines = ["## Verdict", ""]
+    if "pqa" in strategies and "ra" in strategies:
+        lines += [_claim_line(tests, d, m, what) for d in densities for m, what in CLAIMS]
+    else:
+        lines.append("- PQA vs RA: not run (give both in --strategies).")
+    if len(densities) >= 2:
+        hi_d, lo_d = max(densities), min(densities)
+        for s in strategies:
+            t = find_test(tests, density_comparison(s, hi_d, lo_d), hi_d, "steps_completed")
+            lines.append(f"- {s}: *the denser world ({100 * hi_d:g} %) needs more steps to complete the task than "
+                         f"{100 * lo_d:g} %*: **{claim(t, 'higher')}** (difference {fmt_diff(t)}, {_p(t)}).")
+    if "boltzmann" in strategies and "pqa" in strategies:
+        for d in densities:
+            t = find_test(tests, "pqa vs boltzmann", d, "completion_pct")
+            lines.append(f"- {100 * d:g} %: ablation, PQA's prior against eq. 4 alone (boltzmann): completion % "
+                         f"PQA - boltzmann: {stats.verdict(t)}.")
+    return lines + [""]
+
+
+def _where(r: Mapping) -> str:
+    d = r["distance_completed"]
+    return f"{d:.0f} units from the goal" if np.isfinite(d) else "nowhere (no period was completed)"
+
+
+def reading(results: Sequence[Mapping]) -> list[str]:
+    """Plain-words notes computed from the results: what ends the periods, and how far the completed
+    periods started (the curriculum makes a strategy that only completes short periods look fast)."""
+    out = ["## Reading", ""]
+    for r in results:
+        out.append(f"- {r['strategy']} at {100 * r['density']:g} %: {r['completion_pct']:.1f} % of periods "
+                   f"completed, {r['collision_pct']:.1f} % ended in a collision, {r['timeout_pct']:.1f} % at the step "
+                   f"limit; the completed periods started on average {_where(r)} (the curriculum runs from the "
+                   f"first to the final distance); greedy path after training reached the goal in "
+                   f"{100 * r['eval_success']:.0f} % of tasks.")
+    by = {(r["strategy"], r["density"]): r for r in results}
+    for d in sorted({r["density"] for r in results}):
+        pqa, ra = by.get(("pqa", d)), by.get(("ra", d))
+        if pqa and ra:
+            out += _distance_note(d, pqa, ra)
+    return out + [""]
+
+
+def _distance_note(d: float, pqa: Mapping, ra: Mapping) -> list[str]:
+    if not np.isfinite(pqa["distance_completed"] * ra["distance_completed"]):
+        return []
+    ratio = ra["distance_completed"] / pqa["distance_completed"]
+    if ratio >= 0.9:
+        return [f"- {100 * d:g} %: RA's and PQA's completed periods started about equally far from the goal "
+                f"({ra['distance_completed']:.0f} and {pqa['distance_completed']:.0f} units), so their step counts "
+                "compare like with like."]
+    out = [f"- {100 * d:g} %: RA's completed periods started {ra['distance_completed']:.0f} units from the goal on "
+           f"average, PQA's {pqa['distance_completed']:.0f}: RA completes mostly the short, early periods of the "
+           "curriculum, so its mean steps over completed periods is short by selection, not by skill; the "
+           "final-distance rows compare equally long tasks."]
+    if np.isfinite(ra["efficiency_completed"] * pqa["efficiency_completed"]):
+        more = ra["efficiency_completed"] > pqa["efficiency_completed"]
+        out.append(f"- {100 * d:g} %: the completed periods' path efficiency (A* length / path flown) is "
+                   f"{ra['efficiency_completed']:.2f} for RA and {pqa['efficiency_completed']:.2f} for PQA: RA's "
+                   f"completions are {'more' if more else 'less'} direct.")
+    return out
+
+
+def files_section(fig7_how: str, provenance_note: str) -> list[str]:
+    return [
+        fig7_how, "", "## Files and provenance", "",
+        "- tables: `periods.csv` (every training period), `eval.csv` (greedy period per run), `per_seed.csv`, "
+        "`per_task.csv`, `results.csv`, `tests.csv`",
+        "- figures: `fig5_steps.png`, `fig6_completion.png`, `fig6_completion_curve.png`, `learning_curves.png`, "
+        "`fig7_trajectory.png`",
+        "- `config.json`: arguments, env config per density, every run's spec and seeds, package versions, git "
+        "revision; `runs/`: one result file per finished run",
+        f"- {provenance_note}", "",
+    ]
+
+
+def summary_markdown(results: list[Mapping], tests: list[Mapping], strategies: Sequence[str],
+                     densities: Sequence[float], args: Namespace, fig7_how: str, provenance_note: str) -> str:
+    lines = [*header(args, strategies, densities), *results_section(results),
+             *verdict_section(tests, strategies, densities), *reading(results), *files_section(fig7_how,
+                                                                                              provenance_note)]
+    return "\n".join(lines)
+
+
+def terminal_table(summary: Mapping[str, Any]) -> str:
+    """The short results table printed at the end of a run."""
+    head = ["density", "strategy", "completion %", "steps (completed)", "steps / completion", "greedy ok"]
+    rows = [[f"{100 * r['density']:g} %", r["strategy"], fmt_metric(r, "completion_pct"),
+             fmt_metric(r, "steps_completed"), fmt_metric(r, "steps_per_completion"),
+             f"{100 * r['eval_success']:.0f} %"] for r in summary["results"]]
+    return markdown_table(head, rows)

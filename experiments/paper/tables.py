@@ -1,0 +1,126 @@
+"""The paper reproduction's statistics tables, computed from the raw per-period rows: per-unit metrics
+(:func:`unit_table`), mean and interval over seeds (:func:`results_table`), paired tests
+(:func:`tests_table`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from experiments import stats
+from experiments.paper.metrics import METRICS, PAIRS
+from experiments.tables import group_by, nanmean
+
+
+def _first_completions(periods: list[Mapping]) -> tuple[list[float], int]:
+    firsts, censored = [], 0
+    for _, rows in group_by(periods, ["seed", "start_point"]).items():
+        rows = sorted(rows, key=lambda r: r["period"])
+        hit = [r for r in rows if r["success"]]
+        if hit:
+            firsts.append(hit[0]["cum_steps"] - hit[0]["steps"])
+        else:
+            firsts.append(rows[-1]["cum_steps"])
+            censored += 1
+    return firsts, censored
+
+
+def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> dict[str, float]:
+    steps = np.array([r["steps"] for r in periods], float)
+    succ = np.array([bool(r["success"]) for r in periods])
+    n_succ = int(succ.sum())
+    firsts, censored = _first_completions(periods)
+    outcomes = [r["outcome"] for r in periods]
+    final = np.array([bool(r["at_final"]) for r in periods])
+    return {
+        "tasks": tasks,
+        "periods": len(periods),
+        "completion_pct": 100.0 * float(succ.mean()) if len(succ) else math.nan,
+        "collision_pct": 100.0 * outcomes.count("collision") / max(len(outcomes), 1),
+        "timeout_pct": 100.0 * outcomes.count("timeout") / max(len(outcomes), 1),
+        "steps_completed": float(steps[succ].mean()) if n_succ else math.nan,
+        "distance_completed": nanmean(r["start_goal_distance"] for r in periods if r["success"]),
+        "steps_per_completion": float(steps.sum() / n_succ) if n_succ else math.nan,
+        "efficiency_completed": nanmean(r["path_efficiency"] for r in periods if r["success"]),
+        "completion_final_pct": 100.0 * float(succ[final].mean()) if final.any() else math.nan,
+        "steps_completed_final": float(steps[succ & final].mean()) if (succ & final).any() else math.nan,
+        "first_completion_steps": float(np.mean(firsts)) if firsts else math.nan,
+        "never_completed_tasks": censored,
+        "eval_success": float(np.mean([bool(r["success"]) for r in evals])) if evals else math.nan,
+        "train_steps": float(steps.sum()),
+    }
+
+
+def unit_table(periods: list[Mapping], evals: list[Mapping], unit: Sequence[str]) -> list[dict[str, Any]]:
+    """One row of metrics per (strategy, density, *unit) group."""
+    keys = ["strategy", "density", *unit]
+    ev = group_by(evals, keys)
+    rows = []
+    for key, grp in group_by(periods, keys).items():
+        n_tasks = len({(r["seed"], r["start_point"]) for r in grp})
+        rows.append({**dict(zip(keys, key)), **_unit_metrics(grp, ev.get(key, []), n_tasks)})
+    return rows
+
+
+def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
+    """Mean and 95 % bootstrap interval over seeds of every metric, per (strategy, density)."""
+    rows = []
+    for (strategy, density), grp in group_by(units, ["strategy", "density"]).items():
+        row: dict[str, Any] = {"strategy": strategy, "density": density, "seeds": len(grp)}
+        for m in METRICS:
+            mean, lo, hi, n = stats.mean_ci([g[m] for g in grp])
+            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+        for m in ("collision_pct", "timeout_pct", "distance_completed", "efficiency_completed"):
+            row[m] = nanmean(g[m] for g in grp)
+        row["never_completed_tasks"] = int(sum(g["never_completed_tasks"] for g in grp))
+        rows.append(row)
+    return rows
+
+
+def _paired(units: list[Mapping], unit: Sequence[str], a: str, b: str, density: float,
+            metric: str) -> dict[str, float]:
+    by = {(r["strategy"], *[r[u] for u in unit]): r[metric] for r in units if r["density"] == density}
+    common = sorted({k[1:] for k in by if k[0] == a} & {k[1:] for k in by if k[0] == b})
+    return stats.compare([by[(a, *k)] for k in common], [by[(b, *k)] for k in common], paired=True)
+
+
+def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies: Sequence[str],
+                densities: Sequence[float]) -> list[dict[str, Any]]:
+    """PQA vs RA (and the ablation pairs) per density and metric, paired over seeds and over tasks;
+    and, per strategy, the dense world against the sparse one (unpaired, maps differ)."""
+    pairs = [(a, b) for a, b in PAIRS if a in strategies and b in strategies]
+    rows = []
+    for a, b in pairs:
+        for d in densities:
+            for m in METRICS:
+                for unit_name, units, unit in (("seed", seed_units, ["seed"]),
+                                               ("task", task_units, ["seed", "start_point"])):
+                    res = _paired(units, unit, a, b, d, m)
+                    rows.append({"comparison": f"{a} vs {b}", "density": d, "metric": m, "unit": unit_name, **res,
+                                 "verdict": stats.verdict(res)})
+    if len(densities) >= 2:
+        lo_d, hi_d = min(densities), max(densities)
+        for s in strategies:
+            for m in ("steps_completed", "steps_per_completion", "completion_pct"):
+                hi = [r[m] for r in seed_units if r["strategy"] == s and r["density"] == hi_d]
+                lo = [r[m] for r in seed_units if r["strategy"] == s and r["density"] == lo_d]
+                res = stats.compare(hi, lo)
+                rows.append({"comparison": density_comparison(s, hi_d, lo_d), "density": hi_d, "metric": m,
+                             "unit": "seed", **res, "verdict": stats.verdict(res)})
+    return rows
+
+
+def density_comparison(strategy: str, hi_d: float, lo_d: float) -> str:
+    """The ``comparison`` name of a dense-against-sparse test."""
+    return f"{strategy}: density {hi_d:g} vs {lo_d:g}"
+
+
+def find_test(tests: list[Mapping], comparison: str, density: float, metric: str, unit: str = "seed") -> Mapping:
+    """The row of :func:`tests_table` for (comparison, density, metric, unit), or ``{}``."""
+    for t in tests:
+        if (t["comparison"], t["density"], t["metric"], t["unit"]) == (comparison, density, metric, unit):
+            return t
+    return {}

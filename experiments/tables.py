@@ -1,0 +1,63 @@
+"""Tidy-table helpers and the text formats of the reports (markdown tables, ``mean [low, high]`` cells)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+
+def group_by(rows: Iterable[Mapping[str, Any]], keys: Sequence[str]) -> dict[tuple, list[Mapping[str, Any]]]:
+    """Rows grouped by the tuple of their ``keys`` values, groups in first-seen order."""
+    out: dict[tuple, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        out.setdefault(tuple(row[k] for k in keys), []).append(row)
+    return out
+
+
+def nanmean(xs: Iterable[float | None]) -> float:
+    """Mean of the finite values, NaN when there are none (no warning)."""
+    arr = np.asarray([float(x) for x in xs if x is not None and np.isfinite(float(x))], float)
+    return float(arr.mean()) if arr.size else math.nan
+
+
+def fmt_ci(m: float, lo: float, hi: float, digits: int = 3) -> str:
+    """``"12.3 [10.1, 14.5]"``; a missing bound prints as ``"12.3 [n/a]"``, a missing mean as ``"n/a"``."""
+    if not np.isfinite(m):
+        return "n/a"
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return f"{m:.{digits}g} [n/a]"
+    return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+
+
+def fmt_metric(row: Mapping[str, Any], metric: str, digits: int = 3) -> str:
+    """:func:`fmt_ci` of ``row[metric]`` with its ``_lo``/``_hi`` bounds (a results-table row)."""
+    return fmt_ci(row[metric], row[f"{metric}_lo"], row[f"{metric}_hi"], digits)
+
+
+def fmt_diff(test: Mapping[str, Any], digits: int = 3) -> str:
+    """:func:`fmt_ci` of a comparison's difference and its interval (``n/a`` where missing)."""
+    return fmt_ci(test.get("diff", math.nan), test.get("diff_lo", math.nan), test.get("diff_hi", math.nan),
+                  digits)
+
+
+def fmt_p(p: float) -> str:
+    """``"0.032"``, or ``"undefined"`` for a test that could not be computed."""
+    return f"{p:.2g}" if np.isfinite(p) else "undefined"
+
+
+def smoke_banner(quick: bool) -> list[str]:
+    """The lines that open the summary of a ``--quick`` run (none for a real one)."""
+    if not quick:
+        return []
+    return ["> **Smoke run (`--quick`)**: a tiny budget that tests the pipeline; the numbers below mean nothing "
+            "and no verdict is drawn.", ""]
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub-flavoured markdown table."""
+    lines = ["| " + " | ".join(str(h) for h in headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)

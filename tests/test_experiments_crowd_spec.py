@@ -1,0 +1,37 @@
+"""Tests of experiments.crowd.spec: validation, canonical names, and seeds shared across methods."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments.crowd.spec import CrowdSpec, run_seeds
+
+
+def spec(strategy: str = "pqa", seed: int = 0, **kw) -> CrowdSpec:
+    base = {"policy": "layered", "strategy": strategy, "scenario": "random", "density": 0.1, "n_agents": 2,
+            "seed": seed, "train_periods": 2, "eval_episodes": 1, "max_steps": 40}
+    return CrowdSpec(**{**base, **kw})
+
+
+def test_spec_validation_and_method_names():
+    assert spec().method == "layered:pqa"
+    assert spec("random").strategy == "ra" and spec("random") == spec("ra")
+    assert CrowdSpec("apf", "-", "random", 0.1, 2, 0, 0, 1, 10).method == "apf"
+    for field, value in (("scenario", "maze"), ("density", 0.9), ("n_agents", 0), ("seed", -1),
+                         ("eval_episodes", 0), ("max_steps", True)):
+        with pytest.raises(ValueError, match=field):
+            spec(**{field: value})
+    with pytest.raises(ValueError, match="takes no strategy"):
+        CrowdSpec("apf", "pqa", "random", 0.1, 2, 0, 0, 1, 10)
+    with pytest.raises(ValueError, match="strategy"):
+        spec("ppo")
+
+
+def test_seeds_shared_across_methods_not_seeds():
+    assert run_seeds(spec("pqa")) == run_seeds(spec("ra"))
+    assert run_seeds(spec("pqa", seed=1))["map"] != run_seeds(spec("pqa"))["map"]
+
+
+def test_congestion_sweep_shares_maps_across_agent_counts():
+    few, many = run_seeds(spec(n_agents=2)), run_seeds(spec(n_agents=8))
+    assert few["map"] == many["map"] and few["eval"] != many["eval"]

@@ -1,0 +1,27 @@
+"""Tests of experiments.paper.report: from the records of tiny runs, every table, figure and the summary
+are written without a warning."""
+
+from __future__ import annotations
+
+import warnings
+
+from PIL import Image
+
+from experiments import runner
+from experiments.paper.args import make_specs, parse_args
+from experiments.paper.report import build_report
+from experiments.paper.run import run_paper
+
+
+def test_report_of_tiny_runs(tmp_path):
+    args = parse_args(["--quick", "--densities", "0.1", "--strategies", "pqa,ra", "--start-points", "1",
+                       "--periods", "3"])
+    records = runner.execute(make_specs(args), run_paper, tmp_path, progress=False, provenance={"git": "abc"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        summary = build_report(tmp_path, records, args)
+    for path in summary["figures"].values():
+        with Image.open(path) as im:
+            assert im.format == "PNG"
+    text = (tmp_path / "summary.md").read_text()
+    assert "## Verdict" in text and "All 2 runs ran in this invocation (revision abc)" in text

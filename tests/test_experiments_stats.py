@@ -1,0 +1,88 @@
+"""Tests of experiments.stats on hand-made numbers with known answers: intervals inside the data's range,
+paired tests over the same units, undefined tests as NaN, and no verdict from fewer than 5 units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy import stats as sps
+
+from experiments import stats
+
+
+def test_mean_ci_is_a_bootstrap_interval_inside_the_data():
+    x = [0.0, 0.1, 0.9, 1.0, 1.0]
+    m, lo, hi, n = stats.mean_ci(x)
+    assert n == 5 and m == pytest.approx(0.6)
+    assert 0.0 <= lo < m < hi <= 1.0  # a Student-t interval here would reach past 1
+    t_hi = sps.t.interval(0.95, 4, loc=np.mean(x), scale=sps.sem(x))[1]
+    assert t_hi > 1.0
+    assert stats.mean_ci(x) == (m, lo, hi, n)  # reproducible: the bootstrap generator is fixed
+
+
+@given(st.lists(st.floats(0, 1), min_size=2, max_size=12))
+def test_mean_ci_never_leaves_the_range_of_the_values(xs):
+    m, lo, hi, _ = stats.mean_ci(xs)
+    assert min(xs) - 1e-12 <= lo <= m + 1e-12 and m - 1e-12 <= hi <= max(xs) + 1e-12
+
+
+def test_mean_ci_edge_cases():
+    assert stats.mean_ci([])[3] == 0 and math.isnan(stats.mean_ci([])[0])
+    m, lo, hi, n = stats.mean_ci([2.0, float("nan"), None])
+    assert (m, n) == (2.0, 1) and math.isnan(lo) and math.isnan(hi)
+    assert stats.mean_ci([3.0, 3.0, 3.0]) == (3.0, 3.0, 3.0, 3)
+
+
+def test_compare_detects_a_clear_paired_difference():
+    rng = np.random.default_rng(0)
+    a = rng.normal(10, 1, 12)
+    b = a - 3 + rng.normal(0, 0.1, 12)
+    res = stats.compare(a, b, paired=True)
+    assert res["n"] == 12 and res["diff"] == pytest.approx(np.mean(a - b))
+    assert res["p"] == res["paired_p"] == pytest.approx(sps.ttest_rel(a, b).pvalue)
+    assert res["wilcoxon_p"] == pytest.approx(sps.wilcoxon(a, b).pvalue)
+    assert res["diff_lo"] < res["diff"] < res["diff_hi"]
+    assert stats.decision(res) == "higher" and stats.verdict(res).startswith("higher by")
+
+
+def test_compare_pairs_only_units_both_have():
+    res = stats.compare([1.0, None, 3.0, 4.0], [0.0, 5.0, float("nan"), 2.0], paired=True)
+    assert res["n"] == 2 and res["diff"] == pytest.approx(1.5)
+    with pytest.raises(ValueError, match="equal lengths"):
+        stats.compare([1.0], [1.0, 2.0], paired=True)
+
+
+def test_identical_differences_give_no_p_value_and_no_verdict():
+    # two seeds with the same difference: the t-test is undefined, not p = 0
+    res = stats.compare([0.9, 0.8], [0.5, 0.4], paired=True)
+    assert res["diff"] == pytest.approx(0.4) and math.isnan(res["paired_p"])
+    assert res["test"] == "Wilcoxon signed-rank" and res["p"] == pytest.approx(0.5)  # exact: 2 / 2**2
+    assert stats.decision(res) == "too few units" and "no verdict" in stats.verdict(res)
+    res = stats.compare([1.0, 1.0], [1.0, 1.0], paired=True)
+    assert res["diff"] == 0 and math.isnan(res["p"]) and res["test"] == ""
+
+
+def test_no_verdict_from_fewer_than_five_units_even_when_significant():
+    a = np.array([10.0, 11.0, 12.0, 13.0])
+    res = stats.compare(a, a - np.array([5.0, 5.1, 4.9, 5.0]), paired=True)
+    assert res["p"] < 0.001 and stats.decision(res) == "too few units"
+    assert stats.decision(res, min_units=4) == "higher"
+
+
+def test_not_significant_reads_as_no_detectable_difference():
+    res = stats.compare([1.0, 2.0, 3.0, 4.0, 5.0], [1.1, 1.9, 3.2, 3.8, 5.1], paired=True)
+    assert res["p"] > 0.05 and stats.decision(res) == "no detectable difference"
+    assert stats.verdict(res).startswith("no detectable difference")
+    assert stats.decision(stats.compare([], [])) == "no data"
+
+
+def test_unpaired_compare_uses_welch_and_mann_whitney():
+    a, b = [5.0, 6.0, 7.0, 8.0, 9.0], [1.0, 2.0, 2.5, 3.0, 4.0]
+    res = stats.compare(a, b)
+    assert res["p"] == res["welch_p"] == pytest.approx(sps.ttest_ind(a, b, equal_var=False).pvalue)
+    assert res["mannwhitney_p"] == pytest.approx(sps.mannwhitneyu(a, b).pvalue)
+    assert res["diff_lo"] <= 4.3 <= res["diff_hi"] and stats.decision(res) == "higher"
