@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from experiments import cli
-from experiments.crowd.args import make_specs, parse_args
+from experiments.crowd.args import identity, make_specs, parse_args
 from experiments.crowd.report import build_report, terminal_table, write_run_config
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import EXPERIMENT
@@ -15,9 +15,8 @@ from experiments.driver import drive
 def main(argv: list[str] | None = None) -> int:
     cli.limit_threads()
     args = parse_args(argv)
-    return drive(EXPERIMENT, args, make_specs(args), run_crowd, write_config=write_run_config,
-                 build_report=build_report, terminal_table=terminal_table, backend=args.backend,
-                 address=args.address)
+    return drive(EXPERIMENT, args, make_specs(args), run_crowd, identity=identity(args), write_config=write_run_config,
+                 build_report=build_report, terminal_table=terminal_table, backend=args.backend, address=args.address)
 
 
 if __name__ == "__main__":

@@ -155,7 +155,8 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
         "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv`",
         f"- figures: {', '.join(f'`{p.name}`' for p in figs.values())}",
         "- `config.json`: arguments, env configs, every run's spec and seeds, package versions, git revision; "
-        "`runs/`: one result file per finished run",
+        "`identity.json`: the arguments that decide the results (`--out` this directory resumes only with the "
+        "same); `runs/`: one result file per finished run",
         f"- {provenance_note}", "",
     ]
 

@@ -143,7 +143,8 @@ def files_section(fig7_how: str, provenance_note: str) -> list[str]:
         "- figures: `fig5_steps.png`, `fig6_completion.png`, `fig6_completion_curve.png`, `learning_curves.png`, "
         "`fig7_trajectory.png`",
         "- `config.json`: arguments, env config per density, every run's spec and seeds, package versions, git "
-        "revision; `runs/`: one result file per finished run",
+        "revision; `identity.json`: the arguments that decide the results (`--out` this directory resumes only "
+        "with the same); `runs/`: one result file per finished run",
         f"- {provenance_note}", "",
     ]
 
