@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,49 +40,71 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def _grid(n: int, size: tuple[float, float] = (5.0, 3.6)):
+def _grid(n: int, size: tuple[float, float] = (5.0, 3.6), cols: int = 3):
     plt = _pyplot()
-    cols = min(n, 3)
+    cols = max(1, min(n, cols))
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False,
+                             layout="constrained")
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     return fig, list(axes.flat[:n])
 
 
-def plot_curves(
-    panels: Curves,
-    path: str | Path,
-    xlabel: str,
-    ylabel: str,
-    title: str | None = None,
-    logx: bool = False,
-    ylim: tuple[float, float] | None = None,
-) -> Path:
-    """One panel per entry; each series drawn as its mean line with a shaded CI band."""
-    fig, axes = _grid(len(panels))
-    for ax, (ptitle, series) in zip(axes, panels.items()):
-        for label, (x, m, lo, hi) in series.items():
-            x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
-            (line,) = ax.plot(x, m, marker="o" if len(x) <= 12 else None, ms=3, label=str(label))
-            band = np.isfinite(lo) & np.isfinite(hi)
-            if band.any():
-                ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
-        ax.set_title(str(ptitle), fontsize=10)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
-        if logx:
-            ticks = sorted({float(v) for _, (x, *_) in series.items() for v in x})
-            ax.set_xscale("log", base=2)
-            ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
-            ax.minorticks_off()
-        if ylim:
-            ax.set_ylim(*ylim)
-        ax.grid(alpha=0.3)
+@dataclass(frozen=True)
+class Panel:
+    """One axes of a curve figure: ``series`` ``{label: (x, mean, low, high)}``, axis labels, optional
+    y-limits, a log2 x-axis, and labelled horizontal reference lines ``((y, label), ...)``."""
+
+    title: str
+    series: Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]
+    xlabel: str
+    ylabel: str
+    ylim: tuple[float, float] | None = None
+    logx: bool = False
+    hlines: tuple[tuple[float, str], ...] = ()
+
+
+def _draw_panel(ax, panel: Panel) -> None:
+    for label, (x, m, lo, hi) in panel.series.items():
+        x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
+        (line,) = ax.plot(x, m, marker="o" if len(x) <= 12 else None, ms=3, label=str(label))
+        band = np.isfinite(lo) & np.isfinite(hi)
+        if band.any():
+            ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
+    for y, label in panel.hlines:
+        if np.isfinite(y):
+            ax.axhline(y, color="0.3", ls="--", lw=0.8, label=label)
+    ax.set_title(panel.title, fontsize=10)
+    ax.set_xlabel(panel.xlabel)
+    ax.set_ylabel(panel.ylabel)
+    if panel.logx:
+        ticks = sorted({float(v) for x, *_ in panel.series.values() for v in x})
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.minorticks_off()
+    if panel.ylim:
+        ax.set_ylim(*panel.ylim)
+    ax.grid(alpha=0.3)
+    if panel.series or panel.hlines:
         ax.legend(fontsize=8)
+
+
+def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = None, cols: int = 3) -> Path:
+    """Curve panels in a grid of ``cols`` columns; each series its mean line with a shaded interval band."""
+    fig, axes = _grid(len(panels), cols=cols)
+    for ax, panel in zip(axes, panels):
+        _draw_panel(ax, panel)
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, title: str | None = None,
+                logx: bool = False, ylim: tuple[float, float] | None = None) -> Path:
+    """One panel per entry, all with the same axis labels (see :func:`plot_panels`)."""
+    return plot_panels([Panel(str(t), series, xlabel, ylabel, ylim, logx) for t, series in panels.items()], path,
+                       title)
 
 
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:

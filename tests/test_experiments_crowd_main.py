@@ -19,7 +19,7 @@ from experiments import runner
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
 
-SMOKE = ["--quick", "--agents", "2", "--densities", "0.1", "--no-progress"]
+SMOKE = ["--quick", "--agents", "2", "--densities", "0.1", "--scenario", "random", "--no-progress"]
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:

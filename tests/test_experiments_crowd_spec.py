@@ -18,7 +18,7 @@ def test_spec_validation_and_method_names():
     assert spec("random").strategy == "ra" and spec("random") == spec("ra")
     assert CrowdSpec("apf", "-", "random", 0.1, 2, 0, 0, 1, 10).method == "apf"
     for field, value in (("scenario", "maze"), ("density", 0.9), ("n_agents", 0), ("seed", -1),
-                         ("eval_episodes", 0), ("max_steps", True)):
+                         ("eval_episodes", 0), ("max_steps", True), ("eval_every", 0)):
         with pytest.raises(ValueError, match=field):
             spec(**{field: value})
     with pytest.raises(ValueError, match="takes no strategy"):
@@ -35,3 +35,11 @@ def test_seeds_shared_across_methods_not_seeds():
 def test_congestion_sweep_shares_maps_across_agent_counts():
     few, many = run_seeds(spec(n_agents=2)), run_seeds(spec(n_agents=8))
     assert few["map"] == many["map"] and few["eval"] != many["eval"]
+
+
+def test_eval_points_and_held_out_seeds():
+    assert spec(train_periods=10, eval_every=4).eval_points() == [0, 4, 8, 10]
+    assert spec(train_periods=0).eval_points() == [0]
+    seeds = run_seeds(spec(train_periods=50, eval_episodes=20))
+    assert len(seeds["eval"]) == len(set(seeds["eval"])) == 20 and not set(seeds["eval"]) & set(seeds["train"])
+    assert run_seeds(spec(eval_every=3)) == run_seeds(spec(eval_every=7))  # the tasks do not depend on K

@@ -32,10 +32,10 @@ def test_quick_run_writes_well_formed_outputs(tmp_path):
     assert {r["outcome"] for r in rows} <= {"goal", "collision", "timeout"}
     assert all(0 < int(r["steps"]) <= q["max_steps"] for r in rows)
     assert {r["strategy"] for r in rows} == set(DEFAULT_STRATEGIES)
-    for name in ("eval.csv", "per_seed.csv", "per_task.csv", "results.csv", "tests.csv"):
+    for name in ("eval.csv", "eval_curve_per_seed.csv", "eval_curve.csv", "learning_speed.csv", "per_seed.csv",
+                 "per_task.csv", "results.csv", "tests.csv"):
         assert (out / name).stat().st_size > 0
-    for name in ("fig5_steps.png", "fig6_completion.png", "fig6_completion_curve.png", "learning_curves.png",
-                 "fig7_trajectory.png"):
+    for name in ("fig5_steps.png", "fig6_completion.png", "learning_curves.png", "fig7_trajectory.png"):
         with Image.open(out / name) as im:
             assert im.format == "PNG"
     cfg = json.loads((out / "config.json").read_text())

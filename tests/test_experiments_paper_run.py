@@ -9,10 +9,20 @@ from experiments.paper.spec import PaperSpec
 
 def test_run_rows_and_determinism():
     spec = PaperSpec("pqa", 0.1, 0, 0, periods=3, max_steps=80, first_distance=40.0, final_distance=80.0,
-                     eval_max_steps=80)
+                     eval_max_steps=80, eval_every=2, eval_episodes=2)
     a, b = run_paper(spec), run_paper(spec)
     assert runner.json_ready(a) == runner.json_ready(b)
     rows = a["tables"]["periods"]
     assert [r["period"] for r in rows] == [0, 1, 2] and set(PERIOD_FIELDS) <= set(rows[0])
     assert rows[-1]["cum_steps"] == sum(r["steps"] for r in rows) == a["train_steps"]
-    assert len(a["tables"]["eval"]) == 1 and len(a["path"]) >= 2
+    evals = a["tables"]["eval"]
+    assert [(r["period"], r["episode"]) for r in evals] == [(0, 0), (0, 1), (2, 0), (2, 1), (3, 0), (3, 1)]
+    assert {r["start_distance"] for r in evals} == {80.0} and len(a["path"]) >= 2
+
+
+def test_evaluation_does_not_change_training():
+    base = {"periods": 20, "max_steps": 100, "final_distance": 100.0, "eval_max_steps": 60}
+    a = run_paper(PaperSpec("pqa", 0.1, 0, 0, eval_every=5, **base))
+    b = run_paper(PaperSpec("pqa", 0.1, 0, 0, eval_every=20, **base))
+    assert runner.json_ready(a["tables"]["periods"]) == runner.json_ready(b["tables"]["periods"])
+    assert [r for r in a["tables"]["eval"] if r["period"] in (0, 20)] == b["tables"]["eval"]

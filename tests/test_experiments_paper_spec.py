@@ -23,6 +23,15 @@ def test_spec_validation_names_the_field():
     with pytest.raises(ValueError, match="first_distance"):
         PaperSpec("pqa", 0.1, 0, 0, first_distance=400.0, final_distance=300.0)
     assert PaperSpec("random", 0.1, 0, 0).strategy == "ra"
+    with pytest.raises(ValueError, match="eval_every"):
+        PaperSpec("pqa", 0.1, 0, 0, eval_every=0)
+
+
+def test_eval_points_and_held_out_seeds():
+    spec = PaperSpec("pqa", 0.1, 0, 0, periods=50, eval_every=20, eval_episodes=4)
+    assert spec.eval_points() == [0, 20, 40, 50]
+    seeds = task_seeds(spec)
+    assert len(set(seeds["eval"])) == 4 and not set(seeds["eval"]) & set(seeds["periods"])
 
 
 def test_seeds_are_shared_across_strategies_not_tasks():

@@ -21,8 +21,11 @@ def _rows(n_seeds=5):
         # pqa: fails once, then completes in 50 steps; ra: never completes
         periods += [_period("pqa", s, 0, 0, False, 30, 30), _period("pqa", s, 0, 1, True, 50, 80)]
         periods += [_period("ra", s, 0, 0, False, 20, 20), _period("ra", s, 0, 1, False, 20, 40)]
-        evals += [{"strategy": "pqa", "density": 0.1, "seed": s, "start_point": 0, "success": True},
-                  {"strategy": "ra", "density": 0.1, "seed": s, "start_point": 0, "success": False}]
+        for period, ok in ((0, False), (2, True)):  # pqa learns by period 2, ra never
+            evals += [{"strategy": "pqa", "density": 0.1, "seed": s, "start_point": 0, "period": period, "episode": 0,
+                       "success": ok, "steps": 30, "outcome": "goal" if ok else "timeout"},
+                      {"strategy": "ra", "density": 0.1, "seed": s, "start_point": 0, "period": period, "episode": 0,
+                       "success": False, "steps": 60, "outcome": "collision"}]
     return periods, evals
 
 
@@ -45,3 +48,20 @@ def test_results_and_tests():
     t = tables.find_test(tests, "pqa vs ra", 0.1, "completion_pct")
     assert t["n"] == 5 and t["diff"] == pytest.approx(50.0)
     assert math.isnan(tables.find_test(tests, "pqa vs ra", 0.1, "steps_completed")["diff"])  # RA never completed
+
+
+def test_eval_curve_and_learning_speed():
+    _, evals = _rows()
+    curve_seeds = tables.eval_curve_seed_table(evals)
+    curve = {(r["strategy"], r["period"]): r for r in tables.eval_curve_table(curve_seeds)}
+    assert curve[("pqa", 0)]["success"] == 0.0 and curve[("pqa", 2)]["success"] == 1.0
+    assert curve[("pqa", 2)]["steps_completed"] == 30.0 and curve[("ra", 2)]["collision"] == 1.0
+    assert curve[("pqa", 0)]["timeout"] == 1.0 and curve[("pqa", 2)]["seeds"] == 5
+    speed, seeds = tables.speed_tables(curve_seeds, censor=4)
+    by = {r["strategy"]: r for r in speed}
+    assert by["pqa"]["best_method"] == "pqa" and by["pqa"]["target"] == pytest.approx(0.8)
+    assert by["pqa"]["periods_to_target"] == 2.0 and by["ra"]["seeds_reached"] == 0
+    assert by["ra"]["periods_to_target"] == 4.0  # censored at the budget plus one interval
+    units = tables.unit_table(*_rows(), ["seed"], seeds)
+    assert {r["periods_to_target"] for r in units if r["strategy"] == "pqa"} == {2.0}
+    assert {r["eval_success"] for r in units if r["strategy"] == "pqa"} == {1.0}  # the last evaluation only

@@ -12,15 +12,20 @@ from experiments.runner import BACKENDS
 USAGE = """\
     python -m experiments.crowd --agents 8                      # the default study (minutes on 2 cores)
     python -m experiments.crowd --agents 1,2,4,8,16,32          # congestion sweep
+    python -m experiments.crowd --dynamic-avoidance             # the dynamic-avoidance subtask sweep
     python -m experiments.crowd --strategies pqa,ra,boltzmann,epsilon_greedy,pqa_all,pqa_fixed
     python -m experiments.crowd --policy layered,apf,orca,dqn   # any registered policy, same study
     python -m experiments.crowd --backend ray [--address HOST:PORT]
 """
-# what the study runs unless a flag says otherwise
-SETTINGS = {"agents": [8], "scenario": ["random"], "densities": [0.1, 0.2],
+# what the study runs unless a flag says otherwise; --dynamic-avoidance swaps in DYNAMIC and its budget: the
+# dynamic-avoidance subtask, robots crossing an obstacle-free ring, 1 to 32 of them
+SETTINGS = {"agents": [8], "scenario": ["random", "circle_swap"], "densities": [0.1, 0.2],
             "strategies": ["pqa", "ra"]}
-DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400}
-QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60}
+DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
+           "strategies": ["pqa", "ra", "pqa_all"]}
+DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400, "eval_every": 15}
+DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20}
+QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60, "eval_every": 1}
 # flags that do not change any result: left out of the configuration's identity
 EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif")
 
@@ -41,15 +46,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--strategies", type=cli.strategy_list(), default=None,
                    help=f"strategies of the layered learner, from {strategies} (default pqa,ra)")
     p.add_argument("--scenario", type=cli.list_of(str, "scenario", choices=SCENARIOS), default=None,
-                   help=f"from {', '.join(SCENARIOS)}, comma-separated (default random)")
+                   help=f"from {', '.join(SCENARIOS)}, comma-separated (default random,circle_swap)")
     p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5), default=None,
                    help="obstacle densities, comma-separated (default 0.1,0.2)")
+    p.add_argument("--dynamic-avoidance", action="store_true",
+                   help=f"the dynamic-avoidance subtask: settings {DYNAMIC} and budget {DYNAMIC_BUDGET} unless given")
     p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
                    help=f"seeds (maps and learners) per setting (default {DEFAULT['seeds']})")
     p.add_argument("--train-periods", type=cli.bounded_int(0, 1_000_000), default=None,
                    help=f"training periods per run (default {DEFAULT['train_periods']})")
     p.add_argument("--eval-episodes", type=cli.bounded_int(1, 100_000), default=None,
-                   help=f"held-out greedy evaluation tasks per run (default {DEFAULT['eval_episodes']})")
+                   help="held-out greedy evaluation tasks per run, flown at every evaluation "
+                        f"(default {DEFAULT['eval_episodes']})")
+    p.add_argument("--eval-every", type=cli.bounded_int(1, 1_000_000), default=None,
+                   help="evaluate the greedy policy on the held-out tasks every K training periods, and at 0 and "
+                        f"at the end (default {DEFAULT['eval_every']})")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help=f"step limit of one episode (default {DEFAULT['max_steps']})")
     p.add_argument("--quick", action="store_true", help=f"tiny budget for smoke tests: {QUICK}")
@@ -67,8 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
-    cli.fill_budget(args, SETTINGS)
-    cli.fill_budget(args, QUICK if args.quick else DEFAULT)
+    cli.fill_budget(args, DYNAMIC if args.dynamic_avoidance else SETTINGS)
+    cli.fill_budget(args, QUICK if args.quick else DYNAMIC_BUDGET if args.dynamic_avoidance else DEFAULT)
     from swarmpqa.policy import registered_policies
 
     known = registered_policies()
@@ -90,7 +101,7 @@ def identity(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
-    """Every run of the study; seed 0 of each setting records its first evaluation episode."""
+    """Every run of the study; seed 0 of each setting records its final evaluation's first episode."""
     from swarmpqa.config import config_from_kwargs
 
     methods = [
@@ -105,6 +116,6 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
                     for pol, strat in methods:
                         periods = 0 if pol in FIXED_POLICIES else args.train_periods
                         specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods,
-                                               args.eval_episodes, args.max_steps,
+                                               args.eval_episodes, args.max_steps, args.eval_every,
                                                record=seed == 0))
     return specs

@@ -19,15 +19,44 @@ def _series(rows: list[Mapping], x: str, metric: str) -> tuple:
     return tuple([r[c] for r in rows] for c in (x, metric, f"{metric}_lo", f"{metric}_hi"))
 
 
-def learning_figure(out: Path, curves: list[Mapping]) -> Path | None:
-    """Training completion per window of periods, one panel per setting (at most 9)."""
-    if not curves:
+MAX_LEARNING_ROWS = 6
+
+
+def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping], speed: list[Mapping],
+                    eval_every: int, eval_episodes: int) -> Path | None:
+    """One row per setting (the first :data:`MAX_LEARNING_ROWS`): greedy completion on the held-out tasks
+    against training periods (with the learning-speed target), greedy steps to goal, and the training
+    completion; methods without training are drawn as flat reference lines."""
+    if not curve:
         return None
-    panels: dict[str, dict[str, tuple]] = {}
-    for key, grp in group_by(curves, ["method", *SETTING]).items():
-        panels.setdefault(panel_name(key[1:]), {})[key[0]] = _series(grp, "period", "completion")
-    return plots.plot_curves(dict(list(panels.items())[:9]), out / "learning_curves.png", "training period",
-                             "completion rate (train)", ylim=(-0.02, 1.02))
+    panels = []
+    by_setting = group_by(curve, list(SETTING))
+    train_by = group_by(train_curves, list(SETTING))
+    targets = {tuple(r[k] for k in SETTING): r["target"] for r in speed}
+    for setting, grp in list(by_setting.items())[:MAX_LEARNING_ROWS]:
+        name = panel_name(setting)
+        comp, steps, fixed = {}, {}, []
+        for (method,), rows in group_by(sorted(grp, key=lambda r: r["period"]), ["method"]).items():
+            if len(rows) == 1:
+                fixed.append((rows[0]["completion"], f"{method} (no training)"))
+                continue
+            comp[method] = _series(rows, "period", "completion")
+            steps[method] = _series(rows, "period", "steps_to_goal")
+        target = targets.get(setting, float("nan"))
+        hlines = (*fixed, (target, "target: 80 % of the best plateau"))
+        train = {m: _series(rows, "period", "completion") for (m,), rows in
+                 group_by(train_by.get(setting, []), ["method"]).items()}
+        window = train_by[setting][0]["window"] if train_by.get(setting) else 1
+        panels += [
+            plots.Panel(f"{name}\ngreedy completion, held-out tasks", comp, "training periods", "completion rate",
+                        (-0.02, 1.02), hlines=hlines),
+            plots.Panel(f"{name}\ngreedy steps to goal", steps, "training periods", "steps (arrived robots)"),
+            plots.Panel(f"{name}\ntraining completion", train, "training period",
+                        f"completion rate (windows of {window})", (-0.02, 1.02)),
+        ]
+    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out tasks; mean over "
+             "seeds with a 95 % bootstrap band")
+    return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 
 def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
@@ -52,7 +81,7 @@ def congestion_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     if len({r["n_agents"] for r in results}) < 2:
         return {}
     figs = {}
-    for metric in ("completion", "contacts_robot", "team_success"):
+    for metric in ("completion", "contacts_robot", "min_separation", "met_rate", "team_success"):
         panels: dict[str, dict[str, tuple]] = {}
         for key, grp in group_by(results, ["method", "scenario", "density"]).items():
             grp = sorted(grp, key=lambda r: r["n_agents"])

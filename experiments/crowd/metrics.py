@@ -5,12 +5,14 @@ Final metrics come from the greedy evaluation episodes, reduced to one number pe
 intervals and the paired tests, since every method meets the same maps and tasks):
 ``completion`` (robots reaching their goal), ``steps_to_goal`` (mean steps of the robots that arrived:
 conditional on arriving), ``contacts_obstacle``/``contacts_wall``/``contacts_robot`` (per robot and
-episode), ``timeout_rate``, ``path_efficiency`` (A* shortest path on the map / path flown, arrivals
+episode), ``timeout_rate``, ``collision_rate``, ``path_efficiency`` (A* shortest path on the map / path flown, arrivals
 only), ``min_separation`` (closest rim-to-rim gap to another robot, robots that met one), ``met_rate``
 (robot-episodes in which another robot came within neighbour-sensing range), ``team_success`` (all robots
 of an episode arrived) and ``makespan`` (steps until the last robot arrived, episodes with team success);
 beside them ``train_completion``, the completion rate over all training periods (selection strategy and
-learning on).
+learning on), and ``periods_to_target``, the learning speed of :mod:`experiments.learning_speed` (training
+periods until the seed's greedy completion first reaches 80 % of the best method's plateau). The same
+per-seed reduction, at every evaluation point, gives the greedy evaluation curve (:data:`CURVE`).
 """
 
 from __future__ import annotations
@@ -28,19 +30,24 @@ METRICS: dict[str, tuple[str, str | None]] = {
     "contacts_wall": ("wall contacts / robot", "lower"),
     "contacts_robot": ("robot contacts / robot", "lower"),
     "timeout_rate": ("timeout rate", "lower"),
+    "collision_rate": ("collision rate", "lower"),
     "path_efficiency": ("path efficiency (arrived robots)", "higher"),
     "min_separation": ("min separation (robots that met one)", "higher"),
     "met_rate": ("met another robot (share of robot-episodes)", None),
     "team_success": ("team success", "higher"),
     "makespan": ("makespan (team successes)", "lower"),
     "train_completion": ("completion rate during training", "higher"),
+    "periods_to_target": ("training periods to 80 % of the best plateau (greedy completion)", "lower"),
 }
+# metrics of the greedy evaluation curve (one value per seed and evaluation point)
+CURVE = ("completion", "steps_to_goal", "timeout_rate", "collision_rate", "contacts_robot", "contacts_obstacle",
+         "met_rate", "team_success")
 # metrics with a paired test between methods
-TESTED = ("train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
+TESTED = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
           "team_success", "path_efficiency")
 # PQA against RA, in this order, in the summary
-HEADLINE = ("train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
-            "team_success")
+HEADLINE = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "contacts_robot",
+            "contacts_obstacle", "team_success")
 PQA, RA = "layered:pqa", "layered:ra"
 
 

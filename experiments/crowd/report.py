@@ -1,10 +1,12 @@
 """Everything ``python -m experiments.crowd`` writes after its runs, in a fixed order: the raw tables
 (``robots.csv``: every robot of every episode, train and eval; ``teams.csv``: every episode), then the
-statistics tables (``per_seed.csv``, ``results.csv``, ``train_curves.csv``, ``tests.csv``), then the
+statistics tables (``eval_curve_per_seed.csv`` and ``eval_curve.csv``: the greedy evaluation curve;
+``learning_speed.csv``; ``per_seed.csv``; ``results.csv``; ``train_curves.csv``; ``tests.csv``), then the
 figures, then ``summary.md``; and ``config.json`` before the runs start."""
 
 from __future__ import annotations
 
+import math
 from argparse import Namespace
 from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
@@ -40,14 +42,18 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
         row["method"] = method_of(row)
     atomic_write_csv(out / "robots.csv", robots)
     atomic_write_csv(out / "teams.csv", teams)
-    seeds = tables.seed_table(robots, teams)
+    curve_seeds = tables.eval_curve_seed_table(robots, teams)
+    curve = tables.eval_curve_table(curve_seeds)
+    speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + args.eval_every)
+    seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
     results = tables.results_table(seeds)
-    curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
+    train_curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
     tests = tables.tests_table(seeds)
-    for name, rows in (("per_seed", seeds), ("results", results), ("train_curves", curves), ("tests", tests)):
+    for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
+                       ("per_seed", seeds), ("results", results), ("train_curves", train_curves), ("tests", tests)):
         atomic_write_csv(out / f"{name}.csv", rows)
     figs = {}
-    learning = figures.learning_figure(out, curves)
+    learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
     if learning:
         figs["learning"] = learning
     figs.update(figures.final_bars(out, results))
@@ -55,8 +61,18 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     replay_figs, replay_note = figures.replay_figures(out, records, make_gif=not args.no_gif)
     figs.update(replay_figs)
     note = provenance.reuse_note(records, reused_keys)
-    atomic_write_text(out / "summary.md", summary_markdown(results, tests, args, replay_note, figs, note))
-    return {"results": results, "tests": tests, "figures": figs}
+    neighbor_range = make_env(CrowdSpec(**records[0]["spec"])).config.sensors.neighbor_range if records else math.nan
+    text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
+                            neighbor_range)
+    atomic_write_text(out / "summary.md", text)
+    return {"results": results, "tests": tests, "speed": speed, "figures": figs}
+
+
+def heldout_counts(records: Sequence[Mapping]) -> dict[str, int]:
+    """Over all runs: evaluation tasks, and those that coincide with a training task of their run."""
+    held = [r["result"].get("heldout") or {} for r in records]
+    return {"eval_tasks": sum(h.get("eval_tasks", 0) for h in held),
+            "seen_in_training": sum(h.get("seen_in_training", 0) for h in held)}
 
 
 def terminal_table(summary: Mapping[str, Any]) -> str:

@@ -33,11 +33,12 @@ class CrowdSpec:
     """One run of the study.
 
     The swarm trains for ``train_periods`` periods on one map (each period: new starts and goals on the
-    kept map, every robot learning at once), then flies the ``eval_episodes`` evaluation tasks greedily
-    (``policy.train(False)``, no learning). Fixed policies (``FIXED_POLICIES``) have
-    ``train_periods = 0``. ``record`` keeps the evaluation's first episode (positions and actions) for
-    the trajectory picture and the GIF. ``strategy`` is stored in its canonical spelling (``random``
-    becomes ``ra``).
+    kept map, every robot learning at once); before the first period, every ``eval_every`` periods and
+    after the last, a frozen copy of the policy flies the ``eval_episodes`` held-out evaluation tasks
+    greedily (``policy.train(False)``, no learning). Fixed policies (``FIXED_POLICIES``) have
+    ``train_periods = 0`` and one evaluation. ``record`` keeps the final evaluation's first episode
+    (positions and actions) for the trajectory picture and the GIF. ``strategy`` is stored in its
+    canonical spelling (``random`` becomes ``ra``).
     """
 
     policy: str
@@ -49,6 +50,7 @@ class CrowdSpec:
     train_periods: int
     eval_episodes: int
     max_steps: int
+    eval_every: int = 10
     record: bool = False
 
     def __post_init__(self) -> None:
@@ -62,6 +64,7 @@ class CrowdSpec:
             _check_int(self, "train_periods", 0),
             _check_int(self, "eval_episodes", 1),
             _check_int(self, "max_steps", 1),
+            _check_int(self, "eval_every", 1),
         ]
         for name, ok, msg in checks:
             if not ok:
@@ -76,6 +79,10 @@ class CrowdSpec:
         return (
             f"{self.method.replace(':', '-')}-{self.scenario}-d{self.density:g}-n{self.n_agents}-s{self.seed}"
         )
+
+    def eval_points(self) -> list[int]:
+        """The training periods after which the greedy policy is evaluated: 0, every ``eval_every``, last."""
+        return sorted({*range(0, self.train_periods, self.eval_every), self.train_periods})
 
 
 def env_options(spec: CrowdSpec) -> dict[str, Any]:

@@ -12,6 +12,7 @@ import numpy as np
 from experiments import stats
 from experiments.crowd.metrics import HEADLINE, METRICS, PQA, RA, SETTING, panel_name, robots, setting_of
 from experiments.crowd.tables import find_test
+from experiments.learning_speed import DEFINITION, speed_markdown
 from experiments.tables import fmt_diff, fmt_metric, fmt_p, group_by, markdown_table, smoke_banner
 
 SHOWN = tuple(METRICS)
@@ -38,22 +39,47 @@ def comparison_sentence(t: Mapping, metric: str, a: str, b: str) -> str:
     return f"{label}: {a} is {'better' if good else 'worse'} than {b} ({numbers})"
 
 
-def header(args: Namespace, methods: Sequence[str]) -> list[str]:
+def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int]) -> list[str]:
     lines = ["# Crowd study: layered Q-learners among each other", ""]
     lines += smoke_banner(args.quick)
     lines += [
         f"Every robot learns at once and every other robot is a moving obstacle to it. Methods: "
         f"{', '.join(methods)}; scenarios {', '.join(args.scenario)}; densities "
         f"{', '.join(f'{100 * d:g} %' for d in args.densities)}; robots {', '.join(map(str, args.agents))}; "
-        f"{args.seeds} seed(s) per setting; {args.train_periods} training periods (learning) then "
-        f"{args.eval_episodes} greedy evaluation episodes (no learning), at most {args.max_steps} steps an "
-        "episode. Every method meets the same maps, starts and goals per seed. Each metric is first reduced "
+        f"{args.seeds} seed(s) per setting; {args.train_periods} training periods (learning). Before the first "
+        f"period, every {args.eval_every} periods and after the last, a frozen copy of each learner flies the "
+        f"same {args.eval_episodes} held-out evaluation tasks greedily (no learning, no effect on training), at "
+        f"most {args.max_steps} steps an episode; {_heldout(heldout)} The final metrics are those of the last "
+        "evaluation. Every method meets the same maps, starts and goals per seed. Each metric is first reduced "
         "to one value per seed (over that seed's evaluation episodes); tables show the mean over seeds with "
         f"a 95 % percentile-bootstrap interval; comparisons are paired over the seeds both methods have "
         f"(paired t-test, Wilcoxon signed-rank beside it), with no verdict from fewer than {stats.MIN_UNITS} "
         "seeds. No correction for multiple tests is applied yet: read single p-values near 0.05 with care.",
         "",
     ]
+    return lines
+
+
+def _heldout(heldout: Mapping[str, int]) -> str:
+    seen, total = heldout.get("seen_in_training", 0), heldout.get("eval_tasks", 0)
+    if not seen:
+        return f"none of the {total} evaluation tasks (over all runs) was a training task of its run."
+    return (f"**{seen} of the {total} evaluation tasks (over all runs) were also training tasks** (scenarios "
+            "whose starts and goals are fixed slots repeat every task), so those evaluations are not held out.")
+
+
+def learning_speed(speed: Sequence[Mapping], tests: Sequence[Mapping], settings: Sequence[tuple]) -> list[str]:
+    lines = ["## Learning speed (greedy evaluation curve)", "", f"{DEFINITION} The score is the greedy completion "
+             "rate on the held-out tasks; `learning_curves.png` shows the curves, `eval_curve.csv` the numbers.", ""]
+    if not speed:
+        return lines + ["- no learning method was run.", ""]
+    for s in settings:
+        rows = [r for r in speed if setting_of(r) == s]
+        if rows:
+            lines += [f"{panel_name(s)}:", "", speed_markdown(rows), ""]
+            t = find_test(tests, s, PQA, RA, "periods_to_target")
+            if t:
+                lines += [f"- {comparison_sentence(t, 'periods_to_target', 'PQA', 'RA')}.", ""]
     return lines
 
 
@@ -118,19 +144,53 @@ def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
     return f"{' -> '.join(pts)}{tail}"
 
 
-def congestion(results: Sequence[Mapping]) -> list[str]:
-    lines = ["## Congestion", ""]
+def encounters(results: Sequence[Mapping], neighbor_range: float) -> list[str]:
+    """Do robots meet? The share of robot-episodes with another robot in sensing range, per setting."""
+    lines = ["## Encounters: do the robots meet?", "",
+             f"A robot *met* another in an evaluation episode when one came within its neighbour-sensing range "
+             f"({neighbor_range:g} units, centre to centre); min separation is the closest rim-to-rim gap, over the "
+             "robots that met one.", ""]
+    head = ["setting", "method", "met another robot (share of robot-episodes)", "robot contacts / robot",
+            "min separation"]
+    rows = [[panel_name(setting_of(r)), r["method"], fmt_metric(r, "met_rate"), fmt_metric(r, "contacts_robot"),
+             fmt_metric(r, "min_separation")] for r in results]
+    return lines + [markdown_table(head, rows), ""]
+
+
+def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
+    ok = [(x, y) for x, y in zip(xs, ys) if np.isfinite(y)]
+    if len(ok) < 2:
+        return "not measurable"
+    from scipy import stats as sps
+
+    tail = ""
+    if len(ok) >= 3 and len({y for _, y in ok}) > 1:
+        tail = f" (Spearman rho = {sps.spearmanr([x for x, _ in ok], [y for _, y in ok]).statistic:+.2f})"
+    return f"{' -> '.join(f'{y:.3g}' for _, y in ok)} for {', '.join(str(x) for x, _ in ok)} robots{tail}"
+
+
+def congestion(results: Sequence[Mapping], dynamic_avoidance: bool) -> list[str]:
+    """The sweep over robot counts: the dynamic-avoidance subtask's report when the world has no obstacles."""
+    title = ("## Dynamic avoidance: robot-robot contacts and separation against robot count" if dynamic_avoidance
+             else "## Congestion: metrics against robot count")
+    lines = [title, ""]
     counts = sorted({r["n_agents"] for r in results})
     if len(counts) < 2:
-        return lines + [f"- one agent count ({counts[0]}); sweep with --agents 1,2,4,8,16,32 for the congestion "
-                        "curve.", ""]
-    for key, grp in group_by(results, ["method", "scenario", "density"]).items():
-        grp = sorted(grp, key=lambda r: r["n_agents"])
-        xs = [g["n_agents"] for g in grp]
-        trend = {m: _trend(xs, [g[m] for g in grp]) for m in ("completion", "contacts_robot", "team_success")}
-        lines.append(f"- {key[0]}, {key[1]}, {100 * key[2]:g} %: completion {trend['completion']}; robot contacts "
-                     f"per robot {trend['contacts_robot']}; team success {trend['team_success']}.")
-    return lines + [""]
+        return lines + [f"- one agent count ({counts[0]}); sweep with --agents 1,2,4,8,16,32, or run the "
+                        "dynamic-avoidance subtask with --dynamic-avoidance, for the curve.", ""]
+    head = ["robots", "method", "robot contacts / robot", "min separation", "met another robot", "completion"]
+    for (scen, d), grp in group_by(results, ["scenario", "density"]).items():
+        grp = sorted(grp, key=lambda r: (r["n_agents"], r["method"]))
+        rows = [[r["n_agents"], r["method"], fmt_metric(r, "contacts_robot"), fmt_metric(r, "min_separation"),
+                 fmt_metric(r, "met_rate"), fmt_metric(r, "completion")] for r in grp]
+        lines += [f"{scen}, {100 * d:g} % obstacles:", "", markdown_table(head, rows), ""]
+        for (method,), mg in group_by(grp, ["method"]).items():
+            xs = [g["n_agents"] for g in mg]
+            trend = {m: _trend(xs, [g[m] for g in mg]) for m in ("contacts_robot", "min_separation", "completion")}
+            lines.append(f"- {method}: robot contacts per robot {trend['contacts_robot']}; min separation "
+                         f"{trend['min_separation']}; completion {trend['completion']}.")
+        lines.append("")
+    return lines
 
 
 def contacts(results: Sequence[Mapping]) -> list[str]:
@@ -152,6 +212,7 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
     return [
         "## Pictures, files and provenance", "", replay_note, "",
         "- tables: `robots.csv` (every robot of every episode, train and eval), `teams.csv` (every episode), "
+        "`eval_curve_per_seed.csv`, `eval_curve.csv` (the greedy evaluation curve), `learning_speed.csv`, "
         "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv`",
         f"- figures: {', '.join(f'`{p.name}`' for p in figs.values())}",
         "- `config.json`: arguments, env configs, every run's spec and seeds, package versions, git revision; "
@@ -161,11 +222,14 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
     ]
 
 
-def summary_markdown(results: list[Mapping], tests: list[Mapping], args: Namespace, replay_note: str,
-                     figs: Mapping[str, Path], provenance_note: str) -> str:
+def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], heldout: Mapping[str, int],
+                     args: Namespace, replay_note: str, figs: Mapping[str, Path], provenance_note: str,
+                     neighbor_range: float) -> str:
     methods = list(dict.fromkeys(r["method"] for r in results))
     settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
-    lines = [*header(args, methods), *final_metrics(results), *pqa_vs_ra(tests, methods, settings),
-             *ablations(tests, methods, settings), *ranking(results, methods, settings), *congestion(results),
-             *contacts(results), *files(replay_note, figs, provenance_note)]
+    lines = [*header(args, methods, heldout), *learning_speed(speed, tests, settings), *final_metrics(results),
+             *pqa_vs_ra(tests, methods, settings), *ablations(tests, methods, settings),
+             *ranking(results, methods, settings), *encounters(results, neighbor_range),
+             *congestion(results, args.dynamic_avoidance), *contacts(results),
+             *files(replay_note, figs, provenance_note)]
     return "\n".join(lines)

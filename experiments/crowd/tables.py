@@ -1,8 +1,10 @@
 """The crowd study's statistics tables, computed from the raw per-robot and per-team rows.
 
-Order of work (one way): raw rows (``robots``, ``teams``) -> per-seed metrics (:func:`seed_table`) ->
-mean and interval over seeds (:func:`results_table`) and paired tests (:func:`tests_table`); training
-curves (:func:`train_curves_table`) straight from the raw training rows.
+Order of work (one way): raw rows (``robots``, ``teams``) -> one value per seed and evaluation point
+(:func:`eval_curve_seed_table`) -> the greedy curve over seeds (:func:`eval_curve_table`) and the learning
+speed (:mod:`experiments.learning_speed`) -> final per-seed metrics at the last evaluation point
+(:func:`seed_table`) -> mean and interval over seeds (:func:`results_table`) and paired tests
+(:func:`tests_table`); training curves (:func:`train_curves_table`) straight from the raw training rows.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments import stats
-from experiments.crowd.metrics import METRICS, PQA, RA, SETTING, TESTED
+from experiments import learning_speed, stats
+from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED
 from experiments.episodes import PARTNERS
 from experiments.tables import group_by, nanmean
 
@@ -25,30 +27,63 @@ def _rate(rows: list[Mapping], pred) -> float:
     return float(np.mean([bool(pred(r)) for r in rows])) if rows else math.nan
 
 
-def seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, Any]]:
-    """One row per (method, setting, seed): the final metrics over its evaluation episodes (see
-    :mod:`experiments.crowd.metrics`), and the completion rate during training."""
-    keys = [*KEYS, "seed"]
+def episode_metrics(robots: list[Mapping], teams: list[Mapping]) -> dict[str, float]:
+    """The metrics of :mod:`experiments.crowd.metrics` over a set of evaluation episodes of one seed."""
+    arrived = [r for r in robots if r["success"]]
+    return {
+        "robot_episodes": len(robots),
+        "completion": _rate(robots, lambda r: r["success"]),
+        "steps_to_goal": nanmean(r["steps"] for r in arrived),
+        **{f"contacts_{p}": float(np.mean([r[f"contacts_{p}"] for r in robots])) for p in PARTNERS},
+        "timeout_rate": _rate(robots, lambda r: r["timeout"]),
+        "collision_rate": _rate(robots, lambda r: r["outcome"] == "collision"),
+        "path_efficiency": nanmean(r["path_efficiency"] for r in arrived),
+        "min_separation": nanmean(r["min_separation"] for r in robots),
+        "met_rate": _rate(robots, lambda r: r["min_separation"] is not None),
+        "team_success": _rate(teams, lambda t: t["team_success"]),
+        "makespan": nanmean(t["makespan"] for t in teams),
+    }
+
+
+def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, Any]]:
+    """One row per (method, setting, seed, evaluation point): the metrics over its held-out episodes."""
+    keys = [*KEYS, "seed", "period"]
     team_groups = group_by([t for t in teams if t["phase"] == "eval"], keys)
-    train_groups = group_by([r for r in robots if r["phase"] == "train"], keys)
+    return [{**dict(zip(keys, key)), **episode_metrics(grp, team_groups.get(key, []))}
+            for key, grp in group_by([r for r in robots if r["phase"] == "eval"], keys).items()]
+
+
+def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
+    """The greedy evaluation curve: per (method, setting, evaluation point), mean and interval over seeds."""
     rows = []
-    for key, grp in group_by([r for r in robots if r["phase"] == "eval"], keys).items():
-        arrived = [r for r in grp if r["success"]]
-        tg = team_groups.get(key, [])
-        rows.append({
-            **dict(zip(keys, key)),
-            "robot_episodes": len(grp),
-            "completion": _rate(grp, lambda r: r["success"]),
-            "steps_to_goal": nanmean(r["steps"] for r in arrived),
-            **{f"contacts_{p}": float(np.mean([r[f"contacts_{p}"] for r in grp])) for p in PARTNERS},
-            "timeout_rate": _rate(grp, lambda r: r["timeout"]),
-            "path_efficiency": nanmean(r["path_efficiency"] for r in arrived),
-            "min_separation": nanmean(r["min_separation"] for r in grp),
-            "met_rate": _rate(grp, lambda r: r["min_separation"] is not None),
-            "team_success": _rate(tg, lambda t: t["team_success"]),
-            "makespan": nanmean(t["makespan"] for t in tg),
-            "train_completion": _rate(train_groups.get(key, []), lambda r: r["success"]),
-        })
+    for key, grp in group_by(curve_seeds, [*KEYS, "period"]).items():
+        row: dict[str, Any] = {**dict(zip([*KEYS, "period"], key)), "seeds": len(grp)}
+        for m in CURVE:
+            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+        rows.append(row)
+    return rows
+
+
+def speed_tables(curve_seeds: list[Mapping], censor: float) -> tuple[list[dict], list[dict]]:
+    """:func:`experiments.learning_speed.learning_speed` on the greedy completion curve."""
+    curve = [{**{k: r[k] for k in [*KEYS, "seed", "period"]}, "value": r["completion"]} for r in curve_seeds]
+    return learning_speed.learning_speed(curve, list(SETTING), censor)
+
+
+def seed_table(curve_seeds: list[Mapping], robots: list[Mapping],
+               speed_seeds: list[Mapping] = ()) -> list[dict[str, Any]]:
+    """One row per (method, setting, seed): the metrics at its last evaluation point, the completion rate
+    during training and the periods to target of the learning speed."""
+    keys = [*KEYS, "seed"]
+    train = group_by([r for r in robots if r["phase"] == "train"], keys)
+    speed = {tuple(r[k] for k in keys): r["periods_to_target"] for r in speed_seeds}
+    rows = []
+    for key, grp in group_by(curve_seeds, keys).items():
+        last = max(grp, key=lambda r: r["period"])
+        rows.append({**{k: v for k, v in last.items() if k != "period"}, "final_period": last["period"],
+                     "train_completion": _rate(train.get(key, []), lambda r: r["success"]),
+                     "periods_to_target": speed.get(key, math.nan)})
     return rows
 
 
@@ -71,9 +106,9 @@ def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any
     train = [r for r in robots if r["phase"] == "train"]
     for key, grp in group_by(train, KEYS).items():
         per_seed = group_by(grp, ["seed"])
-        n_ep = max(r["episode"] for r in grp) + 1
+        n_ep = max(r["period"] for r in grp) + 1
         for w0 in range(0, n_ep, window):
-            inside = [[r for r in g if w0 <= r["episode"] < w0 + window] for g in per_seed.values()]
+            inside = [[r for r in g if w0 <= r["period"] < w0 + window] for g in per_seed.values()]
             comp = stats.mean_ci(_rate(g, lambda r: r["success"]) for g in inside)
             steps = stats.mean_ci(nanmean(r["steps"] for r in g if r["success"]) for g in inside)
             rows.append({

@@ -16,9 +16,12 @@ USAGE = """\
 """
 DEFAULT_STRATEGIES = ("pqa", "ra", "boltzmann")
 DEFAULT_DENSITIES = (0.1, 0.2)
-FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0}
-QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0}
+FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 20,
+        "eval_episodes": 3}
+QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0, "eval_every": 2,
+         "eval_episodes": 1}
 EXECUTION_FLAGS = ("out", "workers", "no_progress")
+EVAL_MAX_STEPS = 1000  # a greedy period that has not arrived by then is looping (never above --max-steps)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="step limit of one period (default 5000, as published)")
     p.add_argument("--final-distance", type=float, default=None,
                    help="start-goal distance the curriculum ends at (default 300)")
+    p.add_argument("--eval-every", type=cli.bounded_int(1, 100_000), default=None,
+                   help="evaluate the greedy policy on held-out periods every K training periods, and at 0 and at "
+                        f"the end (default {FULL['eval_every']})")
+    p.add_argument("--eval-episodes", type=cli.bounded_int(1, 1000), default=None,
+                   help="held-out greedy periods (from the final distance) per evaluation and start point "
+                        f"(default {FULL['eval_episodes']})")
     p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5),
                    default=list(DEFAULT_DENSITIES), help="obstacle densities, comma-separated (default 0.1,0.2)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=list(DEFAULT_STRATEGIES),
@@ -72,7 +81,9 @@ def make_specs(args: argparse.Namespace) -> list[PaperSpec]:
     first = min(40.0, args.final_distance)
     return [
         PaperSpec(strategy=s, density=float(d), seed=seed, start_point=k, periods=args.periods,
-                  max_steps=args.max_steps, first_distance=first, final_distance=args.final_distance)
+                  max_steps=args.max_steps, first_distance=first, final_distance=args.final_distance,
+                  eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                  eval_max_steps=min(EVAL_MAX_STEPS, args.max_steps))
         for d in args.densities
         for seed in range(args.seeds)
         for k in range(args.start_points)

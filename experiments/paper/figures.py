@@ -57,15 +57,44 @@ def bar_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     }
 
 
-def curve_figures(out: Path, periods: list[Mapping], n_periods: int) -> dict[str, Path]:
-    """Training completion and steps per period against training periods, in windows."""
+def _curve_series(rows: list[Mapping], metric: str, scale: float = 1.0) -> tuple:
+    rows = sorted(rows, key=lambda r: r["period"])
+    cols = (metric, f"{metric}_lo", f"{metric}_hi")
+    return ([r["period"] for r in rows], *([scale * r[c] for r in rows] for c in cols))
+
+
+def learning_figure(out: Path, curve: list[Mapping], periods: list[Mapping], speed: list[Mapping], n_periods: int,
+                    eval_every: int, eval_episodes: int) -> Path:
+    """One row per density: greedy success on the held-out periods against training periods (with the
+    learning-speed target), greedy steps of the successful ones, and the training completion."""
     window = max(1, n_periods // 10)
-    return {
-        "fig6_curve": plots.plot_curves(curves(periods, "success", window), out / "fig6_completion_curve.png",
-                                        "training period", f"completion % (windows of {window})", ylim=(-2, 102)),
-        "learning": plots.plot_curves(curves(periods, "steps", window), out / "learning_curves.png",
-                                      "training period", f"steps per period (windows of {window})"),
-    }
+    train = curves(periods, "success", window)
+    targets = {r["density"]: r["target"] for r in speed}
+    panels = []
+    for (density,), grp in group_by(curve, ["density"]).items():
+        name = f"{100 * density:g} % obstacles"
+        by = group_by(grp, ["strategy"])
+        panels += [
+            plots.Panel(f"{name}\ngreedy success, held-out periods",
+                        {s: _curve_series(rows, "success", 100.0) for (s,), rows in by.items()}, "training periods",
+                        "success %", (-2, 102), hlines=((100 * targets.get(density, float("nan")),
+                                                         "target: 80 % of the best plateau"),)),
+            plots.Panel(f"{name}\ngreedy steps (successful periods)",
+                        {s: _curve_series(rows, "steps_completed") for (s,), rows in by.items()}, "training periods",
+                        "steps"),
+            plots.Panel(f"{name}\ntraining completion", train.get(name, {}), "training period",
+                        f"completion % (windows of {window})", (-2, 102)),
+        ]
+    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out period(s) per start "
+             "point; mean over seeds with a 95 % bootstrap band")
+    return plots.plot_panels(panels, out / "learning_curves.png", title=title)
+
+
+def _recorded(record: Mapping) -> Mapping:
+    """The evaluation row whose path a run recorded: the first episode of its last evaluation."""
+    evals = record["result"]["tables"]["eval"]
+    last = max(r["period"] for r in evals)
+    return next(r for r in evals if r["period"] == last and r["episode"] == 0)
 
 
 def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, str]:
@@ -79,9 +108,9 @@ def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, s
     d = min(r["spec"]["density"] for r in cands)
     cands = sorted((r for r in cands if r["spec"]["density"] == d),
                    key=lambda r: (r["spec"]["seed"], r["spec"]["start_point"]))
-    ok = [r for r in cands if r["result"]["tables"]["eval"][0]["success"]]
+    ok = [r for r in cands if _recorded(r)["success"]]
     pick = ok[0] if ok else cands[0]
-    ev = pick["result"]["tables"]["eval"][0]
+    ev = _recorded(pick)
     obstacles = [SimpleNamespace(**o) for o in pick["result"]["map"]]
     spec = pick["spec"]
     title = (f"greedy PQA path, {100 * d:g} % obstacles, seed {spec['seed']}, start point "

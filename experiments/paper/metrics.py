@@ -12,7 +12,14 @@ one start point of one world, the finer unit used as a second view):
 * ``steps_per_completion`` -- all training steps / completed periods (the learning cost of one success);
 * ``first_completion_steps`` (per-unit tables only) -- training steps spent before the first completion
   (censored at the total when a task never completed; the count of such tasks is reported);
-* ``eval_success`` -- the greedy period after training reached the goal.
+* ``eval_success`` -- share of the held-out greedy periods of the last evaluation that reached the goal;
+* ``periods_to_target`` -- the learning speed of :mod:`experiments.learning_speed`: training periods until
+  the seed's greedy success rate (its start points pooled) first reaches 80 % of the best strategy's
+  plateau (seed unit only).
+
+The greedy evaluation curve (:data:`CURVE`), per seed and evaluation point over the held-out periods of
+its start points: ``success`` (share that reached the goal), ``steps_completed`` (mean steps of those),
+``timeout`` and ``collision`` (shares ending at the step limit / in a collision).
 """
 
 from __future__ import annotations
@@ -25,7 +32,9 @@ METRICS = {
     "completion_final_pct": ("completion % at the final distance", "higher"),
     "steps_completed_final": ("mean steps of completed periods at the final distance", "lower"),
     "steps_per_completion": ("training steps per completed period", "lower"),
-    "eval_success": ("greedy path after training reached the goal (fraction)", "higher"),
+    "eval_success": ("greedy success after training (share of held-out periods)", "higher"),
+    "periods_to_target": ("training periods to 80 % of the best plateau (greedy success)", "lower"),
 }
+CURVE = ("success", "steps_completed", "timeout", "collision")
 # the strategy pairs compared, in this order
 PAIRS = (("pqa", "ra"), ("boltzmann", "ra"), ("pqa", "boltzmann"))

@@ -1,6 +1,8 @@
 """Everything ``python -m experiments.paper`` writes after its runs, in a fixed order: the raw tables
-(``periods.csv``, ``eval.csv``), the statistics tables (``per_seed.csv``, ``per_task.csv``,
-``results.csv``, ``tests.csv``), the figures, then ``summary.md``; and ``config.json`` before the runs."""
+(``periods.csv``: every training period; ``eval.csv``: every held-out greedy period), the statistics
+tables (``eval_curve_per_seed.csv``, ``eval_curve.csv``, ``learning_speed.csv``, ``per_seed.csv``,
+``per_task.csv``, ``results.csv``, ``tests.csv``), the figures, then ``summary.md``; and ``config.json``
+before the runs."""
 
 from __future__ import annotations
 
@@ -37,19 +39,25 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
         r["at_final"] = r["start_distance"] >= args.final_distance - 1e-6
     atomic_write_csv(out / "periods.csv", periods)
     atomic_write_csv(out / "eval.csv", evals)
-    seed_units = tables.unit_table(periods, evals, ["seed"])
+    curve_seeds = tables.eval_curve_seed_table(evals)
+    curve = tables.eval_curve_table(curve_seeds)
+    speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.periods + args.eval_every)
+    seed_units = tables.unit_table(periods, evals, ["seed"], speed_seeds)
     task_units = tables.unit_table(periods, evals, ["seed", "start_point"])
     results = tables.results_table(seed_units)
     strategies = list(dict.fromkeys(r["strategy"] for r in results))
     densities = sorted({r["density"] for r in results})
     tests = tables.tests_table(seed_units, task_units, strategies, densities)
-    for name, rows in (("per_seed", seed_units), ("per_task", task_units), ("results", results), ("tests", tests)):
+    for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
+                       ("per_seed", seed_units), ("per_task", task_units), ("results", results), ("tests", tests)):
         atomic_write_csv(out / f"{name}.csv", rows)
-    figs = {**figures.bar_figures(out, results), **figures.curve_figures(out, periods, args.periods)}
+    figs = {**figures.bar_figures(out, results),
+            "learning": figures.learning_figure(out, curve, periods, speed, args.periods, args.eval_every,
+                                                args.eval_episodes)}
     fig7, fig7_how = figures.trajectory_figure(out, records)
     if fig7:
         figs["fig7"] = fig7
     note = provenance.reuse_note(records, reused_keys)
-    text = summary_markdown(results, tests, strategies, densities, args, fig7_how, note)
+    text = summary_markdown(results, tests, speed, strategies, densities, args, fig7_how, note)
     atomic_write_text(out / "summary.md", text)
-    return {"results": results, "tests": tests, "figures": figs}
+    return {"results": results, "tests": tests, "speed": speed, "figures": figs}

@@ -1,7 +1,9 @@
-"""One run of the paper reproduction: one learner through the curriculum, then one greedy period."""
+"""One run of the paper reproduction: one learner through the curriculum, its greedy policy evaluated on
+held-out periods as it learns. Evaluation flies a deep copy of the policy, so it cannot change training."""
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -21,7 +23,8 @@ def period_row(ep: Episode) -> dict[str, Any]:
 
 
 def run_paper(spec: PaperSpec) -> dict[str, Any]:
-    """Train one learner through the curriculum, then fly one greedy period; return tidy rows.
+    """Train one learner through the curriculum, evaluating it at ``spec.eval_points()``; return tidy rows
+    of every training period and every evaluation period, and the first final evaluation's path (Fig. 7).
 
     A pure function of ``spec``, like every run function of :mod:`experiments.runner`.
     """
@@ -37,27 +40,32 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
         # the env draws the start (seeded by the period's reset seed) about ``distance`` from the goal
         return {"keep_map": True, "goals": goal, "start_distance": distance}
 
-    name, options = cli.policy_options(spec.policy, spec.strategy)
-    policy = make_policy(name, env, seed=seeds["learner"], **options)
-    policy.train(True)
-    rows, total = [], 0
-    for p in range(spec.periods):
-        d = spec.distance(p)
-        ep = run_episode(env, policy, seed=seeds["periods"][p], learn=True, options=options_at(d))
-        total += ep.robots[0]["steps"]
-        rows.append({"period": p, "start_distance": d, **period_row(ep), "cum_steps": total})
-    policy.train(False)
-    # the same map (built from the same seed; only the step limit differs), for the greedy period
+    # the same map (built from the same seed; only the step limit differs), for the greedy periods
     eval_env = make_env(spec, max_steps=spec.eval_max_steps)
     eval_env.reset(seed=seeds["map"])
     if map_rows(eval_env) != map_rows(env):
         raise RuntimeError("the evaluation env did not rebuild the training map from its seed")
-    ev = run_episode(eval_env, policy, seed=seeds["eval"], learn=False, record=True,
-                     options=options_at(spec.final_distance))
-    return {
-        "tables": {"periods": rows, "eval": [{"start_distance": spec.final_distance, **period_row(ev)}]},
-        "path": np.round(ev.trajectories()[0], 1).tolist(),
-        "goal": goal[0].tolist(),
-        "map": map_rows(env),
-        "train_steps": total,
-    }
+    name, options = cli.policy_options(spec.policy, spec.strategy)
+    policy = make_policy(name, env, seed=seeds["learner"], **options)
+    points = set(spec.eval_points())
+    rows, evals, path, total = [], [], None, 0
+    for p in range(spec.periods + 1):
+        if p in points:
+            frozen = copy.deepcopy(policy)
+            frozen.train(False)
+            for e, s in enumerate(seeds["eval"]):
+                last = p == spec.periods and e == 0
+                ev = run_episode(eval_env, frozen, seed=s, learn=False, record=last,
+                                 options=options_at(spec.final_distance))
+                evals.append({"period": p, "episode": e, "start_distance": spec.final_distance, **period_row(ev)})
+                if last:
+                    path = np.round(ev.trajectories()[0], 1).tolist()
+        if p == spec.periods:
+            break
+        policy.train(True)
+        d = spec.distance(p)
+        ep = run_episode(env, policy, seed=seeds["periods"][p], learn=True, options=options_at(d))
+        total += ep.robots[0]["steps"]
+        rows.append({"period": p, "start_distance": d, **period_row(ep), "cum_steps": total})
+    return {"tables": {"periods": rows, "eval": evals}, "path": path, "goal": goal[0].tolist(), "map": map_rows(env),
+            "train_steps": total}

@@ -8,7 +8,10 @@ What a *start point* is here: an independent training task on the world's map, w
 fresh learner. Its periods keep the map and the goal (reset options ``keep_map`` and ``goals``) and place
 the start about ``start_distance`` from the goal, in a random direction (the env's ``start_distance``
 reset option, drawn around the given goal on its free space), growing linearly from ``first_distance`` to
-``final_distance`` over the first ``ramp`` fraction of the periods, then held there.
+``final_distance`` over the first ``ramp`` fraction of the periods, then held there. Before the first
+period, every ``eval_every`` periods and after the last, a frozen copy of the learner flies
+``eval_episodes`` held-out greedy periods from the final distance (starts drawn from seeds no training
+period uses), the same ones at every evaluation point and for every strategy.
 
 Seeds: a *seed* is one replicate world. The map, the goals, every period's start and the learner's own
 seed derive (``numpy.random.SeedSequence``) from (density, seed, start point) only, never from the
@@ -27,6 +30,7 @@ from experiments import cli
 from experiments.runner import derive_seeds
 
 EXPERIMENT = "paper"
+_SEED_HI = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -37,9 +41,10 @@ class PaperSpec:
     its canonical spelling), ``density`` (obstacle area fraction), ``seed`` (world replicate),
     ``start_point`` (task index on that world), ``periods`` (training periods), ``max_steps`` (step limit
     of a period), ``first_distance``/``final_distance`` (curriculum start-goal distances, world units),
-    ``ramp`` (fraction of the periods over which the distance grows), ``eval_max_steps`` (step limit of the
-    greedy period after training: a greedy path that has not arrived by then is looping), ``policy``
-    (registry name of the learner).
+    ``ramp`` (fraction of the periods over which the distance grows), ``eval_every`` (training periods
+    between greedy evaluations), ``eval_episodes`` (held-out greedy periods per evaluation),
+    ``eval_max_steps`` (step limit of a greedy period: a greedy path that has not arrived by then is
+    looping), ``policy`` (registry name of the learner).
     """
 
     strategy: str
@@ -51,6 +56,8 @@ class PaperSpec:
     first_distance: float = 40.0
     final_distance: float = 300.0
     ramp: float = 0.5
+    eval_every: int = 20
+    eval_episodes: int = 3
     eval_max_steps: int = 1000
     policy: str = cli.LAYERED
 
@@ -66,6 +73,8 @@ class PaperSpec:
             ("first_distance", 0 < self.first_distance <= self.final_distance, "must be > 0 and <= final_distance"),
             ("final_distance", self.final_distance < 600.0, "must be below the arena width"),
             ("ramp", 0.0 <= self.ramp <= 1.0, "must be in [0, 1]"),
+            ("eval_every", isinstance(self.eval_every, int) and self.eval_every >= 1, "must be an int >= 1"),
+            ("eval_episodes", isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "must be an int >= 1"),
             ("eval_max_steps", isinstance(self.eval_max_steps, int) and self.eval_max_steps >= 1,
              "must be an int >= 1"),
         ]
@@ -75,6 +84,10 @@ class PaperSpec:
 
     def label(self) -> str:
         return f"{self.strategy}-d{self.density:g}-s{self.seed}-p{self.start_point}"
+
+    def eval_points(self) -> list[int]:
+        """The training periods after which the greedy policy is evaluated: 0, every ``eval_every``, last."""
+        return sorted({*range(0, self.periods, self.eval_every), self.periods})
 
     def distance(self, period: int) -> float:
         """The curriculum: start-goal distance of training period ``period`` (0-based)."""
@@ -94,14 +107,21 @@ def make_env(spec: PaperSpec, max_steps: int | None = None):
 
 
 def task_seeds(spec: PaperSpec) -> dict[str, Any]:
-    """Every seed of a run, derived from (density, seed, start point): never from the strategy."""
+    """Every seed of a run, derived from (density, seed, start point): never from the strategy. The
+    evaluation periods' reset seeds never equal a training period's."""
     (map_seed,) = derive_seeds(EXPERIMENT, "map", spec.density, spec.seed, n=1)
     goal_seed, learner_seed, period_seed, eval_seed = derive_seeds(
         EXPERIMENT, "task", spec.density, spec.seed, spec.start_point, n=4
     )
-    periods = np.random.default_rng(period_seed).integers(0, 2**31 - 1, size=spec.periods)
-    return {"map": map_seed, "goal": goal_seed, "learner": learner_seed, "eval": eval_seed,
-            "periods": [int(s) for s in periods]}
+    periods = [int(s) for s in np.random.default_rng(period_seed).integers(0, _SEED_HI, size=spec.periods)]
+    taken, ev = set(periods), []
+    rng = np.random.default_rng(eval_seed)
+    while len(ev) < spec.eval_episodes:
+        s = int(rng.integers(0, _SEED_HI))
+        if s not in taken:
+            taken.add(s)
+            ev.append(s)
+    return {"map": map_seed, "goal": goal_seed, "learner": learner_seed, "eval": ev, "periods": periods}
 
 
 def map_rows(env) -> list[dict[str, Any]]:

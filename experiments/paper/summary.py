@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from experiments import stats
+from experiments.learning_speed import DEFINITION, speed_markdown
 from experiments.paper.metrics import METRICS
 from experiments.paper.tables import density_comparison, find_test
 from experiments.tables import fmt_diff, fmt_metric, fmt_p, markdown_table, smoke_banner
@@ -45,12 +46,30 @@ def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float
         f"Protocol: {args.seeds} world(s) per density x {args.start_points} start points x {args.periods} "
         f"training periods, at most {args.max_steps} steps a period, curriculum of start distances up to "
         f"{args.final_distance:g}; strategies {', '.join(strategies)}; densities "
-        f"{', '.join(f'{100 * d:g} %' for d in densities)}. Each metric is reduced to one value per seed (its "
+        f"{', '.join(f'{100 * d:g} %' for d in densities)}. Before the first period, every {args.eval_every} "
+        f"periods and after the last, a frozen copy of each learner flies {args.eval_episodes} held-out greedy "
+        "period(s) from the final distance (the same for every strategy and evaluation point; no effect on "
+        "training). Each metric is reduced to one value per seed (its "
         "start points pooled); tables show the mean over seeds with a 95 % percentile-bootstrap interval; "
         "tests are paired t over seeds (same maps, goals and starts for every strategy), with the per-task "
         f"view (seed x start point) beside it; no verdict from fewer than {stats.MIN_UNITS} units.",
         "",
     ]
+    return lines
+
+
+def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities: Sequence[float]) -> list[str]:
+    lines = ["## Learning speed (greedy evaluation curve)", "", f"{DEFINITION} The score is the greedy success rate "
+             "on the held-out periods (start points pooled per seed); `learning_curves.png` shows the curves, "
+             "`eval_curve.csv` the numbers.", ""]
+    for d in densities:
+        rows = [r for r in speed if r["density"] == d]
+        if rows:
+            lines += [f"{100 * d:g} % obstacles:", "", speed_markdown(rows, "strategy"), ""]
+            t = find_test(tests, "pqa vs ra", d, "periods_to_target")
+            if t:
+                lines += [f"- *PQA learns faster than RA* (fewer periods to target): **{claim(t, 'lower')}**. PQA - RA "
+                          f"= {fmt_diff(t)} ({_p(t)} over {int(t.get('n', 0))} seeds).", ""]
     return lines
 
 
@@ -105,8 +124,8 @@ def reading(results: Sequence[Mapping]) -> list[str]:
         out.append(f"- {r['strategy']} at {100 * r['density']:g} %: {r['completion_pct']:.1f} % of periods "
                    f"completed, {r['collision_pct']:.1f} % ended in a collision, {r['timeout_pct']:.1f} % at the step "
                    f"limit; the completed periods started on average {_where(r)} (the curriculum runs from the "
-                   f"first to the final distance); greedy path after training reached the goal in "
-                   f"{100 * r['eval_success']:.0f} % of tasks.")
+                   f"first to the final distance); greedy success after training "
+                   f"{100 * r['eval_success']:.0f} % of the held-out periods.")
     by = {(r["strategy"], r["density"]): r for r in results}
     for d in sorted({r["density"] for r in results}):
         pqa, ra = by.get(("pqa", d)), by.get(("ra", d))
@@ -138,10 +157,11 @@ def _distance_note(d: float, pqa: Mapping, ra: Mapping) -> list[str]:
 def files_section(fig7_how: str, provenance_note: str) -> list[str]:
     return [
         fig7_how, "", "## Files and provenance", "",
-        "- tables: `periods.csv` (every training period), `eval.csv` (greedy period per run), `per_seed.csv`, "
-        "`per_task.csv`, `results.csv`, `tests.csv`",
-        "- figures: `fig5_steps.png`, `fig6_completion.png`, `fig6_completion_curve.png`, `learning_curves.png`, "
-        "`fig7_trajectory.png`",
+        "- tables: `periods.csv` (every training period), `eval.csv` (every held-out greedy period), "
+        "`eval_curve_per_seed.csv`, `eval_curve.csv`, `learning_speed.csv`, `per_seed.csv`, `per_task.csv`, "
+        "`results.csv`, `tests.csv`",
+        "- figures: `fig5_steps.png`, `fig6_completion.png`, `learning_curves.png` (greedy curves and training "
+        "completion), `fig7_trajectory.png`",
         "- `config.json`: arguments, env config per density, every run's spec and seeds, package versions, git "
         "revision; `identity.json`: the arguments that decide the results (`--out` this directory resumes only "
         "with the same); `runs/`: one result file per finished run",
@@ -149,9 +169,9 @@ def files_section(fig7_how: str, provenance_note: str) -> list[str]:
     ]
 
 
-def summary_markdown(results: list[Mapping], tests: list[Mapping], strategies: Sequence[str],
+def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], strategies: Sequence[str],
                      densities: Sequence[float], args: Namespace, fig7_how: str, provenance_note: str) -> str:
-    lines = [*header(args, strategies, densities), *results_section(results),
+    lines = [*header(args, strategies, densities), *speed_section(speed, tests, densities), *results_section(results),
              *verdict_section(tests, strategies, densities), *reading(results), *files_section(fig7_how,
                                                                                               provenance_note)]
     return "\n".join(lines)

@@ -1,6 +1,7 @@
-"""The paper reproduction's statistics tables, computed from the raw per-period rows: per-unit metrics
-(:func:`unit_table`), mean and interval over seeds (:func:`results_table`), paired tests
-(:func:`tests_table`)."""
+"""The paper reproduction's statistics tables, computed from the raw per-period rows (one way): the greedy
+evaluation curve per seed (:func:`eval_curve_seed_table`) and over seeds (:func:`eval_curve_table`), the
+learning speed (:func:`speed_tables`), per-unit metrics (:func:`unit_table`), mean and interval over seeds
+(:func:`results_table`), paired tests (:func:`tests_table`)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments import stats
-from experiments.paper.metrics import METRICS, PAIRS
+from experiments import learning_speed, stats
+from experiments.paper.metrics import CURVE, METRICS, PAIRS
 from experiments.tables import group_by, nanmean
 
 
@@ -26,6 +27,50 @@ def _first_completions(periods: list[Mapping]) -> tuple[list[float], int]:
             firsts.append(rows[-1]["cum_steps"])
             censored += 1
     return firsts, censored
+
+
+def _final_success(evals: list[Mapping]) -> float:
+    if not evals:
+        return math.nan
+    last = max(r["period"] for r in evals)
+    return float(np.mean([bool(r["success"]) for r in evals if r["period"] == last]))
+
+
+def eval_curve_seed_table(evals: list[Mapping]) -> list[dict[str, Any]]:
+    """One row per (strategy, density, seed, evaluation point) over the held-out periods of its start points."""
+    keys = ["strategy", "density", "seed", "period"]
+    rows = []
+    for key, grp in group_by(evals, keys).items():
+        outcomes = [r["outcome"] for r in grp]
+        rows.append({**dict(zip(keys, key)), "eval_periods": len(grp),
+                     "success": float(np.mean([bool(r["success"]) for r in grp])),
+                     "steps_completed": nanmean(r["steps"] for r in grp if r["success"]),
+                     "timeout": outcomes.count("timeout") / len(grp),
+                     "collision": outcomes.count("collision") / len(grp)})
+    return rows
+
+
+def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
+    """The greedy evaluation curve: per (strategy, density, evaluation point), mean and interval over seeds."""
+    keys = ["strategy", "density", "period"]
+    rows = []
+    for key, grp in group_by(curve_seeds, keys).items():
+        row: dict[str, Any] = {**dict(zip(keys, key)), "seeds": len(grp)}
+        for m in CURVE:
+            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+        rows.append(row)
+    return rows
+
+
+def speed_tables(curve_seeds: list[Mapping], censor: float) -> tuple[list[dict], list[dict]]:
+    """:func:`experiments.learning_speed.learning_speed` on the greedy success curve, per density."""
+    curve = [{"density": r["density"], "method": r["strategy"], "seed": r["seed"], "period": r["period"],
+              "value": r["success"]} for r in curve_seeds]
+    speed, seeds = learning_speed.learning_speed(curve, ["density"], censor)
+    for r in speed + seeds:
+        r["strategy"] = r.pop("method")
+    return speed, seeds
 
 
 def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> dict[str, float]:
@@ -49,19 +94,24 @@ def _unit_metrics(periods: list[Mapping], evals: list[Mapping], tasks: int) -> d
         "steps_completed_final": float(steps[succ & final].mean()) if (succ & final).any() else math.nan,
         "first_completion_steps": float(np.mean(firsts)) if firsts else math.nan,
         "never_completed_tasks": censored,
-        "eval_success": float(np.mean([bool(r["success"]) for r in evals])) if evals else math.nan,
+        "eval_success": _final_success(evals),
         "train_steps": float(steps.sum()),
     }
 
 
-def unit_table(periods: list[Mapping], evals: list[Mapping], unit: Sequence[str]) -> list[dict[str, Any]]:
-    """One row of metrics per (strategy, density, *unit) group."""
+def unit_table(periods: list[Mapping], evals: list[Mapping], unit: Sequence[str],
+               speed_seeds: Sequence[Mapping] = ()) -> list[dict[str, Any]]:
+    """One row of metrics per (strategy, density, *unit) group; ``speed_seeds`` (per-seed learning speed)
+    fills ``periods_to_target`` where the unit is the seed (NaN otherwise)."""
     keys = ["strategy", "density", *unit]
     ev = group_by(evals, keys)
+    speed = {(r["strategy"], r["density"], r["seed"]): r["periods_to_target"] for r in speed_seeds}
     rows = []
     for key, grp in group_by(periods, keys).items():
         n_tasks = len({(r["seed"], r["start_point"]) for r in grp})
-        rows.append({**dict(zip(keys, key)), **_unit_metrics(grp, ev.get(key, []), n_tasks)})
+        row = {**dict(zip(keys, key)), **_unit_metrics(grp, ev.get(key, []), n_tasks)}
+        row["periods_to_target"] = speed.get(key, math.nan) if list(unit) == ["seed"] else math.nan
+        rows.append(row)
     return rows
 
 
@@ -82,7 +132,7 @@ def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
 
 def _paired(units: list[Mapping], unit: Sequence[str], a: str, b: str, density: float,
             metric: str) -> dict[str, float]:
-    by = {(r["strategy"], *[r[u] for u in unit]): r[metric] for r in units if r["density"] == density}
+    by = {(r["strategy"], *[r[u] for u in unit]): r.get(metric, math.nan) for r in units if r["density"] == density}
     common = sorted({k[1:] for k in by if k[0] == a} & {k[1:] for k in by if k[0] == b})
     return stats.compare([by[(a, *k)] for k in common], [by[(b, *k)] for k in common], paired=True)
 
@@ -98,6 +148,8 @@ def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies
             for m in METRICS:
                 for unit_name, units, unit in (("seed", seed_units, ["seed"]),
                                                ("task", task_units, ["seed", "start_point"])):
+                    if unit_name == "task" and m == "periods_to_target":
+                        continue  # the learning speed is measured per seed only
                     res = _paired(units, unit, a, b, d, m)
                     rows.append({"comparison": f"{a} vs {b}", "density": d, "metric": m, "unit": unit_name, **res,
                                  "verdict": stats.verdict(res)})
