@@ -8,6 +8,7 @@ runs with ``crash_ends_period=False`` see every bump, split by partner (wall, ob
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import Counter
 from collections.abc import Mapping
@@ -46,6 +47,19 @@ class Episode:
         if self.positions is None or self.done_at is None:
             raise ValueError("this episode was run without record=True")
         return [self.positions[: int(t) + 1, i] for i, t in enumerate(self.done_at)]
+
+
+def frozen_copy(policy: Any, *envs: Any) -> Any:
+    """A deep copy of ``policy`` switched to evaluation (``train(False)``), sharing ``envs`` (and their
+    unwrapped envs) with the original instead of copying them: a policy may hold its env. Evaluating the
+    copy leaves the original, its generators included, exactly as it was."""
+    memo: dict[int, Any] = {}
+    for env in envs:
+        for e in (env, getattr(env, "unwrapped", env)):
+            memo[id(e)] = e
+    frozen = copy.deepcopy(policy, memo)
+    frozen.train(False)
+    return frozen
 
 
 def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapping[str, Any] | None = None,

@@ -112,10 +112,10 @@ def speed_markdown(rows: Sequence[Mapping], method: str = "method") -> str:
             "seeds that reached it"]
     table = []
     for r in rows:
-        name = r[method] + (" (best)" if r[method] == r["best_method"] else "")
         if not (np.isfinite(r["target"]) and r["target"] > 0):
-            table.append([name, f"{r['plateau']:.3g}", "n/a", "not measurable: no method learned", "n/a", "n/a"])
+            table.append([r[method], f"{r['plateau']:.3g}", "n/a", "not measurable: no method learned", "n/a", "n/a"])
             continue
+        name = r[method] + (" (best)" if r[method] == r["best_method"] else "")
         first = f"{r['mean_curve_periods']:g}" if np.isfinite(r["mean_curve_periods"]) else "not reached"
         mean = (">= " if r["seeds_reached"] < r["seeds"] else "") + fmt_metric(r, "periods_to_target")
         table.append([name, f"{r['plateau']:.3g}", f"{r['target']:.3g}", first, mean,

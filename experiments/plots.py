@@ -73,7 +73,7 @@ def _draw_panel(ax, panel: Panel) -> None:
         if band.any():
             ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
     for y, label in panel.hlines:
-        if np.isfinite(y):
+        if y is not None and np.isfinite(y):
             ax.axhline(y, color="0.3", ls="--", lw=0.8, label=label)
     ax.set_title(panel.title, fontsize=10)
     ax.set_xlabel(panel.xlabel)

@@ -40,3 +40,12 @@ def test_bad_flags_exit_with_a_clear_message(tmp_path, flags, message):
     res = subprocess.run([sys.executable, "-m", "experiments.crowd", *flags], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and message in res.stderr, res.stderr
+
+
+def test_dynamic_avoidance_preset_and_default_crossing_setting():
+    assert "circle_swap" in crowd_args.parse_args([]).scenario  # robots that meet, in the default study
+    args = crowd_args.parse_args(["--dynamic-avoidance"])
+    assert (args.agents, args.scenario, args.densities, args.strategies) == (
+        [1, 2, 4, 8, 16, 32], ["circle_swap"], [0.0], ["pqa", "ra", "pqa_all"])
+    assert args.train_periods == crowd_args.DYNAMIC_BUDGET["train_periods"]
+    assert crowd_args.parse_args(["--dynamic-avoidance", "--agents", "2,4"]).agents == [2, 4]  # flags still win

@@ -43,7 +43,7 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
             comp[method] = _series(rows, "period", "completion")
             steps[method] = _series(rows, "period", "steps_to_goal")
         target = targets.get(setting, float("nan"))
-        hlines = (*fixed, (target, "target: 80 % of the best plateau"))
+        hlines = (*fixed, *([(target, "target: 80 % of the best plateau")] if target > 0 else []))
         train = {m: _series(rows, "period", "completion") for (m,), rows in
                  group_by(train_by.get(setting, []), ["method"]).items()}
         window = train_by[setting][0]["window"] if train_by.get(setting) else 1

@@ -8,14 +8,13 @@ whatever ``eval_every`` is.
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
 
 from experiments import cli
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
-from experiments.episodes import Episode, run_episode
+from experiments.episodes import Episode, frozen_copy, run_episode
 
 
 def _task(ep: Episode) -> bytes:
@@ -25,8 +24,11 @@ def _task(ep: Episode) -> bytes:
 
 def _evaluate(env: Any, policy: Any, spec: CrowdSpec, seeds: dict, period: int, record: bool,
               ) -> tuple[list[dict], list[dict], list[Episode]]:
-    frozen = copy.deepcopy(policy) if spec.train_periods > 0 else policy
-    frozen.train(False)
+    if spec.train_periods > 0:
+        frozen = frozen_copy(policy, env)
+    else:  # a fixed policy: nothing to protect
+        frozen = policy
+        frozen.train(False)
     robots, teams, episodes = [], [], []
     for e, s in enumerate(seeds["eval"]):
         ep = run_episode(env, frozen, seed=s, options={"keep_map": True}, learn=False, record=record and e == 0)

@@ -16,8 +16,8 @@ USAGE = """\
 """
 DEFAULT_STRATEGIES = ("pqa", "ra", "boltzmann")
 DEFAULT_DENSITIES = (0.1, 0.2)
-FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 20,
-        "eval_episodes": 3}
+FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
+        "eval_episodes": 2}
 QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0, "eval_every": 2,
          "eval_episodes": 1}
 EXECUTION_FLAGS = ("out", "workers", "no_progress")

@@ -74,11 +74,12 @@ def learning_figure(out: Path, curve: list[Mapping], periods: list[Mapping], spe
     for (density,), grp in group_by(curve, ["density"]).items():
         name = f"{100 * density:g} % obstacles"
         by = group_by(grp, ["strategy"])
+        target = 100 * targets.get(density, float("nan"))
+        hlines = ((target, "target: 80 % of the best plateau"),) if target > 0 else ()
         panels += [
             plots.Panel(f"{name}\ngreedy success, held-out periods",
                         {s: _curve_series(rows, "success", 100.0) for (s,), rows in by.items()}, "training periods",
-                        "success %", (-2, 102), hlines=((100 * targets.get(density, float("nan")),
-                                                         "target: 80 % of the best plateau"),)),
+                        "success %", (-2, 102), hlines=hlines),
             plots.Panel(f"{name}\ngreedy steps (successful periods)",
                         {s: _curve_series(rows, "steps_completed") for (s,), rows in by.items()}, "training periods",
                         "steps"),

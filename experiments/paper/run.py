@@ -3,13 +3,12 @@ held-out periods as it learns. Evaluation flies a deep copy of the policy, so it
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
 
 from experiments import cli
-from experiments.episodes import Episode, run_episode
+from experiments.episodes import Episode, frozen_copy, run_episode
 from experiments.paper.spec import PaperSpec, make_env, map_rows, task_seeds
 
 PERIOD_FIELDS = ("start_goal_distance", "success", "outcome", "partner", "steps", "path_length", "shortest_path",
@@ -51,8 +50,7 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
     rows, evals, path, total = [], [], None, 0
     for p in range(spec.periods + 1):
         if p in points:
-            frozen = copy.deepcopy(policy)
-            frozen.train(False)
+            frozen = frozen_copy(policy, env, eval_env)
             for e, s in enumerate(seeds["eval"]):
                 last = p == spec.periods and e == 0
                 ev = run_episode(eval_env, frozen, seed=s, learn=False, record=last,

@@ -56,8 +56,8 @@ class PaperSpec:
     first_distance: float = 40.0
     final_distance: float = 300.0
     ramp: float = 0.5
-    eval_every: int = 20
-    eval_episodes: int = 3
+    eval_every: int = 25
+    eval_episodes: int = 2
     eval_max_steps: int = 1000
     policy: str = cli.LAYERED
 
