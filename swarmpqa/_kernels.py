@@ -58,36 +58,58 @@ def _ray_circle(px, py, ux, uy, cx, cy, r):
 
 
 @njit(cache=True)
-def cast(pos, hd, in_space, observers, ray_angles, radius, max_range, width, height, k, nb_range,
-         ob_start, ob_items, ob_cell, ob_nx, ob_ny, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1,
-         ax, ay, ex, ey, ranges, kinds, ids, nb_idx, nb_dist):
-    """Fill ``ranges/kinds/ids`` (m, R) and ``nb_idx/nb_dist`` (m, k) for the ``observers``."""
-    n_all = pos.shape[0]
+def _robot_buckets(pos, in_space, base, n, cell, nx, ny):
+    """CSR buckets of the robots ``base .. base + n - 1`` that are in the world, in index order."""
+    start = np.zeros(nx * ny + 1, np.int64)
+    rc = np.empty(n, np.int64)
+    for jj in range(n):
+        j = base + jj
+        if in_space[j]:
+            col = min(max(int(pos[j, 0] / cell), 0), nx - 1)
+            row = min(max(int(pos[j, 1] / cell), 0), ny - 1)
+            rc[jj] = row * nx + col
+            start[rc[jj] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start.copy()
+    items = np.empty(start[-1], np.int64)
+    for jj in range(n):
+        if in_space[base + jj]:
+            items[fill[rc[jj]]] = base + jj
+            fill[rc[jj]] += 1
+    return start, items
+
+
+@njit(cache=True)
+def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, ranges, kinds, ids, nb_idx, nb_dist, clearance):
+    """Fill ``ranges/kinds/ids`` (m, R), ``nb_idx/nb_dist`` (m, k) and ``clearance`` (m,) for the ``observers``.
+
+    Robots are slots of a flat batch: slot ``s`` is robot ``s % n_per_world`` of world ``s // n_per_world``
+    (one world: slot = robot index); ``observers`` are ascending slots, and robots see only robots and
+    obstacles of their own world. ``geo`` is a :class:`swarmpqa.sensors.Geometry` (row ``w`` = world ``w``),
+    ``sonar`` a :class:`swarmpqa.sensors.SonarParams`.
+    """
+    ray_angles, radius, max_range = sonar.ray_angles, sonar.radius, sonar.max_range
+    width, height, k, nb_range = sonar.width, sonar.height, sonar.k, sonar.nb_range
+    ob_cell, ob_nx, ob_ny = sonar.ob_cell, sonar.ob_nx, sonar.ob_ny
     n_rays = ray_angles.shape[0]
     t_cap = radius + max_range
     # robot buckets (cell >= both the ray reach and the neighbour range, so 3x3 cells suffice)
     rcell = max(t_cap + radius, nb_range)
     rnx = int(width / rcell) + 1
     rny = int(height / rcell) + 1
-    rstart = np.zeros(rnx * rny + 1, np.int64)
-    rc = np.empty(n_all, np.int64)
-    for j in range(n_all):
-        if in_space[j]:
-            col = min(max(int(pos[j, 0] / rcell), 0), rnx - 1)
-            row = min(max(int(pos[j, 1] / rcell), 0), rny - 1)
-            rc[j] = row * rnx + col
-            rstart[rc[j] + 1] += 1
-    for c in range(rnx * rny):
-        rstart[c + 1] += rstart[c]
-    fill = rstart.copy()
-    ritems = np.empty(rstart[-1], np.int64)
-    for j in range(n_all):
-        if in_space[j]:
-            ritems[fill[rc[j]]] = j
-            fill[rc[j]] += 1
-
+    world = -1
+    rstart = np.zeros(1, np.int64)
+    ritems = np.zeros(0, np.int64)
     for o in range(observers.shape[0]):
         i = observers[o]
+        if i // n_per_world != world:
+            world = i // n_per_world
+            rstart, ritems = _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny)
+            ob_start, ob_items = geo.start[world], geo.items[world]
+            ob_cx, ob_cy, ob_rad, ob_circle = geo.cx[world], geo.cy[world], geo.rad[world], geo.circle[world]
+            ob_e0, ob_e1, ax, ay, ex, ey = geo.e0[world], geo.e1[world], geo.ax[world], geo.ay[world], \
+                geo.ex[world], geo.ey[world]
         px, py = pos[i, 0], pos[i, 1]
         for q in range(n_rays):
             a = hd[i] + ray_angles[q]
@@ -175,6 +197,9 @@ def cast(pos, hd, in_space, observers, ray_angles, radius, max_range, width, hei
         for q in range(n_rays):
             v = ranges[o, q] - radius
             ranges[o, q] = min(max(v, 0.0), max_range)
+        clearance[o] = _static_clearance(px, py, radius, width, height, sonar.clearance_cap, ob_start, ob_items,
+                                         ob_cell, ob_nx, ob_ny, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1,
+                                         ax, ay, ex, ey)
 
 
 @njit(cache=True)
@@ -219,38 +244,35 @@ def assemble_obs(idx, pos, hd, vel, goals, ranges, kinds, nb_idx, moved, max_ran
 
 
 @njit(cache=True)
-def static_clearance(pos, observers, radius, width, height, limit, ob_start, ob_items, ob_cell, ob_nx, ob_ny,
-                     ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey, out):
-    """Rim-to-nearest wall/obstacle distance of each observer in any direction, capped at ``limit``."""
-    for o in range(observers.shape[0]):
-        i = observers[o]
-        px, py = pos[i, 0], pos[i, 1]
-        best = min(px, width - px, py, height - py) - radius
-        if best > limit:
-            best = limit
-        col = min(max(int(px / ob_cell), 0), ob_nx - 1)
-        row = min(max(int(py / ob_cell), 0), ob_ny - 1)
-        c = row * ob_nx + col
-        for s in range(ob_start[c], ob_start[c + 1]):
-            j = ob_items[s]
-            dc = math.sqrt((ob_cx[j] - px) ** 2 + (ob_cy[j] - py) ** 2)
-            if dc - ob_rad[j] - radius >= best:
-                continue
-            if ob_circle[j]:
-                d = dc - ob_rad[j] - radius
-            else:
-                d2 = np.inf
-                for e in range(ob_e0[j], ob_e1[j]):
-                    qx, qy = px - ax[e], py - ay[e]
-                    ll = ex[e] * ex[e] + ey[e] * ey[e]
-                    t = (qx * ex[e] + qy * ey[e]) / ll if ll > 0 else 0.0
-                    t = min(max(t, 0.0), 1.0)
-                    dx, dy = qx - t * ex[e], qy - t * ey[e]
-                    d2 = min(d2, dx * dx + dy * dy)
-                d = math.sqrt(d2) - radius
-            if d < best:
-                best = d
-        out[o] = best
+def _static_clearance(px, py, radius, width, height, limit, ob_start, ob_items, ob_cell, ob_nx, ob_ny, ob_cx, ob_cy,
+                      ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey):
+    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) in any direction, capped at ``limit``."""
+    best = min(px, width - px, py, height - py) - radius
+    if best > limit:
+        best = limit
+    col = min(max(int(px / ob_cell), 0), ob_nx - 1)
+    row = min(max(int(py / ob_cell), 0), ob_ny - 1)
+    c = row * ob_nx + col
+    for s in range(ob_start[c], ob_start[c + 1]):
+        j = ob_items[s]
+        dc = math.sqrt((ob_cx[j] - px) ** 2 + (ob_cy[j] - py) ** 2)
+        if dc - ob_rad[j] - radius >= best:
+            continue
+        if ob_circle[j]:
+            d = dc - ob_rad[j] - radius
+        else:
+            d2 = np.inf
+            for e in range(ob_e0[j], ob_e1[j]):
+                qx, qy = px - ax[e], py - ay[e]
+                ll = ex[e] * ex[e] + ey[e] * ey[e]
+                t = (qx * ex[e] + qy * ey[e]) / ll if ll > 0 else 0.0
+                t = min(max(t, 0.0), 1.0)
+                dx, dy = qx - t * ex[e], qy - t * ey[e]
+                d2 = min(d2, dx * dx + dy * dy)
+            d = math.sqrt(d2) - radius
+        if d < best:
+            best = d
+    return best
 
 
 @njit(cache=True)

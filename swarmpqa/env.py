@@ -48,21 +48,16 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from swarmpqa import _kernels
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
-from swarmpqa.metrics import PeriodTracker
-from swarmpqa.rewards import RewardTerms, StepOutcome
-from swarmpqa.scenarios import Placement, Scenario, make_scenario
-from swarmpqa.sensors import SonarModel, StaticGeometry
-from swarmpqa.world.freespace import FreeSpace
-from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, PhysicsWorld
+from swarmpqa.metrics import OUTCOMES
+from swarmpqa.rewards import RewardTerms
+from swarmpqa.scenarios import Scenario
+from swarmpqa.sensors import SonarModel
+from swarmpqa.worlds import WorldBatch, components
 
 _INT_TYPES = {int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32, np.uint64}
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+RESET_OPTIONS = ("keep_map", "start_distance", "starts", "goals", "headings")
 
 
 class SwarmEnv(ParallelEnv):
@@ -81,24 +76,20 @@ class SwarmEnv(ParallelEnv):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.scenario = scenario if scenario is not None else make_scenario(self.config.scenario.name)
-        self.reward_terms = reward_terms if reward_terms is not None else RewardTerms(self.config)
-        self.sensor_model = sensor_model if sensor_model is not None else SonarModel(self.config)
+        self.scenario, self.reward_terms, self.sensor_model = components(self.config, scenario, reward_terms,
+                                                                         sensor_model)
         n = self.config.scenario.n_agents
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}
         self.obs_layout = ObsLayout.from_config(self.config)
-        self._slices = self.obs_layout.slices
         lo, hi = self.obs_layout.bounds()
-        self._obs_lo, self._obs_hi = lo, hi
-        self._turns = np.asarray(self.config.robot.turn_angles)
-        self._diag = float(np.hypot(self.config.world.width, self.config.world.height))
+        self._n_actions = len(self.config.robot.turn_angles)
         self._observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Discrete(len(self._turns)) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(self._n_actions) for a in self.possible_agents}
         self.agents: list[str] = []
-        self.world: PhysicsWorld | None = None
-        self.free: FreeSpace | None = None
-        self._rng = np.random.default_rng()
+        # the world's rules live in a batch of one world (the vector env runs the same code on many)
+        self.batch = WorldBatch(self.config, 1, self.scenario, self.reward_terms, self.sensor_model)
+        self.trajectory: list[np.ndarray] = []
         self._viewer = None
 
     # ------------------------------------------------------------------ spaces
@@ -117,12 +108,47 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ state accessors
     @property
+    def world(self):
+        """The :class:`~swarmpqa.world.physics.PhysicsWorld` of the current episode (None before reset)."""
+        return self.batch.worlds[0]
+
+    @property
+    def free(self):
+        """The :class:`~swarmpqa.world.freespace.FreeSpace` of the current map."""
+        return self.batch.free[0]
+
+    @property
+    def geometry(self):
+        """The :class:`~swarmpqa.sensors.StaticGeometry` of the current map."""
+        return self.batch.geometry[0]
+
+    @property
     def positions(self) -> np.ndarray:
-        return self.world.positions
+        return self.batch.positions
 
     @property
     def headings(self) -> np.ndarray:
-        return self.world.headings
+        return self.batch.headings
+
+    @property
+    def goals(self) -> np.ndarray:
+        return self.batch.goals
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.batch.velocities
+
+    @property
+    def tracker(self):
+        return self.batch.tracker
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.batch.num_steps[0])
+
+    @property
+    def _clear(self) -> bool:
+        return bool(self.batch.clear[0])
 
     @property
     def active(self) -> np.ndarray:
@@ -140,11 +166,10 @@ class SwarmEnv(ParallelEnv):
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
         options = dict(options or {})
-        known = {"keep_map", "start_distance", "starts", "goals", "headings"}
+        known = set(RESET_OPTIONS)
         unknown = sorted(set(options) - known)
         if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
             warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(known)}", stacklevel=2)
-        keep = bool(options.get("keep_map", False)) and self.world is not None
         n = len(self.possible_agents)
         # every option is checked before anything (the RNG included) changes
         given_goals = self._option_array(options, "goals", None, (n, 2))
@@ -154,47 +179,20 @@ class SwarmEnv(ParallelEnv):
         if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
             raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        if keep:
-            obstacles, free = self.world.obstacles, self.free
-            placement = self.scenario.place(self.config, self._rng, free, options.get("start_distance"), given_goals)
-        else:
-            obstacles, free, placement = self._new_map(options.get("start_distance"), given_goals)
-        starts, goals, headings = placement.starts, placement.goals, placement.headings
-        starts = starts if given_starts is None else given_starts
-        goals = goals if given_goals is None else given_goals
-        headings = headings if given_headings is None else given_headings
-        self.free = free
-        self.world = PhysicsWorld(self.config, obstacles, starts, _wrap(headings))
-        self.geometry = StaticGeometry(obstacles, self.config) if not keep else self.geometry
-        self.goals = np.array(goals, float)
-        self.velocities = np.zeros((n, 2))
-        self.tracker = PeriodTracker(n, goal_radius=self.config.robot.goal_radius)
-        self.tracker.begin(np.arange(n), starts, self.goals)
+            self.batch.rngs[0] = np.random.default_rng(seed)
+        self.batch.reset_world(0, bool(options.get("keep_map", False)), dist, given_starts, given_goals,
+                               given_headings)
         self.agents = list(self.possible_agents)
         self._idx_for = None
-        self.num_steps = 0
-        self.trajectory = [self.world.positions.copy()]
-        idx = np.arange(n)
-        readings = self.sensor_model.sense(self.geometry, self.world.positions, self.world.headings,
-                                           self.world.in_space, idx)
-        self._clear = self._can_glide(readings, readings.nb_dist - 2 * self.config.robot.radius)
-        obs = self._observe(idx, readings, np.zeros(n))
+        self.trajectory = [self.positions.copy()]
+        obs = self.batch.observe_reset(np.zeros(1, np.int64))
         infos = {a: {"reward_terms": dict.fromkeys(self.reward_terms.names, 0.0), "events": [],
                      "outcome": None} for a in self.agents}
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
-    def _new_map(self, start_distance: float | None, goals: np.ndarray | None = None
-                 ) -> tuple[list, FreeSpace, Placement]:
-        last: Exception | None = None
-        for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
-            obstacles = self.scenario.obstacles(self.config, self._rng)
-            free = FreeSpace(self.config, obstacles)
-            try:
-                return obstacles, free, self.scenario.place(self.config, self._rng, free, start_distance, goals)
-            except ValueError as err:
-                last = err
-        raise ValueError(f"could not build a map with reachable starts and goals: {last}")
+    @property
+    def _rng(self) -> np.random.Generator:
+        return self.batch.rngs[0]
 
     @staticmethod
     def _option_array(options: Mapping[str, Any], key: str, default: np.ndarray, shape: tuple) -> np.ndarray:
@@ -218,14 +216,14 @@ class SwarmEnv(ParallelEnv):
                 vals = None
             # fast path: plain ints in range (bools, floats and the rest take the checked path below)
             if vals is not None and agents and {type(v) for v in vals} <= _INT_TYPES \
-                    and 0 <= min(vals) and max(vals) < len(self._turns):
+                    and 0 <= min(vals) and max(vals) < self._n_actions:
                 return np.array(vals, dtype=np.int64)
         for a in actions:
             self._check_agent(a)
             if a not in agents:
                 raise ValueError(f"agent {a!r} is not live (finished its period); act only for env.agents")
         out = np.empty(len(agents), dtype=np.int64)
-        n_actions = len(self._turns)
+        n_actions = self._n_actions
         for k, a in enumerate(agents):
             if a not in actions:
                 raise ValueError(f"no action for live agent {a!r}")
@@ -250,106 +248,38 @@ class SwarmEnv(ParallelEnv):
         if self._idx_for is not agents:
             self._idx = np.array([self.agent_index[a] for a in agents], dtype=np.int64)
             self._idx_for = agents
-        idx = self._idx
-        world, cfg = self.world, self.config
-        before = world.positions[idx]  # fancy indexing copies
-        turned = _wrap(world.headings[idx] + self._turns[acts])
-        # nothing within reach of any robot: the solver would find no contact, so skip it
-        contacts = world.glide(idx, turned) if self._clear else world.step(idx, turned)
-        m = len(idx)
-        moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
-        arrived = np.empty(m, bool)
-        _kernels.motion(idx, before, world.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
-                        dist_before, dist_after, arrived, self.tracker.steps, self.tracker.path_length)
-        self.num_steps += 1
-
-        hit_static = np.zeros(m, bool)
-        hit_robot = np.zeros(m, bool)
-        first_partner: dict[int, str] = {}
-        if contacts.by_robot:
-            row = {i: k for k, i in enumerate(idx.tolist())}
-            for i, got in contacts.by_robot.items():
-                k = row.get(i)
-                if k is None:
-                    continue
-                kinds = {kind for kind, _ in got}
-                hit_static[k] = bool(kinds & {WALL, OBSTACLE})
-                hit_robot[k] = ROBOT in kinds
-                first_partner[k] = PARTNER_NAMES[min(got)[0]]
-        readings = self.sensor_model.sense(self.geometry, world.positions, world.headings, world.in_space, idx)
-        gaps = readings.nb_dist - 2 * cfg.robot.radius
-        self._clear = self._can_glide(readings, gaps)
-        terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
-                                              arrived, dist_before, dist_after))
-        scalar = self.reward_terms.scalar(terms)
-        if gaps.shape[1]:  # steps and path length were counted by the motion kernel
-            self.tracker.record_separation(idx, gaps[:, 0])
-        obs = self._observe(idx, readings, moved)
-
-        crashed = hit_static | hit_robot
-        lifelong = cfg.scenario.lifelong
-        term = (arrived & (not lifelong)) | (crashed & cfg.crash_ends_period)
-        trunc = ~term if self.num_steps >= cfg.max_steps else np.zeros(m, bool)
-        names = self.reward_terms.names
-        term_l, trunc_l = term.tolist(), trunc.tolist()
-        observations = dict(zip(agents, obs))
-        rewards = dict(zip(agents, scalar.tolist()))
-        terminations = dict(zip(agents, term_l))
-        truncations = dict(zip(agents, trunc_l))
-        infos = {a: {"reward_terms": dict(zip(names, row)), "events": [], "outcome": None}
-                 for a, row in zip(agents, terms.tolist())}
-        for i in contacts.by_robot:
-            a = self.possible_agents[i]
-            if a in infos:
-                infos[a]["events"] = contacts.events(i)
-        ended = False
-        for k in np.flatnonzero(arrived | crashed | trunc).tolist():
-            ended = True
-            a, i = agents[k], int(idx[k])
-            outcome = "goal" if arrived[k] else "collision" if crashed[k] else "timeout"
-            infos[a]["outcome"] = outcome
-            if term_l[k] or trunc_l[k] or (outcome == "goal" and lifelong):
-                infos[a]["metrics"] = self.tracker.finish(i, outcome, first_partner.get(k), self.free)
-            if term_l[k] or trunc_l[k]:
-                world.remove(i)
-            elif lifelong and arrived[k]:
-                self._new_goal(i)
-        if ended and (term | trunc).any():
-            self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
-        self.trajectory.append(world.positions.copy())
+        rows = self.batch.step(self._idx, acts, metrics=True)
+        out = self._dicts(agents, rows)
+        if rows.period_end.any():
+            done = (rows.terminated | rows.truncated).tolist()
+            if any(done):
+                self.agents = [a for a, d in zip(agents, done) if not d]
+        self.trajectory.append(self.positions.copy())
         if self.render_mode == "human":
             self.render()
+        return out
+
+    def _dicts(self, agents: list[str], rows) -> tuple[dict, ...]:
+        """The PettingZoo dicts of one step's rows (see :class:`swarmpqa.worlds.StepRows`)."""
+        names = self.reward_terms.names
+        observations = dict(zip(agents, rows.obs))
+        rewards = dict(zip(agents, rows.reward.tolist()))
+        terminations = dict(zip(agents, rows.terminated.tolist()))
+        truncations = dict(zip(agents, rows.truncated.tolist()))
+        infos = {a: {"reward_terms": dict(zip(names, row)), "events": [], "outcome": None}
+                 for a, row in zip(agents, rows.terms.tolist())}
+        got = rows.contacts.get(0)
+        if got is not None:
+            for i in got.by_robot:
+                a = self.possible_agents[i]
+                if a in infos:
+                    infos[a]["events"] = got.events(i)
+        for k in np.flatnonzero(rows.outcome).tolist():
+            info = infos[agents[k]]
+            info["outcome"] = OUTCOMES[rows.outcome[k] - 1]
+            if k in rows.metrics:
+                info["metrics"] = rows.metrics[k]
         return observations, rewards, terminations, truncations, infos
-
-    def _can_glide(self, readings, gaps: np.ndarray) -> bool:
-        """Whether the next step provably touches nothing (see :meth:`PhysicsWorld.glide`)."""
-        if readings.clearance is None or not len(gaps) or gaps.shape[1] == 0:
-            return False
-        step = self.config.robot.step_length
-        return bool(readings.clearance.min() > step + 0.5 and gaps[:, 0].min() > 2 * step + 0.5)
-
-    def _new_goal(self, i: int) -> None:
-        cand = self.free.cell_centers(self.free.main_placeable())
-        d = np.linalg.norm(cand - self.world.positions[i], axis=1)
-        pool = np.flatnonzero(d >= self.config.scenario.min_start_goal_distance)
-        if not len(pool):
-            pool = np.arange(len(cand))
-        self.goals[i] = cand[pool[int(self._rng.integers(len(pool)))]]
-        self.tracker.begin(np.array([i]), self.world.positions[i][None], self.goals[i][None])
-
-    # ------------------------------------------------------------------ observations
-    def _observe(self, idx: np.ndarray, readings, moved: np.ndarray) -> np.ndarray:
-        """The (m, D) float32 observations of robots ``idx`` (layout: :mod:`swarmpqa.layout`)."""
-        cfg = self.config
-        sl = self._slices
-        obs = np.empty((len(idx), self.obs_layout.size), np.float32)
-        _kernels.assemble_obs(
-            idx, self.world.positions, self.world.headings, self.velocities, self.goals, readings.ranges,
-            readings.kinds, readings.nb_index, np.asarray(moved, float), cfg.sensors.max_range,
-            cfg.robot.step_length, cfg.sensors.neighbor_range, self._diag, sl["hit_kind"].start,
-            sl["heading"].start, sl["speed"].start, sl["goal"].start, sl["neighbors"].start,
-            sl["neighbor_mask"].start, self._obs_lo, self._obs_hi, obs)
-        return obs
 
     # ------------------------------------------------------------------ rendering
     def render(self):

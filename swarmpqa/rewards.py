@@ -109,5 +109,12 @@ class RewardTerms:
         return res
 
     def scalar(self, terms: np.ndarray) -> np.ndarray:
-        """The weighted sum of the terms (``config.rewards.weights``)."""
-        return terms @ self.weights
+        """The weighted sum of the terms (``config.rewards.weights``), added in column order.
+
+        Element-wise, not ``terms @ weights``: BLAS may round a row differently depending on how many
+        rows it is given, and a robot's reward must not depend on how many worlds step beside it.
+        """
+        out = terms[:, 0] * self.weights[0]
+        for j in range(1, terms.shape[1]):
+            out += terms[:, j] * self.weights[j]
+        return out

@@ -10,6 +10,7 @@ robots near it (a bucket grid rebuilt each step), and finds the ``k`` nearest ro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,13 +25,54 @@ BUCKET_CELL = 25.0
 class Readings:
     """What the observing robots sense this step (row k belongs to ``observers[k]``)."""
 
-    observers: np.ndarray  # (m,) robot indices
+    observers: np.ndarray  # (m,) robot indices (batch slots in a batch of worlds)
     ranges: np.ndarray  # (m, R) rim-to-hit distance, <= max_range
     kinds: np.ndarray  # (m, R) HIT_* codes
     hit_ids: np.ndarray  # (m, R) obstacle / robot / wall index hit, -1 for nothing
-    nb_index: np.ndarray  # (m, k) neighbour robot indices nearest first, -1 where empty
+    nb_index: np.ndarray  # (m, k) neighbour robot indices (slots) nearest first, -1 where empty
     nb_dist: np.ndarray  # (m, k) centre-to-centre distances, inf where empty
     clearance: np.ndarray | None = None  # (m,) rim gap to the nearest wall/obstacle, capped
+
+
+class Geometry(NamedTuple):
+    """The static geometry of a batch of worlds, one row per world (what the sonar kernel reads).
+
+    Per-obstacle and per-edge columns are padded to a common capacity; indices stored in ``items``
+    (obstacles) and ``e0``/``e1`` (edges) are local to the row's world.
+    """
+
+    start: np.ndarray  # (E, cells + 1) CSR offsets of the obstacle bucket grid
+    items: np.ndarray  # (E, cap_items) obstacle index per bucket entry
+    cx: np.ndarray  # (E, cap_obstacles) bounding-circle centre x
+    cy: np.ndarray  # (E, cap_obstacles)
+    rad: np.ndarray  # (E, cap_obstacles) bounding-circle radius
+    circle: np.ndarray  # (E, cap_obstacles) bool: the obstacle is that circle
+    e0: np.ndarray  # (E, cap_obstacles) first edge of the obstacle's outline
+    e1: np.ndarray  # (E, cap_obstacles) one past its last edge
+    ax: np.ndarray  # (E, cap_edges) edge start x
+    ay: np.ndarray  # (E, cap_edges)
+    ex: np.ndarray  # (E, cap_edges) edge vector x
+    ey: np.ndarray  # (E, cap_edges)
+
+
+class SonarParams(NamedTuple):
+    """The constants of the sonar kernel (built once per config)."""
+
+    ray_angles: np.ndarray  # (R,) radians relative to the heading
+    radius: float
+    max_range: float
+    width: float
+    height: float
+    k: int
+    nb_range: float
+    ob_cell: float
+    ob_nx: int
+    ob_ny: int
+    clearance_cap: float
+
+
+_OBSTACLE_COLUMNS = ("cx", "cy", "rad", "circle", "e0", "e1")
+_EDGE_COLUMNS = ("ax", "ay", "ex", "ey")
 
 
 class StaticGeometry:
@@ -57,13 +99,61 @@ class StaticGeometry:
         self.e0, self.e1 = e0, e1
         self.ax, self.ay = np.ascontiguousarray(a_arr[:, 0]), np.ascontiguousarray(a_arr[:, 1])
         self.ex, self.ey = np.ascontiguousarray(e_arr[:, 0]), np.ascontiguousarray(e_arr[:, 1])
-        w = config.world
-        self.cell = BUCKET_CELL
-        self.nx = int(w.width / self.cell) + 1
-        self.ny = int(w.height / self.cell) + 1
+        self.cell, self.nx, self.ny = bucket_grid(config)
         reach = config.robot.radius + config.sensors.max_range
         self.start, self.items = _kernels.bucket_obstacles(self.cx, self.cy, self.rad, reach, self.cell,
                                                            self.nx, self.ny)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The arrays under their :class:`Geometry` names."""
+        return {"start": self.start, "items": self.items, "cx": self.cx, "cy": self.cy, "rad": self.rad,
+                "circle": self.is_circle, "e0": self.e0, "e1": self.e1, "ax": self.ax, "ay": self.ay,
+                "ex": self.ex, "ey": self.ey}
+
+    def as_batch(self) -> Geometry:
+        """This one map as a one-row :class:`Geometry` (views, no copy)."""
+        return Geometry(**{k: v[None] for k, v in self.columns().items()})
+
+
+def bucket_grid(config: SwarmConfig) -> tuple[float, int, int]:
+    """Cell size and shape of the static-obstacle bucket grid of ``config``'s arena."""
+    w = config.world
+    return BUCKET_CELL, int(w.width / BUCKET_CELL) + 1, int(w.height / BUCKET_CELL) + 1
+
+
+class GeometryBank:
+    """The static geometry of ``num_worlds`` maps as one padded :class:`Geometry`, updated per world.
+
+    :meth:`set` writes one world's :class:`StaticGeometry` into its row; columns grow (doubling) when a
+    map needs more room than any before, so a batch that resets worlds every step copies only their rows.
+    """
+
+    def __init__(self, num_worlds: int, config: SwarmConfig) -> None:
+        cell, nx, ny = bucket_grid(config)
+        self.num_worlds = num_worlds
+        self.start = np.zeros((num_worlds, nx * ny + 1), np.int64)
+        self._cols: dict[str, np.ndarray] = {"items": np.zeros((num_worlds, 0), np.int64)}
+        for name in _OBSTACLE_COLUMNS:
+            self._cols[name] = np.zeros((num_worlds, 0), bool if name == "circle" else
+                                        np.int64 if name in ("e0", "e1") else float)
+        for name in _EDGE_COLUMNS:
+            self._cols[name] = np.zeros((num_worlds, 0))
+        self.geometry = self._pack()
+
+    def _pack(self) -> Geometry:
+        return Geometry(start=self.start, **self._cols)
+
+    def set(self, world: int, geometry: StaticGeometry) -> None:
+        cols = geometry.columns()
+        self.start[world] = cols.pop("start")
+        for name, values in cols.items():
+            arr = self._cols[name]
+            if len(values) > arr.shape[1]:
+                grown = np.zeros((self.num_worlds, max(len(values), 2 * arr.shape[1])), arr.dtype)
+                grown[:, :arr.shape[1]] = arr
+                self._cols[name] = arr = grown
+                self.geometry = self._pack()
+            arr[world, :len(values)] = values
 
 
 class SonarModel:
@@ -76,24 +166,32 @@ class SonarModel:
         self.k = s.k_neighbors
         # clearance only matters up to a few steps (it decides whether a step can touch anything)
         self.clearance_cap = 4.0 * config.robot.step_length
+        cell, nx, ny = bucket_grid(config)
+        self.params = SonarParams(self.ray_angles, float(config.robot.radius), float(s.max_range),
+                                  float(config.world.width), float(config.world.height), int(self.k),
+                                  float(s.neighbor_range), float(cell), int(nx), int(ny), float(self.clearance_cap))
 
     def sense(self, geometry: StaticGeometry, positions: np.ndarray, headings: np.ndarray,
               in_space: np.ndarray, observers: np.ndarray) -> Readings:
-        """Cast every observer's rays; robots ``in_space`` are obstacles to each other."""
-        cfg = self.config
+        """Cast every observer's rays in one world; robots ``in_space`` are obstacles to each other."""
+        observers = np.asarray(observers, np.int64)  # one world: any order
+        return self.sense_batch(geometry.as_batch(), positions, headings, in_space, observers, len(positions))
+
+    def sense_batch(self, geometry: Geometry, positions: np.ndarray, headings: np.ndarray, in_space: np.ndarray,
+                    observers: np.ndarray, n_per_world: int) -> Readings:
+        """:meth:`sense` for a batch of worlds in one kernel call.
+
+        ``positions`` (E*n, 2), ``headings`` and ``in_space`` (E*n,) are flat over slots (slot = world * n
+        + robot, ``n = n_per_world``); ``observers`` are slots grouped by world (ascending); ``geometry``
+        has one row per world.
+        """
         m, n_rays = len(observers), len(self.ray_angles)
         ranges = np.empty((m, n_rays))
         kinds = np.empty((m, n_rays), np.int64)
         ids = np.empty((m, n_rays), np.int64)
         nb_idx = np.empty((m, self.k), np.int64)
         nb_dist = np.empty((m, self.k))
-        g = geometry
-        _kernels.cast(positions, headings, in_space, np.asarray(observers, np.int64), self.ray_angles,
-                      cfg.robot.radius, cfg.sensors.max_range, cfg.world.width, cfg.world.height, self.k,
-                      cfg.sensors.neighbor_range, g.start, g.items, g.cell, g.nx, g.ny, g.cx, g.cy, g.rad,
-                      g.is_circle, g.e0, g.e1, g.ax, g.ay, g.ex, g.ey, ranges, kinds, ids, nb_idx, nb_dist)
         clearance = np.empty(m)
-        _kernels.static_clearance(positions, np.asarray(observers, np.int64), cfg.robot.radius, cfg.world.width,
-                                  cfg.world.height, self.clearance_cap, g.start, g.items, g.cell, g.nx, g.ny, g.cx,
-                                  g.cy, g.rad, g.is_circle, g.e0, g.e1, g.ax, g.ay, g.ex, g.ey, clearance)
+        _kernels.cast(positions, headings, in_space, observers, n_per_world, geometry, self.params, ranges, kinds,
+                      ids, nb_idx, nb_dist, clearance)
         return Readings(observers, ranges, kinds, ids, nb_idx, nb_dist, clearance)

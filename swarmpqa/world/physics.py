@@ -203,12 +203,23 @@ class PhysicsWorld:
         reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
         (a solver step refreshes the index itself; a glide would leave it one step behind).
         """
+        self.glide_positions(self.config, self.positions, self.headings, moving, new_headings)
+        self.sync_poses(moving)
+        return Contacts()
+
+    @staticmethod
+    def glide_positions(config: SwarmConfig, positions: np.ndarray, headings: np.ndarray, moving: np.ndarray,
+                        new_headings: np.ndarray) -> None:
+        """The arithmetic of :meth:`glide` on pose arrays (rows ``moving``), for one world or many at once."""
+        step = config.robot.step_length
+        headings[moving] = new_headings
+        positions[moving, 0] += step * np.cos(new_headings)
+        positions[moving, 1] += step * np.sin(new_headings)
+
+    def sync_poses(self, moving: np.ndarray) -> None:
+        """Write the pose arrays into the bodies (one batch call) and reindex the ``moving`` ones."""
         if self._order_stale:
             self._order, self._order_stale = self._space_order(), False
-        cfg = self.config.robot
-        self.headings[moving] = new_headings
-        self.positions[moving, 0] += cfg.step_length * np.cos(new_headings)
-        self.positions[moving, 1] += cfg.step_length * np.sin(new_headings)
         pose, rows, robots = self._pose, self._robot_rows, self._row_robot
         pose[rows, _P_ANGLE] = self.headings[robots]
         pose[rows, _P_POS] = self.positions[robots, 0]
@@ -217,7 +228,6 @@ class PhysicsWorld:
         reindex, bodies = self.space.reindex_shapes_for_body, self.bodies
         for i in np.asarray(moving).tolist():
             reindex(bodies[i])
-        return Contacts()
 
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.

@@ -1,0 +1,297 @@
+"""The rules of the swarm world for a batch of independent worlds, on flat arrays.
+
+:class:`WorldBatch` owns everything that happens in a world: building a map and placing the robots
+(:meth:`~WorldBatch.reset_world`), one control step of every live robot (:meth:`~WorldBatch.step`:
+physics, contacts, sensing, reward terms, period ends) and the observations. Both front ends are thin
+views on it: :class:`swarmpqa.env.SwarmEnv` (PettingZoo dicts) is a batch of one world, and
+:class:`swarmpqa.vector.SwarmVectorEnv` (arrays) a batch of many, so world ``w`` of a batch follows
+exactly the trajectory of a single env with the same generator and actions.
+
+Robots are *slots* of flat arrays: slot ``s`` is robot ``s % n`` of world ``s // n`` (``n`` robots per
+world), so the compiled kernels (sensing, motion bookkeeping, reward terms, observation assembly) run
+once per step over all robots of all worlds. Physics stays one pymunk space per world, stepped in a
+loop; worlds in which nothing can touch take the contact-free fast path, batched over those worlds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarmpqa import _kernels
+from swarmpqa.config import SwarmConfig
+from swarmpqa.layout import ObsLayout
+from swarmpqa.metrics import OUTCOMES, PeriodTracker
+from swarmpqa.rewards import RewardTerms, StepOutcome
+from swarmpqa.scenarios import Placement, Scenario
+from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
+from swarmpqa.world.freespace import FreeSpace
+from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, Contacts, PhysicsWorld
+
+NO_OUTCOME = 0  # outcome code 0; OUTCOMES[c - 1] names code c >= 1 ("goal", "collision", "timeout")
+OUTCOME_CODES = {name: k + 1 for k, name in enumerate(OUTCOMES)}
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped into ``[-pi, pi)``."""
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass
+class StepRows:
+    """What one step did, one row per robot that acted (rows in ascending slot order)."""
+
+    slots: np.ndarray  # (m,) int64 slot of each row
+    obs: np.ndarray  # (m, D) float32 observation after the step
+    terms: np.ndarray  # (m, T) reward terms in RewardTerms.names order
+    reward: np.ndarray  # (m,) weighted sum of the terms
+    terminated: np.ndarray  # (m,) bool
+    truncated: np.ndarray  # (m,) bool
+    outcome: np.ndarray  # (m,) int8 OUTCOME_CODES, NO_OUTCOME while the period goes on
+    partner: np.ndarray  # (m,) int8 kind (ROBOT, OBSTACLE, WALL) of the first contact partner, 0 for none
+    period_end: np.ndarray  # (m,) bool: the robot's period ended (metrics taken; a lifelong arrival too)
+    period_steps: np.ndarray  # (m,) steps of the period that ended (0 elsewhere)
+    period_path: np.ndarray  # (m,) path length flown in it
+    period_separation: np.ndarray  # (m,) its smallest rim gap to another robot (inf: none seen)
+    contacts: dict[int, Contacts] = field(default_factory=dict)  # world -> its contacts, worlds with any
+    metrics: dict[int, dict] = field(default_factory=dict)  # row -> PeriodTracker.finish dict (if asked)
+
+
+class WorldBatch:
+    """``num_worlds`` independent worlds of ``config.scenario.n_agents`` robots each.
+
+    Components (scenario generator, reward terms, sensor model) are shared by the worlds; every world
+    has its own ``numpy`` generator (:attr:`rngs`), pymunk world, free-space grid and static geometry.
+    """
+
+    def __init__(self, config: SwarmConfig, num_worlds: int, scenario: Scenario, reward_terms: RewardTerms,
+                 sensor_model: SonarModel) -> None:
+        self.config, self.num_worlds = config, num_worlds
+        self.scenario, self.reward_terms, self.sensor_model = scenario, reward_terms, sensor_model
+        n = self.n = config.scenario.n_agents
+        slots = num_worlds * n
+        self.layout = ObsLayout.from_config(config)
+        self._obs_lo, self._obs_hi = self.layout.bounds()
+        self._turns = np.asarray(config.robot.turn_angles)
+        self._diag = float(np.hypot(config.world.width, config.world.height))
+        self.rngs = [np.random.default_rng() for _ in range(num_worlds)]
+        self.worlds: list[PhysicsWorld | None] = [None] * num_worlds
+        self.free: list[FreeSpace | None] = [None] * num_worlds
+        self.geometry: list[StaticGeometry | None] = [None] * num_worlds
+        self.bank = GeometryBank(num_worlds, config)
+        self.positions = np.zeros((slots, 2))
+        self.headings = np.zeros(slots)
+        self.in_space = np.zeros(slots, bool)  # the robot is in its period (in its world)
+        self.goals = np.zeros((slots, 2))
+        self.velocities = np.zeros((slots, 2))
+        self.tracker = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
+        self.num_steps = np.zeros(num_worlds, np.int64)
+        self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
+
+    @property
+    def n_actions(self) -> int:
+        return len(self._turns)
+
+    def world_slots(self, worlds: np.ndarray) -> np.ndarray:
+        """All slots of ``worlds`` (ascending world indices), ascending."""
+        return (np.asarray(worlds, np.int64)[:, None] * self.n + np.arange(self.n)).reshape(-1)
+
+    # ------------------------------------------------------------------ reset
+    def reset_world(self, w: int, keep_map: bool = False, start_distance: float | None = None,
+                    starts: np.ndarray | None = None, goals: np.ndarray | None = None,
+                    headings: np.ndarray | None = None) -> None:
+        """A new period for every robot of world ``w``: a new map (or the old one with ``keep_map``) and
+        placement drawn from ``self.rngs[w]``; given ``starts``/``goals``/``headings`` replace the drawn
+        ones. Call :meth:`observe_reset` for the first observations."""
+        cfg, rng = self.config, self.rngs[w]
+        keep = keep_map and self.worlds[w] is not None
+        if keep:
+            obstacles, free = self.worlds[w].obstacles, self.free[w]
+            placement = self.scenario.place(cfg, rng, free, start_distance, goals)
+        else:
+            obstacles, free, placement = self._new_map(rng, start_distance, goals)
+        starts = placement.starts if starts is None else starts
+        goals = placement.goals if goals is None else goals
+        headings = placement.headings if headings is None else headings
+        sl = slice(w * self.n, (w + 1) * self.n)
+        world = PhysicsWorld(cfg, obstacles, starts, wrap(headings))
+        self.positions[sl], self.headings[sl], self.in_space[sl] = world.positions, world.headings, True
+        # the world writes its poses straight into the batch arrays
+        world.positions, world.headings, world.in_space = self.positions[sl], self.headings[sl], self.in_space[sl]
+        self.worlds[w], self.free[w] = world, free
+        if not keep:
+            self.geometry[w] = StaticGeometry(obstacles, cfg)
+            self.bank.set(w, self.geometry[w])
+        self.goals[sl] = goals
+        self.velocities[sl] = 0.0
+        slots = np.arange(sl.start, sl.stop)
+        self.tracker.begin(slots, starts, self.goals[sl])
+        self.num_steps[w] = 0
+
+    def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
+                 ) -> tuple[list, FreeSpace, Placement]:
+        last: Exception | None = None
+        for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
+            obstacles = self.scenario.obstacles(self.config, rng)
+            free = FreeSpace(self.config, obstacles)
+            try:
+                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals)
+            except ValueError as err:
+                last = err
+        raise ValueError(f"could not build a map with reachable starts and goals: {last}")
+
+    def observe_reset(self, worlds: np.ndarray) -> np.ndarray:
+        """First observations (rows: :meth:`world_slots` of ``worlds``) of freshly reset worlds."""
+        slots = self.world_slots(worlds)
+        readings = self._sense(slots)
+        self._update_clear(slots, readings)
+        return self._observe(slots, readings, np.zeros(len(slots)))
+
+    # ------------------------------------------------------------------ step
+    def step(self, slots: np.ndarray, actions: np.ndarray, metrics: bool = False) -> StepRows:
+        """Turn every robot in ``slots`` (ascending, all live robots of the worlds that step) by
+        ``actions`` (valid action indices), move it, and apply the rules. With ``metrics`` the rows whose
+        period ended get :meth:`PeriodTracker.finish`'s dict (shortest path included: costly)."""
+        cfg = self.config
+        before = self.positions[slots]  # fancy indexing copies
+        turned = wrap(self.headings[slots] + self._turns[actions])
+        contacts = self._physics(slots, turned)
+        m = len(slots)
+        moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
+        arrived = np.empty(m, bool)
+        _kernels.motion(slots, before, self.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
+                        dist_before, dist_after, arrived, self.tracker.steps, self.tracker.path_length)
+        row_world = slots // self.n
+        stepped = np.unique(row_world)
+        self.num_steps[stepped] += 1
+        hit_static, hit_robot, partner = self._hits(slots, contacts)
+        readings = self._sense(slots)
+        gaps = readings.nb_dist - 2 * cfg.robot.radius
+        self._update_clear(slots, readings, gaps)
+        terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
+                                              arrived, dist_before, dist_after))
+        reward = self.reward_terms.scalar(terms)
+        if gaps.shape[1]:  # steps and path length were counted by the motion kernel
+            self.tracker.record_separation(slots, gaps[:, 0])
+        obs = self._observe(slots, readings, moved)
+        crashed = hit_static | hit_robot
+        lifelong = cfg.scenario.lifelong
+        term = (arrived & (not lifelong)) | (crashed & cfg.crash_ends_period)
+        trunc = ~term & (self.num_steps[row_world] >= cfg.max_steps)
+        rows = StepRows(slots, obs, terms, reward, term, trunc, np.zeros(m, np.int8), partner,
+                        term | trunc | (arrived & lifelong), np.zeros(m, np.int64), np.zeros(m), np.full(m, np.inf),
+                        contacts)
+        ends = np.flatnonzero(arrived | crashed | trunc)
+        if len(ends):
+            self._end_periods(rows, ends, arrived, crashed, metrics)
+        return rows
+
+    def _physics(self, slots: np.ndarray, turned: np.ndarray) -> dict[int, Contacts]:
+        """Move every world's robots: one solver step per world, or the contact-free glide."""
+        n = self.n
+        bounds = np.searchsorted(slots, np.arange(self.num_worlds + 1) * n)
+        worlds = np.flatnonzero(np.diff(bounds))
+        contacts: dict[int, Contacts] = {}
+        gliding = worlds[self.clear[worlds]]
+        if len(gliding):  # nothing within reach anywhere in these worlds: straight moves, all at once
+            rows = np.concatenate([np.arange(bounds[w], bounds[w + 1]) for w in gliding.tolist()])
+            PhysicsWorld.glide_positions(self.config, self.positions, self.headings, slots[rows], turned[rows])
+            for w in gliding.tolist():
+                self.worlds[w].sync_poses(slots[bounds[w]:bounds[w + 1]] - w * n)
+        for w in worlds[~self.clear[worlds]].tolist():
+            a, b = bounds[w], bounds[w + 1]
+            got = self.worlds[w].step(slots[a:b] - w * n, turned[a:b])
+            if got.by_robot:
+                contacts[w] = got
+        return contacts
+
+    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts]) -> tuple[np.ndarray, ...]:
+        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none)."""
+        m = len(slots)
+        hit_static, hit_robot, partner = np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, np.int8)
+        for w, got in contacts.items():
+            for i, pairs in got.by_robot.items():
+                k = int(np.searchsorted(slots, w * self.n + i))
+                if k >= m or slots[k] != w * self.n + i:
+                    continue  # a robot that did not act (pushed while out of its period: cannot happen today)
+                kinds = {kind for kind, _ in pairs}
+                hit_static[k] = bool(kinds & {WALL, OBSTACLE})
+                hit_robot[k] = ROBOT in kinds
+                partner[k] = min(pairs)[0]
+        return hit_static, hit_robot, partner
+
+    def _end_periods(self, rows: StepRows, ends: np.ndarray, arrived: np.ndarray, crashed: np.ndarray,
+                     metrics: bool) -> None:
+        """Outcomes of the rows ``ends``; robots whose period ended leave their world (or, lifelong,
+        get a new goal)."""
+        done = rows.period_end[ends]
+        slots = rows.slots[ends[done]]
+        rows.period_steps[ends[done]] = self.tracker.steps[slots]
+        rows.period_path[ends[done]] = self.tracker.path_length[slots]
+        rows.period_separation[ends[done]] = self.tracker.min_separation[slots]
+        for k in ends.tolist():
+            s = int(rows.slots[k])
+            w, i = divmod(s, self.n)
+            outcome = "goal" if arrived[k] else "collision" if crashed[k] else "timeout"
+            rows.outcome[k] = OUTCOME_CODES[outcome]
+            if not rows.period_end[k]:
+                continue
+            if metrics:
+                partner = PARTNER_NAMES.get(int(rows.partner[k]))
+                rows.metrics[k] = self.tracker.finish(s, outcome, partner, self.free[w])
+            if rows.terminated[k] or rows.truncated[k]:
+                self.worlds[w].remove(i)
+            else:  # lifelong arrival
+                self._new_goal(w, i)
+
+    def _new_goal(self, w: int, i: int) -> None:
+        s = w * self.n + i
+        free = self.free[w]
+        cand = free.cell_centers(free.main_placeable())
+        d = np.linalg.norm(cand - self.positions[s], axis=1)
+        pool = np.flatnonzero(d >= self.config.scenario.min_start_goal_distance)
+        if not len(pool):
+            pool = np.arange(len(cand))
+        self.goals[s] = cand[pool[int(self.rngs[w].integers(len(pool)))]]
+        self.tracker.begin(np.array([s]), self.positions[s][None], self.goals[s][None])
+
+    # ------------------------------------------------------------------ sensing and observations
+    def _sense(self, slots: np.ndarray) -> Readings:
+        return self.sensor_model.sense_batch(self.bank.geometry, self.positions, self.headings, self.in_space,
+                                             slots, self.n)
+
+    def _update_clear(self, slots: np.ndarray, readings: Readings, gaps: np.ndarray | None = None) -> None:
+        """Whether each world's next step provably touches nothing (see :meth:`PhysicsWorld.glide`): every
+        robot that acted has more than a step of clearance and every robot gap exceeds two steps."""
+        if gaps is None:
+            gaps = readings.nb_dist - 2 * self.config.robot.radius
+        worlds, first = np.unique(slots // self.n, return_index=True)
+        if readings.clearance is None or gaps.shape[1] == 0:
+            self.clear[worlds] = False
+            return
+        step = self.config.robot.step_length
+        ok = (readings.clearance > step + 0.5) & (gaps[:, 0] > 2 * step + 0.5)
+        self.clear[worlds] = np.logical_and.reduceat(ok, first)
+
+    def _observe(self, slots: np.ndarray, readings: Readings, moved: np.ndarray) -> np.ndarray:
+        """The (m, D) float32 observations of ``slots`` (layout: :mod:`swarmpqa.layout`)."""
+        cfg, sl = self.config, self.layout.slices
+        obs = np.empty((len(slots), self.layout.size), np.float32)
+        _kernels.assemble_obs(
+            slots, self.positions, self.headings, self.velocities, self.goals, readings.ranges, readings.kinds,
+            readings.nb_index, np.asarray(moved, float), cfg.sensors.max_range, cfg.robot.step_length,
+            cfg.sensors.neighbor_range, self._diag, sl["hit_kind"].start, sl["heading"].start, sl["speed"].start,
+            sl["goal"].start, sl["neighbors"].start, sl["neighbor_mask"].start, self._obs_lo, self._obs_hi, obs)
+        return obs
+
+
+def components(config: SwarmConfig, scenario: Scenario | None, reward_terms: RewardTerms | None,
+               sensor_model: SonarModel | None) -> tuple[Scenario, RewardTerms, SonarModel]:
+    """The given components, or the defaults for ``config``."""
+    from swarmpqa.scenarios import make_scenario
+
+    return (scenario if scenario is not None else make_scenario(config.scenario.name),
+            reward_terms if reward_terms is not None else RewardTerms(config),
+            sensor_model if sensor_model is not None else SonarModel(config))
+
