@@ -165,23 +165,10 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
-        options = dict(options or {})
-        known = set(RESET_OPTIONS)
-        unknown = sorted(set(options) - known)
-        if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
-            warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(known)}", stacklevel=2)
-        n = len(self.possible_agents)
-        # every option is checked before anything (the RNG included) changes
-        given_goals = self._option_array(options, "goals", None, (n, 2))
-        given_starts = self._option_array(options, "starts", None, (n, 2))
-        given_headings = self._option_array(options, "headings", None, (n,))
-        dist = options.get("start_distance")
-        if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
-            raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
+        opts = reset_options(options, len(self.possible_agents))  # raises before anything changes
         if seed is not None:
             self.batch.rngs[0] = np.random.default_rng(seed)
-        self.batch.reset_world(0, bool(options.get("keep_map", False)), dist, given_starts, given_goals,
-                               given_headings)
+        self.batch.reset_world(0, **opts)
         self.agents = list(self.possible_agents)
         self._idx_for = None
         self.trajectory = [self.positions.copy()]
@@ -193,15 +180,6 @@ class SwarmEnv(ParallelEnv):
     @property
     def _rng(self) -> np.random.Generator:
         return self.batch.rngs[0]
-
-    @staticmethod
-    def _option_array(options: Mapping[str, Any], key: str, default: np.ndarray, shape: tuple) -> np.ndarray:
-        if key not in options or options[key] is None:
-            return default
-        arr = np.asarray(options[key], dtype=float)
-        if arr.shape != shape or not np.isfinite(arr).all():
-            raise ValueError(f"reset option {key!r} must be a finite array of shape {shape}, got {arr.shape}")
-        return arr
 
     # ------------------------------------------------------------------ step
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
@@ -299,6 +277,34 @@ class SwarmEnv(ParallelEnv):
 
             _render.close(self._viewer)
             self._viewer = None
+
+
+def reset_options(options: Mapping[str, Any] | None, n: int, lead: tuple[int, ...] = ()) -> dict[str, Any]:
+    """Checked reset options as :meth:`WorldBatch.reset_world` keywords; ``ValueError`` naming the option.
+
+    ``lead`` prefixes the array shapes (the vector env passes ``(num_envs,)``: one row per world).
+    Unknown options only warn: PettingZoo's API test passes arbitrary ones.
+    """
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(RESET_OPTIONS)}", stacklevel=3)
+    dist = options.get("start_distance")
+    if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
+        raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
+    out: dict[str, Any] = {"keep_map": bool(options.get("keep_map", False)), "start_distance": dist}
+    for key, shape in (("goals", (n, 2)), ("starts", (n, 2)), ("headings", (n,))):
+        out[key] = _option_array(options, key, lead + shape)
+    return out
+
+
+def _option_array(options: Mapping[str, Any], key: str, shape: tuple) -> np.ndarray | None:
+    if key not in options or options[key] is None:
+        return None
+    arr = np.asarray(options[key], dtype=float)
+    if arr.shape != shape or not np.isfinite(arr).all():
+        raise ValueError(f"reset option {key!r} must be a finite array of shape {shape}, got {arr.shape}")
+    return arr
 
 
 def parallel_env(render_mode: str | None = None, **options: Any) -> SwarmEnv:

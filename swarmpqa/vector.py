@@ -1,0 +1,247 @@
+"""Many independent swarm worlds stepped together, with array inputs and outputs.
+
+## Description
+:class:`SwarmVectorEnv` holds ``num_envs`` worlds of ``n_agents`` robots each and steps them all in one
+call: the sensing, reward and bookkeeping kernels run once over every robot of every world, and only the
+pymunk solver runs world by world (worlds in which nothing can touch skip it, all at once). The rules
+are those of :class:`swarmpqa.env.SwarmEnv` -- the same code (:class:`swarmpqa.worlds.WorldBatch`) -- so
+world ``w`` follows exactly the trajectory of a single env reset with seed ``seed + w`` and given the
+same actions. Built by :func:`swarmpqa.vector_env`.
+
+## Action space
+``actions``: an integer array ``(num_envs, n_agents)`` of indices into the turn table (``Discrete(6)``
+per robot, :attr:`single_action_space`). Entries of robots that are not alive are ignored.
+
+## Observation space
+``obs``: ``float32`` ``(num_envs, n_agents, D)`` in the layout of :class:`swarmpqa.layout.ObsLayout`
+(:attr:`single_observation_space` per robot). Rows of robots that are not alive are zeros.
+
+## Rewards
+``rewards``: ``(num_envs, n_agents)`` float, the weighted sum of the named terms
+(``infos["reward_terms"]``, ``(num_envs, n_agents, T)`` in ``reward_names`` order); 0 where not alive.
+
+## Episode end and autoreset
+A robot's period ends as in the single env (goal, crash when ``crash_ends_period``, ``max_steps``):
+``terminations`` / ``truncations`` ``(num_envs, n_agents)`` are True on that step only, and the robot
+then leaves its world (``alive`` False) until the world resets. A world's episode ends when none of its
+robots is left. With ``autoreset=True`` (default) the world is reset **in the same step**, as
+Gymnasium's ``AutoresetMode.SAME_STEP``: ``obs[w]`` is already the first observation of the new
+episode, ``infos["final_obs"][w]`` holds the observations after the last step (rows of the robots that
+acted in it), ``infos["_final_obs"][w]`` is True, and the reset draws from world ``w``'s own generator,
+as ``SwarmEnv.reset()`` without a seed would. With ``autoreset=False`` finished worlds stay empty until
+:meth:`reset_worlds`; stepping a world without live robots changes nothing in it.
+
+## Infos
+A dict of arrays, every entry shaped ``(num_envs, n_agents, ...)`` unless noted:
+``alive`` (robots that acted in this step: where the other outputs are meaningful), ``reward_terms``,
+``outcome`` (``int8``: 0 none, else ``1 + OUTCOMES.index(name)``: goal, collision, timeout; a crash that
+does not end the period reports ``collision`` too), ``partner`` (``int8`` kind of the first contact
+partner: 0 none, 1 robot, 2 obstacle, 3 wall), ``period_end``, ``period_steps``, ``period_path_length``
+and ``period_min_separation`` (of the period that ended this step; NaN where none, or where no other
+robot came within sensing range), ``episode_steps`` ``(num_envs,)`` (steps of each world's episode,
+counted before any reset), ``final_obs`` and ``_final_obs`` (above). The shortest-path metrics of the
+single env (an A* per period) are not computed here.
+
+## Seeding
+``reset(seed=s)`` seeds world ``w`` with ``s + w`` (Gymnasium's vector convention); ``seed`` may also
+be a sequence of ``num_envs`` seeds. Unseeded resets continue every world's generator.
+
+## Arguments
+``SwarmVectorEnv(num_envs, config=None, scenario=None, reward_terms=None, sensor_model=None,
+autoreset=True)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True, **flat_options)``.
+``reset`` options are those of ``SwarmEnv.reset`` for every world, with ``starts``/``goals``/``headings``
+shaped ``(num_envs, n_agents, ...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from swarmpqa.config import SwarmConfig, config_from_kwargs
+from swarmpqa.env import reset_options
+from swarmpqa.rewards import RewardTerms
+from swarmpqa.scenarios import Scenario
+from swarmpqa.sensors import SonarModel
+from swarmpqa.worlds import WorldBatch, components
+
+
+class SwarmVectorEnv:
+    """``num_envs`` swarm worlds as one array env (see the module docstring)."""
+
+    metadata = {"name": "swarmpqa_vector_v0", "autoreset_mode": "same-step"}
+
+    def __init__(self, num_envs: int, config: SwarmConfig | None = None, scenario: Scenario | None = None,
+                 reward_terms: RewardTerms | None = None, sensor_model: SonarModel | None = None,
+                 autoreset: bool = True) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        self.config = config if config is not None else SwarmConfig()
+        if not isinstance(self.config, SwarmConfig):
+            raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
+        self.num_envs, self.n_agents = int(num_envs), self.config.scenario.n_agents
+        self.autoreset = bool(autoreset)
+        self.scenario, self.reward_terms, self.sensor_model = components(self.config, scenario, reward_terms,
+                                                                         sensor_model)
+        self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model)
+        self.obs_layout = self.batch.layout
+        self.reward_names = tuple(self.reward_terms.names)
+        lo, hi = self.obs_layout.bounds()
+        self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
+        self.single_action_space = spaces.Discrete(self.batch.n_actions)
+        shape = (self.num_envs, self.n_agents)
+        self.observation_space = spaces.Box(np.broadcast_to(lo, shape + lo.shape),
+                                            np.broadcast_to(hi, shape + hi.shape), dtype=np.float32)
+        self.action_space = spaces.MultiDiscrete(np.full(shape, self.batch.n_actions))
+        self._started = False
+
+    # ------------------------------------------------------------------ state
+    @property
+    def alive(self) -> np.ndarray:
+        """(num_envs, n_agents) bool: robots that will act in the next step."""
+        return self.batch.in_space.reshape(self.num_envs, self.n_agents).copy()
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(num_envs, n_agents, 2) robot positions (a view)."""
+        return self.batch.positions.reshape(self.num_envs, self.n_agents, 2)
+
+    @property
+    def goals(self) -> np.ndarray:
+        return self.batch.goals.reshape(self.num_envs, self.n_agents, 2)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | Sequence[int] | None = None, options: Mapping[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reset every world; returns ``obs`` (num_envs, n_agents, D) and the infos of a fresh step."""
+        return self.reset_worlds(np.arange(self.num_envs), seed, options)
+
+    def reset_worlds(self, worlds: np.ndarray | Sequence[int], seed: int | Sequence[int] | None = None,
+                     options: Mapping[str, Any] | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reset only ``worlds`` (indices, or a bool mask of ``num_envs``); the others are untouched.
+
+        ``seed`` (an int: world ``w`` gets ``seed + w``; or one seed per reset world) reseeds them.
+        Returns the whole batch's observations (the others' current ones) and fresh-step infos.
+        """
+        worlds = self._world_index(worlds)
+        opts = reset_options(options, self.n_agents, (self.num_envs,))  # raises before anything changes
+        seeds = self._seeds(seed, worlds)
+        for k, w in enumerate(worlds.tolist()):
+            if seeds is not None:
+                self.batch.rngs[w] = np.random.default_rng(seeds[k])
+            per_world = {key: (v[w] if isinstance(v, np.ndarray) else v) for key, v in opts.items()}
+            self.batch.reset_world(w, **per_world)
+        first = self.batch.observe_reset(worlds)
+        if not self._started:
+            self._obs = np.zeros((self.num_envs, self.n_agents, self.obs_layout.size), np.float32)
+            self._started = True
+        self._obs[worlds] = first.reshape(len(worlds), self.n_agents, -1)
+        return self._obs.copy(), self._fresh_infos()
+
+    def _world_index(self, worlds: Any) -> np.ndarray:
+        arr = np.asarray(worlds)
+        if arr.dtype == bool:
+            if arr.shape != (self.num_envs,):
+                raise ValueError(f"worlds mask must have shape ({self.num_envs},), got {arr.shape}")
+            return np.flatnonzero(arr)
+        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer) and arr.size:
+            raise ValueError(f"worlds must be a 1-D array of world indices or a bool mask, got {worlds!r}")
+        arr = np.unique(arr.astype(np.int64))
+        if arr.size and (arr[0] < 0 or arr[-1] >= self.num_envs):
+            raise ValueError(f"worlds must lie in [0, {self.num_envs}), got {worlds!r}")
+        return arr
+
+    def _seeds(self, seed: Any, worlds: np.ndarray) -> list[int] | None:
+        if seed is None:
+            return None
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + int(w) for w in worlds]
+        seeds = list(seed)
+        if len(seeds) != len(worlds) or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool)
+                                                 for s in seeds):
+            raise ValueError(f"seed must be an int or {len(worlds)} ints (one per reset world), got {seed!r}")
+        return [int(s) for s in seeds]
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """One step of every world (see the module docstring for the outputs and the autoreset)."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        alive = self.batch.in_space.copy()
+        slots = np.flatnonzero(alive)
+        acts = self._validate(actions, alive)
+        E, N, D = self.num_envs, self.n_agents, self.obs_layout.size
+        obs = np.zeros((E * N, D), np.float32)
+        rewards = np.zeros(E * N)
+        term, trunc = np.zeros(E * N, bool), np.zeros(E * N, bool)
+        infos = self._fresh_infos()
+        flat = {k: v.reshape((E * N,) + v.shape[2:]) for k, v in infos.items() if v.shape[:2] == (E, N)}
+        infos["episode_steps"] = self.batch.num_steps.copy()
+        if len(slots):
+            rows = self.batch.step(slots, acts)
+            obs[slots], rewards[slots] = rows.obs, rows.reward
+            term[slots], trunc[slots] = rows.terminated, rows.truncated
+            flat["reward_terms"][slots] = rows.terms
+            flat["outcome"][slots], flat["partner"][slots] = rows.outcome, rows.partner
+            ended = slots[rows.period_end]
+            flat["period_end"][ended] = True
+            flat["period_steps"][ended] = rows.period_steps[rows.period_end]
+            flat["period_path_length"][ended] = rows.period_path[rows.period_end]
+            sep = rows.period_separation[rows.period_end]
+            flat["period_min_separation"][ended] = np.where(np.isfinite(sep), sep, np.nan)
+            infos["episode_steps"] = self.batch.num_steps.copy()
+        flat["alive"][:] = alive
+        obs = obs.reshape(E, N, D)
+        finished = ~self.batch.in_space.reshape(E, N).any(axis=1) & alive.reshape(E, N).any(axis=1)
+        if self.autoreset and finished.any():
+            infos["final_obs"][finished] = obs[finished]
+            infos["_final_obs"][:] = finished
+            worlds = np.flatnonzero(finished)
+            for w in worlds.tolist():
+                self.batch.reset_world(w)
+            obs[worlds] = self.batch.observe_reset(worlds).reshape(len(worlds), N, D)
+        self._obs = obs
+        return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
+
+    def _validate(self, actions: Any, alive: np.ndarray) -> np.ndarray:
+        """The actions of the live slots, in slot order; ``ValueError`` naming the first bad entry."""
+        shape = (self.num_envs, self.n_agents)
+        arr = np.asarray(actions)
+        if arr.shape != shape:
+            raise ValueError(f"actions must be an array of shape {shape}, got {arr.shape}")
+        if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool:
+            raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
+        live = arr.reshape(-1)[alive].astype(np.int64)
+        bad = (live < 0) | (live >= self.batch.n_actions)
+        if bad.any():
+            w, i = divmod(int(np.flatnonzero(alive)[np.argmax(bad)]), self.n_agents)
+            raise ValueError(f"action for world {w} robot {i} must be in [0, {self.batch.n_actions}), "
+                             f"got {int(arr[w, i])}")
+        return live
+
+    def _fresh_infos(self) -> dict[str, np.ndarray]:
+        E, N = self.num_envs, self.n_agents
+        return {
+            "alive": np.zeros((E, N), bool),
+            "reward_terms": np.zeros((E, N, len(self.reward_names))),
+            "outcome": np.zeros((E, N), np.int8),
+            "partner": np.zeros((E, N), np.int8),
+            "period_end": np.zeros((E, N), bool),
+            "period_steps": np.zeros((E, N), np.int64),
+            "period_path_length": np.zeros((E, N)),
+            "period_min_separation": np.full((E, N), np.nan),
+            "episode_steps": self.batch.num_steps.copy(),
+            "final_obs": np.zeros((E, N, self.obs_layout.size), np.float32),
+            "_final_obs": np.zeros(E, bool),
+        }
+
+    def close(self) -> None:
+        """Nothing to release (kept for the vector-env protocol)."""
+
+
+def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, **options: Any) -> SwarmVectorEnv:
+    """A :class:`SwarmVectorEnv` of ``num_envs`` worlds from flat options (as :func:`swarmpqa.parallel_env`)."""
+    return SwarmVectorEnv(num_envs, config_from_kwargs(n_agents=n_agents, **options), autoreset=autoreset)

@@ -1,0 +1,168 @@
+"""The batched env: world w of a batch follows the single env seeded ``seed + w`` exactly; autoreset; bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import swarmpqa
+from swarmpqa.metrics import OUTCOMES
+
+CASES = [
+    dict(n_agents=4, obstacle_density=0.2, max_steps=60),  # crashes end periods, worlds reset often
+    dict(n_agents=6, obstacle_density=0.1, crash_ends_period=False, lifelong=True, max_steps=10_000),
+    dict(n_agents=5, scenario="doorway", obstacle_density=0.1, crash_ends_period=False, max_steps=90),
+]
+
+
+def run_both(options, num_envs, seed, steps, action_seed=3):
+    """Step a vector env and ``num_envs`` single envs with the same actions; yield both sides per step."""
+    venv = swarmpqa.vector_env(num_envs, **options)
+    singles = [swarmpqa.parallel_env(**options) for _ in range(num_envs)]
+    obs, _ = venv.reset(seed=seed)
+    first = [env.reset(seed=seed + w)[0] for w, env in enumerate(singles)]
+    yield "reset", obs, first
+    rng = np.random.default_rng(action_seed)
+    for _ in range(steps):
+        actions = rng.integers(6, size=(num_envs, options["n_agents"]))
+        out = venv.step(actions)
+        single_out = []
+        for w, env in enumerate(singles):
+            step = env.step({a: int(actions[w, env.agent_index[a]]) for a in env.agents})
+            reset = None if env.agents else env.reset()[0]
+            single_out.append((step, reset))
+        yield "step", out, single_out
+
+
+def check_step(venv_out, single_out, env_names, n):
+    obs, rew, term, trunc, infos = venv_out
+    for w, ((s_obs, s_rew, s_term, s_trunc, s_infos), s_reset) in enumerate(single_out):
+        acted = {int(a.split("_")[1]) for a in s_obs}
+        assert set(np.flatnonzero(infos["alive"][w]).tolist()) == acted
+        after = infos["final_obs"][w] if s_reset is not None else obs[w]
+        assert infos["_final_obs"][w] == (s_reset is not None)
+        for a in s_obs:
+            i = int(a.split("_")[1])
+            np.testing.assert_array_equal(after[i], s_obs[a])
+            assert rew[w, i] == s_rew[a]
+            assert term[w, i] == s_term[a] and trunc[w, i] == s_trunc[a]
+            assert infos["reward_terms"][w, i].tolist() == [s_infos[a]["reward_terms"][k] for k in env_names]
+            outcome = s_infos[a]["outcome"]
+            assert infos["outcome"][w, i] == (0 if outcome is None else 1 + OUTCOMES.index(outcome))
+            m = s_infos[a].get("metrics")
+            assert infos["period_end"][w, i] == (m is not None)
+            if m is not None:
+                assert infos["period_steps"][w, i] == m["steps"]
+                assert infos["period_path_length"][w, i] == m["path_length"]
+        for i in set(range(n)) - acted:
+            assert rew[w, i] == 0 and not term[w, i] and not trunc[w, i]
+        if s_reset is not None:
+            for a, o in s_reset.items():
+                np.testing.assert_array_equal(obs[w, int(a.split("_")[1])], o)
+        else:
+            dead = [i for i in range(n) if f"robot_{i}" not in s_obs]
+            assert not obs[w, dead].any()
+
+
+@pytest.mark.parametrize("options", CASES)
+@pytest.mark.parametrize(("num_envs", "seed"), [(1, 0), (3, 11), (4, 5)])
+def test_batched_worlds_match_single_envs(options, num_envs, seed):
+    names = swarmpqa.parallel_env(**options).reward_terms.names
+    resets = 0
+    for kind, got, want in run_both(options, num_envs, seed, steps=150):
+        if kind == "reset":
+            for w, first in enumerate(want):
+                for a, o in first.items():
+                    np.testing.assert_array_equal(got[w, int(a.split("_")[1])], o)
+            continue
+        check_step(got, want, names, options["n_agents"])
+        resets += int(got[4]["_final_obs"].sum())
+    if options.get("max_steps", 0) < 100:
+        assert resets > 0  # the comparison covered autoresets
+
+
+def test_positions_match_through_resets():
+    options = CASES[0]
+    venv = swarmpqa.vector_env(2, **options)
+    envs = [swarmpqa.parallel_env(**options) for _ in range(2)]
+    venv.reset(seed=4)
+    for w, e in enumerate(envs):
+        e.reset(seed=4 + w)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        actions = rng.integers(6, size=(2, 4))
+        venv.step(actions)
+        for w, e in enumerate(envs):
+            e.step({a: int(actions[w, e.agent_index[a]]) for a in e.agents})
+            if not e.agents:
+                e.reset()
+            np.testing.assert_array_equal(venv.positions[w], e.positions)
+            np.testing.assert_array_equal(venv.goals[w], e.goals)
+
+
+def test_spaces_and_shapes():
+    venv = swarmpqa.vector_env(3, n_agents=2, obstacle_density=0.0)
+    obs, infos = venv.reset(seed=0)
+    d = venv.obs_layout.size
+    assert obs.shape == (3, 2, d) and obs.dtype == np.float32
+    assert venv.observation_space.shape == (3, 2, d) and venv.observation_space.contains(obs)
+    assert venv.single_observation_space.shape == (d,) and venv.single_action_space.n == 6
+    assert venv.action_space.shape == (3, 2)
+    obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
+    assert rew.shape == term.shape == trunc.shape == (3, 2)
+    assert infos["reward_terms"].shape == (3, 2, 4) and infos["_final_obs"].shape == (3,)
+    assert infos["alive"].all() and venv.metadata["autoreset_mode"] == "same-step"
+
+
+def test_without_autoreset_finished_worlds_wait_for_reset_worlds():
+    venv = swarmpqa.vector_env(2, n_agents=2, obstacle_density=0.2, max_steps=5, autoreset=False)
+    venv.reset(seed=1)
+    for _ in range(5):
+        venv.step(np.zeros((2, 2), np.int64))
+    assert not venv.alive.any()  # every period ended by the step limit at the latest
+    obs, rew, term, trunc, infos = venv.step(np.zeros((2, 2), np.int64))
+    assert not infos["alive"].any() and not obs.any() and not rew.any()
+    obs, _ = venv.reset_worlds([1], seed=[7])  # an int would seed world w with seed + w
+    assert venv.alive.tolist() == [[False, False], [True, True]]
+    single = swarmpqa.parallel_env(n_agents=2, obstacle_density=0.2, max_steps=5)
+    first, _ = single.reset(seed=7)
+    np.testing.assert_array_equal(obs[1], np.stack([first["robot_0"], first["robot_1"]]))
+
+
+def test_seed_sequences_and_reproducibility():
+    a = swarmpqa.vector_env(2, n_agents=3)
+    b = swarmpqa.vector_env(2, n_agents=3)
+    oa, _ = a.reset(seed=[10, 11])
+    ob, _ = b.reset(seed=10)
+    np.testing.assert_array_equal(oa, ob)
+    with pytest.raises(ValueError, match="seed"):
+        a.reset(seed=[1])
+
+
+@pytest.mark.parametrize(("actions", "match"), [
+    (np.zeros((2, 3), np.int64), "shape"),
+    (np.zeros((2, 2)), "integers"),
+    (np.full((2, 2), 6), "world 0 robot 0"),
+    (np.array([[0, 0], [0, -1]]), "world 1 robot 1"),
+])
+def test_bad_actions_raise_before_anything_changes(actions, match):
+    venv = swarmpqa.vector_env(2, n_agents=2)
+    venv.reset(seed=0)
+    before = venv.positions.copy()
+    with pytest.raises(ValueError, match=match):
+        venv.step(actions)
+    np.testing.assert_array_equal(venv.positions, before)
+
+
+def test_bad_construction_and_reset_input():
+    with pytest.raises(ValueError, match="num_envs"):
+        swarmpqa.vector_env(0)
+    with pytest.raises(ValueError, match="n_agents"):
+        swarmpqa.vector_env(2, n_agents=0)
+    venv = swarmpqa.vector_env(2, n_agents=2)
+    with pytest.raises(ValueError, match="goals"):
+        venv.reset(options={"goals": np.zeros((2, 2))})
+    with pytest.raises(ValueError, match="worlds"):
+        venv.reset_worlds([2])
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros((2, 2), np.int64))
