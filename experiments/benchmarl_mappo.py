@@ -3,11 +3,14 @@
     python -m experiments.benchmarl_mappo                 # 6k frames, about 30 s on one CPU core
     python -m experiments.benchmarl_mappo --frames 200000 --agents 8 --density 0.1
     python -m experiments.benchmarl_mappo --quick         # a few hundred frames: the smoke test
+    python -m experiments.benchmarl_mappo --vector        # collect from the batched env instead
 
 What it does: :class:`policies.benchmarl_task.SwarmTask` hands BenchMARL the swarm env as a TorchRL
 ``PettingZooWrapper`` (all robots in one group, finished robots padded by SuperSuit's black death);
 BenchMARL's ``Experiment`` trains MAPPO (shared actor, centralised critic) for ``--frames`` env steps;
-the trained actor is taken out as :class:`policies.torchrl_mappo.MAPPOPolicy` and evaluated greedily on
+with ``--vector`` it collects from the batched env instead (:class:`policies.benchmarl_task.SwarmVectorTask`:
+the ``n_envs`` worlds are one TorchRL env of batch size ``(n_envs,)``, no per-robot dicts). The trained
+actor is taken out as :class:`policies.torchrl_mappo.MAPPOPolicy` and evaluated greedily on
 fresh seeded maps next to the random policy. Output under ``--out`` (default ``runs/benchmarl_mappo``):
 BenchMARL's own folder (CSV logs, checkpoint), ``policy/`` (load it with
 ``make_policy("mappo", env, path=...)``) and ``eval.json``. Needs ``pip install -e '.[benchmarl]'``.
@@ -39,9 +42,11 @@ class Args:
     seed: int = 0
     device: str = "cpu"
     out: str | None = None
+    vector: bool = False  # collect from the batched env (SwarmVectorTask) instead of PettingZoo copies
+    n_envs: int = 2  # worlds collected from at once
 
     def __post_init__(self) -> None:
-        for name in ("agents", "max_steps", "frames", "frames_per_batch", "eval_episodes"):
+        for name in ("agents", "max_steps", "frames", "frames_per_batch", "eval_episodes", "n_envs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         if self.frames < self.frames_per_batch:
@@ -62,12 +67,15 @@ def parse(argv: list[str] | None = None) -> Args:
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device, help="torch device for sampling and training")
     p.add_argument("--out", default=None, help="output folder (default runs/benchmarl_mappo)")
+    p.add_argument("--vector", action="store_true",
+                   help="collect from the batched env (one TorchRL env of --n-envs worlds)")
+    p.add_argument("--n-envs", type=int, default=d.n_envs, help="worlds collected from at once")
     p.add_argument("--quick", action="store_true", help="a few hundred frames (smoke test)")
     ns = p.parse_args(argv)
     if ns.quick:
         ns.frames, ns.frames_per_batch, ns.max_steps, ns.eval_episodes = 400, 200, 40, 1
     return Args(ns.agents, ns.density, ns.max_steps, ns.frames, ns.frames_per_batch, tuple(ns.hidden), ns.lr,
-                ns.eval_episodes, ns.seed, ns.device, ns.out)
+                ns.eval_episodes, ns.seed, ns.device, ns.out, ns.vector, ns.n_envs)
 
 
 def train(args: Args, out: Path):
@@ -76,16 +84,16 @@ def train(args: Args, out: Path):
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
 
-    from policies.benchmarl_task import SwarmTask
+    from policies.benchmarl_task import SwarmTask, SwarmVectorTask
 
     out.mkdir(parents=True, exist_ok=True)
-    task = SwarmTask.from_options(n_agents=args.agents, obstacle_density=args.density,
-                                  max_steps=args.max_steps)
+    task_type = SwarmVectorTask if args.vector else SwarmTask
+    task = task_type.from_options(n_agents=args.agents, obstacle_density=args.density, max_steps=args.max_steps)
     cfg = ExperimentConfig.get_from_yaml()
     cfg.sampling_device = cfg.train_device = cfg.buffer_device = args.device
     cfg.max_n_frames = args.frames
     cfg.on_policy_collected_frames_per_batch = args.frames_per_batch
-    cfg.on_policy_n_envs_per_worker = 2
+    cfg.on_policy_n_envs_per_worker = args.n_envs
     cfg.on_policy_n_minibatch_iters = 4
     cfg.on_policy_minibatch_size = max(args.frames_per_batch // 4, 1)
     cfg.lr = args.lr

@@ -5,6 +5,10 @@ BenchMARL describes an environment by a :class:`benchmarl.environments.common.Ta
 options (``SwarmTask.from_options(n_agents=4, obstacle_density=0.1, max_steps=200)``). All robots form
 the one group ``"agents"``; actions are discrete; there is no global state and no action mask.
 
+:class:`SwarmVectorTask` is the same task on the batched env (:class:`policies.torchrl_vector.SwarmTorchRLEnv`):
+BenchMARL's ``n_envs_per_worker`` worlds become the env's batch, stepped in one process without per-robot
+dicts, instead of a ``SerialEnv`` of padded PettingZoo envs.
+
 BenchMARL 1.5 lists ``torchvision`` as a hard requirement but nothing on this path imports it (it is
 installed here with ``--no-deps``); its ``Experiment`` seeds the global ``random``/``numpy``/``torch``
 RNGs itself (``benchmarl.utils.seed_everything``), which is BenchMARL's choice, not ours.
@@ -21,6 +25,7 @@ from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
 from policies.torchrl_mappo import torchrl_env
+from policies.torchrl_vector import torchrl_vector_env
 from swarmpqa.config import config_from_kwargs
 
 
@@ -54,7 +59,7 @@ class SwarmTask(TaskClass):
         return env.group_map
 
     def _only(self, env: EnvBase, key: str) -> Composite:
-        spec = env.observation_spec.clone()
+        spec = env.full_observation_spec_unbatched.clone()  # BenchMARL builds models per agent group
         for group in self.group_map(env):
             for k in list(spec[group].keys()):
                 if k != key:
@@ -74,8 +79,24 @@ class SwarmTask(TaskClass):
         return None
 
     def action_spec(self, env: EnvBase) -> Composite:
-        return env.full_action_spec
+        return env.full_action_spec_unbatched
 
     @staticmethod
     def env_name() -> str:
         return "swarmpqa"
+
+
+class SwarmVectorTask(SwarmTask):
+    """:class:`SwarmTask` on the batched env: ``num_envs`` worlds in one TorchRL env of batch size ``(num_envs,)``."""
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
+                    device: Any) -> Callable[[], EnvBase]:
+        options = copy.deepcopy(self.config)
+        return lambda: torchrl_vector_env(num_envs, seed=seed, device=device, **options)
+
+    def max_steps(self, env: EnvBase) -> int:
+        return config_from_kwargs(**self.config).max_steps
+
+    @staticmethod
+    def env_name() -> str:
+        return "swarmpqa_vector"

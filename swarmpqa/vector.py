@@ -84,6 +84,7 @@ class SwarmVectorEnv:
             raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
         self.num_envs, self.n_agents = int(num_envs), self.config.scenario.n_agents
         self.autoreset = bool(autoreset)
+        self.render_mode = None  # no rendering of a batch (render a SwarmEnv of the same seed instead)
         self.scenario, self.reward_terms, self.sensor_model = components(self.config, scenario, reward_terms,
                                                                          sensor_model)
         self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model)
