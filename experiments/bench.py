@@ -59,12 +59,23 @@ def swarm_runner(n_agents: int, seed: int = 0):
     return step, reset_ms, env
 
 
+def mpe2_spread():
+    """MPE2's ``simple_spread`` module (``simple_spread_v4`` in mpe2 >= 1.2, ``_v3`` before), or None."""
+    import importlib
+
+    for name in ("simple_spread_v4", "simple_spread_v3"):
+        try:
+            return importlib.import_module(f"mpe2.{name}")
+        except ImportError:
+            continue
+    return None
+
+
 def mpe2_runner(n_agents: int, seed: int = 0):
-    try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
+    spread = mpe2_spread()
+    if spread is None:
         return None
-    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=10**9)
+    env = spread.parallel_env(N=n_agents, max_cycles=10**9)
     env.reset(seed=seed)
     agents = list(env.agents)
     spaces = [env.action_space(a) for a in agents]
@@ -112,13 +123,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per env (median reported)")
     p.add_argument("--seconds", type=float, default=1.0, help="minimum seconds per measurement")
     p.add_argument("--no-mpe2", action="store_true", help="skip the MPE2 peer")
+    p.add_argument("--worlds", default="1024", help="world counts of the batched-env vs VMAS table ('' skips it)")
+    p.add_argument("--mappo-frames", type=int, default=6000, help="frames of each MAPPO throughput run (0 skips)")
     args = p.parse_args(argv)
     try:
         counts = [int(x) for x in args.agents.split(",") if x.strip()]
     except ValueError:
         p.error(f"--agents must be comma-separated integers, got {args.agents!r}")
-    if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0:
-        p.error("--agents must be positive, --repeats >= 1, --seconds > 0")
+    try:
+        worlds = [int(x) for x in args.worlds.split(",") if x.strip()]
+    except ValueError:
+        p.error(f"--worlds must be comma-separated integers, got {args.worlds!r}")
+    if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0 or min(worlds, default=1) < 1 \
+            or args.mappo_frames < 0:
+        p.error("--agents and --worlds must be positive, --repeats >= 1, --seconds > 0, --mappo-frames >= 0")
     print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
     rows = []
     for n in counts:
@@ -152,6 +170,7 @@ def main(argv: list[str] | None = None) -> None:
         steps_only, with_resets, reset_ms = paper_rules_rates(n, max(300, 30000 // n))
         ratio = steps_only / rb if rb == rb else float("nan")
         print(f"| {n} | {steps_only:,.0f} | {ratio:.1f}x | {with_resets:,.0f} | {reset_ms:.1f} |")
+    batched(worlds, args)
     try:
         from experiments.bench_learner import measure_learner
     except ImportError:
@@ -165,6 +184,19 @@ def main(argv: list[str] | None = None) -> None:
         us = float(res["us_per_agent_step"])
         env_us = 1e6 / ra
         print(f"| {n} | {us:.2f} | {env_us:.2f} | {us / env_us:.0%} |")
+
+
+def batched(worlds: list[int], args: argparse.Namespace) -> None:
+    """The batched env against VMAS, and MAPPO on it against the PettingZoo path (``experiments.bench_vector``)."""
+    from experiments import bench_vector
+
+    if worlds:
+        bench_vector.print_env_table(bench_vector.env_rows(worlds, args.repeats, max(args.seconds, 1.0)), 8)
+    if args.mappo_frames:
+        try:
+            bench_vector.print_mappo(args.mappo_frames, 8)
+        except ImportError as err:
+            print(f"MAPPO throughput skipped ({err}): pip install -e '.[benchmarl]' and benchmarl --no-deps")
 
 
 if __name__ == "__main__":
