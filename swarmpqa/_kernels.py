@@ -336,3 +336,43 @@ def motion(idx, before, pos, goals, goal_radius, velocities, moved, dist_before,
         arrived[o] = dist_after[o] <= goal_radius
         steps[i] += 1
         path_length[i] += moved[o]
+
+
+@njit(cache=True)
+def raster_mask(cx, cy, reach, vx, vy, inflate, r0, r1, c0, c1, cell):
+    """Cells of rows ``r0:r1``, cols ``c0:c1`` whose centre lies in the obstacle grown by ``inflate``.
+
+    A circle when ``vx`` is empty (centre ``cx, cy``, radius ``reach`` = radius + inflate), else the CCW
+    polygon ``vx, vy``: inside every edge's half-plane, or within ``inflate`` of an edge segment. The
+    arithmetic is that of the numpy form it replaced, term for term, so the masks are identical.
+    """
+    mask = np.zeros((r1 - r0, c1 - c0), np.bool_)
+    m = vx.shape[0]
+    ex, ey, n0, n1, ee = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        ex[k] = vx[(k + 1) % m] - vx[k]
+        ey[k] = vy[(k + 1) % m] - vy[k]
+        ee[k] = ex[k] * ex[k] + ey[k] * ey[k]
+        length = math.sqrt(ee[k])
+        n0[k], n1[k] = ey[k] / length, -ex[k] / length
+    for r in range(r0, r1):
+        y = (r + 0.5) * cell
+        for c in range(c0, c1):
+            x = (c + 0.5) * cell
+            if m == 0:
+                mask[r - r0, c - c0] = (x - cx) ** 2 + (y - cy) ** 2 <= reach ** 2
+                continue
+            inside = True
+            for k in range(m):
+                if (x - vx[k]) * n0[k] + (y - vy[k]) * n1[k] > 0:
+                    inside = False
+                    break
+            if not inside and inflate > 0:
+                best = np.inf
+                for k in range(m):
+                    rx, ry = x - vx[k], y - vy[k]
+                    t = min(max((rx * ex[k] + ry * ey[k]) / ee[k], 0.0), 1.0)
+                    best = min(best, (rx - t * ex[k]) ** 2 + (ry - t * ey[k]) ** 2)
+                inside = best <= inflate ** 2
+            mask[r - r0, c - c0] = inside
+    return mask

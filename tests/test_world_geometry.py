@@ -175,3 +175,19 @@ def test_density_config_is_validated():
         WorldConfig(obstacle_density=0.7)
     with pytest.raises(ValueError, match="world.obstacle_shapes"):
         WorldConfig(obstacle_shapes=("triangle",))
+
+
+@pytest.mark.parametrize("inflate", [0.0, 3.5])
+def test_compiled_rasteriser_equals_its_numpy_reference(inflate):
+    from swarmpqa.config import WorldConfig
+    from swarmpqa.world.geometry import random_obstacle, rasterise_reference
+
+    cfg = WorldConfig()
+    grid = Grid.for_world(cfg)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        ob = random_obstacle(cfg, rng)
+        box, mask = rasterise(ob, grid, inflate)
+        ref_box, ref = rasterise_reference(ob, grid, inflate)
+        assert box == ref_box
+        np.testing.assert_array_equal(mask, ref)

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmpqa import _kernels
 from swarmpqa.config import WorldConfig
+
+_NO_VERTICES = np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -101,14 +104,36 @@ class Grid:
         return np.meshgrid(xs, ys)
 
 
-def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tuple[int, int, int, int], np.ndarray]:
-    """Cells whose centre lies in the obstacle grown by ``inflate``: (bbox rows/cols, bool mask)."""
+def _bbox(obstacle: Obstacle, grid: Grid, inflate: float) -> tuple[tuple[int, int, int, int], tuple[float, ...]]:
+    """Grid rows/cols spanned by the obstacle grown by ``inflate``, and its centre and reach."""
     cx, cy = obstacle.center
     reach = obstacle.radius + inflate
     r0 = max(int((cy - reach) / grid.cell), 0)
     r1 = min(int((cy + reach) / grid.cell) + 1, grid.shape[0])
     c0 = max(int((cx - reach) / grid.cell), 0)
     c1 = min(int((cx + reach) / grid.cell) + 1, grid.shape[1])
+    return (r0, r1, c0, c1), (cx, cy, reach)
+
+
+def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """Cells whose centre lies in the obstacle grown by ``inflate``: (bbox rows/cols, bool mask)."""
+    (r0, r1, c0, c1), (cx, cy, reach) = _bbox(obstacle, grid, inflate)
+    if r0 >= r1 or c0 >= c1:
+        return (0, 0, 0, 0), np.zeros((0, 0), bool)
+    if obstacle.vertices is None:
+        vx = vy = _NO_VERTICES
+    else:
+        v = np.asarray(obstacle.vertices, float)
+        vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+    mask = _kernels.raster_mask(float(cx), float(cy), float(reach), vx, vy, float(inflate), r0, r1, c0, c1,
+                                float(grid.cell))
+    return (r0, r1, c0, c1), mask
+
+
+def rasterise_reference(obstacle: Obstacle, grid: Grid, inflate: float = 0.0
+                        ) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """The numpy form of :func:`rasterise` (the compiled kernel is tested against it)."""
+    (r0, r1, c0, c1), (cx, cy, reach) = _bbox(obstacle, grid, inflate)
     if r0 >= r1 or c0 >= c1:
         return (0, 0, 0, 0), np.zeros((0, 0), bool)
     X, Y = grid.centers(r0, r1, c0, c1)
@@ -129,6 +154,8 @@ def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tup
             d2 = (rx - t * e[:, 0]) ** 2 + (ry - t * e[:, 1]) ** 2
             mask |= d2.min(axis=-1) <= inflate**2
     return (r0, r1, c0, c1), mask
+
+
 
 
 def occupancy(obstacles: list[Obstacle], grid: Grid, inflate: float = 0.0) -> np.ndarray:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 import pymunk.batch as pbatch
+from pymunk._chipmunk import ffi, lib
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle
@@ -39,6 +40,8 @@ _AF = pbatch.ArbiterFields
 _A_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 | _AF.DISTANCE_2
 _A_LAYOUT = pbatch.get_arbiter_layout(_A_FIELDS)
 _A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
+_SET_BODIES = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+_GET_ARBITERS = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
 SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
 MAX_SETTLE = 12  # settle sub-steps at most per control step
 _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
@@ -115,6 +118,7 @@ class PhysicsWorld:
         self.in_space = np.ones(len(self.bodies), bool)
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
         self._abuf = pbatch.Buffer()
+        self._adata = self._batch_data(_A_FIELDS, self._abuf)
         self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
         self._buf = pbatch.Buffer()
@@ -124,19 +128,22 @@ class PhysicsWorld:
         self.headings = np.array(headings, dtype=float).reshape(-1)
 
     # ------------------------------------------------------------------ contacts
-    def _collect(self) -> float:
-        """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks).
+    def _collect(self, last: int | None = None) -> float:
+        """Keep the body-id pairs of the contacts in the arbiter buffer (one batch read, no callbacks).
 
-        Returns the deepest overlap among them (0 when nothing overlaps). A step has a handful of
+        Without ``last`` the buffer is refilled from the space now. Returns the deepest overlap among the
+        records from ``last`` on (the last sub-step's; 0 when nothing overlaps). A step has a handful of
         contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
         """
         buf = self._abuf
-        buf.clear()
-        pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
-        ints = memoryview(buf.int_buf()).cast("P").tolist()
+        if last is None:
+            buf.clear()
+            lib.cpSpaceEachCachedArbiter(self.space._space, _GET_ARBITERS, self._adata)
+            last = 0
         self._deep = []
-        if not ints:
+        if not buf._int_arr.num:
             return 0.0
+        ints = memoryview(buf.int_buf()).cast("P").tolist()
         floats = memoryview(buf.float_buf()).cast("d").tolist()
         pending = self._pending
         deepest = 0.0
@@ -144,6 +151,8 @@ class PhysicsWorld:
         for r in range(len(ints) // si):
             a, b = ints[r * si], ints[r * si + 1]
             pending.add((a, b))
+            if r < last:
+                continue
             d = floats[r * sf] if ints[r * si + 2] < 2 else min(floats[r * sf], floats[r * sf + 1])
             deepest = min(deepest, d)
             if d < -SETTLE_TOLERANCE:  # robots in this overlap (static partners are not robots)
@@ -181,6 +190,7 @@ class PhysicsWorld:
         self._rec = np.zeros((len(order), _W_STRIDE))
         self._wbuf = pbatch.Buffer()
         self._wbuf.set_float_buf(self._rec.reshape(-1))
+        self._wdata = self._batch_data(_WRITE, self._wbuf)
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
         self._pbuf = pbatch.Buffer()
         self._pbuf.set_float_buf(self._pose.reshape(-1))
@@ -192,7 +202,32 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        pbatch.set_space_bodies(self.space, _WRITE, self._wbuf)
+        self._set_bodies()
+
+    @staticmethod
+    def _batch_data(fields, buf: pbatch.Buffer):
+        """The descriptor that pymunk's batch calls build on every call, built once (same C iterators)."""
+        data = ffi.new("pmBatchedData *")
+        data.fields = fields.value
+        data.floatArray = buf._float_arr
+        data.intArray = buf._int_arr
+        return data
+
+    def _set_bodies(self) -> None:
+        """``pbatch.set_space_bodies(space, _WRITE, _wbuf)`` without rebuilding its descriptor."""
+        arr = self._wbuf._float_arr
+        num, arr.num = arr.num, 0
+        lib.cpSpaceEachBody(self.space._space, _SET_BODIES, self._wdata)
+        arr.num = num
+
+    def _space_step(self, dt: float) -> None:
+        """``space.step(dt)``; straight into chipmunk when the wrapper has nothing of its own to do
+        (no body to check, no shape removed since the last step: nothing is added or removed mid-step)."""
+        space = self.space
+        if space._bodies_to_check or space._removed_shapes:
+            space.step(dt)
+        else:
+            lib.cpSpaceStep(space._space, dt)
 
     def glide(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """The step of :meth:`step` when nothing can touch: move straight, without the solver.
@@ -245,14 +280,18 @@ class PhysicsWorld:
         vel[moving, 1] = cfg.step_length * np.sin(new_headings)
         self._write(self.headings, vel)
         dt = 1.0 / cfg.n_substeps
-        for _ in range(cfg.n_substeps):
-            self.space.step(dt)
-            depth = self._collect()
+        buf, ptr = self._abuf, self.space._space
+        buf.clear()
+        for _ in range(cfg.n_substeps):  # every sub-step's contacts are appended to one buffer
+            self._space_step(dt)
+            last = buf._int_arr.num
+            lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, self._adata)
+        depth = self._collect(last // _A_INT_STRIDE)
         if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
             zero = np.zeros_like(vel)
             for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
                 self._write(self.headings, zero)
-                self.space.step(dt)
+                self._space_step(dt)
                 if self._collect() <= SETTLE_TOLERANCE:
                     break
             else:
