@@ -252,7 +252,7 @@ class SwarmEnv(ParallelEnv):
                 a = self.possible_agents[i]
                 if a in infos:
                     infos[a]["events"] = got.events(i)
-        for k in np.flatnonzero(rows.outcome).tolist():
+        for k in (np.flatnonzero(rows.outcome).tolist() if rows.outcome.any() else ()):
             info = infos[agents[k]]
             info["outcome"] = OUTCOMES[rows.outcome[k] - 1]
             if k in rows.metrics:

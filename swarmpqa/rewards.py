@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from swarmpqa._step_kernels import weighted_sum
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 
@@ -114,7 +115,6 @@ class RewardTerms:
         Element-wise, not ``terms @ weights``: BLAS may round a row differently depending on how many
         rows it is given, and a robot's reward must not depend on how many worlds step beside it.
         """
-        out = terms[:, 0] * self.weights[0]
-        for j in range(1, terms.shape[1]):
-            out += terms[:, j] * self.weights[j]
+        out = np.empty(len(terms))
+        weighted_sum(np.ascontiguousarray(terms, float), self.weights, out)
         return out

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmpqa import _kernels
+from swarmpqa import _kernels, _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES, PeriodTracker
@@ -73,8 +73,13 @@ class WorldBatch:
         slots = num_worlds * n
         self.layout = ObsLayout.from_config(config)
         self._obs_lo, self._obs_hi = self.layout.bounds()
+        sl = self.layout.slices
+        self._obs_offsets = tuple(sl[k].start for k in ("hit_kind", "heading", "speed", "goal", "neighbors",
+                                                          "neighbor_mask"))
         self._turns = np.asarray(config.robot.turn_angles)
         self._diag = float(np.hypot(config.world.width, config.world.height))
+        self._two_radius = 2 * config.robot.radius
+        self._codes = np.array([OUTCOME_CODES[name] for name in ("goal", "collision", "timeout")], np.int8)
         self.rngs = [np.random.default_rng() for _ in range(num_worlds)]
         self.worlds: list[PhysicsWorld | None] = [None] * num_worlds
         self.free: list[FreeSpace | None] = [None] * num_worlds
@@ -154,52 +159,54 @@ class WorldBatch:
         ``actions`` (valid action indices), move it, and apply the rules. With ``metrics`` the rows whose
         period ended get :meth:`PeriodTracker.finish`'s dict (shortest path included: costly)."""
         cfg = self.config
-        before = self.positions[slots]  # fancy indexing copies
-        turned = wrap(self.headings[slots] + self._turns[actions])
-        contacts = self._physics(slots, turned)
         m = len(slots)
+        before, turned = np.empty((m, 2)), np.empty(m)
+        _step_kernels.turn(slots, actions, self._turns, self.headings, self.positions, before, turned)
+        contacts = self._physics(slots, turned)
         moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
         arrived = np.empty(m, bool)
         _kernels.motion(slots, before, self.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
                         dist_before, dist_after, arrived, self.tracker.steps, self.tracker.path_length)
-        row_world = slots // self.n
-        stepped = np.unique(row_world)
-        self.num_steps[stepped] += 1
         hit_static, hit_robot, partner = self._hits(slots, contacts)
         readings = self._sense(slots)
-        gaps = readings.nb_dist - 2 * cfg.robot.radius
-        self._update_clear(slots, readings, gaps)
+        gaps = readings.nb_dist - self._two_radius
+        self._update_clear(slots, readings)
         terms = self.reward_terms(StepOutcome(readings.ranges, readings.kinds, gaps, hit_static, hit_robot,
                                               arrived, dist_before, dist_after))
-        reward = self.reward_terms.scalar(terms)
-        if gaps.shape[1]:  # steps and path length were counted by the motion kernel
-            self.tracker.record_separation(slots, gaps[:, 0])
         obs = self._observe(slots, readings, moved)
-        crashed = hit_static | hit_robot
-        lifelong = cfg.scenario.lifelong
-        term = (arrived & (not lifelong)) | (crashed & cfg.crash_ends_period)
-        trunc = ~term & (self.num_steps[row_world] >= cfg.max_steps)
-        rows = StepRows(slots, obs, terms, reward, term, trunc, np.zeros(m, np.int8), partner,
-                        term | trunc | (arrived & lifelong), np.zeros(m, np.int64), np.zeros(m), np.full(m, np.inf),
-                        contacts)
-        ends = np.flatnonzero(arrived | crashed | trunc)
-        if len(ends):
-            self._end_periods(rows, ends, arrived, crashed, metrics)
+        rows = StepRows(slots, obs, terms, self.reward_terms.scalar(terms), np.empty(m, bool), np.empty(m, bool),
+                        np.empty(m, np.int8), partner, np.empty(m, bool), np.empty(m, np.int64), np.empty(m),
+                        np.empty(m), contacts)
+        t = self.tracker  # steps and path length were counted by the motion kernel
+        ends = _step_kernels.rules(slots, self.n, arrived, hit_static, hit_robot, gaps, cfg.scenario.lifelong,
+                                   cfg.crash_ends_period, cfg.max_steps, self._codes, self.num_steps,
+                                   t.min_separation, t.steps, t.path_length, rows.terminated, rows.truncated,
+                                   rows.outcome, rows.period_end, rows.period_steps, rows.period_path,
+                                   rows.period_separation)
+        if ends:
+            self._end_periods(rows, metrics)
         return rows
 
     def _physics(self, slots: np.ndarray, turned: np.ndarray) -> dict[int, Contacts]:
         """Move every world's robots: one solver step per world, or the contact-free glide."""
-        n = self.n
-        bounds = np.searchsorted(slots, np.arange(self.num_worlds + 1) * n)
-        worlds = np.flatnonzero(np.diff(bounds))
+        n, config = self.n, self.config
         contacts: dict[int, Contacts] = {}
-        gliding = worlds[self.clear[worlds]]
-        if len(gliding):  # nothing within reach anywhere in these worlds: straight moves, all at once
-            rows = np.concatenate([np.arange(bounds[w], bounds[w + 1]) for w in gliding.tolist()])
-            PhysicsWorld.glide_positions(self.config, self.positions, self.headings, slots[rows], turned[rows])
-            for w in gliding.tolist():
+        if self.num_worlds == 1:  # the single env: skip the grouping
+            world = self.worlds[0]
+            got = world.glide(slots, turned) if self.clear[0] else world.step(slots, turned)
+            if got.by_robot:
+                contacts[0] = got
+            return contacts
+        bounds = _step_kernels.world_bounds(slots, n, self.num_worlds)
+        worlds = np.flatnonzero(bounds[1:] > bounds[:-1])
+        glide = self.clear[worlds]
+        if glide.any():  # nothing within reach anywhere in these worlds: straight moves, all at once
+            gliding = worlds[glide].tolist()
+            rows = np.concatenate([np.arange(bounds[w], bounds[w + 1]) for w in gliding])
+            PhysicsWorld.glide_positions(config, self.positions, self.headings, slots[rows], turned[rows])
+            for w in gliding:
                 self.worlds[w].sync_poses(slots[bounds[w]:bounds[w + 1]] - w * n)
-        for w in worlds[~self.clear[worlds]].tolist():
+        for w in worlds[~glide].tolist():
             a, b = bounds[w], bounds[w + 1]
             got = self.worlds[w].step(slots[a:b] - w * n, turned[a:b])
             if got.by_robot:
@@ -210,6 +217,8 @@ class WorldBatch:
         """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none)."""
         m = len(slots)
         hit_static, hit_robot, partner = np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, np.int8)
+        if not contacts:
+            return hit_static, hit_robot, partner
         for w, got in contacts.items():
             for i, pairs in got.by_robot.items():
                 k = int(np.searchsorted(slots, w * self.n + i))
@@ -221,25 +230,18 @@ class WorldBatch:
                 partner[k] = min(pairs)[0]
         return hit_static, hit_robot, partner
 
-    def _end_periods(self, rows: StepRows, ends: np.ndarray, arrived: np.ndarray, crashed: np.ndarray,
-                     metrics: bool) -> None:
-        """Outcomes of the rows ``ends``; robots whose period ended leave their world (or, lifelong,
-        get a new goal)."""
-        done = rows.period_end[ends]
-        slots = rows.slots[ends[done]]
-        rows.period_steps[ends[done]] = self.tracker.steps[slots]
-        rows.period_path[ends[done]] = self.tracker.path_length[slots]
-        rows.period_separation[ends[done]] = self.tracker.min_separation[slots]
-        for k in ends.tolist():
+    def _end_periods(self, rows: StepRows, metrics: bool) -> None:
+        """Rows with an outcome: robots whose period ended leave their world (or, lifelong, get a new goal);
+        with ``metrics`` their periods' metrics dicts are taken first."""
+        for k in np.flatnonzero(rows.outcome).tolist():
+            if not rows.period_end[k]:
+                continue  # a crash that does not end the period
             s = int(rows.slots[k])
             w, i = divmod(s, self.n)
-            outcome = "goal" if arrived[k] else "collision" if crashed[k] else "timeout"
-            rows.outcome[k] = OUTCOME_CODES[outcome]
-            if not rows.period_end[k]:
-                continue
             if metrics:
-                partner = PARTNER_NAMES.get(int(rows.partner[k]))
-                rows.metrics[k] = self.tracker.finish(s, outcome, partner, self.free[w])
+                outcome = OUTCOMES[rows.outcome[k] - 1]
+                rows.metrics[k] = self.tracker.finish(s, outcome, PARTNER_NAMES.get(int(rows.partner[k])),
+                                                      self.free[w])
             if rows.terminated[k] or rows.truncated[k]:
                 self.worlds[w].remove(i)
             else:  # lifelong arrival
@@ -261,28 +263,22 @@ class WorldBatch:
         return self.sensor_model.sense_batch(self.bank.geometry, self.positions, self.headings, self.in_space,
                                              slots, self.n)
 
-    def _update_clear(self, slots: np.ndarray, readings: Readings, gaps: np.ndarray | None = None) -> None:
-        """Whether each world's next step provably touches nothing (see :meth:`PhysicsWorld.glide`): every
-        robot that acted has more than a step of clearance and every robot gap exceeds two steps."""
-        if gaps is None:
-            gaps = readings.nb_dist - 2 * self.config.robot.radius
-        worlds, first = np.unique(slots // self.n, return_index=True)
-        if readings.clearance is None or gaps.shape[1] == 0:
-            self.clear[worlds] = False
+    def _update_clear(self, slots: np.ndarray, readings: Readings) -> None:
+        """Whether each world's next step provably touches nothing (see :meth:`PhysicsWorld.glide`)."""
+        if readings.clearance is None:  # a sensor model without clearance: always take the solver
+            self.clear[np.unique(slots // self.n)] = False
             return
-        step = self.config.robot.step_length
-        ok = (readings.clearance > step + 0.5) & (gaps[:, 0] > 2 * step + 0.5)
-        self.clear[worlds] = np.logical_and.reduceat(ok, first)
+        _step_kernels.clear_worlds(slots, self.n, readings.clearance, readings.nb_dist, self._two_radius,
+                                   float(self.config.robot.step_length), self.clear)
 
     def _observe(self, slots: np.ndarray, readings: Readings, moved: np.ndarray) -> np.ndarray:
         """The (m, D) float32 observations of ``slots`` (layout: :mod:`swarmpqa.layout`)."""
-        cfg, sl = self.config, self.layout.slices
+        cfg = self.config
         obs = np.empty((len(slots), self.layout.size), np.float32)
         _kernels.assemble_obs(
             slots, self.positions, self.headings, self.velocities, self.goals, readings.ranges, readings.kinds,
             readings.nb_index, np.asarray(moved, float), cfg.sensors.max_range, cfg.robot.step_length,
-            cfg.sensors.neighbor_range, self._diag, sl["hit_kind"].start, sl["heading"].start, sl["speed"].start,
-            sl["goal"].start, sl["neighbors"].start, sl["neighbor_mask"].start, self._obs_lo, self._obs_hi, obs)
+            cfg.sensors.neighbor_range, self._diag, *self._obs_offsets, self._obs_lo, self._obs_hi, obs)
         return obs
 
 

@@ -27,6 +27,7 @@ import pymunk
 import pymunk.batch as pbatch
 from pymunk._chipmunk import ffi, lib
 
+from swarmpqa import _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle
 
@@ -116,6 +117,7 @@ class PhysicsWorld:
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
         self.in_space = np.ones(len(self.bodies), bool)
+        self._body_ptrs = [b._body for b in self.bodies]
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
         self._abuf = pbatch.Buffer()
         self._adata = self._batch_data(_A_FIELDS, self._abuf)
@@ -194,6 +196,7 @@ class PhysicsWorld:
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
         self._pbuf = pbatch.Buffer()
         self._pbuf.set_float_buf(self._pose.reshape(-1))
+        self._pdata = self._batch_data(_POSE, self._pbuf)
         return order
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
@@ -202,7 +205,7 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        self._set_bodies()
+        self._set_bodies(self._wbuf, self._wdata)
 
     @staticmethod
     def _batch_data(fields, buf: pbatch.Buffer):
@@ -213,11 +216,11 @@ class PhysicsWorld:
         data.intArray = buf._int_arr
         return data
 
-    def _set_bodies(self) -> None:
-        """``pbatch.set_space_bodies(space, _WRITE, _wbuf)`` without rebuilding its descriptor."""
-        arr = self._wbuf._float_arr
+    def _set_bodies(self, buf: pbatch.Buffer, data) -> None:
+        """``pbatch.set_space_bodies(space, fields, buf)`` with the descriptor ``data`` built once."""
+        arr = buf._float_arr
         num, arr.num = arr.num, 0
-        lib.cpSpaceEachBody(self.space._space, _SET_BODIES, self._wdata)
+        lib.cpSpaceEachBody(self.space._space, _SET_BODIES, data)
         arr.num = num
 
     def _space_step(self, dt: float) -> None:
@@ -246,10 +249,8 @@ class PhysicsWorld:
     def glide_positions(config: SwarmConfig, positions: np.ndarray, headings: np.ndarray, moving: np.ndarray,
                         new_headings: np.ndarray) -> None:
         """The arithmetic of :meth:`glide` on pose arrays (rows ``moving``), for one world or many at once."""
-        step = config.robot.step_length
-        headings[moving] = new_headings
-        positions[moving, 0] += step * np.cos(new_headings)
-        positions[moving, 1] += step * np.sin(new_headings)
+        _step_kernels.glide(np.asarray(moving, np.int64), new_headings, float(config.robot.step_length), positions,
+                            headings)
 
     def sync_poses(self, moving: np.ndarray) -> None:
         """Write the pose arrays into the bodies (one batch call) and reindex the ``moving`` ones."""
@@ -259,10 +260,10 @@ class PhysicsWorld:
         pose[rows, _P_ANGLE] = self.headings[robots]
         pose[rows, _P_POS] = self.positions[robots, 0]
         pose[rows, _P_POS + 1] = self.positions[robots, 1]
-        pbatch.set_space_bodies(self.space, _POSE, self._pbuf)
-        reindex, bodies = self.space.reindex_shapes_for_body, self.bodies
-        for i in np.asarray(moving).tolist():
-            reindex(bodies[i])
+        self._set_bodies(self._pbuf, self._pdata)
+        ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
+        for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
+            reindex(ptr, bodies[i])
 
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.
