@@ -108,3 +108,19 @@ def weighted_sum(terms, weights, out):
         for j in range(1, terms.shape[1]):
             acc += terms[o, j] * weights[j]
         out[o] = acc
+
+
+@njit(cache=True)
+def solver_records(moving, new_headings, step, headings, rec, rows, robots, robot_row, angle_col, vel_col):
+    """Turn the ``moving`` robots and fill the physics world's body records for a solver step: every
+    robot's angle, velocity ``step`` along the new heading for the moving ones, zero for the others."""
+    for o in range(moving.shape[0]):
+        headings[moving[o]] = new_headings[o]
+    for r in range(rows.shape[0]):
+        rec[rows[r], angle_col] = headings[robots[r]]
+        rec[rows[r], vel_col] = 0.0
+        rec[rows[r], vel_col + 1] = 0.0
+    for o in range(moving.shape[0]):
+        rr = robot_row[moving[o]]
+        rec[rr, vel_col] = step * math.cos(new_headings[o])
+        rec[rr, vel_col + 1] = step * math.sin(new_headings[o])

@@ -42,6 +42,7 @@ _A_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 |
 _A_LAYOUT = pbatch.get_arbiter_layout(_A_FIELDS)
 _A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
 _SET_BODIES = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+_GET_BODIES = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
 _GET_ARBITERS = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
 SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
 MAX_SETTLE = 12  # settle sub-steps at most per control step
@@ -124,6 +125,7 @@ class PhysicsWorld:
         self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
         self._buf = pbatch.Buffer()
+        self._rdata = self._batch_data(_READ, self._buf)
         self._order = self._space_order()
         self._order_stale = False
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
@@ -188,6 +190,8 @@ class PhysicsWorld:
         order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
         self._robot_rows = np.flatnonzero(order >= 0)
         self._row_robot = order[self._robot_rows]
+        self._robot_row = np.full(len(self.bodies), -1, np.int64)  # record row of each robot in the space
+        self._robot_row[self._row_robot] = self._robot_rows
         # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
         self._rec = np.zeros((len(order), _W_STRIDE))
         self._wbuf = pbatch.Buffer()
@@ -274,12 +278,11 @@ class PhysicsWorld:
         if self._order_stale:
             self._order, self._order_stale = self._space_order(), False
         cfg = self.config.robot
-        start = self.positions.copy()
-        self.headings[moving] = new_headings
-        vel = np.zeros_like(self.positions)
-        vel[moving, 0] = cfg.step_length * np.cos(new_headings)
-        vel[moving, 1] = cfg.step_length * np.sin(new_headings)
-        self._write(self.headings, vel)
+        start = self.positions  # unchanged until the final read below (the roll-back's start of step)
+        _step_kernels.solver_records(np.asarray(moving, np.int64), new_headings, float(cfg.step_length),
+                                     self.headings, self._rec, self._robot_rows, self._row_robot, self._robot_row,
+                                     _W_ANGLE, _W_VEL)
+        self._set_bodies(self._wbuf, self._wdata)
         dt = 1.0 / cfg.n_substeps
         buf, ptr = self._abuf, self.space._space
         buf.clear()
@@ -289,7 +292,7 @@ class PhysicsWorld:
             lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, self._adata)
         depth = self._collect(last // _A_INT_STRIDE)
         if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
-            zero = np.zeros_like(vel)
+            zero = np.zeros_like(self.positions)
             for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
                 self._write(self.headings, zero)
                 self._space_step(dt)
@@ -298,7 +301,7 @@ class PhysicsWorld:
             else:
                 self._roll_back(start)
         self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
+        lib.cpSpaceEachBody(self.space._space, _GET_BODIES, self._rdata)  # = pbatch.get_space_bodies(.., _READ)
         xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
