@@ -9,7 +9,9 @@ stays the same and per-agent cost can be compared across sizes. Robots bounce of
 a new goal on arrival (``crash_ends_period=False, lifelong=True``) so every robot acts on every step
 (steady state; resets are timed separately). The two envs are measured alternately, ``--repeats``
 times each, and medians are reported with the ratio; MPE2's cost grows with the square of the agent
-count, so its large sizes run few steps. The layered learner's selection + update cost per
+count, so its large sizes run few steps. The default rules (crashes end periods, episodes reset) are
+measured ``--repeats`` times on different seeds, medians reported. The batched env against VMAS and
+MAPPO's training throughput follow (``experiments.bench_vector``). The layered learner's selection + update cost per
 agent-step is reported beside the env step (``experiments.bench_learner``) when available.
 """
 
@@ -164,12 +166,15 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print("Default rules (a crash ends a robot's period; the episode resets when all have finished):")
     print()
-    print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | warm reset ms |")
-    print("|---:|---:|---:|---:|---:|")
+    print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | ratio to MPE2 | "
+          "warm reset ms |")
+    print("|---:|---:|---:|---:|---:|---:|")
     for n, _, rb, _ in rows:
-        steps_only, with_resets, reset_ms = paper_rules_rates(n, max(300, 30000 // n))
-        ratio = steps_only / rb if rb == rb else float("nan")
-        print(f"| {n} | {steps_only:,.0f} | {ratio:.1f}x | {with_resets:,.0f} | {reset_ms:.1f} |")
+        runs = [paper_rules_rates(n, max(300, 30000 // n), seed=k) for k in range(args.repeats)]
+        steps_only, with_resets = (statistics.median(r[i] for r in runs) for i in (0, 1))
+        reset_ms = statistics.median(r[2] for r in runs)
+        print(f"| {n} | {steps_only:,.0f} | {steps_only / rb:.1f}x | {with_resets:,.0f} | {with_resets / rb:.1f}x | "
+              f"{reset_ms:.1f} |")
     batched(worlds, args)
     try:
         from experiments.bench_learner import measure_learner
