@@ -72,10 +72,12 @@ def test_benchmarl_mappo_trains_and_exports_the_same_actor(tmp_path):
 
 
 @pytest.mark.slow
-def test_example_runs_as_a_new_user_would(tmp_path):
+@pytest.mark.parametrize("flags", [[], ["--vector", "--n-envs", "2"]])
+def test_example_runs_as_a_new_user_would(tmp_path, flags):
     pytest.importorskip("benchmarl")
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-m", "experiments.benchmarl_mappo", "--quick", "--out", str(tmp_path)],
+    res = subprocess.run([sys.executable, "-m", "experiments.benchmarl_mappo", "--quick", "--out", str(tmp_path),
+                          *flags],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     result = json.loads((tmp_path / "eval.json").read_text())

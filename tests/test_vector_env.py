@@ -166,3 +166,13 @@ def test_bad_construction_and_reset_input():
         venv.reset_worlds([2])
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 2), np.int64))
+
+
+def test_readme_example_runs():
+    venv = swarmpqa.vector_env(num_envs=4, n_agents=8, obstacle_density=0.1)
+    obs, infos = venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        actions = rng.integers(6, size=(4, 8))
+        obs, rewards, terminations, truncations, infos = venv.step(actions)
+    assert obs.shape == (4, 8, venv.obs_layout.size) and infos["alive"].shape == (4, 8)
