@@ -14,7 +14,8 @@ per robot, :attr:`single_action_space`). Entries of robots that are not alive ar
 
 ## Observation space
 ``obs``: ``float32`` ``(num_envs, n_agents, D)`` in the layout of :class:`swarmpqa.layout.ObsLayout`
-(:attr:`single_observation_space` per robot). Rows of robots that are not alive are zeros.
+(:attr:`single_observation_space` per robot). A robot that acted in the step reads its observation
+after it (its last one, if its period ended then); rows of robots that did not act are zeros.
 
 ## Rewards
 ``rewards``: ``(num_envs, n_agents)`` float, the weighted sum of the named terms

@@ -24,7 +24,7 @@ from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES, PeriodTracker
 from swarmpqa.rewards import RewardTerms, StepOutcome
-from swarmpqa.scenarios import Placement, Scenario
+from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, Contacts, PhysicsWorld
@@ -285,8 +285,6 @@ class WorldBatch:
 def components(config: SwarmConfig, scenario: Scenario | None, reward_terms: RewardTerms | None,
                sensor_model: SonarModel | None) -> tuple[Scenario, RewardTerms, SonarModel]:
     """The given components, or the defaults for ``config``."""
-    from swarmpqa.scenarios import make_scenario
-
     return (scenario if scenario is not None else make_scenario(config.scenario.name),
             reward_terms if reward_terms is not None else RewardTerms(config),
             sensor_model if sensor_model is not None else SonarModel(config))

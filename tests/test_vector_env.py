@@ -176,3 +176,36 @@ def test_readme_example_runs():
         actions = rng.integers(6, size=(4, 8))
         obs, rewards, terminations, truncations, infos = venv.step(actions)
     assert obs.shape == (4, 8, venv.obs_layout.size) and infos["alive"].shape == (4, 8)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10_000), num_envs=st.integers(1, 3), n_agents=st.integers(1, 4),
+       density=st.sampled_from([0.0, 0.1, 0.2]), max_steps=st.integers(5, 40))
+def test_invariants_of_every_step(seed, num_envs, n_agents, density, max_steps):
+    """Obs in bounds, inert rows for robots not alive, done flags only on live rows, alive only shrinks
+    within an episode, a world resets exactly when its last robot finished."""
+    venv = swarmpqa.vector_env(num_envs, n_agents=n_agents, obstacle_density=density, max_steps=max_steps)
+    obs, _ = venv.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    alive = venv.alive
+    assert alive.all()
+    for _ in range(2 * max_steps):
+        obs, rew, term, trunc, infos = venv.step(rng.integers(6, size=(num_envs, n_agents)))
+        acted = infos["alive"]
+        np.testing.assert_array_equal(acted, alive)
+        assert venv.observation_space.contains(obs)
+        assert not (term & trunc).any() and not ((term | trunc) & ~acted).any()
+        assert not rew[~acted].any() and not infos["reward_terms"][~acted].any()
+        reset = infos["_final_obs"]
+        after = venv.alive
+        np.testing.assert_array_equal(reset, ~(acted & ~(term | trunc)).any(axis=1))
+        assert after[reset].all()
+        kept = ~reset
+        np.testing.assert_array_equal(after[kept], (acted & ~(term | trunc))[kept])
+        assert not obs[kept][~acted[kept]].any()  # robots gone earlier from a running world read zeros
+        assert (infos["episode_steps"] <= max_steps).all()
+        alive = after
