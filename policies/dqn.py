@@ -19,7 +19,6 @@ optimisers; the replay buffer is not saved) under a folder; :meth:`DQNPolicy.loa
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -32,7 +31,11 @@ from torch import nn
 from policies.common import agent_names, check_seed, live_only, stack
 from policies.qnet import QNetwork, pick_device
 from policies.replay import ReplayBuffer
+from swarmpqa import validation as check
 from swarmpqa.policy import PolicyBase
+
+MAX_WIDTH = 65_536  # units per hidden layer
+MAX_BUFFER = 10_000_000  # replay rows (x 2 float32 observations each)
 
 
 @dataclass(frozen=True)
@@ -59,32 +62,28 @@ class DQNConfig:
     num_threads: int | None = 1
 
     def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
         for name in ("shared", "double"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"dqn.{name} must be a bool, got {getattr(self, name)!r}")
-        hidden = tuple(self.hidden) if isinstance(self.hidden, (tuple, list)) else None
-        if not hidden or not all(_int(h, 1) for h in hidden):
-            raise ValueError(f"dqn.hidden must be a non-empty tuple of ints >= 1, got {self.hidden!r}")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        for name in ("batch_size", "buffer_size", "train_every", "gradient_steps", "target_update",
-                     "eps_decay_steps"):
-            if not _int(getattr(self, name), 1):
-                raise ValueError(f"dqn.{name} must be an int >= 1, got {getattr(self, name)!r}")
-        if not _int(self.learning_starts, 0):
-            raise ValueError(f"dqn.learning_starts must be an int >= 0, got {self.learning_starts!r}")
-        for name, closed_unit in (("lr", False), ("max_grad_norm", False), ("tau", True)):
-            v = getattr(self, name)  # > 0, and <= 1 for tau
-            if not (_num(v) and v > 0 and (v <= 1 or not closed_unit)):
-                raise ValueError(f"dqn.{name} must be a number > 0{' and <= 1' if closed_unit else ''}, "
-                                 f"got {v!r}")
+            put(name, check.boolean(getattr(self, name), f"dqn.{name}"))
+        put("hidden", check.sequence(self.hidden, "dqn.hidden", lambda x, n: check.integer(x, n, lo=1, hi=MAX_WIDTH),
+                                 min_len=1, max_len=16, what="layer widths"))
+        # buffer_size rows of two float32 observations are allocated up front (per robot when not shared)
+        put("buffer_size", check.integer(self.buffer_size, "dqn.buffer_size", lo=1, hi=MAX_BUFFER,
+                                     why="the replay buffer is allocated up front"))
+        for name in ("batch_size", "train_every", "gradient_steps", "target_update", "eps_decay_steps"):
+            put(name, check.integer(getattr(self, name), f"dqn.{name}", lo=1))
+        put("learning_starts", check.integer(self.learning_starts, "dqn.learning_starts", lo=0))
+        for name in ("lr", "max_grad_norm"):
+            put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, lo_open=True))
+        put("tau", check.number(self.tau, "dqn.tau", lo=0, hi=1, lo_open=True))
         for name in ("gamma", "eps_start", "eps_end"):
-            v = getattr(self, name)
-            if not (_num(v) and 0 <= v <= 1):
-                raise ValueError(f"dqn.{name} must be a number in [0, 1], got {v!r}")
+            put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, hi=1))
         if not isinstance(self.device, str):
             raise ValueError(f"dqn.device must be a string ('auto', 'cpu', 'cuda', ...), got {self.device!r}")
-        if self.num_threads is not None and not _int(self.num_threads, 1):
-            raise ValueError(f"dqn.num_threads must be None or an int >= 1, got {self.num_threads!r}")
+        if self.num_threads is not None:
+            put("num_threads", check.integer(self.num_threads, "dqn.num_threads", lo=1, hi=1024))
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> DQNConfig:
@@ -93,14 +92,6 @@ class DQNConfig:
         if unknown:
             raise ValueError(f"unknown dqn option(s) {unknown}; known: {sorted(known)}")
         return cls(**options)
-
-
-def _int(v: Any, lo: int) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo
-
-
-def _num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 class _Learner:

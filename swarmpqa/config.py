@@ -17,9 +17,22 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from swarmpqa import validation as check
+
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 OBSTACLE_SHAPES = ("rect", "circle", "polygon")
 REWARD_TERMS = ("static", "dynamic", "goal", "task")
+
+
+# memory-sized fields are bounded before anything is allocated (the occupancy grid has one cell per
+# grid_cell x grid_cell; the free-space grid, distance fields and bucket grids scale with it)
+MAX_GRID_CELLS = 2**24
+MAX_AGENTS = 2**16
+MAX_STEPS = 10**12
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
 
 
 def _check(cond: bool, name: str, msg: str, value: Any) -> None:
@@ -27,14 +40,9 @@ def _check(cond: bool, name: str, msg: str, value: Any) -> None:
         raise ValueError(f"{name} {msg}, got {value!r}")
 
 
-def _finite(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def _positive(section: str, obj: Any, *names: str) -> None:
     for n in names:
-        v = getattr(obj, n)
-        _check(_finite(v) and v > 0, f"{section}.{n}", "must be a finite number > 0", v)
+        _set(obj, n, check.number(getattr(obj, n), f"{section}.{n}", lo=0, lo_open=True))
 
 
 @dataclass(frozen=True)
@@ -55,17 +63,22 @@ class WorldConfig:
 
     def __post_init__(self) -> None:
         _positive("world", self, "width", "height", "grid_cell")
-        d = self.obstacle_density
-        _check(_finite(d) and 0.0 <= d <= 0.5, "world.obstacle_density", "must be in [0, 0.5]", d)
-        object.__setattr__(self, "obstacle_shapes", tuple(self.obstacle_shapes))
-        _check(len(self.obstacle_shapes) > 0 and all(s in OBSTACLE_SHAPES for s in self.obstacle_shapes),
-               "world.obstacle_shapes", f"must be a non-empty subset of {OBSTACLE_SHAPES}",
-               self.obstacle_shapes)
-        size = tuple(self.obstacle_size) if isinstance(self.obstacle_size, (tuple, list)) else ()
-        lo, hi = size if len(size) == 2 else (None, None)
-        _check(_finite(lo) and _finite(hi) and 0 < lo <= hi, "world.obstacle_size",
-               "must be (min, max) with 0 < min <= max", self.obstacle_size)
-        object.__setattr__(self, "obstacle_size", (float(lo), float(hi)))
+        cells = self.width * self.height / self.grid_cell**2
+        if cells > MAX_GRID_CELLS:
+            raise ValueError(f"world.width x world.height / world.grid_cell**2 (occupancy grid cells) must be "
+                             f"<= {MAX_GRID_CELLS:,} (e.g. 8192 x 8192 at grid_cell 2), got {cells:,.0f} "
+                             f"(width {self.width:g}, height {self.height:g}, grid_cell {self.grid_cell:g})")
+        _set(self, "obstacle_density", check.number(self.obstacle_density, "world.obstacle_density", lo=0, hi=0.5))
+        shapes = check.sequence(self.obstacle_shapes, "world.obstacle_shapes",
+                            lambda x, n: check.choice(x, n, OBSTACLE_SHAPES), min_len=1, max_len=len(OBSTACLE_SHAPES),
+                            what="shape names")
+        _check(len(set(shapes)) == len(shapes), "world.obstacle_shapes", "must not repeat a shape", shapes)
+        _set(self, "obstacle_shapes", shapes)
+        lo, hi = check.sequence(self.obstacle_size, "world.obstacle_size",
+                            lambda x, n: check.number(x, n, lo=0, lo_open=True), min_len=2, max_len=2,
+                            what="sizes (min, max)")
+        _check(lo <= hi, "world.obstacle_size", "must be (min, max) with 0 < min <= max", self.obstacle_size)
+        _set(self, "obstacle_size", (lo, hi))
         _check(hi < min(self.width, self.height) / 2, "world.obstacle_size",
                "max must be below half the smaller arena side", self.obstacle_size)
         _check(self.grid_cell <= lo / 2, "world.grid_cell", "must be at most half the smallest obstacle",
@@ -89,11 +102,9 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         _positive("robot", self, "radius", "step_length", "goal_radius")
-        object.__setattr__(self, "turn_angles_deg", tuple(float(a) for a in self.turn_angles_deg))
-        _check(len(self.turn_angles_deg) >= 1 and all(_finite(a) for a in self.turn_angles_deg),
-               "robot.turn_angles_deg", "must be a non-empty tuple of finite angles", self.turn_angles_deg)
-        _check(isinstance(self.n_substeps, int) and 1 <= self.n_substeps <= 64, "robot.n_substeps",
-               "must be an int in [1, 64]", self.n_substeps)
+        _set(self, "turn_angles_deg", check.sequence(self.turn_angles_deg, "robot.turn_angles_deg", check.number,
+                                                 min_len=1, max_len=64, what="finite angles"))
+        _set(self, "n_substeps", check.integer(self.n_substeps, "robot.n_substeps", lo=1, hi=64))
         _check(self.step_length / self.n_substeps <= self.radius, "robot.n_substeps",
                "must make step_length / n_substeps <= radius (no tunnelling)", self.n_substeps)
 
@@ -123,15 +134,12 @@ class SensorConfig:
     neighbor_range: float = 80.0
 
     def __post_init__(self) -> None:
-        _check(isinstance(self.n_rays, int) and 1 <= self.n_rays <= 64, "sensors.n_rays",
-               "must be an int in [1, 64]", self.n_rays)
-        _check(_finite(self.fov_deg) and 0 <= self.fov_deg <= 360, "sensors.fov_deg", "must be in [0, 360]",
-               self.fov_deg)
+        _set(self, "n_rays", check.integer(self.n_rays, "sensors.n_rays", lo=1, hi=64))
+        _set(self, "fov_deg", check.number(self.fov_deg, "sensors.fov_deg", lo=0, hi=360))
         _positive("sensors", self, "max_range", "d_min", "d_max", "neighbor_range")
         _check(self.d_min < self.d_max, "sensors.d_max", "must exceed sensors.d_min", self.d_max)
         _check(self.d_max <= self.max_range, "sensors.d_max", "must be <= sensors.max_range", self.d_max)
-        _check(isinstance(self.k_neighbors, int) and 0 <= self.k_neighbors <= 32, "sensors.k_neighbors",
-               "must be an int in [0, 32]", self.k_neighbors)
+        _set(self, "k_neighbors", check.integer(self.k_neighbors, "sensors.k_neighbors", lo=0, hi=32))
 
     @property
     def ray_angles(self) -> tuple[float, ...]:
@@ -165,13 +173,17 @@ class RewardConfig:
     step_cost: float = -0.001
 
     def __post_init__(self) -> None:
-        w = dict(self.weights)
-        for k, v in w.items():
-            _check(k in REWARD_TERMS, "rewards.weights", f"keys must be in {REWARD_TERMS}", k)
-            _check(_finite(v), f"rewards.weights[{k!r}]", "must be finite", v)
-        object.__setattr__(self, "weights", tuple(sorted(w.items())))
+        w = self.weights
+        if isinstance(w, (tuple, list)):  # the (term, weight) pairs a config stores itself
+            _check(all(isinstance(p, (tuple, list)) and len(p) == 2 for p in w), "rewards.weights",
+                   "must map reward terms to weights", w)
+            w = dict(w)
+        _check(isinstance(w, Mapping), "rewards.weights", "must map reward terms to weights", w)
+        for k in w:
+            _check(isinstance(k, str) and k in REWARD_TERMS, "rewards.weights", f"keys must be in {REWARD_TERMS}", k)
+        _set(self, "weights", tuple(sorted((k, check.number(x, f"rewards.weights[{k!r}]")) for k, x in w.items())))
         for n in ("arrival", "collision", "step_cost"):
-            _check(_finite(getattr(self, n)), f"rewards.{n}", "must be finite", getattr(self, n))
+            _set(self, n, check.number(getattr(self, n), f"rewards.{n}"))
 
     @property
     def weight_map(self) -> dict[str, float]:
@@ -196,16 +208,14 @@ class ScenarioConfig:
     lifelong: bool = False
 
     def __post_init__(self) -> None:
-        _check(self.name in SCENARIOS, "scenario.name", f"must be one of {SCENARIOS}", self.name)
-        _check(isinstance(self.n_agents, int) and not isinstance(self.n_agents, bool) and self.n_agents >= 1,
-               "scenario.n_agents", "must be an int >= 1", self.n_agents)
+        _set(self, "name", check.choice(self.name, "scenario.name", SCENARIOS))
+        _set(self, "n_agents", check.integer(self.n_agents, "scenario.n_agents", lo=1, hi=MAX_AGENTS))
         if self.start_distance is not None:
             _positive("scenario", self, "start_distance")
-        _check(_finite(self.min_start_goal_distance) and self.min_start_goal_distance >= 0,
-               "scenario.min_start_goal_distance", "must be >= 0", self.min_start_goal_distance)
-        _check(_finite(self.clearance) and self.clearance >= 0, "scenario.clearance", "must be >= 0",
-               self.clearance)
-        _check(isinstance(self.lifelong, bool), "scenario.lifelong", "must be a bool", self.lifelong)
+        _set(self, "min_start_goal_distance",
+             check.number(self.min_start_goal_distance, "scenario.min_start_goal_distance", lo=0))
+        _set(self, "clearance", check.number(self.clearance, "scenario.clearance", lo=0))
+        _set(self, "lifelong", check.boolean(self.lifelong, "scenario.lifelong"))
 
 
 @dataclass(frozen=True)
@@ -221,10 +231,11 @@ class SwarmConfig:
     crash_ends_period: bool = True
 
     def __post_init__(self) -> None:
-        _check(isinstance(self.max_steps, int) and not isinstance(self.max_steps, bool) and self.max_steps >= 1,
-               "max_steps", "must be an int >= 1", self.max_steps)
-        _check(isinstance(self.crash_ends_period, bool), "crash_ends_period", "must be a bool",
-               self.crash_ends_period)
+        for name, cls in _SECTION_TYPES.items():
+            _check(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__} (or a mapping of its "
+                   "fields in from_dict / config_from_kwargs)", getattr(self, name))
+        _set(self, "max_steps", check.integer(self.max_steps, "max_steps", lo=1, hi=MAX_STEPS))
+        _set(self, "crash_ends_period", check.boolean(self.crash_ends_period, "crash_ends_period"))
         w, r, s = self.world, self.robot, self.scenario
         footprint = math.pi * (2 * r.radius + s.clearance) ** 2
         free = w.width * w.height * (1 - w.obstacle_density)

@@ -27,12 +27,16 @@ step ``infos[agent]["metrics"]`` holds the period's metrics (:mod:`swarmpqa.metr
 ## Arguments
 ``SwarmEnv(config=None, render_mode=None, scenario=None, reward_terms=None, sensor_model=None)``:
 a :class:`~swarmpqa.config.SwarmConfig` and optional components replacing the defaults (a scenario
-generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options)`` maps flat options
+generator, a reward-terms object, a sensor model). ``trajectory_steps`` (0, the default: none) is how
+many recent steps of robot positions ``env.trajectory`` keeps (a bounded buffer, for
+:func:`swarmpqa.render.plot_episode`); episode runners that need whole paths record them themselves.
+``parallel_env(**flat_options)`` maps flat options
 (``n_agents=8, obstacle_density=0.2, scenario="doorway"``) onto the config.
 
 ``reset(seed=None, options=None)`` options: ``keep_map`` (keep the obstacles, redraw starts and goals),
 ``start_distance`` (start about this far from the goal: the paper's curriculum), ``starts``, ``goals``
-((n, 2) arrays) and ``headings`` ((n,)).
+((n, 2) arrays) and ``headings`` ((n,)); checked as :mod:`swarmpqa.reset_options` says (inside the
+arena, off obstacles, starts not overlapping) before anything changes.
 
 ## Version history
 * v0: initial release.
@@ -40,7 +44,7 @@ generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options
 
 from __future__ import annotations
 
-import warnings
+from collections import deque
 from collections.abc import Mapping
 from typing import Any
 
@@ -49,9 +53,11 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from swarmpqa import _kernels
+from swarmpqa import validation as check
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import PeriodTracker
+from swarmpqa.reset_options import check_on_map, parse_reset_options
 from swarmpqa.rewards import RewardTerms, StepOutcome
 from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import SonarModel, StaticGeometry
@@ -73,7 +79,9 @@ class SwarmEnv(ParallelEnv):
 
     def __init__(self, config: SwarmConfig | None = None, render_mode: str | None = None,
                  scenario: Scenario | None = None, reward_terms: RewardTerms | None = None,
-                 sensor_model: SonarModel | None = None) -> None:
+                 sensor_model: SonarModel | None = None, trajectory_steps: int = 0) -> None:
+        self.trajectory_steps = check.integer(trajectory_steps, "trajectory_steps", lo=0, hi=10**7)
+        self.trajectory: deque[np.ndarray] = deque(maxlen=self.trajectory_steps + 1)
         self.config = config if config is not None else SwarmConfig()
         if not isinstance(self.config, SwarmConfig):
             raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
@@ -139,31 +147,31 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
-        options = dict(options or {})
-        known = {"keep_map", "start_distance", "starts", "goals", "headings"}
-        unknown = sorted(set(options) - known)
-        if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
-            warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(known)}", stacklevel=2)
-        keep = bool(options.get("keep_map", False)) and self.world is not None
+        # every option is checked before anything changes; what needs the map is checked on the map this
+        # reset uses, and a rejected reset puts the generator back (see swarmpqa.reset_options)
+        opts = parse_reset_options(options, self.config)
+        if seed is not None and (not check.is_integer(seed) or seed < 0):
+            raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
+        keep = opts.keep_map and self.world is not None
         n = len(self.possible_agents)
-        # every option is checked before anything (the RNG included) changes
-        given_goals = self._option_array(options, "goals", None, (n, 2))
-        given_starts = self._option_array(options, "starts", None, (n, 2))
-        given_headings = self._option_array(options, "headings", None, (n,))
-        dist = options.get("start_distance")
-        if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
-            raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
         if keep:
-            obstacles, free = self.world.obstacles, self.free
-            placement = self.scenario.place(self.config, self._rng, free, options.get("start_distance"), given_goals)
-        else:
-            obstacles, free, placement = self._new_map(options.get("start_distance"), given_goals)
-        starts, goals, headings = placement.starts, placement.goals, placement.headings
-        starts = starts if given_starts is None else given_starts
-        goals = goals if given_goals is None else given_goals
-        headings = headings if given_headings is None else given_headings
+            check_on_map(opts, self.world.obstacles, self.config, new_map=False)
+        rng = np.random.default_rng(int(seed)) if seed is not None else self._rng
+        saved = rng.bit_generator.state
+        try:
+            if keep:
+                obstacles, free = self.world.obstacles, self.free
+                placement = self.scenario.place(self.config, rng, free, opts.start_distance, opts.goals)
+            else:
+                obstacles, free, placement = self._new_map(rng, opts.start_distance, opts.goals)
+                check_on_map(opts, obstacles, self.config, new_map=True)
+        except BaseException:
+            rng.bit_generator.state = saved
+            raise
+        self._rng = rng
+        starts = placement.starts if opts.starts is None else opts.starts
+        goals = placement.goals if opts.goals is None else opts.goals
+        headings = placement.headings if opts.headings is None else opts.headings
         self.free = free
         self.world = PhysicsWorld(self.config, obstacles, starts, _wrap(headings))
         self.geometry = StaticGeometry(obstacles, self.config) if not keep else self.geometry
@@ -174,7 +182,9 @@ class SwarmEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._idx_for = None
         self.num_steps = 0
-        self.trajectory = [self.world.positions.copy()]
+        self.trajectory.clear()
+        if self.trajectory_steps:
+            self.trajectory.append(self.world.positions.copy())
         idx = np.arange(n)
         readings = self.sensor_model.sense(self.geometry, self.world.positions, self.world.headings,
                                            self.world.in_space, idx)
@@ -184,26 +194,17 @@ class SwarmEnv(ParallelEnv):
                      "outcome": None} for a in self.agents}
         return {a: obs[i] for i, a in enumerate(self.agents)}, infos
 
-    def _new_map(self, start_distance: float | None, goals: np.ndarray | None = None
+    def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None = None
                  ) -> tuple[list, FreeSpace, Placement]:
         last: Exception | None = None
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
-            obstacles = self.scenario.obstacles(self.config, self._rng)
+            obstacles = self.scenario.obstacles(self.config, rng)
             free = FreeSpace(self.config, obstacles)
             try:
-                return obstacles, free, self.scenario.place(self.config, self._rng, free, start_distance, goals)
+                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals)
             except ValueError as err:
                 last = err
         raise ValueError(f"could not build a map with reachable starts and goals: {last}")
-
-    @staticmethod
-    def _option_array(options: Mapping[str, Any], key: str, default: np.ndarray, shape: tuple) -> np.ndarray:
-        if key not in options or options[key] is None:
-            return default
-        arr = np.asarray(options[key], dtype=float)
-        if arr.shape != shape or not np.isfinite(arr).all():
-            raise ValueError(f"reset option {key!r} must be a finite array of shape {shape}, got {arr.shape}")
-        return arr
 
     # ------------------------------------------------------------------ step
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
@@ -316,7 +317,8 @@ class SwarmEnv(ParallelEnv):
                 self._new_goal(i)
         if ended and (term | trunc).any():
             self.agents = [a for k, a in enumerate(agents) if not (term_l[k] or trunc_l[k])]
-        self.trajectory.append(world.positions.copy())
+        if self.trajectory_steps:
+            self.trajectory.append(world.positions.copy())
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
@@ -371,9 +373,9 @@ class SwarmEnv(ParallelEnv):
             self._viewer = None
 
 
-def parallel_env(render_mode: str | None = None, **options: Any) -> SwarmEnv:
+def parallel_env(render_mode: str | None = None, trajectory_steps: int = 0, **options: Any) -> SwarmEnv:
     """A :class:`SwarmEnv` from flat options (``n_agents=8, obstacle_density=0.1, scenario="random"``)."""
-    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode)
+    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode, trajectory_steps=trajectory_steps)
 
 
 def aec_env(**options: Any):

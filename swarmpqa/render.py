@@ -152,7 +152,12 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
 
 
 def plot_episode(env: Any, path: str | Path, title: str | None = None) -> Path:
-    """The trajectory picture of the env's episode so far (``env.trajectory``)."""
+    """The trajectory picture of the env's episode so far (``env.trajectory``).
+
+    The env keeps no positions unless built with ``trajectory_steps > 0`` (its last that many steps).
+    """
     _require_reset(env)
+    if not len(env.trajectory):
+        raise ValueError("env.trajectory is empty: build the env with trajectory_steps > 0 to record positions")
     return plot_trajectories(env.world.obstacles, np.asarray(env.trajectory), env.goals, path,
                              (env.config.world.width, env.config.world.height), title, env.config.robot.radius)

@@ -209,7 +209,7 @@ def test_rgb_array_render():
 
 
 def test_step_with_no_live_agents_returns_empty_dicts():
-    env = make(n_agents=1)
+    env = make(n_agents=1, obstacle_density=0.0)
     env.reset(seed=0, options={"starts": [[20.0, 200.0]], "goals": [[300.0, 200.0]], "headings": [np.pi]})
     while env.agents:
         env.step({"robot_0": 0})

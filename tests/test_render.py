@@ -65,7 +65,7 @@ def test_human_mode_shows_and_closes():
 
 
 def test_plot_episode_writes_a_png(tmp_path):
-    env = parallel_env(n_agents=3, obstacle_density=0.1, max_steps=20)
+    env = parallel_env(n_agents=3, obstacle_density=0.1, max_steps=20, trajectory_steps=50)
     env.reset(seed=1)
     rng = np.random.default_rng(0)
     while env.agents:
@@ -103,7 +103,7 @@ def test_plot_episode_leaves_the_callers_matplotlib_alone(tmp_path):
 import matplotlib, matplotlib.pyplot as plt
 fig = plt.figure()
 from swarmpqa import parallel_env, render
-env = parallel_env(n_agents=2)
+env = parallel_env(n_agents=2, trajectory_steps=10)
 env.reset(seed=0)
 render.plot_episode(env, {str(tmp_path / "ep.png")!r})
 assert matplotlib.get_backend() == "pdf", matplotlib.get_backend()

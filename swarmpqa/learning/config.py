@@ -24,10 +24,11 @@ preset             static         dynamic        goal
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
+
+from swarmpqa import validation as check
 
 BEHAVIOURS = ("static", "dynamic", "goal")
 STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
@@ -49,28 +50,39 @@ def strategy_preset(name: str) -> dict[str, str]:
     return {"static_strategy": name, "dynamic_strategy": "boltzmann", "goal_strategy": "boltzmann"}
 
 
+MAX_EDGES = 8  # bin edges per tuple: tables grow with (edges + 1) ** rays, so longer tuples cannot fit memory
+
+
+def _name(name: str) -> str:
+    return f"LayeredQConfig.{name}"
+
+
 def _fail(name: str, msg: str, value: Any) -> None:
     raise ValueError(f"LayeredQConfig.{name} {msg}, got {value!r}")
 
 
-def _number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+def _set(cfg: Any, name: str, value: Any) -> None:
+    object.__setattr__(cfg, name, value)
 
 
-def _edges(cfg: Any, name: str, allow_empty: bool = True) -> None:
-    v = getattr(cfg, name)
-    if not isinstance(v, (tuple, list)) or not all(_number(e) for e in v):
-        _fail(name, "must be a tuple of finite numbers", v)
-    v = tuple(float(e) for e in v)
-    if (not v and not allow_empty) or any(e <= 0 for e in v) or any(b <= a for a, b in zip(v, v[1:])):
-        _fail(name, "must be strictly increasing positive bin edges", v)
-    object.__setattr__(cfg, name, v)
+def _num(cfg: Any, name: str, **bounds: Any) -> None:
+    _set(cfg, name, check.number(getattr(cfg, name), _name(name), **bounds))
+
+
+def _edges(cfg: Any, name: str) -> None:
+    edges = check.sequence(getattr(cfg, name), _name(name), lambda x, n: check.number(x, n, lo=0, lo_open=True),
+                       max_len=MAX_EDGES, what="positive bin edges")
+    if any(b <= a for a, b in zip(edges, edges[1:])):
+        _fail(name, "must be strictly increasing positive bin edges", edges)
+    _set(cfg, name, edges)
 
 
 def _int(cfg: Any, name: str, lo: int, hi: int) -> None:
-    v = getattr(cfg, name)
-    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-        _fail(name, f"must be an int in [{lo}, {hi}]", v)
+    _set(cfg, name, check.integer(getattr(cfg, name), _name(name), lo=lo, hi=hi))
+
+
+def _choice(cfg: Any, name: str, options: tuple[str, ...]) -> None:
+    _set(cfg, name, check.choice(getattr(cfg, name), _name(name), options))
 
 
 @dataclass(frozen=True)
@@ -160,31 +172,20 @@ class LayeredQConfig:
     coordination_trains_behaviours: bool = True
 
     def __post_init__(self) -> None:
-        if not _number(self.gamma) or not 0 <= self.gamma < 1:
-            _fail("gamma", "must be in [0, 1)", self.gamma)
+        _num(self, "gamma", lo=0, hi=1, hi_open=True)
         for name in ("k", "coordinator_k"):
-            if not _number(getattr(self, name)) or getattr(self, name) <= 1:
-                _fail(name, "must be a finite number > 1", getattr(self, name))
-        lr = self.learning_rate
-        if lr is not None and (not _number(lr) or not 0 < lr <= 1):
-            _fail("learning_rate", "must be None (visit schedule) or in (0, 1]", lr)
+            _num(self, name, lo=1, lo_open=True)
+        if self.learning_rate is not None:
+            _num(self, "learning_rate", lo=0, hi=1, lo_open=True)
         for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
-            if getattr(self, name) not in STRATEGIES:
-                _fail(name, f"must be one of {STRATEGIES}", getattr(self, name))
-        if not _number(self.epsilon) or not 0 <= self.epsilon <= 1:
-            _fail("epsilon", "must be in [0, 1]", self.epsilon)
-        if self.evaluation not in EVALUATIONS:
-            _fail("evaluation", f"must be one of {EVALUATIONS}", self.evaluation)
-        if not _number(self.rank_decay) or not 0 < self.rank_decay < 1:
-            _fail("rank_decay", "must be in (0, 1)", self.rank_decay)
-        if not _number(self.turnaround_deg) or not 0 <= self.turnaround_deg < 90:
-            _fail("turnaround_deg", "must be in [0, 90)", self.turnaround_deg)
-        if not _number(self.min_prob) or not 0 < self.min_prob < 0.01:
-            _fail("min_prob", "must be in (0, 0.01)", self.min_prob)
-        if not _number(self.predict_steps) or self.predict_steps < 0:
-            _fail("predict_steps", "must be a finite number >= 0", self.predict_steps)
-        if not _number(self.goal_max_turn_deg) or not 0 <= self.goal_max_turn_deg <= 180:
-            _fail("goal_max_turn_deg", "must be in [0, 180]", self.goal_max_turn_deg)
+            _choice(self, name, STRATEGIES)
+        _num(self, "epsilon", lo=0, hi=1)
+        _choice(self, "evaluation", EVALUATIONS)
+        _num(self, "rank_decay", lo=0, hi=1, lo_open=True, hi_open=True)
+        _num(self, "turnaround_deg", lo=0, hi=90, hi_open=True)
+        _num(self, "min_prob", lo=0, hi=0.01, lo_open=True, hi_open=True)
+        _num(self, "predict_steps", lo=0)
+        _num(self, "goal_max_turn_deg", lo=0, hi=180)
         for name in ("range_edges", "speed_edges", "dynamic_edges", "goal_edges", "static_danger_edges"):
             _edges(self, name)
         _int(self, "heading_bins", 1, 36)
@@ -196,30 +197,30 @@ class LayeredQConfig:
         n_dyn_levels = len(self.dynamic_edges) + 1
         _int(self, "fixed_static_level", 1, n_static_levels - 1 if n_static_levels > 1 else 1)
         _int(self, "fixed_dynamic_level", 1, n_dyn_levels - 1 if n_dyn_levels > 1 else 1)
-        b = self.behaviours
-        if isinstance(b, str) or not isinstance(b, (tuple, list)) or not b or len(set(b)) != len(b) \
-                or any(x not in BEHAVIOURS for x in b):
+        b = check.sequence(self.behaviours, _name("behaviours"), lambda x, n: check.choice(x, n, BEHAVIOURS), min_len=1,
+                       max_len=len(BEHAVIOURS), what="behaviour names")
+        if len(set(b)) != len(b):
             _fail("behaviours", f"must be a non-empty subset of {BEHAVIOURS} without repeats", b)
-        object.__setattr__(self, "behaviours", tuple(x for x in BEHAVIOURS if x in b))
-        if self.coordinator not in COORDINATORS:
-            _fail("coordinator", f"must be one of {COORDINATORS}", self.coordinator)
-        if not _number(self.coordinator_prior) or self.coordinator_prior < 0:
-            _fail("coordinator_prior", "must be a finite number >= 0", self.coordinator_prior)
+        _set(self, "behaviours", tuple(x for x in BEHAVIOURS if x in b))
+        _choice(self, "coordinator", COORDINATORS)
+        _num(self, "coordinator_prior", lo=0)
         cr = self.coordinator_reward
-        items = tuple(cr.items()) if isinstance(cr, Mapping) else cr
-        try:
-            items = tuple(sorted((str(t), float(w)) for t, w in items))
-        except (TypeError, ValueError):
+        if isinstance(cr, Mapping):
+            items = tuple(cr.items())
+        elif isinstance(cr, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in cr):
+            items = tuple(tuple(p) for p in cr)
+        else:
             _fail("coordinator_reward", "must map reward terms to weights", cr)
-        if not items or any(t not in REWARD_TERMS or not math.isfinite(w) for t, w in items) \
-                or len({t for t, _ in items}) != len(items):
+        if not items or len(items) > len(REWARD_TERMS):
             _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
-        object.__setattr__(self, "coordinator_reward", items)
+        items = tuple(sorted((check.choice(t, _name("coordinator_reward"), REWARD_TERMS),
+                              check.number(w, _name(f"coordinator_reward[{t!r}]"))) for t, w in items))
+        if len({t for t, _ in items}) != len(items):
+            _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
+        _set(self, "coordinator_reward", items)
         for name in ("shared_table", "off_policy", "coordination_trains_behaviours", "coordinator_mask"):
-            if not isinstance(getattr(self, name), bool):
-                _fail(name, "must be a bool", getattr(self, name))
-        if self.training_mode not in TRAINING_MODES:
-            _fail("training_mode", f"must be one of {TRAINING_MODES}", self.training_mode)
+            _set(self, name, check.boolean(getattr(self, name), _name(name)))
+        _choice(self, "training_mode", TRAINING_MODES)
 
     # ------------------------------------------------------------------ helpers
     def strategy_of(self, behaviour: str) -> str:

@@ -25,6 +25,7 @@ import numpy as np
 
 from swarmpqa.learning import _kernels as _k
 
+MAX_ENTRIES = 2**28  # Q values (float64) + visit counts (int32): 12 bytes per entry
 _NO_MASK = np.zeros((0, 1), bool)
 _NO_INDEX = np.zeros(0, np.int64)
 
@@ -42,6 +43,12 @@ class QTable:
         if learning_rate is not None and not 0 < learning_rate <= 1:
             raise ValueError(f"QTable.learning_rate must be None or in (0, 1], got {learning_rate!r}")
         self.n_tables, self.n_states, self.n_actions = int(n_tables), int(n_states), int(n_actions)
+        entries = self.n_tables * self.n_states * self.n_actions  # checked before anything is allocated
+        if entries > MAX_ENTRIES:
+            raise ValueError(f"QTable n_tables x n_states x n_actions must be <= {MAX_ENTRIES:,} entries "
+                             f"({MAX_ENTRIES * 12 / 2**30:.0f} GiB of values and visit counts), got {entries:,} "
+                             f"({self.n_tables} x {self.n_states} x {self.n_actions}): use fewer bin edges, "
+                             "rays or robots, or shared_table=True")
         self.gamma = float(gamma)
         self.learning_rate = learning_rate
         self.q = np.zeros((self.n_tables, self.n_states, self.n_actions))  # (T, S, A)

@@ -147,6 +147,34 @@ def wall_margin(grid: Grid, width: float, height: float, margin: float) -> np.nd
     return (X < margin) | (Y < margin) | (X > width - margin) | (Y > height - margin)
 
 
+def obstacle_clearance(obstacles: list[Obstacle], points: np.ndarray) -> np.ndarray:
+    """(m,) distance from each of ``points`` (m, 2) to the nearest obstacle outline, negative inside one.
+
+    Exact for circles and convex polygons (``inf`` where there are no obstacles). Used to check points
+    handed in from outside (reset options), so a loop over the obstacles near the points is enough.
+    """
+    p = np.asarray(points, float).reshape(-1, 2)
+    best = np.full(len(p), np.inf)
+    for ob in obstacles:
+        c = np.asarray(ob.center, float)
+        near = np.linalg.norm(p - c, axis=1) - ob.radius  # a lower bound of the distance to the outline
+        rows = np.flatnonzero(near < best)
+        if not len(rows):
+            continue
+        if ob.vertices is None:
+            best[rows] = near[rows]
+            continue
+        v = np.asarray(ob.vertices, float)
+        e = np.roll(v, -1, axis=0) - v
+        nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
+        rel = p[rows, None, :] - v[None]  # (k, edges, 2)
+        inside = (rel * nrm).sum(-1).max(axis=1)  # <= 0 inside the convex outline: minus the depth
+        t = np.clip((rel * e).sum(-1) / (e * e).sum(axis=1), 0.0, 1.0)
+        outside = np.linalg.norm(rel - t[..., None] * e, axis=-1).min(axis=1)
+        best[rows] = np.minimum(best[rows], np.where(inside <= 0, inside, outside))
+    return best
+
+
 def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: np.ndarray | None = None,
                        fixed: list[Obstacle] | None = None, max_tries: int = 20000) -> list[Obstacle]:
     """Random obstacles until the covered area fraction is within 0.5 pp of ``obstacle_density``.
