@@ -209,3 +209,38 @@ def test_pymunk_queries_see_the_robots_after_every_step(layout_env):
             hit = env.world.space.point_query_nearest(tuple(env.positions[i]), 0.0, pymunk.ShapeFilter())
             assert hit is not None and hit.shape.body is body, (env.num_steps, i)
     assert glided and solved  # both paths were exercised
+
+
+def test_resets_and_steps_make_no_new_pymunk_buffers(monkeypatch):
+    """pymunk never frees a batch Buffer's C arrays: worlds reuse the thread's buffers instead of leaking them."""
+    import pymunk.batch
+
+    made = []
+
+    class Counting(pymunk.batch.Buffer):
+        def __init__(self) -> None:
+            made.append(1)
+            super().__init__()
+
+    env = parallel_env(n_agents=6, max_steps=40)
+    env.reset(seed=0)  # this thread's buffers exist from here on
+    monkeypatch.setattr(pymunk.batch, "Buffer", Counting)
+    for k in range(10):
+        env.reset(seed=k, options={"keep_map": k % 2 == 1})
+        while env.agents:  # robots leave: the space order (and its write records) is rebuilt
+            env.step({a: k % 6 for a in env.agents})
+    assert made == []
+
+
+def test_the_trajectory_is_off_by_default_and_bounded():
+    env = parallel_env(n_agents=2, lifelong=True, crash_ends_period=False, max_steps=100)
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step({a: 0 for a in env.agents})
+    assert len(env.trajectory) == 0
+    env = parallel_env(n_agents=2, lifelong=True, crash_ends_period=False, max_steps=100, trajectory_steps=5)
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step({a: 0 for a in env.agents})
+    assert len(env.trajectory) == 6
+    np.testing.assert_array_equal(env.trajectory[-1], env.positions)

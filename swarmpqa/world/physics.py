@@ -1,7 +1,11 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
 A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
-leaks across episodes. Contacts are collected into a per-step :class:`Contacts` record, never stored on
+leaks across episodes. The pymunk batch buffers are the exception: pymunk never frees the C arrays of
+a ``pymunk.batch.Buffer``, so a buffer made per world leaked about 150 bytes per reset each (plus the
+arrays it had grown); they are made once per thread (:data:`_BUFFERS`) and reused by every world.
+
+Contacts are collected into a per-step :class:`Contacts` record, never stored on
 shapes: the space's contact list is read in one batch call after every sub-step (no Python collision
 callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
 
@@ -20,6 +24,7 @@ they would be reported as contacts of a step in which nothing touched.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +50,20 @@ _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0],
 _POSE = _F.ANGLE | _F.POSITION
 _P_LAYOUT = pbatch.get_body_layout(_POSE)
 _P_ANGLE, _P_POS, _P_STRIDE = _P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0], _P_LAYOUT.float_stride
+
+
+class _Buffers(threading.local):
+    """The batch buffers of this thread: ``read`` (body ids, positions) and ``arbiters`` grow as needed;
+    ``write`` points at the writing world's own numpy records just before each write (never read into:
+    pymunk would try to grow the numpy memory)."""
+
+    def __init__(self) -> None:
+        self.read = pbatch.Buffer()
+        self.arbiters = pbatch.Buffer()
+        self.write = pbatch.Buffer()
+
+
+_BUFFERS = _Buffers()
 
 
 @dataclass
@@ -114,10 +133,8 @@ class PhysicsWorld:
             self.bodies.append(body)
         self.in_space = np.ones(len(self.bodies), bool)
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
-        self._abuf = pbatch.Buffer()
         self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
-        self._buf = pbatch.Buffer()
         self._order = self._space_order()
         self._order_stale = False
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
@@ -130,7 +147,7 @@ class PhysicsWorld:
         Returns the deepest overlap among them (0 when nothing overlaps). A step has a handful of
         contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
         """
-        buf = self._abuf
+        buf = _BUFFERS.arbiters
         buf.clear()
         pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
         ints = memoryview(buf.int_buf()).cast("P").tolist()
@@ -171,20 +188,23 @@ class PhysicsWorld:
         The batch API also lists the static body (index -1 here); it is written with its own
         zero angle and velocity and its position is ignored.
         """
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _F.BODY_ID, self._buf)
-        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _F.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()
         order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
         self._robot_rows = np.flatnonzero(order >= 0)
         self._row_robot = order[self._robot_rows]
         # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
         self._rec = np.zeros((len(order), _W_STRIDE))
-        self._wbuf = pbatch.Buffer()
-        self._wbuf.set_float_buf(self._rec.reshape(-1))
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
-        self._pbuf = pbatch.Buffer()
-        self._pbuf.set_float_buf(self._pose.reshape(-1))
         return order
+
+    def _set_bodies(self, fields: int, records: np.ndarray) -> None:
+        """Write ``records`` (one row per body in space order) through this thread's write buffer."""
+        buf = _BUFFERS.write
+        buf.set_float_buf(records.reshape(-1))
+        pbatch.set_space_bodies(self.space, fields, buf)
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
         """Set angle and velocity of every body in the space (rows in robot-index order)."""
@@ -192,7 +212,7 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        pbatch.set_space_bodies(self.space, _WRITE, self._wbuf)
+        self._set_bodies(_WRITE, rec)
 
     def glide(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """The step of :meth:`step` when nothing can touch: move straight, without the solver.
@@ -213,7 +233,7 @@ class PhysicsWorld:
         pose[rows, _P_ANGLE] = self.headings[robots]
         pose[rows, _P_POS] = self.positions[robots, 0]
         pose[rows, _P_POS + 1] = self.positions[robots, 1]
-        pbatch.set_space_bodies(self.space, _POSE, self._pbuf)
+        self._set_bodies(_POSE, pose)
         reindex, bodies = self.space.reindex_shapes_for_body, self.bodies
         for i in np.asarray(moving).tolist():
             reindex(bodies[i])
@@ -247,9 +267,10 @@ class PhysicsWorld:
                     break
             else:
                 self._roll_back(start)
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, buf)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
 
@@ -279,9 +300,10 @@ class PhysicsWorld:
             self.space.reindex_shapes_for_body(body)
 
     def _current_positions(self) -> np.ndarray:
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, buf)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         pos = self.positions.copy()
         pos[self._row_robot] = xy[self._robot_rows]
         return pos
