@@ -12,13 +12,15 @@ Runs on the CPU with ``torch.set_num_threads(num_threads)`` (1 by default) or on
 present (``device="auto"``); ``device="cpu"`` forces the CPU. All randomness comes from the policy's own
 ``numpy.random.Generator`` and a local ``torch.Generator`` for the weights: no global RNG is touched.
 
-:meth:`DQNPolicy.save` writes ``dqn.json`` (config, shapes, counters) and ``dqn.pt`` (networks, targets,
-optimisers; the replay buffer is not saved) under a folder; :meth:`DQNPolicy.load` checks the shapes.
+:meth:`DQNPolicy.save` writes one checkpoint under a folder (:mod:`swarmpqa.checkpoint`: arrays and JSON
+under one checksum, atomic, nothing pickled): config, counters, the generator's state, networks,
+targets and optimisers (the replay buffer is not saved). :meth:`DQNPolicy.load` checks all of it
+(shapes, dtypes, finite weights, optimiser groups) on copies before it changes the policy.
 """
 
 from __future__ import annotations
 
-import json
+import copy
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -31,11 +33,14 @@ from torch import nn
 from policies.common import agent_names, check_seed, live_only, stack
 from policies.qnet import QNetwork, pick_device
 from policies.replay import ReplayBuffer
+from policies.torch_state import module_arrays, module_state, optimizer_arrays, optimizer_state
 from swarmpqa import validation as check
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
 
 MAX_WIDTH = 65_536  # units per hidden layer
 MAX_BUFFER = 10_000_000  # replay rows (x 2 float32 observations each)
+CHECKPOINT, FORMAT = "dqn", "policies.dqn/2"
 
 
 @dataclass(frozen=True)
@@ -228,37 +233,57 @@ class DQNPolicy(PolicyBase):
                 "obs_dim": self.obs_dim, "n_actions": self.n_actions}
 
     def save(self, path: str | Path) -> None:
-        folder = Path(path)
-        folder.mkdir(parents=True, exist_ok=True)
-        meta = self._meta() | {"env_steps": self.env_steps, "grad_steps": self.grad_steps}
-        (folder / "dqn.json").write_text(json.dumps(meta, indent=1))
-        torch.save({"nets": [ln.net.state_dict() for ln in self.learners],
-                    "targets": [ln.target.state_dict() for ln in self.learners],
-                    "optims": [ln.optim.state_dict() for ln in self.learners]}, folder / "dqn.pt")
+        """Write one transactional checkpoint (``dqn.<slot>.ckpt``, see :mod:`swarmpqa.checkpoint`) under ``path``."""
+        meta = self._meta() | {"env_steps": self.env_steps, "grad_steps": self.grad_steps,
+                               "rng": self._rng.bit_generator.state, "optims": []}
+        arrays: dict[str, np.ndarray] = {}
+        for i, ln in enumerate(self.learners):
+            arrays |= module_arrays(f"{i}.net", ln.net) | module_arrays(f"{i}.target", ln.target)
+            groups, opt_arrays = optimizer_arrays(f"{i}.optim", ln.optim)
+            meta["optims"].append(groups)
+            arrays |= opt_arrays
+        write_checkpoint(path, CHECKPOINT, FORMAT, meta, arrays)
 
     def load(self, path: str | Path) -> None:
-        folder = Path(path)
-        try:
-            meta = json.loads((folder / "dqn.json").read_text())
-            state = torch.load(folder / "dqn.pt", map_location=self.device, weights_only=True)
-        except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
-            raise ValueError(f"cannot read dqn checkpoint under {str(folder)!r}: {err}") from err
+        """Read what :meth:`save` wrote; everything is checked before the policy changes (``ValueError``)."""
+        where = f"dqn checkpoint under {str(path)!r}"
+        meta, arrays = read_checkpoint(path, CHECKPOINT, FORMAT)
         mine = self._meta()
         for key in ("agents", "obs_dim", "n_actions"):
             if meta.get(key) != mine[key]:
-                raise ValueError(f"dqn checkpoint {key} = {meta.get(key)!r}, this policy has {mine[key]!r}")
-        if meta.get("config", {}).get("shared") != self.config.shared or \
-                tuple(meta.get("config", {}).get("hidden", ())) != self.config.hidden:
-            raise ValueError("dqn checkpoint was saved with a different 'shared'/'hidden' setting")
+                raise ValueError(f"{where}: {key} = {meta.get(key)!r}, this policy has {mine[key]!r}")
+        cfg = meta.get("config") if isinstance(meta.get("config"), dict) else {}
+        if cfg.get("shared") != self.config.shared or tuple(cfg.get("hidden", ())) != self.config.hidden:
+            raise ValueError(f"{where} was saved with a different 'shared'/'hidden' setting")
+        counters = [meta.get("env_steps"), meta.get("grad_steps")]
+        if not all(check.is_integer(c) and c >= 0 for c in counters):
+            raise ValueError(f"{where}: bad step counters {counters}")
+        optims = meta.get("optims")
+        if not isinstance(optims, list) or len(optims) != len(self.learners):
+            raise ValueError(f"{where}: expected {len(self.learners)} optimiser states")
+        rng = copy.deepcopy(self._rng.bit_generator)
         try:
-            for ln, net, tgt, opt in zip(self.learners, state["nets"], state["targets"], state["optims"],
-                                         strict=True):
-                ln.net.load_state_dict(net)
-                ln.target.load_state_dict(tgt)
-                ln.optim.load_state_dict(opt)
-        except (KeyError, RuntimeError, ValueError) as err:
-            raise ValueError(f"dqn checkpoint under {str(folder)!r} does not fit this policy: {err}") from err
-        self.env_steps, self.grad_steps = int(meta.get("env_steps", 0)), int(meta.get("grad_steps", 0))
+            rng.state = meta.get("rng")
+        except (TypeError, ValueError, KeyError) as err:
+            raise ValueError(f"{where} holds a bad generator state: {err}") from err
+        names = {f"{i}.{part}" for i in range(len(self.learners)) for part in ("net", "target", "optim")}
+        unknown = sorted(k for k in arrays if ".".join(k.split(".")[:2]) not in names)
+        if unknown:
+            raise ValueError(f"{where} holds unknown arrays {unknown[:4]}")
+        # build everything on copies; the policy changes only once all of it loaded
+        staged = copy.deepcopy([(ln.net, ln.target, ln.optim) for ln in self.learners])
+        for i, (net, target, optim) in enumerate(staged):
+            net.load_state_dict(module_state(where, f"{i}.net", arrays, net, self.device))
+            target.load_state_dict(module_state(where, f"{i}.target", arrays, target, self.device))
+            state = optimizer_state(where, f"{i}.optim", optims[i], arrays, optim, self.device)
+            try:
+                optim.load_state_dict(state)
+            except (KeyError, RuntimeError, ValueError) as err:
+                raise ValueError(f"{where}: optimiser state does not fit: {err}") from err
+        for ln, (net, target, optim) in zip(self.learners, staged):
+            ln.net, ln.target, ln.optim = net, target, optim
+        self._rng.bit_generator.state = rng.state
+        self.env_steps, self.grad_steps = int(counters[0]), int(counters[1])
 
 
 def make(env: Any, seed: int | None = None, **options: Any) -> DQNPolicy:

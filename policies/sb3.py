@@ -12,11 +12,17 @@ Robots that finish early would leave the vector with a hole, so the env is padde
 SuperSuit's ``black_death_v3`` (see :func:`policies.adapters.padded`): a finished robot sees zeros and
 gets reward 0 until the episode ends. :class:`SeededSB3VecEnv` adds the ``seed()`` that SB3 >= 2 calls
 (SuperSuit's own SB3 wrapper forwards it to a ``ConcatVecEnv`` that has none). Needs the ``sb3`` extra.
+
+Checkpoints are weights only: :meth:`SB3Policy.save` writes the network's tensors and a JSON of what
+rebuilds it (spaces, ``net_arch``, activation and optimiser by name from allow-lists) as one
+:mod:`swarmpqa.checkpoint` file, and loading it executes nothing. SB3's own ``.zip`` files are
+pickles: :func:`load_sb3_policy` opens them only with ``trusted=True``, with a warning.
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -24,13 +30,21 @@ from typing import Any
 import numpy as np
 import supersuit as ss
 import torch
+from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+from torch import nn
 
 from policies.adapters import padded
 from policies.common import check_seed, live_only, stack
+from policies.torch_state import module_arrays, module_state
+from swarmpqa import validation as check
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
+
+CHECKPOINT, FORMAT = "sb3_policy", "policies.sb3/1"
 
 
 class SeededSB3VecEnv(SB3VecEnvWrapper):
@@ -67,8 +81,6 @@ class SB3Policy(PolicyBase):
     ``learn`` is a no-op: train with SB3 (``experiments/sb3_ppo.py``) and wrap the result.
     """
 
-    FILE = "sb3_policy.zip"
-
     def __init__(self, policy: ActorCriticPolicy, seed: int | None = None, env: Any = None) -> None:
         if not isinstance(policy, ActorCriticPolicy):
             raise ValueError(f"policy must be an SB3 ActorCriticPolicy, got {type(policy).__name__}")
@@ -96,38 +108,116 @@ class SB3Policy(PolicyBase):
         return {a: int(self._rng.choice(len(p), p=p / p.sum())) for a, p in probs.items()}
 
     def save(self, path: str | Path) -> None:
-        folder = Path(path)
-        folder.mkdir(parents=True, exist_ok=True)
-        self.policy.save(str(folder / self.FILE))
-        (folder / "sb3_policy.json").write_text(json.dumps({"policy": "sb3_ppo"}))
+        """Weights only: one transactional checkpoint under folder ``path`` (no pickle; see the module doc)."""
+        save_sb3_policy(self.policy, path)
 
-    def load(self, path: str | Path) -> None:
-        self.policy = load_sb3_policy(path, device=self.policy.device)
-        self.policy.set_training_mode(False)
+    def load(self, path: str | Path, trusted: bool = False) -> None:
+        """Load a folder written by :meth:`save` (or, with ``trusted=True`` only, an SB3 ``.zip``)."""
+        policy = load_sb3_policy(path, device=self.policy.device, trusted=trusted)
+        policy.set_training_mode(False)
+        self.policy = policy
 
 
-def load_sb3_policy(path: str | Path, device: str | torch.device = "cpu") -> ActorCriticPolicy:
-    """An SB3 policy from a folder written by :meth:`SB3Policy.save` or a PPO ``.zip`` of ``model.save``."""
-    p = Path(path)
+# what rebuilds an ActorCriticPolicy: these constructor arguments, by name, from allow-lists
+_ACTIVATIONS = {c.__name__: c for c in (nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU, nn.Sigmoid)}
+_OPTIMIZERS = {c.__name__: c for c in (torch.optim.Adam, torch.optim.AdamW, torch.optim.RMSprop, torch.optim.SGD)}
+_PLAIN = ("normalize_images", "net_arch", "use_sde", "log_std_init", "squash_output", "full_std", "use_expln",
+          "ortho_init", "optimizer_kwargs", "features_extractor_kwargs")
+
+
+def _rebuild_spec(policy: ActorCriticPolicy) -> dict[str, Any]:
+    """The JSON that rebuilds ``policy``'s architecture (``ValueError`` for what it cannot name)."""
+    params = policy._get_constructor_parameters()
+    obs, act = params["observation_space"], params["action_space"]
+    if not isinstance(obs, spaces.Box) or not isinstance(act, spaces.Discrete):
+        raise ValueError(f"weights-only SB3 checkpoints support Box observations and Discrete actions, got "
+                         f"{type(obs).__name__} / {type(act).__name__}")
+    names = {"activation_fn": (_ACTIVATIONS, params["activation_fn"]),
+             "optimizer_class": (_OPTIMIZERS, params["optimizer_class"]),
+             "features_extractor_class": ({FlattenExtractor.__name__: FlattenExtractor},
+                                          params["features_extractor_class"])}
+    spec: dict[str, Any] = {}
+    for key, (allowed, cls) in names.items():
+        if allowed.get(getattr(cls, "__name__", None)) is not cls:
+            raise ValueError(f"weights-only SB3 checkpoints support {key} in {sorted(allowed)}, got {cls!r}")
+        spec[key] = cls.__name__
     try:
-        if p.is_dir():
-            return ActorCriticPolicy.load(str(p / SB3Policy.FILE), device=device)
+        spec |= json.loads(json.dumps({k: params[k] for k in _PLAIN}, allow_nan=False))
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"SB3 policy arguments are not plain JSON, cannot save them weights-only: {err}") from err
+    spec["observation_space"] = {"shape": list(obs.shape), "dtype": str(obs.dtype)}
+    spec["action_space"] = {"n": int(act.n), "start": int(act.start)}
+    return spec
+
+
+def save_sb3_policy(policy: ActorCriticPolicy, path: str | Path) -> None:
+    """Write ``policy`` as weights plus the JSON that rebuilds it (:mod:`swarmpqa.checkpoint`)."""
+    spec = _rebuild_spec(policy)
+    arrays = module_arrays("policy", policy)
+    obs = policy.observation_space
+    arrays |= {"observation_space.low": np.asarray(obs.low), "observation_space.high": np.asarray(obs.high)}
+    write_checkpoint(path, CHECKPOINT, FORMAT, {"policy": "sb3_ppo", "rebuild": spec}, arrays)
+
+
+def _from_checkpoint(path: Path, device: str | torch.device) -> ActorCriticPolicy:
+    where = f"SB3 checkpoint under {str(path)!r}"
+    meta, arrays = read_checkpoint(path, CHECKPOINT, FORMAT)
+    spec = meta.get("rebuild")
+    try:
+        shape, dtype = tuple(spec["observation_space"]["shape"]), np.dtype(spec["observation_space"]["dtype"])
+        low, high = arrays.pop("observation_space.low"), arrays.pop("observation_space.high")
+        if low.shape != shape or high.shape != shape or not (np.all(low <= high)):
+            raise ValueError("observation bounds do not fit the shape")
+        obs = spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+        act = spaces.Discrete(check.integer(spec["action_space"]["n"], "n", lo=1, hi=10**6),
+                              start=check.integer(spec["action_space"]["start"], "start"))
+        kwargs = {k: spec[k] for k in _PLAIN}
+        kwargs["activation_fn"] = _ACTIVATIONS[spec["activation_fn"]]
+        kwargs["optimizer_class"] = _OPTIMIZERS[spec["optimizer_class"]]
+        if spec["features_extractor_class"] != FlattenExtractor.__name__:
+            raise ValueError(f"unknown features extractor {spec['features_extractor_class']!r}")
+        kwargs["features_extractor_class"] = FlattenExtractor
+        with torch.random.fork_rng(devices=[]):  # the weights are overwritten below; leave the global RNG alone
+            policy = ActorCriticPolicy(obs, act, lambda _: 0.0, **kwargs)
+    except (KeyError, TypeError, ValueError, AssertionError) as err:
+        raise ValueError(f"{where} cannot rebuild the policy: {err!r}") from err
+    policy.load_state_dict(module_state(where, "policy", arrays, policy))
+    return policy.to(device)
+
+
+def load_sb3_policy(path: str | Path, device: str | torch.device = "cpu", trusted: bool = False
+                    ) -> ActorCriticPolicy:
+    """An SB3 policy from a folder written by :meth:`SB3Policy.save` (weights only: nothing is executed).
+
+    SB3's own ``.zip`` files (``model.save``) are pickles, and unpickling runs whatever code the file
+    holds: they are loaded only with ``trusted=True`` (and a warning), for files you made yourself.
+    """
+    p = Path(path)
+    if p.is_dir() or not p.exists():
+        return _from_checkpoint(p, device)
+    if not check.boolean(trusted, "trusted"):
+        raise ValueError(f"{str(p)!r} is an SB3 .zip, a pickle that runs code when loaded: pass trusted=True "
+                         "only for a file you made yourself, or save the policy with SB3Policy.save (weights only)")
+    warnings.warn(f"unpickling the SB3 file {str(p)!r} (trusted=True): it can run arbitrary code", stacklevel=2)
+    try:
         return PPO.load(str(p), device=device).policy
-    except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
+    except Exception as err:  # truncated or foreign files all mean the same to the caller
         raise ValueError(f"cannot read an SB3 policy from {str(p)!r}: {err}") from err
 
 
 def make(env: Any, seed: int | None = None, path: str | Path | None = None, device: str = "cpu",
-         **policy_kwargs: Any) -> SB3Policy:
+         trusted: bool = False, **policy_kwargs: Any) -> SB3Policy:
     """An :class:`SB3Policy` for ``env``: loaded from ``path`` or, without it, untrained (fresh weights).
 
-    ``policy_kwargs`` go to SB3's ``ActorCriticPolicy`` (e.g. ``net_arch=[64, 64]``) for a fresh one;
-    its initial weights are drawn under ``seed`` without touching the global torch RNG.
+    ``path`` is a folder written by :meth:`SB3Policy.save`; an SB3 ``.zip`` needs ``trusted=True`` (see
+    :func:`load_sb3_policy`). ``policy_kwargs`` go to SB3's ``ActorCriticPolicy`` (e.g.
+    ``net_arch=[64, 64]``) for a fresh one; its initial weights are drawn under ``seed`` without
+    touching the global torch RNG.
     """
     if path is not None:
         if policy_kwargs:
             raise ValueError(f"options {sorted(policy_kwargs)} apply only to a fresh policy, not with path")
-        return SB3Policy(load_sb3_policy(path, device=device), seed=seed, env=env)
+        return SB3Policy(load_sb3_policy(path, device=device, trusted=trusted), seed=seed, env=env)
     agent = env.possible_agents[0]
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(0 if seed is None else check_seed(seed))

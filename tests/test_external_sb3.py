@@ -59,11 +59,16 @@ def test_trained_ppo_as_a_swarm_policy_round_trips(tmp_path):
     assert policy.act(obs) == {a: int(np.argmax(p)) for a, p in probs.items()}
     policy.save(tmp_path / "policy")
     model.save(str(tmp_path / "ppo.zip"))
-    for path in (tmp_path / "policy", tmp_path / "ppo.zip"):
-        loaded = make_policy("sb3_ppo", env, seed=0, path=path)
-        assert all(np.allclose(loaded.probabilities(obs)[a], probs[a], atol=1e-6) for a in obs)
-    with pytest.raises(ValueError, match="cannot read"):
-        load_sb3_policy(tmp_path / "missing.zip")
+    with pytest.raises(ValueError, match="trusted=True"):  # an SB3 zip is a pickle: never opened by default
+        make_policy("sb3_ppo", env, seed=0, path=tmp_path / "ppo.zip")
+    with pytest.warns(UserWarning, match="arbitrary code"):
+        from_zip = make_policy("sb3_ppo", env, seed=0, path=tmp_path / "ppo.zip", trusted=True)
+    loaded = make_policy("sb3_ppo", env, seed=0, path=tmp_path / "policy")  # weights only
+    for p in (from_zip, loaded):
+        assert all(np.allclose(p.probabilities(obs)[a], probs[a], atol=1e-6) for a in obs)
+    assert [f.name for f in (tmp_path / "policy").iterdir()] == ["sb3_policy.0.ckpt"]
+    with pytest.raises(ValueError, match="no intact checkpoint"):
+        load_sb3_policy(tmp_path / "missing")
     assert rollout(env, loaded, episodes=1, seed=1)[0]["steps"] >= 1
 
 
@@ -89,5 +94,5 @@ def test_example_runs_as_a_new_user_would(tmp_path):
     assert result["timesteps"] >= 2048
     for name in ("ppo", "random"):
         assert 0.0 <= result[name]["success"] <= 1.0
-    assert (tmp_path / "ppo.zip").exists() and (tmp_path / "policy" / "sb3_policy.zip").exists()
+    assert (tmp_path / "ppo.zip").exists() and (tmp_path / "policy" / "sb3_policy.0.ckpt").exists()
     assert "greedy evaluation" in res.stdout

@@ -121,11 +121,51 @@ def test_load_rejects_mismatched_or_corrupt_checkpoints(tmp_path):
         make(env, seed=0, **(FAST | {"hidden": (16,)})).load(tmp_path / "ck")
     with pytest.raises(ValueError, match="agents"):
         make(_env(n=3), seed=0, **FAST).load(tmp_path / "ck")
-    (tmp_path / "ck" / "dqn.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="cannot read"):
+    (slot,) = (tmp_path / "ck").iterdir()
+    slot.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="no intact checkpoint"):
         make(env, seed=0, **FAST).load(tmp_path / "ck")
-    with pytest.raises(ValueError, match="cannot read"):
+    with pytest.raises(ValueError, match="no intact checkpoint"):
         make(env, seed=0, **FAST).load(tmp_path / "nothing")
+
+
+def _weights(policy):
+    return [torch.cat([p.detach().flatten() for p in m.parameters()]).clone()
+            for ln in policy.learners for m in (ln.net, ln.target)]
+
+
+@pytest.mark.parametrize("attack", ["nan_weight", "bad_optimizer", "bad_generator", "wrong_shape", "flipped_byte"])
+def test_bad_checkpoints_are_rejected_before_the_policy_changes(tmp_path, attack):
+    from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
+
+    env = _env()
+    trained = make(env, seed=0, **FAST)
+    rollout(env, trained, episodes=1, seed=0, learn=True)
+    trained.save(tmp_path / "ck")
+    meta, arrays = read_checkpoint(tmp_path / "ck", "dqn", "policies.dqn/2")
+    if attack == "nan_weight":
+        arrays["0.net.body.0.weight"][0, 0] = np.nan
+    elif attack == "bad_optimizer":
+        arrays["0.optim.0.exp_avg"] = arrays["0.optim.0.exp_avg"][:1]
+    elif attack == "bad_generator":
+        meta["rng"] = {"bit_generator": "PCG64", "state": "zero"}
+    elif attack == "wrong_shape":
+        arrays["0.target.body.0.bias"] = np.zeros(3, np.float32)
+    if attack == "flipped_byte":
+        (slot,) = (tmp_path / "ck").iterdir()
+        data = bytearray(slot.read_bytes())
+        data[-100] ^= 4
+        slot.write_bytes(bytes(data))
+    else:
+        write_checkpoint(tmp_path / "bad", "dqn", "policies.dqn/2", meta, arrays)
+    fresh = make(env, seed=9, **FAST)
+    before, optim_before = _weights(fresh), fresh.learners[0].optim.state_dict()
+    rng_before = fresh._rng.bit_generator.state
+    with pytest.raises(ValueError, match="dqn checkpoint|no intact checkpoint"):
+        fresh.load(tmp_path / ("ck" if attack == "flipped_byte" else "bad"))
+    assert all(torch.equal(a, b) for a, b in zip(before, _weights(fresh)))
+    assert fresh.learners[0].optim.state_dict()["state"] == optim_before["state"] == {}
+    assert fresh._rng.bit_generator.state == rng_before and fresh.env_steps == 0
 
 
 def test_config_validation_names_the_field():

@@ -201,7 +201,7 @@ class LayeredQAgent:
         return "\n".join(lines)
 
     def save(self, path: str | Path) -> None:
-        """Write the tables (``.npz``) and a JSON of config, versions and shapes under directory ``path``."""
+        """Save a checkpoint (tables, config, versions, random streams) under directory ``path``, atomically."""
         from swarmpqa.learning.persistence import save_agent
 
         save_agent(self, path)

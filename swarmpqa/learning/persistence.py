@@ -1,34 +1,32 @@
-"""Saving and loading a :class:`~swarmpqa.learning.agent.LayeredQAgent`.
+"""Saving and loading a :class:`~swarmpqa.learning.agent.LayeredQAgent` as one transactional checkpoint.
 
-A checkpoint is a directory with two files, each written atomically (temp file + ``os.replace``):
+The file format is :mod:`swarmpqa.checkpoint`'s, and generic: whatever named arrays and JSON metadata
+:func:`agent_state` collects from the agent (today the behaviour tables ``behaviours.q`` /
+``behaviours.n`` and, for a learned coordinator, ``coordinator.q`` / ``coordinator.n``; the metadata holds
+the learner config, the env geometry, agent names, behaviours and state counts, package versions and
+the generators' states, so a loaded learner continues the same random stream), in one file under one
+checksum, saved so that a kill leaves the previous checkpoint or the new one. Only
+:func:`agent_state` and :func:`_apply` know which arrays an agent has; the format does not.
 
-* ``layered_q.npz`` -- the arrays: ``behaviours.q`` / ``behaviours.n`` (all behaviour tables) and, for
-  a learned coordinator, ``coordinator.q`` / ``coordinator.n``;
-* ``layered_q.json`` -- format tag, the learner config, the env geometry it was built for, agent names,
-  behaviours and state counts, array shapes, package versions, the generators' states (so a loaded
-  learner continues the same random stream) and the SHA-256 of the ``.npz``.
-
-:func:`load_agent` checks all of it against the receiving agent and raises ``ValueError`` naming what
-is corrupt or does not match (a different config field, another env geometry, a truncated file).
+:func:`load_agent` reads and checks everything first (the checksum, the format, the config, the env
+geometry, every array's name, shape, dtype and values, the generator states) and raises
+``ValueError`` naming what is corrupt or does not match; only then does it change the agent.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
-import os
-import tempfile
-import zipfile
+import copy
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-FORMAT = "swarmpqa.layered_q/1"
-ARRAYS = "layered_q.npz"
-META = "layered_q.json"
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
+
+FORMAT = "swarmpqa.layered_q/2"
+STEM = "layered_q"
+_MATCH = ("config", "geometry", "agents", "behaviours", "state_counts")
 
 
 def _version(package: str) -> str | None:
@@ -36,17 +34,6 @@ def _version(package: str) -> str | None:
         return metadata.version(package)
     except metadata.PackageNotFoundError:
         return None
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _arrays(agent: Any) -> dict[str, np.ndarray]:
@@ -65,7 +52,8 @@ def _generators(agent: Any) -> list[np.random.Generator]:
     return list({id(g): g for g in gens}.values())
 
 
-def _meta(agent: Any) -> dict[str, Any]:
+def _identity(agent: Any) -> dict[str, Any]:
+    """What a checkpoint must match to be loaded into ``agent``."""
     return {
         "config": agent.config.to_dict(),
         "geometry": agent.geometry.to_dict(),
@@ -75,26 +63,18 @@ def _meta(agent: Any) -> dict[str, Any]:
     }
 
 
+def agent_state(agent: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """``(meta, arrays)``: everything a checkpoint of ``agent`` holds."""
+    meta = {**_identity(agent), "pretrained": bool(agent.pretrained), "seed": agent._seed,
+            "generators": [g.bit_generator.state for g in _generators(agent)],
+            "versions": {p: _version(p) for p in ("swarmpqa", "numpy")}}
+    return meta, _arrays(agent)
+
+
 def save_agent(agent: Any, path: str | Path) -> None:
-    """Write ``agent``'s tables and metadata into directory ``path`` (created if needed)."""
-    root = Path(path)
-    root.mkdir(parents=True, exist_ok=True)
-    arrays = _arrays(agent)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    blob = buf.getvalue()
-    meta = {
-        "format": FORMAT,
-        **_meta(agent),
-        "shapes": {k: list(v.shape) for k, v in arrays.items()},
-        "pretrained": bool(agent.pretrained),
-        "seed": agent._seed,
-        "generators": [g.bit_generator.state for g in _generators(agent)],
-        "versions": {p: _version(p) for p in ("swarmpqa", "numpy")},
-        "sha256": hashlib.sha256(blob).hexdigest(),
-    }
-    _atomic_write(root / ARRAYS, blob)
-    _atomic_write(root / META, json.dumps(meta, indent=1, sort_keys=True).encode())
+    """Write ``agent``'s checkpoint into directory ``path`` (created if needed)."""
+    meta, arrays = agent_state(agent)
+    write_checkpoint(path, STEM, FORMAT, meta, arrays)
 
 
 def _diff(saved: Any, mine: Any, prefix: str) -> list[str]:
@@ -104,45 +84,50 @@ def _diff(saved: Any, mine: Any, prefix: str) -> list[str]:
     return [] if saved == mine else [f"{prefix} (saved {saved!r}, this learner {mine!r})"]
 
 
+def _check_arrays(where: str, arrays: dict[str, np.ndarray], expected: dict[str, np.ndarray]) -> None:
+    if set(arrays) != set(expected):
+        raise ValueError(f"{where} holds arrays {sorted(arrays)}, this learner has {sorted(expected)}")
+    for name, ref in expected.items():
+        arr = arrays[name]
+        if arr.shape != ref.shape or arr.dtype != ref.dtype:
+            raise ValueError(f"{where}: array {name!r} is {arr.dtype}{list(arr.shape)}, this learner has "
+                             f"{ref.dtype}{list(ref.shape)}")
+        if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+            raise ValueError(f"{where}: array {name!r} holds non-finite values")
+        if name.endswith(".n") and (arr < 0).any():
+            raise ValueError(f"{where}: array {name!r} holds negative visit counts")
+
+
+def _check_generators(where: str, states: Any, gens: list[np.random.Generator]) -> list[dict]:
+    if not isinstance(states, list) or len(states) != len(gens):
+        raise ValueError(f"{where}: expected {len(gens)} generator states, got {states!r:.80}")
+    for g, st in zip(gens, states):
+        trial = copy.deepcopy(g.bit_generator)  # try the state on a copy: the agent is not touched yet
+        try:
+            trial.state = st
+        except (TypeError, ValueError, KeyError) as err:
+            raise ValueError(f"{where} holds a bad generator state: {err}") from err
+    return states
+
+
 def load_agent(agent: Any, path: str | Path) -> None:
     """Load what :func:`save_agent` wrote into ``agent`` (which must be built for the same setup)."""
-    root = Path(path)
-    meta_file, arr_file = root / META, root / ARRAYS
-    try:
-        meta = json.loads(meta_file.read_text())
-    except (OSError, ValueError) as err:
-        raise ValueError(f"cannot read layered-Q checkpoint metadata {str(meta_file)!r}: {err}") from err
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-        raise ValueError(f"{str(meta_file)!r} is not a {FORMAT} checkpoint (format {got!r})")
-    mismatch = _diff({k: meta.get(k) for k in ("config", "geometry", "agents", "behaviours", "state_counts")},
-                     _meta(agent), "checkpoint")
+    where = f"layered-Q checkpoint {str(path)!r}"
+    meta, arrays = read_checkpoint(path, STEM, FORMAT)
+    mismatch = _diff({k: meta.get(k) for k in _MATCH}, _identity(agent), "checkpoint")
     if mismatch:
-        raise ValueError(f"checkpoint {str(root)!r} does not match this learner: " + "; ".join(mismatch[:6]))
-    try:
-        blob = arr_file.read_bytes()
-    except OSError as err:
-        raise ValueError(f"cannot read layered-Q checkpoint arrays {str(arr_file)!r}: {err}") from err
-    if hashlib.sha256(blob).hexdigest() != meta.get("sha256"):
-        raise ValueError(f"{str(arr_file)!r} is corrupt (checksum differs from {META})")
-    try:
-        with np.load(io.BytesIO(blob), allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise ValueError(f"{str(arr_file)!r} is corrupt: {err}") from err
-    expected = _arrays(agent)
-    if set(arrays) != set(expected):
-        raise ValueError(f"{str(arr_file)!r} holds arrays {sorted(arrays)}, expected {sorted(expected)}")
-    agent.qtable.load_state_dict(arrays["behaviours.q"], arrays["behaviours.n"], "behaviours")
-    if agent.coordinator.learns:
-        agent.coordinator.qtable.load_state_dict(arrays["coordinator.q"], arrays["coordinator.n"],
-                                                 "coordinator")
-    gens, states = _generators(agent), meta.get("generators") or []
-    if len(states) == len(gens):
-        for g, st in zip(gens, states):
-            try:
-                g.bit_generator.state = st
-            except (TypeError, ValueError, KeyError) as err:
-                raise ValueError(f"{str(meta_file)!r} holds a bad generator state: {err}") from err
-    agent.pretrained = bool(meta.get("pretrained", False))
+        raise ValueError(f"{where} does not match this learner: " + "; ".join(mismatch[:6]))
+    _check_arrays(where, arrays, _arrays(agent))
+    states = _check_generators(where, meta.get("generators"), _generators(agent))
+    if not isinstance(meta.get("pretrained"), bool):
+        raise ValueError(f"{where}: 'pretrained' must be a bool, got {meta.get('pretrained')!r}")
+    _apply(agent, arrays, states, meta["pretrained"])  # everything checked: nothing below can fail
+
+
+def _apply(agent: Any, arrays: dict[str, np.ndarray], states: list[dict], pretrained: bool) -> None:
+    for name, ref in _arrays(agent).items():
+        ref[...] = arrays[name]
+    for g, st in zip(_generators(agent), states):
+        g.bit_generator.state = st
+    agent.pretrained = pretrained
     agent.reset()
