@@ -1,9 +1,10 @@
 """Memory benchmark: resident-set growth of the swarm env per 100k agent-steps and per 1,000 resets.
 
-    python -m experiments.bench_memory                      # 8 robots: 1M agent-steps, 2,000 + 500 resets
+    python -m experiments.bench_memory                      # 8 robots: 1M agent-steps, 2,000 + 1,000 resets
     python -m experiments.bench_memory --agent-steps 200000 --resets 500 --new-map-resets 100
 
-Three loops, each after a warm-up (allocator pools, numba and pymunk caches filled) and with a
+Three loops, each in a fresh process after a warm-up as long as the loop itself (allocator pools,
+numba and pymunk caches filled, the heap settled) and with a
 ``gc.collect()`` before every reading of the resident set size (``/proc/self/statm``):
 
 * **steps**: one long lifelong episode (robots bounce off and get new goals, nothing resets), random
@@ -78,7 +79,7 @@ def reset_growth(n_agents: int, resets: int, keep_map: bool, seed: int = 0) -> t
                 if env.agents:
                     env.step({a: 0 for a in env.agents})
 
-    run(max(resets // 5, 50))  # warm-up
+    run(max(resets, 200))  # warm-up: the heap takes ~1,500 new maps to settle (one-off growth, not a leak)
     xs, ys = [0.0], [rss_mb()]
     for j in range(1, 11):
         run(resets // 10)
@@ -108,7 +109,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--agents", type=int, default=8, help="robots in the env")
     p.add_argument("--agent-steps", type=int, default=1_000_000, help="agent-steps of the step loop")
     p.add_argument("--resets", type=int, default=2000, help="resets on a kept map")
-    p.add_argument("--new-map-resets", type=int, default=500, help="resets on new maps")
+    p.add_argument("--new-map-resets", type=int, default=1000, help="resets on new maps")
     p.add_argument("--loop", choices=LOOPS, help="measure one loop in this process (default: each in a fresh one)")
     args = p.parse_args(argv)
     if args.agents < 1 or args.agent_steps < 10 * args.agents or args.resets < 10 or args.new_map_resets < 10:
