@@ -59,12 +59,30 @@ def swarm_runner(n_agents: int, seed: int = 0):
     return step, reset_ms, env
 
 
-def mpe2_runner(n_agents: int, seed: int = 0):
+def mpe2_spread():
+    """MPE2's ``simple_spread`` module (``simple_spread_v4`` in mpe2 >= 1.2, ``_v3`` before).
+
+    Raises ``SystemExit`` naming the problem when MPE2 cannot be imported: a benchmark without its peer
+    would print a table of ``nan`` ratios (run with ``--no-mpe2`` to skip the peer on purpose).
+    """
     try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
-        return None
-    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=10**9)
+        import mpe2
+    except ImportError as err:
+        raise SystemExit(f"experiments.bench: the MPE2 peer cannot be imported ({err}); install the [bench] "
+                         "extra (pip install -e '.[bench]') or pass --no-mpe2") from err
+    import importlib
+
+    for name in ("simple_spread_v4", "simple_spread_v3"):
+        try:
+            return importlib.import_module(f"mpe2.{name}")
+        except ImportError:
+            continue
+    raise SystemExit(f"experiments.bench: mpe2 {getattr(mpe2, '__version__', '?')} has neither simple_spread_v4 "
+                     "nor simple_spread_v3; install a supported mpe2 (see pyproject.toml) or pass --no-mpe2")
+
+
+def mpe2_runner(n_agents: int, seed: int = 0):
+    env = mpe2_spread().parallel_env(N=n_agents, max_cycles=10**9)
     env.reset(seed=seed)
     agents = list(env.agents)
     spaces = [env.action_space(a) for a in agents]
@@ -112,13 +130,21 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per env (median reported)")
     p.add_argument("--seconds", type=float, default=1.0, help="minimum seconds per measurement")
     p.add_argument("--no-mpe2", action="store_true", help="skip the MPE2 peer")
+    p.add_argument("--rule-steps", type=int, default=None,
+                   help="env steps of the default-rules loop (default max(300, 30000 / agents))")
+    p.add_argument("--learner-steps", type=int, default=None,
+                   help="steps of the learner measurement (default max(50, 4000 / agents))")
     args = p.parse_args(argv)
     try:
         counts = [int(x) for x in args.agents.split(",") if x.strip()]
     except ValueError:
         p.error(f"--agents must be comma-separated integers, got {args.agents!r}")
-    if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0:
-        p.error("--agents must be positive, --repeats >= 1, --seconds > 0")
+    if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0 \
+            or any(x is not None and x < 1 for x in (args.rule_steps, args.learner_steps)):
+        p.error("--agents must be positive, --repeats >= 1, --seconds > 0, --rule-steps and --learner-steps >= 1")
+    if not args.no_mpe2:
+        spread = mpe2_spread()  # fails here, before any measurement, when the peer is missing
+        print(f"peer: {spread.__name__}")
     print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
     rows = []
     for n in counts:
@@ -149,7 +175,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | warm reset ms |")
     print("|---:|---:|---:|---:|---:|")
     for n, _, rb, _ in rows:
-        steps_only, with_resets, reset_ms = paper_rules_rates(n, max(300, 30000 // n))
+        steps_only, with_resets, reset_ms = paper_rules_rates(n, args.rule_steps or max(300, 30000 // n))
         ratio = steps_only / rb if rb == rb else float("nan")
         print(f"| {n} | {steps_only:,.0f} | {ratio:.1f}x | {with_resets:,.0f} | {reset_ms:.1f} |")
     try:
@@ -161,7 +187,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| agents | learner µs per agent-step (select + update) | env µs per agent-step | learner / env |")
     print("|---:|---:|---:|---:|")
     for n, ra, _, _ in rows:
-        res = measure_learner(n_agents=n, steps=max(50, 4000 // n), seed=0)
+        res = measure_learner(n_agents=n, steps=args.learner_steps or max(50, 4000 // n), seed=0)
         us = float(res["us_per_agent_step"])
         env_us = 1e6 / ra
         print(f"| {n} | {us:.2f} | {env_us:.2f} | {us / env_us:.0%} |")
