@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -185,17 +186,62 @@ def package_versions(names: Sequence[str] = PACKAGES) -> dict[str, str | None]:
     return out
 
 
+def _git_dir(start: Path) -> Path | None:
+    """The git directory of the repository holding ``start`` (a ``.git`` folder, or a worktree's pointer file)."""
+    for folder in (start, *start.parents):
+        dot = folder / ".git"
+        if dot.is_dir():
+            return dot
+        if dot.is_file():
+            text = dot.read_text(encoding="utf-8", errors="replace").strip()
+            if text.startswith("gitdir:"):
+                path = Path(text[len("gitdir:"):].strip())
+                return path if path.is_absolute() else (folder / path).resolve()
+    return None
+
+
+def _head_commit(git_dir: Path) -> str | None:
+    """The commit HEAD names, read from the files (``HEAD``, the ref, ``packed-refs``): no git process, no lock."""
+    head = (git_dir / "HEAD").read_text(encoding="utf-8").strip()
+    if not head.startswith("ref:"):
+        return head or None
+    ref = head[len("ref:"):].strip()
+    common = git_dir
+    if (git_dir / "commondir").is_file():  # a linked worktree keeps its refs in the main repository
+        common = (git_dir / (git_dir / "commondir").read_text(encoding="utf-8").strip()).resolve()
+    for where in (git_dir / ref, common / ref):
+        if where.is_file():
+            return where.read_text(encoding="utf-8").strip() or None
+    packed = common / "packed-refs"
+    if packed.is_file():
+        for line in packed.read_text(encoding="utf-8").splitlines():
+            sha, _, name = line.partition(" ")
+            if name.strip() == ref:
+                return sha
+    return None
+
+
 def git_revision(cwd: str | Path | None = None) -> dict[str, Any]:
-    """``{"commit": sha or None, "dirty": bool or None}`` of the repository holding ``cwd`` (or this file)."""
-    where = Path(cwd) if cwd else Path(__file__).resolve().parent
+    """``{"commit": sha or None, "dirty": bool or None}`` of the repository holding ``cwd`` (or this file).
+
+    Takes no lock in the repository (runs may start while someone commits): the commit is read from
+    the files, and "dirty" (tracked files differ from HEAD) comes from ``git --no-optional-locks diff``,
+    which, unlike ``git status``, never rewrites the index.
+    """
+    where = Path(cwd).resolve() if cwd else Path(__file__).resolve().parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True,
-                             timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip() != ""
-    except (OSError, subprocess.SubprocessError):
+        git_dir = _git_dir(where)
+        sha = _head_commit(git_dir) if git_dir is not None else None
+    except OSError:
+        sha = None
+    if sha is None:
         return {"commit": None, "dirty": None}
-    return {"commit": sha, "dirty": dirty}
+    try:
+        rc = subprocess.run(["git", "--no-optional-locks", "diff", "--quiet", "HEAD", "--"], cwd=where,
+                            capture_output=True, timeout=10, env={**os.environ, "GIT_OPTIONAL_LOCKS": "0"}).returncode
+    except (OSError, subprocess.SubprocessError):
+        rc = None
+    return {"commit": sha, "dirty": {0: False, 1: True}.get(rc)}
 
 
 def code_revisions(records: Iterable[Mapping[str, Any]]) -> list[str]:

@@ -22,6 +22,7 @@ import io
 import json
 import multiprocessing
 import os
+import signal
 import tempfile
 import threading
 import time
@@ -31,6 +32,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from experiments import ray_watchdog
 
 BACKENDS = ("process", "ray")
 RunFn = Callable[[Any], dict]
@@ -162,8 +165,18 @@ def json_ready(x: Any) -> Any:
 
 
 # ---------------------------------------------------------------------------------------- result store
+def _content_sha256(record: Mapping[str, Any]) -> str:
+    """SHA-256 of a record's canonical JSON without its own ``sha256`` field."""
+    body = {k: v for k, v in record.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
 class ResultStore:
-    """One JSON file per finished run under ``<out>/runs/``; a file counts only if it matches its spec."""
+    """One JSON file per finished run under ``<out>/runs/``; a file counts only if it matches its spec.
+
+    Every file carries the SHA-256 of its own content: a file that was edited, truncated or written by
+    an older version without the checksum does not count, and its run is done again.
+    """
 
     def __init__(self, out_dir: str | Path, provenance: Mapping[str, Any] | None = None) -> None:
         self.out_dir = Path(out_dir)
@@ -182,7 +195,7 @@ class ResultStore:
             return None
         if not isinstance(record, dict) or record.get("key") != key or record.get("spec") != spec_dict(spec):
             return None
-        if "result" not in record:
+        if "result" not in record or record.get("sha256") != _content_sha256(record):
             return None
         return record
 
@@ -191,6 +204,10 @@ class ResultStore:
         record = {"key": run_key(spec), "spec": spec_dict(spec), "result": json_ready(result),
                   "elapsed_s": round(float(elapsed_s), 3), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
                   "provenance": self.provenance}
+        # the record as a resumed run will read it back (keys sorted), so that fresh and resumed runs give
+        # the same tables with the same column order
+        record = json.loads(json.dumps(record, sort_keys=True))
+        record["sha256"] = _content_sha256(record)
         atomic_write_json(self.path(record["key"]), record)
         return record
 
@@ -268,8 +285,10 @@ def _run_pool(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, wor
     ctx = multiprocessing.get_context("spawn")  # no inherited threads or torch state from the driver
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
                                initializer=_exit_with_parent, initargs=(os.getpid(),))
+    pending: dict = {}  # bound before anything can fail, so the error path below reports the real error
     try:
-        pending = {pool.submit(_timed_call, fn, spec): spec for spec in todo}
+        for spec in todo:  # a worker that dies now makes submit raise BrokenProcessPool: that is the error
+            pending[pool.submit(_timed_call, fn, spec)] = spec
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
@@ -291,11 +310,17 @@ def _run_ray(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, work
         import ray
     except ImportError as err:  # pragma: no cover - depends on the optional extra
         raise ImportError("--backend ray needs the optional extra: pip install -e '.[ray]'") from err
-    started = False
+    started, watchdog = False, None
+    old_term = None
     if not ray.is_initialized():
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
+            # a local cluster is ours to clean up: SIGTERM unwinds to ray.shutdown() below, and a watchdog in its
+            # own session SIGKILLs what is left when this process dies without unwinding (SIGKILL, a crash)
+            watchdog = ray_watchdog.start()
+            if threading.current_thread() is threading.main_thread():
+                old_term = signal.signal(signal.SIGTERM, _raise_system_exit)
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         started = True
     pending: dict = {}
@@ -317,6 +342,15 @@ def _run_ray(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, work
     finally:
         if started:
             ray.shutdown()
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+        if watchdog is not None:
+            watchdog.kill()
+            watchdog.wait()
+
+
+def _raise_system_exit(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
 
 
 # ---------------------------------------------------------------------------------------- tidy tables
@@ -335,3 +369,4 @@ def collect_tables(records: Iterable[Mapping[str, Any]],
             dest = out.setdefault(name, [])
             dest.extend({**head, **row} for row in rows)
     return out
+

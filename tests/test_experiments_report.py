@@ -67,3 +67,36 @@ def test_revision_note_only_when_runs_mix_code_versions():
     assert report.code_revisions(same) == ["abc"] and report.revision_note(same) == ""
     mixed = same + [{"provenance": {"git": "def"}}]
     assert "2 code revisions" in report.revision_note(mixed)
+
+
+def test_git_revision_reads_the_commit_without_touching_the_index(tmp_path):
+    import os
+    import shutil
+    import subprocess
+
+    import pytest
+
+    if shutil.which("git") is None:
+        pytest.skip("git not installed")
+    env = dict(os.environ, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
+               GIT_COMMITTER_EMAIL="t@t")
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=tmp_path, env=env, check=True, capture_output=True,
+                              text=True).stdout.strip()
+
+    git("init", "-q")
+    (tmp_path / "f.txt").write_text("one\n")
+    git("add", "f.txt")
+    git("commit", "-qm", "first")
+    git("pack-refs", "--all")  # the branch now lives in packed-refs only
+    sha = git("rev-parse", "HEAD")
+    index = tmp_path / ".git" / "index"
+    os.utime(tmp_path / "f.txt", ns=(1, 1))  # stale stat data: `git status` would rewrite the index here
+    before = index.stat().st_mtime_ns, index.read_bytes()
+    (tmp_path / ".git" / "index.lock").write_text("")  # someone else is committing right now
+    assert report.git_revision(tmp_path) == {"commit": sha, "dirty": False}
+    assert (index.stat().st_mtime_ns, index.read_bytes()) == before
+    (tmp_path / "f.txt").write_text("two\n")
+    assert report.git_revision(tmp_path) == {"commit": sha, "dirty": True}
+    assert report.git_revision("/") == {"commit": None, "dirty": None}  # not in a repository

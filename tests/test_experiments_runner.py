@@ -103,3 +103,134 @@ def test_records_carry_provenance(tmp_path):
     recs = runner.execute([ToySpec("p", 0)], toy_run, tmp_path, progress=False, provenance={"git": "abc"})
     assert recs[0]["provenance"] == {"git": "abc"}
     assert json.loads(runner.ResultStore(tmp_path).path(recs[0]["key"]).read_text())["provenance"] == {"git": "abc"}
+
+
+def unordered_run(spec: ToySpec) -> dict:
+    """Rows whose keys are not in sorted order (what a fresh run holds in memory)."""
+    return {"tables": {"rows": [{"z": spec.seed, "a": 1.0, "m": "x"}]}}
+
+
+def test_fresh_and_resumed_runs_give_the_same_columns_in_the_same_order(tmp_path):
+    specs = [ToySpec("o", s) for s in range(3)]
+    runner.execute(specs[:1], unordered_run, tmp_path, progress=False)  # a sweep killed after one run...
+    resumed = runner.collect_tables(runner.execute(specs, unordered_run, tmp_path, progress=False), ["name", "seed"])
+    fresh = runner.collect_tables(runner.execute(specs, unordered_run, tmp_path / "fresh", progress=False),
+                                  ["name", "seed"])
+    expected = [["name", "seed", "a", "m", "z"]] * 3
+    assert [list(r) for r in resumed["rows"]] == [list(r) for r in fresh["rows"]] == expected
+    runner.atomic_write_csv(tmp_path / "a.csv", resumed["rows"])
+    runner.atomic_write_csv(tmp_path / "b.csv", fresh["rows"])
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+def test_an_edited_run_file_is_redone(tmp_path):
+    specs = [ToySpec("e", 0)]
+    rec = runner.execute(specs, toy_run, tmp_path, progress=False)[0]
+    path = runner.ResultStore(tmp_path).path(rec["key"])
+    data = json.loads(path.read_text())
+    assert data["sha256"] == rec["sha256"] and len(rec["sha256"]) == 64
+    data["result"]["total"] = 123.0  # the spec still matches: only the checksum tells
+    path.write_text(json.dumps(data))
+    assert runner.ResultStore(tmp_path).load(specs[0]) is None
+    again = runner.execute(specs, toy_run, tmp_path, progress=False)[0]
+    assert again["result"] == rec["result"] and json.loads(path.read_text())["result"]["total"] != 123.0
+
+
+def failing_run(spec: ToySpec) -> dict:
+    if spec.seed == 1:
+        raise ValueError(f"boom in run {spec.seed}")
+    return toy_run(spec)
+
+
+def test_the_pool_reports_the_workers_real_error(tmp_path, monkeypatch):
+    specs = [ToySpec("f", s) for s in range(3)]
+    with pytest.raises(ValueError, match="boom in run 1"):
+        runner.execute(specs, failing_run, tmp_path, workers=2, progress=False)
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    class DiesWhileSubmitting(ProcessPoolExecutor):
+        calls = 0
+
+        def submit(self, *args, **kwargs):
+            DiesWhileSubmitting.calls += 1
+            if DiesWhileSubmitting.calls == 2:
+                raise BrokenProcessPool("a worker died while jobs were being submitted")
+            return super().submit(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "ProcessPoolExecutor", DiesWhileSubmitting)
+    with pytest.raises(BrokenProcessPool, match="worker died"):  # not UnboundLocalError from the error path
+        runner.execute(specs, toy_run, tmp_path / "broken", workers=2, progress=False)
+
+
+_DRIVER = """
+import sys, time
+from dataclasses import dataclass
+sys.path.insert(0, {root!r})
+from experiments import runner
+
+@dataclass(frozen=True)
+class Spec:
+    i: int
+
+def slow(spec):
+    time.sleep(120)
+    return {{}}
+
+runner.execute([Spec(0), Spec(1)], slow, {out!r}, backend="ray", workers=2, progress=False)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_a_killed_ray_driver_leaves_no_ray_process(tmp_path, sig):
+    pytest.importorskip("ray")
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from experiments.ray_watchdog import _alive, _descendants, _stat
+
+    root = str(Path(__file__).resolve().parents[1])
+    driver = subprocess.Popen([sys.executable, "-c", _DRIVER.format(root=root, out=str(tmp_path))],
+                              env=dict(os.environ, OMP_NUM_THREADS="1"), start_new_session=True,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    seen: dict[int, str] = {}
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:  # until the cluster runs both tasks
+            for pid in _descendants({driver.pid}):
+                st = _stat(pid)
+                if st is not None:
+                    seen.setdefault(pid, st[2])
+            names = []
+            for pid in seen:
+                try:
+                    names.append(open(f"/proc/{pid}/cmdline", "rb").read())
+                except OSError:
+                    pass
+            if sum(b"ray::slow" in n or b"ray::_timed_call" in n for n in names) >= 2:
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("the Ray cluster did not start its tasks")
+        time.sleep(1.0)
+        for pid in _descendants({driver.pid}):  # the agents too
+            st = _stat(pid)
+            if st is not None:
+                seen.setdefault(pid, st[2])
+        os.kill(driver.pid, getattr(signal, sig))  # SIGTERM: ray.shutdown(); SIGKILL: the watchdog
+        driver.wait()
+        deadline = time.time() + 10  # the watchdog looks every 0.5 s (Ray alone takes a minute or more)
+        while time.time() < deadline and any(_alive(p, s) for p, s in seen.items()):
+            time.sleep(0.5)
+        left = [p for p, s in seen.items() if _alive(p, s)]
+        assert not left, [open(f"/proc/{p}/cmdline", "rb").read()[:80] for p in left]
+        assert len(seen) >= 4  # GCS, raylet, agents, workers: the test saw the cluster it killed
+    finally:
+        for p, s in seen.items():
+            if _alive(p, s):
+                os.kill(p, signal.SIGKILL)
