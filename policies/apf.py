@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from policies.common import check_seed, env_config, live_only, obs_layout, stack, turn_angles, wrap_angle
+from swarmpqa import validation as check
 from swarmpqa.layout import HIT_NOTHING, HIT_ROBOT, ObsLayout
 from swarmpqa.policy import PolicyBase
 
@@ -59,16 +60,11 @@ class APFConfig:
 
     def __post_init__(self) -> None:
         for name in ("k_att", "k_rep", "k_robot", "predict", "noise", "reverse_cone"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"apf.{name} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, name, check.number(getattr(self, name), f"apf.{name}", lo=0))
         for name in ("influence", "robot_influence", "margin"):
-            v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                  or not math.isfinite(v) or v <= 0):
-                raise ValueError(f"apf.{name} must be None or a finite number > 0, got {v!r}")
-        if not isinstance(self.safety, bool):
-            raise ValueError(f"apf.safety must be a bool, got {self.safety!r}")
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check.number(getattr(self, name), f"apf.{name}", lo=0, lo_open=True))
+        object.__setattr__(self, "safety", check.boolean(self.safety, "apf.safety"))
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> APFConfig:

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from policies.common import env_config, live_only, turn_angles, unwrap
+from swarmpqa import validation as check
 from swarmpqa.policy import PolicyBase
 
 try:
@@ -65,19 +66,17 @@ class ORCAConfig:
     lookahead: int = 3              # path-grid cells scanned around the robot for the next waypoint
 
     def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
         for name in ("neighbor_dist", "radius", "max_speed"):
-            v = getattr(self, name)
-            if v is not None and not _positive(v):
-                raise ValueError(f"orca.{name} must be None or a finite number > 0, got {v!r}")
+            if getattr(self, name) is not None:
+                put(name, check.number(getattr(self, name), f"orca.{name}", lo=0, lo_open=True))
         for name in ("time_horizon", "time_horizon_obst", "wall_thickness"):
-            if not _positive(getattr(self, name)):
-                raise ValueError(f"orca.{name} must be a finite number > 0, got {getattr(self, name)!r}")
-        if self.guidance not in ("path", "straight"):
-            raise ValueError(f"orca.guidance must be 'path' or 'straight', got {self.guidance!r}")
-        for name, lo in (("max_neighbors", 1), ("circle_sides", 3), ("lookahead", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise ValueError(f"orca.{name} must be an int >= {lo}, got {v!r}")
+            put(name, check.number(getattr(self, name), f"orca.{name}", lo=0, lo_open=True))
+        put("guidance", check.choice(self.guidance, "orca.guidance", ("path", "straight")))
+        for name, lo, hi in (("max_neighbors", 1, 1024), ("circle_sides", 3, 256), ("lookahead", 1, 64)):
+            put(name, check.integer(getattr(self, name), f"orca.{name}", lo=lo, hi=hi))
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> ORCAConfig:
@@ -86,10 +85,6 @@ class ORCAConfig:
         if unknown:
             raise ValueError(f"unknown orca option(s) {unknown}; known: {sorted(known)}")
         return cls(**options)
-
-
-def _positive(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v > 0
 
 
 def _ccw(poly: np.ndarray) -> np.ndarray:

@@ -79,3 +79,23 @@ def test_learner_config_takes_numpy_scalars_and_rejects_bools_and_strings():
                          ("coordinator_reward", None), ("k", "10"), ("learning_rate", True)]:
         with pytest.raises(ValueError, match=f"LayeredQConfig.{field}"):
             LayeredQConfig(**{field: value})
+
+
+def test_policy_configs_use_the_same_checks():
+    from policies.apf import APFConfig
+
+    assert APFConfig(k_att=np.float32(2.0), influence=np.int64(20)) == APFConfig(k_att=2.0, influence=20.0)
+    for bad in ({"k_att": True}, {"influence": "20"}, {"safety": 1}, {"noise": None}):
+        with pytest.raises(ValueError, match="apf."):
+            APFConfig(**bad)
+    orca = pytest.importorskip("policies.orca")
+    assert orca.ORCAConfig(max_neighbors=np.int64(5)).max_neighbors == 5
+    for bad in ({"max_neighbors": True}, {"circle_sides": 10**9}, {"guidance": None}, {"radius": "5"}):
+        with pytest.raises(ValueError, match="orca."):
+            orca.ORCAConfig(**bad)
+    torch_dqn = pytest.importorskip("policies.dqn")
+    assert torch_dqn.DQNConfig(buffer_size=np.int64(100), lr=np.float32(0.01)).buffer_size == 100
+    with pytest.raises(ValueError, match=r"dqn.buffer_size must be an int in \[1, 10,000,000\]"):
+        torch_dqn.DQNConfig(buffer_size=10**9)
+    with pytest.raises(ValueError, match="dqn.hidden"):
+        torch_dqn.DQNConfig(hidden="64")
