@@ -62,13 +62,22 @@ def swarm_vector_runner(num_envs: int, n_agents: int = 8, seed: int = 0, options
     return step
 
 
-def vmas_runner(num_envs: int, n_agents: int = 8, seed: int = 0) -> Callable[[], int] | None:
-    """One random-action step of VMAS ``navigation`` on CPU per call, or None without vmas."""
+def require_vmas(program: str, skip: str) -> None:
+    """Raise ``SystemExit`` naming the problem when the VMAS peer cannot be imported (a table without
+    its peer would print ``nan`` ratios); ``skip`` names the flag that leaves the table out."""
     try:
-        import torch
-        import vmas
-    except ImportError:
-        return None
+        import torch  # noqa: F401
+        import vmas  # noqa: F401
+    except ImportError as err:
+        raise SystemExit(f"{program}: the VMAS peer cannot be imported ({err}); install the [bench] extra "
+                         f"(pip install -e '.[bench]') or pass {skip}") from err
+
+
+def vmas_runner(num_envs: int, n_agents: int = 8, seed: int = 0) -> Callable[[], int]:
+    """One random-action step of VMAS ``navigation`` on CPU per call."""
+    import torch
+    import vmas
+
     torch.set_num_threads(1)
     env = vmas.make_env("navigation", num_envs=num_envs, device="cpu", continuous_actions=False,
                         n_agents=n_agents, seed=seed)
@@ -96,9 +105,8 @@ def env_rows(worlds: list[int], repeats: int, seconds: float, n_agents: int = 8)
         for _ in range(repeats):
             a.append(_rate(ours, seconds))
             b.append(_rate(rules, seconds))
-            if peer is not None:
-                c.append(_rate(peer, seconds))
-        rows.append((e, statistics.median(a), statistics.median(b), statistics.median(c) if c else float("nan")))
+            c.append(_rate(peer, seconds))
+        rows.append((e, statistics.median(a), statistics.median(b), statistics.median(c)))
         print(f"  measured {e} worlds", flush=True)
     return rows
 
@@ -135,6 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     if not worlds or min(worlds) < 1 or args.agents < 1 or args.repeats < 1 or args.seconds <= 0 \
             or args.mappo_frames < 0 or args.mappo_envs < 1:
         p.error("--worlds, --agents, --repeats, --mappo-envs must be >= 1, --seconds > 0, --mappo-frames >= 0")
+    require_vmas("experiments.bench_vector", "nothing: VMAS is this benchmark's peer")
     print_env_table(env_rows(worlds, args.repeats, args.seconds, args.agents), args.agents)
     if args.mappo_frames:
         print_mappo(args.mappo_frames, args.mappo_envs, args.agents)

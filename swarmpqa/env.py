@@ -27,12 +27,18 @@ step ``infos[agent]["metrics"]`` holds the period's metrics (:mod:`swarmpqa.metr
 ## Arguments
 ``SwarmEnv(config=None, render_mode=None, scenario=None, reward_terms=None, sensor_model=None)``:
 a :class:`~swarmpqa.config.SwarmConfig` and optional components replacing the defaults (a scenario
-generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options)`` maps flat options
-(``n_agents=8, obstacle_density=0.2, scenario="doorway"``) onto the config.
+generator, a reward-terms object, a sensor model). ``trajectory_steps`` (0, the default: none) is how
+many recent steps of robot positions ``env.trajectory`` keeps (a bounded buffer, for
+:func:`swarmpqa.render.plot_episode`); episode runners that need whole paths record them themselves.
+``parallel_env(**flat_options)`` maps flat options
+(``n_agents=8, obstacle_density=0.2, scenario="doorway"``) onto the config. The world's rules live in
+:class:`swarmpqa.worlds.WorldBatch` (``env.batch``, a batch of one world), the code that
+:func:`swarmpqa.vector_env` runs on many worlds at once.
 
 ``reset(seed=None, options=None)`` options: ``keep_map`` (keep the obstacles, redraw starts and goals),
 ``start_distance`` (start about this far from the goal: the paper's curriculum), ``starts``, ``goals``
-((n, 2) arrays) and ``headings`` ((n,)).
+((n, 2) arrays) and ``headings`` ((n,)); checked as :mod:`swarmpqa.reset_options` says (inside the
+arena, off obstacles, starts not overlapping) before anything changes.
 
 ## Version history
 * v0: initial release.
@@ -40,7 +46,7 @@ generator, a reward-terms object, a sensor model). ``parallel_env(**flat_options
 
 from __future__ import annotations
 
-import warnings
+from collections import deque
 from collections.abc import Mapping
 from typing import Any
 
@@ -48,16 +54,17 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from swarmpqa import validation as check
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES
+from swarmpqa.reset_options import parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario
 from swarmpqa.sensors import SonarModel
 from swarmpqa.worlds import WorldBatch, components
 
 _INT_TYPES = {int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32, np.uint64}
-RESET_OPTIONS = ("keep_map", "start_distance", "starts", "goals", "headings")
 
 
 class SwarmEnv(ParallelEnv):
@@ -68,7 +75,9 @@ class SwarmEnv(ParallelEnv):
 
     def __init__(self, config: SwarmConfig | None = None, render_mode: str | None = None,
                  scenario: Scenario | None = None, reward_terms: RewardTerms | None = None,
-                 sensor_model: SonarModel | None = None) -> None:
+                 sensor_model: SonarModel | None = None, trajectory_steps: int = 0) -> None:
+        self.trajectory_steps = check.integer(trajectory_steps, "trajectory_steps", lo=0, hi=10**7)
+        self.trajectory: deque[np.ndarray] = deque(maxlen=self.trajectory_steps + 1)
         self.config = config if config is not None else SwarmConfig()
         if not isinstance(self.config, SwarmConfig):
             raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
@@ -89,7 +98,6 @@ class SwarmEnv(ParallelEnv):
         self.agents: list[str] = []
         # the world's rules live in a batch of one world (the vector env runs the same code on many)
         self.batch = WorldBatch(self.config, 1, self.scenario, self.reward_terms, self.sensor_model)
-        self.trajectory: list[np.ndarray] = []
         self._viewer = None
 
     # ------------------------------------------------------------------ spaces
@@ -165,13 +173,17 @@ class SwarmEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
-        opts = reset_options(options, len(self.possible_agents))  # raises before anything changes
-        if seed is not None:
-            self.batch.rngs[0] = np.random.default_rng(seed)
-        self.batch.reset_world(0, **opts)
+        # every option is checked before anything changes; what needs the map is checked on the map this
+        # reset uses, and a rejected reset puts the generator back (see swarmpqa.reset_options)
+        opts = parse_reset_options(options, self.config)
+        if seed is not None and (not check.is_integer(seed) or seed < 0):
+            raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
+        self.batch.reset_world(0, opts, None if seed is None else np.random.default_rng(int(seed)))
         self.agents = list(self.possible_agents)
         self._idx_for = None
-        self.trajectory = [self.positions.copy()]
+        self.trajectory.clear()
+        if self.trajectory_steps:
+            self.trajectory.append(self.positions.copy())
         obs = self.batch.observe_reset(np.zeros(1, np.int64))
         infos = {a: {"reward_terms": dict.fromkeys(self.reward_terms.names, 0.0), "events": [],
                      "outcome": None} for a in self.agents}
@@ -232,7 +244,8 @@ class SwarmEnv(ParallelEnv):
             done = (rows.terminated | rows.truncated).tolist()
             if any(done):
                 self.agents = [a for a, d in zip(agents, done) if not d]
-        self.trajectory.append(self.positions.copy())
+        if self.trajectory_steps:
+            self.trajectory.append(self.positions.copy())
         if self.render_mode == "human":
             self.render()
         return out
@@ -279,37 +292,9 @@ class SwarmEnv(ParallelEnv):
             self._viewer = None
 
 
-def reset_options(options: Mapping[str, Any] | None, n: int, lead: tuple[int, ...] = ()) -> dict[str, Any]:
-    """Checked reset options as :meth:`WorldBatch.reset_world` keywords; ``ValueError`` naming the option.
-
-    ``lead`` prefixes the array shapes (the vector env passes ``(num_envs,)``: one row per world).
-    Unknown options only warn: PettingZoo's API test passes arbitrary ones.
-    """
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(RESET_OPTIONS))
-    if unknown:
-        warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(RESET_OPTIONS)}", stacklevel=3)
-    dist = options.get("start_distance")
-    if dist is not None and not (isinstance(dist, (int, float)) and np.isfinite(dist) and dist > 0):
-        raise ValueError(f"reset option 'start_distance' must be a finite number > 0, got {dist!r}")
-    out: dict[str, Any] = {"keep_map": bool(options.get("keep_map", False)), "start_distance": dist}
-    for key, shape in (("goals", (n, 2)), ("starts", (n, 2)), ("headings", (n,))):
-        out[key] = _option_array(options, key, lead + shape)
-    return out
-
-
-def _option_array(options: Mapping[str, Any], key: str, shape: tuple) -> np.ndarray | None:
-    if key not in options or options[key] is None:
-        return None
-    arr = np.asarray(options[key], dtype=float)
-    if arr.shape != shape or not np.isfinite(arr).all():
-        raise ValueError(f"reset option {key!r} must be a finite array of shape {shape}, got {arr.shape}")
-    return arr
-
-
-def parallel_env(render_mode: str | None = None, **options: Any) -> SwarmEnv:
+def parallel_env(render_mode: str | None = None, trajectory_steps: int = 0, **options: Any) -> SwarmEnv:
     """A :class:`SwarmEnv` from flat options (``n_agents=8, obstacle_density=0.1, scenario="random"``)."""
-    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode)
+    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode, trajectory_steps=trajectory_steps)
 
 
 def aec_env(**options: Any):

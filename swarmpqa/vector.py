@@ -51,7 +51,9 @@ be a sequence of ``num_envs`` seeds. Unseeded resets continue every world's gene
 ``SwarmVectorEnv(num_envs, config=None, scenario=None, reward_terms=None, sensor_model=None,
 autoreset=True)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True, **flat_options)``.
 ``reset`` options are those of ``SwarmEnv.reset`` for every world, with ``starts``/``goals``/``headings``
-shaped ``(num_envs, n_agents, ...)``.
+shaped ``(num_envs, n_agents, ...)``, checked as :mod:`swarmpqa.reset_options` says before any world
+changes; what needs a world's new map is checked on it, and a world rejected there is left as it was
+(the error names it; worlds reset before it in the same call keep their new episodes).
 """
 
 from __future__ import annotations
@@ -62,8 +64,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from swarmpqa import validation as check
 from swarmpqa.config import SwarmConfig, config_from_kwargs
-from swarmpqa.env import reset_options
+from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario
 from swarmpqa.sensors import SonarModel
@@ -129,13 +132,14 @@ class SwarmVectorEnv:
         Returns the whole batch's observations (the others' current ones) and fresh-step infos.
         """
         worlds = self._world_index(worlds)
-        opts = reset_options(options, self.n_agents, (self.num_envs,))  # raises before anything changes
+        per_world = self._world_options(options, worlds)  # raises before anything changes
         seeds = self._seeds(seed, worlds)
         for k, w in enumerate(worlds.tolist()):
-            if seeds is not None:
-                self.batch.rngs[w] = np.random.default_rng(seeds[k])
-            per_world = {key: (v[w] if isinstance(v, np.ndarray) else v) for key, v in opts.items()}
-            self.batch.reset_world(w, **per_world)
+            rng = None if seeds is None else np.random.default_rng(seeds[k])
+            try:
+                self.batch.reset_world(w, per_world[k], rng)
+            except ValueError as err:  # a start or goal on world w's new map: that world is left as it was
+                raise ValueError(f"world {w}: {err} (worlds before it in this call were reset)") from err
         first = self.batch.observe_reset(worlds)
         if not self._started:
             self._obs = np.zeros((self.num_envs, self.n_agents, self.obs_layout.size), np.float32)
@@ -159,13 +163,35 @@ class SwarmVectorEnv:
     def _seeds(self, seed: Any, worlds: np.ndarray) -> list[int] | None:
         if seed is None:
             return None
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if check.is_integer(seed) and seed >= 0:
             return [int(seed) + int(w) for w in worlds]
-        seeds = list(seed)
-        if len(seeds) != len(worlds) or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool)
-                                                 for s in seeds):
-            raise ValueError(f"seed must be an int or {len(worlds)} ints (one per reset world), got {seed!r}")
+        seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else None
+        if seeds is None or len(seeds) != len(worlds) or not all(check.is_integer(s) and s >= 0 for s in seeds):
+            raise ValueError(f"seed must be None, an int >= 0 or {len(worlds)} such ints (one per reset world), "
+                             f"got {seed!r}")
         return [int(s) for s in seeds]
+
+    def _world_options(self, options: Mapping[str, Any] | None, worlds: np.ndarray) -> list[ResetOptions]:
+        """Each reset world's checked options: ``starts``/``goals``/``headings`` have a leading world axis."""
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options must be a mapping (dict) or None, got {type(options).__name__}")
+        options = dict(options or {})
+        out = []
+        for w in worlds.tolist():
+            mine = dict(options)
+            for key in ("starts", "goals", "headings"):
+                value = options.get(key)
+                if value is not None:
+                    arr = np.asarray(value)
+                    if arr.ndim == 0 or len(arr) != self.num_envs:
+                        raise ValueError(f"reset option {key!r} must have a leading axis of num_envs = "
+                                         f"{self.num_envs} (one row per world), got shape {arr.shape}")
+                    mine[key] = arr[w]
+            try:
+                out.append(parse_reset_options(mine, self.config))
+            except ValueError as err:
+                raise ValueError(f"world {w}: {err}") from err
+        return out
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:

@@ -23,6 +23,7 @@ from swarmpqa import _kernels, _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES, PeriodTracker
+from swarmpqa.reset_options import ResetOptions, check_on_map
 from swarmpqa.rewards import RewardTerms, StepOutcome
 from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
@@ -103,22 +104,33 @@ class WorldBatch:
         return (np.asarray(worlds, np.int64)[:, None] * self.n + np.arange(self.n)).reshape(-1)
 
     # ------------------------------------------------------------------ reset
-    def reset_world(self, w: int, keep_map: bool = False, start_distance: float | None = None,
-                    starts: np.ndarray | None = None, goals: np.ndarray | None = None,
-                    headings: np.ndarray | None = None) -> None:
-        """A new period for every robot of world ``w``: a new map (or the old one with ``keep_map``) and
-        placement drawn from ``self.rngs[w]``; given ``starts``/``goals``/``headings`` replace the drawn
-        ones. Call :meth:`observe_reset` for the first observations."""
-        cfg, rng = self.config, self.rngs[w]
-        keep = keep_map and self.worlds[w] is not None
+    def reset_world(self, w: int, opts: ResetOptions | None = None, rng: np.random.Generator | None = None) -> None:
+        """A new period for every robot of world ``w``: a new map (or the old one with ``opts.keep_map``)
+        and placement drawn from the world's generator, or from ``rng`` (a freshly seeded one), which
+        then becomes the world's. Given starts, goals and headings replace the drawn ones; what needs
+        the map is checked on it (:func:`swarmpqa.reset_options.check_on_map`), and a rejected reset
+        leaves the world and its generator as they were. Call :meth:`observe_reset` for the first
+        observations."""
+        cfg, opts = self.config, opts if opts is not None else ResetOptions()
+        keep = opts.keep_map and self.worlds[w] is not None
         if keep:
-            obstacles, free = self.worlds[w].obstacles, self.free[w]
-            placement = self.scenario.place(cfg, rng, free, start_distance, goals)
-        else:
-            obstacles, free, placement = self._new_map(rng, start_distance, goals)
-        starts = placement.starts if starts is None else starts
-        goals = placement.goals if goals is None else goals
-        headings = placement.headings if headings is None else headings
+            check_on_map(opts, self.worlds[w].obstacles, cfg, new_map=False)
+        rng = rng if rng is not None else self.rngs[w]
+        saved = rng.bit_generator.state
+        try:
+            if keep:
+                obstacles, free = self.worlds[w].obstacles, self.free[w]
+                placement = self.scenario.place(cfg, rng, free, opts.start_distance, opts.goals)
+            else:
+                obstacles, free, placement = self._new_map(rng, opts.start_distance, opts.goals)
+                check_on_map(opts, obstacles, cfg, new_map=True)
+        except BaseException:
+            rng.bit_generator.state = saved
+            raise
+        self.rngs[w] = rng
+        starts = placement.starts if opts.starts is None else opts.starts
+        goals = placement.goals if opts.goals is None else opts.goals
+        headings = placement.headings if opts.headings is None else opts.headings
         sl = slice(w * self.n, (w + 1) * self.n)
         world = PhysicsWorld(cfg, obstacles, starts, wrap(headings))
         self.positions[sl], self.headings[sl], self.in_space[sl] = world.positions, world.headings, True

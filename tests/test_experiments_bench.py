@@ -1,49 +1,88 @@
-"""Tiny-budget smoke runs of the throughput benchmarks (the figures themselves live in BENCHMARKS.md)."""
+"""Tiny-budget smoke runs of ``python -m experiments.bench``, ``experiments.bench_vector`` and
+``experiments.bench_memory``: every table row is measured (no ``nan`` where a peer belongs), and a
+missing peer stops the run loudly. The figures themselves live in BENCHMARKS.md."""
 
+from __future__ import annotations
+
+import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from experiments.bench import mpe2_spread
-
 ROOT = Path(__file__).resolve().parents[1]
-ENV = dict(os.environ, OMP_NUM_THREADS="1")
+ENV = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", *args], cwd=ROOT, env=ENV, capture_output=True, text=True,
-                          timeout=600)
+def _rows(text: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")] for line in text.splitlines()
+            if re.match(r"^\| \d", line)]
+
+
+def test_bench_runs_with_a_tiny_budget_and_measures_the_peer():
+    pytest.importorskip("mpe2")
+    pytest.importorskip("vmas")
+    res = subprocess.run([sys.executable, "-m", "experiments.bench", "--agents", "4", "--repeats", "1", "--seconds",
+                          "0.05", "--rule-steps", "100", "--learner-steps", "20", "--worlds", "2",
+                          "--mappo-frames", "0"], cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "peer: mpe2.simple_spread_v" in res.stdout
+    steady, rules, batched, learner = _rows(res.stdout)
+    ours, peer, ratio = (float(x.replace(",", "").rstrip("x")) for x in steady[1:4])
+    assert ours > 0 and peer > 0 and math.isclose(ratio, ours / peer, rel_tol=0.06)
+    assert float(rules[1].replace(",", "")) > 0 and "nan" not in rules[2] + rules[4]
+    vec, vmas_rate, vec_ratio = (float(batched[k].replace(",", "").rstrip("x")) for k in (1, 3, 4))
+    assert vec > 0 and vmas_rate > 0 and math.isclose(vec_ratio, vec / vmas_rate, rel_tol=0.06)
+    assert float(learner[1]) > 0
+
+
+def test_bench_fails_loudly_without_its_peer(monkeypatch, capsys):
+    from experiments import bench
+
+    monkeypatch.setitem(sys.modules, "mpe2", None)  # "import mpe2" now raises ImportError
+    with pytest.raises(SystemExit, match="MPE2 peer cannot be imported"):
+        bench.main(["--agents", "2", "--repeats", "1", "--seconds", "0.01"])
+    assert "agent-steps/s" not in capsys.readouterr().out  # stopped before measuring anything
+
+
+def test_bench_memory_runs_with_a_tiny_budget():
+    res = subprocess.run([sys.executable, "-m", "experiments.bench_memory", "--agents", "2", "--agent-steps", "4000",
+                          "--resets", "20", "--new-map-resets", "10"], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = [line for line in res.stdout.splitlines() if line.startswith("| ")]
+    assert len(rows) == 3 and "per 100k agent-steps" in rows[0] and all("MB" in r for r in rows)
 
 
 def test_mpe2_spread_finds_either_version():
     pytest.importorskip("mpe2")
-    spread = mpe2_spread()
-    assert spread is not None and spread.__name__.split(".")[-1] in ("simple_spread_v4", "simple_spread_v3")
+    from experiments.bench import mpe2_spread
 
-
-def test_bench_prints_every_table():
-    res = run("experiments.bench", "--agents", "2", "--repeats", "1", "--seconds", "0.05", "--worlds", "2",
-              "--mappo-frames", "0")
-    assert res.returncode == 0, res.stderr[-2000:]
-    for heading in ("Steady state", "Default rules", "Batched env", "learner"):
-        assert heading in res.stdout
-    row = next(line for line in res.stdout.splitlines() if line.startswith("| 2 |") and "x |" in line)
-    assert "nan" not in row.split("|")[2]  # our own rate is always measured
+    assert mpe2_spread().__name__.split(".")[-1] in ("simple_spread_v4", "simple_spread_v3")
 
 
 @pytest.mark.slow
 def test_bench_vector_with_mappo():
     pytest.importorskip("benchmarl")
     pytest.importorskip("vmas")
-    res = run("experiments.bench_vector", "--worlds", "2", "--agents", "2", "--repeats", "1", "--seconds", "0.05",
-              "--mappo-frames", "120", "--mappo-envs", "2")
+    res = subprocess.run([sys.executable, "-m", "experiments.bench_vector", "--worlds", "2", "--agents", "2",
+                          "--repeats", "1", "--seconds", "0.05", "--mappo-frames", "120", "--mappo-envs", "2"],
+                         cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "VMAS navigation" in res.stdout and "batched env |" in res.stdout
+    env_row, *mappo = _rows(res.stdout) or [[]]
+    assert float(env_row[3].replace(",", "")) > 0  # the VMAS peer was measured
+    assert "batched env |" in res.stdout and "PettingZooWrapper" in res.stdout
 
 
-def test_bad_flags_are_rejected():
-    res = run("experiments.bench_vector", "--worlds", "0")
+def test_bench_vector_rejects_bad_flags_and_fails_loudly_without_vmas(monkeypatch):
+    res = subprocess.run([sys.executable, "-m", "experiments.bench_vector", "--worlds", "0"], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=120)
     assert res.returncode != 0 and "--worlds" in res.stderr
+    from experiments import bench_vector
+
+    monkeypatch.setitem(sys.modules, "vmas", None)
+    with pytest.raises(SystemExit, match="VMAS peer cannot be imported"):
+        bench_vector.main(["--worlds", "2", "--mappo-frames", "0"])

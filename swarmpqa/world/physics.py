@@ -1,7 +1,12 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
 A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
-leaks across episodes. Contacts are collected into a per-step :class:`Contacts` record, never stored on
+leaks across episodes. The pymunk batch buffers are the exception: pymunk never frees the C arrays of
+a ``pymunk.batch.Buffer``, so a buffer made per world leaked about 150 bytes per reset each (plus the
+arrays it had grown); they are made once per thread (:data:`_BUFFERS`) and reused by every world, with
+the batch calls' descriptors built once beside them (pymunk's wrappers build one per call).
+
+Contacts are collected into a per-step :class:`Contacts` record, never stored on
 shapes: the space's contact list is read in one batch call after every sub-step (no Python collision
 callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
 
@@ -20,6 +25,7 @@ they would be reported as contacts of a step in which nothing touched.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +56,33 @@ _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0],
 _POSE = _F.ANGLE | _F.POSITION
 _P_LAYOUT = pbatch.get_body_layout(_POSE)
 _P_ANGLE, _P_POS, _P_STRIDE = _P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0], _P_LAYOUT.float_stride
+
+
+def _batch_data(fields, buf: pbatch.Buffer):
+    """The descriptor that pymunk's batch calls build on every call, built once (same C iterators)."""
+    data = ffi.new("pmBatchedData *")
+    data.fields = fields.value
+    data.floatArray = buf._float_arr
+    data.intArray = buf._int_arr
+    return data
+
+
+class _Buffers(threading.local):
+    """The batch buffers of this thread: ``read`` (body ids, positions) and ``arbiters`` grow as needed;
+    ``write`` points at the writing world's own numpy records just before each write (never read into:
+    pymunk would try to grow the numpy memory). Each has the descriptors of the calls made on it."""
+
+    def __init__(self) -> None:
+        self.read = pbatch.Buffer()
+        self.arbiters = pbatch.Buffer()
+        self.write = pbatch.Buffer()
+        self.read_pos = _batch_data(_READ, self.read)
+        self.read_arbiters = _batch_data(_A_FIELDS, self.arbiters)
+        self.write_velocity = _batch_data(_WRITE, self.write)
+        self.write_pose = _batch_data(_POSE, self.write)
+
+
+_BUFFERS = _Buffers()
 
 
 @dataclass
@@ -120,12 +153,8 @@ class PhysicsWorld:
         self.in_space = np.ones(len(self.bodies), bool)
         self._body_ptrs = [b._body for b in self.bodies]
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
-        self._abuf = pbatch.Buffer()
-        self._adata = self._batch_data(_A_FIELDS, self._abuf)
         self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
-        self._buf = pbatch.Buffer()
-        self._rdata = self._batch_data(_READ, self._buf)
         self._order = self._space_order()
         self._order_stale = False
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
@@ -139,10 +168,10 @@ class PhysicsWorld:
         records from ``last`` on (the last sub-step's; 0 when nothing overlaps). A step has a handful of
         contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
         """
-        buf = self._abuf
+        buf = _BUFFERS.arbiters
         if last is None:
             buf.clear()
-            lib.cpSpaceEachCachedArbiter(self.space._space, _GET_ARBITERS, self._adata)
+            lib.cpSpaceEachCachedArbiter(self.space._space, _GET_ARBITERS, _BUFFERS.read_arbiters)
             last = 0
         self._deep = []
         if not buf._int_arr.num:
@@ -184,9 +213,10 @@ class PhysicsWorld:
         The batch API also lists the static body (index -1 here); it is written with its own
         zero angle and velocity and its position is ignored.
         """
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _F.BODY_ID, self._buf)
-        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _F.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()
         order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
         self._robot_rows = np.flatnonzero(order >= 0)
         self._row_robot = order[self._robot_rows]
@@ -194,13 +224,7 @@ class PhysicsWorld:
         self._robot_row[self._row_robot] = self._robot_rows
         # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
         self._rec = np.zeros((len(order), _W_STRIDE))
-        self._wbuf = pbatch.Buffer()
-        self._wbuf.set_float_buf(self._rec.reshape(-1))
-        self._wdata = self._batch_data(_WRITE, self._wbuf)
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
-        self._pbuf = pbatch.Buffer()
-        self._pbuf.set_float_buf(self._pose.reshape(-1))
-        self._pdata = self._batch_data(_POSE, self._pbuf)
         return order
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
@@ -209,19 +233,13 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        self._set_bodies(self._wbuf, self._wdata)
+        self._set_bodies(_BUFFERS.write_velocity, rec)
 
-    @staticmethod
-    def _batch_data(fields, buf: pbatch.Buffer):
-        """The descriptor that pymunk's batch calls build on every call, built once (same C iterators)."""
-        data = ffi.new("pmBatchedData *")
-        data.fields = fields.value
-        data.floatArray = buf._float_arr
-        data.intArray = buf._int_arr
-        return data
-
-    def _set_bodies(self, buf: pbatch.Buffer, data) -> None:
-        """``pbatch.set_space_bodies(space, fields, buf)`` with the descriptor ``data`` built once."""
+    def _set_bodies(self, data, records: np.ndarray) -> None:
+        """Write ``records`` (one row per body in space order) through this thread's write buffer:
+        ``pbatch.set_space_bodies`` with the descriptor ``data`` (its fields) built once."""
+        buf = _BUFFERS.write
+        buf.set_float_buf(records.reshape(-1))
         arr = buf._float_arr
         num, arr.num = arr.num, 0
         lib.cpSpaceEachBody(self.space._space, _SET_BODIES, data)
@@ -264,7 +282,7 @@ class PhysicsWorld:
         pose[rows, _P_ANGLE] = self.headings[robots]
         pose[rows, _P_POS] = self.positions[robots, 0]
         pose[rows, _P_POS + 1] = self.positions[robots, 1]
-        self._set_bodies(self._pbuf, self._pdata)
+        self._set_bodies(_BUFFERS.write_pose, pose)
         ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
         for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
             reindex(ptr, bodies[i])
@@ -282,14 +300,14 @@ class PhysicsWorld:
         _step_kernels.solver_records(np.asarray(moving, np.int64), new_headings, float(cfg.step_length),
                                      self.headings, self._rec, self._robot_rows, self._row_robot, self._robot_row,
                                      _W_ANGLE, _W_VEL)
-        self._set_bodies(self._wbuf, self._wdata)
+        self._set_bodies(_BUFFERS.write_velocity, self._rec)
         dt = 1.0 / cfg.n_substeps
-        buf, ptr = self._abuf, self.space._space
+        buf, ptr, arbiters = _BUFFERS.arbiters, self.space._space, _BUFFERS.read_arbiters
         buf.clear()
         for _ in range(cfg.n_substeps):  # every sub-step's contacts are appended to one buffer
             self._space_step(dt)
             last = buf._int_arr.num
-            lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, self._adata)
+            lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, arbiters)
         depth = self._collect(last // _A_INT_STRIDE)
         if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
             zero = np.zeros_like(self.positions)
@@ -300,9 +318,10 @@ class PhysicsWorld:
                     break
             else:
                 self._roll_back(start)
-        self._buf.clear()
-        lib.cpSpaceEachBody(self.space._space, _GET_BODIES, self._rdata)  # = pbatch.get_space_bodies(.., _READ)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        lib.cpSpaceEachBody(self.space._space, _GET_BODIES, _BUFFERS.read_pos)  # = pbatch.get_space_bodies(.., _READ)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
 
@@ -332,9 +351,10 @@ class PhysicsWorld:
             self.space.reindex_shapes_for_body(body)
 
     def _current_positions(self) -> np.ndarray:
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, buf)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         pos = self.positions.copy()
         pos[self._row_robot] = xy[self._robot_rows]
         return pos
