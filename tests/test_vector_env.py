@@ -209,3 +209,18 @@ def test_invariants_of_every_step(seed, num_envs, n_agents, density, max_steps):
         assert not obs[kept][~acted[kept]].any()  # robots gone earlier from a running world read zeros
         assert (infos["episode_steps"] <= max_steps).all()
         alive = after
+
+
+def test_a_reset_rejected_on_a_new_map_names_the_world_and_leaves_it_as_it_was():
+    venv = swarmpqa.vector_env(2, n_agents=1, obstacle_density=0.2)
+    venv.reset(seed=3)
+    before = venv.positions.copy()
+    obstacle = venv.batch.worlds[1].obstacles[0]
+    starts = np.array([[[300.0, 200.0]], [list(obstacle.center)]])  # world 1's start inside its own obstacle
+    with pytest.raises(ValueError, match="world 1"):
+        venv.reset(options={"starts": starts, "keep_map": True})
+    np.testing.assert_array_equal(venv.positions[1], before[1])  # world 1 untouched
+    with pytest.raises(ValueError, match="seed"):
+        venv.reset(seed=-1)
+    with pytest.raises(ValueError, match="leading axis"):
+        venv.reset(options={"starts": np.zeros((1, 2))})
