@@ -101,6 +101,16 @@ def glide(moving, new_headings, step, positions, headings):
 
 
 @njit(cache=True)
+def pose_records(pose, rows, robots, headings, positions, angle_col, pos_col):
+    """The physics world's pose records: robot ``robots[r]``'s angle and position into row ``rows[r]``."""
+    for r in range(rows.shape[0]):
+        i = robots[r]
+        pose[rows[r], angle_col] = headings[i]
+        pose[rows[r], pos_col] = positions[i, 0]
+        pose[rows[r], pos_col + 1] = positions[i, 1]
+
+
+@njit(cache=True)
 def weighted_sum(terms, weights, out):
     """``out[o] = terms[o, 0] * weights[0] + terms[o, 1] * weights[1] + ...``, added left to right."""
     for o in range(terms.shape[0]):

@@ -278,11 +278,9 @@ class PhysicsWorld:
         """Write the pose arrays into the bodies (one batch call) and reindex the ``moving`` ones."""
         if self._order_stale:
             self._order, self._order_stale = self._space_order(), False
-        pose, rows, robots = self._pose, self._robot_rows, self._row_robot
-        pose[rows, _P_ANGLE] = self.headings[robots]
-        pose[rows, _P_POS] = self.positions[robots, 0]
-        pose[rows, _P_POS + 1] = self.positions[robots, 1]
-        self._set_bodies(_BUFFERS.write_pose, pose)
+        _step_kernels.pose_records(self._pose, self._robot_rows, self._row_robot, self.headings, self.positions,
+                                   _P_ANGLE, _P_POS)
+        self._set_bodies(_BUFFERS.write_pose, self._pose)
         ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
         for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
             reindex(ptr, bodies[i])
