@@ -14,7 +14,9 @@ The policy uses **only the observation** (no env state), so it is a fair, non-pr
   never twice in a row: with front-only sensors two reversals in a row just swap between two places.
 
 A *safety filter* first drops actions whose one-step move would end within ``margin`` of a sonar hit
-(sector check between the two rays around the new heading) or of a neighbour's predicted position;
+(sector check between the two front rays around the new heading: the rays within 90 degrees of the
+heading, ``layout.front_rays``, so rear rays such as the ``"paper"`` sensor layout's never bracket a
+forward move; headings outside the front rays' arc are not checked) or of a neighbour's predicted position;
 when every action is unsafe the filter is ignored. APF has the classical local minima (a goal behind
 a concave obstacle); ``noise`` (radians, standard deviation, 0.2 by default; 0 makes the policy
 deterministic) jitters the force direction to escape them and draws from the policy's own generator
@@ -99,6 +101,7 @@ class APFPolicy(PolicyBase):
                                      else 2 * self.influence)
         self.margin = float(c.margin if c.margin is not None else d_min)
         self.rays = np.asarray(layout.ray_angles, dtype=float)        # (n_rays,)
+        self.front = np.asarray(layout.front_rays, dtype=np.int64)     # (n_front,) bracket the safety check
         self.reverse = np.abs(wrap_angle(self.turn)) > math.pi / 2     # (n_actions,) reversing actions
         self._reversed: set[str] = set()                               # agents that reversed last step
         self.seed(seed)
@@ -139,17 +142,18 @@ class APFPolicy(PolicyBase):
         p = self.layout.split(obs)
         n = obs.shape[0]
         heading = self.turn[None, :].repeat(n, 0)                               # (n, A)
-        dist = p["ranges"] * self.layout.max_range                              # (n, R)
+        rays = self.rays[self.front]                                            # (F,) sorted, right to left
+        dist = p["ranges"][:, self.front] * self.layout.max_range               # (n, F)
         need = self.step_length + self.margin
         ok = np.ones_like(heading, dtype=bool)
-        if len(self.rays) > 1:
+        if len(rays) > 1:
             # free distance along each new heading: the smaller reading of the two bracketing rays
-            inside = (heading >= self.rays[0]) & (heading <= self.rays[-1])
-            hi = np.clip(np.searchsorted(self.rays, heading), 1, len(self.rays) - 1)
+            inside = (heading >= rays[0]) & (heading <= rays[-1])
+            hi = np.clip(np.searchsorted(rays, heading), 1, len(rays) - 1)
             free = np.minimum(np.take_along_axis(dist, hi - 1, 1), np.take_along_axis(dist, hi, 1))
             ok &= ~inside | (free > need)
-        else:
-            ok &= ~(np.abs(heading) < 1e-9) | (dist[:, :1] > need)
+        elif len(rays) == 1:
+            ok &= ~(np.abs(heading - rays[0]) < 1e-9) | (dist[:, :1] > need)
         if self.layout.k_neighbors > 0:
             rel, mask = self._neighbors(p)
             moved = self.step_length * np.stack([np.cos(self.turn), np.sin(self.turn)], 1)  # (A, 2)

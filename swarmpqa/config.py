@@ -22,6 +22,12 @@ from swarmpqa import validation as check
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 OBSTACLE_SHAPES = ("rect", "circle", "polygon")
 REWARD_TERMS = ("static", "dynamic", "goal", "task")
+# sensor layouts (SensorConfig.layout): "front" spreads n_rays evenly over the front fov_deg; "paper" is the
+# paper's seven sonars, five over the front half and two flanking straight back (degrees, right to left)
+SENSOR_LAYOUTS = ("front", "paper")
+PAPER_RAY_ANGLES_DEG = (-150.0, -90.0, -45.0, 0.0, 45.0, 90.0, 150.0)
+# a ray is a *front* ray (one that eq. 1 and eq. 3 sum over) when it lies within this of the heading
+FRONT_HALF_ANGLE = math.pi / 2
 
 
 # memory-sized fields are bounded before anything is allocated (the occupancy grid has one cell per
@@ -118,8 +124,20 @@ class RobotConfig:
 class SensorConfig:
     """Range sensors and neighbour sensing.
 
-    ``n_rays`` sonar rays are spread evenly over the front ``fov_deg`` degrees (index 0 is the
-    rightmost ray, the middle one points straight ahead). A reading is the free distance from the
+    ``layout`` names where the ``n_rays`` sonar rays point (:data:`SENSOR_LAYOUTS`):
+
+    * ``"front"`` (the default) spreads them evenly over the front ``fov_deg`` degrees, the middle one
+      straight ahead;
+    * ``"paper"`` is the paper's ring of seven sonars (``n_rays`` must be 7 and ``fov_deg`` 180): five
+      over the front 180 degrees at -90, -45, 0, +45 and +90 degrees, whose readings are the five that
+      the paper's eq. (1) and eq. (3) sum over, and two rear rays at -150 and +150 degrees. The paper's
+      figure of the ring is lost; the text fixes only the five front readings. The rear pair flanks
+      straight back because the action set includes a -180 degree turn: with them that manoeuvre is not
+      made blind, while the front five stay exactly as printed.
+
+    :attr:`ray_angles` run from the rightmost ray (index 0, most negative) to the leftmost;
+    :attr:`front_rays` are the indices of the rays within 90 degrees of the heading, the readings the
+    static reward (eq. 1) and the PQA repulsion (eq. 3) use. A reading is the free distance from the
     robot's rim to what the ray hits, capped at ``max_range``. ``d_min`` and ``d_max`` are the paper's
     collision and influence distances of eq. (1). The ``k_neighbors`` nearest robots within
     ``neighbor_range`` (centre to centre) are observed as relative position and velocity.
@@ -132,6 +150,7 @@ class SensorConfig:
     d_max: float = 30.0
     k_neighbors: int = 4
     neighbor_range: float = 80.0
+    layout: str = "front"
 
     def __post_init__(self) -> None:
         _set(self, "n_rays", check.integer(self.n_rays, "sensors.n_rays", lo=1, hi=64))
@@ -140,15 +159,28 @@ class SensorConfig:
         _check(self.d_min < self.d_max, "sensors.d_max", "must exceed sensors.d_min", self.d_max)
         _check(self.d_max <= self.max_range, "sensors.d_max", "must be <= sensors.max_range", self.d_max)
         _set(self, "k_neighbors", check.integer(self.k_neighbors, "sensors.k_neighbors", lo=0, hi=32))
+        _set(self, "layout", check.choice(self.layout, "sensors.layout", SENSOR_LAYOUTS))
+        if self.layout == "paper":
+            _check(self.n_rays == len(PAPER_RAY_ANGLES_DEG), "sensors.n_rays",
+                   f"must be {len(PAPER_RAY_ANGLES_DEG)} with sensors.layout 'paper'", self.n_rays)
+            _check(self.fov_deg == 180.0, "sensors.fov_deg",
+                   "must be 180 with sensors.layout 'paper' (its front rays span the front half)", self.fov_deg)
 
     @property
     def ray_angles(self) -> tuple[float, ...]:
         """Ray directions relative to the heading, radians, right (negative) to left (positive)."""
+        if self.layout == "paper":
+            return tuple(math.radians(a) for a in PAPER_RAY_ANGLES_DEG)
         if self.n_rays == 1:
             return (0.0,)
         half = math.radians(self.fov_deg) / 2
         step = 2 * half / (self.n_rays - 1)
         return tuple(-half + i * step for i in range(self.n_rays))
+
+    @property
+    def front_rays(self) -> tuple[int, ...]:
+        """Indices of the rays within 90 degrees of the heading (the readings eq. 1 and eq. 3 sum over)."""
+        return tuple(i for i, a in enumerate(self.ray_angles) if abs(a) <= FRONT_HALF_ANGLE + 1e-9)
 
 
 @dataclass(frozen=True)
@@ -158,9 +190,9 @@ class RewardConfig:
     Terms (all reported per agent in ``infos[agent]["reward_terms"]``):
 
     * ``static``  -- the paper's eq. (1) over wall/obstacle readings: -1 at or below ``d_min`` or on
-      contact, ``-k * sum(1/d_i)`` over readings in ``(d_min, d_max]`` (``k`` = ``d_min / n_rays`` so
-      the value stays in [-1, 0]), else 0.
-    * ``dynamic`` -- the same form over robot readings and neighbour gaps; -1 on robot contact.
+      contact, ``-k * sum(1/d_i)`` over the front readings (``sensors.front_rays``) in
+      ``(d_min, d_max]`` (``k = d_min / n_front`` so the value stays in [-1, 0]), else 0.
+    * ``dynamic`` -- the same form over the front robot readings and neighbour gaps; -1 on robot contact.
     * ``goal``    -- progress towards the goal in step lengths, in [-1, 1]; ``arrival`` on arrival.
     * ``task``    -- ``arrival`` at the goal, ``collision`` on a contact that ends the period, else
       ``step_cost``.
@@ -301,7 +333,8 @@ def _jsonable(x: Any) -> Any:
 
 
 # flat option name -> (section, field); "scenario" (a string) is the scenario's name
-_ALIASES = {"scenario": ("scenario", "name"), "reward_weights": ("rewards", "weights")}
+_ALIASES = {"scenario": ("scenario", "name"), "reward_weights": ("rewards", "weights"),
+            "sensor_layout": ("sensors", "layout")}
 
 
 def _flat_index() -> dict[str, tuple[str | None, str]]:

@@ -6,6 +6,10 @@ hard-codes offsets::
     layout = env.obs_layout
     parts = layout.split(obs)          # works on (D,) and on batches (..., D)
     parts["ranges"]                    # (..., n_rays) rim-to-hit distance / max_range, in [0, 1]
+    parts["ranges"][..., layout.front_rays]   # the front readings (within 90 degrees of the heading)
+
+Rays are ordered as ``config.sensors.ray_angles``: index 0 is the rightmost, the last the leftmost; with
+the ``"paper"`` sensor layout the first and last are the two rear rays and ``front_rays`` is ``(1, ..., 5)``.
 
 Slices, in order:
 
@@ -40,17 +44,22 @@ HIT_KINDS = ("nothing", "wall", "obstacle", "robot")
 
 @dataclass(frozen=True)
 class ObsLayout:
-    """Offsets of the named parts of an observation vector, with their bounds."""
+    """Offsets of the named parts of an observation vector, with their bounds.
+
+    ``ray_angles`` (radians, right to left) and ``front_rays`` (indices of the rays within 90 degrees of
+    the heading) come from :class:`~swarmpqa.config.SensorConfig`, which owns the sensor layouts.
+    """
 
     n_rays: int
     k_neighbors: int
     ray_angles: tuple[float, ...]
     max_range: float
+    front_rays: tuple[int, ...]
 
     @classmethod
     def from_config(cls, config: SwarmConfig) -> ObsLayout:
         s = config.sensors
-        return cls(s.n_rays, s.k_neighbors, s.ray_angles, s.max_range)
+        return cls(s.n_rays, s.k_neighbors, s.ray_angles, s.max_range, s.front_rays)
 
     @property
     def widths(self) -> dict[str, int]:

@@ -3,12 +3,15 @@
 Each term is a ``(m,)`` column over the robots that acted this step; the env reports every term in
 ``infos[agent]["reward_terms"]`` and mixes them into the scalar reward with ``config.rewards.weights``.
 
-* ``static``  -- the paper's eq. (1) on the wall/obstacle readings: -1 when a reading is at or below
-  ``d_min`` or the robot touched a wall/obstacle; ``-k * sum(1/d_i)`` over readings in
-  ``(d_min, d_max]`` with ``k = d_min / n_rays`` (so the value lies in [-1, 0)); 0 when no reading is
-  within ``d_max``.
-* ``dynamic`` -- the same form on the gaps to other robots (robot readings and neighbour rim gaps, with
-  ``k = d_min / (n_rays + k_neighbors)``); -1 on robot contact.
+* ``static``  -- the paper's eq. (1) on the wall/obstacle readings of the *front* rays
+  (``config.sensors.front_rays``, the rays within 90 degrees of the heading, as the paper sums over the
+  readings in the 180 degrees in front): -1 when such a reading is at or below ``d_min`` or the robot
+  touched a wall/obstacle; ``-k * sum(1/d_i)`` over front readings in ``(d_min, d_max]`` with
+  ``k = d_min / n_front`` (so the value lies in [-1, 0)); 0 when no front reading is within ``d_max``.
+  Rear rays (sensor layout ``"paper"``) feed the observation, not this term. With the default layout
+  (7 rays over the front 180 degrees) every ray is a front ray.
+* ``dynamic`` -- the same form on the gaps to other robots (front robot readings and neighbour rim gaps,
+  with ``k = d_min / (n_front + k_neighbors)``); -1 on robot contact.
 * ``goal``    -- progress towards the goal this step in step lengths, clipped to [-1, 1]; ``arrival``
   on arrival.
 * ``task``    -- ``arrival`` on arrival, ``collision`` on a contact, else ``step_cost``.
@@ -19,6 +22,7 @@ A different reward set is a class with the same ``names`` / ``__call__`` and is 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,9 +46,16 @@ class StepOutcome:
     dist_after: np.ndarray  # (m,)
 
 
-def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float) -> np.ndarray:
-    """The paper's eq. (1) per row of ``distances`` (m, R): -1, -k*sum(1/d) in band, or 0."""
+def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float,
+        front: Sequence[int] | None = None) -> np.ndarray:
+    """The paper's eq. (1) per row of ``distances`` (m, R): -1, -k*sum(1/d) in band, or 0.
+
+    ``front`` (column indices, e.g. ``config.sensors.front_rays``) restricts the sum and the collision
+    check to those readings; ``None`` uses every column.
+    """
     distances = np.asarray(distances, float)
+    if front is not None:
+        distances = distances[:, np.asarray(front, dtype=np.int64)]
     collide = (distances <= d_min).any(axis=1)
     band = (distances > d_min) & (distances <= d_max)
     inv = np.where(band, 1.0 / np.maximum(distances, d_min), 0.0).sum(axis=1)
@@ -52,12 +63,12 @@ def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float) -> np.ndarr
 
 
 @njit(cache=True)
-def _terms(ranges, kinds, gaps, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max, k_s, k_d,
-           step, arrival, collision, step_cost, out):
-    m, n_rays = ranges.shape
+def _terms(ranges, kinds, gaps, front, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max, k_s,
+           k_d, step, arrival, collision, step_cost, out):
+    m = ranges.shape[0]
     for o in range(m):
         s_col, s_sum, d_col, d_sum = False, 0.0, False, 0.0
-        for q in range(n_rays):
+        for q in front:
             d = ranges[o, q]
             kd = kinds[o, q]
             if kd == HIT_WALL or kd == HIT_OBSTACLE:
@@ -94,8 +105,10 @@ class RewardTerms:
     def __init__(self, config: SwarmConfig) -> None:
         self.config = config
         s = config.sensors
-        self.k_static = s.d_min / s.n_rays
-        self.k_dynamic = s.d_min / max(s.n_rays + s.k_neighbors, 1)
+        self.front = np.asarray(s.front_rays, dtype=np.int64)  # (n_front,) the rays eq. (1) sums over
+        n_front = len(self.front)
+        self.k_static = s.d_min / max(n_front, 1)
+        self.k_dynamic = s.d_min / max(n_front + s.k_neighbors, 1)
         w = config.rewards.weight_map
         self.weights = np.array([w.get(n, 0.0) for n in self.names])
 
@@ -103,9 +116,9 @@ class RewardTerms:
         """Columns in :attr:`names` order."""
         c = self.config
         res = np.empty((len(out.ranges), len(self.names)))
-        _terms(out.ranges, out.kinds, out.nb_gap, out.hit_static, out.hit_robot, out.arrived, out.dist_before,
-               out.dist_after, c.sensors.d_min, c.sensors.d_max, self.k_static, self.k_dynamic, c.robot.step_length,
-               c.rewards.arrival, c.rewards.collision, c.rewards.step_cost, res)
+        _terms(out.ranges, out.kinds, out.nb_gap, self.front, out.hit_static, out.hit_robot, out.arrived,
+               out.dist_before, out.dist_after, c.sensors.d_min, c.sensors.d_max, self.k_static, self.k_dynamic,
+               c.robot.step_length, c.rewards.arrival, c.rewards.collision, c.rewards.step_cost, res)
         return res
 
     def scalar(self, terms: np.ndarray) -> np.ndarray:

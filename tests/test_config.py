@@ -83,3 +83,52 @@ def test_sections_validate_on_their_own():
         RobotConfig(turn_angles_deg=())
     with pytest.raises(ValueError, match="sensors.k_neighbors"):
         SensorConfig(k_neighbors=-1)
+
+
+def test_front_layout_spreads_the_rays_over_the_fov():
+    s = SensorConfig()
+    assert s.layout == "front"
+    assert [round(math.degrees(a), 9) for a in s.ray_angles] == [-90, -60, -30, 0, 30, 60, 90]
+    assert s.front_rays == tuple(range(7))  # fov 180: every ray is a front ray
+    narrow = SensorConfig(n_rays=5, fov_deg=120.0)
+    assert [round(math.degrees(a), 9) for a in narrow.ray_angles] == [-60, -30, 0, 30, 60]
+    assert narrow.front_rays == (0, 1, 2, 3, 4)
+    wide = SensorConfig(n_rays=9, fov_deg=360.0)  # -180, -135, ..., 180: only +-90 and inside are front
+    assert wide.front_rays == (2, 3, 4, 5, 6)
+    assert SensorConfig(n_rays=1).ray_angles == (0.0,) and SensorConfig(n_rays=1).front_rays == (0,)
+
+
+def test_paper_layout_five_front_two_rear():
+    s = SensorConfig(layout="paper")
+    deg = [round(math.degrees(a), 9) for a in s.ray_angles]
+    assert deg == [-150, -90, -45, 0, 45, 90, 150]
+    assert deg == sorted(deg)  # rightmost first
+    assert s.front_rays == (1, 2, 3, 4, 5)
+    assert all(abs(s.ray_angles[i]) <= math.pi / 2 + 1e-12 for i in s.front_rays)
+    rear = [i for i in range(s.n_rays) if i not in s.front_rays]
+    assert rear == [0, 6] and all(abs(s.ray_angles[i]) > math.pi / 2 for i in rear)
+
+
+def test_sensor_layout_flat_options_and_round_trip():
+    for key in ("sensor_layout", "layout"):
+        c = config_from_kwargs(**{key: "paper"})
+        assert c.sensors.layout == "paper" and c.sensors.front_rays == (1, 2, 3, 4, 5)
+    c = config_from_kwargs(sensor_layout="paper")
+    assert SwarmConfig.from_dict(c.to_dict()) == c and c.to_dict()["sensors"]["layout"] == "paper"
+    assert SwarmConfig.from_dict({"sensors": {"layout": "paper"}}) == c
+    assert c.replace(sensor_layout="front").sensors == SensorConfig()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field", "text"),
+    [
+        ({"sensor_layout": "ring"}, "sensors.layout", "one of ('front', 'paper')"),
+        ({"sensor_layout": None}, "sensors.layout", "one of"),
+        ({"sensor_layout": "paper", "n_rays": 5}, "sensors.n_rays", "must be 7 with sensors.layout 'paper'"),
+        ({"sensor_layout": "paper", "fov_deg": 270.0}, "sensors.fov_deg", "must be 180"),
+    ],
+)
+def test_bad_sensor_layouts_name_the_field(kwargs, field, text):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")) as err:
+        config_from_kwargs(**kwargs)
+    assert text in str(err.value)

@@ -34,6 +34,14 @@ def test_pettingzoo_seed_test():
     parallel_seed_test(lambda: make(obstacle_density=0.2))
 
 
+def test_paper_sensor_layout_passes_the_api_tests():
+    parallel_api_test(make(sensor_layout="paper", obstacle_density=0.2), num_cycles=300)
+    parallel_seed_test(lambda: make(sensor_layout="paper", obstacle_density=0.2))
+    env = make(sensor_layout="paper")
+    assert env.config.sensors.layout == "paper" and env.obs_layout.front_rays == (1, 2, 3, 4, 5)
+    assert env.observation_space(env.possible_agents[0]).shape == (make().obs_layout.size,)
+
+
 def test_aec_wrapper_passes_the_aec_api_test():
     api_test(swarmpqa.aec_env(n_agents=3, max_steps=200), num_cycles=300)
 

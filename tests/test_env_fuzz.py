@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from swarmpqa import parallel_env
-from swarmpqa.config import SCENARIOS
+from swarmpqa.config import SCENARIOS, SENSOR_LAYOUTS
 
 TOL = 0.3  # deepest overlap any robot may end a step with
 
@@ -55,11 +55,13 @@ def check_events(env, infos, before, obstacle_distance, walls):
     crash_ends_period=st.booleans(),
     lifelong=st.booleans(),
     steps=st.integers(200, 400),
+    sensor_layout=st.sampled_from(SENSOR_LAYOUTS),
 )
 def test_random_rollouts_keep_the_invariants(seed, n_agents, density, scenario, crash_ends_period, lifelong,
-                                             steps, obstacle_distance, walls, overlaps):
+                                             steps, sensor_layout, obstacle_distance, walls, overlaps):
     env = parallel_env(n_agents=n_agents, obstacle_density=density, scenario=scenario,
-                       crash_ends_period=crash_ends_period, lifelong=lifelong, max_steps=steps)
+                       crash_ends_period=crash_ends_period, lifelong=lifelong, max_steps=steps,
+                       sensor_layout=sensor_layout)
     obs, infos = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     assert set(obs) == set(infos) == set(env.agents) == set(env.possible_agents)

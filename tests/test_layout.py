@@ -25,3 +25,13 @@ def test_split_views_and_bounds():
     assert (lo < hi).all() and lo.shape == (lay.size,)
     with pytest.raises(ValueError, match="width"):
         lay.split(np.zeros(lay.size + 1))
+
+
+def test_front_rays_follow_the_sensor_layout():
+    front = ObsLayout.from_config(config_from_kwargs())
+    assert front.front_rays == tuple(range(7)) and front.ray_angles == config_from_kwargs().sensors.ray_angles
+    paper = ObsLayout.from_config(config_from_kwargs(sensor_layout="paper"))
+    assert paper.front_rays == (1, 2, 3, 4, 5) and paper.n_rays == 7
+    assert paper.size == front.size  # the same observation width, the rays just point elsewhere
+    obs = np.arange(paper.size, dtype=np.float32)
+    assert paper.split(obs)["ranges"][..., list(paper.front_rays)].tolist() == [1, 2, 3, 4, 5]

@@ -117,3 +117,10 @@ def test_stack_observations_checks_width_and_values():
     with pytest.raises(ValueError, match="NaN"):
         stack_observations({"a": bad}, ["a"], LAY.size)
     assert stack_observations({}, ["a"], LAY.size, fallback={"a": o}).shape == (1, LAY.size)
+
+
+def test_sensor_geometry_carries_the_front_rays():
+    assert GEO.front_rays == tuple(range(7)) == LAY.front_rays
+    paper = SensorGeometry.from_config(SwarmConfig.from_dict({"sensors": {"layout": "paper"}}))
+    assert paper.front_rays == (1, 2, 3, 4, 5) == paper.layout.front_rays
+    assert [round(math.degrees(a)) for a in paper.ray_angles] == [-150, -90, -45, 0, 45, 90, 150]

@@ -120,3 +120,29 @@ def test_rendering_before_reset_says_so(tmp_path):
         env.render()
     with pytest.raises(RuntimeError, match="reset"):
         rnd.plot_episode(env, tmp_path / "x.png")
+
+
+def _ray_drawn(frame, centre, heading, angle) -> bool:
+    """Whether the ray colour lies along ``heading + angle`` between the robot's rim and the ray's tip."""
+    h = frame.shape[0]
+    hits = 0
+    for d in (8.0, 11.0, 14.0):
+        x, y = np.asarray(centre) + d * np.array([math.cos(heading + angle), math.sin(heading + angle)])
+        c, r = int(round(x)), int(round(h - y))
+        patch = frame[r - 1:r + 2, c - 1:c + 2].reshape(-1, 3)
+        hits += bool((patch == (200, 200, 200)).all(axis=1).any())
+    return hits == 3
+
+
+@pytest.mark.parametrize(("layout", "drawn", "absent"), [
+    ("front", (-90, -60, -30, 30, 60, 90), (-150, -45, 45, 150)),
+    ("paper", (-150, -90, -45, 45, 90, 150), (-60, -30, 30, 60)),
+])
+def test_rays_are_drawn_at_their_angles(layout_env, layout, drawn, absent):
+    heading = 0.7
+    env, _ = layout_env([], [(300.0, 200.0)], [(500.0, 350.0)], [heading], sensor_layout=layout)
+    frame = rnd.frame(env)
+    for a in drawn:
+        assert _ray_drawn(frame, (300.0, 200.0), heading, math.radians(a)), (layout, a)
+    for a in absent:
+        assert not _ray_drawn(frame, (300.0, 200.0), heading, math.radians(a)), (layout, a)

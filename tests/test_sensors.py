@@ -289,3 +289,48 @@ def test_random_polygons_match_pymunk():
             assert obs[rd.hit_ids[k, q]].vertices is not None
             assert rd.ranges[k, q] == pytest.approx(hit.alpha * reach - R, rel=1e-6, abs=1e-6)
     assert n_hits > 100
+
+
+# ---------------------------------------------------------------------------- the paper's sensor layout
+PAPER = config_from_kwargs(sensor_layout="paper")
+
+
+def test_paper_layout_rear_obstacle_is_seen_by_a_rear_ray_only():
+    # a circle 40 units away at +150 degrees (behind-left) of a robot heading +x: only ray 6 (+150) meets it
+    c = np.array([200.0, 200.0]) + 40.0 * np.array([math.cos(math.radians(150)), math.sin(math.radians(150))])
+    rd = sense([(200.0, 200.0)], [0.0], [circle(*c, 8.0)], config=PAPER)
+    assert rd.kinds[0, 6] == HIT_OBSTACLE and rd.hit_ids[0, 6] == 0
+    assert rd.ranges[0, 6] == pytest.approx(40 - 8 - R)
+    assert (rd.kinds[0, :6] == HIT_NOTHING).all() and (rd.ranges[0, :6] == MAX).all()
+    # mirrored to -150 degrees (behind-right): ray 0 only
+    c[1] = 200.0 - (c[1] - 200.0)
+    rd = sense([(200.0, 200.0)], [0.0], [circle(*c, 8.0)], config=PAPER)
+    assert rd.kinds[0, 0] == HIT_OBSTACLE and rd.ranges[0, 0] == pytest.approx(40 - 8 - R)
+    assert (rd.kinds[0, 1:] == HIT_NOTHING).all()
+    # the default layout (all rays in front) does not see it at all
+    assert (sense([(200.0, 200.0)], [0.0], [circle(*c, 8.0)]).kinds[0] == HIT_NOTHING).all()
+
+
+def test_paper_layout_ray_directions_against_the_walls():
+    # in the bottom-left corner facing +x: the walls at y=0 and x=0 give analytic readings per ray
+    x, y = 30.0, 20.0
+    rd = sense([(x, y)], [0.0], config=PAPER)
+    d = {q: rd.ranges[0, q] for q in range(7)}
+    assert rd.kinds[0, 1] == HIT_WALL and rd.hit_ids[0, 1] == BOTTOM and d[1] == pytest.approx(y - R)  # -90
+    assert rd.hit_ids[0, 2] == BOTTOM and d[2] == pytest.approx(y * math.sqrt(2) - R)  # -45
+    # -150: down-left; it meets the left wall (x / cos 30 = 34.6) before the bottom wall (y / sin 30 = 40)
+    assert rd.hit_ids[0, 0] == LEFT and d[0] == pytest.approx(x / math.cos(math.radians(30)) - R)
+    # +150: up-left, meets the left wall after x / cos 30
+    assert rd.hit_ids[0, 6] == LEFT and d[6] == pytest.approx(x / math.cos(math.radians(30)) - R)
+    assert rd.kinds[0, 3] == HIT_NOTHING and rd.kinds[0, 4] == HIT_NOTHING and rd.kinds[0, 5] == HIT_NOTHING
+
+
+def test_paper_layout_matches_pymunk_segment_queries():
+    env = parallel_env(n_agents=10, obstacle_density=0.2, sensor_layout="paper", crash_ends_period=False)
+    env.reset(seed=4)
+    live = np.flatnonzero(env.world.in_space)
+    rd = env.sensor_model.sense(env.geometry, env.positions, env.headings, env.world.in_space, live)
+    for k, i in enumerate(live):
+        ranges, _, _ = _pymunk_readings(env, int(i))
+        np.testing.assert_allclose(rd.ranges[k], ranges, rtol=1e-6, atol=1e-6)
+    assert (rd.ranges[:, [0, 6]] < MAX).any()  # some rear ray sees something on this map

@@ -59,13 +59,14 @@ class SensorGeometry:
     radius: float
     diagonal: float
     turn_angles: tuple[float, ...]  # radians, one per action
+    front_rays: tuple[int, ...]  # indices of the rays within 90 degrees of the heading (eq. 1, eq. 3)
 
     @classmethod
     def from_config(cls, config: SwarmConfig) -> SensorGeometry:
         s, r, w = config.sensors, config.robot, config.world
         return cls(ObsLayout.from_config(config), tuple(s.ray_angles), s.max_range, s.d_min,
                    s.neighbor_range, r.step_length, r.radius, float(math.hypot(w.width, w.height)),
-                   tuple(r.turn_angles))
+                   tuple(r.turn_angles), tuple(s.front_rays))
 
     def to_dict(self) -> dict[str, Any]:
         """The numbers that must match between a saved learner and the env it is loaded for."""
