@@ -12,6 +12,7 @@ CASES = [
     dict(n_agents=4, obstacle_density=0.2, max_steps=60),  # crashes end periods, worlds reset often
     dict(n_agents=6, obstacle_density=0.1, crash_ends_period=False, lifelong=True, max_steps=10_000),
     dict(n_agents=5, scenario="doorway", obstacle_density=0.1, crash_ends_period=False, max_steps=90),
+    dict(n_agents=3, obstacle_density=0.2, sensor_layout="paper", max_steps=70),  # 5 front + 2 rear rays
 ]
 
 
