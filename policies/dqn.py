@@ -12,14 +12,15 @@ Runs on the CPU with ``torch.set_num_threads(num_threads)`` (1 by default) or on
 present (``device="auto"``); ``device="cpu"`` forces the CPU. All randomness comes from the policy's own
 ``numpy.random.Generator`` and a local ``torch.Generator`` for the weights: no global RNG is touched.
 
-:meth:`DQNPolicy.save` writes ``dqn.json`` (config, shapes, counters) and ``dqn.pt`` (networks, targets,
-optimisers; the replay buffer is not saved) under a folder; :meth:`DQNPolicy.load` checks the shapes.
+:meth:`DQNPolicy.save` writes one checkpoint under a folder (:mod:`swarmpqa.checkpoint`: arrays and JSON
+under one checksum, atomic, nothing pickled): config, counters, the generator's state, networks,
+targets and optimisers (the replay buffer is not saved). :meth:`DQNPolicy.load` checks all of it
+(shapes, dtypes, finite weights, optimiser groups) on copies before it changes the policy.
 """
 
 from __future__ import annotations
 
-import json
-import math
+import copy
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -32,7 +33,14 @@ from torch import nn
 from policies.common import agent_names, check_seed, live_only, stack
 from policies.qnet import QNetwork, pick_device
 from policies.replay import ReplayBuffer
+from policies.torch_state import module_arrays, module_state, optimizer_arrays, optimizer_state
+from swarmpqa import validation as check
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
+
+MAX_WIDTH = 65_536  # units per hidden layer
+MAX_BUFFER = 10_000_000  # replay rows (x 2 float32 observations each)
+CHECKPOINT, FORMAT = "dqn", "policies.dqn/2"
 
 
 @dataclass(frozen=True)
@@ -59,32 +67,28 @@ class DQNConfig:
     num_threads: int | None = 1
 
     def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
         for name in ("shared", "double"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"dqn.{name} must be a bool, got {getattr(self, name)!r}")
-        hidden = tuple(self.hidden) if isinstance(self.hidden, (tuple, list)) else None
-        if not hidden or not all(_int(h, 1) for h in hidden):
-            raise ValueError(f"dqn.hidden must be a non-empty tuple of ints >= 1, got {self.hidden!r}")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        for name in ("batch_size", "buffer_size", "train_every", "gradient_steps", "target_update",
-                     "eps_decay_steps"):
-            if not _int(getattr(self, name), 1):
-                raise ValueError(f"dqn.{name} must be an int >= 1, got {getattr(self, name)!r}")
-        if not _int(self.learning_starts, 0):
-            raise ValueError(f"dqn.learning_starts must be an int >= 0, got {self.learning_starts!r}")
-        for name, closed_unit in (("lr", False), ("max_grad_norm", False), ("tau", True)):
-            v = getattr(self, name)  # > 0, and <= 1 for tau
-            if not (_num(v) and v > 0 and (v <= 1 or not closed_unit)):
-                raise ValueError(f"dqn.{name} must be a number > 0{' and <= 1' if closed_unit else ''}, "
-                                 f"got {v!r}")
+            put(name, check.boolean(getattr(self, name), f"dqn.{name}"))
+        put("hidden", check.sequence(self.hidden, "dqn.hidden", lambda x, n: check.integer(x, n, lo=1, hi=MAX_WIDTH),
+                                 min_len=1, max_len=16, what="layer widths"))
+        # buffer_size rows of two float32 observations are allocated up front (per robot when not shared)
+        put("buffer_size", check.integer(self.buffer_size, "dqn.buffer_size", lo=1, hi=MAX_BUFFER,
+                                     why="the replay buffer is allocated up front"))
+        for name in ("batch_size", "train_every", "gradient_steps", "target_update", "eps_decay_steps"):
+            put(name, check.integer(getattr(self, name), f"dqn.{name}", lo=1))
+        put("learning_starts", check.integer(self.learning_starts, "dqn.learning_starts", lo=0))
+        for name in ("lr", "max_grad_norm"):
+            put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, lo_open=True))
+        put("tau", check.number(self.tau, "dqn.tau", lo=0, hi=1, lo_open=True))
         for name in ("gamma", "eps_start", "eps_end"):
-            v = getattr(self, name)
-            if not (_num(v) and 0 <= v <= 1):
-                raise ValueError(f"dqn.{name} must be a number in [0, 1], got {v!r}")
+            put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, hi=1))
         if not isinstance(self.device, str):
             raise ValueError(f"dqn.device must be a string ('auto', 'cpu', 'cuda', ...), got {self.device!r}")
-        if self.num_threads is not None and not _int(self.num_threads, 1):
-            raise ValueError(f"dqn.num_threads must be None or an int >= 1, got {self.num_threads!r}")
+        if self.num_threads is not None:
+            put("num_threads", check.integer(self.num_threads, "dqn.num_threads", lo=1, hi=1024))
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> DQNConfig:
@@ -93,14 +97,6 @@ class DQNConfig:
         if unknown:
             raise ValueError(f"unknown dqn option(s) {unknown}; known: {sorted(known)}")
         return cls(**options)
-
-
-def _int(v: Any, lo: int) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo
-
-
-def _num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 class _Learner:
@@ -237,37 +233,57 @@ class DQNPolicy(PolicyBase):
                 "obs_dim": self.obs_dim, "n_actions": self.n_actions}
 
     def save(self, path: str | Path) -> None:
-        folder = Path(path)
-        folder.mkdir(parents=True, exist_ok=True)
-        meta = self._meta() | {"env_steps": self.env_steps, "grad_steps": self.grad_steps}
-        (folder / "dqn.json").write_text(json.dumps(meta, indent=1))
-        torch.save({"nets": [ln.net.state_dict() for ln in self.learners],
-                    "targets": [ln.target.state_dict() for ln in self.learners],
-                    "optims": [ln.optim.state_dict() for ln in self.learners]}, folder / "dqn.pt")
+        """Write one transactional checkpoint (``dqn.<slot>.ckpt``, see :mod:`swarmpqa.checkpoint`) under ``path``."""
+        meta = self._meta() | {"env_steps": self.env_steps, "grad_steps": self.grad_steps,
+                               "rng": self._rng.bit_generator.state, "optims": []}
+        arrays: dict[str, np.ndarray] = {}
+        for i, ln in enumerate(self.learners):
+            arrays |= module_arrays(f"{i}.net", ln.net) | module_arrays(f"{i}.target", ln.target)
+            groups, opt_arrays = optimizer_arrays(f"{i}.optim", ln.optim)
+            meta["optims"].append(groups)
+            arrays |= opt_arrays
+        write_checkpoint(path, CHECKPOINT, FORMAT, meta, arrays)
 
     def load(self, path: str | Path) -> None:
-        folder = Path(path)
-        try:
-            meta = json.loads((folder / "dqn.json").read_text())
-            state = torch.load(folder / "dqn.pt", map_location=self.device, weights_only=True)
-        except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
-            raise ValueError(f"cannot read dqn checkpoint under {str(folder)!r}: {err}") from err
+        """Read what :meth:`save` wrote; everything is checked before the policy changes (``ValueError``)."""
+        where = f"dqn checkpoint under {str(path)!r}"
+        meta, arrays = read_checkpoint(path, CHECKPOINT, FORMAT)
         mine = self._meta()
         for key in ("agents", "obs_dim", "n_actions"):
             if meta.get(key) != mine[key]:
-                raise ValueError(f"dqn checkpoint {key} = {meta.get(key)!r}, this policy has {mine[key]!r}")
-        if meta.get("config", {}).get("shared") != self.config.shared or \
-                tuple(meta.get("config", {}).get("hidden", ())) != self.config.hidden:
-            raise ValueError("dqn checkpoint was saved with a different 'shared'/'hidden' setting")
+                raise ValueError(f"{where}: {key} = {meta.get(key)!r}, this policy has {mine[key]!r}")
+        cfg = meta.get("config") if isinstance(meta.get("config"), dict) else {}
+        if cfg.get("shared") != self.config.shared or tuple(cfg.get("hidden", ())) != self.config.hidden:
+            raise ValueError(f"{where} was saved with a different 'shared'/'hidden' setting")
+        counters = [meta.get("env_steps"), meta.get("grad_steps")]
+        if not all(check.is_integer(c) and c >= 0 for c in counters):
+            raise ValueError(f"{where}: bad step counters {counters}")
+        optims = meta.get("optims")
+        if not isinstance(optims, list) or len(optims) != len(self.learners):
+            raise ValueError(f"{where}: expected {len(self.learners)} optimiser states")
+        rng = copy.deepcopy(self._rng.bit_generator)
         try:
-            for ln, net, tgt, opt in zip(self.learners, state["nets"], state["targets"], state["optims"],
-                                         strict=True):
-                ln.net.load_state_dict(net)
-                ln.target.load_state_dict(tgt)
-                ln.optim.load_state_dict(opt)
-        except (KeyError, RuntimeError, ValueError) as err:
-            raise ValueError(f"dqn checkpoint under {str(folder)!r} does not fit this policy: {err}") from err
-        self.env_steps, self.grad_steps = int(meta.get("env_steps", 0)), int(meta.get("grad_steps", 0))
+            rng.state = meta.get("rng")
+        except (TypeError, ValueError, KeyError) as err:
+            raise ValueError(f"{where} holds a bad generator state: {err}") from err
+        names = {f"{i}.{part}" for i in range(len(self.learners)) for part in ("net", "target", "optim")}
+        unknown = sorted(k for k in arrays if ".".join(k.split(".")[:2]) not in names)
+        if unknown:
+            raise ValueError(f"{where} holds unknown arrays {unknown[:4]}")
+        # build everything on copies; the policy changes only once all of it loaded
+        staged = copy.deepcopy([(ln.net, ln.target, ln.optim) for ln in self.learners])
+        for i, (net, target, optim) in enumerate(staged):
+            net.load_state_dict(module_state(where, f"{i}.net", arrays, net, self.device))
+            target.load_state_dict(module_state(where, f"{i}.target", arrays, target, self.device))
+            state = optimizer_state(where, f"{i}.optim", optims[i], arrays, optim, self.device)
+            try:
+                optim.load_state_dict(state)
+            except (KeyError, RuntimeError, ValueError) as err:
+                raise ValueError(f"{where}: optimiser state does not fit: {err}") from err
+        for ln, (net, target, optim) in zip(self.learners, staged):
+            ln.net, ln.target, ln.optim = net, target, optim
+        self._rng.bit_generator.state = rng.state
+        self.env_steps, self.grad_steps = int(counters[0]), int(counters[1])
 
 
 def make(env: Any, seed: int | None = None, **options: Any) -> DQNPolicy:

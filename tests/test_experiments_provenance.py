@@ -24,3 +24,36 @@ def test_reuse_note_counts_reused_runs_and_names_their_revision():
     assert note.startswith("1 of 2 runs were reused") and "abc123" in note and "Note" not in note
     mixed = recs + [{"key": "c", "provenance": {"git": "def456"}}]
     assert "2 code revisions" in provenance.reuse_note(mixed, {"a", "b"})
+
+
+def test_git_revision_reads_the_commit_without_touching_the_index(tmp_path):
+    import os
+    import shutil
+    import subprocess
+
+    import pytest
+
+    if shutil.which("git") is None:
+        pytest.skip("git not installed")
+    env = dict(os.environ, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
+               GIT_COMMITTER_EMAIL="t@t")
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=tmp_path, env=env, check=True, capture_output=True,
+                              text=True).stdout.strip()
+
+    git("init", "-q")
+    (tmp_path / "f.txt").write_text("one\n")
+    git("add", "f.txt")
+    git("commit", "-qm", "first")
+    git("pack-refs", "--all")  # the branch now lives in packed-refs only
+    sha = git("rev-parse", "HEAD")
+    index = tmp_path / ".git" / "index"
+    os.utime(tmp_path / "f.txt", ns=(1, 1))  # stale stat data: `git status` would rewrite the index here
+    before = index.stat().st_mtime_ns, index.read_bytes()
+    (tmp_path / ".git" / "index.lock").write_text("")  # someone else is committing right now
+    assert provenance.git_revision(tmp_path) == {"commit": sha, "dirty": False}
+    assert (index.stat().st_mtime_ns, index.read_bytes()) == before
+    (tmp_path / "f.txt").write_text("two\n")
+    assert provenance.git_revision(tmp_path) == {"commit": sha, "dirty": True}
+    assert provenance.git_revision("/") == {"commit": None, "dirty": None}  # not in a repository

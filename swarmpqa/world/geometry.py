@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmpqa import _kernels
 from swarmpqa.config import WorldConfig
+
+_NO_VERTICES = np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -101,14 +104,36 @@ class Grid:
         return np.meshgrid(xs, ys)
 
 
-def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tuple[int, int, int, int], np.ndarray]:
-    """Cells whose centre lies in the obstacle grown by ``inflate``: (bbox rows/cols, bool mask)."""
+def _bbox(obstacle: Obstacle, grid: Grid, inflate: float) -> tuple[tuple[int, int, int, int], tuple[float, ...]]:
+    """Grid rows/cols spanned by the obstacle grown by ``inflate``, and its centre and reach."""
     cx, cy = obstacle.center
     reach = obstacle.radius + inflate
     r0 = max(int((cy - reach) / grid.cell), 0)
     r1 = min(int((cy + reach) / grid.cell) + 1, grid.shape[0])
     c0 = max(int((cx - reach) / grid.cell), 0)
     c1 = min(int((cx + reach) / grid.cell) + 1, grid.shape[1])
+    return (r0, r1, c0, c1), (cx, cy, reach)
+
+
+def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """Cells whose centre lies in the obstacle grown by ``inflate``: (bbox rows/cols, bool mask)."""
+    (r0, r1, c0, c1), (cx, cy, reach) = _bbox(obstacle, grid, inflate)
+    if r0 >= r1 or c0 >= c1:
+        return (0, 0, 0, 0), np.zeros((0, 0), bool)
+    if obstacle.vertices is None:
+        vx = vy = _NO_VERTICES
+    else:
+        v = np.asarray(obstacle.vertices, float)
+        vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+    mask = _kernels.raster_mask(float(cx), float(cy), float(reach), vx, vy, float(inflate), r0, r1, c0, c1,
+                                float(grid.cell))
+    return (r0, r1, c0, c1), mask
+
+
+def rasterise_reference(obstacle: Obstacle, grid: Grid, inflate: float = 0.0
+                        ) -> tuple[tuple[int, int, int, int], np.ndarray]:
+    """The numpy form of :func:`rasterise` (the compiled kernel is tested against it)."""
+    (r0, r1, c0, c1), (cx, cy, reach) = _bbox(obstacle, grid, inflate)
     if r0 >= r1 or c0 >= c1:
         return (0, 0, 0, 0), np.zeros((0, 0), bool)
     X, Y = grid.centers(r0, r1, c0, c1)
@@ -131,6 +156,8 @@ def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tup
     return (r0, r1, c0, c1), mask
 
 
+
+
 def occupancy(obstacles: list[Obstacle], grid: Grid, inflate: float = 0.0) -> np.ndarray:
     """A ``grid.shape`` bool array: True where a cell centre is within ``inflate`` of an obstacle."""
     occ = np.zeros(grid.shape, bool)
@@ -145,6 +172,34 @@ def wall_margin(grid: Grid, width: float, height: float, margin: float) -> np.nd
     """True on cells whose centre lies within ``margin`` of the arena border."""
     X, Y = grid.centers(0, grid.shape[0], 0, grid.shape[1])
     return (X < margin) | (Y < margin) | (X > width - margin) | (Y > height - margin)
+
+
+def obstacle_clearance(obstacles: list[Obstacle], points: np.ndarray) -> np.ndarray:
+    """(m,) distance from each of ``points`` (m, 2) to the nearest obstacle outline, negative inside one.
+
+    Exact for circles and convex polygons (``inf`` where there are no obstacles). Used to check points
+    handed in from outside (reset options), so a loop over the obstacles near the points is enough.
+    """
+    p = np.asarray(points, float).reshape(-1, 2)
+    best = np.full(len(p), np.inf)
+    for ob in obstacles:
+        c = np.asarray(ob.center, float)
+        near = np.linalg.norm(p - c, axis=1) - ob.radius  # a lower bound of the distance to the outline
+        rows = np.flatnonzero(near < best)
+        if not len(rows):
+            continue
+        if ob.vertices is None:
+            best[rows] = near[rows]
+            continue
+        v = np.asarray(ob.vertices, float)
+        e = np.roll(v, -1, axis=0) - v
+        nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1, keepdims=True)
+        rel = p[rows, None, :] - v[None]  # (k, edges, 2)
+        inside = (rel * nrm).sum(-1).max(axis=1)  # <= 0 inside the convex outline: minus the depth
+        t = np.clip((rel * e).sum(-1) / (e * e).sum(axis=1), 0.0, 1.0)
+        outside = np.linalg.norm(rel - t[..., None] * e, axis=-1).min(axis=1)
+        best[rows] = np.minimum(best[rows], np.where(inside <= 0, inside, outside))
+    return best
 
 
 def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: np.ndarray | None = None,

@@ -1,7 +1,12 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
 A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
-leaks across episodes. Contacts are collected into a per-step :class:`Contacts` record, never stored on
+leaks across episodes. The pymunk batch buffers are the exception: pymunk never frees the C arrays of
+a ``pymunk.batch.Buffer``, so a buffer made per world leaked about 150 bytes per reset each (plus the
+arrays it had grown); they are made once per thread (:data:`_BUFFERS`) and reused by every world, with
+the batch calls' descriptors built once beside them (pymunk's wrappers build one per call).
+
+Contacts are collected into a per-step :class:`Contacts` record, never stored on
 shapes: the space's contact list is read in one batch call after every sub-step (no Python collision
 callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
 
@@ -20,12 +25,15 @@ they would be reported as contacts of a step in which nothing touched.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
 import pymunk.batch as pbatch
+from pymunk._chipmunk import ffi, lib
 
+from swarmpqa import _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle
 
@@ -39,12 +47,42 @@ _AF = pbatch.ArbiterFields
 _A_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 | _AF.DISTANCE_2
 _A_LAYOUT = pbatch.get_arbiter_layout(_A_FIELDS)
 _A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
+_SET_BODIES = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+_GET_BODIES = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+_GET_ARBITERS = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
 SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
 MAX_SETTLE = 12  # settle sub-steps at most per control step
 _W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
 _POSE = _F.ANGLE | _F.POSITION
 _P_LAYOUT = pbatch.get_body_layout(_POSE)
 _P_ANGLE, _P_POS, _P_STRIDE = _P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0], _P_LAYOUT.float_stride
+
+
+def _batch_data(fields, buf: pbatch.Buffer):
+    """The descriptor that pymunk's batch calls build on every call, built once (same C iterators)."""
+    data = ffi.new("pmBatchedData *")
+    data.fields = fields.value
+    data.floatArray = buf._float_arr
+    data.intArray = buf._int_arr
+    return data
+
+
+class _Buffers(threading.local):
+    """The batch buffers of this thread: ``read`` (body ids, positions) and ``arbiters`` grow as needed;
+    ``write`` points at the writing world's own numpy records just before each write (never read into:
+    pymunk would try to grow the numpy memory). Each has the descriptors of the calls made on it."""
+
+    def __init__(self) -> None:
+        self.read = pbatch.Buffer()
+        self.arbiters = pbatch.Buffer()
+        self.write = pbatch.Buffer()
+        self.read_pos = _batch_data(_READ, self.read)
+        self.read_arbiters = _batch_data(_A_FIELDS, self.arbiters)
+        self.write_velocity = _batch_data(_WRITE, self.write)
+        self.write_pose = _batch_data(_POSE, self.write)
+
+
+_BUFFERS = _Buffers()
 
 
 @dataclass
@@ -113,30 +151,32 @@ class PhysicsWorld:
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
         self.in_space = np.ones(len(self.bodies), bool)
+        self._body_ptrs = [b._body for b in self.bodies]
         self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
-        self._abuf = pbatch.Buffer()
         self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
         self._pending: set[tuple[int, int]] = set()
-        self._buf = pbatch.Buffer()
         self._order = self._space_order()
         self._order_stale = False
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.headings = np.array(headings, dtype=float).reshape(-1)
 
     # ------------------------------------------------------------------ contacts
-    def _collect(self) -> float:
-        """Keep the body-id pairs of the contacts the space holds now (one batch read, no callbacks).
+    def _collect(self, last: int | None = None) -> float:
+        """Keep the body-id pairs of the contacts in the arbiter buffer (one batch read, no callbacks).
 
-        Returns the deepest overlap among them (0 when nothing overlaps). A step has a handful of
+        Without ``last`` the buffer is refilled from the space now. Returns the deepest overlap among the
+        records from ``last`` on (the last sub-step's; 0 when nothing overlaps). A step has a handful of
         contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
         """
-        buf = self._abuf
-        buf.clear()
-        pbatch.get_space_arbiters(self.space, _A_FIELDS, buf)
-        ints = memoryview(buf.int_buf()).cast("P").tolist()
+        buf = _BUFFERS.arbiters
+        if last is None:
+            buf.clear()
+            lib.cpSpaceEachCachedArbiter(self.space._space, _GET_ARBITERS, _BUFFERS.read_arbiters)
+            last = 0
         self._deep = []
-        if not ints:
+        if not buf._int_arr.num:
             return 0.0
+        ints = memoryview(buf.int_buf()).cast("P").tolist()
         floats = memoryview(buf.float_buf()).cast("d").tolist()
         pending = self._pending
         deepest = 0.0
@@ -144,6 +184,8 @@ class PhysicsWorld:
         for r in range(len(ints) // si):
             a, b = ints[r * si], ints[r * si + 1]
             pending.add((a, b))
+            if r < last:
+                continue
             d = floats[r * sf] if ints[r * si + 2] < 2 else min(floats[r * sf], floats[r * sf + 1])
             deepest = min(deepest, d)
             if d < -SETTLE_TOLERANCE:  # robots in this overlap (static partners are not robots)
@@ -171,19 +213,18 @@ class PhysicsWorld:
         The batch API also lists the static body (index -1 here); it is written with its own
         zero angle and velocity and its position is ignored.
         """
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _F.BODY_ID, self._buf)
-        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _F.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()
         order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
         self._robot_rows = np.flatnonzero(order >= 0)
         self._row_robot = order[self._robot_rows]
+        self._robot_row = np.full(len(self.bodies), -1, np.int64)  # record row of each robot in the space
+        self._robot_row[self._row_robot] = self._robot_rows
         # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
         self._rec = np.zeros((len(order), _W_STRIDE))
-        self._wbuf = pbatch.Buffer()
-        self._wbuf.set_float_buf(self._rec.reshape(-1))
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
-        self._pbuf = pbatch.Buffer()
-        self._pbuf.set_float_buf(self._pose.reshape(-1))
         return order
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
@@ -192,7 +233,26 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        pbatch.set_space_bodies(self.space, _WRITE, self._wbuf)
+        self._set_bodies(_BUFFERS.write_velocity, rec)
+
+    def _set_bodies(self, data, records: np.ndarray) -> None:
+        """Write ``records`` (one row per body in space order) through this thread's write buffer:
+        ``pbatch.set_space_bodies`` with the descriptor ``data`` (its fields) built once."""
+        buf = _BUFFERS.write
+        buf.set_float_buf(records.reshape(-1))
+        arr = buf._float_arr
+        num, arr.num = arr.num, 0
+        lib.cpSpaceEachBody(self.space._space, _SET_BODIES, data)
+        arr.num = num
+
+    def _space_step(self, dt: float) -> None:
+        """``space.step(dt)``; straight into chipmunk when the wrapper has nothing of its own to do
+        (no body to check, no shape removed since the last step: nothing is added or removed mid-step)."""
+        space = self.space
+        if space._bodies_to_check or space._removed_shapes:
+            space.step(dt)
+        else:
+            lib.cpSpaceStep(space._space, dt)
 
     def glide(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """The step of :meth:`step` when nothing can touch: move straight, without the solver.
@@ -203,21 +263,27 @@ class PhysicsWorld:
         reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
         (a solver step refreshes the index itself; a glide would leave it one step behind).
         """
+        self.glide_positions(self.config, self.positions, self.headings, moving, new_headings)
+        self.sync_poses(moving)
+        return Contacts()
+
+    @staticmethod
+    def glide_positions(config: SwarmConfig, positions: np.ndarray, headings: np.ndarray, moving: np.ndarray,
+                        new_headings: np.ndarray) -> None:
+        """The arithmetic of :meth:`glide` on pose arrays (rows ``moving``), for one world or many at once."""
+        _step_kernels.glide(np.asarray(moving, np.int64), new_headings, float(config.robot.step_length), positions,
+                            headings)
+
+    def sync_poses(self, moving: np.ndarray) -> None:
+        """Write the pose arrays into the bodies (one batch call) and reindex the ``moving`` ones."""
         if self._order_stale:
             self._order, self._order_stale = self._space_order(), False
-        cfg = self.config.robot
-        self.headings[moving] = new_headings
-        self.positions[moving, 0] += cfg.step_length * np.cos(new_headings)
-        self.positions[moving, 1] += cfg.step_length * np.sin(new_headings)
-        pose, rows, robots = self._pose, self._robot_rows, self._row_robot
-        pose[rows, _P_ANGLE] = self.headings[robots]
-        pose[rows, _P_POS] = self.positions[robots, 0]
-        pose[rows, _P_POS + 1] = self.positions[robots, 1]
-        pbatch.set_space_bodies(self.space, _POSE, self._pbuf)
-        reindex, bodies = self.space.reindex_shapes_for_body, self.bodies
-        for i in np.asarray(moving).tolist():
-            reindex(bodies[i])
-        return Contacts()
+        _step_kernels.pose_records(self._pose, self._robot_rows, self._row_robot, self.headings, self.positions,
+                                   _P_ANGLE, _P_POS)
+        self._set_bodies(_BUFFERS.write_pose, self._pose)
+        ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
+        for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
+            reindex(ptr, bodies[i])
 
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.
@@ -228,28 +294,32 @@ class PhysicsWorld:
         if self._order_stale:
             self._order, self._order_stale = self._space_order(), False
         cfg = self.config.robot
-        start = self.positions.copy()
-        self.headings[moving] = new_headings
-        vel = np.zeros_like(self.positions)
-        vel[moving, 0] = cfg.step_length * np.cos(new_headings)
-        vel[moving, 1] = cfg.step_length * np.sin(new_headings)
-        self._write(self.headings, vel)
+        start = self.positions  # unchanged until the final read below (the roll-back's start of step)
+        _step_kernels.solver_records(np.asarray(moving, np.int64), new_headings, float(cfg.step_length),
+                                     self.headings, self._rec, self._robot_rows, self._row_robot, self._robot_row,
+                                     _W_ANGLE, _W_VEL)
+        self._set_bodies(_BUFFERS.write_velocity, self._rec)
         dt = 1.0 / cfg.n_substeps
-        for _ in range(cfg.n_substeps):
-            self.space.step(dt)
-            depth = self._collect()
+        buf, ptr, arbiters = _BUFFERS.arbiters, self.space._space, _BUFFERS.read_arbiters
+        buf.clear()
+        for _ in range(cfg.n_substeps):  # every sub-step's contacts are appended to one buffer
+            self._space_step(dt)
+            last = buf._int_arr.num
+            lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, arbiters)
+        depth = self._collect(last // _A_INT_STRIDE)
         if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
-            zero = np.zeros_like(vel)
+            zero = np.zeros_like(self.positions)
             for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
                 self._write(self.headings, zero)
-                self.space.step(dt)
+                self._space_step(dt)
                 if self._collect() <= SETTLE_TOLERANCE:
                     break
             else:
                 self._roll_back(start)
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        lib.cpSpaceEachBody(self.space._space, _GET_BODIES, _BUFFERS.read_pos)  # = pbatch.get_space_bodies(.., _READ)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         self.positions[self._row_robot] = xy[self._robot_rows]
         return self._contacts_of_step()
 
@@ -279,9 +349,10 @@ class PhysicsWorld:
             self.space.reindex_shapes_for_body(body)
 
     def _current_positions(self) -> np.ndarray:
-        self._buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, self._buf)
-        xy = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        buf = _BUFFERS.read
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _READ, buf)
+        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         pos = self.positions.copy()
         pos[self._row_robot] = xy[self._robot_rows]
         return pos
