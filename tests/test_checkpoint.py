@@ -178,7 +178,8 @@ def test_layered_saves_survive_kills(tmp_path):
         return int(other.qtable.q[0, 0, 0])
 
     counts = _kill_saves(folder, "layered_q", save, load, KILLS, seed=0)
-    print("layered", counts, f"{slot_paths(folder, 'layered_q')[0].stat().st_size / 1e6:.1f} MB per checkpoint")
+    sizes = [p.stat().st_size for p in slot_paths(folder, "layered_q") if p.exists()]  # a kill may leave one slot
+    print("layered", counts, f"{max(sizes) / 1e6:.1f} MB per checkpoint")
     assert counts["kills"] == KILLS
 
 

@@ -143,8 +143,9 @@ def test_learn_without_act_and_bad_inputs():
 def test_describe_lists_every_table():
     agent = make_layered_pqa(_env())
     text = agent.describe()
-    assert "17496 states" in text and "coordinator" in text
-    assert agent.behaviour_table("goal").shape == (4, 24, 6)
+    assert "8748 states" in text and "coordinator" in text
+    assert agent.behaviour_table("goal").shape == (1, 24, 6)  # one table for the swarm
+    assert make_layered_pqa(_env(), shared_table=False).behaviour_table("goal").shape == (4, 24, 6)
 
 
 def test_goal_approach_steers_and_leaves_the_half_turn_to_avoidance():
@@ -154,15 +155,16 @@ def test_goal_approach_steers_and_leaves_the_half_turn_to_avoidance():
     used = {name: {v for step in _episode(env, p, seed=2) for v in step.values()}
             for name, p in (("steer", steer), ("free", free))}
     assert 5 not in used["steer"] and 5 in used["free"]
-    assert steer.layer.action_mask.tolist() == [[True] * 5 + [False]]
+    assert steer.rules.goal_turns.tolist() == [True] * 5 + [False]
 
 
 def test_stochastic_evaluation_draws_from_the_training_strategies_without_learning():
     env = _env(n=4, density=0.1, steps=40)
     picks = {}
     for mode in ("greedy", "stochastic"):
-        agent = make_layered_pqa(env, seed=0, behaviours=("goal",), evaluation=mode)
+        agent = make_layered_pqa(env, seed=0, behaviours=("goal",), evaluation=mode, shield=False)
         agent.behaviour_table("goal")[..., 0] = 1.0  # straight ahead is best everywhere
+        agent.qtable.n[...] = 1  # ... and every action has been tried
         agent.train(False)
         picks[mode] = [v for step in _episode(env, agent, seed=1) for v in step.values()]
         assert (agent.behaviour_table("goal")[..., 1:] == 0).all()  # frozen

@@ -30,7 +30,8 @@ def feats(*obs):
 
 
 def test_state_counts_match_the_documented_table():
-    assert StaticDiscretiser(CFG, 7).n_states == 3 ** 7 * 2 * 4 == 17496
+    assert StaticDiscretiser(CFG, 7).n_states == 3 ** 7 * 4 == 8748
+    assert StaticDiscretiser(CFG.replace(speed_edges=(0.5,)), 7).n_states == 3 ** 7 * 2 * 4 == 17496
     assert DynamicDiscretiser(CFG, 4).n_states == 49
     assert DynamicDiscretiser(CFG.replace(dynamic_neighbors=2), 4).n_states == 2401
     assert GoalDiscretiser(CFG).n_states == 24
@@ -38,20 +39,29 @@ def test_state_counts_match_the_documented_table():
 
 
 def test_static_state_digits():
-    d = StaticDiscretiser(CFG, 7)
+    d = StaticDiscretiser(CFG, 7)  # ranges x goal direction (4 sectors: ahead, left, behind, right)
     clear = make_observation(LAY, speed=1.0, heading=0.0)
     r = np.ones(7)
     r[0] = 5.0 / GEO.max_range  # ray 0 close (bin 0), ray 6 at 20 (bin 1)
     r[6] = 20.0 / GEO.max_range
     near = make_observation(LAY, ranges=r, speed=1.0, heading=0.0)
-    slow_north = make_observation(LAY, speed=0.2, heading=math.pi / 2)
-    s = d(feats(clear, near, slow_north))
+    goal_left = make_observation(LAY, speed=0.2, heading=1.0, goal_bearing=math.pi / 2)
+    s = d(feats(clear, near, goal_left))
     all_far = sum(2 * 3 ** i for i in range(7))
-    moving = 3 ** 7 * (1 * 4 + 0)  # speed bin 1, heading sector 0
-    assert s[0] == all_far + moving
-    assert s[1] == all_far - 2 * 3 ** 0 - 1 * 3 ** 6 + moving
-    assert s[2] == all_far + 3 ** 7 * (0 * 4 + 1)  # speed bin 0, heading sector 1 (north)
+    assert s[0] == all_far  # goal ahead: sector 0
+    assert s[1] == all_far - 2 * 3 ** 0 - 1 * 3 ** 6
+    assert s[2] == all_far + 3 ** 7 * 1  # goal to the left: sector 1; neither speed nor heading counts
     assert (s < d.n_states).all()
+
+
+def test_static_state_in_the_world_frame_with_speed():
+    d = StaticDiscretiser(CFG.replace(direction_frame="world", speed_edges=(0.5,)), 7)
+    clear = make_observation(LAY, speed=1.0, heading=0.0)
+    slow_north = make_observation(LAY, speed=0.2, heading=math.pi / 2, goal_bearing=1.0)
+    s = d(feats(clear, slow_north))
+    all_far = sum(2 * 3 ** i for i in range(7))
+    assert s[0] == all_far + 3 ** 7 * (1 * 4 + 0)  # speed bin 1, heading sector 0
+    assert s[1] == all_far + 3 ** 7 * (0 * 4 + 1)  # speed bin 0, heading sector 1 (north)
 
 
 def test_dynamic_state_codes():

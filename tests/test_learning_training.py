@@ -46,7 +46,7 @@ def _make_env(subtask, seed):
 
 def test_pretraining_trains_each_behaviour_in_its_own_world():
     env = parallel_env(n_agents=3, obstacle_density=0.1, max_steps=60)
-    agent = make_layered_pqa(env, seed=0, training_mode="two_phase")
+    agent = make_layered_pqa(env, seed=0)
     seen = {}
     history = {}
     for task in ("goal", "static", "dynamic"):

@@ -70,12 +70,12 @@ def test_memory_sized_fields_are_bounded_before_allocation():
 
 
 def test_learner_config_takes_numpy_scalars_and_rejects_bools_and_strings():
-    c = LayeredQConfig(gamma=np.float32(0.5), heading_bins=np.int64(2), range_edges=np.array([5.0, 20.0]),
+    c = LayeredQConfig(gamma=np.float32(0.5), direction_sectors=np.int64(2), range_edges=np.array([5.0, 20.0]),
                        shared_table=np.bool_(True))
-    assert c == LayeredQConfig(gamma=float(np.float32(0.5)), heading_bins=2, range_edges=(5.0, 20.0),
+    assert c == LayeredQConfig(gamma=float(np.float32(0.5)), direction_sectors=2, range_edges=(5.0, 20.0),
                                shared_table=True)
     assert LayeredQConfig.from_dict(c.to_dict()) == c
-    for field, value in [("heading_bins", True), ("gamma", None), ("range_edges", "12"), ("behaviours", "goal"),
+    for field, value in [("direction_sectors", True), ("gamma", None), ("range_edges", "12"), ("behaviours", "goal"),
                          ("coordinator_reward", None), ("k", "10"), ("learning_rate", True)]:
         with pytest.raises(ValueError, match=f"LayeredQConfig.{field}"):
             LayeredQConfig(**{field: value})

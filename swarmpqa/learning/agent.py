@@ -3,10 +3,16 @@
 Each robot runs the paper's layered architecture (its Figs. 1-2): three basic behaviours -- static
 avoidance, dynamic avoidance, goal approach -- each a tabular Q-learner on its own state abstraction and
 its own reward term, and a coordinator that picks which behaviour acts. All robots are served at once:
-one ``(n, D)`` observation array per step, one feature pass, one Q gather, one vectorised draw, one
-batched update (no Python loop over robots beyond reading the dicts). The tables of all behaviours live
-in one :class:`~swarmpqa.learning.qtable.QTable` (behaviour ``j`` owns the state range
-``[offset_j, offset_j + n_states_j)``), one per robot or one shared (``shared_table``).
+one ``(n, D)`` observation array per step, one feature pass, one state encoding, one set of allowed-action
+masks, one Q gather, one vectorised draw, one batched update. The tables of all behaviours live in one
+:class:`~swarmpqa.learning.qtable.QTable` (behaviour ``j`` owns the state range
+``[offset_j, offset_j + n_states_j)``), shared by the swarm (``shared_table``) or one per robot.
+
+Who owns which rule: the update is :class:`~swarmpqa.learning.qtable.QTable`'s (behaviours and
+coordinator alike), the selection :mod:`~swarmpqa.learning.strategies`' (drawn by
+:class:`~swarmpqa.learning.behaviours.BehaviourLayer` and the coordinator), the allowed actions
+:mod:`~swarmpqa.learning.actions`', the states :mod:`~swarmpqa.learning.discretize`'s; this module only
+wires them for one step.
 
 Usage (the :class:`swarmpqa.policy.Policy` protocol)::
 
@@ -24,6 +30,10 @@ period, or, without infos, those ``learn`` saw terminate), so the swarm may shri
 ``learn`` takes the reward terms from ``infos[a]["reward_terms"]``; terminated robots get a terminal
 update (no bootstrap), truncated ones bootstrap. The features of ``next_observations`` are kept for the
 next ``act`` when it is called with that same dict, so each observation is processed once.
+
+Generators: one for the behaviours' training draws, one for the coordinator's, one for everything an
+evaluation draws (greedy ties, frozen stochastic draws), all spawned from ``seed``; evaluating a learner
+therefore never changes what its next training step draws.
 """
 
 from __future__ import annotations
@@ -38,16 +48,13 @@ from typing import Any
 import numpy as np
 
 from swarmpqa.config import SwarmConfig
-from swarmpqa.learning import _kernels as _k
+from swarmpqa.learning.actions import ActionRules
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
 from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
 from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_observations
 from swarmpqa.learning.strategies import make_strategy
-
-_ALL = np.zeros(0, np.int64)  # layered_update: every behaviour column
-_NO_MASK = np.zeros((0, 1), bool)
 
 
 @dataclass
@@ -58,18 +65,22 @@ class _Context:
     tables: np.ndarray  # (n,) table of each robot
     base: np.ndarray  # (n,) first row of that table in the flat (T*S, A) view
     states: np.ndarray  # (n, 2B + 1): behaviour states (offsets included), coordinator state, prior rows
+    allowed: np.ndarray  # (n, B, A) the actions each behaviour may choose
+    applicable: np.ndarray  # (n, B) the behaviours the coordinator may pick
 
     def subset(self, keep: np.ndarray) -> _Context:
         pick = np.flatnonzero(keep)
-        return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep])
+        return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
+                        self.allowed[keep], self.applicable[keep])
 
 
 class LayeredQAgent:
     """Layered tabular Q-learning with PQA (or another strategy) for every robot of a swarm.
 
     ``env_config`` is the env's :class:`~swarmpqa.config.SwarmConfig` (sensor geometry and actions),
-    ``agents`` the env's ``possible_agents`` (fixed order: robot i owns table i), ``config`` the learner's
-    :class:`~swarmpqa.learning.config.LayeredQConfig`, ``seed`` seeds every generator.
+    ``agents`` the env's ``possible_agents`` (fixed order: robot i owns table i unless the table is
+    shared), ``config`` the learner's :class:`~swarmpqa.learning.config.LayeredQConfig`, ``seed`` seeds
+    every generator.
     """
 
     def __init__(self, env_config: SwarmConfig, agents: Sequence[str], config: LayeredQConfig | None = None,
@@ -89,9 +100,10 @@ class LayeredQAgent:
         self.agent_index = {a: i for i, a in enumerate(agents)}
         self.behaviours = cfg.behaviours
         self.n_tables = 1 if cfg.shared_table else len(agents)
-        want_dyn = "dynamic" in self.behaviours and cfg.dynamic_strategy == "pqa"
-        self.extractor = FeatureExtractor(self.geometry, cfg.dynamic_neighbors, cfg.predict_steps, want_dyn)
+        self.extractor = FeatureExtractor(self.geometry, cfg.dynamic_neighbors, cfg.predict_steps,
+                                          "dynamic" in self.behaviours, np.radians(cfg.danger_cone_deg))
         self.layer = BehaviourLayer(cfg, self.geometry, self.n_tables, self.extractor.columns)
+        self.rules = ActionRules(cfg, self.geometry, self.extractor.columns)
         self.qtable = self.layer.qtable
         self.discretisers = self.layer.discretisers
         self.n_actions = self.layer.n_actions
@@ -104,11 +116,11 @@ class LayeredQAgent:
         self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
         self._n_cols = 2 * len(self.behaviours) + 1
         self._aranges: dict[int, np.ndarray] = {}
-        self._tiles: dict[int, np.ndarray] = {}
         self._tables_of: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}  # (tables, base) per names
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
         self.pretrained = False
+        self.probe: Any = None  # a swarmpqa.learning.diagnostics.Probe records every step when set
         self._lifelong = env_config.scenario.lifelong
         self._crash_ends = env_config.crash_ends_period
         self.coordinator: FixedPriorityCoordinator | None = None
@@ -116,27 +128,35 @@ class LayeredQAgent:
         self.reset()
 
     def seed(self, seed: int | None) -> None:
-        """Reseed the generators: one shared by the behaviours' strategies, one for the coordinator."""
+        """Reseed the generators: behaviours' training draws, coordinator's, evaluation draws."""
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                                  or seed < 0):
             raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
         self._seed = None if seed is None else int(seed)
         cfg = self.config
-        seqs = np.random.SeedSequence(self._seed).spawn(2)
-        behaviour_rng, coord_rng = (np.random.default_rng(s) for s in seqs)
-        self.layer.set_generator(behaviour_rng)
+        seqs = np.random.SeedSequence(self._seed).spawn(3)
+        behaviour_rng, coord_rng, eval_rng = (np.random.default_rng(s) for s in seqs)
+        self.eval_rng = eval_rng
+        self.layer.set_generators(behaviour_rng, eval_rng)
         self.strategies = self.layer.strategies
         coord_strategy = make_strategy(cfg.coordinator_strategy, coord_rng, k=cfg.coordinator_k,
                                        epsilon=cfg.epsilon, min_prob=cfg.min_prob)
         if cfg.coordinator == "fixed":
             self.coordinator = FixedPriorityCoordinator(self.behaviours, cfg, self.coord_discretiser)
         elif isinstance(self.coordinator, LearnedCoordinator):
-            self.coordinator.set_strategy(coord_strategy)  # keep what it learned
+            self.coordinator.set_strategy(coord_strategy, eval_rng)  # keep what it learned
         else:
             self.coordinator = LearnedCoordinator(self.behaviours, cfg, self.coord_discretiser, self.n_tables,
-                                                  coord_strategy)
+                                                  coord_strategy, eval_rng)
         self._pending: tuple | None = None
         self._last: tuple | None = None
+
+    def generators(self) -> list[np.random.Generator]:
+        """The agent's distinct generators in a fixed order (what a checkpoint saves)."""
+        gens = [self.strategies[0].rng, self.eval_rng]
+        if self.coordinator.learns:
+            gens.append(self.coordinator.strategy.rng)
+        return list({id(g): g for g in gens}.values())
 
     # ------------------------------------------------------------------ protocol
     def train(self, mode: bool = True) -> None:
@@ -159,6 +179,8 @@ class LayeredQAgent:
         ctx = self._context_for(observations, names)
         behaviour, actions = self._select(ctx)
         self._last = (observations, ctx, behaviour)
+        if self.probe is not None:
+            self.probe.on_act(self, ctx, behaviour, actions)
         return dict(zip(names, actions.tolist()))
 
     def learn(self, observations: Mapping[str, Any], actions: Mapping[str, int], rewards: Mapping[str, float],
@@ -173,7 +195,8 @@ class LayeredQAgent:
             ctx, behaviour = last[1], last[2]
         else:  # act was not called on this dict: rebuild, and assume the coordinator's greedy choice
             ctx = self._context(observations, names)
-            behaviour = self.coordinator.choose(ctx.states[:, len(self.behaviours)], ctx.tables, False)
+            behaviour = self.coordinator.choose(ctx.states[:, len(self.behaviours)], ctx.tables, False,
+                                                ctx.applicable)
         n = len(names)
         acts = self._actions(actions, names)
         terms = self._reward_terms(infos, names)  # (n, 4)
@@ -185,6 +208,8 @@ class LayeredQAgent:
             live = [a for a, d in zip(names, done.tolist()) if not d]
             self._finished.update(a for a, d in zip(names, done.tolist()) if d)
         self._pending = (next_observations, nxt, done, live)
+        if self.probe is not None:
+            self.probe.on_learn(self, names, infos, done)
         if self.training:
             self._update(ctx, behaviour, acts, terms, nxt, terminal)
 
@@ -201,7 +226,7 @@ class LayeredQAgent:
         return "\n".join(lines)
 
     def save(self, path: str | Path) -> None:
-        """Save a checkpoint (tables, config, versions, random streams) under directory ``path``, atomically."""
+        """Write the tables, config, versions and generator states as one checkpoint under ``path``."""
         from swarmpqa.learning.persistence import save_agent
 
         save_agent(self, path)
@@ -255,8 +280,12 @@ class LayeredQAgent:
             if len(self._tables_of) > 64:  # swarms shrink and regrow: keep the recent sets only
                 self._tables_of.clear()
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
-        f = self.extractor.values(stack_observations(observations, names, self.geometry.layout.size, fallback))
-        return _Context(names, got[0], got[1], self.encoder.encode(f))
+        x = stack_observations(observations, names, self.geometry.layout.size, fallback)
+        values = self.extractor.values(x)
+        states = self.encoder.encode(values)
+        allowed, goal_safe = self.rules.allowed(x, values)
+        applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
+        return _Context(names, got[0], got[1], states, allowed, applicable)
 
     def _rows_of(self, n: int) -> np.ndarray:
         """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""
@@ -268,28 +297,27 @@ class LayeredQAgent:
     def _choose_behaviour(self, ctx: _Context) -> np.ndarray:
         coord_states = ctx.states[:, len(self.behaviours)]
         if self.subtask is None:
-            return self.coordinator.choose(coord_states, ctx.tables, self.training)
+            return self.coordinator.choose(coord_states, ctx.tables, self.training, ctx.applicable)
         if self.subtask == "goal":
             return np.full(len(ctx.names), self.behaviours.index("goal"), np.int64)
         levels = self.coord_discretiser.levels(coord_states)
-        return self.coordinator.choose_from_levels(*levels, allowed=frozenset((self.subtask, "goal")))
+        choice = self.coordinator.choose_from_levels(*levels, allowed=frozenset((self.subtask, "goal")))
+        goal = self.behaviours.index("goal")
+        # where the shield leaves goal approach no action, the sub-task's behaviour drives
+        return np.where(ctx.applicable[:, goal] | (choice != goal), choice, self.behaviours.index(self.subtask))
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
         behaviour = self._choose_behaviour(ctx)
-        at = self._rows_of(len(behaviour)) + behaviour
+        n = len(behaviour)
+        at = self._rows_of(n) + behaviour
         rows = ctx.base + ctx.states.take(at)
         prior = ctx.states.take(at + len(self.behaviours) + 1)
-        return behaviour, self.layer.select(behaviour, rows, prior, self.training)
-
-    def _behaviour_of(self, m: int) -> np.ndarray:
-        """Behaviour index of each transition of a row-major ``(m / B, B)`` batch."""
-        got = self._tiles.get(m)
-        if got is None:
-            got = self._tiles[m] = np.tile(np.arange(len(self.behaviours), dtype=np.int64), m // len(self.behaviours))
-        return got
+        allowed = ctx.allowed[np.arange(n), behaviour]
+        return behaviour, self.layer.select(behaviour, rows, prior, allowed, self.training)
 
     def _learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
-        """Which behaviours learn from this step: None = all columns (off-policy), else per-row column."""
+        """Which behaviours learn from this step: None = all columns (off-policy), else per-row column
+        (an empty array: none)."""
         if self.subtask is not None:
             return np.full(len(behaviour), self.behaviours.index(self.subtask), np.int64)
         if self.pretrained and not self.config.coordination_trains_behaviours:
@@ -300,31 +328,28 @@ class LayeredQAgent:
                 nxt: _Context, terminal: np.ndarray) -> None:
         cols = self._learning_columns(behaviour)
         unique = not self.config.shared_table
-        q, nb = self.qtable, len(self.behaviours)
-        mask = self.layer.action_mask if self.layer.masked else None  # bootstrap over allowed actions
-        if q.learning_rate is None or unique:  # gather and update in one compiled pass
-            if cols is None or len(cols):
-                _k.layered_update(q._q_flat, q._n_flat, q.n_actions, ctx.base, ctx.states, nxt.base, nxt.states,
-                                  acts, terms, self.layer.term_columns, terminal, _ALL if cols is None else cols,
-                                  _NO_MASK if mask is None else mask, q.gamma,
-                                  0.0 if q.learning_rate is None else float(q.learning_rate), unique)
-        elif cols is None:  # every behaviour, one (n, B) batch, row-major
+        q, nb, n = self.qtable, len(self.behaviours), len(acts)
+        if cols is None:  # every behaviour learns from this step with its own reward: one (n, B) batch
             rows = ctx.base[:, None] + ctx.states[:, :nb]
             next_rows = nxt.base[:, None] + nxt.states[:, :nb]
             r = terms.take(self.layer.term_columns, axis=1)
             flat = (rows * q.n_actions + acts[:, None]).ravel()
-            q.batch_update(flat, next_rows.ravel(), r.ravel(), terminal, nb, mask,
-                           None if mask is None else self._behaviour_of(len(flat)), unique)
+            valid = nxt.allowed.reshape(n * nb, q.n_actions)
+            q.batch_update(flat, next_rows.ravel(), r.ravel(), terminal, nb, valid, self._arange(n * nb), unique)
         elif len(cols):
-            at = self._rows_of(len(cols)) + cols
+            at = self._rows_of(n) + cols
             rows = ctx.base + ctx.states.take(at)
             next_rows = nxt.base + nxt.states.take(at)
-            r = terms[np.arange(len(cols)), self.layer.term_columns[cols]]
-            q.batch_update(rows * q.n_actions + acts, next_rows, r, terminal, 1, mask, cols, unique)
+            r = terms[np.arange(n), self.layer.term_columns[cols]]
+            valid = nxt.allowed[np.arange(n), cols]
+            q.batch_update(rows * q.n_actions + acts, next_rows, r, terminal, 1, valid, self._arange(n), unique)
         if self.coordinator.learns and self.subtask is None:
             c = len(self.behaviours)
             self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self._coord_w),
-                                   nxt.states[:, c], terminal, unique)
+                                   nxt.states[:, c], terminal, nxt.applicable, unique)
+
+    def _arange(self, m: int) -> np.ndarray:
+        return self.qtable._arange(m)
 
     def _actions(self, actions: Mapping[str, int], names: list[str]) -> np.ndarray:
         try:
@@ -365,7 +390,7 @@ def make_layered(env: Any, seed: int | None = None, strategy: str = "pqa", coord
     """A :class:`LayeredQAgent` for ``env``: ``strategy`` a name of ``swarmpqa.learning.config.STRATEGY_NAMES``
     (pqa, ra or random, boltzmann, epsilon_greedy, greedy, pqa_all, pqa_fixed, ra_fixed), ``coordinator``
     learned or fixed (default: the config's, learned, or fixed for a ``*_fixed`` strategy),
-    ``options`` any :class:`LayeredQConfig` field (``shared_table=True``, ``k=20``, ...)."""
+    ``options`` any :class:`LayeredQConfig` field (``shared_table=False``, ``k=20``, ...)."""
     env_config, agents = _env_parts(env)
     return LayeredQAgent(env_config, agents, make_config(config, strategy, coordinator, **options), seed)
 

@@ -1,15 +1,21 @@
 """The basic behaviours of every robot -- static avoidance, dynamic avoidance, goal approach -- as one layer.
 
 Each behaviour has its own state abstraction (:mod:`swarmpqa.learning.discretize`), its own reward term
-(``static``, ``dynamic``, ``goal`` of ``infos[a]["reward_terms"]``), its own selection strategy and its own
-prior: the PQA ranking by the static repulsion for static avoidance, by the repulsion from the predicted
-robots for dynamic avoidance, by the goal bearing for goal approach (a prior only matters to a strategy
-that uses one: ``pqa``, or ``greedy`` as the evaluation of a PQA-trained behaviour, to break ties).
+(``static``, ``dynamic``, ``goal`` of ``infos[a]["reward_terms"]``), its own selection strategy, its own
+prior (the PQA ranking by the static repulsion for static avoidance, by the repulsion from the predicted
+robots for dynamic avoidance, by the goal bearing for goal approach; a prior only matters to a strategy
+that uses one, ``pqa``) and its own allowed actions (:mod:`swarmpqa.learning.actions`).
 
 For speed the layer keeps all behaviours in one :class:`~swarmpqa.learning.qtable.QTable` (behaviour ``j``
 owns the states ``[offset_j, offset_j + n_states_j)``) and all prior tables in one stacked array, so that
-choosing an action for every robot -- whichever behaviour drives it -- is one gather and one draw, and
-learning from a step is one batched update.
+choosing an action for every robot -- whichever behaviour drives it -- is one gather and one draw.
+
+Selection (:meth:`BehaviourLayer.select`): while training, each row follows its behaviour's strategy,
+drawn with the layer's training generator; in evaluation either the greedy choice of
+:func:`~swarmpqa.learning.strategies.greedy_choice` (``evaluation="greedy"``: best Q among the experienced
+allowed actions, ties by ``greedy_fallback``) or the training strategies' own draws, frozen
+(``"stochastic"``), both with a separate evaluation generator, so evaluating never changes what a later
+training step draws.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from swarmpqa.learning.discretize import LinearDiscretiser, make_discretiser
 from swarmpqa.learning.features import SensorGeometry
 from swarmpqa.learning.priors import PriorTable
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.learning.strategies import MixedSelector, Strategy, make_strategy
+from swarmpqa.learning.strategies import MixedSelector, Strategy, greedy_choice, make_strategy
 
 TERMS = ("static", "dynamic", "goal", "task")
 
@@ -63,16 +69,8 @@ class BehaviourLayer:
         self.qtable = QTable(n_tables, int(sum(sizes)), self.n_actions, config.gamma, config.learning_rate)
         self.term_columns = np.array([TERMS.index(b) for b in self.names])
         turns = np.asarray(geometry.turn_angles)
-        # (B, A) the actions each behaviour may choose (goal approach steers; avoidance may turn around)
-        self.action_mask = np.ones((len(self.names), self.n_actions), bool)
-        if "goal" in self.names:
-            limit = np.radians(config.goal_max_turn_deg) + 1e-9
-            allowed = np.abs((turns + np.pi) % (2 * np.pi) - np.pi) <= limit
-            if allowed.any():
-                self.action_mask[self.names.index("goal")] = allowed
-        self.masked = not self.action_mask.all()
         self.prior_tables = [PriorTable("goal" if b == "goal" else "pqa", turns, config.rank_decay,
-                                        config.turnaround_deg) for b in self.names]
+                                        config.turnaround_deg, config.rank_rule) for b in self.names]
         sizes = [len(t.rows) for t in self.prior_tables]
         offsets = np.cumsum([0] + sizes[:-1]).tolist()
         self._prior_rows = np.vstack([t.rows for t in self.prior_tables])  # (sum of rows, A)
@@ -85,8 +83,9 @@ class BehaviourLayer:
                  columns: dict[str, int]) -> PriorIndex:
         if behaviour == "goal":
             return PriorIndex(table, offset, "goal_turn", [])
-        if behaviour == "static":  # clear: every reading at max range
-            return PriorIndex(table, offset, "static_turn", [("min_range", geometry.max_range, table.clear_row)])
+        if behaviour == "static":  # clear: every front reading at max range
+            return PriorIndex(table, offset, "static_turn",
+                              [("front_range", geometry.max_range, table.clear_row)])
         if "dynamic_turn" not in columns:
             return PriorIndex(table, offset, None, [])
         # clear: no robot sensed (the nearest slot is empty)
@@ -94,32 +93,41 @@ class BehaviourLayer:
                           clear_bias=table.clear_row)
 
     # ------------------------------------------------------------------ strategies
-    def set_generator(self, rng: np.random.Generator) -> None:
-        """(Re)build the strategies; the behaviours share ``rng`` so one draw serves the whole swarm."""
+    def set_generators(self, train_rng: np.random.Generator, eval_rng: np.random.Generator) -> None:
+        """(Re)build the strategies: the behaviours share ``train_rng`` (one draw serves the swarm);
+        evaluation draws (greedy ties, frozen stochastic draws) come from ``eval_rng``."""
         cfg = self.config
         self.strategies: list[Strategy] = [
-            make_strategy(cfg.strategy_of(b), rng, k=cfg.k, epsilon=cfg.epsilon, min_prob=cfg.min_prob)
+            make_strategy(cfg.strategy_of(b), train_rng, k=cfg.k, epsilon=cfg.epsilon, min_prob=cfg.min_prob)
             for b in self.names]
-        evaluation = self.strategies if cfg.evaluation == "stochastic" else [s.greedy() for s in self.strategies]
-        self._selectors = {True: MixedSelector(self.strategies), False: MixedSelector(evaluation)}
-        # the stacked prior rows, each behaviour's block scaled for its training / evaluation strategy
-        self._scaled = {}
-        for mode, sel in self._selectors.items():
-            scale = np.repeat([s.prior_scale for s in sel.strategies], self._prior_sizes)
-            self._scaled[mode] = self._prior_rows * scale[:, None] if sel.uses_prior else None
-
-    @property
-    def uses_prior(self) -> bool:
-        return any(sel.uses_prior for sel in self._selectors.values())
+        frozen = [make_strategy(cfg.strategy_of(b), eval_rng, k=cfg.k, epsilon=cfg.epsilon, min_prob=cfg.min_prob)
+                  for b in self.names]
+        self._train = MixedSelector(self.strategies)
+        self._frozen = MixedSelector(frozen)
+        self.eval_rng = eval_rng
+        self._uses_prior = np.array([s.uses_prior for s in self.strategies])
 
     # ------------------------------------------------------------------ per step
-    def select(self, which: np.ndarray, rows: np.ndarray, prior_rows: np.ndarray, training: bool) -> np.ndarray:
-        """Actions for robots driven by behaviours ``which``, whose Q rows are ``rows`` (flat table rows)
-        and whose prior rows (in the stacked prior table) are ``prior_rows``."""
-        scaled = self._scaled[training]
-        return self._selectors[training].select_rows(self.qtable.q_rows, rows, which,
-                                                     self._prior_rows if scaled is None else scaled, prior_rows,
-                                                     self.action_mask, self.masked)
+    def select(self, which: np.ndarray, rows: np.ndarray, prior_rows: np.ndarray, allowed: np.ndarray,
+               training: bool) -> np.ndarray:
+        """Actions for robots driven by behaviours ``which`` ``(n,)``, whose Q rows are ``rows`` (flat table
+        rows), whose prior rows (in the stacked prior table) are ``prior_rows`` and whose allowed actions
+        are ``allowed`` ``(n, A)``."""
+        q = self.qtable.q_rows.take(rows, axis=0)  # (n, A)
+        prior = self._prior_rows.take(prior_rows, axis=0)
+        if training:
+            return self._train.select(which, q, prior, allowed)
+        if self.config.evaluation == "stochastic":
+            return self._frozen.select(which, q, prior, allowed)
+        experienced = None
+        if self.config.greedy_scope == "experienced":
+            experienced = self.qtable.n_rows.take(rows, axis=0) > 0
+        acts = greedy_choice(q, allowed, self.eval_rng.random(len(rows)), experienced)
+        if self.config.greedy_fallback == "prior":
+            # ties to the prior where the behaviour's strategy has one (pqa); the others stay uniform
+            by_prior = greedy_choice(q, allowed, None, experienced, prior)
+            acts = np.where(self._uses_prior.take(which), by_prior, acts)
+        return acts
 
     def table(self, name: str) -> np.ndarray:
         """The ``(n_tables, n_states, n_actions)`` view of behaviour ``name``'s Q-values."""

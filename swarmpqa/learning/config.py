@@ -34,6 +34,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from swarmpqa import validation as check
+from swarmpqa.learning.priors import RANK_RULES
 
 BEHAVIOURS = ("static", "dynamic", "goal")
 STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
@@ -43,8 +44,11 @@ STRATEGY_NAMES = ("pqa", "ra", "boltzmann", "epsilon_greedy", "greedy", "pqa_all
 STRATEGY_ALIASES = {"random": "ra", "random_fixed": "ra_fixed"}
 _FIXED_SUFFIX = "_fixed"
 COORDINATORS = ("learned", "fixed")
-TRAINING_MODES = ("online", "two_phase")
 EVALUATIONS = ("greedy", "stochastic")
+GREEDY_SCOPES = ("experienced", "all")
+GREEDY_FALLBACKS = ("prior", "uniform")
+DIRECTION_FRAMES = ("goal", "world")
+TURNAROUND_RULES = ("dead_ahead", "any")
 REWARD_TERMS = ("static", "dynamic", "goal", "task")
 
 
@@ -108,76 +112,102 @@ def _choice(cfg: Any, name: str, options: tuple[str, ...]) -> None:
 
 @dataclass(frozen=True)
 class LayeredQConfig:
-    """All knobs of the layered Q-learner.
+    """All knobs of the layered Q-learner (defaults: the competent learner measured in the crowd study).
 
-    Learning (paper eq. 4-6): ``gamma`` discount; ``k`` the base of the behaviours' selection
+    **Learning** (paper eq. 4-6): ``gamma`` discount; ``k`` the base of the behaviours' selection
     probabilities ``p ~ k**Q`` (k > 1: larger is greedier); ``learning_rate`` ``None`` for the paper's
     schedule ``a_n = 1 / (1 + n(s, a))`` (n counts the visit being made, so the first update uses 1/2),
-    or a constant in (0, 1].
+    or a constant in (0, 1]; ``shared_table`` one set of tables for the whole swarm (every robot's
+    experience trains every robot; the robots are identical) instead of one per robot; ``off_policy``
+    every behaviour learns from every transition with its own reward (else only the active one).
 
-    Strategies: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
+    **Selection**: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
     ``random, boltzmann, pqa, epsilon_greedy, greedy``; ``coordinator_strategy`` the same for the
-    learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default) --
-    ``boltzmann`` learns coordination from scratch. ``epsilon`` for epsilon-greedy; ``evaluation`` what
-    ``train(False)`` does: ``greedy`` (argmax Q, ties to the prior; the protocol's evaluation) or
-    ``stochastic`` (the training strategies' own draws, frozen: a greedy reactive policy can lock into a
-    loop in front of an obstacle that hides the goal, which the trained stochastic policy escapes);
-    ``rank_decay`` in (0, 1): PQA multiplies the ``k**Q`` weight of the action ranked r (0 = best) by
-    ``rank_decay**r``; ``turnaround_deg`` the half-width of the paper's turn-around window around 180
-    degrees (15 gives 165-195); ``min_prob`` a floor that keeps every probability non-zero;
-    ``predict_steps`` how many steps ahead the dynamic prior predicts the neighbours' positions;
-    ``goal_max_turn_deg`` the largest turn goal approach may choose: by default 90, so the half turn is
-    left to the avoidance behaviours (PQA's case 2). Goal approach that may turn around undoes every
-    avoidance turn-around at once and locks the robot into a two-step cycle in front of an obstacle
-    between the robot and its goal; 180 allows every action.
+    learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default);
+    ``epsilon`` for epsilon-greedy; ``min_prob`` a floor that keeps every probability non-zero.
+    ``evaluation`` is what ``train(False)`` does: ``greedy`` (the protocol's evaluation) or
+    ``stochastic`` (the training strategies' own draws, frozen). A greedy choice is the best Q-value
+    among the *experienced* actions of the state (``greedy_scope="experienced"``: an action never tried
+    there has no estimate, and with rewards <= 0 its initial 0 would otherwise outrank every tried action)
+    or among all (``"all"``); a state with no experienced action is a tie between all its allowed
+    actions, broken by ``greedy_fallback``: a uniform draw from the evaluation generator (``uniform``,
+    the usual argmax tie-break) or the behaviour's prior (``prior``: the PQA ranking, the goal bearing;
+    deterministic, but a deterministic prior can lock a greedy robot into a loop).
 
-    State abstraction (see :mod:`swarmpqa.learning.discretize` for the state counts): ``range_edges``
-    bin edges of each sonar reading (rim distance); ``speed_edges`` of the speed (fraction of a step);
-    ``heading_bins`` world-heading sectors (1 drops the heading); ``dynamic_neighbors`` how many nearest
-    robots the dynamic state encodes, each by ``dynamic_sectors`` bearing sectors x distance bins
-    (``dynamic_edges``, centre-to-centre, up to the env's neighbour range) x closing/receding;
-    ``goal_sectors`` x ``goal_edges`` for goal approach; the coordinator's state is static danger
-    (``static_danger_edges`` on the nearest static reading) x dynamic danger (``dynamic_edges`` on the
-    nearest robot) x ``coordinator_goal_sectors``.
+    **PQA** (section II.B): ``rank_rule`` ``paper`` (cases 3 and 4 each give one fixed list: left turns
+    first, or right turns first, -180 last) or ``bisector`` (rank by the angular distance between each
+    action and the bisector of straight ahead and the repulsion: the same lists away from the case edges,
+    -180 moving up near them); ``rank_decay`` in (0, 1): the action ranked r (0 = best) gets the weight
+    ``rank_decay**r`` on top of ``k**Q``; ``turnaround_deg`` the half-width of the turn-around window
+    around 180 degrees (15 gives the paper's 165-195); ``predict_steps`` how far ahead the dynamic prior
+    predicts the neighbours.
 
-    Layering: ``behaviours`` the enabled subset of ``static, dynamic, goal``; ``coordinator``
+    **Action rules** (which actions a behaviour may choose; every rule falls back to all actions when it
+    leaves none): ``shield`` drops the actions whose one-step move would bring the robot within
+    ``d_min`` of a sensed point (a sonar hit, or a neighbour at its predicted place): a one-step safety
+    filter on the observation, as a potential-field controller has; ``turnaround`` when the avoidance
+    behaviours may take the half turn: ``dead_ahead`` (PQA's case 2, or when no forward action is safe)
+    or ``any``; ``goal_max_turn_deg`` the largest turn goal approach may choose (90: the half turn is
+    an avoidance manoeuvre, and goal approach that may turn around undoes every avoidance turn at once).
+
+    **States** (see :mod:`swarmpqa.learning.discretize` for the counts): ``range_edges`` bin edges of
+    each sonar reading (rim distance); the robot's direction (the paper's internal state) in
+    ``direction_frame`` ``goal`` (the goal bearing relative to the heading: the direction that matters
+    for a task whose goal moves every period) or ``world`` (the world heading), in
+    ``direction_sectors`` sectors (1 drops it); ``speed_edges`` of the speed (fraction of a step; empty
+    drops it); ``dynamic_neighbors`` how many nearest robots the dynamic state encodes, each by
+    ``dynamic_sectors`` bearing sectors x distance bins (``dynamic_edges``, centre to centre) x
+    closing/receding; ``goal_sectors`` x ``goal_edges`` for goal approach. The coordinator's state is
+    static danger (``static_danger_edges`` on the nearest static reading within ``danger_cone_deg`` of
+    the heading: an obstacle beside the robot does not block its way) x robot danger (``dynamic_edges``
+    on the nearest robot) x ``coordinator_goal_sectors``.
+
+    **Layering**: ``behaviours`` the enabled subset of ``static, dynamic, goal``; ``coordinator``
     ``learned`` or ``fixed`` (subsumption: static when a static danger level reaches
     ``fixed_static_level``, else dynamic when the robot danger reaches ``fixed_dynamic_level``, else goal);
-    ``coordinator_k`` the coordinator's ``k``; ``coordinator_prior`` the logit bonus of the
-    fixed-priority choice in the learned coordinator (0 = learn from scratch); ``coordinator_reward``
-    weights of the reward terms the coordinator learns from (the task reward by default);
-    ``coordinator_mask`` lets only applicable behaviours compete (static / dynamic avoidance only where
-    a static / robot danger is sensed, goal approach always);
-    ``shared_table`` one table for the whole swarm instead of one per robot; ``off_policy`` every
-    behaviour learns from every transition (else only the active one); ``training_mode`` ``online``
-    or ``two_phase`` (behaviours pre-trained in sub-task worlds by
-    :func:`swarmpqa.learning.training.pretrain_behaviours`, then coordination), with
-    ``coordination_trains_behaviours`` whether the behaviours keep learning in the second phase.
+    ``coordinator_k`` the learned coordinator's ``k``; ``coordinator_prior`` the logit bonus of the
+    fixed-priority choice (0 = learn from scratch); ``coordinator_reward`` weights of the reward terms
+    the coordinator learns from (the task reward by default); ``coordinator_mask`` lets only applicable
+    behaviours compete (static / dynamic avoidance where a static / robot danger is sensed, goal
+    approach where it has a safe action); ``override_level`` the danger level from which the avoidance
+    behaviour of that danger must drive (0: never; 2, the default: an obstacle within the first static
+    edge ahead, or a robot within the first dynamic edge); ``coordination_trains_behaviours`` whether the
+    behaviours keep learning after two-phase pre-training
+    (:func:`swarmpqa.learning.training.pretrain_behaviours`), or stay frozen while the coordinator learns.
     """
 
     gamma: float = 0.9
     k: float = 10.0
     learning_rate: float | None = None
+    shared_table: bool = True
+    off_policy: bool = True
     static_strategy: str = "pqa"
     dynamic_strategy: str = "boltzmann"
     goal_strategy: str = "boltzmann"
     coordinator_strategy: str = "pqa"
     epsilon: float = 0.1
+    min_prob: float = 1e-6
     evaluation: str = "greedy"
+    greedy_scope: str = "experienced"
+    greedy_fallback: str = "uniform"
+    rank_rule: str = "paper"
     rank_decay: float = 0.3
     turnaround_deg: float = 15.0
-    min_prob: float = 1e-6
     predict_steps: float = 2.0
+    shield: bool = True
+    turnaround: str = "dead_ahead"
     goal_max_turn_deg: float = 90.0
     range_edges: tuple[float, ...] = (10.0, 30.0)
-    speed_edges: tuple[float, ...] = (0.5,)
-    heading_bins: int = 4
+    direction_frame: str = "goal"
+    direction_sectors: int = 4
+    speed_edges: tuple[float, ...] = ()
     dynamic_neighbors: int = 1
     dynamic_sectors: int = 8
     dynamic_edges: tuple[float, ...] = (20.0, 40.0)
     goal_sectors: int = 8
     goal_edges: tuple[float, ...] = (25.0, 100.0)
     static_danger_edges: tuple[float, ...] = (10.0, 30.0)
+    danger_cone_deg: float = 60.0
     coordinator_goal_sectors: int = 4
     behaviours: tuple[str, ...] = BEHAVIOURS
     coordinator: str = "learned"
@@ -185,11 +215,9 @@ class LayeredQConfig:
     coordinator_prior: float = 2.0
     coordinator_reward: tuple[tuple[str, float], ...] = (("task", 1.0),)
     coordinator_mask: bool = True
+    override_level: int = 2
     fixed_static_level: int = 1
     fixed_dynamic_level: int = 1
-    shared_table: bool = False
-    off_policy: bool = True
-    training_mode: str = "online"
     coordination_trains_behaviours: bool = True
 
     def __post_init__(self) -> None:
@@ -201,23 +229,30 @@ class LayeredQConfig:
         for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
             _choice(self, name, STRATEGIES)
         _num(self, "epsilon", lo=0, hi=1)
+        _num(self, "min_prob", lo=0, hi=0.01, lo_open=True, hi_open=True)
         _choice(self, "evaluation", EVALUATIONS)
+        _choice(self, "greedy_scope", GREEDY_SCOPES)
+        _choice(self, "greedy_fallback", GREEDY_FALLBACKS)
+        _choice(self, "rank_rule", RANK_RULES)
         _num(self, "rank_decay", lo=0, hi=1, lo_open=True, hi_open=True)
         _num(self, "turnaround_deg", lo=0, hi=90, hi_open=True)
-        _num(self, "min_prob", lo=0, hi=0.01, lo_open=True, hi_open=True)
         _num(self, "predict_steps", lo=0)
+        _choice(self, "turnaround", TURNAROUND_RULES)
         _num(self, "goal_max_turn_deg", lo=0, hi=180)
         for name in ("range_edges", "speed_edges", "dynamic_edges", "goal_edges", "static_danger_edges"):
             _edges(self, name)
-        _int(self, "heading_bins", 1, 36)
+        _choice(self, "direction_frame", DIRECTION_FRAMES)
+        _int(self, "direction_sectors", 1, 36)
         _int(self, "dynamic_neighbors", 0, 3)
         _int(self, "dynamic_sectors", 1, 36)
         _int(self, "goal_sectors", 1, 36)
+        _num(self, "danger_cone_deg", lo=0, hi=180)
         _int(self, "coordinator_goal_sectors", 1, 36)
         n_static_levels = len(self.static_danger_edges) + 1
         n_dyn_levels = len(self.dynamic_edges) + 1
         _int(self, "fixed_static_level", 1, n_static_levels - 1 if n_static_levels > 1 else 1)
         _int(self, "fixed_dynamic_level", 1, n_dyn_levels - 1 if n_dyn_levels > 1 else 1)
+        _int(self, "override_level", 0, max(n_static_levels, n_dyn_levels) - 1)
         b = check.sequence(self.behaviours, _name("behaviours"), lambda x, n: check.choice(x, n, BEHAVIOURS), min_len=1,
                        max_len=len(BEHAVIOURS), what="behaviour names")
         if len(set(b)) != len(b):
@@ -239,9 +274,9 @@ class LayeredQConfig:
         if len({t for t, _ in items}) != len(items):
             _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
         _set(self, "coordinator_reward", items)
-        for name in ("shared_table", "off_policy", "coordination_trains_behaviours", "coordinator_mask"):
+        for name in ("shared_table", "off_policy", "shield", "coordination_trains_behaviours",
+                     "coordinator_mask"):
             _set(self, name, check.boolean(getattr(self, name), _name(name)))
-        _choice(self, "training_mode", TRAINING_MODES)
 
     # ------------------------------------------------------------------ helpers
     def strategy_of(self, behaviour: str) -> str:

@@ -10,28 +10,29 @@
   in ``coordinator_reward``). Its selection is a strategy of :mod:`swarmpqa.learning.strategies`; with
   ``pqa`` (the default) the prior is the fixed-priority choice, weighted by ``coordinator_prior``, so an
   untrained coordinator starts out close to the subsumption baseline and the task reward moves it from
-  there (the coordinator's choice has no ``min_prob`` floor). With ``coordinator_mask`` only
-  *applicable* behaviours compete: static avoidance when a static
-  danger is sensed, dynamic avoidance when a robot is, goal approach always (so a lone robot never
-  wastes a step on dynamic avoidance); the bootstrap max runs over the same set.
+  there. Its greedy choice is the best experienced behaviour, ties to the fixed-priority one.
 
-Both work on all robots at once. Every quantity they need is a function of the coordinator state, so
-it is tabulated once per state (choice, prior, mask) and a step is a table lookup.
+Which behaviours may compete (:meth:`FixedPriorityCoordinator.applicable`, both coordinators):
+
+* with ``coordinator_mask``, only *applicable* ones: static avoidance where a static danger is sensed,
+  dynamic avoidance where a robot is, goal approach where the shield leaves it an action;
+* with ``override_level`` ``L`` > 0, a danger of level ``L`` or more hands control to its avoidance
+  behaviour outright (the higher danger wins, static wins ties): learning *when* to avoid is left to
+  the band below ``L``, where a wrong choice costs a detour, not a crash.
+
+A learned coordinator learns and bootstraps over the same applicable sets. Every quantity but the
+shield's verdict is a function of the coordinator state, so it is tabulated once per state and a step
+is a table lookup.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning.config import LayeredQConfig
 from swarmpqa.learning.discretize import CoordinatorDiscretiser
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.learning.strategies import Strategy
-
-_NO_MASK = np.zeros((1, 1), bool)
-_ZERO = np.zeros(1)
-_NO_ROWS = np.zeros((0, 1), bool)
+from swarmpqa.learning.strategies import Strategy, greedy_choice, sample, weights
 
 
 class FixedPriorityCoordinator:
@@ -52,6 +53,39 @@ class FixedPriorityCoordinator:
         self._fallback = self._index[fallback]
         static_lv, robot_lv = discretiser.state_levels()
         self.choice_table = self.choose_from_levels(static_lv, robot_lv)  # (S,) behaviour per state
+        self.mask_table = self._applicable_table(config, static_lv, robot_lv)  # (S, B)
+        self._goal = self._index.get("goal")
+        # the order in which a masked-out choice falls back: static, dynamic, goal
+        self._order = [self._index[b] for b in ("static", "dynamic", "goal") if b in self._index]
+
+    def _applicable_table(self, config: LayeredQConfig, static_lv: np.ndarray, robot_lv: np.ndarray) -> np.ndarray:
+        n_states, nb = len(static_lv), len(self.behaviours)
+        mask = np.ones((n_states, nb), bool)
+        if config.coordinator_mask and "goal" in self._index:
+            for b, lv in (("static", static_lv), ("dynamic", robot_lv)):
+                if b in self._index:
+                    mask[:, self._index[b]] = lv >= 1
+        level = config.override_level
+        if level:
+            static_wins = (static_lv >= level) & (static_lv >= robot_lv) & self._has["static"]
+            robot_wins = (robot_lv >= level) & ~static_wins & self._has["dynamic"]
+            for wins, b in ((static_wins, "static"), (robot_wins, "dynamic")):
+                if b in self._index:
+                    mask[wins] = False
+                    mask[wins, self._index[b]] = True
+        mask[~mask.any(axis=1)] = True
+        return mask
+
+    def applicable(self, states: np.ndarray, goal_safe: np.ndarray | None = None) -> np.ndarray:
+        """``(n, B)`` the behaviours that may drive each robot (see the module docstring)."""
+        mask = self.mask_table.take(states, axis=0)  # a copy
+        if goal_safe is not None and self._goal is not None and not goal_safe.all():
+            drop = ~goal_safe
+            mask[drop, self._goal] = False
+            empty = ~mask.any(axis=1)
+            if empty.any():  # goal approach was the only candidate: the first avoidance behaviour drives
+                mask[empty, self._order[0]] = True
+        return mask
 
     def choose_from_levels(self, static_level: np.ndarray, robot_level: np.ndarray,
                            allowed: frozenset[str] | None = None) -> np.ndarray:
@@ -68,9 +102,19 @@ class FixedPriorityCoordinator:
             out[(s >= d) & (s > 0)] = self._index["static"]
         return out
 
-    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
-        """Behaviour index per robot for coordinator states ``states`` ``(n,)``."""
-        return self.choice_table[states]
+    def _first_allowed(self, choice: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        bad = ~mask[np.arange(len(choice)), choice]
+        if bad.any():
+            order = np.array(self._order)
+            choice = choice.copy()
+            choice[bad] = order[mask[bad][:, order].argmax(axis=1)]
+        return choice
+
+    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool,
+               mask: np.ndarray | None = None) -> np.ndarray:
+        """Behaviour index per robot for coordinator states ``states`` ``(n,)`` (``mask``: applicable)."""
+        choice = self.choice_table.take(states)
+        return choice if mask is None else self._first_allowed(choice, mask)
 
 
 class LearnedCoordinator(FixedPriorityCoordinator):
@@ -80,66 +124,38 @@ class LearnedCoordinator(FixedPriorityCoordinator):
     learns = True
 
     def __init__(self, behaviours: tuple[str, ...], config: LayeredQConfig,
-                 discretiser: CoordinatorDiscretiser, n_tables: int, strategy: Strategy) -> None:
+                 discretiser: CoordinatorDiscretiser, n_tables: int, strategy: Strategy,
+                 eval_rng: np.random.Generator | None = None) -> None:
         super().__init__(behaviours, config, discretiser)
         self.qtable = QTable(n_tables, discretiser.n_states, len(behaviours), config.gamma,
                              config.learning_rate)
         n_states, nb = discretiser.n_states, len(behaviours)
         self.prior_table = np.zeros((n_states, nb))  # (S, B) logits
         self.prior_table[np.arange(n_states), self.choice_table] = float(config.coordinator_prior)
-        self.mask_table = np.ones((n_states, nb), bool)  # (S, B) applicable behaviours
-        if config.coordinator_mask:
-            static_lv, robot_lv = discretiser.state_levels()
-            for b, lv in (("static", static_lv), ("dynamic", robot_lv)):
-                if b in self._index and "goal" in self._index:
-                    self.mask_table[:, self._index[b]] = lv >= 1
-        self._masked = not self.mask_table.all()
         self._stochastic_eval = config.evaluation == "stochastic"
-        self._zero_rows: dict[int, np.ndarray] = {}
-        self.set_strategy(strategy)
+        self.set_strategy(strategy, eval_rng)
 
-    def set_strategy(self, strategy: Strategy) -> None:
-        """Install the training strategy (and derive its greedy evaluation counterpart).
-
-        Per coordinator state the prior and the mask fold into one logit offset (``-inf`` for an
-        inapplicable behaviour), so a choice is ``softmax(q_scale * Q + offset)``: no ``min_prob`` floor
-        here, the masked behaviours must stay at exactly 0. Epsilon-greedy takes the general path.
-        """
+    def set_strategy(self, strategy: Strategy, eval_rng: np.random.Generator | None = None) -> None:
+        """Install the training strategy and the evaluation generator (greedy ties, frozen draws)."""
         self.strategy = strategy
-        masked = np.where(self.mask_table, 0.0, -np.inf)
-        self._modes = {}
-        evaluation = strategy if self._stochastic_eval else strategy.greedy()
-        for training, s in ((True, strategy), (False, evaluation)):
-            offset = None if s.epsilon else s.prior_scale * self.prior_table + masked
-            self._modes[training] = (s, offset, np.array([s.q_scale]))
+        self.eval_rng = eval_rng if eval_rng is not None else np.random.default_rng()
 
-    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool) -> np.ndarray:
-        s, offset, q_scale = self._modes[training]
-        if offset is None:
-            q = self.qtable.values(tables, states)
-            mask = self.mask_table.take(states, axis=0) if self._masked else None
-            return s.select(q, self.prior_table.take(states, axis=0), mask)
-        n = len(states)
-        z = _k.logits(self.qtable.q_rows, self.qtable.rows(tables, states), self._zeros(n),
-                      q_scale, offset, states, True, _NO_MASK, False)
-        np.exp(z, out=z)  # softmax(q_scale * Q + offset), drawn as strategies.sample does
-        return _k.sample_weights(z, self._zeros(n), _ZERO, _ZERO, _NO_MASK, False, s.rng.random(n))
-
-    def _zeros(self, n: int) -> np.ndarray:
-        got = self._zero_rows.get(n)
-        if got is None:
-            got = self._zero_rows[n] = np.zeros(n, np.int64)
-        return got
+    def choose(self, states: np.ndarray, tables: np.ndarray, training: bool,
+               mask: np.ndarray | None = None) -> np.ndarray:
+        mask = self.mask_table.take(states, axis=0) if mask is None else mask
+        rows = self.qtable.rows(tables, states)
+        q = self.qtable.q_rows.take(rows, axis=0)
+        prior = self.prior_table.take(states, axis=0)
+        s = self.strategy
+        if training or self._stochastic_eval:
+            rng = s.rng if training else self.eval_rng
+            p = weights(q, prior if s.prior_scale else None, s.q_scale, s.prior_scale, s.epsilon, 0.0, mask)
+            return sample(p, rng.random(len(states)))
+        experienced = self.qtable.n_rows.take(rows, axis=0) > 0
+        return greedy_choice(q, mask, None, experienced, prior)
 
     def learn(self, tables: np.ndarray, states: np.ndarray, behaviours: np.ndarray, rewards: np.ndarray,
-              next_states: np.ndarray, terminal: np.ndarray, unique: bool) -> None:
-        q = self.qtable
-        if q.learning_rate is not None and not unique:  # the constant-rate batch formula (numpy)
-            q.update(tables, states, behaviours, rewards, next_states, terminal, unique=unique,
-                     valid_next=self.mask_table[next_states] if self._masked else None)
-            return
-        # the bootstrap max runs over the behaviours applicable in the next state
-        _k.table_update(q._q_flat, q._n_flat, q.n_states, q.n_actions, tables, states, behaviours,
-                        np.asarray(rewards, dtype=float), next_states, terminal,
-                        self.mask_table if self._masked else _NO_ROWS, q.gamma,
-                        0.0 if q.learning_rate is None else float(q.learning_rate), unique)
+              next_states: np.ndarray, terminal: np.ndarray, next_mask: np.ndarray, unique: bool) -> None:
+        """One batch of coordinator transitions; the bootstrap max runs over ``next_mask`` ``(n, B)``."""
+        self.qtable.update(tables, states, behaviours, np.asarray(rewards, dtype=float), next_states, terminal,
+                           unique=unique, valid_next=next_mask)

@@ -13,12 +13,13 @@ State counts with the defaults of :class:`~swarmpqa.learning.config.LayeredQConf
 ================= ==================================================================== ==========
 behaviour         state                                                                states
 ================= ==================================================================== ==========
-static avoidance  7 ranges x 3 bins (<10, <30, beyond) x speed 2 (<0.5, beyond) x      17,496
-                  heading 4
+static avoidance  7 ranges x 3 bins (<10, <30, beyond) x goal direction 4 (ahead, left, 8,748
+                  behind, right); the speed adds a factor per bin when ``speed_edges`` is set
 dynamic avoidance nearest robot: none, or 8 bearing sectors x 3 distances (<20, <40,   49
                   beyond) x 2 (closing / receding); with 2 neighbours 49**2 = 2,401
 goal approach     8 goal-bearing sectors x 3 distances (<25, <100, beyond)             24
-coordinator       static danger 3 x robot danger 3 x 4 goal sectors                    36
+coordinator       static danger 3 (within 60 degrees ahead) x robot danger 3 x 4 goal   36
+                  sectors
 ================= ==================================================================== ==========
 """
 
@@ -82,10 +83,11 @@ class LinearDiscretiser:
 
 
 class StaticDiscretiser(LinearDiscretiser):
-    """Static avoidance: every sonar range binned by ``range_edges`` plus speed and world heading.
+    """Static avoidance: every sonar range binned by ``range_edges``, the robot's direction and its speed.
 
-    state = sum_i bin_i * B**i + B**R * (speed_bin * H + heading_sector), with B range bins, R rays and
-    H heading sectors.
+    state = sum_i bin_i * B**i + B**R * (speed_bin * H + direction_sector), with B range bins, R rays and
+    H direction sectors. The direction is the goal bearing relative to the heading (``direction_frame``
+    ``goal``) or the world heading (``world``), in ``direction_sectors`` centred sectors.
     """
 
     name = "static"
@@ -94,17 +96,18 @@ class StaticDiscretiser(LinearDiscretiser):
         super().__init__()
         self.edges, self.speed_edges = config.range_edges, config.speed_edges
         self.n_bins, self.n_speed = len(self.edges) + 1, len(self.speed_edges) + 1
-        self.n_heading, self.n_rays = config.heading_bins, n_rays
+        self.frame, self.n_direction, self.n_rays = config.direction_frame, config.direction_sectors, n_rays
         internal = self.n_bins ** n_rays
         for i in range(n_rays):
             self.terms += bin_terms(f"range{i}", self.edges, self.n_bins ** i)
-        self.terms += bin_terms("speed", self.speed_edges, internal * self.n_heading)
-        self.terms += sector_terms("heading_turn", self.n_heading, internal)
-        self.n_states = internal * self.n_speed * self.n_heading
+        self.terms += bin_terms("speed", self.speed_edges, internal * self.n_direction)
+        column = "goal_turn" if self.frame == "goal" else "heading_turn"
+        self.terms += sector_terms(column, self.n_direction, internal)
+        self.n_states = internal * self.n_speed * self.n_direction
 
     def describe(self) -> str:
         return (f"static: {self.n_rays} rays x {self.n_bins} range bins (edges {self.edges}) x speed "
-                f"{self.n_speed} x heading {self.n_heading} = {self.n_states} states")
+                f"{self.n_speed} x {self.frame} direction {self.n_direction} = {self.n_states} states")
 
 
 class DynamicDiscretiser(LinearDiscretiser):
@@ -156,8 +159,11 @@ class CoordinatorDiscretiser(LinearDiscretiser):
     """The coordinator's compact state: ``(static_level * L_r + robot_level) * G + goal_sector``.
 
     Danger levels count down from the nearest reading's bin: with edges ``(10, 30)`` a static reading
-    below 10 is level 2, below 30 level 1, else 0; the robot level reads the nearest robot's centre
-    distance against ``dynamic_edges`` the same way (0 when no robot is sensed).
+    below 10 is level 2, below 30 level 1, else 0 -- the reading of the rays within
+    ``danger_cone_deg`` of the heading (``cone_range``: an obstacle beside the robot is no danger to a
+    forward move, and counting it would hand a robot sliding along a wall to static avoidance for good);
+    the robot level reads the nearest robot's centre distance against ``dynamic_edges`` the same way (0
+    when no robot is sensed).
     """
 
     name = "coordinator"
@@ -170,7 +176,7 @@ class CoordinatorDiscretiser(LinearDiscretiser):
         w_static, w_robot = self.n_dynamic * self.n_goal, self.n_goal
         # level = (L - 1) - bin: a bias plus negative bin terms
         self.bias = (self.n_static - 1) * w_static + (self.n_dynamic - 1) * w_robot
-        self.terms = bin_terms("min_range", self.static_edges, -w_static)
+        self.terms = bin_terms("cone_range", self.static_edges, -w_static)
         self.terms += bin_terms("nb_nearest", self.dynamic_edges, -w_robot)
         self.terms += sector_terms("goal_turn", self.n_goal, 1)
         self.n_states = self.n_static * self.n_dynamic * self.n_goal

@@ -14,17 +14,22 @@ column            meaning (world units, angles as *turns*: fraction of a full ci
 ``goal_dist``     distance to the goal
 ``heading_turn``  world heading (0 = +x axis, counter-clockwise)
 ``goal_turn``     goal bearing relative to the heading (0 = straight ahead, to the left)
-``static_turn``   direction of the static repulsion ``F`` (0 when nothing is in view)
+``static_turn``   direction of the static repulsion ``F`` over the front readings (0 when none sees
+                  an obstacle)
 ``dynamic_turn``  direction of the repulsion from the predicted robots (only when a strategy uses it)
 ``nb_dist{j}``    centre distance of the j-th nearest robot (0 where the slot is empty)
 ``nb_turn{j}``    its bearing relative to the heading (0 where empty)
 ``nb_closing{j}`` 1 where the gap to it is shrinking
 ``nb_present{j}`` 1 where the slot holds a robot
 ``nb_nearest``    distance of the nearest robot, ``inf`` when none is sensed
+``front_range``   the nearest front reading (``inf``-free: ``max_range`` when no front ray sees anything)
+``cone_range``    the nearest reading of the rays within ``danger_cone`` of the heading (what lies in
+                  the robot's way; an obstacle beside it does not block a forward move)
 ================= ===========================================================================
 
-The static repulsion is the paper's ``F`` (eq. 3): the sum of unit vectors pointing away from the
-static obstacles in view, each weighted ``1/d - 1/max_range``; the dynamic one is the same over the
+The static repulsion is the paper's ``F`` (eq. 3): the sum over the *front* readings (the rays within
+90 degrees of the heading, ``SensorGeometry.front_rays``) of unit vectors pointing away from the static
+obstacles in view, each weighted ``1/d - 1/max_range``; the dynamic one is the same over the
 *predicted* positions of the neighbours ``predict_steps`` steps ahead. :class:`Features` also carries
 them as angles (``static_alpha``, ``dynamic_alpha``) with ``static_clear`` / ``dynamic_clear`` flags.
 All angles come out of a single batched ``arctan2``; everything is float64.
@@ -125,11 +130,11 @@ class FeatureExtractor:
 
     ``dynamic_neighbors`` nearest robots (at least one, where the env senses any) are described;
     ``predict_steps`` is the look-ahead of the dynamic repulsion; ``want_dynamic_prior`` skips that
-    repulsion when no strategy uses it.
+    repulsion when nothing uses it; ``danger_cone`` (radians) picks the rays of ``cone_range``.
     """
 
     def __init__(self, geometry: SensorGeometry, dynamic_neighbors: int, predict_steps: float,
-                 want_dynamic_prior: bool) -> None:
+                 want_dynamic_prior: bool, danger_cone: float = math.pi / 2) -> None:
         self.g = geometry
         lay = geometry.layout
         sl = lay.slices
@@ -147,13 +152,20 @@ class FeatureExtractor:
         self._xcols = np.array([h, g_start])
         self._mask_cols = np.arange(self._mask.start, self._mask.start + kd)
         ang = np.asarray(geometry.ray_angles)
-        self._away = -np.stack([np.cos(ang), np.sin(ang)], axis=1)  # (R, 2): from each hit to the robot
+        front = np.zeros(r, bool)
+        front[list(geometry.front_rays)] = True
+        # (R, 2): from each hit to the robot; rays outside the front half do not enter F (eq. 3)
+        self._away = np.where(front[:, None], -np.stack([np.cos(ang), np.sin(ang)], axis=1), 0.0)
+        self._cone = np.flatnonzero(np.abs(ang) <= danger_cone + 1e-9)
+        if not len(self._cone):
+            self._cone = np.array([int(np.argmin(np.abs(ang)))])
+        self._front = np.flatnonzero(front) if front.any() else np.arange(r)
         self._inv_range = 1.0 / geometry.max_range
         names = [f"range{i}" for i in range(r)] + ["min_range", "speed", "goal_dist", "heading_turn",
                                                    "goal_turn", "static_turn"]
         names += [f"nb_turn{j}" for j in range(kd)] + (["dynamic_turn"] if self.want_dynamic_prior else [])
         names += [f"nb_dist{j}" for j in range(kd)] + [f"nb_closing{j}" for j in range(kd)]
-        names += [f"nb_present{j}" for j in range(kd)] + ["nb_nearest"]
+        names += [f"nb_present{j}" for j in range(kd)] + ["nb_nearest", "front_range", "cone_range"]
         self.columns = {name: i for i, name in enumerate(names)}
         self._min_col = self.columns["min_range"]
         g = geometry
@@ -167,7 +179,7 @@ class FeatureExtractor:
     def __call__(self, x: np.ndarray) -> Features:
         values, angles, dyn_clear = self._compute(x)
         feats = Features(values, self.columns, static_alpha=angles[:, 2],
-                         static_clear=values[:, self._min_col] >= self.g.max_range, goal_bearing=angles[:, 1])
+                         static_clear=values[:, -2] >= self.g.max_range, goal_bearing=angles[:, 1])
         if self.want_dynamic_prior:
             feats.dynamic_alpha = angles[:, -1]
             feats.dynamic_clear = dyn_clear
@@ -187,6 +199,8 @@ class FeatureExtractor:
         values, ys, xs, dyn_clear = _k.features(x, f, self._kernel_ints, self._kernel_floats)
         angles = np.arctan2(ys, xs, out=ys)  # heading, goal, static F, robots..., [dynamic F]
         _k.fill_turns(values, angles, r + 3)
+        np.min(values.take(self._front, axis=1), axis=1, out=values[:, -2])  # front_range
+        np.min(values.take(self._cone, axis=1), axis=1, out=values[:, -1])  # cone_range
         return values, angles, dyn_clear
 
     def reference(self, x: np.ndarray) -> Features:
@@ -227,8 +241,11 @@ class FeatureExtractor:
             parts += [dist, closing, present, nearest[:, None]]
         else:
             parts.append(np.full((n, 1), np.inf))
-        feats = Features(np.concatenate(parts, axis=1), self.columns, static_alpha=angles[:, 2],
-                         static_clear=min_range >= g.max_range, goal_bearing=angles[:, 1])
+        parts.append(ranges.take(self._front, axis=1).min(axis=1)[:, None])
+        parts.append(ranges.take(self._cone, axis=1).min(axis=1)[:, None])
+        values = np.concatenate(parts, axis=1)
+        feats = Features(values, self.columns, static_alpha=angles[:, 2],
+                         static_clear=values[:, -2] >= g.max_range, goal_bearing=angles[:, 1])
         if dyn_f is not None:
             feats.dynamic_alpha = angles[:, -1]
             feats.dynamic_clear = ~(np.abs(dyn_f) > 0).any(axis=1)

@@ -45,11 +45,8 @@ def _arrays(agent: Any) -> dict[str, np.ndarray]:
 
 
 def _generators(agent: Any) -> list[np.random.Generator]:
-    """The distinct generators of the agent (its behaviours share one), in a fixed order."""
-    gens = [s.rng for s in agent.strategies]
-    if agent.coordinator.learns:
-        gens.append(agent.coordinator.strategy.rng)
-    return list({id(g): g for g in gens}.values())
+    """The distinct generators of the agent, in its fixed order."""
+    return agent.generators()
 
 
 def _identity(agent: Any) -> dict[str, Any]:

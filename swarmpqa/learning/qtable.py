@@ -53,10 +53,19 @@ class QTable:
         self.learning_rate = learning_rate
         self.q = np.zeros((self.n_tables, self.n_states, self.n_actions))  # (T, S, A)
         self.n = np.zeros((self.n_tables, self.n_states, self.n_actions), dtype=np.int32)  # visits
+        self._views()
+
+    def _views(self) -> None:
+        """The flat views of ``q`` and ``n`` (rebuilt after a copy: deepcopy and pickle do not keep views)."""
         self.q_rows = self.q.reshape(-1, self.n_actions)  # views: (T*S, A) rows, (T*S*A,) entries
+        self.n_rows = self.n.reshape(-1, self.n_actions)
         self._q_flat = self.q.reshape(-1)
         self._n_flat = self.n.reshape(-1)
         self._aranges: dict[int, np.ndarray] = {}
+
+    def __setstate__(self, state: dict) -> None:  # copy.deepcopy and pickle: views become copies
+        self.__dict__.update(state)
+        self._views()
 
     # ------------------------------------------------------------------ reading
     def rows(self, tables: np.ndarray, states: np.ndarray) -> np.ndarray:

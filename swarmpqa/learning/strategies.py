@@ -15,13 +15,14 @@ strategy            q_scale      prior_scale   eps     meaning
 ``boltzmann``       ln k         0             0       eq. 4: ``p ~ k ** Q``
 ``pqa``             ln k         1             0       eq. 4 weighted by the PQA rank prior
 ``epsilon_greedy``  huge         0             eps     greedy (ties uniform), eps uniform
-``greedy``          huge         0 or large    0       argmax Q; ties go to the prior's best action
-                                                       when it has one (PQA-trained behaviours),
-                                                       else they are drawn uniformly
+``greedy``          huge         0             0       argmax Q (:func:`greedy_choice`)
 =================== ============ ============= ======= ==========================================
 
-``prior`` rows are log-weights from :mod:`swarmpqa.learning.priors` (``rank * ln(rank_decay)``). For the
-greedy strategies (``q_scale = 1e9``) Q differences below about 1e-6 count as ties.
+``prior`` rows are log-weights from :mod:`swarmpqa.learning.priors` (``rank * ln(rank_decay)``). In the
+family's draw (``epsilon_greedy`` and ``greedy`` as *training* strategies, ``q_scale = 1e9``) Q differences
+below about 1e-6 count as ties. The evaluation of a trained learner does not draw from the family: it is
+:func:`greedy_choice`, an exact argmax over the experienced allowed actions, with its own generator for
+ties.
 """
 
 from __future__ import annotations
@@ -31,10 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from swarmpqa.learning import _kernels as _k
-
 GREEDY_SCALE = 1e9
-GREEDY_PRIOR_SCALE = 1e3  # a greedy tie-break by the prior must not turn into a draw from it
 
 
 def _as_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -90,6 +88,32 @@ def probabilities(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale,
     """Selection probabilities ``(n, A)`` of the family (:func:`weights`, normalised)."""
     p = weights(q, prior, q_scale, prior_scale, epsilon, min_prob, mask)
     return p / p.sum(axis=1, keepdims=True)
+
+
+def greedy_choice(q: np.ndarray, allowed: np.ndarray | None, u: np.ndarray, experienced: np.ndarray | None = None,
+                  prior: np.ndarray | None = None) -> np.ndarray:
+    """The greedy action of every row: the best Q-value among the allowed actions.
+
+    ``experienced`` (``(n, A)`` bool, optional) narrows the choice to the actions tried in that state:
+    an untried action has no estimate. A row with no candidate left is a tie between all its allowed
+    actions. Ties -- equal best values, or such a row -- go to the best ``prior`` logit when a prior is
+    given, else to a uniform draw among the tied actions with ``u`` (``(n,)`` uniforms in [0, 1), drawn
+    by the caller's generator, so an evaluation never consumes the training generator).
+    """
+    q = np.asarray(q, dtype=float)
+    ok = np.ones(q.shape, bool) if allowed is None else np.asarray(allowed, bool)
+    cand = ok if experienced is None else ok & experienced
+    none = ~cand.any(axis=1)
+    if none.any():
+        cand = np.where(none[:, None], ok, cand)
+    z = np.where(cand, q, -np.inf)
+    z = np.where(none[:, None] & cand, 0.0, z)  # a row with nothing tried: all its allowed actions tie
+    tied = cand & (z == z.max(axis=1, keepdims=True))
+    if prior is not None:
+        return np.where(tied, prior, -np.inf).argmax(axis=1)
+    count = tied.sum(axis=1)
+    rank = np.minimum((np.asarray(u) * count).astype(np.int64), count - 1)  # which of the tied ones
+    return (np.cumsum(tied, axis=1) > rank[:, None]).argmax(axis=1)
 
 
 def sample(p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -181,17 +205,35 @@ class EpsilonGreedyStrategy(Strategy):
 
 
 class GreedyStrategy(Strategy):
-    """Argmax Q for evaluation; ties go to the prior's best action (``tie_prior``) or are uniform."""
+    """Argmax Q (:func:`greedy_choice`); ties go to the prior's best action (``tie_prior``) or are drawn
+    uniformly with this strategy's generator."""
 
     name = "greedy"
 
     def __init__(self, rng=None, min_prob: float = 1e-6, tie_prior: bool = False) -> None:
         super().__init__(rng, min_prob)
-        self.min_prob = 0.0  # an exact argmax: evaluation never explores
+        self.min_prob = 0.0  # an exact argmax: never explores
         self.q_scale = GREEDY_SCALE
-        self.prior_scale = GREEDY_PRIOR_SCALE if tie_prior else 0.0
         self.tie_prior = bool(tie_prior)
         self.uses_prior = self.tie_prior
+
+    def probabilities(self, q: np.ndarray, prior: np.ndarray | None = None,
+                      mask: np.ndarray | None = None) -> np.ndarray:
+        if self.tie_prior and prior is None:
+            raise ValueError(f"strategy {self.name!r} needs prior logits")
+        z = np.where(np.ones(np.shape(q), bool) if mask is None else mask, q, -np.inf)
+        tied = z == z.max(axis=1, keepdims=True)
+        if self.tie_prior:
+            first = np.where(tied, prior, -np.inf).argmax(axis=1)
+            tied = np.zeros_like(tied)
+            tied[np.arange(len(first)), first] = True
+        return tied / tied.sum(axis=1, keepdims=True)
+
+    def select(self, q: np.ndarray, prior: np.ndarray | None = None,
+               mask: np.ndarray | None = None) -> np.ndarray:
+        if self.tie_prior and prior is None:
+            raise ValueError(f"strategy {self.name!r} needs prior logits")
+        return greedy_choice(q, mask, self.rng.random(len(q)), prior=prior if self.tie_prior else None)
 
     def greedy(self) -> Strategy:
         return self
@@ -260,13 +302,3 @@ class MixedSelector:
         if len(self._rngs) == 1:
             return self._rngs[0].random(n)
         return np.choose(self._rng_of.take(which), [r.random(n) for r in self._rngs])
-
-    def select_rows(self, q_rows: np.ndarray, rows: np.ndarray, which: np.ndarray, prior_table: np.ndarray,
-                    prior_rows: np.ndarray, mask_table: np.ndarray, masked: bool) -> np.ndarray:
-        """:meth:`select` on gathered rows, compiled: row ``i`` has Q-values ``q_rows[rows[i]]``, prior
-        ``prior_table[prior_rows[i]]`` (already scaled) and allowed actions ``mask_table[which[i]]``
-        (when ``masked``). The draws and the result are those of :meth:`select`."""
-        z = _k.logits(q_rows, rows, which, self._qs, prior_table, prior_rows, self.uses_prior, mask_table,
-                      masked)
-        np.exp(z, out=z)
-        return _k.sample_weights(z, which, self._eps, self._floor, mask_table, masked, self.uniforms(which))
