@@ -4,6 +4,7 @@ runs (resuming finished ones), the report, and what is printed at the start and 
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
@@ -20,12 +21,16 @@ ReportFn = Callable[[Path, list[Mapping], argparse.Namespace, Collection[str]], 
 def drive(experiment: str, args: argparse.Namespace, specs: Sequence[Any], run_fn: Callable[[Any], dict], *,
           identity: Mapping[str, Any], write_config: Callable[[Path, argparse.Namespace, Sequence[Any]], Path],
           build_report: ReportFn, terminal_table: Callable[[Mapping[str, Any]], str],
-          **execute_options: Any) -> int:
+          out_arg: str | None = None, **execute_options: Any) -> int:
     """Run ``specs`` with ``run_fn`` in this invocation's run directory and report; returns the exit status
-    (2, with the reason on stderr, when the run directory cannot be used)."""
+    (2, with the reason on stderr, when the run directory cannot be used). With ``out_arg``, ``run_fn`` is
+    called as ``run_fn(spec, **{out_arg: run_directory})``, for files a run keeps beside its record (the
+    record stays a function of the spec)."""
     try:
         with run_directory(args.out, experiment, identity) as (out, resumed):
             print(f"run directory: {out}{' (resuming an earlier run)' if resumed else ''}", flush=True)
+            if out_arg:
+                run_fn = functools.partial(run_fn, **{out_arg: str(out)})
             return _run(experiment, args, specs, run_fn, out, write_config, build_report, terminal_table,
                         execute_options)
     except RunDirError as err:

@@ -151,41 +151,63 @@ class DQNPolicy(PolicyBase):
     def q_values(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """Q-values per live agent, ``agent -> (n_actions,)``."""
         names, obs = stack(observations)
-        out: dict[str, np.ndarray] = {}
+        if not names:
+            return {}
+        return dict(zip(names, self._q_rows(obs, self._slots_of(names))))
+
+    def _q_rows(self, obs: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        out = np.empty((len(obs), self.n_actions), np.float32)
         with torch.no_grad():
-            for slot, rows in self._groups(names).items():
-                x = torch.as_tensor(obs[rows], device=self.device)
-                q = self.learners[slot].net(x).cpu().numpy()
-                out.update({names[r]: q[j] for j, r in enumerate(rows)})
+            for slot in np.unique(slots).tolist():
+                rows = slots == slot
+                x = torch.as_tensor(np.asarray(obs[rows], np.float32), device=self.device)
+                out[rows] = self.learners[slot].net(x).cpu().numpy()
         return out
 
     def act(self, observations: Mapping[str, Any], infos: Mapping[str, dict] | None = None) -> dict[str, int]:
-        observations = live_only(self.env, observations)
-        q = self.q_values(observations)
+        names, obs = stack(live_only(self.env, observations))
+        if not names:
+            return {}
+        return dict(zip(names, self.act_rows(obs, self._slots_of(names)).tolist()))
+
+    def act_rows(self, obs: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """Epsilon-greedy actions ``(m,)`` for observation rows ``obs`` ``(m, obs_dim)`` flown by the learners
+        ``slots`` ``(m,)`` (0 for all when shared, else the robot's index in ``agents``); draws in row order."""
+        q = self._q_rows(obs, slots)
         eps = self.epsilon
-        actions = {}
-        for a in observations:  # fixed order -> reproducible draws
+        actions = np.empty(len(obs), np.int64)
+        for k in range(len(obs)):  # fixed order -> reproducible draws
             if eps > 0 and self._rng.random() < eps:
-                actions[a] = int(self._rng.integers(self.n_actions))
+                actions[k] = int(self._rng.integers(self.n_actions))
             else:
-                actions[a] = int(np.argmax(q[a]))
+                actions[k] = int(np.argmax(q[k]))
         return actions
 
     def learn(self, observations, actions, rewards, next_observations, terminations, truncations,
               infos) -> None:
         if not self.training:
             return
-        per_slot: dict[int, list[tuple]] = {}
-        for a, act in actions.items():
-            if a not in self._slot:
-                raise ValueError(f"dqn policy was built for {self.agents}; unknown agent {a!r}")
-            nxt = next_observations.get(a, observations[a])
-            done = float(bool(terminations.get(a, False)))
-            per_slot.setdefault(self._slot[a], []).append(
-                (observations[a], int(act), float(rewards.get(a, 0.0)), nxt, done))
-        for slot, rows in per_slot.items():
-            o, ac, r, n, d = (np.asarray(col) for col in zip(*rows))
-            self.learners[slot].buffer.add(o.astype(np.float32), ac, r, n.astype(np.float32), d)
+        names = list(actions)
+        slots = self._slots_of(names)
+        obs = np.array([np.asarray(observations[a], np.float32) for a in names], np.float32).reshape(len(names), -1)
+        nxt = np.array([np.asarray(next_observations.get(a, observations[a]), np.float32) for a in names],
+                       np.float32).reshape(len(names), -1)
+        self.learn_rows(obs, slots, np.array([int(actions[a]) for a in names]),
+                        np.array([float(rewards.get(a, 0.0)) for a in names]), nxt,
+                        np.array([bool(terminations.get(a, False)) for a in names]))
+
+    def learn_rows(self, obs: np.ndarray, slots: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+                   next_obs: np.ndarray, terminated: np.ndarray) -> None:
+        """Learn from one parallel step given as rows (``(m, ...)`` each, ``slots`` as in :meth:`act_rows`):
+        store the transitions (termination as done; truncation bootstraps), count the step, and update
+        every ``train_every`` steps. A no-op in evaluation mode."""
+        if not self.training:
+            return
+        for slot in np.unique(slots).tolist():
+            rows = slots == slot
+            self.learners[slot].buffer.add(obs[rows].astype(np.float32), actions[rows].astype(np.int64),
+                                           rewards[rows].astype(float), next_obs[rows].astype(np.float32),
+                                           terminated[rows].astype(float))
         self.env_steps += 1
         c = self.config
         if self.env_steps % c.train_every:
@@ -219,13 +241,12 @@ class DQNPolicy(PolicyBase):
                     tp.mul_(1.0 - c.tau).add_(p, alpha=c.tau)
         return float(loss.item())
 
-    def _groups(self, names: list[str]) -> dict[int, list[int]]:
-        groups: dict[int, list[int]] = {}
-        for i, a in enumerate(names):
+    def _slots_of(self, names: list[str]) -> np.ndarray:
+        """The learner of each agent (``ValueError`` for an agent this policy was not built for)."""
+        for a in names:
             if a not in self._slot:
                 raise ValueError(f"dqn policy was built for {self.agents}; unknown agent {a!r}")
-            groups.setdefault(self._slot[a], []).append(i)
-        return groups
+        return np.array([self._slot[a] for a in names], np.int64)
 
     # ------------------------------------------------------------------------------- checkpoints
     def _meta(self) -> dict[str, Any]:
@@ -286,9 +307,25 @@ class DQNPolicy(PolicyBase):
         self.env_steps, self.grad_steps = int(counters[0]), int(counters[1])
 
 
-def make(env: Any, seed: int | None = None, **options: Any) -> DQNPolicy:
-    """Build a :class:`DQNPolicy` for ``env``; ``options`` are :class:`DQNConfig` fields."""
+def make(env: Any, seed: int | None = None, path: str | Path | None = None, **options: Any) -> DQNPolicy:
+    """Build a :class:`DQNPolicy` for ``env``; ``options`` are :class:`DQNConfig` fields. With ``path``
+    the policy is the checkpoint saved there (its own config; ``options`` may only set ``device`` and
+    ``num_threads``)."""
     agents = agent_names(env)
     space = env.observation_space(agents[0])
+    if path is not None:
+        meta, _ = read_checkpoint(path, CHECKPOINT, FORMAT)
+        extra = sorted(set(options) - {"device", "num_threads"})
+        if extra:
+            raise ValueError(f"options {extra} apply only to a fresh dqn policy, not with path")
+        saved = meta.get("config") if isinstance(meta.get("config"), dict) else {}
+        try:
+            config = DQNConfig.from_options({**saved, "hidden": tuple(saved.get("hidden", ())), **options})
+        except TypeError as err:
+            raise ValueError(f"dqn checkpoint under {str(path)!r} holds a bad config: {err}") from err
+        policy = DQNPolicy(agents, space.low, space.high, int(env.action_space(agents[0]).n), config, seed=seed,
+                           env=env)
+        policy.load(path)
+        return policy
     return DQNPolicy(agents, space.low, space.high, int(env.action_space(agents[0]).n),
                      DQNConfig.from_options(options), seed=seed, env=env)

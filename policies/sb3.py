@@ -150,6 +150,15 @@ def _rebuild_spec(policy: ActorCriticPolicy) -> dict[str, Any]:
     return spec
 
 
+def clone_policy(policy: ActorCriticPolicy) -> ActorCriticPolicy:
+    """A new policy with ``policy``'s architecture and a copy of its weights (``copy.deepcopy`` fails on a
+    policy mid-training); building it leaves the global torch generator where it was."""
+    with torch.random.fork_rng(devices=[]):
+        clone = type(policy)(**policy._get_constructor_parameters())
+    clone.load_state_dict(policy.state_dict())
+    return clone.to(policy.device)
+
+
 def save_sb3_policy(policy: ActorCriticPolicy, path: str | Path) -> None:
     """Write ``policy`` as weights plus the JSON that rebuilds it (:mod:`swarmpqa.checkpoint`)."""
     spec = _rebuild_spec(policy)

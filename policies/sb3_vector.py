@@ -13,7 +13,9 @@ Episodes are per robot: a slot is ``done`` on the step its robot's period ends, 
 observation in ``infos[k]["terminal_observation"]`` (and ``"TimeLimit.truncated"`` at the step limit), as
 SB3 expects. Until its world resets, a finished robot's slot reads zeros and gets reward 0 (SuperSuit's
 black death, without the ``done`` flag); worlds reset in the same step their last robot finishes. Seeds
-(``seed(s)`` or ``reset`` after it) give world ``w`` the seed ``s + w``. Needs the ``sb3`` extra.
+(``seed(s)`` or ``reset`` after it) give world ``w`` the seed ``s + w``. ``venv=`` takes a batched env
+built elsewhere instead of flat options (one with ``autoreset=True``, e.g. with a ``tasks`` source that
+says what every reset draws). Needs the ``sb3`` extra.
 """
 
 from __future__ import annotations
@@ -30,8 +32,13 @@ from swarmpqa.vector import SwarmVectorEnv, vector_env
 class SwarmSB3VecEnv(VecEnv):
     """``num_envs`` worlds x ``n_agents`` robots as one SB3 vector env of robot slots."""
 
-    def __init__(self, num_envs: int = 1, n_agents: int = 8, **env_options: Any) -> None:
-        self.venv: SwarmVectorEnv = vector_env(num_envs, n_agents=n_agents, autoreset=True, **env_options)
+    def __init__(self, num_envs: int = 1, n_agents: int = 8, venv: SwarmVectorEnv | None = None,
+                 **env_options: Any) -> None:
+        if venv is None:
+            venv = vector_env(num_envs, n_agents=n_agents, autoreset=True, **env_options)
+        elif env_options or not venv.autoreset:
+            raise ValueError("venv= takes a batched env with autoreset=True and no further env options")
+        self.venv: SwarmVectorEnv = venv
         self.num_worlds, self.n_agents = self.venv.num_envs, self.venv.n_agents
         super().__init__(self.num_worlds * self.n_agents, self.venv.single_observation_space,
                          self.venv.single_action_space)

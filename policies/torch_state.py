@@ -1,6 +1,8 @@
 """Torch modules and optimisers as named numpy arrays plus JSON, for :mod:`swarmpqa.checkpoint` files.
 
-Nothing here unpickles: a module's state is its ``state_dict`` tensors as arrays (``<prefix>.<key>``);
+Nothing here unpickles: a module's state is its ``state_dict`` tensors as arrays (``<prefix>.<key>``;
+entries that are not tensors, such as the batch size a ``TensorDictParams`` records, are structure, not
+learned values: they are not saved, and a load keeps the receiving module's own);
 an optimiser's is its per-parameter tensors (``<prefix>.<param index>.<key>``, e.g. Adam's ``exp_avg``)
 as arrays and its ``param_groups`` (plain numbers and lists) as JSON. The ``*_state`` functions rebuild
 state dicts from what a checkpoint holds and check every key, shape, dtype and value (finite) against
@@ -20,7 +22,8 @@ import torch
 
 def module_arrays(prefix: str, module: torch.nn.Module) -> dict[str, np.ndarray]:
     """The module's state dict as arrays named ``<prefix>.<key>``."""
-    return {f"{prefix}.{k}": v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()}
+    return {f"{prefix}.{k}": v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()
+            if isinstance(v, torch.Tensor)}
 
 
 def _tensor(where: str, name: str, arr: np.ndarray, ref: torch.Tensor, device: Any) -> torch.Tensor:
@@ -36,10 +39,12 @@ def module_state(where: str, prefix: str, arrays: Mapping[str, np.ndarray], modu
                  device: Any = "cpu") -> dict[str, torch.Tensor]:
     """A state dict for ``module`` from ``arrays`` (checked: same keys, shapes, dtypes; finite)."""
     mine = module.state_dict()
+    tensors = {k for k, v in mine.items() if isinstance(v, torch.Tensor)}
     given = {k[len(prefix) + 1:] for k in arrays if k.startswith(prefix + ".")}
-    if given != set(mine):
-        raise ValueError(f"{where}: {prefix} holds {sorted(given)}, expected {sorted(mine)}")
-    return {k: _tensor(where, f"{prefix}.{k}", arrays[f"{prefix}.{k}"], ref, device) for k, ref in mine.items()}
+    if given != tensors:
+        raise ValueError(f"{where}: {prefix} holds {sorted(given)}, expected {sorted(tensors)}")
+    return {k: _tensor(where, f"{prefix}.{k}", arrays[f"{prefix}.{k}"], ref, device) if k in tensors else ref
+            for k, ref in mine.items()}
 
 
 def optimizer_arrays(prefix: str, optim: torch.optim.Optimizer) -> tuple[list[dict], dict[str, np.ndarray]]:

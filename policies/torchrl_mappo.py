@@ -7,13 +7,17 @@
   MLP model builds), e.g. one trained by BenchMARL's MAPPO (:meth:`MAPPOPolicy.from_benchmarl`, see
   ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training. Evaluation takes
   the most likely action; training mode draws from the softmax with the policy's own generator.
-  ``learn`` is a no-op: train with BenchMARL/TorchRL and wrap the result. Needs the ``benchmarl``
-  extra (torch, torchrl).
+  ``learn`` is a no-op: train with BenchMARL/TorchRL (:mod:`policies.mappo_trainer` trains one on the
+  batched env) and wrap the result. Needs the ``benchmarl`` extra (torch, torchrl).
+
+Checkpoints are weights only: :meth:`MAPPOPolicy.save` writes the actor's tensors and the JSON that
+rebuilds it (sizes, depth, activation by name) as one :mod:`swarmpqa.checkpoint` file (``mappo.*.ckpt``:
+one checksum, atomic switch, nothing pickled), and :func:`load_actor` checks every tensor against the
+rebuilt actor before using it.
 """
 
 from __future__ import annotations
 
-import json
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -27,10 +31,13 @@ from torchrl.modules import MultiAgentMLP
 
 from policies.adapters import padded
 from policies.common import agent_names, check_seed, live_only
+from policies.torch_state import module_arrays, module_state
 from swarmpqa import parallel_env
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
 
 GROUP = "agents"
+CHECKPOINT, FORMAT = "mappo", "policies.torchrl_mappo/2"
 
 
 def torchrl_env(seed: int | None = None, device: str | torch.device = "cpu", **env_options: Any
@@ -109,10 +116,8 @@ class MAPPOPolicy(PolicyBase):
                 "centralized": a.centralized}
 
     def save(self, path: str | Path) -> None:
-        folder = Path(path)
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "mappo.json").write_text(json.dumps(self._meta(), indent=1))
-        torch.save(self.actor.state_dict(), folder / "mappo.pt")
+        """Weights only: one transactional checkpoint under folder ``path`` (see the module docstring)."""
+        write_checkpoint(path, CHECKPOINT, FORMAT, self._meta(), module_arrays("actor", self.actor))
 
     def load(self, path: str | Path) -> None:
         self.actor = load_actor(path, self.agents).eval()
@@ -127,20 +132,25 @@ def _build(inputs: int, outputs: int, n_agents: int, num_cells: Any, depth: Any,
 
 def load_actor(path: str | Path, agents: Sequence[str]) -> MultiAgentMLP:
     """The actor written by :meth:`MAPPOPolicy.save`; a corrupt or mismatched folder raises ValueError."""
-    folder = Path(path)
+    where = f"MAPPO checkpoint under {str(path)!r}"
     try:
-        meta = json.loads((folder / "mappo.json").read_text())
-        state = torch.load(folder / "mappo.pt", map_location="cpu", weights_only=True)
-        if meta.get("policy") != "mappo":
-            raise ValueError(f"not a MAPPO checkpoint: {meta.get('policy')!r}")
-        if list(meta["agents"]) != list(agents):
-            raise ValueError(f"saved for agents {meta['agents']}, this env has {list(agents)}")
-        actor = _build(meta["n_agent_inputs"], meta["n_agent_outputs"], len(agents), meta["num_cells"],
-                       meta["depth"], getattr(nn, meta["activation"]), meta["share_params"],
-                       meta["centralized"])
-        actor.load_state_dict(state)
-    except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
-        raise ValueError(f"cannot read a MAPPO actor from {str(folder)!r}: {err}") from err
+        meta, arrays = read_checkpoint(path, CHECKPOINT, FORMAT)
+    except ValueError as err:
+        raise ValueError(f"cannot read a MAPPO actor from {str(path)!r}: {err}") from err
+    if meta.get("policy") != "mappo":
+        raise ValueError(f"{where} is not a MAPPO checkpoint: {meta.get('policy')!r}")
+    if meta.get("agents") != list(agents):
+        raise ValueError(f"{where} was saved for agents {meta.get('agents')}, this env has {list(agents)}")
+    activation = getattr(nn, str(meta.get("activation")), None)
+    if not (isinstance(activation, type) and issubclass(activation, nn.Module)):
+        raise ValueError(f"{where} names an unknown activation {meta.get('activation')!r}")
+    try:
+        with torch.random.fork_rng(devices=[]):  # the weights are overwritten below
+            actor = _build(meta["n_agent_inputs"], meta["n_agent_outputs"], len(agents), meta["num_cells"],
+                           meta["depth"], activation, meta["share_params"], meta["centralized"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        raise ValueError(f"{where} cannot rebuild the actor: {err!r}") from err
+    actor.load_state_dict(module_state(where, "actor", arrays, actor))
     return actor
 
 

@@ -14,7 +14,9 @@ take it as it is (:class:`policies.benchmarl_task.SwarmVectorTask`):
 
 Resets follow TorchRL: the collector resets the worlds flagged in ``"_reset"`` (the inner env runs with
 ``autoreset=False``); ``set_seed(s)`` seeds world ``w`` with ``s + w`` at the next full reset. Arrays
-move between numpy and torch once per step for the whole batch (no per-robot dicts). Needs torchrl.
+move between numpy and torch once per step for the whole batch (no per-robot dicts). ``venv=`` takes a
+batched env built elsewhere (``autoreset=False``; e.g. with a ``tasks`` source that says what every
+reset draws) instead of flat options. Needs torchrl.
 """
 
 from __future__ import annotations
@@ -41,8 +43,12 @@ class SwarmTorchRLEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, num_envs: int = 1, seed: int | None = None, device: str | torch.device = "cpu",
-                 **env_options: Any) -> None:
-        self.venv: SwarmVectorEnv = vector_env(num_envs, autoreset=False, **env_options)
+                 venv: SwarmVectorEnv | None = None, **env_options: Any) -> None:
+        if venv is None:
+            venv = vector_env(num_envs, autoreset=False, **env_options)
+        elif env_options or venv.autoreset:
+            raise ValueError("venv= takes a batched env with autoreset=False and no further env options")
+        self.venv: SwarmVectorEnv = venv
         super().__init__(device=device, batch_size=torch.Size([self.venv.num_envs]))
         E, N = self.venv.num_envs, self.venv.n_agents
         self.n_agents = N

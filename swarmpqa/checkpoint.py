@@ -206,6 +206,19 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
     return seq, meta, arrays
 
 
+def fingerprint(folder: str | Path) -> str:
+    """SHA-256 over the names and bytes of every checkpoint slot file (``*.ckpt``) in ``folder``: it
+    changes whenever a save there does. ``ValueError`` when the folder holds none."""
+    files = sorted(Path(folder).glob("*.ckpt")) if Path(folder).is_dir() else []
+    if not files:
+        raise ValueError(f"{str(folder)!r} holds no checkpoint (no *.ckpt files)")
+    digest = hashlib.sha256()
+    for f in files:
+        digest.update(f.name.encode() + b"\n")
+        digest.update(hashlib.sha256(f.read_bytes()).digest())
+    return digest.hexdigest()
+
+
 def read_checkpoint(folder: str | Path, stem: str, kind: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(meta, arrays)`` of the newest intact checkpoint ``stem`` in ``folder``.
 

@@ -32,6 +32,14 @@ acted in it), ``infos["_final_obs"][w]`` is True, and the reset draws from world
 as ``SwarmEnv.reset()`` without a seed would. With ``autoreset=False`` finished worlds stay empty until
 :meth:`reset_worlds`; stepping a world without live robots changes nothing in it.
 
+## Task source
+``tasks`` (optional) says what a world's next episode is: ``tasks(w)`` returns ``(seed, options)``, a
+reset seed and ``SwarmEnv.reset`` options for world ``w``. It is consulted by every reset that is given
+neither a seed nor options -- ``reset()``, ``reset_worlds(worlds)`` and every autoreset -- once per reset
+world in ascending world order, so a caller can feed all worlds one stream of tasks, e.g. new starts and
+goals on a kept map (``(seed, {"keep_map": True})``: the world then follows ``SwarmEnv.reset(seed=seed,
+options={"keep_map": True})`` exactly). Resets given a seed or options do not consult it.
+
 ## Infos
 A dict of arrays, every entry shaped ``(num_envs, n_agents, ...)`` unless noted:
 ``alive`` (robots that acted in this step: where the other outputs are meaningful), ``reward_terms``,
@@ -49,7 +57,8 @@ be a sequence of ``num_envs`` seeds. Unseeded resets continue every world's gene
 
 ## Arguments
 ``SwarmVectorEnv(num_envs, config=None, scenario=None, reward_terms=None, sensor_model=None,
-autoreset=True)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True, **flat_options)``.
+autoreset=True, tasks=None)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True, tasks=None,
+**flat_options)``.
 ``reset`` options are those of ``SwarmEnv.reset`` for every world, with ``starts``/``goals``/``headings``
 shaped ``(num_envs, n_agents, ...)``, checked as :mod:`swarmpqa.reset_options` says before any world
 changes; what needs a world's new map is checked on it, and a world rejected there is left as it was
@@ -58,7 +67,7 @@ changes; what needs a world's new map is checked on it, and a world rejected the
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -72,6 +81,8 @@ from swarmpqa.scenarios import Scenario
 from swarmpqa.sensors import SonarModel
 from swarmpqa.worlds import WorldBatch, components
 
+TaskSource = Callable[[int], tuple[int, Mapping[str, Any]]]  # world -> (reset seed, reset options)
+
 
 class SwarmVectorEnv:
     """``num_envs`` swarm worlds as one array env (see the module docstring)."""
@@ -80,7 +91,10 @@ class SwarmVectorEnv:
 
     def __init__(self, num_envs: int, config: SwarmConfig | None = None, scenario: Scenario | None = None,
                  reward_terms: RewardTerms | None = None, sensor_model: SonarModel | None = None,
-                 autoreset: bool = True) -> None:
+                 autoreset: bool = True, tasks: TaskSource | None = None) -> None:
+        if tasks is not None and not callable(tasks):
+            raise ValueError(f"tasks must be a callable world -> (seed, options) or None, got {type(tasks).__name__}")
+        self.tasks = tasks
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         self.config = config if config is not None else SwarmConfig()
@@ -132,8 +146,11 @@ class SwarmVectorEnv:
         Returns the whole batch's observations (the others' current ones) and fresh-step infos.
         """
         worlds = self._world_index(worlds)
-        per_world = self._world_options(options, worlds)  # raises before anything changes
-        seeds = self._seeds(seed, worlds)
+        if seed is None and options is None and self.tasks is not None:
+            seeds, per_world = self._draw_tasks(worlds)
+        else:
+            per_world = self._world_options(options, worlds)  # raises before anything changes
+            seeds = self._seeds(seed, worlds)
         for k, w in enumerate(worlds.tolist()):
             rng = None if seeds is None else np.random.default_rng(seeds[k])
             try:
@@ -170,6 +187,20 @@ class SwarmVectorEnv:
             raise ValueError(f"seed must be None, an int >= 0 or {len(worlds)} such ints (one per reset world), "
                              f"got {seed!r}")
         return [int(s) for s in seeds]
+
+    def _draw_tasks(self, worlds: np.ndarray) -> tuple[list[int], list[ResetOptions]]:
+        """Seed and checked options of each world's next task, from :attr:`tasks` (checked before any reset)."""
+        seeds, opts = [], []
+        for w in worlds.tolist():
+            drawn = self.tasks(w)
+            if not (isinstance(drawn, tuple) and len(drawn) == 2 and check.is_integer(drawn[0]) and drawn[0] >= 0):
+                raise ValueError(f"tasks({w}) must return (seed, options) with an int seed >= 0, got {drawn!r}")
+            try:
+                opts.append(parse_reset_options(drawn[1], self.config))
+            except ValueError as err:
+                raise ValueError(f"tasks({w}): {err}") from err
+            seeds.append(int(drawn[0]))
+        return seeds, opts
 
     def _world_options(self, options: Mapping[str, Any] | None, worlds: np.ndarray) -> list[ResetOptions]:
         """Each reset world's checked options: ``starts``/``goals``/``headings`` have a leading world axis."""
@@ -228,8 +259,13 @@ class SwarmVectorEnv:
             infos["final_obs"][finished] = obs[finished]
             infos["_final_obs"][:] = finished
             worlds = np.flatnonzero(finished)
-            for w in worlds.tolist():
-                self.batch.reset_world(w)
+            if self.tasks is None:
+                for w in worlds.tolist():
+                    self.batch.reset_world(w)
+            else:
+                seeds, opts = self._draw_tasks(worlds)
+                for w, s, o in zip(worlds.tolist(), seeds, opts):
+                    self.batch.reset_world(w, o, np.random.default_rng(s))
             obs[worlds] = self.batch.observe_reset(worlds).reshape(len(worlds), N, D)
         self._obs = obs
         return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
@@ -270,6 +306,8 @@ class SwarmVectorEnv:
         """Nothing to release (kept for the vector-env protocol)."""
 
 
-def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, **options: Any) -> SwarmVectorEnv:
+def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, tasks: TaskSource | None = None,
+               **options: Any) -> SwarmVectorEnv:
     """A :class:`SwarmVectorEnv` of ``num_envs`` worlds from flat options (as :func:`swarmpqa.parallel_env`)."""
-    return SwarmVectorEnv(num_envs, config_from_kwargs(n_agents=n_agents, **options), autoreset=autoreset)
+    return SwarmVectorEnv(num_envs, config_from_kwargs(n_agents=n_agents, **options), autoreset=autoreset,
+                          tasks=tasks)

@@ -16,6 +16,7 @@ import pytest
 from PIL import Image
 
 from experiments import runner
+from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
 
@@ -55,7 +56,8 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     assert keep.stat().st_mtime_ns == mtime
     for p in (gone, torn):
-        assert json.loads(p.read_text())["result"] == json.loads(before[p.name])["result"]
+        assert without_timings(json.loads(p.read_text())["result"]) == without_timings(
+            json.loads(before[p.name])["result"])
     reused = len(files) - len({gone, torn})
     assert f"{reused} of {len(files)} runs were reused" in (out / "summary.md").read_text()
 
@@ -117,4 +119,4 @@ def test_process_pool_and_ray_give_identical_results(tmp_path):
     finally:
         ray.shutdown()
     assert [r["key"] for r in pooled] == [r["key"] for r in remote]
-    assert [r["result"] for r in pooled] == [r["result"] for r in remote]
+    assert [without_timings(r["result"]) for r in pooled] == [without_timings(r["result"]) for r in remote]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from experiments import runner
+from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
 
@@ -16,7 +17,8 @@ def _spec(**kw) -> CrowdSpec:
 def test_run_is_a_pure_function_of_its_spec():
     spec = _spec(record=True)
     a, b = run_crowd(spec), run_crowd(spec)
-    assert runner.json_ready(a) == runner.json_ready(b)  # NaN-free form: NaN != NaN
+    # NaN-free form (NaN != NaN); the training seconds are measured, everything else computed
+    assert runner.json_ready(without_timings(a)) == runner.json_ready(without_timings(b))
     robots = a["tables"]["robots"]
     n_evals = len(spec.eval_points())
     assert spec.eval_points() == [0, 1, 2] and n_evals == 3
@@ -43,8 +45,9 @@ def test_evaluation_does_not_change_training():
     assert sorted({r["period"] for r in _rows(a, "eval")}) == [0, 10, 20, 30, 40, 50]
     assert sorted({r["period"] for r in _rows(b, "eval")}) == [0, 50]
     for p in (0, 50):  # the common evaluation points evaluate the same policy on the same tasks
-        assert runner.json_ready([r for r in _rows(a, "eval") if r["period"] == p]) == runner.json_ready(
-            [r for r in _rows(b, "eval") if r["period"] == p])
+        same = [[{k: v for k, v in r.items() if k != "point"} for r in _rows(res, "eval") if r["period"] == p]
+                for res in (a, b)]
+        assert runner.json_ready(same[0]) == runner.json_ready(same[1])
 
 
 def test_evaluation_tasks_are_held_out():

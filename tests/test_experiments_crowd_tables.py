@@ -9,10 +9,12 @@ import pytest
 from experiments.crowd import tables
 
 SETTING = {"scenario": "random", "density": 0.1, "n_agents": 2}
+POINT = {0: 0, 4: 1}  # evaluation point of each evaluated period
 
 
 def _robot(method, seed, phase, period, success, **kw):
-    row = {"method": method, **SETTING, "seed": seed, "phase": phase, "period": period, "episode": 0,
+    at = {"point": POINT[period], "agent_steps": 100 * period} if phase == "eval" else {}
+    row = {"method": method, **SETTING, "seed": seed, "phase": phase, "period": period, **at, "episode": 0,
            "success": success, "outcome": "goal" if success else "timeout", "steps": 10 if success else 40,
            "contacts_obstacle": 0, "contacts_wall": 0, "contacts_robot": 0, "timeout": not success,
            "path_efficiency": 0.8 if success else None, "min_separation": None}
@@ -20,7 +22,8 @@ def _robot(method, seed, phase, period, success, **kw):
 
 
 def _team(method, seed, period, ok):
-    return {"method": method, **SETTING, "seed": seed, "phase": "eval", "period": period, "episode": 0,
+    return {"method": method, **SETTING, "seed": seed, "phase": "eval", "period": period, "point": POINT[period],
+            "agent_steps": 100 * period, "episode": 0,
             "team_success": ok, "makespan": 12.0 if ok else math.nan}
 
 
@@ -51,6 +54,7 @@ def test_eval_curve_per_seed_and_over_seeds():
     _, curve_seeds, _, _ = _tables()
     assert len(curve_seeds) == 2 * 5 * 2
     curve = {(r["method"], r["period"]): r for r in tables.eval_curve_table(curve_seeds)}
+    assert curve[("layered:pqa", 4)]["point"] == 1 and curve[("layered:pqa", 4)]["agent_steps"] == 400.0
     assert curve[("layered:pqa", 0)]["completion"] == 0.0 and curve[("layered:pqa", 4)]["completion"] == 1.0
     assert curve[("layered:pqa", 0)]["timeout_rate"] == 1.0 and curve[("layered:ra", 4)]["met_rate"] == 0.5
     assert curve[("layered:ra", 4)]["steps_to_goal"] == 10.0 and curve[("layered:ra", 4)]["seeds"] == 5

@@ -16,7 +16,8 @@ def main(argv: list[str] | None = None) -> int:
     cli.limit_threads()
     args = parse_args(argv)
     return drive(EXPERIMENT, args, make_specs(args), run_crowd, identity=identity(args), write_config=write_run_config,
-                 build_report=build_report, terminal_table=terminal_table, backend=args.backend, address=args.address)
+                 build_report=build_report, terminal_table=terminal_table, out_arg="out_dir", backend=args.backend,
+                 address=args.address)
 
 
 if __name__ == "__main__":

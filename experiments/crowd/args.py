@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from experiments import cli
-from experiments.crowd.spec import FIXED_POLICIES, SCENARIOS, CrowdSpec
+from experiments.crowd.spec import FIXED_POLICIES, SCENARIOS, TRAINED, CrowdSpec, method_name
 from experiments.runner import BACKENDS
 
 USAGE = """\
@@ -15,6 +16,8 @@ USAGE = """\
     python -m experiments.crowd --dynamic-avoidance             # the dynamic-avoidance subtask sweep
     python -m experiments.crowd --strategies pqa,ra,boltzmann,epsilon_greedy,pqa_all,pqa_fixed
     python -m experiments.crowd --policy layered,apf,orca,dqn   # any registered policy, same study
+    python -m experiments.crowd --policy layered,mappo,sb3_ppo,dqn --train-steps 40000   # deep MARL trained in each run
+    python -m experiments.crowd --policy mappo:runs/crowd-.../checkpoints/mappo-...      # evaluate a saved policy
     python -m experiments.crowd --backend ray [--address HOST:PORT]
 """
 # what the study runs unless a flag says otherwise; --dynamic-avoidance swaps in DYNAMIC and its budget: the
@@ -23,9 +26,12 @@ SETTINGS = {"agents": [8], "scenario": ["random", "circle_swap"], "densities": [
             "strategies": ["pqa", "ra"]}
 DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
            "strategies": ["pqa", "ra", "pqa_all"]}
-DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400, "eval_every": 15}
-DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20}
-QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60, "eval_every": 1}
+DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400, "eval_every": 15,
+           "train_steps": 30_000, "train_worlds": 4}
+DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20,
+                  "train_steps": 30_000, "train_worlds": 4}
+QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60, "eval_every": 1,
+         "train_steps": 400, "train_worlds": 2}
 # flags that do not change any result: left out of the configuration's identity
 EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif")
 
@@ -42,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"robots per world, comma-separated for a congestion sweep (default {SETTINGS['agents']})")
     p.add_argument("--policy", type=cli.list_of(str, "policy"), default=[cli.LAYERED],
                    help="registered policies, comma-separated (default layered); 'layered' expands over "
-                        "--strategies")
+                        f"--strategies; {', '.join(sorted(TRAINED))} train in each run for --train-steps; "
+                        "NAME:PATH evaluates the policy saved in folder PATH instead (no training)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=None,
                    help=f"strategies of the layered learner, from {strategies} (default pqa,ra)")
     p.add_argument("--scenario", type=cli.list_of(str, "scenario", choices=SCENARIOS), default=None,
@@ -63,6 +70,15 @@ def build_parser() -> argparse.ArgumentParser:
                         f"at the end (default {DEFAULT['eval_every']})")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help=f"step limit of one episode (default {DEFAULT['max_steps']})")
+    p.add_argument("--train-steps", type=cli.bounded_int(1, 10**9), default=None,
+                   help=f"agent-steps (steps of live robots) each run of {', '.join(sorted(TRAINED))} trains for "
+                        f"(default {DEFAULT['train_steps']})")
+    p.add_argument("--eval-every-steps", type=cli.bounded_int(1, 10**9), default=None,
+                   help="evaluate those policies every N agent-steps, and at 0 and the end (default: as many "
+                        "evaluations as the layered learner gets, train-steps x eval-every / train-periods)")
+    p.add_argument("--train-worlds", type=cli.bounded_int(1, 4096), default=None,
+                   help="worlds of the batched env they train on, all on the run's map, one task per world "
+                        f"episode from the run's training tasks (default {DEFAULT['train_worlds']})")
     p.add_argument("--quick", action="store_true", help=f"tiny budget for smoke tests: {QUICK}")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/crowd-<hash>-<time>)")
@@ -82,10 +98,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     cli.fill_budget(args, QUICK if args.quick else DYNAMIC_BUDGET if args.dynamic_avoidance else DEFAULT)
     from swarmpqa.policy import registered_policies
 
+    if args.eval_every_steps is None:
+        share = args.eval_every / args.train_periods if args.train_periods else 1.0
+        args.eval_every_steps = max(1, round(args.train_steps * share))
     known = registered_policies()
-    for name in args.policy:
+    labels = set()
+    for entry in args.policy:
+        name, _, path = entry.partition(":")
         if name not in known:
             parser.error(f"--policy: unknown policy {name!r}; registered: {', '.join(known)}")
+        if path and name not in TRAINED:
+            parser.error(f"--policy {entry}: NAME:PATH loads a saved policy of {', '.join(sorted(TRAINED))} only")
+        label = method_name(name, cli.NO_STRATEGY, path)
+        if path and label in labels:
+            parser.error(f"--policy: two checkpoints are both called {label!r}: give folders of different names")
+        labels.add(label)
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
     try:
@@ -102,20 +129,27 @@ def identity(args: argparse.Namespace) -> dict[str, Any]:
 
 def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     """Every run of the study; seed 0 of each setting records its final evaluation's first episode."""
+    from swarmpqa.checkpoint import fingerprint
     from swarmpqa.config import config_from_kwargs
 
-    methods = [
-        (p, s) for p in args.policy for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])
-    ]
+    methods = [(p, s, {}) for p in args.policy if ":" not in p
+               for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])]
+    for entry in (p for p in args.policy if ":" in p):
+        name, _, path = entry.partition(":")
+        folder = Path(path).expanduser().resolve()
+        methods.append((name, cli.NO_STRATEGY, {"checkpoint": str(folder), "checkpoint_sha": fingerprint(folder)}))
+    steps = {"train_steps": args.train_steps, "eval_every_steps": args.eval_every_steps,
+             "train_worlds": args.train_worlds}
     specs = []
     for scen in args.scenario:
         for d in args.densities:
             for n in args.agents:
                 config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
                 for seed in range(args.seeds):
-                    for pol, strat in methods:
-                        periods = 0 if pol in FIXED_POLICIES else args.train_periods
+                    for pol, strat, extra in methods:
+                        trained = pol in TRAINED and not extra
+                        periods = 0 if pol in FIXED_POLICIES or pol in TRAINED else args.train_periods
                         specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods,
                                                args.eval_episodes, args.max_steps, args.eval_every,
-                                               record=seed == 0))
+                                               record=seed == 0, **(steps if trained else {}), **extra))
     return specs

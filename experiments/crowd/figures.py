@@ -59,6 +59,31 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 
+def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
+    """Greedy completion on the held-out tasks against the agent-steps and against the wall-clock seconds
+    of training before each evaluation (means over seeds), one row per setting (the first
+    :data:`MAX_LEARNING_ROWS`): every learning method, tabular and deep, at equal experience and at equal
+    time. ``None`` when no method has two evaluation points."""
+    rows_out = []
+    for setting, grp in list(group_by(curve, list(SETTING)).items())[:MAX_LEARNING_ROWS]:
+        steps, secs = {}, {}
+        for (method,), rows in group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items():
+            if len(rows) > 1:
+                steps[method] = _series(rows, "agent_steps", "completion")
+                secs[method] = _series(rows, "train_seconds", "completion")
+        if steps:
+            name = panel_name(setting)
+            rows_out += [plots.Panel(f"{name}\ngreedy completion at equal experience", steps,
+                                     "agent-steps of training (live robots)", "completion rate", (-0.02, 1.02)),
+                         plots.Panel(f"{name}\ngreedy completion at equal time", secs,
+                                     "wall-clock seconds of training", "completion rate", (-0.02, 1.02))]
+    if not rows_out:
+        return None
+    title = ("Greedy completion on the held-out tasks against the training experience and time before each "
+             "evaluation; mean over seeds with a 95 % bootstrap band")
+    return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
+
+
 def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
     """One bar figure per headline metric, at 8 robots (or the largest count run)."""
     counts = sorted({r["n_agents"] for r in results})

@@ -20,7 +20,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-SPEC_COLUMNS = ("policy", "strategy", "scenario", "density", "n_agents", "seed")
+from experiments.crowd.spec import TRAINED, method_name
+
+SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "scenario", "density", "n_agents", "seed")
 SETTING = ("scenario", "density", "n_agents")
 # name: (label, the better direction or None where neither is better)
 METRICS: dict[str, tuple[str, str | None]] = {
@@ -52,8 +54,14 @@ PQA, RA = "layered:pqa", "layered:ra"
 
 
 def method_of(row: Mapping[str, Any]) -> str:
-    """``"layered:pqa"`` for a row of the learner with a strategy, else the policy name."""
-    return row["policy"] if row["strategy"] == "-" else f"{row['policy']}:{row['strategy']}"
+    """``"layered:pqa"`` for a row of the learner with a strategy, ``"mappo:NAME"`` for a saved policy,
+    else the policy name."""
+    return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "")
+
+
+def trains_on_steps(method: str) -> bool:
+    """A method trained in agent-steps in the run (its evaluation points are agent-steps, not periods)."""
+    return method in TRAINED
 
 
 def setting_of(row: Mapping[str, Any]) -> tuple:

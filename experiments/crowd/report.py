@@ -1,5 +1,6 @@
 """Everything ``python -m experiments.crowd`` writes after its runs, in a fixed order: the raw tables
-(``robots.csv``: every robot of every episode, train and eval; ``teams.csv``: every episode), then the
+(``robots.csv``: every robot of every episode, train and eval; ``teams.csv``: every episode;
+``progress.csv``: the training periods, agent-steps and seconds before every evaluation), then the
 statistics tables (``eval_curve_per_seed.csv`` and ``eval_curve.csv``: the greedy evaluation curve;
 ``learning_speed.csv``; ``per_seed.csv``; ``results.csv``; ``train_curves.csv``; ``tests.csv``), then the
 figures, then ``summary.md``; and ``config.json`` before the runs start."""
@@ -37,12 +38,13 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
                  reused_keys: Collection[str] = ()) -> dict[str, Any]:
     """Write every table, figure and ``summary.md``; return what the terminal table needs."""
     raw = collect_tables(records, SPEC_COLUMNS)
-    robots, teams = raw.get("robots", []), raw.get("teams", [])
-    for row in robots + teams:
+    robots, teams, progress = raw.get("robots", []), raw.get("teams", []), raw.get("progress", [])
+    for row in robots + teams + progress:
         row["method"] = method_of(row)
     atomic_write_csv(out / "robots.csv", robots)
     atomic_write_csv(out / "teams.csv", teams)
-    curve_seeds = tables.eval_curve_seed_table(robots, teams)
+    atomic_write_csv(out / "progress.csv", progress)
+    curve_seeds = tables.eval_curve_seed_table(robots, teams, progress)
     curve = tables.eval_curve_table(curve_seeds)
     speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + args.eval_every)
     seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
@@ -56,6 +58,9 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
     if learning:
         figs["learning"] = learning
+    experience = figures.experience_figure(out, curve)
+    if experience:
+        figs["experience"] = experience
     figs.update(figures.final_bars(out, results))
     figs.update(figures.congestion_figures(out, results))
     replay_figs, replay_note = figures.replay_figures(out, records, make_gif=not args.no_gif)

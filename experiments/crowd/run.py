@@ -1,85 +1,69 @@
 """One run of the crowd study: train the swarm, evaluate the greedy policy on held-out tasks as it learns.
 
-:func:`run_crowd` is a pure function of its :class:`~experiments.crowd.spec.CrowdSpec` (no timings
-inside; the runner records those), so any backend, process or order gives the same result. Evaluation
-flies a deep copy of the policy, so it cannot change training: the training rows of a run are the same
-whatever ``eval_every`` is.
+:func:`run_crowd` is a pure function of its :class:`~experiments.crowd.spec.CrowdSpec`, so any
+backend, process or order gives the same result -- all but the ``train_seconds`` column of its
+``progress`` table (one row per evaluation point: the training periods, agent-steps and wall-clock
+seconds of training before it), which is measured. Evaluation flies a deep copy of the policy, so it
+cannot change training: the training rows of a run are the same whatever ``eval_every`` is. A policy
+trained in agent-steps on the batched env runs through :mod:`experiments.crowd.trained`; a checkpoint
+(``spec.checkpoint``) is loaded and evaluated once.
 """
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from experiments import cli
+from experiments.crowd.evaluation import evaluate, replay, task_id
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
-from experiments.episodes import Episode, frozen_copy, run_episode
+from experiments.crowd.trained import run_trained
+from experiments.episodes import run_episode
 
 
-def _task(ep: Episode) -> bytes:
-    """A task's identity: its starts and goals (rounded to 1e-6 units)."""
-    return np.round(np.concatenate([ep.starts, ep.goals]), 6).tobytes()
-
-
-def _evaluate(env: Any, policy: Any, spec: CrowdSpec, seeds: dict, period: int, record: bool,
-              ) -> tuple[list[dict], list[dict], list[Episode]]:
-    if spec.train_periods > 0:
-        frozen = frozen_copy(policy, env)
-    else:  # a fixed policy: nothing to protect
-        frozen = policy
-        frozen.train(False)
-    robots, teams, episodes = [], [], []
-    for e, s in enumerate(seeds["eval"]):
-        ep = run_episode(env, frozen, seed=s, options={"keep_map": True}, learn=False, record=record and e == 0)
-        head = {"phase": "eval", "period": period, "episode": e}
-        robots += [{**head, **r} for r in ep.robots]
-        teams.append({**head, **ep.team})
-        episodes.append(ep)
-    return robots, teams, episodes
-
-
-def _replay(ep: Episode, seeds: dict) -> dict[str, Any]:
-    return {
-        "map_seed": seeds["map"],
-        "eval_seed": seeds["eval"][0],
-        "goals": ep.goals.tolist(),
-        "positions": np.round(ep.positions, 2).tolist(),
-        "actions": ep.actions.tolist(),
-        "done_at": ep.done_at.tolist(),
-    }
-
-
-def run_crowd(spec: CrowdSpec) -> dict[str, Any]:
+def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, Any]:
     """Train, evaluating at ``spec.eval_points()``; return tidy per-robot and per-team rows of every
-    training period and evaluation episode, the replay of the recorded episode, and how many evaluation
-    tasks coincide with a training task (0 unless the scenario's starts and goals are fixed slots)."""
+    training period and evaluation episode, the ``progress`` at every evaluation point, the replay of the
+    recorded episode, and how many evaluation tasks coincide with a training task (0 unless the
+    scenario's starts and goals are fixed slots). A policy trained in agent-steps saves its final
+    checkpoint under ``out_dir/checkpoints/`` when ``out_dir`` is given."""
+    if spec.trains_on_steps:
+        return run_trained(spec, out_dir)
     from swarmpqa.policy import make_policy
 
     seeds = run_seeds(spec)
     env = make_env(spec)
     env.reset(seed=seeds["map"])
     name, options = cli.policy_options(spec.policy, spec.strategy)
+    if spec.checkpoint:
+        options["path"] = spec.checkpoint
     policy = make_policy(name, env, seed=seeds["learner"], **options)
-    points = set(spec.eval_points())
-    robots, teams, train_tasks, eval_tasks, replay = [], [], set(), [], None
+    points = spec.eval_points()
+    robots, teams, progress, train_tasks, eval_tasks, replay_ = [], [], [], set(), [], None
+    agent_steps, seconds = 0, 0.0
     for p in range(spec.train_periods + 1):
         if p in points:
             last = p == spec.train_periods
-            r, t, eps = _evaluate(env, policy, spec, seeds, p, record=spec.record and last)
+            head = {"point": points.index(p), "period": p, "agent_steps": None if spec.checkpoint else agent_steps}
+            r, t, eps = evaluate(env, policy, seeds, head, record=spec.record and last, copy=spec.train_periods > 0)
             robots += r
             teams += t
-            eval_tasks = [_task(ep) for ep in eps]
+            progress.append({**head, "train_seconds": None if spec.checkpoint else seconds})
+            eval_tasks = [task_id(ep.starts, ep.goals) for ep in eps]
             if last and eps[0].positions is not None:
-                replay = _replay(eps[0], seeds)
+                replay_ = replay(eps[0], seeds)
         if p == spec.train_periods:
             break
         policy.train(True)
+        t0 = time.perf_counter()
         ep = run_episode(env, policy, seed=seeds["train"][p], options={"keep_map": True}, learn=True)
+        seconds += time.perf_counter() - t0
+        agent_steps += sum(r["steps"] for r in ep.robots)
         head = {"phase": "train", "period": p, "episode": p}
         robots += [{**head, **r} for r in ep.robots]
         teams.append({**head, **ep.team})
-        train_tasks.add(_task(ep))
+        train_tasks.add(task_id(ep.starts, ep.goals))
     seen = sum(t in train_tasks for t in eval_tasks)
-    return {"tables": {"robots": robots, "teams": teams}, "replay": replay,
+    return {"tables": {"robots": robots, "teams": teams, "progress": progress}, "replay": replay_,
             "heldout": {"eval_tasks": len(eval_tasks), "seen_in_training": seen}}

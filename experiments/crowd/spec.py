@@ -5,20 +5,29 @@ A *run* is one (policy, strategy, scenario, density, agent count, seed). Every s
 (scenario, density, seed), so every agent count of a sweep meets the same maps; the training tasks, the
 held-out evaluation tasks and the learner's seed from (scenario, density, agent count, seed). Every
 strategy therefore meets the same maps and tasks, and comparisons pair up over seeds.
+
+Training tasks are one stream per setting and seed (:func:`training_tasks`): the layered learner's
+period ``p`` flies task ``p`` of it, and a policy trained on the batched env (:data:`TRAINED`) takes the
+tasks in the same order, world episode by world episode, as far as its budget goes. No task of the
+stream is an evaluation task.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from experiments import cli
 from experiments.runner import derive_seeds
+from policies.training import trainable
 
 EXPERIMENT = "crowd"
 FIXED_POLICIES = frozenset({"random", "apf", "orca"})
+TRAINED = frozenset(trainable())  # trained on the batched env for a budget of agent-steps
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 _SEED_HI = 2**31 - 1
 
@@ -39,6 +48,12 @@ class CrowdSpec:
     ``train_periods = 0`` and one evaluation. ``record`` keeps the final evaluation's first episode
     (positions and actions) for the trajectory picture and the GIF. ``strategy`` is stored in its
     canonical spelling (``random`` becomes ``ra``).
+
+    A policy of :data:`TRAINED` trains instead for ``train_steps`` agent-steps on ``train_worlds``
+    worlds of the batched env, all on the run's map (``train_periods = 0``), and is evaluated the same
+    way after every ``eval_every_steps`` agent-steps (at the first update at or after each point), and
+    at the end. With ``checkpoint`` (the path of a saved policy, ``checkpoint_sha`` its fingerprint) it
+    is not trained: the saved policy is evaluated once.
     """
 
     policy: str
@@ -52,6 +67,11 @@ class CrowdSpec:
     max_steps: int
     eval_every: int = 10
     record: bool = False
+    train_steps: int = 0
+    eval_every_steps: int = 0
+    train_worlds: int = 0
+    checkpoint: str = ""
+    checkpoint_sha: str = ""
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
@@ -65,15 +85,31 @@ class CrowdSpec:
             _check_int(self, "eval_episodes", 1),
             _check_int(self, "max_steps", 1),
             _check_int(self, "eval_every", 1),
+            *(_check_int(self, name, 0) for name in ("train_steps", "eval_every_steps", "train_worlds")),
+            ("checkpoint", isinstance(self.checkpoint, str) and (not self.checkpoint or self.policy in TRAINED),
+             f"must be a path of a saved policy of {sorted(TRAINED)}, or ''"),
         ]
+        if self.trains_on_steps:
+            checks += [("train_periods", self.train_periods == 0, "must be 0 for a policy trained in agent-steps"),
+                       _check_int(self, "train_steps", 1), _check_int(self, "eval_every_steps", 1),
+                       _check_int(self, "train_worlds", 1)]
+        elif self.train_steps or self.eval_every_steps or self.train_worlds:
+            checks.append(("train_steps", False, "(and eval_every_steps, train_worlds) apply only to "
+                                                 f"{sorted(TRAINED)} trained in the run"))
         for name, ok, msg in checks:
             if not ok:
                 raise ValueError(f"CrowdSpec.{name} {msg}, got {getattr(self, name)!r}")
 
     @property
+    def trains_on_steps(self) -> bool:
+        """True for a policy trained in the run on the batched env for ``train_steps`` agent-steps."""
+        return self.policy in TRAINED and not self.checkpoint
+
+    @property
     def method(self) -> str:
-        """``"layered:pqa"`` for the learner with a strategy, else the policy name."""
-        return self.policy if self.strategy == cli.NO_STRATEGY else f"{self.policy}:{self.strategy}"
+        """``"layered:pqa"`` for the learner with a strategy, ``"mappo:NAME"`` for the saved policy in folder
+        ``NAME``, else the policy name."""
+        return method_name(self.policy, self.strategy, self.checkpoint)
 
     def label(self) -> str:
         return (
@@ -81,8 +117,18 @@ class CrowdSpec:
         )
 
     def eval_points(self) -> list[int]:
-        """The training periods after which the greedy policy is evaluated: 0, every ``eval_every``, last."""
+        """When the greedy policy is evaluated: after 0, every ``eval_every`` and all training periods, or, for
+        a policy trained in agent-steps, after 0, every ``eval_every_steps`` and ``train_steps`` agent-steps."""
+        if self.trains_on_steps:
+            return sorted({*range(0, self.train_steps, self.eval_every_steps), self.train_steps})
         return sorted({*range(0, self.train_periods, self.eval_every), self.train_periods})
+
+
+def method_name(policy: str, strategy: str, checkpoint: str = "") -> str:
+    """The method column: ``layered:pqa``, ``mappo``, or ``mappo:NAME`` for a checkpoint in folder ``NAME``."""
+    if checkpoint:
+        return f"{policy}:{Path(checkpoint).name}"
+    return policy if strategy == cli.NO_STRATEGY else f"{policy}:{strategy}"
 
 
 def env_options(spec: CrowdSpec) -> dict[str, Any]:
@@ -101,19 +147,41 @@ def make_env(spec: CrowdSpec, render_mode: str | None = None):
     return parallel_env(render_mode=render_mode, **env_options(spec))
 
 
-def run_seeds(spec: CrowdSpec) -> dict[str, Any]:
-    """Every seed of a run (see the module docstring). The evaluation tasks' reset seeds never equal a
-    training period's, so no evaluation task is drawn from a training seed."""
+def _seeds(spec: CrowdSpec) -> tuple[int, int, int, int]:
     (map_seed,) = derive_seeds(EXPERIMENT, "map", spec.scenario, spec.density, spec.seed, n=1)
     learner_seed, train_seed, eval_seed = derive_seeds(
         EXPERIMENT, spec.scenario, spec.density, spec.n_agents, spec.seed, n=3
     )
-    train = [int(s) for s in np.random.default_rng(train_seed).integers(0, _SEED_HI, size=spec.train_periods)]
-    taken, ev = set(train), []
+    return map_seed, learner_seed, train_seed, eval_seed
+
+
+def _eval_seeds(spec: CrowdSpec, eval_seed: int) -> list[int]:
+    ev: list[int] = []
     rng = np.random.default_rng(eval_seed)
     while len(ev) < spec.eval_episodes:
         s = int(rng.integers(0, _SEED_HI))
-        if s not in taken:
-            taken.add(s)
+        if s not in ev:
             ev.append(s)
-    return {"map": map_seed, "learner": learner_seed, "train": train, "eval": ev}
+    return ev
+
+
+def training_tasks(spec: CrowdSpec) -> Iterator[int]:
+    """The run's stream of training-task seeds (reset seeds on the kept map), without end: the same for
+    every method of a setting and seed, evaluation seeds left out."""
+    _, _, train_seed, eval_seed = _seeds(spec)
+    held_out = set(_eval_seeds(spec, eval_seed))
+    rng = np.random.default_rng(train_seed)
+    while True:
+        s = int(rng.integers(0, _SEED_HI))
+        if s not in held_out:
+            yield s
+
+
+def run_seeds(spec: CrowdSpec) -> dict[str, Any]:
+    """Every seed of a run (see the module docstring): ``train`` holds the first ``train_periods`` tasks of
+    :func:`training_tasks`. The evaluation tasks' reset seeds never equal a training task's, so no
+    evaluation task is drawn from a training seed."""
+    map_seed, learner_seed, _, eval_seed = _seeds(spec)
+    tasks = training_tasks(spec)
+    train = [next(tasks) for _ in range(spec.train_periods)]
+    return {"map": map_seed, "learner": learner_seed, "train": train, "eval": _eval_seeds(spec, eval_seed)}

@@ -213,7 +213,8 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
         "## Pictures, files and provenance", "", replay_note, "",
         "- tables: `robots.csv` (every robot of every episode, train and eval), `teams.csv` (every episode), "
         "`eval_curve_per_seed.csv`, `eval_curve.csv` (the greedy evaluation curve), `learning_speed.csv`, "
-        "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv`",
+        "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv`; `progress.csv` (training periods, "
+        "agent-steps and seconds before every evaluation; the curve carries them too)",
         f"- figures: {', '.join(f'`{p.name}`' for p in figs.values())}",
         "- `config.json`: arguments, env configs, every run's spec and seeds, package versions, git revision; "
         "`identity.json`: the arguments that decide the results (`--out` this directory resumes only with the "

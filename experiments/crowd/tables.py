@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from experiments import learning_speed, stats
-from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED
+from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, trains_on_steps
 from experiments.episodes import PARTNERS
 from experiments.tables import group_by, nanmean
 
@@ -45,19 +45,29 @@ def episode_metrics(robots: list[Mapping], teams: list[Mapping]) -> dict[str, fl
     }
 
 
-def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping]) -> list[dict[str, Any]]:
-    """One row per (method, setting, seed, evaluation point): the metrics over its held-out episodes."""
-    keys = [*KEYS, "seed", "period"]
+# where an evaluation point stands: training periods, agent-steps and wall-clock seconds of training before it
+EXPERIENCE = ("period", "agent_steps", "train_seconds")
+
+
+def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping],
+                          progress: list[Mapping] = ()) -> list[dict[str, Any]]:
+    """One row per (method, setting, seed, evaluation point): where training stood (:data:`EXPERIENCE`,
+    ``train_seconds`` from the runs' ``progress`` rows) and the metrics over its held-out episodes."""
+    keys = [*KEYS, "seed", "point"]
     team_groups = group_by([t for t in teams if t["phase"] == "eval"], keys)
-    return [{**dict(zip(keys, key)), **episode_metrics(grp, team_groups.get(key, []))}
+    seconds = {tuple(p[k] for k in keys): p["train_seconds"] for p in progress}
+    return [{**dict(zip(keys, key)), "period": grp[0]["period"], "agent_steps": grp[0]["agent_steps"],
+             "train_seconds": seconds.get(key), **episode_metrics(grp, team_groups.get(key, []))}
             for key, grp in group_by([r for r in robots if r["phase"] == "eval"], keys).items()]
 
 
 def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
-    """The greedy evaluation curve: per (method, setting, evaluation point), mean and interval over seeds."""
+    """The greedy evaluation curve: per (method, setting, evaluation point), the mean over seeds of where
+    training stood (:data:`EXPERIENCE`), and of every curve metric with its interval."""
     rows = []
-    for key, grp in group_by(curve_seeds, [*KEYS, "period"]).items():
-        row: dict[str, Any] = {**dict(zip([*KEYS, "period"], key)), "seeds": len(grp)}
+    for key, grp in group_by(curve_seeds, [*KEYS, "point"]).items():
+        row: dict[str, Any] = {**dict(zip([*KEYS, "point"], key)), "seeds": len(grp)}
+        row.update({k: nanmean(g[k] for g in grp) for k in EXPERIENCE})
         for m in CURVE:
             mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
@@ -66,8 +76,10 @@ def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
 
 
 def speed_tables(curve_seeds: list[Mapping], censor: float) -> tuple[list[dict], list[dict]]:
-    """:func:`experiments.learning_speed.learning_speed` on the greedy completion curve."""
-    curve = [{**{k: r[k] for k in [*KEYS, "seed", "period"]}, "value": r["completion"]} for r in curve_seeds]
+    """:func:`experiments.learning_speed.learning_speed` on the greedy completion curve, in training periods:
+    policies trained in agent-steps (evaluated at agent-step points) are compared by the curve instead."""
+    curve = [{**{k: r[k] for k in [*KEYS, "seed", "period"]}, "value": r["completion"]} for r in curve_seeds
+             if not trains_on_steps(r["method"])]
     return learning_speed.learning_speed(curve, list(SETTING), censor)
 
 
@@ -80,8 +92,8 @@ def seed_table(curve_seeds: list[Mapping], robots: list[Mapping],
     speed = {tuple(r[k] for k in keys): r["periods_to_target"] for r in speed_seeds}
     rows = []
     for key, grp in group_by(curve_seeds, keys).items():
-        last = max(grp, key=lambda r: r["period"])
-        rows.append({**{k: v for k, v in last.items() if k != "period"}, "final_period": last["period"],
+        last = max(grp, key=lambda r: r["point"])
+        rows.append({**{k: v for k, v in last.items() if k not in ("period", "point")}, "final_period": last["period"],
                      "train_completion": _rate(train.get(key, []), lambda r: r["success"]),
                      "periods_to_target": speed.get(key, math.nan)})
     return rows

@@ -1,0 +1,131 @@
+"""MAPPO on the batched env with TorchRL: a shared decentralised actor, a shared centralised critic.
+
+The recipe is TorchRL's multi-agent PPO (the one BenchMARL's MAPPO runs): a ``Collector`` gathers
+``frames_per_batch`` world-steps from :class:`policies.torchrl_vector.SwarmTorchRLEnv` (all robots in
+the group ``"agents"``), GAE computes advantages from the critic, and ``ClipPPOLoss`` takes
+``epochs`` passes of minibatches over the batch. The actor is a parameter-shared ``MultiAgentMLP``
+that sees one robot's observation (what :class:`policies.torchrl_mappo.MAPPOPolicy` flies); the critic
+is a parameter-shared, centralised ``MultiAgentMLP`` that sees every robot's. A finished robot's slot
+(zeros, reward 0, ``done``) stays in the batch until its world resets, as with BenchMARL's black death.
+
+:func:`train` is the trainer of :mod:`policies.training` for ``"mappo"``; :class:`MAPPOTrainConfig`
+holds its hyper-parameters (every field an option of ``train``).
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+from dataclasses import dataclass, fields
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data.replay_buffers import ReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from torchrl.data.replay_buffers.storages import LazyTensorStorage
+from torchrl.modules import MultiAgentMLP, ProbabilisticActor
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from policies.common import agent_names
+from policies.torchrl_mappo import MAPPOPolicy
+from policies.torchrl_vector import GROUP, SwarmTorchRLEnv
+from policies.training import Session, Snapshot
+from swarmpqa import validation as check
+
+
+@dataclass(frozen=True)
+class MAPPOTrainConfig:
+    """Hyper-parameters of :func:`train` (frames are world-steps: one step of every world of the batch)."""
+
+    frames_per_batch: int = 512
+    epochs: int = 4
+    minibatch_size: int = 256
+    hidden: tuple[int, ...] = (64, 64)
+    lr: float = 3e-4
+    gamma: float = 0.99
+    lmbda: float = 0.95
+    clip_epsilon: float = 0.2
+    entropy_coef: float = 0.01
+    max_grad_norm: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("frames_per_batch", "epochs", "minibatch_size"):
+            object.__setattr__(self, name, check.integer(getattr(self, name), f"mappo.{name}", lo=1))
+        object.__setattr__(self, "hidden", check.sequence(self.hidden, "mappo.hidden",
+                                                           lambda x, n: check.integer(x, n, lo=1, hi=65_536),
+                                                           min_len=1, max_len=16, what="layer widths"))
+        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+            object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, lo_open=True))
+        for name in ("gamma", "lmbda"):
+            object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, hi=1))
+        object.__setattr__(self, "entropy_coef", check.number(self.entropy_coef, "mappo.entropy_coef", lo=0))
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> MAPPOTrainConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown mappo option(s) {unknown}; known: {sorted(known)}")
+        return cls(**options)
+
+
+def _mlp(inputs: int, outputs: int, n_agents: int, hidden: tuple[int, ...], centralised: bool) -> MultiAgentMLP:
+    return MultiAgentMLP(n_agent_inputs=inputs, n_agent_outputs=outputs, n_agents=n_agents, centralized=centralised,
+                         share_params=True, num_cells=list(hidden), activation_class=nn.Tanh)
+
+
+def train(session: Session, seed: int, **options: Any) -> Snapshot:
+    """Train MAPPO on ``session.env`` (a batched env without autoreset) until the budget is spent."""
+    cfg = MAPPOTrainConfig.from_options(options)
+    env = SwarmTorchRLEnv(venv=session.env)
+    n, dim = env.n_agents, env.venv.single_observation_space.shape[0]
+    actor_net = _mlp(dim, int(env.venv.single_action_space.n), n, cfg.hidden, centralised=False)
+    actor = ProbabilisticActor(
+        TensorDictModule(actor_net, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "logits")]),
+        spec=env.full_action_spec[GROUP, "action"], in_keys=[(GROUP, "logits")], out_keys=[(GROUP, "action")],
+        distribution_class=torch.distributions.Categorical, return_log_prob=True,
+        log_prob_key=(GROUP, "sample_log_prob"))
+    critic = TensorDictModule(_mlp(dim, 1, n, cfg.hidden, centralised=True), in_keys=[(GROUP, "observation")],
+                              out_keys=[(GROUP, "state_value")])
+    loss = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=cfg.clip_epsilon,
+                       entropy_coeff=cfg.entropy_coef, normalize_advantage=False)
+    loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), sample_log_prob=(GROUP, "sample_log_prob"),
+                  value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda)
+    optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    frames = cfg.frames_per_batch * env.batch_size.numel()
+    buffer = ReplayBuffer(storage=LazyTensorStorage(frames), sampler=SamplerWithoutReplacement(),
+                          batch_size=min(cfg.minibatch_size, frames))
+
+    def snapshot(target_env: Any) -> MAPPOPolicy:
+        return MAPPOPolicy(copy.deepcopy(actor_net).eval(), agent_names(target_env), seed=seed, env=target_env)
+
+    from torchrl.collectors import Collector
+
+    with warnings.catch_warnings():  # TorchRL's notes on its own weight-sync API
+        warnings.simplefilter("ignore", DeprecationWarning)
+        collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1)
+    session.report(snapshot)
+    try:
+        for batch in collector:
+            with torch.no_grad():
+                loss.value_estimator(batch, params=loss.critic_network_params,
+                                     target_params=loss.target_critic_network_params)
+            buffer.extend(batch.reshape(-1))
+            for _ in range(cfg.epochs):
+                for _ in range(max(1, frames // buffer.batch_size)):
+                    parts = loss(buffer.sample())
+                    total = parts["loss_objective"] + parts["loss_critic"] + parts["loss_entropy"]
+                    optim.zero_grad()
+                    total.backward()
+                    nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
+                    optim.step()
+            collector.update_policy_weights_()
+            session.report(snapshot)
+            if session.done:
+                break
+    finally:
+        collector.shutdown()
+    return snapshot

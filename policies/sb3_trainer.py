@@ -1,0 +1,80 @@
+"""Stable-Baselines3 PPO on the batched env: one network shared by every robot of every world.
+
+:class:`policies.sb3_vector.SwarmSB3VecEnv` turns the batched env's ``num_envs x n_agents`` robots into
+SB3 sub-envs (a finished robot's slot reads zeros until its world resets), and SB3's ``PPO`` trains on
+them. Each update is one ``PPO.learn`` call of exactly one rollout (``n_steps`` steps of every slot)
+and its ``n_epochs`` passes, so the loop can report after every update and stop at the budget.
+
+:func:`train` is the trainer of :mod:`policies.training` for ``"sb3_ppo"``; :class:`PPOTrainConfig`
+holds its hyper-parameters (every field an option of ``train``). The snapshot is
+:class:`policies.sb3.SB3Policy` around a copy of the network.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+from stable_baselines3 import PPO
+
+from policies.sb3 import SB3Policy, clone_policy
+from policies.sb3_vector import SwarmSB3VecEnv
+from policies.training import Session, Snapshot
+from swarmpqa import validation as check
+
+
+@dataclass(frozen=True)
+class PPOTrainConfig:
+    """Hyper-parameters of :func:`train` (SB3's names; ``n_steps`` per robot slot and rollout)."""
+
+    n_steps: int = 64
+    batch_size: int = 256
+    n_epochs: int = 4
+    hidden: tuple[int, ...] = (64, 64)
+    lr: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("n_steps", "batch_size", "n_epochs"):
+            object.__setattr__(self, name, check.integer(getattr(self, name), f"sb3_ppo.{name}", lo=2 if
+                                                         name == "batch_size" else 1))
+        object.__setattr__(self, "hidden", check.sequence(self.hidden, "sb3_ppo.hidden",
+                                                           lambda x, n: check.integer(x, n, lo=1, hi=65_536),
+                                                           min_len=1, max_len=16, what="layer widths"))
+        for name in ("lr", "clip_range"):
+            object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, lo_open=True))
+        for name in ("gamma", "gae_lambda"):
+            object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, hi=1))
+        object.__setattr__(self, "ent_coef", check.number(self.ent_coef, "sb3_ppo.ent_coef", lo=0))
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> PPOTrainConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown sb3_ppo option(s) {unknown}; known: {sorted(known)}")
+        return cls(**options)
+
+
+def train(session: Session, seed: int, **options: Any) -> Snapshot:
+    """Train PPO on ``session.env`` (a batched env with autoreset) until the budget is spent."""
+    cfg = PPOTrainConfig.from_options(options)
+    vec = SwarmSB3VecEnv(venv=session.env)
+    rollout = cfg.n_steps * vec.num_envs
+    # seed=None: SB3 would reseed the env (new maps) and the global generators; train() has seeded those
+    model = PPO("MlpPolicy", vec, n_steps=cfg.n_steps, batch_size=min(cfg.batch_size, rollout), n_epochs=cfg.n_epochs,
+                learning_rate=cfg.lr, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+                ent_coef=cfg.ent_coef, seed=None, device="cpu", verbose=0,
+                policy_kwargs={"net_arch": list(cfg.hidden)})
+
+    def snapshot(target_env: Any) -> SB3Policy:
+        return SB3Policy(clone_policy(model.policy), seed=seed, env=target_env)
+
+    session.report(snapshot)
+    while not session.done:
+        model.learn(total_timesteps=rollout, reset_num_timesteps=False)
+        session.report(snapshot)
+    return snapshot
