@@ -1,7 +1,7 @@
 """MAPPO on the batched env with TorchRL: a shared decentralised actor, a shared centralised critic.
 
 The recipe is TorchRL's multi-agent PPO (the one BenchMARL's MAPPO runs): a ``Collector`` gathers
-``frames_per_batch`` world-steps from :class:`policies.torchrl_vector.SwarmTorchRLEnv` (all robots in
+``steps_per_batch`` steps of every world from :class:`policies.torchrl_vector.SwarmTorchRLEnv` (all robots in
 the group ``"agents"``), GAE computes advantages from the critic, and ``ClipPPOLoss`` takes
 ``epochs`` passes of minibatches over the batch. The actor is a parameter-shared ``MultiAgentMLP``
 that sees one robot's observation (what :class:`policies.torchrl_mappo.MAPPOPolicy` flies); the critic
@@ -15,6 +15,7 @@ holds its hyper-parameters (every field an option of ``train``).
 from __future__ import annotations
 
 import copy
+import logging
 import warnings
 from dataclasses import dataclass, fields
 from typing import Any
@@ -37,11 +38,13 @@ from swarmpqa import validation as check
 
 @dataclass(frozen=True)
 class MAPPOTrainConfig:
-    """Hyper-parameters of :func:`train` (frames are world-steps: one step of every world of the batch)."""
+    """Hyper-parameters of :func:`train`: ``steps_per_batch`` steps of the batched env per collection (so
+    ``steps_per_batch x num_envs`` world-steps, TorchRL's frames), ``minibatch_size`` in world-steps (each
+    with every robot of its world)."""
 
-    frames_per_batch: int = 512
+    steps_per_batch: int = 64
     epochs: int = 4
-    minibatch_size: int = 256
+    minibatch_size: int = 64
     hidden: tuple[int, ...] = (64, 64)
     lr: float = 3e-4
     gamma: float = 0.99
@@ -51,7 +54,7 @@ class MAPPOTrainConfig:
     max_grad_norm: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("frames_per_batch", "epochs", "minibatch_size"):
+        for name in ("steps_per_batch", "epochs", "minibatch_size"):
             object.__setattr__(self, name, check.integer(getattr(self, name), f"mappo.{name}", lo=1))
         object.__setattr__(self, "hidden", check.sequence(self.hidden, "mappo.hidden",
                                                            lambda x, n: check.integer(x, n, lo=1, hi=65_536),
@@ -95,19 +98,22 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
                   value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda)
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
-    frames = cfg.frames_per_batch * env.batch_size.numel()
+    frames = cfg.steps_per_batch * env.batch_size.numel()
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames), sampler=SamplerWithoutReplacement(),
                           batch_size=min(cfg.minibatch_size, frames))
 
     def snapshot(target_env: Any) -> MAPPOPolicy:
         return MAPPOPolicy(copy.deepcopy(actor_net).eval(), agent_names(target_env), seed=seed, env=target_env)
 
-    from torchrl.collectors import Collector
-
-    with warnings.catch_warnings():  # TorchRL's notes on its own weight-sync API
+    with warnings.catch_warnings():  # TorchRL's notes on its own weight-sync API, raised on import
         warnings.simplefilter("ignore", DeprecationWarning)
+        from torchrl.collectors import Collector
+
         collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1)
     session.report(snapshot)
+    log = logging.getLogger("torchrl")
+    level = log.level
+    log.setLevel(logging.WARNING)  # not a line per run on the study's terminal ("Initialized LazyTensorStorage")
     try:
         for batch in collector:
             with torch.no_grad():
@@ -127,5 +133,6 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
             if session.done:
                 break
     finally:
+        log.setLevel(level)
         collector.shutdown()
     return snapshot

@@ -45,8 +45,9 @@ from swarmpqa.policy import Policy
 from swarmpqa.world.physics import PARTNER_NAMES
 
 Snapshot = Callable[[Any], Policy]
-# trainers by policy name, imported lazily (each needs its extra: torch, torchrl, stable-baselines3)
-TRAINERS: dict[str, str] = {
+# trainers by policy name: a callable, or "module:attr" imported lazily (each needs its extra: torch,
+# torchrl, stable-baselines3)
+TRAINERS: dict[str, str | Callable[..., Snapshot]] = {
     "mappo": "policies.mappo_trainer:train",
     "sb3_ppo": "policies.sb3_trainer:train",
     "dqn": "policies.dqn_trainer:train",
@@ -187,6 +188,8 @@ def trainer(name: str) -> Callable[..., Snapshot]:
     """The trainer of policy ``name`` (``ValueError`` for one without; ``ImportError`` naming the extra)."""
     if name not in TRAINERS:
         raise ValueError(f"policy {name!r} has no trainer; trainable: {', '.join(TRAINERS)}")
+    if callable(TRAINERS[name]):
+        return TRAINERS[name]
     module, _, attr = TRAINERS[name].partition(":")
     try:
         return getattr(importlib.import_module(module), attr)

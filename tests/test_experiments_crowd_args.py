@@ -33,7 +33,8 @@ def test_identity_leaves_out_execution_flags():
     (["--agents", "0"], "agent count"), (["--policy", "nosuch"], "unknown policy"),
     (["--strategies", "pqa,zzz"], "strategy"), (["--scenario", "maze"], "scenario"),
     (["--address", "x:1"], "--backend ray"), (["--agents", "5000"], "agent count"),
-    (["--strategies", "ra,random"], "given twice"),
+    (["--strategies", "ra,random"], "given twice"), (["--policy", "apf:x"], "loads a saved policy of"),
+    (["--policy", "mappo:no/such/folder"], "holds no checkpoint"), (["--train-steps", "0"], "--train-steps"),
 ])
 def test_bad_flags_exit_with_a_clear_message(tmp_path, flags, message):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
@@ -49,3 +50,35 @@ def test_dynamic_avoidance_preset_and_default_crossing_setting():
         [1, 2, 4, 8, 16, 32], ["circle_swap"], [0.0], ["pqa", "ra", "pqa_all"])
     assert args.train_periods == crowd_args.DYNAMIC_BUDGET["train_periods"]
     assert crowd_args.parse_args(["--dynamic-avoidance", "--agents", "2,4"]).agents == [2, 4]  # flags still win
+
+
+def test_trained_policies_get_an_agent_step_budget_and_as_many_evaluations():
+    args = crowd_args.parse_args(["--policy", "layered,mappo,dqn", "--seeds", "1"])
+    specs = crowd_args.make_specs(args)
+    deep = [s for s in specs if s.policy in ("mappo", "dqn")]
+    layered = [s for s in specs if s.policy == "layered"]
+    assert deep and {(s.train_periods, s.train_steps, s.train_worlds) for s in deep} == {
+        (0, crowd_args.DEFAULT["train_steps"], crowd_args.DEFAULT["train_worlds"])}
+    assert {len(s.eval_points()) for s in deep} == {len(layered[0].eval_points())}  # the same schedule, in steps
+    assert {s.train_steps for s in layered} == {0}
+    custom = crowd_args.parse_args(["--policy", "sb3_ppo", "--train-steps", "1000", "--eval-every-steps", "300"])
+    assert crowd_args.make_specs(custom)[0].eval_points() == [0, 300, 600, 900, 1000]
+
+
+def test_a_checkpoint_by_name_and_path_is_evaluated_without_training(tmp_path, capsys):
+    pytest.importorskip("torch")
+    from swarmpqa import parallel_env
+    from swarmpqa.policy import make_policy
+
+    folder = tmp_path / "mine"
+    make_policy("dqn", parallel_env(n_agents=8), seed=0).save(folder)
+    args = crowd_args.parse_args(["--policy", f"dqn:{folder}", "--seeds", "1", "--scenario", "random"])
+    specs = crowd_args.make_specs(args)
+    assert {(s.method, s.train_periods, s.train_steps, s.checkpoint) for s in specs} == {
+        ("dqn:mine", 0, 0, str(folder))}
+    assert len({s.checkpoint_sha for s in specs}) == 1 and specs[0].eval_points() == [0]
+    make_policy("dqn", parallel_env(n_agents=8), seed=1).save(folder)  # a new save: another run key
+    assert crowd_args.make_specs(args)[0].checkpoint_sha != specs[0].checkpoint_sha
+    with pytest.raises(SystemExit):
+        crowd_args.parse_args(["--policy", f"dqn:{folder},dqn:{tmp_path / 'x' / 'mine'}"])
+    assert "both called 'dqn:mine'" in capsys.readouterr().err

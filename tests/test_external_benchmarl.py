@@ -84,5 +84,5 @@ def test_example_runs_as_a_new_user_would(tmp_path, flags):
     assert result["frames"] == 400
     for name in ("mappo", "random"):
         assert 0.0 <= result[name]["success"] <= 1.0
-    assert (tmp_path / "policy" / "mappo.json").exists()
+    assert (tmp_path / "policy" / "mappo.0.ckpt").exists()  # the weights-only checkpoint format
     assert "greedy evaluation" in res.stdout

@@ -49,8 +49,9 @@ def test_readme_command_runs_on_a_smoke_budget(cmd, tmp_path):
         pytest.importorskip("ray")
     if any("orca" in c for c in cmd):
         pytest.importorskip("pyrvo")
-    if any("dqn" in c for c in cmd):
-        pytest.importorskip("torch")
+    for name, module in (("dqn", "torch"), ("mappo", "torchrl"), ("sb3_ppo", "stable_baselines3")):
+        if any(name in c for c in cmd):
+            pytest.importorskip(module)
     extra = ["--quick", "--densities", "0.1", "--no-progress", "--workers", "2"]
     if cmd[0] == "experiments.crowd":
         extra += ["--no-gif"]

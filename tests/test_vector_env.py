@@ -225,3 +225,68 @@ def test_a_reset_rejected_on_a_new_map_names_the_world_and_leaves_it_as_it_was()
         venv.reset(seed=-1)
     with pytest.raises(ValueError, match="leading axis"):
         venv.reset(options={"starts": np.zeros((1, 2))})
+
+
+def _task_stream(first: int):
+    """A task source handing out seeds first, first + 1, ... (keep the map) and logging who asked."""
+    asked: list[tuple[int, int]] = []
+
+    def tasks(world: int):
+        asked.append((world, first + len(asked)))
+        return asked[-1][1], {"keep_map": True}
+
+    return tasks, asked
+
+
+@pytest.mark.parametrize("autoreset", [True, False])
+def test_a_task_source_feeds_every_seedless_reset_on_the_kept_map(autoreset):
+    options = dict(n_agents=3, obstacle_density=0.2, max_steps=25)
+    tasks, asked = _task_stream(100)
+    venv = swarmpqa.vector_env(2, autoreset=autoreset, tasks=tasks, **options)
+    venv.reset(seed=[9, 9])  # both worlds on the map of seed 9: a seeded reset does not ask the source
+    assert asked == []
+    venv.reset()  # the first tasks: world 0 gets seed 100, world 1 seed 101
+    single = swarmpqa.parallel_env(**options)
+    single.reset(seed=9)
+    obstacles = [o.center for o in single.batch.worlds[0].obstacles]
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        if not autoreset and not venv.alive.any(axis=1).all():
+            venv.reset_worlds(~venv.alive.any(axis=1))
+        venv.step(rng.integers(6, size=(2, 3)))
+    assert len(asked) > 4 and [w for w, _ in asked[:2]] == [0, 1]
+    for w in range(2):  # every world drew several tasks, and every episode stayed on the map of seed 9
+        assert [ww for ww, _ in asked].count(w) >= 2
+        assert [o.center for o in venv.batch.worlds[w].obstacles] == obstacles
+
+
+def test_task_source_follows_the_single_env_step_for_step():
+    options = dict(n_agents=3, obstacle_density=0.1, max_steps=30)
+    tasks, asked = _task_stream(500)
+    venv = swarmpqa.vector_env(1, tasks=tasks, **options)
+    venv.reset(seed=[4])
+    obs, _ = venv.reset()
+    env = swarmpqa.parallel_env(**options)
+    env.reset(seed=4)
+    s_obs, _ = env.reset(seed=500, options={"keep_map": True})
+    rng = np.random.default_rng(2)
+    for _ in range(120):
+        for a, o in s_obs.items():
+            np.testing.assert_array_equal(obs[0, env.agent_index[a]], o)
+        actions = rng.integers(6, size=(1, 3))
+        obs, *_ = venv.step(actions)
+        s_obs, *_ = env.step({a: int(actions[0, env.agent_index[a]]) for a in env.agents})
+        if not env.agents:
+            s_obs, _ = env.reset(seed=asked[-1][1], options={"keep_map": True})
+    assert len(asked) > 2
+
+
+def test_bad_task_sources_are_named():
+    with pytest.raises(ValueError, match="tasks must be a callable"):
+        swarmpqa.vector_env(1, n_agents=2, tasks=5)
+    venv = swarmpqa.vector_env(2, n_agents=2, tasks=lambda w: (-1, {}))
+    with pytest.raises(ValueError, match=r"tasks\(0\) must return"):
+        venv.reset()
+    venv = swarmpqa.vector_env(2, n_agents=2, tasks=lambda w: (3, {"start_distance": -1}))
+    with pytest.raises(ValueError, match=r"tasks\(0\).*start_distance"):
+        venv.reset()

@@ -1,0 +1,111 @@
+"""The three trainers of the protocol (MAPPO on TorchRL, SB3 PPO, DQN) on the batched env: they report from
+0 to the budget, train repeatably from a seed without touching the caller's generators, hand out snapshots
+that are copies, and their final policies save and load to the same greedy actions."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+import swarmpqa
+from policies import training
+from swarmpqa.policy import make_policy
+
+torch = pytest.importorskip("torch")
+
+OPTIONS = dict(n_agents=3, obstacle_density=0.1, max_steps=40)
+NEEDS = {"mappo": "torchrl", "sb3_ppo": "stable_baselines3", "dqn": "torch"}
+SMALL = {"mappo": {"steps_per_batch": 32, "minibatch_size": 16, "hidden": (16,)},
+         "sb3_ppo": {"n_steps": 32, "batch_size": 32, "hidden": (16,)},
+         "dqn": {"hidden": (16,), "learning_starts": 50, "batch_size": 16}}
+AUTORESET = {"mappo": False, "sb3_ppo": True, "dqn": True}
+
+
+def _venv(name):
+    seeds = iter(range(1000, 10**6))
+    venv = swarmpqa.vector_env(2, autoreset=AUTORESET[name], tasks=lambda w: (next(seeds), {"keep_map": True}),
+                               **OPTIONS)
+    venv.reset(seed=[3, 3])
+    return venv
+
+
+def _train(name, budget=600, seed=0, callback=None):
+    pytest.importorskip(NEEDS[name])
+    reports = []
+
+    def on_report(progress, snapshot):
+        reports.append((progress, snapshot))
+        if callback:
+            callback(progress, snapshot)
+
+    return training.train(name, _venv(name), seed, budget, on_report, **SMALL[name]), reports
+
+
+def _probe():
+    env = swarmpqa.parallel_env(**OPTIONS)
+    obs, _ = env.reset(seed=3)
+    return env, obs
+
+
+def _greedy(policy, obs):
+    policy.train(False)
+    return policy.act(obs)
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_trainer_reports_from_zero_to_the_budget_and_records_its_periods(name):
+    result, reports = _train(name)
+    progress = [p for p, _ in reports]
+    assert progress[0].agent_steps == 0 and progress[0].updates == 0
+    steps = [p.agent_steps for p in progress]
+    assert steps == sorted(steps) and steps[-1] >= 600 and steps[-2] < 600  # stops at the first update past it
+    assert result.progress == progress[-1] and [p.updates for p in progress] == list(range(len(progress)))
+    assert result.progress.periods > 0 and len(result.finished) >= 3 * result.progress.periods
+    assert sum(r["steps"] for r in result.finished) <= result.progress.agent_steps
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_training_repeats_from_a_seed_and_leaves_the_global_generators_alone(name):
+    env, obs = _probe()
+    np.random.seed(7)  # noqa: NPY002 - the caller's global generators must come back as they were
+    random.seed(7)
+    torch.manual_seed(7)
+    state = (np.random.get_state()[1].copy(), random.getstate(), torch.random.get_rng_state())  # noqa: NPY002
+    a, _ = _train(name, seed=4)
+    assert (np.random.get_state()[1] == state[0]).all() and random.getstate() == state[1]  # noqa: NPY002
+    assert torch.equal(torch.random.get_rng_state(), state[2])
+    b, _ = _train(name, seed=4)
+    assert a.finished == b.finished and a.progress.agent_steps == b.progress.agent_steps
+    assert _greedy(a.snapshot(env), obs) == _greedy(b.snapshot(env), obs)
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_snapshots_are_copies_and_the_final_policy_round_trips(name, tmp_path):
+    env, obs = _probe()
+    first = {}
+
+    def keep_first(progress, snapshot):
+        if progress.updates == 0:
+            first["policy"] = snapshot(env)
+            first["actions"] = _greedy(snapshot(env), obs)
+
+    result, _ = _train(name, callback=keep_first)
+    assert _greedy(first["policy"], obs) == first["actions"]  # training went on; the snapshot did not change
+    final = result.snapshot(env)
+    final.save(tmp_path / name)
+    loaded = make_policy(name, env, seed=1, path=tmp_path / name)
+    assert _greedy(loaded, obs) == _greedy(final, obs)
+    if name == "mappo":
+        assert all(np.array_equal(final.logits(obs)[a], loaded.logits(obs)[a]) for a in obs)
+
+
+def test_trainers_reject_options_they_do_not_have_and_the_wrong_env():
+    pytest.importorskip("torchrl")
+    with pytest.raises(ValueError, match="unknown mappo option"):
+        training.train("mappo", _venv("mappo"), 0, 10, lambda p, s: None, lr_typo=1.0)
+    with pytest.raises(ValueError, match="autoreset=False"):
+        training.train("mappo", _venv("sb3_ppo"), 0, 10, lambda p, s: None)
+    with pytest.raises(ValueError, match="mappo.hidden"):
+        training.train("mappo", _venv("mappo"), 0, 10, lambda p, s: None, hidden=())
