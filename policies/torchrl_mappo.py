@@ -5,7 +5,8 @@
   parameter-shared actor sees ``("agents", "observation")`` of shape ``(n_agents, obs_dim)``.
 * :class:`MAPPOPolicy` drives the swarm with a TorchRL ``MultiAgentMLP`` actor (the network BenchMARL's
   MLP model builds), e.g. one trained by BenchMARL's MAPPO (:meth:`MAPPOPolicy.from_benchmarl`, see
-  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training. Evaluation takes
+  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training (a shared,
+  decentralised actor, the default, sees one robot at a time, so they do not matter). Evaluation takes
   the most likely action; training mode draws from the softmax with the policy's own generator.
   ``learn`` is a no-op: train with BenchMARL/TorchRL (:mod:`policies.mappo_trainer` trains one on the
   batched env) and wrap the result. Needs the ``benchmarl`` extra (torch, torchrl).
@@ -66,9 +67,16 @@ class MAPPOPolicy(PolicyBase):
             raise ValueError(f"actor must be a torchrl MultiAgentMLP, got {type(actor).__name__}")
         if actor.n_agents != len(agents):
             raise ValueError(f"actor is for {actor.n_agents} agents, the env has {len(agents)}")
-        self.actor, self.agents, self.env = actor.eval(), list(agents), env
+        self.agents, self.env = list(agents), env
         self._index = {a: i for i, a in enumerate(self.agents)}
+        self._set_actor(actor)
         self.seed(seed)
+
+    def _set_actor(self, actor: MultiAgentMLP) -> None:
+        self.actor = actor.eval()
+        # a shared, decentralised actor is one MLP applied to each robot: run that plain MLP on the robots
+        # present (what MultiAgentMLP computes, without its per-call parameter plumbing)
+        self._per_robot = actor.get_stateful_net().eval() if actor.share_params and not actor.centralized else None
 
     @classmethod
     def from_benchmarl(cls, experiment: Any, env: Any, seed: int | None = None) -> MAPPOPolicy:
@@ -87,12 +95,20 @@ class MAPPOPolicy(PolicyBase):
 
     def logits(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """Action logits per agent in ``observations``; absent robots are fed zeros."""
-        full = np.zeros((len(self.agents), self.actor.n_agent_inputs), np.float32)  # (n_agents, D)
-        for a, o in observations.items():
+        for a in observations:
             if a not in self._index:
                 raise ValueError(f"MAPPO policy was built for {self.agents}; unknown agent {a!r}")
-            full[self._index[a]] = o
+        if not observations:
+            return {}
         param = next(self.actor.parameters())
+        if self._per_robot is not None:
+            rows = np.stack([np.asarray(o, np.float32) for o in observations.values()])  # (n_live, D)
+            with torch.no_grad():
+                out = self._per_robot(torch.as_tensor(rows, device=param.device)).cpu().numpy()
+            return {a: out[k].astype(np.float64) for k, a in enumerate(observations)}
+        full = np.zeros((len(self.agents), self.actor.n_agent_inputs), np.float32)  # (n_agents, D)
+        for a, o in observations.items():
+            full[self._index[a]] = o
         with torch.no_grad():
             out = self.actor(torch.as_tensor(full, device=param.device)[None])[0].cpu().numpy()
         return {a: out[self._index[a]].astype(np.float64) for a in observations}
@@ -120,7 +136,7 @@ class MAPPOPolicy(PolicyBase):
         write_checkpoint(path, CHECKPOINT, FORMAT, self._meta(), module_arrays("actor", self.actor))
 
     def load(self, path: str | Path) -> None:
-        self.actor = load_actor(path, self.agents).eval()
+        self._set_actor(load_actor(path, self.agents))
 
 
 def _build(inputs: int, outputs: int, n_agents: int, num_cells: Any, depth: Any, activation: type,

@@ -19,3 +19,22 @@ def test_replay_of_a_recorded_episode_matches(tmp_path):
     records = runner.execute([spec], run_crowd, tmp_path, progress=False)
     figs, note = figures.replay_figures(tmp_path, records, make_gif=True)
     assert set(figs) == {"trajectory", "gif"} and "matched the recorded positions exactly" in note
+
+
+def _curve_row(method, point, steps, seconds, completion, density=0.1):
+    return {"method": method, "scenario": "random", "density": density, "n_agents": 2, "point": point,
+            "period": point, "agent_steps": steps, "train_seconds": seconds, "completion": completion,
+            "completion_lo": completion, "completion_hi": completion, "steps_to_goal": 10.0,
+            "steps_to_goal_lo": 10.0, "steps_to_goal_hi": 10.0}
+
+
+def test_experience_figure_draws_learners_against_agent_steps_and_seconds(tmp_path):
+    fixed = [_curve_row("apf", 0, 0, 0.0, 0.3)]
+    assert figures.experience_figure(tmp_path, fixed) is None  # nothing learns: no figure
+    curve = fixed + [_curve_row(m, k, k * n, k * 0.5, 0.2 * k) for m, n in (("layered:pqa", 900), ("mappo", 300))
+                     for k in range(4)]
+    path = figures.experience_figure(tmp_path, curve)
+    from PIL import Image
+
+    with Image.open(path) as im:
+        assert path.name == "learning_experience.png" and im.format == "PNG" and im.size[0] > im.size[1]

@@ -50,3 +50,24 @@ def test_dynamic_avoidance_sweep_tables_contacts_and_separation_against_robot_co
     assert "- layered:pqa: robot contacts per robot 0.01 -> 0.02 -> 0.04 -> 0.08 for 1, 2, 4, 8 robots" in text
     assert "min separation 19.5 -> 19 -> 18 for 2, 4, 8 robots (Spearman rho = -1.00)" in text
     assert "one agent count" in "\n".join(congestion(results[:1], dynamic_avoidance=False))
+
+
+def test_experience_section_compares_deep_policies_with_the_layered_learner_at_equal_steps_and_time():
+    from argparse import Namespace
+
+    from experiments.crowd.summary import experience
+
+    def row(method, point, steps, seconds, completion):
+        return {"method": method, "scenario": "random", "density": 0.1, "n_agents": 2, "point": point,
+                "agent_steps": steps, "train_seconds": seconds, "completion": completion,
+                "completion_lo": math.nan, "completion_hi": math.nan}
+
+    args = Namespace(train_steps=300, train_worlds=2, eval_every_steps=100, train_periods=4)
+    layered = [row("layered:pqa", k, 200 * k, 1.0 * k, 0.1 * k) for k in range(5)]  # 0..800 steps, 0..4 s
+    assert experience(layered, args) == []  # no deep policy ran: no section
+    deep = [row("mappo", k, 100 * k, 2.0 * k, 0.3) for k in range(4)]  # ends at 300 steps, 6 s
+    text = "\n".join(experience(layered + deep, args))
+    assert "## Experience and time" in text and "300 agent-steps per run on 2 worlds" in text
+    # at equal experience (300 steps) PQA's nearest evaluation is 200 or 400 steps (0.1 or 0.2; the first
+    # nearest wins: 200); at equal time (6 s) its nearest is its last, 4 s (0.4)
+    assert "| mappo | 300 | 6 | 0.3 [n/a] | layered:pqa 0.1 | layered:pqa 0.4 |" in text

@@ -64,6 +64,8 @@ def test_trainer_reports_from_zero_to_the_budget_and_records_its_periods(name):
     assert result.progress == progress[-1] and [p.updates for p in progress] == list(range(len(progress)))
     assert result.progress.periods > 0 and len(result.finished) >= 3 * result.progress.periods
     assert sum(r["steps"] for r in result.finished) <= result.progress.agent_steps
+    # no reset beyond one per finished world episode (a library resetting on its own would waste tasks)
+    assert result.progress.periods <= len(result.tasks) <= result.progress.periods + 2
 
 
 @pytest.mark.parametrize("name", list(NEEDS))

@@ -69,12 +69,14 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
         steps, secs = {}, {}
         for (method,), rows in group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items():
             if len(rows) > 1:
-                steps[method] = _series(rows, "agent_steps", "completion")
+                x, *ys = _series(rows, "agent_steps", "completion")
+                steps[method] = ([v / 1000 for v in x], *ys)
                 secs[method] = _series(rows, "train_seconds", "completion")
         if steps:
             name = panel_name(setting)
             rows_out += [plots.Panel(f"{name}\ngreedy completion at equal experience", steps,
-                                     "agent-steps of training (live robots)", "completion rate", (-0.02, 1.02)),
+                                     "thousand agent-steps of training (live robots)", "completion rate",
+                                     (-0.02, 1.02)),
                          plots.Panel(f"{name}\ngreedy completion at equal time", secs,
                                      "wall-clock seconds of training", "completion rate", (-0.02, 1.02))]
     if not rows_out:

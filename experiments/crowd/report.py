@@ -68,7 +68,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     note = provenance.reuse_note(records, reused_keys)
     neighbor_range = make_env(CrowdSpec(**records[0]["spec"])).config.sensors.neighbor_range if records else math.nan
     text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
-                            neighbor_range)
+                            neighbor_range, curve=curve)
     atomic_write_text(out / "summary.md", text)
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}
 

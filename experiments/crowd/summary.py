@@ -10,7 +10,17 @@ from pathlib import Path
 import numpy as np
 
 from experiments import stats
-from experiments.crowd.metrics import HEADLINE, METRICS, PQA, RA, SETTING, panel_name, robots, setting_of
+from experiments.crowd.metrics import (
+    HEADLINE,
+    METRICS,
+    PQA,
+    RA,
+    SETTING,
+    panel_name,
+    robots,
+    setting_of,
+    trains_on_steps,
+)
 from experiments.crowd.tables import find_test
 from experiments.learning_speed import DEFINITION, speed_markdown
 from experiments.tables import fmt_diff, fmt_metric, fmt_p, group_by, markdown_table, smoke_banner
@@ -208,6 +218,41 @@ def contacts(results: Sequence[Mapping]) -> list[str]:
     return lines + [""]
 
 
+def _nearest(rows: Sequence[Mapping], x: str, at: float) -> Mapping:
+    return min((r for r in rows if np.isfinite(r[x])), key=lambda r: abs(r[x] - at))
+
+
+def experience(curve: Sequence[Mapping], args: Namespace) -> list[str]:
+    """Tabular and deep learners at equal experience and time: only when a policy trained in agent-steps ran."""
+    by_method = group_by(sorted(curve, key=lambda r: r["point"]), ["method", *SETTING])
+    deep = sorted({m for (m, *_), rows in by_method.items() if trains_on_steps(m) and len(rows) > 1})
+    if not deep:
+        return []
+    lines = ["## Experience and time: the layered learner and the deep policies", "",
+             f"{', '.join(deep)} trained for {args.train_steps} agent-steps per run on {args.train_worlds} worlds of "
+             "the batched env, every world on the run's map, each world episode the next task of the run's training "
+             f"tasks (the layered learner's, in order), evaluated every {args.eval_every_steps} agent-steps on the "
+             f"same held-out tasks; the layered learner trained for {args.train_periods} periods. Agent-steps are "
+             "steps of live robots, seconds the wall-clock time of training (evaluations left out); means over "
+             "seeds. 'At equal experience' and 'at equal time' give each layered method's greedy completion at its "
+             "evaluation nearest to the deep policy's final agent-steps and seconds (`learning_experience.png`).", ""]
+    head = ["method", "agent-steps", "training seconds", "final greedy completion", "layered at equal experience",
+            "layered at equal time"]
+    for setting in dict.fromkeys(tuple(r[k] for k in SETTING) for r in curve):
+        learners = {m: rows for (m, *s), rows in by_method.items() if tuple(s) == setting and len(rows) > 1}
+        layered = {m: rows for m, rows in learners.items() if not trains_on_steps(m)}
+        table = []
+        for m, rows in learners.items():
+            end = rows[-1]
+            near = [["", ""]] if not trains_on_steps(m) else [[
+                ", ".join(f"{lm} {_nearest(lr, x, end[x])['completion']:.3g}" for lm, lr in layered.items()) or "n/a"
+                for x in ("agent_steps", "train_seconds")]]
+            table.append([m, f"{end['agent_steps']:.0f}", f"{end['train_seconds']:.3g}", fmt_metric(end, "completion"),
+                          *near[0]])
+        lines += [f"{panel_name(setting)}:", "", markdown_table(head, table), ""]
+    return lines
+
+
 def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> list[str]:
     return [
         "## Pictures, files and provenance", "", replay_note, "",
@@ -225,10 +270,11 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
 
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], heldout: Mapping[str, int],
                      args: Namespace, replay_note: str, figs: Mapping[str, Path], provenance_note: str,
-                     neighbor_range: float) -> str:
+                     neighbor_range: float, curve: Sequence[Mapping] = ()) -> str:
     methods = list(dict.fromkeys(r["method"] for r in results))
     settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
-    lines = [*header(args, methods, heldout), *learning_speed(speed, tests, settings), *final_metrics(results),
+    lines = [*header(args, methods, heldout), *learning_speed(speed, tests, settings), *experience(curve, args),
+             *final_metrics(results),
              *pqa_vs_ra(tests, methods, settings), *ablations(tests, methods, settings),
              *ranking(results, methods, settings), *encounters(results, neighbor_range),
              *congestion(results, args.dynamic_avoidance), *contacts(results),
