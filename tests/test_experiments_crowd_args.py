@@ -82,3 +82,6 @@ def test_a_checkpoint_by_name_and_path_is_evaluated_without_training(tmp_path, c
     with pytest.raises(SystemExit):
         crowd_args.parse_args(["--policy", f"dqn:{folder},dqn:{tmp_path / 'x' / 'mine'}"])
     assert "both called 'dqn:mine'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # saved for 8 robots: a study of 4 stops before it starts
+        crowd_args.parse_args(["--policy", f"dqn:{folder}", "--agents", "4"])
+    assert "does not fit 4 robots" in capsys.readouterr().err

@@ -116,10 +116,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
     try:
-        make_specs(args)
-    except ValueError as err:  # e.g. more robots than the free space allows
+        _check_checkpoints(make_specs(args))
+    except ValueError as err:  # e.g. more robots than the free space allows, a checkpoint for other robots
         parser.error(str(err))
     return args
+
+
+def _check_checkpoints(specs: list[CrowdSpec]) -> None:
+    """Load every ``NAME:PATH`` checkpoint once per robot count it meets, so that one saved for other robots
+    stops the study before it starts (``ValueError`` naming it)."""
+    from experiments.crowd.spec import make_env
+    from swarmpqa.policy import make_policy
+
+    seen = set()
+    for s in specs:
+        if s.checkpoint and (s.policy, s.checkpoint, s.n_agents) not in seen:
+            seen.add((s.policy, s.checkpoint, s.n_agents))
+            try:
+                make_policy(s.policy, make_env(s), path=s.checkpoint)
+            except ValueError as err:
+                raise ValueError(f"--policy {s.policy}:{s.checkpoint} does not fit {s.n_agents} robots: {err}") from err
 
 
 def identity(args: argparse.Namespace) -> dict[str, Any]:
