@@ -10,8 +10,11 @@ name       module                 what it is
 ========== ====================== ==========================================================
 
 Each module exposes ``make(env, seed=None, **options)`` and is registered by name in
-:mod:`swarmpqa.policy`, so ``make_policy("apf", env, seed=0)`` works. Adapters for external libraries
-(Stable-Baselines3 + SuperSuit, TorchRL/BenchMARL) live in :mod:`policies.sb3` and
+:mod:`swarmpqa.policy`, so ``make_policy("apf", env, seed=0)`` works. The learning ones (``dqn``,
+``sb3_ppo``, ``mappo``) also train on the batched env for a budget of agent-steps through one protocol,
+:mod:`policies.training` (trainers :mod:`policies.dqn_trainer`, :mod:`policies.sb3_trainer`,
+:mod:`policies.mappo_trainer`), and load what they saved with ``make_policy(name, env, path=...)``.
+Adapters for external libraries (Stable-Baselines3 + SuperSuit, TorchRL/BenchMARL) live in :mod:`policies.sb3` and
 :mod:`policies.torchrl_mappo`; the runnable training examples are ``experiments/sb3_ppo.py`` and
 ``experiments/benchmarl_mappo.py``. Importing this package imports no torch.
 """

@@ -12,6 +12,9 @@ Runs on the CPU with ``torch.set_num_threads(num_threads)`` (1 by default) or on
 present (``device="auto"``); ``device="cpu"`` forces the CPU. All randomness comes from the policy's own
 ``numpy.random.Generator`` and a local ``torch.Generator`` for the weights: no global RNG is touched.
 
+:meth:`DQNPolicy.act_rows` / :meth:`DQNPolicy.learn_rows` take observation rows instead of per-agent dicts
+(what :mod:`policies.dqn_trainer` feeds from the batched env); ``act``/``learn`` are those on dicts.
+
 :meth:`DQNPolicy.save` writes one checkpoint under a folder (:mod:`swarmpqa.checkpoint`: arrays and JSON
 under one checksum, atomic, nothing pickled): config, counters, the generator's state, networks,
 targets and optimisers (the replay buffer is not saved). :meth:`DQNPolicy.load` checks all of it

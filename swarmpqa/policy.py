@@ -91,7 +91,8 @@ _REGISTRY: dict[str, PolicyFactory | str] = {
     "apf": "policies.apf:make",
     "orca": "policies.orca:make",
     "dqn": "policies.dqn:make",
-    # trained elsewhere (experiments/sb3_ppo.py, experiments/benchmarl_mappo.py), loaded with path=...
+    # trained by the trainers of policies/training.py (or the examples experiments/sb3_ppo.py,
+    # experiments/benchmarl_mappo.py), loaded with path=...
     "sb3_ppo": "policies.sb3:make",
     "mappo": "policies.torchrl_mappo:make",
 }
