@@ -5,15 +5,20 @@
   parameter-shared actor sees ``("agents", "observation")`` of shape ``(n_agents, obs_dim)``.
 * :class:`MAPPOPolicy` drives the swarm with a TorchRL ``MultiAgentMLP`` actor (the network BenchMARL's
   MLP model builds), e.g. one trained by BenchMARL's MAPPO (:meth:`MAPPOPolicy.from_benchmarl`, see
-  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training. Evaluation takes
+  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training (a shared,
+  decentralised actor, the default, sees one robot at a time, so they do not matter). Evaluation takes
   the most likely action; training mode draws from the softmax with the policy's own generator.
-  ``learn`` is a no-op: train with BenchMARL/TorchRL and wrap the result. Needs the ``benchmarl``
-  extra (torch, torchrl).
+  ``learn`` is a no-op: train with BenchMARL/TorchRL (:mod:`policies.mappo_trainer` trains one on the
+  batched env) and wrap the result. Needs the ``benchmarl`` extra (torch, torchrl).
+
+Checkpoints are weights only: :meth:`MAPPOPolicy.save` writes the actor's tensors and the JSON that
+rebuilds it (sizes, depth, activation by name) as one :mod:`swarmpqa.checkpoint` file (``mappo.*.ckpt``:
+one checksum, atomic switch, nothing pickled), and :func:`load_actor` checks every tensor against the
+rebuilt actor before using it.
 """
 
 from __future__ import annotations
 
-import json
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -27,10 +32,13 @@ from torchrl.modules import MultiAgentMLP
 
 from policies.adapters import padded
 from policies.common import agent_names, check_seed, live_only
+from policies.torch_state import module_arrays, module_state
 from swarmpqa import parallel_env
+from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
 
 GROUP = "agents"
+CHECKPOINT, FORMAT = "mappo", "policies.torchrl_mappo/2"
 
 
 def torchrl_env(seed: int | None = None, device: str | torch.device = "cpu", **env_options: Any
@@ -59,9 +67,16 @@ class MAPPOPolicy(PolicyBase):
             raise ValueError(f"actor must be a torchrl MultiAgentMLP, got {type(actor).__name__}")
         if actor.n_agents != len(agents):
             raise ValueError(f"actor is for {actor.n_agents} agents, the env has {len(agents)}")
-        self.actor, self.agents, self.env = actor.eval(), list(agents), env
+        self.agents, self.env = list(agents), env
         self._index = {a: i for i, a in enumerate(self.agents)}
+        self._set_actor(actor)
         self.seed(seed)
+
+    def _set_actor(self, actor: MultiAgentMLP) -> None:
+        self.actor = actor.eval()
+        # a shared, decentralised actor is one MLP applied to each robot: run that plain MLP on the robots
+        # present (what MultiAgentMLP computes, without its per-call parameter plumbing)
+        self._per_robot = actor.get_stateful_net().eval() if actor.share_params and not actor.centralized else None
 
     @classmethod
     def from_benchmarl(cls, experiment: Any, env: Any, seed: int | None = None) -> MAPPOPolicy:
@@ -80,12 +95,20 @@ class MAPPOPolicy(PolicyBase):
 
     def logits(self, observations: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """Action logits per agent in ``observations``; absent robots are fed zeros."""
-        full = np.zeros((len(self.agents), self.actor.n_agent_inputs), np.float32)  # (n_agents, D)
-        for a, o in observations.items():
+        for a in observations:
             if a not in self._index:
                 raise ValueError(f"MAPPO policy was built for {self.agents}; unknown agent {a!r}")
-            full[self._index[a]] = o
+        if not observations:
+            return {}
         param = next(self.actor.parameters())
+        if self._per_robot is not None:
+            rows = np.stack([np.asarray(o, np.float32) for o in observations.values()])  # (n_live, D)
+            with torch.no_grad():
+                out = self._per_robot(torch.as_tensor(rows, device=param.device)).cpu().numpy()
+            return {a: out[k].astype(np.float64) for k, a in enumerate(observations)}
+        full = np.zeros((len(self.agents), self.actor.n_agent_inputs), np.float32)  # (n_agents, D)
+        for a, o in observations.items():
+            full[self._index[a]] = o
         with torch.no_grad():
             out = self.actor(torch.as_tensor(full, device=param.device)[None])[0].cpu().numpy()
         return {a: out[self._index[a]].astype(np.float64) for a in observations}
@@ -109,13 +132,11 @@ class MAPPOPolicy(PolicyBase):
                 "centralized": a.centralized}
 
     def save(self, path: str | Path) -> None:
-        folder = Path(path)
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "mappo.json").write_text(json.dumps(self._meta(), indent=1))
-        torch.save(self.actor.state_dict(), folder / "mappo.pt")
+        """Weights only: one transactional checkpoint under folder ``path`` (see the module docstring)."""
+        write_checkpoint(path, CHECKPOINT, FORMAT, self._meta(), module_arrays("actor", self.actor))
 
     def load(self, path: str | Path) -> None:
-        self.actor = load_actor(path, self.agents).eval()
+        self._set_actor(load_actor(path, self.agents))
 
 
 def _build(inputs: int, outputs: int, n_agents: int, num_cells: Any, depth: Any, activation: type,
@@ -127,20 +148,25 @@ def _build(inputs: int, outputs: int, n_agents: int, num_cells: Any, depth: Any,
 
 def load_actor(path: str | Path, agents: Sequence[str]) -> MultiAgentMLP:
     """The actor written by :meth:`MAPPOPolicy.save`; a corrupt or mismatched folder raises ValueError."""
-    folder = Path(path)
+    where = f"MAPPO checkpoint under {str(path)!r}"
     try:
-        meta = json.loads((folder / "mappo.json").read_text())
-        state = torch.load(folder / "mappo.pt", map_location="cpu", weights_only=True)
-        if meta.get("policy") != "mappo":
-            raise ValueError(f"not a MAPPO checkpoint: {meta.get('policy')!r}")
-        if list(meta["agents"]) != list(agents):
-            raise ValueError(f"saved for agents {meta['agents']}, this env has {list(agents)}")
-        actor = _build(meta["n_agent_inputs"], meta["n_agent_outputs"], len(agents), meta["num_cells"],
-                       meta["depth"], getattr(nn, meta["activation"]), meta["share_params"],
-                       meta["centralized"])
-        actor.load_state_dict(state)
-    except Exception as err:  # missing, truncated or foreign files all mean the same to the caller
-        raise ValueError(f"cannot read a MAPPO actor from {str(folder)!r}: {err}") from err
+        meta, arrays = read_checkpoint(path, CHECKPOINT, FORMAT)
+    except ValueError as err:
+        raise ValueError(f"cannot read a MAPPO actor from {str(path)!r}: {err}") from err
+    if meta.get("policy") != "mappo":
+        raise ValueError(f"{where} is not a MAPPO checkpoint: {meta.get('policy')!r}")
+    if meta.get("agents") != list(agents):
+        raise ValueError(f"{where} was saved for agents {meta.get('agents')}, this env has {list(agents)}")
+    activation = getattr(nn, str(meta.get("activation")), None)
+    if not (isinstance(activation, type) and issubclass(activation, nn.Module)):
+        raise ValueError(f"{where} names an unknown activation {meta.get('activation')!r}")
+    try:
+        with torch.random.fork_rng(devices=[]):  # the weights are overwritten below
+            actor = _build(meta["n_agent_inputs"], meta["n_agent_outputs"], len(agents), meta["num_cells"],
+                           meta["depth"], activation, meta["share_params"], meta["centralized"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        raise ValueError(f"{where} cannot rebuild the actor: {err!r}") from err
+    actor.load_state_dict(module_state(where, "actor", arrays, actor))
     return actor
 
 
