@@ -18,7 +18,9 @@ from swarmpqa.learning.config import (
     ("epsilon", 1.5), ("rank_decay", 1.0), ("turnaround_deg", 90.0), ("min_prob", 0.0),
     ("range_edges", (30.0, 10.0)), ("range_edges", (0.0,)), ("direction_sectors", 0), ("dynamic_neighbors", 4),
     ("behaviours", ("static", "static")), ("behaviours", ()), ("coordinator", "vote"),
-    ("coordinator_reward", {"speed": 1.0}), ("direction_frame", "body"), ("rank_rule", "printed"), ("greedy_scope", "some"), ("turnaround", "never"), ("shared_table", 1),
+    ("coordinator_reward", {"speed": 1.0}), ("direction_frame", "body"), ("rank_rule", "printed"),
+    ("greedy_scope", "some"), ("turnaround", "never"), ("shared_table", 1), ("override_level", 3),
+    ("danger_cone_deg", 200.0), ("greedy_fallback", "first"),
     ("fixed_static_level", 3), ("coordinator_prior", -1.0),
 ])
 def test_bad_values_name_the_field(field, value):
