@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from experiments import cli
+from experiments import cli, variants
 from experiments.crowd.spec import FIXED_POLICIES, SCENARIOS, TRAINED, CrowdSpec, method_name
 from experiments.runner import BACKENDS
 
@@ -18,6 +18,8 @@ USAGE = """\
     python -m experiments.crowd --policy layered,apf,orca,dqn   # any registered policy, same study
     python -m experiments.crowd --policy layered,mappo,sb3_ppo,dqn --train-steps 40000   # deep MARL trained in each run
     python -m experiments.crowd --policy mappo:runs/crowd-.../checkpoints/mappo-...      # evaluate a saved policy
+    python -m experiments.crowd --training online,two_phase     # the paper's two phases against online training
+    python -m experiments.crowd --learner shield=false --learner turnaround=any   # ablation arms
     python -m experiments.crowd --backend ray [--address HOST:PORT]
 """
 # what the study runs unless a flag says otherwise; --dynamic-avoidance swaps in DYNAMIC and its budget: the
@@ -27,11 +29,11 @@ SETTINGS = {"agents": [8], "scenario": ["random", "circle_swap"], "densities": [
 DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
            "strategies": ["pqa", "ra", "pqa_all"]}
 DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400, "eval_every": 15,
-           "train_steps": 30_000, "train_worlds": 4}
+           "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 40}
 DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20,
-                  "train_steps": 30_000, "train_worlds": 4}
+                  "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 20}
 QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60, "eval_every": 1,
-         "train_steps": 400, "train_worlds": 2}
+         "train_steps": 400, "train_worlds": 2, "phase_one_periods": 1}
 # flags that do not change any result: left out of the configuration's identity
 EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif")
 
@@ -79,6 +81,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--train-worlds", type=cli.bounded_int(1, 4096), default=None,
                    help="worlds of the batched env they train on, all on the run's map, one task per world "
                         f"episode from the run's training tasks (default {DEFAULT['train_worlds']})")
+    p.add_argument("--training", type=cli.list_of(str, "training schedule", choices=variants.SCHEDULES),
+                   default=[variants.ONLINE],
+                   help="training schedules of the layered learner, comma-separated: online (everything learns "
+                        "on the full task) and two_phase (each behaviour first in its own sub-task world for "
+                        "--phase-one-periods, then the coordinator on the full task); default online")
+    p.add_argument("--phase-one-periods", type=cli.bounded_int(1, 1_000_000), default=None,
+                   help="two_phase: periods in each sub-task world (goal, static, dynamic) before the "
+                        f"--train-periods (default {DEFAULT['phase_one_periods']})")
+    p.add_argument("--phase-two", choices=variants.PHASE_TWO, default=variants.FINE_TUNE,
+                   help="two_phase: the behaviours keep learning while the coordinator learns (fine_tune, "
+                        "default) or stay as phase one left them (frozen)")
+    p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
+                   help="an extra arm of the layered learner with these LayeredQConfig overrides (e.g. "
+                        "shield=false); repeat for more arms; the default arm always runs")
     p.add_argument("--quick", action="store_true", help=f"tiny budget for smoke tests: {QUICK}")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/crowd-<hash>-<time>)")
@@ -113,6 +129,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if path and label in labels:
             parser.error(f"--policy: two checkpoints are both called {label!r}: give folders of different names")
         labels.add(label)
+    try:
+        args.learner = [variants.canonical(variants.parse_overrides(t)) for t in args.learner]
+    except ValueError as err:
+        parser.error(f"--learner: {err}")
+    if len(set(args.learner)) < len(args.learner) or "" in args.learner:
+        parser.error("--learner: each arm must differ from the others and from the default")
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
     try:
@@ -148,8 +170,13 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     from swarmpqa.checkpoint import fingerprint
     from swarmpqa.config import config_from_kwargs
 
-    methods = [(p, s, {}) for p in args.policy if ":" not in p
-               for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])]
+    arms = [{"training": t, "learner": arm,
+             **({"phase_one_periods": args.phase_one_periods, "phase_two": args.phase_two}
+                if t == variants.TWO_PHASE else {})}
+            for arm in ["", *args.learner] for t in args.training]
+    methods = [(p, s, arm if p == cli.LAYERED else {}) for p in args.policy if ":" not in p
+               for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])
+               for arm in (arms if p == cli.LAYERED else [{}])]
     for entry in (p for p in args.policy if ":" in p):
         name, _, path = entry.partition(":")
         folder = Path(path).expanduser().resolve()
@@ -163,7 +190,7 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
                 config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
                 for seed in range(args.seeds):
                     for pol, strat, extra in methods:
-                        trained = pol in TRAINED and not extra
+                        trained = pol in TRAINED and "checkpoint" not in extra
                         periods = 0 if pol in FIXED_POLICIES or pol in TRAINED else args.train_periods
                         specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods,
                                                args.eval_episodes, args.max_steps, args.eval_every,

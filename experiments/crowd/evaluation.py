@@ -25,22 +25,31 @@ def task_id(starts: np.ndarray, goals: np.ndarray) -> bytes:
 
 
 def evaluate(env: Any, policy: Any, seeds: dict, head: dict[str, Any], record: bool, copy: bool = True,
-             ) -> tuple[list[dict], list[dict], list[Episode]]:
+             probe: Any = None) -> tuple[list[dict], list[dict], list[Episode]]:
     """Fly the held-out tasks ``seeds["eval"]`` greedily on the run's map with a frozen copy of ``policy``
     (``copy=False``: the policy itself, switched to evaluation); rows start with ``head``; ``record`` keeps
-    the first episode's positions and actions."""
+    the first episode's positions and actions; ``probe`` (a layered learner's diagnostics probe) watches
+    the evaluation flights, and the policy's own probe is put back afterwards."""
+    own = getattr(policy, "probe", None)
     if copy:
         frozen = frozen_copy(policy, env)
     else:  # nothing to protect: a fixed policy, a loaded checkpoint or a snapshot
         frozen = policy
         frozen.train(False)
+    if probe is not None:
+        frozen.probe = probe
     robots, teams, episodes = [], [], []
     for e, s in enumerate(seeds["eval"]):
         ep = run_episode(env, frozen, seed=s, options={"keep_map": True}, learn=False, record=record and e == 0)
+        if probe is not None:
+            names = env.possible_agents
+            probe.end_episode({names[r["robot"]]: r["outcome"] for r in ep.robots})
         row = {"phase": "eval", **head, "episode": e}
         robots += [{**row, **r} for r in ep.robots]
         teams.append({**row, **ep.team})
         episodes.append(ep)
+    if probe is not None:
+        frozen.probe = own if frozen is policy else None
     return robots, teams, episodes
 
 

@@ -20,9 +20,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from experiments import variants
 from experiments.crowd.spec import TRAINED, method_name
 
-SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "scenario", "density", "n_agents", "seed")
+SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "training", "phase_two", "learner", "scenario", "density",
+                "n_agents", "seed")
 SETTING = ("scenario", "density", "n_agents")
 # name: (label, the better direction or None where neither is better)
 METRICS: dict[str, tuple[str, str | None]] = {
@@ -54,9 +56,18 @@ PQA, RA = "layered:pqa", "layered:ra"
 
 
 def method_of(row: Mapping[str, Any]) -> str:
-    """``"layered:pqa"`` for a row of the learner with a strategy, ``"mappo:NAME"`` for a saved policy,
-    else the policy name."""
-    return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "")
+    """``"layered:pqa"`` for a row of the learner with a strategy (``"layered:pqa+two_phase"`` for a
+    variant), ``"mappo:NAME"`` for a saved policy, else the policy name."""
+    variant = variants.suffix(row.get("training") or variants.ONLINE, row.get("phase_two") or variants.FINE_TUNE,
+                              row.get("learner") or "")
+    return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "", variant)
+
+
+def base_method(method: str) -> str:
+    """``layered:pqa`` for a learner variant such as ``layered:pqa+two_phase`` or ``layered:pqa[shield=False]``;
+    any other method is its own base."""
+    cut = [i for i in (method.find("+"), method.find("[")) if i > 0]
+    return method[: min(cut)] if cut else method
 
 
 def trains_on_steps(method: str) -> bool:

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from experiments import provenance
-from experiments.crowd import figures, tables
+from experiments.crowd import figures, learner, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
-from experiments.crowd.summary import summary_markdown
+from experiments.crowd.summary import comparison_sentence, summary_markdown
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
 from experiments.tables import fmt_metric, markdown_table
 
@@ -51,9 +51,15 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     results = tables.results_table(seeds)
     train_curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
     tests = tables.tests_table(seeds)
+    for row in raw.get("diagnostics", []) + raw.get("phase_one", []):
+        row["method"] = method_of(row)
+    diagnostics = learner.diagnostics_table(raw.get("diagnostics", []))
+    phase_one = learner.phase_one_table(raw.get("phase_one", []))
     for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
-                       ("per_seed", seeds), ("results", results), ("train_curves", train_curves), ("tests", tests)):
-        atomic_write_csv(out / f"{name}.csv", rows)
+                       ("per_seed", seeds), ("results", results), ("train_curves", train_curves), ("tests", tests),
+                       ("diagnostics", diagnostics), ("phase_one", phase_one)):
+        if rows or name not in ("diagnostics", "phase_one"):
+            atomic_write_csv(out / f"{name}.csv", rows)
     figs = {}
     learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
     if learning:
@@ -67,8 +73,12 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     figs.update(replay_figs)
     note = provenance.reuse_note(records, reused_keys)
     neighbor_range = make_env(CrowdSpec(**records[0]["spec"])).config.sensors.neighbor_range if records else math.nan
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    settings = list(dict.fromkeys(tuple(r[k] for k in ("scenario", "density", "n_agents")) for r in results))
+    learner_lines = [*learner.variants_section(tests, methods, settings, comparison_sentence),
+                     *learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
     text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
-                            neighbor_range, curve=curve)
+                            neighbor_range, curve=curve, learner_lines=learner_lines)
     atomic_write_text(out / "summary.md", text)
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}
 

@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from experiments import cli
+from experiments import cli, variants
 from experiments.crowd.evaluation import evaluate, replay, task_id
-from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
+from experiments.crowd.spec import CrowdSpec, make_env, phase_one_seed, run_seeds, subtask_env
 from experiments.crowd.trained import run_trained
 from experiments.episodes import run_episode
 
@@ -38,18 +38,28 @@ def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, A
     name, options = cli.policy_options(spec.policy, spec.strategy)
     if spec.checkpoint:
         options["path"] = spec.checkpoint
+    if spec.policy == cli.LAYERED:
+        options.update(variants.learner_options(spec.phase_two, spec.learner))
     policy = make_policy(name, env, seed=seeds["learner"], **options)
+    probe = _probe(policy)
     points = spec.eval_points()
     robots, teams, progress, train_tasks, eval_tasks, replay_ = [], [], [], set(), [], None
-    agent_steps, seconds = 0, 0.0
+    agent_steps, seconds, phase_one, diagnostics = 0, 0.0, [], []
+    if spec.training == variants.TWO_PHASE:
+        phase_one, agent_steps, seconds = variants.phase_one(
+            policy, lambda task, seed: subtask_env(spec, task, seed), spec.phase_one_periods, phase_one_seed(spec))
     for p in range(spec.train_periods + 1):
         if p in points:
             last = p == spec.train_periods
             head = {"point": points.index(p), "period": p, "agent_steps": None if spec.checkpoint else agent_steps}
-            r, t, eps = evaluate(env, policy, seeds, head, record=spec.record and last, copy=spec.train_periods > 0)
+            eval_probe = None if probe is None else type(probe)()
+            r, t, eps = evaluate(env, policy, seeds, head, record=spec.record and last, copy=spec.train_periods > 0,
+                                 probe=eval_probe)
             robots += r
             teams += t
             progress.append({**head, "train_seconds": None if spec.checkpoint else seconds})
+            if probe is not None:
+                diagnostics += _diagnostics(head, probe, eval_probe, policy)
             eval_tasks = [task_id(ep.starts, ep.goals) for ep in eps]
             if last and eps[0].positions is not None:
                 replay_ = replay(eps[0], seeds)
@@ -65,5 +75,29 @@ def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, A
         teams.append({**head, **ep.team})
         train_tasks.add(task_id(ep.starts, ep.goals))
     seen = sum(t in train_tasks for t in eval_tasks)
-    return {"tables": {"robots": robots, "teams": teams, "progress": progress}, "replay": replay_,
+    tables = {"robots": robots, "teams": teams, "progress": progress}
+    if diagnostics:
+        tables["diagnostics"] = diagnostics
+    if phase_one:
+        tables["phase_one"] = phase_one
+    return {"tables": tables, "replay": replay_,
             "heldout": {"eval_tasks": len(eval_tasks), "seen_in_training": seen}}
+
+
+def _probe(policy: Any) -> Any:
+    """A diagnostics probe on the layered learner (None for any other policy)."""
+    if not hasattr(policy, "probe"):
+        return None
+    from swarmpqa.learning.diagnostics import Probe
+
+    policy.probe = Probe()
+    return policy.probe
+
+
+def _diagnostics(head: dict[str, Any], probe: Any, eval_probe: Any, policy: Any) -> list[dict[str, Any]]:
+    """Two rows at an evaluation point: the training steps since the previous point (with the tables'
+    coverage and Q change) and the greedy evaluation; the training counters start again."""
+    rows = [{**head, "phase": "train", **probe.summary(), **probe.tables(policy)},
+            {**head, "phase": "eval", **eval_probe.summary()}]
+    probe.clear()
+    return rows

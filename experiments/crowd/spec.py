@@ -14,6 +14,7 @@ stream is an evaluation task.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments import cli
+from experiments import cli, variants
 from experiments.runner import derive_seeds
 from policies.training import trainable
 
@@ -54,6 +55,11 @@ class CrowdSpec:
     way after every ``eval_every_steps`` agent-steps (at the first update at or after each point), and
     at the end. With ``checkpoint`` (the path of a saved policy, ``checkpoint_sha`` its fingerprint) it
     is not trained: the saved policy is evaluated once.
+
+    The layered learner's variant (:mod:`experiments.variants`): ``training`` ``online`` or
+    ``two_phase`` (then ``phase_one_periods`` periods in each sub-task world of :func:`subtask_env`
+    before the ``train_periods``, and ``phase_two`` ``fine_tune`` or ``frozen``), and ``learner``, config
+    overrides in canonical text.
     """
 
     policy: str
@@ -72,6 +78,10 @@ class CrowdSpec:
     train_worlds: int = 0
     checkpoint: str = ""
     checkpoint_sha: str = ""
+    training: str = variants.ONLINE
+    phase_one_periods: int = 0
+    phase_two: str = variants.FINE_TUNE
+    learner: str = ""
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
@@ -88,6 +98,8 @@ class CrowdSpec:
             *(_check_int(self, name, 0) for name in ("train_steps", "eval_every_steps", "train_worlds")),
             ("checkpoint", isinstance(self.checkpoint, str) and (not self.checkpoint or self.policy in TRAINED),
              f"must be a path of a saved policy of {sorted(TRAINED)}, or ''"),
+            *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
+                            cli.LAYERED),
         ]
         if self.trains_on_steps:
             checks += [("train_periods", self.train_periods == 0, "must be 0 for a policy trained in agent-steps"),
@@ -109,12 +121,12 @@ class CrowdSpec:
     def method(self) -> str:
         """``"layered:pqa"`` for the learner with a strategy, ``"mappo:NAME"`` for the saved policy in folder
         ``NAME``, else the policy name."""
-        return method_name(self.policy, self.strategy, self.checkpoint)
+        return method_name(self.policy, self.strategy, self.checkpoint,
+                           variants.suffix(self.training, self.phase_two, self.learner))
 
     def label(self) -> str:
-        return (
-            f"{self.method.replace(':', '-')}-{self.scenario}-d{self.density:g}-n{self.n_agents}-s{self.seed}"
-        )
+        method = re.sub(r"[^\w.+-]+", "-", self.method)
+        return f"{method}-{self.scenario}-d{self.density:g}-n{self.n_agents}-s{self.seed}"
 
     def eval_points(self) -> list[int]:
         """When the greedy policy is evaluated: after 0, every ``eval_every`` and all training periods, or, for
@@ -124,11 +136,12 @@ class CrowdSpec:
         return sorted({*range(0, self.train_periods, self.eval_every), self.train_periods})
 
 
-def method_name(policy: str, strategy: str, checkpoint: str = "") -> str:
-    """The method column: ``layered:pqa``, ``mappo``, or ``mappo:NAME`` for a checkpoint in folder ``NAME``."""
+def method_name(policy: str, strategy: str, checkpoint: str = "", variant: str = "") -> str:
+    """The method column: ``layered:pqa``, ``mappo``, or ``mappo:NAME`` for a checkpoint in folder ``NAME``;
+    a learner variant's suffix (:func:`experiments.variants.suffix`) follows, as in ``layered:pqa+two_phase``."""
     if checkpoint:
         return f"{policy}:{Path(checkpoint).name}"
-    return policy if strategy == cli.NO_STRATEGY else f"{policy}:{strategy}"
+    return (policy if strategy == cli.NO_STRATEGY else f"{policy}:{strategy}") + variant
 
 
 def env_options(spec: CrowdSpec) -> dict[str, Any]:
@@ -145,6 +158,25 @@ def make_env(spec: CrowdSpec, render_mode: str | None = None):
     from swarmpqa.env import parallel_env
 
     return parallel_env(render_mode=render_mode, **env_options(spec))
+
+
+def subtask_env(spec: CrowdSpec, subtask: str, seed: int):
+    """Phase one's world for ``subtask`` (its own map at every reset, the run's step limit): ``goal`` an
+    open field with the run's robots; ``static`` one robot among obstacles of the run's density;
+    ``dynamic`` the run's robots (at least two) swapping places across an obstacle-free ring, so that
+    they meet."""
+    from swarmpqa.env import parallel_env
+
+    worlds = {"goal": (spec.n_agents, 0.0, "random"), "static": (1, spec.density, "random"),
+              "dynamic": (max(2, spec.n_agents), 0.0, "circle_swap")}
+    n, density, scenario = worlds[subtask]
+    return parallel_env(n_agents=n, obstacle_density=density, scenario=scenario, max_steps=spec.max_steps)
+
+
+def phase_one_seed(spec: CrowdSpec) -> int:
+    """The seed of phase one (its worlds' maps and tasks), derived from the setting and seed like the rest."""
+    (seed,) = derive_seeds(EXPERIMENT, "phase_one", spec.scenario, spec.density, spec.n_agents, spec.seed, n=1)
+    return int(seed)
 
 
 def _seeds(spec: CrowdSpec) -> tuple[int, int, int, int]:

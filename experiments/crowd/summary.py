@@ -270,13 +270,13 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
 
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], heldout: Mapping[str, int],
                      args: Namespace, replay_note: str, figs: Mapping[str, Path], provenance_note: str,
-                     neighbor_range: float, curve: Sequence[Mapping] = ()) -> str:
+                     neighbor_range: float, curve: Sequence[Mapping] = (), learner_lines: Sequence[str] = ()) -> str:
     methods = list(dict.fromkeys(r["method"] for r in results))
     settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
     lines = [*header(args, methods, heldout), *learning_speed(speed, tests, settings), *experience(curve, args),
              *final_metrics(results),
              *pqa_vs_ra(tests, methods, settings), *ablations(tests, methods, settings),
              *ranking(results, methods, settings), *encounters(results, neighbor_range),
-             *congestion(results, args.dynamic_avoidance), *contacts(results),
+             *congestion(results, args.dynamic_avoidance), *contacts(results), *learner_lines,
              *files(replay_note, figs, provenance_note)]
     return "\n".join(lines)

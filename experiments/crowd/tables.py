@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from experiments import learning_speed, stats
-from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, trains_on_steps
+from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, base_method, trains_on_steps
 from experiments.episodes import PARTNERS
 from experiments.tables import group_by, nanmean
 
@@ -135,22 +135,23 @@ def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any
 
 def tests_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
     """Paired tests over the seeds both methods have, per setting and metric: every method against
-    ``layered:ra`` and, for the others, against ``layered:pqa``."""
+    ``layered:ra``, the others against ``layered:pqa``, and every learner variant
+    (``layered:pqa+two_phase``, ``layered:pqa[shield=False]``) against its base method."""
     methods = list(dict.fromkeys(r["method"] for r in seed_rows))
     refs = [m for m in (RA, PQA) if m in methods]
+    pairs = [(m, ref) for i, ref in enumerate(refs) for m in methods if m not in refs[: i + 1]]
+    pairs += [(m, base_method(m)) for m in methods
+              if base_method(m) != m and base_method(m) in methods and (m, base_method(m)) not in pairs]
     rows = []
     for setting, grp in group_by(seed_rows, list(SETTING)).items():
         by = {(r["method"], r["seed"]): r for r in grp}
-        for ref in refs:
-            for m in methods:
-                if m in refs[: refs.index(ref) + 1]:
-                    continue
-                seeds = sorted({s for (mm, s) in by if mm == m} & {s for (mm, s) in by if mm == ref})
-                for metric in TESTED:
-                    res = stats.compare([by[(m, s)][metric] for s in seeds], [by[(ref, s)][metric] for s in seeds],
-                                        paired=True)
-                    rows.append({**dict(zip(SETTING, setting)), "method": m, "reference": ref, "metric": metric,
-                                 **res, "verdict": stats.verdict(res)})
+        for m, ref in pairs:
+            seeds = sorted({s for (mm, s) in by if mm == m} & {s for (mm, s) in by if mm == ref})
+            for metric in TESTED:
+                res = stats.compare([by[(m, s)][metric] for s in seeds], [by[(ref, s)][metric] for s in seeds],
+                                    paired=True)
+                rows.append({**dict(zip(SETTING, setting)), "method": m, "reference": ref, "metric": metric,
+                             **res, "verdict": stats.verdict(res)})
     return rows
 
 

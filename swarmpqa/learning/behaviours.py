@@ -116,6 +116,11 @@ class BehaviourLayer:
         q = self.qtable.q_rows.take(rows, axis=0)  # (n, A)
         prior = self._prior_rows.take(prior_rows, axis=0)
         if training:
+            fade = self.config.prior_fade
+            if fade > 0 and self._train.uses_prior:
+                # the prior is a guess for states without experience: its log-weights shrink as c / (c + n)
+                visits = self.qtable.n_rows.take(rows, axis=0).sum(axis=1)
+                prior = prior * (fade / (fade + visits))[:, None]
             return self._train.select(which, q, prior, allowed)
         if self.config.evaluation == "stochastic":
             return self._frozen.select(which, q, prior, allowed)

@@ -192,6 +192,7 @@ class LayeredQConfig:
     greedy_fallback: str = "uniform"
     rank_rule: str = "paper"
     rank_decay: float = 0.3
+    prior_fade: float = 0.0
     turnaround_deg: float = 15.0
     predict_steps: float = 2.0
     shield: bool = True
@@ -235,6 +236,7 @@ class LayeredQConfig:
         _choice(self, "greedy_fallback", GREEDY_FALLBACKS)
         _choice(self, "rank_rule", RANK_RULES)
         _num(self, "rank_decay", lo=0, hi=1, lo_open=True, hi_open=True)
+        _num(self, "prior_fade", lo=0)
         _num(self, "turnaround_deg", lo=0, hi=90, hi_open=True)
         _num(self, "predict_steps", lo=0)
         _choice(self, "turnaround", TURNAROUND_RULES)

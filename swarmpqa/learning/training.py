@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 
 SUBTASKS = ("goal", "static", "dynamic")
+SCHEDULES = ("online", "two_phase")  # online: everything learns on the full task from the start
+PHASE_TWO = ("fine_tune", "frozen")  # in phase two the behaviours keep learning, or stay as phase one left them
 
 
 def _rename(d: Mapping[str, Any], names: Mapping[str, str]) -> dict[str, Any]:
@@ -43,16 +45,18 @@ def run_period(agent: Any, env: Any, seed: int | None, names: Mapping[str, str],
                options: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """One training period of ``agent`` on ``env`` with env robot ``k`` acting as agent robot ``names[k]``.
 
-    Returns ``{"steps", "completion", "collisions"}`` over the env's robots.
+    Returns ``{"steps", "agent_steps", "completion", "collisions"}``: world steps, steps of live robots,
+    and the shares of the env's robots that arrived and crashed.
     """
     back = {v: k for k, v in names.items()}
     obs, infos = env.reset(seed=seed, options=dict(options) if options else None)
     o, inf = _rename(obs, names), _rename(infos, names)
     agent.reset(o, inf)
     outcomes: dict[str, str | None] = {}
-    steps = 0
+    steps = agent_steps = 0
     while env.agents:
         acts = agent.act(o, inf)
+        agent_steps += len(acts)
         nxt, rew, term, trunc, infos = env.step({back[a]: v for a, v in acts.items()})
         o2, inf = _rename(nxt, names), _rename(infos, names)
         agent.learn(o, acts, _rename(rew, names), o2, _rename(term, names), _rename(trunc, names), inf)
@@ -62,7 +66,7 @@ def run_period(agent: Any, env: Any, seed: int | None, names: Mapping[str, str],
         o = o2
         steps += 1
     n = max(len(names), 1)
-    return {"steps": steps, "completion": sum(v == "goal" for v in outcomes.values()) / n,
+    return {"steps": steps, "agent_steps": agent_steps, "completion": sum(v == "goal" for v in outcomes.values()) / n,
             "collisions": sum(v == "collision" for v in outcomes.values()) / n}
 
 
