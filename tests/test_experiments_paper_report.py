@@ -15,7 +15,7 @@ from experiments.paper.run import run_paper
 
 def test_report_of_tiny_runs(tmp_path):
     args = parse_args(["--quick", "--densities", "0.1", "--strategies", "pqa,ra", "--start-points", "1",
-                       "--periods", "3"])
+                       "--periods", "3", "--arms", "online"])
     records = runner.execute(make_specs(args), run_paper, tmp_path, progress=False, provenance={"git": "abc"})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -24,4 +24,8 @@ def test_report_of_tiny_runs(tmp_path):
         with Image.open(path) as im:
             assert im.format == "PNG"
     text = (tmp_path / "summary.md").read_text()
-    assert "## Verdict" in text and "All 2 runs ran in this invocation (revision abc)" in text
+    assert "## Verdict" in text and "All 4 runs ran in this invocation (revision abc)" in text
+    arms = {r["strategy"] for r in summary["results"]}
+    assert arms == {"pqa", "ra", "pqa+online", "ra+online"}
+    compared = {t["comparison"] for t in summary["tests"]}
+    assert {"pqa vs ra", "pqa+online vs pqa", "ra+online vs ra", "pqa+online vs ra+online"} <= compared

@@ -6,20 +6,24 @@ import argparse
 import sys
 from typing import Any
 
-from experiments import cli
-from experiments.paper.spec import PaperSpec
+from experiments import cli, variants
+from experiments.paper.spec import OTHER_LAYOUT, SENSOR_LAYOUT, PaperSpec
 
 USAGE = """\
     python -m experiments.paper                      # the published protocol, default seeds
     python -m experiments.paper --quick              # a smoke budget (seconds)
     python -m experiments.paper --seeds 5 --workers 2
 """
-DEFAULT_STRATEGIES = ("pqa", "ra", "boltzmann")
+DEFAULT_STRATEGIES = ("pqa", "ra")
+# the arms beside the default one (paper sensing and rank lists, two-phase training): each changes one thing
+ARMS = {"layout": {"sensor_layout": OTHER_LAYOUT}, "bisector": {"learner": "rank_rule=bisector"},
+        "online": {"training": variants.ONLINE}}
+ARM_STRATEGIES = {"layout": ("pqa", "ra"), "bisector": ("pqa",), "online": ("pqa", "ra")}
 DEFAULT_DENSITIES = (0.1, 0.2)
 FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
-        "eval_episodes": 2}
+        "eval_episodes": 2, "phase_one_periods": 50}
 QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0, "eval_every": 2,
-         "eval_episodes": 1}
+         "eval_episodes": 1, "phase_one_periods": 2}
 EXECUTION_FLAGS = ("out", "workers", "no_progress")
 EVAL_MAX_STEPS = 1000  # a greedy period that has not arrived by then is looping (never above --max-steps)
 
@@ -53,6 +57,20 @@ def build_parser() -> argparse.ArgumentParser:
                    default=list(DEFAULT_DENSITIES), help="obstacle densities, comma-separated (default 0.1,0.2)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=list(DEFAULT_STRATEGIES),
                    help=f"comma-separated, from {', '.join(cli.STRATEGY_CHOICES)} (default pqa,ra,boltzmann)")
+    p.add_argument("--training", choices=variants.SCHEDULES, default=variants.TWO_PHASE,
+                   help="the default arm's training: two_phase (goal approach and static avoidance first in their "
+                        "own sub-task worlds, then the curriculum; default) or online")
+    p.add_argument("--phase-one-periods", type=cli.bounded_int(1, 100_000), default=None,
+                   help=f"two_phase: periods per sub-task world (default {FULL['phase_one_periods']})")
+    p.add_argument("--phase-two", choices=variants.PHASE_TWO, default=variants.FINE_TUNE,
+                   help="two_phase: behaviours fine-tuned (default) or frozen while the coordinator learns")
+    p.add_argument("--sensor-layout", choices=(SENSOR_LAYOUT, OTHER_LAYOUT), default=SENSOR_LAYOUT,
+                   help=f"the default arm's sensing: {SENSOR_LAYOUT} (5 rays over the front 180 degrees, 2 at the "
+                        f"rear sides; default) or {OTHER_LAYOUT} (all 7 over the front)")
+    p.add_argument("--arms", type=cli.list_of(str, "arm", choices=tuple(ARMS) + ("none",)), default=list(ARMS),
+                   help="arms beside the default, each changing one thing: layout (the other sensor layout, pqa "
+                        "and ra), bisector (the bisector rank rule, pqa), online (online training, pqa and ra); "
+                        f"'none' for the default arm only (default {','.join(ARMS)})")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/paper-<hash>-<time>)")
     p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),
@@ -67,6 +85,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     cli.fill_budget(args, QUICK if args.quick else FULL)
     if not 40.0 <= args.final_distance < 600.0:
         parser.error(f"--final-distance must lie in [40, 600), got {args.final_distance}")
+    if "none" in args.arms and len(args.arms) > 1:
+        parser.error("--arms: 'none' stands alone")
     if "pqa" not in args.strategies or "ra" not in args.strategies:
         print("note: the verdict compares pqa with ra; include both in --strategies to get it", file=sys.stderr)
     return args
@@ -77,15 +97,38 @@ def identity(args: argparse.Namespace) -> dict[str, Any]:
     return {k: v for k, v in sorted(vars(args).items()) if k not in EXECUTION_FLAGS}
 
 
+def arms(args: argparse.Namespace) -> list[tuple[str, dict[str, Any]]]:
+    """``(strategy, arm fields)`` of every arm: the default arm for every strategy, then each of
+    ``args.arms`` for its strategies (:data:`ARM_STRATEGIES`) that the run has."""
+    base = {"sensor_layout": args.sensor_layout, "training": args.training, "phase_two": args.phase_two,
+            "learner": ""}
+    out = [(s, dict(base)) for s in args.strategies]
+    for name in args.arms:
+        if name == "none":
+            continue
+        change = dict(ARMS[name])
+        if name == "layout":
+            change["sensor_layout"] = OTHER_LAYOUT if args.sensor_layout == SENSOR_LAYOUT else SENSOR_LAYOUT
+        if name == "online" and args.training == variants.ONLINE:
+            change = {"training": variants.TWO_PHASE}
+        out += [(s, {**base, **change}) for s in ARM_STRATEGIES[name] if s in args.strategies]
+    for _, fields in out:
+        if fields["training"] == variants.TWO_PHASE:
+            fields["phase_one_periods"] = args.phase_one_periods
+        else:
+            fields["phase_two"] = variants.FINE_TUNE
+    return out
+
+
 def make_specs(args: argparse.Namespace) -> list[PaperSpec]:
     first = min(40.0, args.final_distance)
     return [
         PaperSpec(strategy=s, density=float(d), seed=seed, start_point=k, periods=args.periods,
                   max_steps=args.max_steps, first_distance=first, final_distance=args.final_distance,
                   eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                  eval_max_steps=min(EVAL_MAX_STEPS, args.max_steps))
+                  eval_max_steps=min(EVAL_MAX_STEPS, args.max_steps), **({"phase_one_periods": 0} | fields))
         for d in args.densities
         for seed in range(args.seeds)
         for k in range(args.start_points)
-        for s in args.strategies
+        for s, fields in arms(args)
     ]

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from experiments import plots, stats
+from experiments.paper.spec import PaperSpec
 from experiments.tables import group_by, nanmean
 
 
@@ -103,7 +104,7 @@ def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, s
     greedy path reached the goal, else the first run. Returns the picture and a sentence saying which."""
     from swarmpqa import render
 
-    cands = [r for r in records if r["spec"]["strategy"] == "pqa"]
+    cands = [r for r in records if PaperSpec(**r["spec"]).arm == "pqa"]
     if not cands:
         return None, "no PQA run, so no Fig. 7."
     d = min(r["spec"]["density"] for r in cands)

@@ -24,7 +24,7 @@ its start points: ``success`` (share that reached the goal), ``steps_completed``
 
 from __future__ import annotations
 
-SPEC_COLUMNS = ("strategy", "density", "seed", "start_point")
+SPEC_COLUMNS = ("strategy", "sensor_layout", "training", "phase_two", "learner", "density", "seed", "start_point")
 # name: (label, the direction the paper claims is better)
 METRICS = {
     "completion_pct": ("completion % of training periods", "higher"),
@@ -36,5 +36,13 @@ METRICS = {
     "periods_to_target": ("training periods to 80 % of the best plateau (greedy success)", "lower"),
 }
 CURVE = ("success", "steps_completed", "timeout", "collision")
-# the strategy pairs compared, in this order
+# the strategy pairs compared, in this order; every other arm (``pqa+online``, ``pqa[sensor_layout=front]``)
+# is compared with its strategy's default arm, and PQA with RA within each arm both strategies ran
 PAIRS = (("pqa", "ra"), ("boltzmann", "ra"), ("pqa", "boltzmann"))
+
+
+def arm_of(row) -> str:
+    """The ``strategy`` column of the tables: the strategy and how its arm differs from the default."""
+    from experiments.paper.spec import arm_name
+
+    return arm_name(row["strategy"], row["sensor_layout"], row["training"], row["phase_two"], row["learner"])

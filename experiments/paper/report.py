@@ -13,7 +13,7 @@ from typing import Any
 
 from experiments import provenance
 from experiments.paper import figures, tables
-from experiments.paper.metrics import SPEC_COLUMNS
+from experiments.paper.metrics import SPEC_COLUMNS, arm_of
 from experiments.paper.spec import PaperSpec, make_env, task_seeds
 from experiments.paper.summary import summary_markdown
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
@@ -34,6 +34,9 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
                  reused_keys: Collection[str] = ()) -> dict[str, Any]:
     """Write every table, figure and ``summary.md``; return what the terminal table needs."""
     raw = collect_tables(records, SPEC_COLUMNS)
+    for rows in raw.values():
+        for r in rows:
+            r["strategy"] = arm_of(r)
     periods, evals = raw.get("periods", []), raw.get("eval", [])
     for r in periods:  # the curriculum's hold phase: every strategy flies the same, full distance
         r["at_final"] = r["start_distance"] >= args.final_distance - 1e-6

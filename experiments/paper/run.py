@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from experiments import cli
+from experiments import cli, variants
 from experiments.episodes import Episode, frozen_copy, run_episode
-from experiments.paper.spec import PaperSpec, make_env, map_rows, task_seeds
+from experiments.paper.spec import PaperSpec, make_env, map_rows, subtask_env, task_seeds
 
 PERIOD_FIELDS = ("start_goal_distance", "success", "outcome", "partner", "steps", "path_length", "shortest_path",
                  "path_efficiency", "contacts_obstacle", "contacts_wall", "return")
@@ -22,8 +22,10 @@ def period_row(ep: Episode) -> dict[str, Any]:
 
 
 def run_paper(spec: PaperSpec) -> dict[str, Any]:
-    """Train one learner through the curriculum, evaluating it at ``spec.eval_points()``; return tidy rows
-    of every training period and every evaluation period, and the first final evaluation's path (Fig. 7).
+    """Train one learner (after phase one, for two-phase training) through the curriculum, evaluating it at
+    ``spec.eval_points()``; return tidy rows of every training period, every evaluation period and every
+    phase-one period, and the first final evaluation's path (Fig. 7). ``cum_steps`` and ``train_steps``
+    count phase one's agent-steps too.
 
     A pure function of ``spec``, like every run function of :mod:`experiments.runner`.
     """
@@ -45,9 +47,14 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
     if map_rows(eval_env) != map_rows(env):
         raise RuntimeError("the evaluation env did not rebuild the training map from its seed")
     name, options = cli.policy_options(spec.policy, spec.strategy)
+    options.update(variants.learner_options(spec.phase_two, spec.learner))
     policy = make_policy(name, env, seed=seeds["learner"], **options)
+    phase_one, total = [], 0
+    if spec.training == variants.TWO_PHASE:
+        phase_one, total, _ = variants.phase_one(policy, lambda task, seed: subtask_env(spec, task, seed),
+                                                 spec.phase_one_periods, seeds["phase_one"])
     points = set(spec.eval_points())
-    rows, evals, path, total = [], [], None, 0
+    rows, evals, path = [], [], None
     for p in range(spec.periods + 1):
         if p in points:
             frozen = frozen_copy(policy, env, eval_env)
@@ -65,5 +72,6 @@ def run_paper(spec: PaperSpec) -> dict[str, Any]:
         ep = run_episode(env, policy, seed=seeds["periods"][p], learn=True, options=options_at(d))
         total += ep.robots[0]["steps"]
         rows.append({"period": p, "start_distance": d, **period_row(ep), "cum_steps": total})
-    return {"tables": {"periods": rows, "eval": evals}, "path": path, "goal": goal[0].tolist(), "map": map_rows(env),
+    tables = {"periods": rows, "eval": evals, **({"phase_one": phase_one} if phase_one else {})}
+    return {"tables": tables, "path": path, "goal": goal[0].tolist(), "map": map_rows(env),
             "train_steps": total}

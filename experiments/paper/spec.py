@@ -21,16 +21,21 @@ paired.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from experiments import cli
+from experiments import cli, variants
 from experiments.runner import derive_seeds
 
 EXPERIMENT = "paper"
 _SEED_HI = 2**31 - 1
+# the paper's sensing (5 rays over the front 180 degrees, 2 at the rear sides; eq. 1 over the front 5) and
+# the other named layout, kept as an arm of the study
+SENSOR_LAYOUT = "paper"
+OTHER_LAYOUT = "front"
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,12 @@ class PaperSpec:
     ``ramp`` (fraction of the periods over which the distance grows), ``eval_every`` (training periods
     between greedy evaluations), ``eval_episodes`` (held-out greedy periods per evaluation),
     ``eval_max_steps`` (step limit of a greedy period: a greedy path that has not arrived by then is
-    looping), ``policy`` (registry name of the learner).
+    looping), ``policy`` (registry name of the learner); the learner's arm: ``sensor_layout`` (``paper``:
+    5 rays over the front 180 degrees and 2 at the rear sides, the default; ``front``: all 7 over the front),
+    ``training`` (``two_phase``, the default: goal approach and static avoidance first in their own
+    sub-task worlds for ``phase_one_periods`` periods each, then the curriculum with the coordinator
+    learning and the behaviours fine-tuned or ``frozen`` by ``phase_two``; or ``online``) and ``learner``
+    (config overrides in canonical text, :mod:`experiments.variants`).
     """
 
     strategy: str
@@ -60,6 +70,11 @@ class PaperSpec:
     eval_episodes: int = 2
     eval_max_steps: int = 1000
     policy: str = cli.LAYERED
+    sensor_layout: str = SENSOR_LAYOUT
+    training: str = variants.TWO_PHASE
+    phase_one_periods: int = 50
+    phase_two: str = variants.FINE_TUNE
+    learner: str = ""
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on an unknown strategy
@@ -77,13 +92,23 @@ class PaperSpec:
             ("eval_episodes", isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "must be an int >= 1"),
             ("eval_max_steps", isinstance(self.eval_max_steps, int) and self.eval_max_steps >= 1,
              "must be an int >= 1"),
+            ("sensor_layout", self.sensor_layout in (SENSOR_LAYOUT, OTHER_LAYOUT),
+             f"must be {SENSOR_LAYOUT!r} or {OTHER_LAYOUT!r}"),
+            *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
+                            cli.LAYERED),
         ]
         for name, ok, msg in checks:
             if not ok:
                 raise ValueError(f"PaperSpec.{name} {msg}, got {getattr(self, name)!r}")
 
+    @property
+    def arm(self) -> str:
+        """The strategy and how this arm differs from the study's default (:func:`arm_name`)."""
+        return arm_name(self.strategy, self.sensor_layout, self.training, self.phase_two, self.learner)
+
     def label(self) -> str:
-        return f"{self.strategy}-d{self.density:g}-s{self.seed}-p{self.start_point}"
+        arm = re.sub(r"[^\w.+-]+", "-", self.arm)
+        return f"{arm}-d{self.density:g}-s{self.seed}-p{self.start_point}"
 
     def eval_points(self) -> list[int]:
         """The training periods after which the greedy policy is evaluated: 0, every ``eval_every``, last."""
@@ -98,12 +123,42 @@ class PaperSpec:
         return float(self.first_distance + frac * (self.final_distance - self.first_distance))
 
 
+def arm_name(strategy: str, sensor_layout: str = SENSOR_LAYOUT, training: str = variants.TWO_PHASE,
+             phase_two: str = variants.FINE_TUNE, learner: str = "") -> str:
+    """``pqa`` for the default arm; ``pqa+online``, ``pqa+frozen``, ``pqa[sensor_layout=front]``,
+    ``pqa[rank_rule=bisector]`` (and combinations) for the others."""
+    out = strategy
+    if training == variants.ONLINE:
+        out += "+online"
+    elif phase_two == variants.FROZEN:
+        out += "+frozen"
+    extra = [f"sensor_layout={sensor_layout}"] if sensor_layout != SENSOR_LAYOUT else []
+    extra += [learner] if learner else []
+    return out + (f"[{','.join(extra)}]" if extra else "")
+
+
+def base_arm(arm: str) -> str:
+    """The strategy of an arm: ``pqa`` for ``pqa+online`` or ``pqa[rank_rule=bisector]``."""
+    return re.split(r"[+\[]", arm, maxsplit=1)[0]
+
+
 def make_env(spec: PaperSpec, max_steps: int | None = None):
     """The single-robot world of the paper at ``spec.density`` (periods of ``spec.max_steps`` steps)."""
     from swarmpqa.env import parallel_env
 
     steps = spec.max_steps if max_steps is None else max_steps
-    return parallel_env(n_agents=1, obstacle_density=spec.density, scenario="random", max_steps=steps)
+    return parallel_env(n_agents=1, obstacle_density=spec.density, scenario="random", max_steps=steps,
+                        sensor_layout=spec.sensor_layout)
+
+
+def subtask_env(spec: PaperSpec, subtask: str, seed: int):
+    """Phase one's world for ``subtask``: ``goal`` an open field, ``static`` the paper's world at the run's
+    density (a new map at every reset); one robot, the run's sensing and step limit."""
+    from swarmpqa.env import parallel_env
+
+    density = spec.density if subtask == "static" else 0.0
+    return parallel_env(n_agents=1, obstacle_density=density, scenario="random", max_steps=spec.max_steps,
+                        sensor_layout=spec.sensor_layout)
 
 
 def task_seeds(spec: PaperSpec) -> dict[str, Any]:
@@ -121,7 +176,9 @@ def task_seeds(spec: PaperSpec) -> dict[str, Any]:
         if s not in taken:
             taken.add(s)
             ev.append(s)
-    return {"map": map_seed, "goal": goal_seed, "learner": learner_seed, "eval": ev, "periods": periods}
+    (phase_one,) = derive_seeds(EXPERIMENT, "phase_one", spec.density, spec.seed, spec.start_point, n=1)
+    return {"map": map_seed, "goal": goal_seed, "learner": learner_seed, "eval": ev, "periods": periods,
+            "phase_one": int(phase_one)}
 
 
 def map_rows(env) -> list[dict[str, Any]]:

@@ -154,6 +154,42 @@ def _distance_note(d: float, pqa: Mapping, ra: Mapping) -> list[str]:
     return out
 
 
+ARM_METRICS = ("eval_success", "completion_final_pct", "steps_completed_final", "steps_per_completion")
+
+
+def arms_section(tests: Sequence[Mapping], strategies: Sequence[str], densities: Sequence[float],
+                 args: Namespace) -> list[str]:
+    """Each arm against its strategy's default arm: the sensor layout, the rank rule, the training schedule."""
+    from experiments.paper.spec import base_arm
+
+    arms = [s for s in strategies if base_arm(s) != s]
+    if not arms:
+        return []
+    schedule = ("two-phase (goal approach and static avoidance first in their own sub-task worlds, "
+                f"{args.phase_one_periods} periods each, then the curriculum with the coordinator learning and the "
+                f"behaviours {'frozen' if args.phase_two == 'frozen' else 'fine-tuned'})"
+                if args.training == "two_phase" else "online")
+    lines = ["## Arms: sensing, rank lists, training schedule", "",
+             f"The default arm: the paper's sensing (`{args.sensor_layout}` layout), the paper's rank lists, "
+             f"{schedule} training. Each other arm changes one thing: `[sensor_layout=...]` the other ray layout, "
+             "`[rank_rule=bisector]` ranks by the bisector rule instead of the two fixed lists, `+online` / "
+             "`+two_phase` the other schedule. Training steps count phase one's. Paired over seeds with the "
+             "same strategy's default arm (and PQA with RA inside each arm):", ""]
+    for a in arms:
+        for ref in dict.fromkeys([base_arm(a), a.replace("pqa", "ra", 1)]):
+            if ref == a or ref not in strategies:
+                continue
+            for d in densities:
+                parts = []
+                for m in ARM_METRICS:
+                    t = find_test(tests, f"{a} vs {ref}", d, m)
+                    if t:
+                        parts.append(f"{METRICS[m][0]}: {stats.verdict(t)}")
+                if parts:
+                    lines.append(f"- {100 * d:g} %, {a} - {ref}: " + "; ".join(parts) + ".")
+    return lines + [""]
+
+
 def files_section(fig7_how: str, provenance_note: str) -> list[str]:
     return [
         fig7_how, "", "## Files and provenance", "",
@@ -172,8 +208,8 @@ def files_section(fig7_how: str, provenance_note: str) -> list[str]:
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], strategies: Sequence[str],
                      densities: Sequence[float], args: Namespace, fig7_how: str, provenance_note: str) -> str:
     lines = [*header(args, strategies, densities), *speed_section(speed, tests, densities), *results_section(results),
-             *verdict_section(tests, strategies, densities), *reading(results), *files_section(fig7_how,
-                                                                                              provenance_note)]
+             *verdict_section(tests, strategies, densities), *arms_section(tests, strategies, densities, args),
+             *reading(results), *files_section(fig7_how, provenance_note)]
     return "\n".join(lines)
 
 

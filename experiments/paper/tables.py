@@ -141,7 +141,13 @@ def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies
                 densities: Sequence[float]) -> list[dict[str, Any]]:
     """PQA vs RA (and the ablation pairs) per density and metric, paired over seeds and over tasks;
     and, per strategy, the dense world against the sparse one (unpaired, maps differ)."""
+    from experiments.paper.spec import base_arm
+
     pairs = [(a, b) for a, b in PAIRS if a in strategies and b in strategies]
+    arms = [s for s in strategies if base_arm(s) != s]
+    pairs += [(s, base_arm(s)) for s in arms if base_arm(s) in strategies]
+    pairs += [(s, s.replace("pqa", "ra", 1)) for s in arms
+              if base_arm(s) == "pqa" and s.replace("pqa", "ra", 1) in strategies]
     rows = []
     for a, b in pairs:
         for d in densities:
