@@ -28,7 +28,7 @@ SETTINGS = {"agents": [8], "scenario": ["random", "circle_swap"], "densities": [
             "strategies": ["pqa", "ra"]}
 DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
            "strategies": ["pqa", "ra", "pqa_all"]}
-DEFAULT = {"seeds": 5, "train_periods": 150, "eval_episodes": 10, "max_steps": 400, "eval_every": 15,
+DEFAULT = {"seeds": 5, "train_periods": 64, "eval_episodes": 6, "max_steps": 400, "eval_every": 0,
            "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 40}
 DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20,
                   "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 20}
@@ -67,9 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=cli.bounded_int(1, 100_000), default=None,
                    help="held-out greedy evaluation tasks per run, flown at every evaluation "
                         f"(default {DEFAULT['eval_episodes']})")
-    p.add_argument("--eval-every", type=cli.bounded_int(1, 1_000_000), default=None,
+    p.add_argument("--eval-every", type=cli.bounded_int(0, 1_000_000), default=None,
                    help="evaluate the greedy policy on the held-out tasks every K training periods, and at 0 and "
-                        f"at the end (default {DEFAULT['eval_every']})")
+                        "at the end; 0: after 1, 2, 4, 8, ... periods (doubling, dense where learning is fast; "
+                        "the default)")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help=f"step limit of one episode (default {DEFAULT['max_steps']})")
     p.add_argument("--train-steps", type=cli.bounded_int(1, 10**9), default=None,
@@ -115,7 +116,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     from swarmpqa.policy import registered_policies
 
     if args.eval_every_steps is None:
-        share = args.eval_every / args.train_periods if args.train_periods else 1.0
+        from experiments.crowd.spec import eval_periods
+
+        share = 1.0 / max(1, len(eval_periods(args.train_periods, args.eval_every)) - 1)
         args.eval_every_steps = max(1, round(args.train_steps * share))
     known = registered_policies()
     labels = set()

@@ -11,7 +11,7 @@ import numpy as np
 
 from experiments import plots
 from experiments.crowd.metrics import METRICS, SETTING, panel_name, robots
-from experiments.crowd.spec import CrowdSpec, make_env
+from experiments.crowd.spec import CrowdSpec, eval_schedule, make_env
 from experiments.tables import group_by
 
 
@@ -54,7 +54,7 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
             plots.Panel(f"{name}\ntraining completion", train, "training period",
                         f"completion rate (windows of {window})", (-0.02, 1.02)),
         ]
-    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out tasks; mean over "
+    title = (f"Greedy evaluation {eval_schedule(eval_every)} on {eval_episodes} held-out tasks; mean over "
              "seeds with a 95 % bootstrap band")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 

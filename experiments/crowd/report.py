@@ -46,7 +46,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     atomic_write_csv(out / "progress.csv", progress)
     curve_seeds = tables.eval_curve_seed_table(robots, teams, progress)
     curve = tables.eval_curve_table(curve_seeds)
-    speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + args.eval_every)
+    speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + max(1, args.eval_every))
     seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
     results = tables.results_table(seeds)
     train_curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))

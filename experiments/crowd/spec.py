@@ -94,7 +94,7 @@ class CrowdSpec:
             _check_int(self, "train_periods", 0),
             _check_int(self, "eval_episodes", 1),
             _check_int(self, "max_steps", 1),
-            _check_int(self, "eval_every", 1),
+            _check_int(self, "eval_every", 0),
             *(_check_int(self, name, 0) for name in ("train_steps", "eval_every_steps", "train_worlds")),
             ("checkpoint", isinstance(self.checkpoint, str) and (not self.checkpoint or self.policy in TRAINED),
              f"must be a path of a saved policy of {sorted(TRAINED)}, or ''"),
@@ -129,11 +129,27 @@ class CrowdSpec:
         return f"{method}-{self.scenario}-d{self.density:g}-n{self.n_agents}-s{self.seed}"
 
     def eval_points(self) -> list[int]:
-        """When the greedy policy is evaluated: after 0, every ``eval_every`` and all training periods, or, for
-        a policy trained in agent-steps, after 0, every ``eval_every_steps`` and ``train_steps`` agent-steps."""
+        """When the greedy policy is evaluated: after 0, every ``eval_every`` (0: after 1, 2, 4, 8, ... -- a
+        doubling schedule, dense where learning is fast) and all training periods, or, for a policy trained in
+        agent-steps, after 0, every ``eval_every_steps`` and ``train_steps`` agent-steps."""
         if self.trains_on_steps:
             return sorted({*range(0, self.train_steps, self.eval_every_steps), self.train_steps})
-        return sorted({*range(0, self.train_periods, self.eval_every), self.train_periods})
+        return eval_periods(self.train_periods, self.eval_every)
+
+
+def eval_periods(train_periods: int, eval_every: int) -> list[int]:
+    """The evaluation points of :meth:`CrowdSpec.eval_points` for a policy trained in periods."""
+    if eval_every == 0:
+        return sorted({0, *(2**i for i in range(max(train_periods, 1).bit_length()) if 2**i < train_periods),
+                       train_periods})
+    return sorted({*range(0, train_periods, eval_every), train_periods})
+
+
+def eval_schedule(eval_every: int) -> str:
+    """The evaluation schedule in words, for captions and summaries."""
+    if eval_every == 0:
+        return "after 0, 1, 2, 4, 8, ... training periods (doubling) and after the last"
+    return f"before the first training period, every {eval_every} periods and after the last"
 
 
 def method_name(policy: str, strategy: str, checkpoint: str = "", variant: str = "") -> str:

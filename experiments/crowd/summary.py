@@ -21,6 +21,7 @@ from experiments.crowd.metrics import (
     setting_of,
     trains_on_steps,
 )
+from experiments.crowd.spec import eval_schedule
 from experiments.crowd.tables import find_test
 from experiments.learning_speed import DEFINITION, speed_markdown
 from experiments.tables import fmt_diff, fmt_metric, fmt_p, group_by, markdown_table, smoke_banner
@@ -56,8 +57,8 @@ def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int]) 
         f"Every robot learns at once and every other robot is a moving obstacle to it. Methods: "
         f"{', '.join(methods)}; scenarios {', '.join(args.scenario)}; densities "
         f"{', '.join(f'{100 * d:g} %' for d in args.densities)}; robots {', '.join(map(str, args.agents))}; "
-        f"{args.seeds} seed(s) per setting; {args.train_periods} training periods (learning). Before the first "
-        f"period, every {args.eval_every} periods and after the last, a frozen copy of each learner flies the "
+        f"{args.seeds} seed(s) per setting; {args.train_periods} training periods (learning). "
+        f"{eval_schedule(args.eval_every).capitalize()}, a frozen copy of each learner flies the "
         f"same {args.eval_episodes} held-out evaluation tasks greedily (no learning, no effect on training), at "
         f"most {args.max_steps} steps an episode; {_heldout(heldout)} The final metrics are those of the last "
         "evaluation. Every method meets the same maps, starts and goals per seed. Each metric is first reduced "
