@@ -3,12 +3,19 @@
 Every function takes already-aggregated numbers (means with interval bounds), so the tidy CSV tables are
 always written before any figure is drawn and a plotting problem can never lose data. Trajectory pictures
 and GIFs are drawn by :mod:`swarmpqa.render`.
+
+Readable on its own: every panel has a title, axis labels with units and a legend; each series has its
+own line style and marker, so equal series (all zeros) stay distinguishable; an interval is drawn only
+where it exists (none from one seed: no zero-width caps); a bar of height 0 keeps a visible outline and
+every bar its value; a panel without any finite value says "no data"; figures use matplotlib's
+constrained layout, so titles, labels and legends do not overlap.
 """
 
 from __future__ import annotations
 
 import io
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +47,19 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+STYLES = ("-", "--", "-.", ":")
+MARKS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
+def _no_data(ax) -> None:
+    ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4", fontsize=11)
+
+
+def _title(fig, title: str | None, cols: int) -> None:
+    if title:
+        fig.suptitle("\n".join(textwrap.wrap(title, width=60 * cols)), fontsize=11)
+
+
 def _grid(n: int, size: tuple[float, float] = (5.0, 3.6), cols: int = 3):
     plt = _pyplot()
     cols = max(1, min(n, cols))
@@ -66,15 +86,22 @@ class Panel:
 
 
 def _draw_panel(ax, panel: Panel) -> None:
-    for label, (x, m, lo, hi) in panel.series.items():
+    drawn = False
+    for j, (label, (x, m, lo, hi)) in enumerate(panel.series.items()):
         x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
-        (line,) = ax.plot(x, m, marker="o" if len(x) <= 12 else None, ms=3, label=str(label))
+        if not (np.isfinite(x) & np.isfinite(m)).any():
+            continue
+        drawn = True
+        (line,) = ax.plot(x, m, ls=STYLES[j % len(STYLES)], marker=MARKS[j % len(MARKS)],
+                          ms=4 if len(x) <= 30 else 0, markevery=max(1, len(x) // 15), lw=1.5, label=str(label))
         band = np.isfinite(lo) & np.isfinite(hi)
         if band.any():
-            ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
+            ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.18, lw=0)
     for y, label in panel.hlines:
         if y is not None and np.isfinite(y):
-            ax.axhline(y, color="0.3", ls="--", lw=0.8, label=label)
+            ax.axhline(y, color="0.3", ls=(0, (5, 3)), lw=0.9, label=label)
+    if not drawn:
+        _no_data(ax)
     ax.set_title(panel.title, fontsize=10)
     ax.set_xlabel(panel.xlabel)
     ax.set_ylabel(panel.ylabel)
@@ -86,7 +113,7 @@ def _draw_panel(ax, panel: Panel) -> None:
     if panel.ylim:
         ax.set_ylim(*panel.ylim)
     ax.grid(alpha=0.3)
-    if panel.series or panel.hlines:
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
 
 
@@ -95,8 +122,7 @@ def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = N
     fig, axes = _grid(len(panels), cols=cols)
     for ax, panel in zip(axes, panels):
         _draw_panel(ax, panel)
-    if title:
-        fig.suptitle(title)
+    _title(fig, title, min(cols, len(panels)))
     return _save(fig, path)
 
 
@@ -108,27 +134,42 @@ def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, titl
 
 
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:
-    """Grouped bars with CI error bars: categories on x, one bar per series within a category."""
+    """Grouped bars with interval error bars: categories on x, one bar per series within a category, the
+    value written on each bar; a missing interval (one seed) draws no error bar."""
     fig, axes = _grid(len(panels))
     for ax, (ptitle, cats) in zip(axes, panels.items()):
         labels = list(dict.fromkeys(s for c in cats.values() for s in c))
         width = 0.8 / max(len(labels), 1)
+        drawn = False
         for j, label in enumerate(labels):
-            xs, ms, errs = [], [], [[], []]
+            xs, ms, lows, highs = [], [], [], []
             for i, c in enumerate(cats):
-                if label not in cats[c]:
+                if label not in cats[c] or not np.isfinite(cats[c][label][0]):
                     continue
-                m, lo, hi = cats[c][label]
+                m, lo, hi = (float(v) for v in cats[c][label])
                 xs.append(i + (j - (len(labels) - 1) / 2) * width)
                 ms.append(m)
-                errs[0].append(m - lo if np.isfinite(lo) else 0.0)
-                errs[1].append(hi - m if np.isfinite(hi) else 0.0)
-            ax.bar(xs, ms, width=width, yerr=errs, capsize=3, label=str(label))
+                lows.append(lo)
+                highs.append(hi)
+            if not xs:
+                continue
+            drawn = True
+            color = f"C{j % 10}"
+            bars = ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
+            ax.bar_label(bars, labels=[f"{m:.3g}" for m in ms], fontsize=7, padding=2)
+            ok = np.isfinite(lows) & np.isfinite(highs)
+            if ok.any():
+                xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
+                err = [mm - np.asarray(lows)[ok], np.asarray(highs)[ok] - mm]
+                ax.errorbar(xm, mm, yerr=err, fmt="none", ecolor="0.15", elinewidth=1, capsize=3)
+        if not drawn:
+            _no_data(ax)
         ax.set_xticks(range(len(cats)), [str(c) for c in cats])
         ax.set_title(str(ptitle), fontsize=10)
         ax.set_ylabel(ylabel)
+        ax.margins(y=0.12)
         ax.grid(alpha=0.3, axis="y")
-        ax.legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
+        if drawn:
+            ax.legend(fontsize=8)
+    _title(fig, title, min(3, len(panels)))
     return _save(fig, path)

@@ -9,8 +9,19 @@ a study first reduces its raw rows to one number per unit, then calls these func
 * :func:`compare` -- ``a`` against ``b``: the mean difference with a bootstrap interval, and the paired t and
   Wilcoxon signed-rank tests (paired units: same seeds and maps) or Welch's and the Mann-Whitney U test.
   A test that is undefined (fewer than two units, zero spread of the differences) gives NaN, never 0.
-* :func:`decision` -- the reading of a comparison: a direction only where the test is significant and there
-  are at least :data:`MIN_UNITS` units; otherwise "no detectable difference" or "too few units".
+* :func:`holm` / :func:`adjust` -- Holm's step-down correction for multiple tests over a *family* of
+  comparisons (a study's summary: every test it computes), written into each row as ``p_holm`` beside the
+  raw ``p``, with the family's size.
+* :func:`decision` -- the reading of a comparison: a direction only where the Holm-adjusted p (the raw p
+  for a row outside any family) is below :data:`ALPHA` and there are at least :data:`MIN_UNITS` units;
+  otherwise "no detectable difference" or "too few units"; a smoke run (``smoke`` in the row) gets no
+  reading at all.
+
+Why rates get a bootstrap interval over seeds rather than a Wilson interval over robot-episodes: the
+robot-episodes of one seed share its map, its learner and each other's company (every robot is an
+obstacle to the others), so they are not independent trials and a binomial interval over their pooled
+count would be too narrow. The seed is the independent unit; the bootstrap over seeds keeps a rate in
+[0, 1] as Wilson's interval would.
 """
 
 from __future__ import annotations
@@ -27,7 +38,8 @@ MIN_UNITS = 5  # no verdict from fewer seeds than this
 N_RESAMPLES = 9999
 _BOOT_SEED = 20060101  # fixed: a report's intervals are a function of its tables
 
-DECISIONS = ("higher", "lower", "no detectable difference", "too few units", "no data")
+DECISIONS = ("higher", "lower", "no detectable difference", "too few units", "no data", "smoke run")
+CORRECTION = "Holm"
 
 
 def finite(values: Iterable[float | None]) -> np.ndarray:
@@ -136,15 +148,47 @@ def _unpaired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
     return res
 
 
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the input order: the ``i``-th smallest of the ``m`` finite
+    p-values becomes ``max_{j <= i} min(1, (m - j + 1) p_(j))``. NaN stays NaN and does not count in ``m``
+    (an undefined test is no test). Rejecting where the adjusted p is below alpha keeps the family-wise
+    error rate at alpha, whatever the dependence between the tests."""
+    p = np.asarray([math.nan if v is None else float(v) for v in pvalues], float)
+    out = np.full(len(p), math.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    m = len(idx)
+    running = 0.0
+    for rank, i in enumerate(idx[np.argsort(p[idx], kind="stable")]):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return out.tolist()
+
+
+def adjust(rows: Sequence[dict], family: str, smoke: bool = False) -> list[dict]:
+    """Holm over ``rows`` (one family of :func:`compare` results, each with its primary ``p``): sets
+    ``p_holm``, ``family`` (its name), ``family_size`` (the finite p-values in it), ``smoke``, then
+    ``decision`` and ``verdict``; returns ``rows``. A smoke run's rows get no decision."""
+    adjusted = holm([r.get("p", math.nan) for r in rows])
+    size = sum(np.isfinite(v) for v in adjusted)
+    for r, q in zip(rows, adjusted):
+        r.update({"p_holm": q, "family": family, "family_size": size, "smoke": bool(smoke)})
+        r["decision"] = decision(r)
+        r["verdict"] = verdict(r)
+    return list(rows)
+
+
 def decision(test: Mapping[str, float], alpha: float = ALPHA, min_units: int = MIN_UNITS) -> str:
     """One of :data:`DECISIONS` for a :func:`compare` result: ``higher`` / ``lower`` (``a`` than ``b``)
-    only when ``p < alpha`` over at least ``min_units`` units."""
+    only when the p-value (Holm-adjusted, ``p_holm``, where the row has one) is below ``alpha`` over at
+    least ``min_units`` units; ``smoke run`` for a row of a smoke run."""
     diff = test.get("diff", math.nan)
+    if test.get("smoke"):
+        return "smoke run"
     if not np.isfinite(diff):
         return "no data"
     if test.get("n", 0) < min_units:
         return "too few units"
-    p = test.get("p", math.nan)
+    p = test.get("p_holm", test.get("p", math.nan))
     if not (np.isfinite(p) and p < alpha):
         return "no detectable difference"
     return "higher" if diff > 0 else "lower"
@@ -153,12 +197,31 @@ def decision(test: Mapping[str, float], alpha: float = ALPHA, min_units: int = M
 def verdict(test: Mapping[str, float], alpha: float = ALPHA, min_units: int = MIN_UNITS) -> str:
     """A short plain-words reading of :func:`compare`'s result for a table cell."""
     d = decision(test, alpha, min_units)
-    diff, p = test.get("diff", math.nan), test.get("p", math.nan)
-    if d == "no data":
-        return "no data"
+    diff = test.get("diff", math.nan)
+    if d in ("no data", "smoke run"):
+        return "no verdict (smoke run)" if d == "smoke run" else "no data"
     if d == "too few units":
         return f"difference {diff:+.3g}; no verdict from {int(test.get('n', 0))} unit(s) (< {min_units})"
-    ptext = f"p = {p:.2g}" if np.isfinite(p) else "p undefined"
+    ptext = p_text(test)
     if d == "no detectable difference":
         return f"no detectable difference ({diff:+.3g}, {ptext})"
     return f"{d} by {abs(diff):.3g} ({ptext})"
+
+
+def p_text(test: Mapping[str, float]) -> str:
+    """``"paired t p = 0.012, Holm p = 0.048 (family of 12); Wilcoxon p = 0.062"``: the primary test's p,
+    its Holm-adjusted p where the row has one, and the rank test's p beside it where it is not primary."""
+    def fmt(p: float) -> str:
+        return f"{p:.2g}" if np.isfinite(p) else "undefined"
+
+    p = test.get("p", math.nan)
+    name = test.get("test")
+    if not name:
+        return "no test (fewer than 2 units)" if test.get("n", 0) < 2 else "no test (the differences have no spread)"
+    parts = [f"{name} p = {fmt(p)}"]
+    if "p_holm" in test:
+        parts[0] += f", Holm p = {fmt(test['p_holm'])} (family of {int(test.get('family_size', 0))})"
+    for key, label in (("wilcoxon_p", "Wilcoxon"), ("mannwhitney_p", "Mann-Whitney")):
+        if key in test and not name.startswith(label):
+            parts.append(f"{label} p = {fmt(test.get(key, math.nan))}")
+    return "; ".join(parts)

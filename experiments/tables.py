@@ -33,8 +33,14 @@ def fmt_ci(m: float, lo: float, hi: float, digits: int = 3) -> str:
 
 
 def fmt_metric(row: Mapping[str, Any], metric: str, digits: int = 3) -> str:
-    """:func:`fmt_ci` of ``row[metric]`` with its ``_lo``/``_hi`` bounds (a results-table row)."""
-    return fmt_ci(row[metric], row[f"{metric}_lo"], row[f"{metric}_hi"], digits)
+    """:func:`fmt_ci` of ``row[metric]`` with its ``_lo``/``_hi`` bounds (a results-table row); where the
+    row says the metric was defined for fewer of its ``seeds`` (``<metric>_n``), ``" (3 of 5 seeds)"``
+    follows, so a reader sees which seed set the cell and its paired test stand on."""
+    text = fmt_ci(row[metric], row[f"{metric}_lo"], row[f"{metric}_hi"], digits)
+    n, seeds = row.get(f"{metric}_n"), row.get("seeds")
+    if n is not None and seeds is not None and 0 < int(n) < int(seeds):
+        text += f" ({int(n)} of {int(seeds)} seeds)"
+    return text
 
 
 def fmt_diff(test: Mapping[str, Any], digits: int = 3) -> str:
@@ -48,12 +54,26 @@ def fmt_p(p: float) -> str:
     return f"{p:.2g}" if np.isfinite(p) else "undefined"
 
 
-def smoke_banner(quick: bool) -> list[str]:
-    """The lines that open the summary of a ``--quick`` run (none for a real one)."""
-    if not quick:
-        return []
-    return ["> **Smoke run (`--quick`)**: a tiny budget that tests the pipeline; the numbers below mean nothing "
-            "and no verdict is drawn.", ""]
+def banner(quick: bool, seeds: int, min_units: int) -> list[str]:
+    """The lines that open a summary whose numbers cannot carry a verdict: a ``--quick`` smoke run, or a
+    run with fewer than ``min_units`` seeds (none for a real run)."""
+    if quick:
+        return ["> **Smoke run (`--quick`)**: a tiny budget that tests the pipeline; the numbers below mean nothing "
+                "and no verdict is drawn.", ""]
+    if seeds < min_units:
+        return [f"> **{seeds} seed(s) per setting**: fewer than {min_units}, so intervals are wide or missing and "
+                "no verdict is drawn; run more seeds (`--seeds`) for conclusions.", ""]
+    return []
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``"1 seed"``, ``"5 seeds"`` (``words``: an irregular plural)."""
+    return f"{n} {word if n == 1 else words or word + 's'}"
+
+
+def caption(text: str) -> list[str]:
+    """A table's caption line (italic, before the table) and a blank line."""
+    return [f"*{text}*", ""]
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:

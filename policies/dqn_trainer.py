@@ -26,16 +26,24 @@ from policies.training import Session, Snapshot
 from swarmpqa import validation as check
 
 
+def config_for(budget: int, num_envs: int, n_agents: int, exploration_fraction: float = 0.5,
+               **options: Any) -> DQNConfig:
+    """The :class:`DQNConfig` :func:`train` resolves for a budget of ``budget`` agent-steps on ``num_envs``
+    worlds of ``n_agents`` robots: ``options`` over the defaults, the exploration rate decaying over the
+    first ``exploration_fraction`` of the budget unless ``eps_decay_steps`` is given."""
+    frac = check.number(exploration_fraction, "dqn.exploration_fraction", lo=0, hi=1, lo_open=True)
+    options = {"eps_decay_steps": max(1, round(frac * budget / (num_envs * n_agents))), **options}
+    return DQNConfig.from_options(options)
+
+
 def train(session: Session, seed: int, exploration_fraction: float = 0.5, **options: Any) -> Snapshot:
     """Train DQN on ``session.env`` (a batched env with autoreset) until the budget is spent."""
     venv = session.env
     E, N = venv.num_envs, venv.n_agents
-    frac = check.number(exploration_fraction, "dqn.exploration_fraction", lo=0, hi=1, lo_open=True)
-    options = {"eps_decay_steps": max(1, round(frac * session.budget / (E * N))), **options}
     space = venv.single_observation_space
     agents = [f"robot_{i}" for i in range(N)]
     policy = DQNPolicy(agents, space.low, space.high, int(venv.single_action_space.n),
-                       DQNConfig.from_options(options), seed=seed)
+                       config_for(session.budget, E, N, exploration_fraction, **options), seed=seed)
     buffers = {id(ln.buffer): ln.buffer for ln in policy.learners}  # a snapshot shares them: it never learns
 
     def snapshot(target_env: Any) -> DQNPolicy:

@@ -7,9 +7,9 @@ import math
 from experiments.crowd.summary import comparison_sentence
 
 
-def _t(diff, p, n=5):
+def _t(diff, p, n=5, **kw):
     return {"n": n, "diff": diff, "diff_lo": diff - 0.1, "diff_hi": diff + 0.1, "p": p, "paired_p": p,
-            "wilcoxon_p": p}
+            "wilcoxon_p": p, "test": "paired t", **kw}
 
 
 def test_better_or_worse_only_when_significant_over_enough_seeds():
@@ -24,6 +24,18 @@ def test_better_or_worse_only_when_significant_over_enough_seeds():
     assert "PQA is higher than RA" in comparison_sentence(_t(0.2, 0.01), "met_rate", "PQA", "RA")
 
 
+def test_the_verdict_follows_the_holm_adjusted_p_and_a_smoke_run_gets_none():
+    s = comparison_sentence(_t(0.2, 0.01, p_holm=0.2, family_size=20), "completion", "PQA", "RA")
+    assert "no detectable difference" in s and "paired t p = 0.01, Holm p = 0.2 (family of 20)" in s
+    assert "Wilcoxon p = 0.01" in s
+    s = comparison_sentence(_t(0.2, 0.001, smoke=True), "completion", "PQA", "RA")
+    assert s.startswith("completion rate: no verdict (smoke run)") and "better" not in s
+    s = comparison_sentence(_t(0.2, 0.3, n=3, seeds=5), "steps_to_goal", "PQA", "RA")
+    assert "over 3 seed(s) of 5 (the others undefined for one of the two)" in s
+    s = comparison_sentence(_t(-4.0, 0.001, tasks=37), "steps_both_arrived", "PQA", "RA")
+    assert "37 robot-task(s) both arrived on" in s and "PQA is better than RA" in s
+
+
 def _result(method, n, contacts, sep, met):
     row = {"method": method, "scenario": "circle_swap", "density": 0.0, "n_agents": n, "completion": 0.9}
     for m, v in (("contacts_robot", contacts), ("min_separation", sep), ("met_rate", met), ("completion", 0.9)):
@@ -34,7 +46,7 @@ def _result(method, n, contacts, sep, met):
 def test_encounters_report_the_share_of_robots_that_met_another():
     from experiments.crowd.summary import encounters
 
-    text = "\n".join(encounters([_result("layered:pqa", 8, 0.1, 12.0, 0.75)], 80.0))
+    text = "\n".join(encounters([_result("layered:pqa", 8, 0.1, 12.0, 0.75)], 80.0, 10))
     assert "neighbour-sensing range (80 units" in text and "| layered:pqa | 0.75 [0.75, 0.75] |" in text
 
 
@@ -44,12 +56,12 @@ def test_dynamic_avoidance_sweep_tables_contacts_and_separation_against_robot_co
     results = [_result(m, n, c * n, 20.0 - n / 4, 1.0 if n > 1 else 0.0)
                for m, c in (("layered:pqa", 0.01), ("layered:ra", 0.02)) for n in (1, 2, 4, 8)]
     results[0].update(min_separation=math.nan, min_separation_lo=math.nan, min_separation_hi=math.nan)
-    text = "\n".join(congestion(results, dynamic_avoidance=True))
+    text = "\n".join(congestion(results, dynamic_avoidance=True, eval_episodes=10))
     assert text.startswith("## Dynamic avoidance: robot-robot contacts and separation against robot count")
     assert "| 8 | layered:ra | 0.16 [0.16, 0.16] | 18 [18, 18] |" in text
     assert "- layered:pqa: robot contacts per robot 0.01 -> 0.02 -> 0.04 -> 0.08 for 1, 2, 4, 8 robots" in text
     assert "min separation 19.5 -> 19 -> 18 for 2, 4, 8 robots (Spearman rho = -1.00)" in text
-    assert "one agent count" in "\n".join(congestion(results[:1], dynamic_avoidance=False))
+    assert "one agent count" in "\n".join(congestion(results[:1], dynamic_avoidance=False, eval_episodes=10))
 
 
 def test_experience_section_compares_deep_policies_with_the_layered_learner_at_equal_steps_and_time():

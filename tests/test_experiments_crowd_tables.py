@@ -6,10 +6,12 @@ import math
 
 import pytest
 
+from experiments import stats
 from experiments.crowd import tables
 
 SETTING = {"scenario": "random", "density": 0.1, "n_agents": 2}
 POINT = {0: 0, 4: 1}  # evaluation point of each evaluated period
+MAX_STEPS = 50  # the episodes' step limit (a robot that did not arrive flew 40 steps)
 
 
 def _robot(method, seed, phase, period, success, **kw):
@@ -37,15 +39,15 @@ def _rows(n_seeds=5):
             for period, succ in by_period.items():
                 for i, ok in enumerate(succ):
                     met = 3.0 if (m, i) == ("layered:ra", 0) else None
-                    robots.append(_robot(m, s, "eval", period, ok, min_separation=met))
+                    robots.append(_robot(m, s, "eval", period, ok, min_separation=met, robot=i))
                 teams.append(_team(m, s, period, all(succ)))
-            robots += [_robot(m, s, "train", 0, True), _robot(m, s, "train", 0, False)]
+            robots += [_robot(m, s, "train", 0, True, robot=0), _robot(m, s, "train", 0, False, robot=1)]
     return robots, teams
 
 
 def _tables(n_seeds=5):
     robots, teams = _rows(n_seeds)
-    curve_seeds = tables.eval_curve_seed_table(robots, teams)
+    curve_seeds = tables.eval_curve_seed_table(robots, teams, MAX_STEPS)
     speed, speed_seeds = tables.speed_tables(curve_seeds, censor=8)
     return robots, curve_seeds, speed, tables.seed_table(curve_seeds, robots, speed_seeds)
 
@@ -77,6 +79,7 @@ def test_seed_table_takes_the_last_evaluation():
     assert len(pqa) == len(ra) == 5 and {r["final_period"] for r in seeds} == {4}
     assert {r["completion"] for r in pqa} == {1.0} and {r["completion"] for r in ra} == {0.5}
     assert {r["steps_to_goal"] for r in ra} == {10.0}  # arrived robots only
+    assert {r["steps_charged"] for r in ra} == {30.0} and {r["steps_charged"] for r in pqa} == {10.0}  # (10 + 50) / 2
     assert {r["met_rate"] for r in ra} == {0.5} and {r["min_separation"] for r in ra} == {3.0}
     assert {r["team_success"] for r in ra} == {0.0} and {r["train_completion"] for r in pqa} == {0.5}
     assert {r["periods_to_target"] for r in ra} == {8.0} and all(math.isnan(r["makespan"]) for r in ra)
@@ -90,12 +93,12 @@ def test_results_and_tests_agree_with_the_seed_table():
         for m in ("completion", "timeout_rate", "team_success"):
             if math.isfinite(r[f"{m}_lo"]):
                 assert 0.0 <= r[f"{m}_lo"] <= r[m] <= r[f"{m}_hi"] <= 1.0
-    tests = tables.tests_table(seeds)
+    tests = stats.adjust(tables.tests_table(seeds), family="test")
     t = tables.find_test(tests, ("random", 0.1, 2), "layered:pqa", "layered:ra", "completion")
     assert t["n"] == 5 and t["diff"] == pytest.approx(0.5)
     # identical differences: no t-test; the exact Wilcoxon test of 5 positive pairs gives p = 2 / 2**5
     assert math.isnan(t["paired_p"]) and t["test"] == "Wilcoxon signed-rank" and t["p"] == pytest.approx(0.0625)
-    assert t["verdict"].startswith("no detectable difference")
+    assert t["verdict"].startswith("no detectable difference") and t["p_holm"] >= t["p"]
     speed = tables.find_test(tests, ("random", 0.1, 2), "layered:pqa", "layered:ra", "periods_to_target")
     assert speed["diff"] == pytest.approx(-4.0)
 
@@ -105,3 +108,26 @@ def test_train_curves_windows():
     rows = tables.train_curves_table(robots, window=1)
     assert {r["period"] for r in rows} == {0.5} and {r["window"] for r in rows} == {1}
     assert {r["completion"] for r in rows} == {0.5}
+
+
+def test_steps_on_the_robot_tasks_both_methods_arrived_on():
+    a = {(0, 0): 10.0, (0, 1): 30.0, (1, 0): None}
+    b = {(0, 0): 14.0, (0, 1): None, (1, 0): 20.0}
+    assert tables.both_arrived(a, b) == (10.0, 14.0, 1)  # only robot 0 of episode 0 arrived in both
+    assert tables.both_arrived(a, {}) [2] == 0 and math.isnan(tables.both_arrived(a, {})[0])
+    robots, _, _, seeds = _tables()
+    tests = tables.tests_table(seeds, robots)
+    t = tables.find_test(tests, ("random", 0.1, 2), "layered:pqa", "layered:ra", "steps_both_arrived")
+    # at the last evaluation both methods' robot 0 arrived in 10 steps on every seed: 5 robot-tasks, no difference
+    assert t["tasks"] == 5 and t["n"] == 5 and t["diff"] == 0.0
+
+
+def test_tests_use_the_seed_set_of_the_table_and_say_where_a_metric_is_undefined():
+    _, _, _, seeds = _tables()
+    for r in seeds:
+        if r["method"] == "layered:ra" and r["seed"] < 2:
+            r["steps_to_goal"] = math.nan  # nobody arrived on those seeds
+    results = {r["method"]: r for r in tables.results_table(seeds)}
+    assert results["layered:ra"]["steps_to_goal_n"] == 3 and results["layered:ra"]["seeds"] == 5
+    t = tables.find_test(tables.tests_table(seeds), ("random", 0.1, 2), "layered:pqa", "layered:ra", "steps_to_goal")
+    assert t["n"] == 3 and t["seeds"] == 5

@@ -86,3 +86,39 @@ def test_unpaired_compare_uses_welch_and_mann_whitney():
     assert res["p"] == res["welch_p"] == pytest.approx(sps.ttest_ind(a, b, equal_var=False).pvalue)
     assert res["mannwhitney_p"] == pytest.approx(sps.mannwhitneyu(a, b).pvalue)
     assert res["diff_lo"] <= 4.3 <= res["diff_hi"] and stats.decision(res) == "higher"
+
+
+def test_holm_on_known_answers():
+    # sorted 0.005, 0.01, 0.03, 0.04 -> 4 x 0.005, 3 x 0.01, 2 x 0.03, 1 x 0.04, then monotone: .02 .03 .06 .06
+    assert stats.holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    out = stats.holm([0.01, math.nan, 0.04])  # an undefined test is no test: m = 2
+    assert out[0] == pytest.approx(0.02) and math.isnan(out[1]) and out[2] == pytest.approx(0.04)
+    assert stats.holm([0.5, 0.6]) == [1.0, 1.0] and stats.holm([]) == []
+
+
+def test_adjust_applies_holm_to_the_family_and_decides_on_the_adjusted_p():
+    def row(p):
+        return {"n": 5, "diff": 1.0, "p": p, "test": "paired t"}
+
+    rows = stats.adjust([row(0.001), row(0.02)] + [row(0.5) for _ in range(8)] + [row(math.nan)], family="hand-made")
+    assert all(r["family_size"] == 10 and r["family"] == "hand-made" for r in rows)  # the NaN test is no test
+    assert rows[0]["p_holm"] == pytest.approx(0.01) and rows[0]["decision"] == "higher"
+    # significant alone (0.02 < 0.05), not in a family of 10: 9 x 0.02 = 0.18
+    assert rows[1]["p_holm"] == pytest.approx(0.18) and rows[1]["decision"] == "no detectable difference"
+    assert "paired t p = 0.02, Holm p = 0.18 (family of 10)" in rows[1]["verdict"]
+    assert math.isnan(rows[-1]["p_holm"]) and rows[-1]["decision"] == "no detectable difference"
+
+
+def test_no_verdict_from_two_seeds_or_from_a_smoke_run():
+    two = stats.adjust([stats.compare([1.0, 2.0], [0.0, 0.5], paired=True)], family="f")[0]
+    assert two["decision"] == "too few units" and "no verdict from 2 unit(s)" in two["verdict"]
+    a = np.arange(8.0)
+    smoke = stats.adjust([stats.compare(a + 3, a + np.linspace(0, 0.1, 8), paired=True)], family="f", smoke=True)[0]
+    assert smoke["p"] < 1e-6 and smoke["decision"] == "smoke run" and smoke["verdict"] == "no verdict (smoke run)"
+
+
+def test_p_text_reports_wilcoxon_beside_the_paired_t():
+    res = stats.compare([1.0, 2.0, 3.5, 4.0, 6.0], [0.5, 1.0, 2.0, 3.9, 4.0], paired=True)
+    text = stats.p_text(res)
+    assert text.startswith(f"paired t p = {res['paired_p']:.2g}") and f"Wilcoxon p = {res['wilcoxon_p']:.2g}" in text
+    assert stats.p_text(stats.compare([1.0], [0.0], paired=True)) == "no test (fewer than 2 units)"

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import plots
-from experiments.crowd.metrics import METRICS, SETTING, panel_name, robots
+from experiments.crowd.metrics import METRICS, SETTING, panel_name, robots, shown
 from experiments.crowd.spec import CrowdSpec, make_env
 from experiments.tables import group_by
 
@@ -38,24 +38,26 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
         comp, steps, fixed = {}, {}, []
         for (method,), rows in group_by(sorted(grp, key=lambda r: r["period"]), ["method"]).items():
             if len(rows) == 1:
-                fixed.append((rows[0]["completion"], f"{method} (no training)"))
+                fixed.append((rows[0]["completion"], f"{shown(method)} (no training)"))
                 continue
-            comp[method] = _series(rows, "period", "completion")
-            steps[method] = _series(rows, "period", "steps_to_goal")
+            comp[shown(method)] = _series(rows, "period", "completion")
+            steps[shown(method)] = _series(rows, "period", "steps_charged")
         target = targets.get(setting, float("nan"))
         hlines = (*fixed, *([(target, "target: 80 % of the best plateau")] if target > 0 else []))
-        train = {m: _series(rows, "period", "completion") for (m,), rows in
+        train = {shown(m): _series(rows, "period", "completion") for (m,), rows in
                  group_by(train_by.get(setting, []), ["method"]).items()}
         window = train_by[setting][0]["window"] if train_by.get(setting) else 1
         panels += [
             plots.Panel(f"{name}\ngreedy completion, held-out tasks", comp, "training periods", "completion rate",
                         (-0.02, 1.02), hlines=hlines),
-            plots.Panel(f"{name}\ngreedy steps to goal", steps, "training periods", "steps (arrived robots)"),
-            plots.Panel(f"{name}\ntraining completion", train, "training period",
-                        f"completion rate (windows of {window})", (-0.02, 1.02)),
+            plots.Panel(f"{name}\ngreedy steps, non-arrivals at the step limit", steps, "training periods",
+                        "steps per robot"),
+            plots.Panel(f"{name}\ntraining completion (mean of windows of {window} periods)", train,
+                        "training period (window centre)", "completion rate", (-0.02, 1.02)),
         ]
-    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out tasks; mean over "
-             "seeds with a 95 % bootstrap band")
+    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out tasks (left, "
+             "middle) and completion while training (right); mean over seeds, band: 95 % bootstrap interval over "
+             "seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 
@@ -70,8 +72,8 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
         for (method,), rows in group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items():
             if len(rows) > 1:
                 x, *ys = _series(rows, "agent_steps", "completion")
-                steps[method] = ([v / 1000 for v in x], *ys)
-                secs[method] = _series(rows, "train_seconds", "completion")
+                steps[shown(method)] = ([v / 1000 for v in x], *ys)
+                secs[shown(method)] = _series(rows, "train_seconds", "completion")
         if steps:
             name = panel_name(setting)
             rows_out += [plots.Panel(f"{name}\ngreedy completion at equal experience", steps,
@@ -82,8 +84,11 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     if not rows_out:
         return None
     title = ("Greedy completion on the held-out tasks against the training experience and time before each "
-             "evaluation; mean over seeds with a 95 % bootstrap band")
+             "evaluation; mean over seeds, band: 95 % bootstrap interval over seeds (none from one seed)")
     return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
+
+
+FINAL_BARS = ("completion", "contacts_robot", "team_success", "steps_to_goal", "steps_charged")
 
 
 def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
@@ -91,15 +96,17 @@ def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
     counts = sorted({r["n_agents"] for r in results})
     n_show = 8 if 8 in counts else counts[-1]
     figs = {}
-    for metric in ("completion", "contacts_robot", "team_success", "steps_to_goal"):
+    for metric in FINAL_BARS:
         bars: dict[str, dict[str, dict[str, tuple]]] = {}
         for r in results:
             if r["n_agents"] == n_show:
                 bars.setdefault(f"{r['scenario']}, {robots(n_show)}", {}).setdefault(
-                    f"{100 * r['density']:g} %", {})[r["method"]] = (r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
-        figs[f"final_{metric}"] = plots.plot_bars(bars, out / f"final_{metric}.png", METRICS[metric][0],
-                                                  title=f"{METRICS[metric][0]} (greedy evaluation, 95 % "
-                                                        "bootstrap interval over seeds)")
+                    f"{100 * r['density']:g} % obstacles", {})[shown(r["method"])] = (
+                    r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
+        figs[f"final_{metric}"] = plots.plot_bars(
+            bars, out / f"final_{metric}.png", METRICS[metric][0],
+            title=f"{METRICS[metric][0]}: last greedy evaluation, mean over seeds; error bars: 95 % bootstrap "
+                  "interval over seeds (none from one seed)")
     return figs
 
 
@@ -112,16 +119,24 @@ def congestion_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
         panels: dict[str, dict[str, tuple]] = {}
         for key, grp in group_by(results, ["method", "scenario", "density"]).items():
             grp = sorted(grp, key=lambda r: r["n_agents"])
-            panels.setdefault(f"{key[1]}, {100 * key[2]:g} % obstacles", {})[key[0]] = _series(grp, "n_agents",
-                                                                                              metric)
-        figs[f"congestion_{metric}"] = plots.plot_curves(panels, out / f"congestion_{metric}.png",
-                                                         "robots in the world", METRICS[metric][0], logx=True)
+            panels.setdefault(f"{key[1]}, {100 * key[2]:g} % obstacles", {})[shown(key[0])] = _series(
+                grp, "n_agents", metric)
+        figs[f"congestion_{metric}"] = plots.plot_curves(
+            panels, out / f"congestion_{metric}.png", "robots in the world (log scale)", METRICS[metric][0],
+            title=f"{METRICS[metric][0]} against the robot count: mean over seeds, band: 95 % bootstrap interval "
+                  "over seeds", logx=True)
     return figs
 
 
+MAX_GIF_FRAMES = 400  # every step of an episode up to this many steps; a stated stride beyond
+
+
 def replay_figures(out: Path, records: list[Mapping], make_gif: bool) -> tuple[dict[str, Path], str]:
-    """Trajectory picture (and GIF) of the first recorded evaluation episode, PQA preferred; returns the
-    files and a sentence saying which episode it is and whether the replay matched the record."""
+    """Trajectory picture (and GIF) of the first recorded evaluation episode, PQA preferred, both with the
+    markers of :data:`swarmpqa.render.MARKERS` (start, goal, and how each robot's period ended); the GIF
+    has a title, a step counter and every step (or every ``k``-th, stated in it, for episodes longer than
+    :data:`MAX_GIF_FRAMES`). Returns the files and a sentence saying which episode it is, the frame
+    stride, and whether the replay matched the record."""
     from swarmpqa import render
 
     recs = [r for r in records if r["result"].get("replay")]
@@ -134,22 +149,77 @@ def replay_figures(out: Path, records: list[Mapping], make_gif: bool) -> tuple[d
     env = make_env(spec, render_mode="rgb_array" if make_gif else None)
     env.reset(seed=rp["map_seed"])
     env.reset(seed=rp["eval_seed"], options={"keep_map": True})
-    stride = max(1, math.ceil(len(rp["actions"]) / 150))
-    frames = [env.render()] if make_gif else []
+    starts = env.positions.copy()
+    total = len(rp["actions"])
+    stride = max(1, math.ceil(total / MAX_GIF_FRAMES))
+    where = panel_name((spec.scenario, spec.density, spec.n_agents))
+    title = f"{shown(spec.method)}, {where}, seed {spec.seed}: greedy evaluation episode"
+    every = "every step" if stride == 1 else f"every {stride}th step shown"
+    outcomes: dict[int, str] = {}
+    index = {a: i for i, a in enumerate(env.possible_agents)}
+
+    def picture(t: int) -> np.ndarray:
+        img = render.frame(env, starts=starts, outcomes=outcomes)
+        return render.annotate(img, title, f"step {t} of {total} ({every}); {_ended(outcomes) or 'all flying'}")
+
+    frames = [picture(0)] if make_gif else []
     worst = float(np.max(np.abs(env.positions - positions[0])))
     for t, row in enumerate(rp["actions"]):
-        env.step({a: int(row[i]) for i, a in enumerate(env.possible_agents) if a in env.agents})
+        _, _, _, _, infos = env.step({a: int(row[i]) for i, a in enumerate(env.possible_agents) if a in env.agents})
+        outcomes.update({index[a]: info["outcome"] for a, info in infos.items() if info.get("outcome")})
         worst = max(worst, float(np.max(np.abs(env.positions - positions[t + 1]))))
-        if make_gif and (t % stride == 0 or t == len(rp["actions"]) - 1):
-            frames.append(env.render())
-    where = panel_name((spec.scenario, spec.density, spec.n_agents))
+        if make_gif and ((t + 1) % stride == 0 or t == total - 1):
+            frames.append(picture(t + 1))
     figs = {"trajectory": render.plot_trajectories(
         env.world.obstacles, positions, np.asarray(rp["goals"]), out / "trajectory.png",
-        (env.config.world.width, env.config.world.height), f"{spec.method}, {where}, greedy evaluation",
-        env.config.robot.radius)}
+        (env.config.world.width, env.config.world.height), title, env.config.robot.radius,
+        outcomes=[outcomes.get(i) for i in range(len(env.possible_agents))])}
     if make_gif:
         figs["gif"] = render.save_gif(frames, out / "episode.gif", fps=15)
     match = ("the replay through the env matched the recorded positions exactly" if worst < 0.01 else
              f"the replay through the env drifted from the recorded positions by up to {worst:.2f} units")
-    return figs, (f"`trajectory.png`{' and `episode.gif`' if make_gif else ''} show the first evaluation "
-                  f"episode of {spec.method}, {where}, seed {spec.seed}; {match}.")
+    ended = _ended(outcomes) or "none ended"
+    gif = f" and `episode.gif` ({len(frames)} frames, {every}, 15 frames/s)" if make_gif else ""
+    return figs, (f"`trajectory.png`{gif} show the first evaluation episode of {shown(spec.method)}, {where}, seed "
+                  f"{spec.seed} ({total} steps; robots: {ended}); {match}.")
+
+
+ENDED = {"goal": "reached the goal", "collision": "collided", "timeout": "timed out"}
+
+
+def _ended(outcomes: Mapping[int, str]) -> str:
+    """``"5 reached the goal, 1 collided"``: how many robots ended each way so far (empty when none)."""
+    counts = {o: sum(v == o for v in outcomes.values()) for o in ENDED}
+    return ", ".join(f"{n} {ENDED[o]}" for o, n in counts.items() if n)
+
+
+def captions(figs: Mapping[str, Path]) -> list[tuple[Path, str]]:
+    """Each figure of ``figs`` with the caption ``report.html`` prints under it (what it shows, how it
+    aggregates, what its marks mean), in the order of ``figs``."""
+    band = "means over seeds; bands and error bars: 95 % percentile-bootstrap interval over seeds (none from one seed)"
+    fixed = {
+        "learning": "greedy completion and greedy steps (the step limit charged to every robot that did not arrive) "
+                    "on the held-out tasks against training periods, beside the completion rate while training "
+                    f"(means over windows of periods, window stated in each panel); {band}; dashed lines: methods "
+                    "without training and the learning-speed target",
+        "experience": f"greedy completion against the agent-steps and the seconds of training before each evaluation; "
+                      f"{band}",
+        "trajectory": "the paths of one greedy evaluation episode, one colour per robot: square = start, star = goal, "
+                      "filled circle with a black rim = reached its goal, cross = collision, hollow diamond = step "
+                      "limit",
+        "gif": "the same episode step by step, with the same markers; the header counts the steps and the robots "
+               "that ended so far",
+    }
+    out = []
+    for key, path in figs.items():
+        if key in fixed:
+            text = fixed[key]
+        elif key.startswith("final_"):
+            text = f"{METRICS[key[len('final_'):]][0]} at the last greedy evaluation; bars: {band}; the number on a " \
+                   "bar is its mean"
+        elif key.startswith("congestion_"):
+            text = f"{METRICS[key[len('congestion_'):]][0]} against the number of robots in the world; {band}"
+        else:
+            text = key
+        out.append((path, text))
+    return out

@@ -4,7 +4,9 @@ the columns that identify a run and a setting, and the names of settings in pros
 Final metrics come from the greedy evaluation episodes, reduced to one number per seed (the unit of the
 intervals and the paired tests, since every method meets the same maps and tasks):
 ``completion`` (robots reaching their goal), ``steps_to_goal`` (mean steps of the robots that arrived:
-conditional on arriving), ``contacts_obstacle``/``contacts_wall``/``contacts_robot`` (per robot and
+*conditional* on arriving, so a method that arrives only on easy tasks looks fast), ``steps_charged`` (its
+unconditional complement: every robot's steps, the step limit charged to each robot that did not arrive),
+``contacts_obstacle``/``contacts_wall``/``contacts_robot`` (per robot and
 episode), ``timeout_rate``, ``collision_rate``, ``path_efficiency`` (A* shortest path on the map / path flown, arrivals
 only), ``min_separation`` (closest rim-to-rim gap to another robot, robots that met one), ``met_rate``
 (robot-episodes in which another robot came within neighbour-sensing range), ``team_success`` (all robots
@@ -13,6 +15,11 @@ beside them ``train_completion``, the completion rate over all training periods 
 learning on), and ``periods_to_target``, the learning speed of :mod:`experiments.learning_speed` (training
 periods until the seed's greedy completion first reaches 80 % of the best method's plateau). The same
 per-seed reduction, at every evaluation point, gives the greedy evaluation curve (:data:`CURVE`).
+The paired tests add ``steps_both_arrived`` (:data:`PAIRED`): the steps of two methods over only the
+robot-tasks both arrived on, the like-with-like comparison of their speed.
+
+*Privileged* baselines (:data:`PRIVILEGED`) read more than the observation the learners get; every table
+and figure marks them (:func:`shown`), and they are reference points, not peers.
 """
 
 from __future__ import annotations
@@ -27,29 +34,40 @@ SETTING = ("scenario", "density", "n_agents")
 # name: (label, the better direction or None where neither is better)
 METRICS: dict[str, tuple[str, str | None]] = {
     "completion": ("completion rate", "higher"),
-    "steps_to_goal": ("steps to goal (arrived robots)", "lower"),
+    "steps_to_goal": ("steps to goal (conditional: arrived robots only)", "lower"),
+    "steps_charged": ("steps, non-arrivals charged the step limit", "lower"),
     "contacts_obstacle": ("obstacle contacts / robot", "lower"),
     "contacts_wall": ("wall contacts / robot", "lower"),
     "contacts_robot": ("robot contacts / robot", "lower"),
     "timeout_rate": ("timeout rate", "lower"),
     "collision_rate": ("collision rate", "lower"),
-    "path_efficiency": ("path efficiency (arrived robots)", "higher"),
-    "min_separation": ("min separation (robots that met one)", "higher"),
+    "path_efficiency": ("path efficiency (conditional: arrived robots)", "higher"),
+    "min_separation": ("min separation (conditional: robots that met one)", "higher"),
     "met_rate": ("met another robot (share of robot-episodes)", None),
     "team_success": ("team success", "higher"),
-    "makespan": ("makespan (team successes)", "lower"),
+    "makespan": ("makespan (conditional: team successes)", "lower"),
     "train_completion": ("completion rate during training", "higher"),
     "periods_to_target": ("training periods to 80 % of the best plateau (greedy completion)", "lower"),
 }
+# metrics defined on a subset of the robots or episodes, so a mean of them is conditional on that subset
+CONDITIONAL = ("steps_to_goal", "path_efficiency", "min_separation", "makespan")
+# metrics of a pair of methods, computed in the paired tests only
+PAIRED: dict[str, tuple[str, str | None]] = {
+    "steps_both_arrived": ("steps to goal on the robot-tasks both methods arrived on", "lower"),
+}
+LABELS = {**METRICS, **PAIRED}
+# policies that read more than the observation: {name: what they read}
+PRIVILEGED = {"orca": "reads the true positions, velocities and goals of every robot, the obstacle polygons "
+                      "and the free-space grid, not the observation"}
 # metrics of the greedy evaluation curve (one value per seed and evaluation point)
-CURVE = ("completion", "steps_to_goal", "timeout_rate", "collision_rate", "contacts_robot", "contacts_obstacle",
-         "met_rate", "team_success")
+CURVE = ("completion", "steps_to_goal", "steps_charged", "timeout_rate", "collision_rate", "contacts_robot",
+         "contacts_obstacle", "met_rate", "team_success")
 # metrics with a paired test between methods
-TESTED = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "contacts_robot", "contacts_obstacle",
-          "team_success", "path_efficiency")
+TESTED = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "steps_charged", "contacts_robot",
+          "contacts_obstacle", "team_success", "path_efficiency")
 # PQA against RA, in this order, in the summary
-HEADLINE = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "contacts_robot",
-            "contacts_obstacle", "team_success")
+HEADLINE = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "steps_charged",
+            "steps_both_arrived", "contacts_robot", "contacts_obstacle", "team_success")
 PQA, RA = "layered:pqa", "layered:ra"
 
 
@@ -57,6 +75,16 @@ def method_of(row: Mapping[str, Any]) -> str:
     """``"layered:pqa"`` for a row of the learner with a strategy, ``"mappo:NAME"`` for a saved policy,
     else the policy name."""
     return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "")
+
+
+def is_privileged(method: str) -> bool:
+    """A method of a :data:`PRIVILEGED` policy."""
+    return method.split(":")[0] in PRIVILEGED
+
+
+def shown(method: str) -> str:
+    """The method's name in tables and figures: ``"orca (privileged)"`` for a privileged baseline."""
+    return f"{method} (privileged)" if is_privileged(method) else method
 
 
 def trains_on_steps(method: str) -> bool:

@@ -3,7 +3,8 @@
 ``progress.csv``: the training periods, agent-steps and seconds before every evaluation), then the
 statistics tables (``eval_curve_per_seed.csv`` and ``eval_curve.csv``: the greedy evaluation curve;
 ``learning_speed.csv``; ``per_seed.csv``; ``results.csv``; ``train_curves.csv``; ``tests.csv``), then the
-figures, then ``summary.md``; and ``config.json`` before the runs start."""
+figures, then ``summary.md`` and ``report.html`` (the summary with every figure embedded, one file); and
+``config.json`` before the runs start."""
 
 from __future__ import annotations
 
@@ -13,17 +14,38 @@ from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments import provenance
+from experiments import cli, html, provenance, stats
 from experiments.crowd import figures, tables
-from experiments.crowd.metrics import SPEC_COLUMNS, method_of
+from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
 from experiments.crowd.summary import summary_markdown
+from experiments.policy_configs import policy_config, trainer_config
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
 from experiments.tables import fmt_metric, markdown_table
 
 
+def policy_configs(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
+    """The full resolved config of every method, once per robot count it runs at (a trainer's schedule
+    may depend on it): the policy's config dataclass, or the trainer's hyper-parameters."""
+    out, seen = [], set()
+    for s in specs:
+        if (s.method, s.n_agents) in seen:
+            continue
+        seen.add((s.method, s.n_agents))
+        if s.trains_on_steps:
+            entry = trainer_config(s.policy, s.train_steps, s.train_worlds, s.n_agents)
+        else:
+            name, options = cli.policy_options(s.policy, s.strategy)
+            if s.checkpoint:
+                options["path"] = s.checkpoint
+            entry = policy_config(name, make_env(s), **options)
+        out.append({"method": s.method, "n_agents": s.n_agents, **entry})
+    return out
+
+
 def write_run_config(out: Path, args: Namespace, specs: Sequence[CrowdSpec]) -> Path:
-    """``config.json``: arguments, the env config of every setting, every run's spec and seeds."""
+    """``config.json``: arguments, the env config of every setting, the full resolved config of every
+    policy, every run's spec and seeds."""
     envs = {}
     for s in specs:
         key = f"{s.scenario}/d{s.density:g}/n{s.n_agents}"
@@ -31,12 +53,13 @@ def write_run_config(out: Path, args: Namespace, specs: Sequence[CrowdSpec]) -> 
             envs[key] = make_env(s).config.to_dict()
     runs = [{"spec": spec_dict(s), "seeds": {k: v for k, v in run_seeds(s).items() if k in ("map", "learner")}}
             for s in specs]
-    return provenance.write_config(out, "crowd", vars(args), env_config=envs, runs=runs)
+    return provenance.write_config(out, "crowd", vars(args), env_config=envs, policies=policy_configs(specs),
+                                   runs=runs)
 
 
 def build_report(out: Path, records: list[Mapping], args: Namespace,
                  reused_keys: Collection[str] = ()) -> dict[str, Any]:
-    """Write every table, figure and ``summary.md``; return what the terminal table needs."""
+    """Write every table, figure, ``summary.md`` and ``report.html``; return what the terminal table needs."""
     raw = collect_tables(records, SPEC_COLUMNS)
     robots, teams, progress = raw.get("robots", []), raw.get("teams", []), raw.get("progress", [])
     for row in robots + teams + progress:
@@ -44,13 +67,13 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     atomic_write_csv(out / "robots.csv", robots)
     atomic_write_csv(out / "teams.csv", teams)
     atomic_write_csv(out / "progress.csv", progress)
-    curve_seeds = tables.eval_curve_seed_table(robots, teams, progress)
+    curve_seeds = tables.eval_curve_seed_table(robots, teams, args.max_steps, progress)
     curve = tables.eval_curve_table(curve_seeds)
     speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + args.eval_every)
     seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
     results = tables.results_table(seeds)
     train_curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
-    tests = tables.tests_table(seeds)
+    tests = stats.adjust(tables.tests_table(seeds, robots), family="crowd summary", smoke=args.quick)
     for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
                        ("per_seed", seeds), ("results", results), ("train_curves", train_curves), ("tests", tests)):
         atomic_write_csv(out / f"{name}.csv", rows)
@@ -70,6 +93,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
                             neighbor_range, curve=curve)
     atomic_write_text(out / "summary.md", text)
+    html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}
 
 
@@ -84,7 +108,7 @@ def terminal_table(summary: Mapping[str, Any]) -> str:
     """The short results table printed at the end of a run."""
     head = ["method", "scenario", "density", "robots", "completion", "steps to goal", "robot contacts",
             "team success"]
-    rows = [[r["method"], r["scenario"], f"{100 * r['density']:g} %", r["n_agents"],
+    rows = [[shown(r["method"]), r["scenario"], f"{100 * r['density']:g} %", r["n_agents"],
              *(fmt_metric(r, m) for m in ("completion", "steps_to_goal", "contacts_robot", "team_success"))]
             for r in summary["results"]]
     return markdown_table(head, rows)

@@ -12,33 +12,57 @@ import numpy as np
 from experiments import stats
 from experiments.crowd.metrics import (
     HEADLINE,
+    LABELS,
     METRICS,
     PQA,
+    PRIVILEGED,
     RA,
     SETTING,
+    is_privileged,
     panel_name,
-    robots,
     setting_of,
+    shown,
     trains_on_steps,
 )
 from experiments.crowd.tables import find_test
 from experiments.learning_speed import DEFINITION, speed_markdown
-from experiments.tables import fmt_diff, fmt_metric, fmt_p, group_by, markdown_table, smoke_banner
+from experiments.tables import banner, caption, fmt_diff, fmt_metric, group_by, markdown_table, plural
 
-SHOWN = tuple(METRICS)
+# the final metrics, in three tables of a readable width
+TABLES = (
+    ("task", ("completion", "steps_to_goal", "steps_charged", "path_efficiency", "team_success", "makespan")),
+    ("safety and encounters", ("contacts_obstacle", "contacts_wall", "contacts_robot", "collision_rate",
+                               "timeout_rate", "met_rate", "min_separation")),
+    ("learning", ("train_completion", "periods_to_target")),
+)
+
+
+def aggregation(eval_episodes: int) -> str:
+    """The aggregation rule of every results table, stated in its caption."""
+    return (f"Each cell: the mean over seeds of one value per seed (a seed's value pools the robots of its "
+            f"{eval_episodes} held-out evaluation episode(s) at the last evaluation), with its 95 % percentile-"
+            "bootstrap interval over seeds in brackets; [n/a]: one seed, no interval; \"(k of n seeds)\": the "
+            "metric was undefined for the other seeds (conditional metrics, e.g. steps when no robot arrived).")
 
 
 def comparison_sentence(t: Mapping, metric: str, a: str, b: str) -> str:
-    """``"completion rate: PQA is better than RA (PQA - RA = ...; paired t p = ..., Wilcoxon p = ...)"``, or
-    "no detectable difference", or no verdict at all when there are fewer than ``stats.MIN_UNITS`` seeds."""
-    label, better = METRICS[metric]
+    """``"completion rate: PQA is better than RA (PQA - RA = ...; paired t p = ..., Holm p = ...; Wilcoxon
+    p = ...)"``, or "no detectable difference", or no verdict at all when there are fewer than
+    ``stats.MIN_UNITS`` seeds or the run is a smoke run. The decision is the row's own (after Holm)."""
+    label, better = LABELS[metric]
     if not t:
         return f"{label}: not compared"
     d = stats.decision(t)
     if d == "no data":
         return f"{label}: no data"
-    numbers = (f"{a} - {b} = {fmt_diff(t)} over {int(t['n'])} seed(s); paired t p = {fmt_p(t['paired_p'])}, "
-               f"Wilcoxon p = {fmt_p(t['wilcoxon_p'])}")
+    over = f"over {int(t['n'])} seed(s)"
+    if int(t["n"]) < int(t.get("seeds", t["n"])):
+        over += f" of {int(t['seeds'])} (the others undefined for one of the two)"
+    if "tasks" in t:
+        over += f", {int(t['tasks'])} robot-task(s) both arrived on"
+    numbers = f"{a} - {b} = {fmt_diff(t)} {over}; {stats.p_text(t)}"
+    if d == "smoke run":
+        return f"{label}: no verdict (smoke run) ({numbers})"
     if d == "too few units":
         return f"{label}: no verdict from {int(t['n'])} seed(s) (fewer than {stats.MIN_UNITS}) ({numbers})"
     if d == "no detectable difference":
@@ -49,25 +73,47 @@ def comparison_sentence(t: Mapping, metric: str, a: str, b: str) -> str:
     return f"{label}: {a} is {'better' if good else 'worse'} than {b} ({numbers})"
 
 
-def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int]) -> list[str]:
+def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int], family_size: int) -> list[str]:
     lines = ["# Crowd study: layered Q-learners among each other", ""]
-    lines += smoke_banner(args.quick)
+    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
         f"Every robot learns at once and every other robot is a moving obstacle to it. Methods: "
-        f"{', '.join(methods)}; scenarios {', '.join(args.scenario)}; densities "
+        f"{', '.join(shown(m) for m in methods)}; scenarios {', '.join(args.scenario)}; densities "
         f"{', '.join(f'{100 * d:g} %' for d in args.densities)}; robots {', '.join(map(str, args.agents))}; "
-        f"{args.seeds} seed(s) per setting; {args.train_periods} training periods (learning). Before the first "
-        f"period, every {args.eval_every} periods and after the last, a frozen copy of each learner flies the "
-        f"same {args.eval_episodes} held-out evaluation tasks greedily (no learning, no effect on training), at "
-        f"most {args.max_steps} steps an episode; {_heldout(heldout)} The final metrics are those of the last "
-        "evaluation. Every method meets the same maps, starts and goals per seed. Each metric is first reduced "
-        "to one value per seed (over that seed's evaluation episodes); tables show the mean over seeds with "
-        f"a 95 % percentile-bootstrap interval; comparisons are paired over the seeds both methods have "
-        f"(paired t-test, Wilcoxon signed-rank beside it), with no verdict from fewer than {stats.MIN_UNITS} "
-        "seeds. No correction for multiple tests is applied yet: read single p-values near 0.05 with care.",
+        f"{plural(args.seeds, 'seed')} per setting; {plural(args.train_periods, 'training period')} (learning). "
+        f"Before the first period, every {plural(args.eval_every, 'period')} and after the last, a frozen copy of "
+        f"each learner flies the same {plural(args.eval_episodes, 'held-out evaluation task')} greedily (no "
+        f"learning, no effect on training), at most {args.max_steps} steps an episode; {_heldout(heldout)} The "
+        "final metrics are those of the last "
+        "evaluation. Every method meets the same maps, starts and goals per seed.",
+        "",
+        "**Statistics.** The unit is the seed: each metric is first reduced to one value per seed (its robots "
+        "and episodes pooled), then averaged over seeds with a 95 % percentile-bootstrap interval over seeds, "
+        "which stays inside the metric's range. Rates get this interval too, not a Wilson interval over "
+        "robot-episodes: the robots of one seed share its map and learner and meet each other, so they are not "
+        "independent trials. Comparisons are paired over the seeds of the table (same maps and tasks): the "
+        "paired t-test is primary, the Wilcoxon signed-rank p stands beside it, and Holm's correction for "
+        f"multiple tests runs over the family of {_family(family_size)}; a verdict needs a Holm-adjusted p below "
+        f"{stats.ALPHA:g} and at least {stats.MIN_UNITS} seeds, otherwise the text says \"no detectable "
+        "difference\" or \"no verdict\". Metrics marked "
+        "*conditional* are means over a subset (steps to goal: the robots that arrived), biased towards the "
+        "easy tasks of a method that arrives less often; `steps_charged` (the step limit charged to every "
+        "robot that did not arrive) and the paired steps over the robot-tasks both methods arrived on are "
+        "their unbiased complements.",
         "",
     ]
+    privileged = [m for m in methods if is_privileged(m)]
+    if privileged:
+        lines += [f"**Privileged baselines**: {', '.join(shown(m) for m in privileged)} "
+                  f"({'; '.join(PRIVILEGED[m.split(':')[0]] for m in privileged)}). They are upper references, "
+                  "not peers of the observation-only methods (the learners, APF, random).", ""]
     return lines
+
+
+def _family(size: int) -> str:
+    if size == 0:
+        return "every test of this summary (here none could be computed: too few seeds)"
+    return f"all {plural(size, 'test')} of this summary that could be computed (`tests.csv`, column `p_holm`)"
 
 
 def _heldout(heldout: Mapping[str, int]) -> str:
@@ -86,24 +132,32 @@ def learning_speed(speed: Sequence[Mapping], tests: Sequence[Mapping], settings:
     for s in settings:
         rows = [r for r in speed if setting_of(r) == s]
         if rows:
-            lines += [f"{panel_name(s)}:", "", speed_markdown(rows), ""]
+            lines += [f"{panel_name(s)}:", "",
+                      *caption("Plateau and target: means over seeds of the greedy completion rate; periods to "
+                               "target: mean over seeds with its 95 % bootstrap interval over seeds."),
+                      speed_markdown(rows), ""]
             t = find_test(tests, s, PQA, RA, "periods_to_target")
             if t:
                 lines += [f"- {comparison_sentence(t, 'periods_to_target', 'PQA', 'RA')}.", ""]
     return lines
 
 
-def final_metrics(results: Sequence[Mapping]) -> list[str]:
-    head = ["method", "setting", "seeds"] + [METRICS[m][0] for m in SHOWN]
-    rows = [[r["method"], panel_name(setting_of(r)), r["seeds"]] + [fmt_metric(r, m) for m in SHOWN]
-            for r in results]
-    return ["## Final metrics (greedy evaluation)", "", markdown_table(head, rows), ""]
+def final_metrics(results: Sequence[Mapping], eval_episodes: int) -> list[str]:
+    lines = ["## Final metrics (greedy evaluation)", "", *caption(aggregation(eval_episodes))]
+    for name, metrics in TABLES:
+        head = ["method", "setting", "seeds"] + [METRICS[m][0] for m in metrics]
+        rows = [[shown(r["method"]), panel_name(setting_of(r)), r["seeds"]] + [fmt_metric(r, m) for m in metrics]
+                for r in results]
+        lines += [f"{name.capitalize()}:", "", markdown_table(head, rows), ""]
+    return lines
 
 
 def pqa_vs_ra(tests: Sequence[Mapping], methods: Sequence[str], settings: Sequence[tuple]) -> list[str]:
     lines = ["## PQA against RA", ""]
     if PQA not in methods or RA not in methods:
         return lines + ["- not run (give --strategies pqa,ra with the layered policy).", ""]
+    lines += ["Paired over seeds (PQA - RA); p-values of the paired t-test, Holm-adjusted over the summary's family "
+              "of tests, and of the Wilcoxon signed-rank test.", ""]
     for s in settings:
         lines.append(f"- {panel_name(s)}:")
         lines += [f"  - {comparison_sentence(find_test(tests, s, PQA, RA, m), m, 'PQA', 'RA')}." for m in HEADLINE]
@@ -120,51 +174,42 @@ def ablations(tests: Sequence[Mapping], methods: Sequence[str], settings: Sequen
             for ref in (RA, PQA):
                 t = find_test(tests, s, m, ref, "completion")
                 if t:
-                    lines.append(f"- {panel_name(s)}: {comparison_sentence(t, 'completion', m, ref)}.")
+                    lines.append(f"- {panel_name(s)}: {comparison_sentence(t, 'completion', shown(m), ref)}.")
     return lines + [""]
 
 
-def ranking(results: Sequence[Mapping], methods: Sequence[str], settings: Sequence[tuple]) -> list[str]:
+def ranking(results: Sequence[Mapping], methods: Sequence[str], settings: Sequence[tuple],
+            eval_episodes: int) -> list[str]:
     if len({r["method"].split(":")[0] for r in results}) < 2 and len(methods) <= 2:
         return []
     lines = ["## Comparison of methods (ranked by mean completion; see the tests above for which differences "
              "are detectable)", ""]
-    head = ["method", "completion", "steps to goal (arrived)", "contacts (obst + wall + robot)", "path efficiency",
-            "team success"]
+    head = ["method", "completion", "steps to goal (conditional: arrived)", "steps, non-arrivals at the limit",
+            "contacts (obst + wall + robot)", "path efficiency (conditional: arrived)", "team success"]
     for s in settings:
         grp = sorted((r for r in results if setting_of(r) == s),
                      key=lambda r: -r["completion"] if np.isfinite(r["completion"]) else 0.0)
-        rows = [[r["method"], fmt_metric(r, "completion"), fmt_metric(r, "steps_to_goal"),
+        rows = [[shown(r["method"]), fmt_metric(r, "completion"), fmt_metric(r, "steps_to_goal"),
+                 fmt_metric(r, "steps_charged"),
                  f"{r['contacts_obstacle'] + r['contacts_wall'] + r['contacts_robot']:.3g}",
                  fmt_metric(r, "path_efficiency"), fmt_metric(r, "team_success")] for r in grp]
-        lines += [f"{panel_name(s)}:", "", markdown_table(head, rows), ""]
+        lines += [f"{panel_name(s)}:", "",
+                  *caption(aggregation(eval_episodes) + " Contacts: the sum of the three means per robot-episode."),
+                  markdown_table(head, rows), ""]
     return lines
 
 
-def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
-    ok = [(x, y) for x, y in zip(xs, ys) if np.isfinite(y)]
-    if len(ok) < 2:
-        return "not measurable"
-    from scipy import stats as sps
-
-    pts = [f"{y:.3g} ({robots(x)})" for x, y in ok]
-    tail = ""
-    if len(ok) >= 3 and len({y for _, y in ok}) > 1:
-        tail = f", Spearman rho = {sps.spearmanr([x for x, _ in ok], [y for _, y in ok]).statistic:+.2f}"
-    return f"{' -> '.join(pts)}{tail}"
-
-
-def encounters(results: Sequence[Mapping], neighbor_range: float) -> list[str]:
+def encounters(results: Sequence[Mapping], neighbor_range: float, eval_episodes: int) -> list[str]:
     """Do robots meet? The share of robot-episodes with another robot in sensing range, per setting."""
     lines = ["## Encounters: do the robots meet?", "",
              f"A robot *met* another in an evaluation episode when one came within its neighbour-sensing range "
              f"({neighbor_range:g} units, centre to centre); min separation is the closest rim-to-rim gap, over the "
-             "robots that met one.", ""]
+             "robots that met one (conditional).", ""]
     head = ["setting", "method", "met another robot (share of robot-episodes)", "robot contacts / robot",
-            "min separation"]
-    rows = [[panel_name(setting_of(r)), r["method"], fmt_metric(r, "met_rate"), fmt_metric(r, "contacts_robot"),
+            "min separation (conditional: robots that met one)"]
+    rows = [[panel_name(setting_of(r)), shown(r["method"]), fmt_metric(r, "met_rate"), fmt_metric(r, "contacts_robot"),
              fmt_metric(r, "min_separation")] for r in results]
-    return lines + [markdown_table(head, rows), ""]
+    return lines + [*caption(aggregation(eval_episodes)), markdown_table(head, rows), ""]
 
 
 def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
@@ -179,7 +224,7 @@ def _trend(xs: Sequence[float], ys: Sequence[float]) -> str:
     return f"{' -> '.join(f'{y:.3g}' for _, y in ok)} for {', '.join(str(x) for x, _ in ok)} robots{tail}"
 
 
-def congestion(results: Sequence[Mapping], dynamic_avoidance: bool) -> list[str]:
+def congestion(results: Sequence[Mapping], dynamic_avoidance: bool, eval_episodes: int) -> list[str]:
     """The sweep over robot counts: the dynamic-avoidance subtask's report when the world has no obstacles."""
     title = ("## Dynamic avoidance: robot-robot contacts and separation against robot count" if dynamic_avoidance
              else "## Congestion: metrics against robot count")
@@ -188,33 +233,38 @@ def congestion(results: Sequence[Mapping], dynamic_avoidance: bool) -> list[str]
     if len(counts) < 2:
         return lines + [f"- one agent count ({counts[0]}); sweep with --agents 1,2,4,8,16,32, or run the "
                         "dynamic-avoidance subtask with --dynamic-avoidance, for the curve.", ""]
-    head = ["robots", "method", "robot contacts / robot", "min separation", "met another robot", "completion"]
+    head = ["robots", "method", "robot contacts / robot", "min separation (conditional)", "met another robot",
+            "completion"]
     for (scen, d), grp in group_by(results, ["scenario", "density"]).items():
         grp = sorted(grp, key=lambda r: (r["n_agents"], r["method"]))
-        rows = [[r["n_agents"], r["method"], fmt_metric(r, "contacts_robot"), fmt_metric(r, "min_separation"),
+        rows = [[r["n_agents"], shown(r["method"]), fmt_metric(r, "contacts_robot"), fmt_metric(r, "min_separation"),
                  fmt_metric(r, "met_rate"), fmt_metric(r, "completion")] for r in grp]
-        lines += [f"{scen}, {100 * d:g} % obstacles:", "", markdown_table(head, rows), ""]
+        lines += [f"{scen}, {100 * d:g} % obstacles:", "", *caption(aggregation(eval_episodes)),
+                  markdown_table(head, rows), ""]
         for (method,), mg in group_by(grp, ["method"]).items():
             xs = [g["n_agents"] for g in mg]
             trend = {m: _trend(xs, [g[m] for g in mg]) for m in ("contacts_robot", "min_separation", "completion")}
-            lines.append(f"- {method}: robot contacts per robot {trend['contacts_robot']}; min separation "
-                         f"{trend['min_separation']}; completion {trend['completion']}.")
+            lines.append(f"- {shown(method)}: robot contacts per robot {trend['contacts_robot']}; min separation "
+                         f"{trend['min_separation']}; completion {trend['completion']} (means over seeds; Spearman "
+                         "rho over the robot counts, a description, not a test).")
         lines.append("")
     return lines
 
 
 def contacts(results: Sequence[Mapping]) -> list[str]:
-    lines = ["## What the contacts were", ""]
+    lines = ["## What the contacts were", "", "Means over seeds of the contacts per robot-episode, by partner.", ""]
     for r in results:
-        where = f"{r['method']}, {panel_name(setting_of(r))}"
+        where = f"{shown(r['method'])}, {panel_name(setting_of(r))}"
         parts = {p: r[f"contacts_{p}"] for p in ("obstacle", "wall", "robot")}
         total = sum(parts.values())
+        timeouts = (f"timeouts {100 * r['timeout_rate']:.0f} % of robots" if np.isfinite(r["timeout_rate"])
+                    else "timeouts not measured")
         if not np.isfinite(total) or total == 0:
-            lines.append(f"- {where}: no contacts; timeouts {100 * r['timeout_rate']:.0f} % of robots.")
+            lines.append(f"- {where}: no contacts; {timeouts}.")
             continue
         top = max(parts, key=parts.get)
         lines.append(f"- {where}: {total:.2f} contacts per robot-episode, mostly with {top}s "
-                     f"({100 * parts[top] / total:.0f} %); timeouts {100 * r['timeout_rate']:.0f} % of robots.")
+                     f"({100 * parts[top] / total:.0f} %); {timeouts}.")
     return lines + [""]
 
 
@@ -249,7 +299,10 @@ def experience(curve: Sequence[Mapping], args: Namespace) -> list[str]:
                 for x in ("agent_steps", "train_seconds")]]
             table.append([m, f"{end['agent_steps']:.0f}", f"{end['train_seconds']:.3g}", fmt_metric(end, "completion"),
                           *near[0]])
-        lines += [f"{panel_name(setting)}:", "", markdown_table(head, table), ""]
+        lines += [f"{panel_name(setting)}:", "",
+                  *caption("Agent-steps and seconds: means over seeds at the final evaluation; completion: mean over "
+                           "seeds with its 95 % bootstrap interval; the layered columns: means over seeds."),
+                  markdown_table(head, table), ""]
     return lines
 
 
@@ -258,12 +311,14 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
         "## Pictures, files and provenance", "", replay_note, "",
         "- tables: `robots.csv` (every robot of every episode, train and eval), `teams.csv` (every episode), "
         "`eval_curve_per_seed.csv`, `eval_curve.csv` (the greedy evaluation curve), `learning_speed.csv`, "
-        "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv`; `progress.csv` (training periods, "
-        "agent-steps and seconds before every evaluation; the curve carries them too)",
-        f"- figures: {', '.join(f'`{p.name}`' for p in figs.values())}",
-        "- `config.json`: arguments, env configs, every run's spec and seeds, package versions, git revision; "
-        "`identity.json`: the arguments that decide the results (`--out` this directory resumes only with the "
-        "same); `runs/`: one result file per finished run",
+        "`per_seed.csv`, `results.csv`, `train_curves.csv`, `tests.csv` (every test with its raw and Holm-adjusted "
+        "p); `progress.csv` (training periods, agent-steps and seconds before every evaluation; the curve carries "
+        "them too)",
+        f"- figures: {', '.join(f'`{p.name}`' for p in figs.values())}; `report.html` holds this text with every "
+        "figure in one file",
+        "- `config.json`: arguments, env configs, the full resolved config of every policy, every run's spec and "
+        "seeds, package versions, git revision; `identity.json`: the arguments that decide the results (`--out` "
+        "this directory resumes only with the same); `runs/`: one result file per finished run",
         f"- {provenance_note}", "",
     ]
 
@@ -271,12 +326,14 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], heldout: Mapping[str, int],
                      args: Namespace, replay_note: str, figs: Mapping[str, Path], provenance_note: str,
                      neighbor_range: float, curve: Sequence[Mapping] = ()) -> str:
+    """The whole ``summary.md``: the sections above in order."""
     methods = list(dict.fromkeys(r["method"] for r in results))
     settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
-    lines = [*header(args, methods, heldout), *learning_speed(speed, tests, settings), *experience(curve, args),
-             *final_metrics(results),
-             *pqa_vs_ra(tests, methods, settings), *ablations(tests, methods, settings),
-             *ranking(results, methods, settings), *encounters(results, neighbor_range),
-             *congestion(results, args.dynamic_avoidance), *contacts(results),
-             *files(replay_note, figs, provenance_note)]
+    family = max((int(t.get("family_size", 0)) for t in tests), default=0)
+    ep = args.eval_episodes
+    lines = [*header(args, methods, heldout, family), *learning_speed(speed, tests, settings),
+             *experience(curve, args), *final_metrics(results, ep), *pqa_vs_ra(tests, methods, settings),
+             *ablations(tests, methods, settings), *ranking(results, methods, settings, ep),
+             *encounters(results, neighbor_range, ep), *congestion(results, args.dynamic_avoidance, ep),
+             *contacts(results), *files(replay_note, figs, provenance_note)]
     return "\n".join(lines)

@@ -27,13 +27,15 @@ def _rate(rows: list[Mapping], pred) -> float:
     return float(np.mean([bool(pred(r)) for r in rows])) if rows else math.nan
 
 
-def episode_metrics(robots: list[Mapping], teams: list[Mapping]) -> dict[str, float]:
-    """The metrics of :mod:`experiments.crowd.metrics` over a set of evaluation episodes of one seed."""
+def episode_metrics(robots: list[Mapping], teams: list[Mapping], max_steps: int) -> dict[str, float]:
+    """The metrics of :mod:`experiments.crowd.metrics` over a set of evaluation episodes of one seed
+    (``max_steps``: the episodes' step limit, charged to every robot that did not arrive)."""
     arrived = [r for r in robots if r["success"]]
     return {
         "robot_episodes": len(robots),
         "completion": _rate(robots, lambda r: r["success"]),
         "steps_to_goal": nanmean(r["steps"] for r in arrived),
+        "steps_charged": nanmean(r["steps"] if r["success"] else max_steps for r in robots),
         **{f"contacts_{p}": float(np.mean([r[f"contacts_{p}"] for r in robots])) for p in PARTNERS},
         "timeout_rate": _rate(robots, lambda r: r["timeout"]),
         "collision_rate": _rate(robots, lambda r: r["outcome"] == "collision"),
@@ -49,15 +51,16 @@ def episode_metrics(robots: list[Mapping], teams: list[Mapping]) -> dict[str, fl
 EXPERIENCE = ("period", "agent_steps", "train_seconds")
 
 
-def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping],
+def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping], max_steps: int,
                           progress: list[Mapping] = ()) -> list[dict[str, Any]]:
     """One row per (method, setting, seed, evaluation point): where training stood (:data:`EXPERIENCE`,
-    ``train_seconds`` from the runs' ``progress`` rows) and the metrics over its held-out episodes."""
+    ``train_seconds`` from the runs' ``progress`` rows) and the metrics over its held-out episodes
+    (``max_steps``: the episodes' step limit)."""
     keys = [*KEYS, "seed", "point"]
     team_groups = group_by([t for t in teams if t["phase"] == "eval"], keys)
     seconds = {tuple(p[k] for k in keys): p["train_seconds"] for p in progress}
     return [{**dict(zip(keys, key)), "period": grp[0]["period"], "agent_steps": grp[0]["agent_steps"],
-             "train_seconds": seconds.get(key), **episode_metrics(grp, team_groups.get(key, []))}
+             "train_seconds": seconds.get(key), **episode_metrics(grp, team_groups.get(key, []), max_steps)}
             for key, grp in group_by([r for r in robots if r["phase"] == "eval"], keys).items()]
 
 
@@ -133,11 +136,40 @@ def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any
     return rows
 
 
-def tests_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
-    """Paired tests over the seeds both methods have, per setting and metric: every method against
-    ``layered:ra`` and, for the others, against ``layered:pqa``."""
+def final_robot_steps(robots: list[Mapping]) -> dict[tuple, dict[tuple, float | None]]:
+    """Per (method, setting, seed): ``{(episode, robot): steps if it arrived else None}`` at the method's
+    last evaluation point. Every method of a setting and seed flies the same held-out tasks, so the keys
+    name the same robot-task for every method."""
+    evals = [r for r in robots if r["phase"] == "eval"]
+    last = {k: max(r["point"] for r in g) for k, g in group_by(evals, [*KEYS, "seed"]).items()}
+    out: dict[tuple, dict[tuple, float | None]] = {}
+    for r in evals:
+        key = tuple(r[k] for k in [*KEYS, "seed"])
+        if r["point"] == last[key]:
+            out.setdefault(key, {})[(r["episode"], r["robot"])] = float(r["steps"]) if r["success"] else None
+    return out
+
+
+def both_arrived(a: Mapping[tuple, float | None], b: Mapping[tuple, float | None]) -> tuple[float, float, int]:
+    """Mean steps of ``a`` and of ``b`` over the robot-tasks both arrived on, and their number (NaN, NaN,
+    0 when there are none): steps compared like with like, free of the selection of the conditional
+    ``steps_to_goal`` (a method that arrives only on easy tasks has short steps there)."""
+    common = [k for k in a if a[k] is not None and b.get(k) is not None]
+    if not common:
+        return math.nan, math.nan, 0
+    return float(np.mean([a[k] for k in common])), float(np.mean([b[k] for k in common])), len(common)
+
+
+def tests_table(seed_rows: list[Mapping], robots: list[Mapping] = ()) -> list[dict[str, Any]]:
+    """Paired tests over the seeds of the table (every seed both methods ran; a seed where a metric is
+    undefined for either, e.g. steps when nobody arrived, drops out of that metric's test and the row's
+    ``n`` says so), per setting and metric: every method against ``layered:ra`` and, for the others,
+    against ``layered:pqa``. With the raw ``robots`` rows, the metric ``steps_both_arrived`` compares
+    steps over the robot-tasks both methods arrived on (``tasks`` of them over all seeds). Holm's
+    correction and the verdicts are applied by :func:`experiments.stats.adjust`, over the whole table."""
     methods = list(dict.fromkeys(r["method"] for r in seed_rows))
     refs = [m for m in (RA, PQA) if m in methods]
+    steps = final_robot_steps(list(robots)) if robots else {}
     rows = []
     for setting, grp in group_by(seed_rows, list(SETTING)).items():
         by = {(r["method"], r["seed"]): r for r in grp}
@@ -150,7 +182,14 @@ def tests_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
                     res = stats.compare([by[(m, s)][metric] for s in seeds], [by[(ref, s)][metric] for s in seeds],
                                         paired=True)
                     rows.append({**dict(zip(SETTING, setting)), "method": m, "reference": ref, "metric": metric,
-                                 **res, "verdict": stats.verdict(res)})
+                                 "seeds": len(seeds), **res})
+                if steps:
+                    pairs = [both_arrived(steps.get((m, *setting, s), {}), steps.get((ref, *setting, s), {}))
+                             for s in seeds]
+                    res = stats.compare([a for a, _, _ in pairs], [b for _, b, _ in pairs], paired=True)
+                    rows.append({**dict(zip(SETTING, setting)), "method": m, "reference": ref,
+                                 "metric": "steps_both_arrived", "seeds": len(seeds), **res,
+                                 "tasks": sum(k for *_, k in pairs)})
     return rows
 
 

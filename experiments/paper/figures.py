@@ -43,17 +43,19 @@ def curves(periods: list[Mapping], value: str, window: int) -> dict[str, dict[st
 
 def bar_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     """Fig. 5 (steps) and Fig. 6 (completion) analogues."""
-    title = "(95 % bootstrap interval over seeds)"
+    title = "mean over seeds; error bars: 95 % bootstrap interval over seeds (none from one seed)"
     return {
         "fig5": plots.plot_bars(
-            {"average steps of task completion": _bars(results, "steps_completed"),
-             "... at the final distance": _bars(results, "steps_completed_final"),
-             "training steps per completed period": _bars(results, "steps_per_completion")},
-            out / "fig5_steps.png", "steps", title=f"Fig. 5 analogue {title}"),
+            {"mean steps of completed periods\n(conditional: completed periods only)":
+                _bars(results, "steps_completed"),
+             "... at the final distance\n(conditional)": _bars(results, "steps_completed_final"),
+             "training steps per completed period\n(all steps / completions)":
+                _bars(results, "steps_per_completion")},
+            out / "fig5_steps.png", "steps", title=f"Fig. 5 analogue: {title}"),
         "fig6": plots.plot_bars(
             {"completion % of training periods": _bars(results, "completion_pct"),
              "... at the final distance": _bars(results, "completion_final_pct")},
-            out / "fig6_completion.png", "percent", title=f"Fig. 6 analogue {title}"),
+            out / "fig6_completion.png", "percent of training periods", title=f"Fig. 6 analogue: {title}"),
     }
 
 
@@ -80,14 +82,15 @@ def learning_figure(out: Path, curve: list[Mapping], periods: list[Mapping], spe
             plots.Panel(f"{name}\ngreedy success, held-out periods",
                         {s: _curve_series(rows, "success", 100.0) for (s,), rows in by.items()}, "training periods",
                         "success %", (-2, 102), hlines=hlines),
-            plots.Panel(f"{name}\ngreedy steps (successful periods)",
+            plots.Panel(f"{name}\ngreedy steps (conditional: successful periods)",
                         {s: _curve_series(rows, "steps_completed") for (s,), rows in by.items()}, "training periods",
                         "steps"),
-            plots.Panel(f"{name}\ntraining completion", train.get(name, {}), "training period",
-                        f"completion % (windows of {window})", (-2, 102)),
+            plots.Panel(f"{name}\ntraining completion (mean of windows of {window} periods)", train.get(name, {}),
+                        "training period (window centre)", "completion %", (-2, 102)),
         ]
     title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out period(s) per start "
-             "point; mean over seeds with a 95 % bootstrap band")
+             "point (left, middle) and completion while training (right); mean over seeds, band: 95 % bootstrap "
+             "interval over seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 
@@ -118,9 +121,29 @@ def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, s
              f"{spec['start_point']}: {ev['outcome']} after {ev['steps']} steps")
     path = render.plot_trajectories(obstacles, np.asarray(pick["result"]["path"], float),
                                     np.asarray([pick["result"]["goal"]]), out / "fig7_trajectory.png",
-                                    title=title, radius=5.0)
+                                    title=title, radius=5.0, outcomes=[ev["outcome"]])
     how = (f"Fig. 7 shows the first of the {len(cands)} PQA runs at {100 * d:g} % (in seed, start-point "
            f"order) whose greedy path reached its goal; {len(ok)} of {len(cands)} did." if ok else
            f"none of the {len(cands)} greedy PQA paths at {100 * d:g} % reached its goal; Fig. 7 shows the first "
            "one as it is.")
     return path, how
+
+
+CAPTIONS = {
+    "fig5": "Fig. 5 analogue: mean steps of the completed training periods (conditional on completing), the same at "
+            "the final distance, and all training steps per completed period; bars: means over seeds, the number "
+            "on a bar its mean; error bars: 95 % percentile-bootstrap interval over seeds (none from one seed)",
+    "fig6": "Fig. 6 analogue: percent of training periods completed, overall and at the final distance; bars and "
+            "error bars as in Fig. 5",
+    "learning": "greedy success and greedy steps (conditional on success) on the held-out periods against training "
+                "periods, beside the completion while training (means over windows of periods, window stated in "
+                "each panel); means over seeds, bands: 95 % bootstrap interval over seeds; dashed line: the "
+                "learning-speed target",
+    "fig7": "Fig. 7: the greedy PQA path of one start point: square = start, star = goal, filled circle with a black "
+            "rim = reached its goal, cross = collision, hollow diamond = step limit",
+}
+
+
+def captions(figs: dict[str, Path]) -> list[tuple[Path, str]]:
+    """Each figure of ``figs`` with the caption ``report.html`` prints under it."""
+    return [(path, CAPTIONS.get(key, key)) for key, path in figs.items()]

@@ -9,7 +9,11 @@ one start point of one world, the finer unit used as a second view):
 * ``completion_final_pct``, ``steps_completed_final`` -- the same two, over the periods of the
   curriculum's hold phase only (every start at the final distance): the comparison at equal task length,
   free of the bias that a strategy completing mostly the early, short periods has short completions;
-* ``steps_per_completion`` -- all training steps / completed periods (the learning cost of one success);
+* ``steps_per_completion`` -- all training steps / completed periods (the learning cost of one success;
+  unconditional: the steps of failed periods count);
+* ``steps_both_completed`` (paired tests only) -- the steps of two strategies over only the training
+  periods both completed: the same period of a start point has the same map, goal and start for every
+  strategy, so this compares equally long tasks like with like;
 * ``first_completion_steps`` (per-unit tables only) -- training steps spent before the first completion
   (censored at the total when a task never completed; the count of such tasks is reported);
 * ``eval_success`` -- share of the held-out greedy periods of the last evaluation that reached the goal;
@@ -28,13 +32,16 @@ SPEC_COLUMNS = ("strategy", "density", "seed", "start_point")
 # name: (label, the direction the paper claims is better)
 METRICS = {
     "completion_pct": ("completion % of training periods", "higher"),
-    "steps_completed": ("mean steps of completed periods", "lower"),
+    "steps_completed": ("mean steps of completed periods (conditional: completed periods only)", "lower"),
     "completion_final_pct": ("completion % at the final distance", "higher"),
-    "steps_completed_final": ("mean steps of completed periods at the final distance", "lower"),
-    "steps_per_completion": ("training steps per completed period", "lower"),
+    "steps_completed_final": ("mean steps of completed periods at the final distance (conditional)", "lower"),
+    "steps_per_completion": ("training steps per completed period (all steps / completions)", "lower"),
     "eval_success": ("greedy success after training (share of held-out periods)", "higher"),
     "periods_to_target": ("training periods to 80 % of the best plateau (greedy success)", "lower"),
 }
+# metrics of a pair of strategies, computed in the paired tests only
+PAIRED = {"steps_both_completed": ("mean steps over the training periods both strategies completed", "lower")}
+LABELS = {**METRICS, **PAIRED}
 CURVE = ("success", "steps_completed", "timeout", "collision")
 # the strategy pairs compared, in this order
 PAIRS = (("pqa", "ra"), ("boltzmann", "ra"), ("pqa", "boltzmann"))

@@ -1,8 +1,8 @@
 """Everything ``python -m experiments.paper`` writes after its runs, in a fixed order: the raw tables
 (``periods.csv``: every training period; ``eval.csv``: every held-out greedy period), the statistics
 tables (``eval_curve_per_seed.csv``, ``eval_curve.csv``, ``learning_speed.csv``, ``per_seed.csv``,
-``per_task.csv``, ``results.csv``, ``tests.csv``), the figures, then ``summary.md``; and ``config.json``
-before the runs."""
+``per_task.csv``, ``results.csv``, ``tests.csv``), the figures, then ``summary.md`` and ``report.html`` (the
+summary with every figure embedded, one file); and ``config.json`` before the runs."""
 
 from __future__ import annotations
 
@@ -11,28 +11,33 @@ from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments import provenance
+from experiments import cli, html, provenance
 from experiments.paper import figures, tables
 from experiments.paper.metrics import SPEC_COLUMNS
 from experiments.paper.spec import PaperSpec, make_env, task_seeds
 from experiments.paper.summary import summary_markdown
+from experiments.policy_configs import policy_config
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
 
 
 def write_run_config(out: Path, args: Namespace, specs: Sequence[PaperSpec]) -> Path:
-    """``config.json``: arguments, the env config of each density, every run's spec and seeds."""
-    envs = {}
+    """``config.json``: arguments, the env config of each density, the full resolved config of every
+    strategy's learner, every run's spec and seeds."""
+    envs, policies = {}, {}
     for spec in specs:
         if str(spec.density) not in envs:
             envs[str(spec.density)] = make_env(spec).config.to_dict()
+        if spec.strategy not in policies:
+            name, options = cli.policy_options(spec.policy, spec.strategy)
+            policies[spec.strategy] = policy_config(name, make_env(spec), **options)
     runs = [{"spec": spec_dict(s), "seeds": {k: v for k, v in task_seeds(s).items() if k != "periods"}}
             for s in specs]
-    return provenance.write_config(out, "paper", vars(args), env_config=envs, runs=runs)
+    return provenance.write_config(out, "paper", vars(args), env_config=envs, policies=policies, runs=runs)
 
 
 def build_report(out: Path, records: list[Mapping], args: Namespace,
                  reused_keys: Collection[str] = ()) -> dict[str, Any]:
-    """Write every table, figure and ``summary.md``; return what the terminal table needs."""
+    """Write every table, figure, ``summary.md`` and ``report.html``; return what the terminal table needs."""
     raw = collect_tables(records, SPEC_COLUMNS)
     periods, evals = raw.get("periods", []), raw.get("eval", [])
     for r in periods:  # the curriculum's hold phase: every strategy flies the same, full distance
@@ -47,7 +52,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     results = tables.results_table(seed_units)
     strategies = list(dict.fromkeys(r["strategy"] for r in results))
     densities = sorted({r["density"] for r in results})
-    tests = tables.tests_table(seed_units, task_units, strategies, densities)
+    tests = tables.adjust(tables.tests_table(seed_units, task_units, strategies, densities, periods), args.quick)
     for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
                        ("per_seed", seed_units), ("per_task", task_units), ("results", results), ("tests", tests)):
         atomic_write_csv(out / f"{name}.csv", rows)
@@ -60,4 +65,5 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     note = provenance.reuse_note(records, reused_keys)
     text = summary_markdown(results, tests, speed, strategies, densities, args, fig7_how, note)
     atomic_write_text(out / "summary.md", text)
+    html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}

@@ -3,7 +3,6 @@ every verdict is computed from the result and test tables of :mod:`experiments.p
 
 from __future__ import annotations
 
-import math
 from argparse import Namespace
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -12,13 +11,14 @@ import numpy as np
 
 from experiments import stats
 from experiments.learning_speed import DEFINITION, speed_markdown
-from experiments.paper.metrics import METRICS
+from experiments.paper.metrics import LABELS, METRICS
 from experiments.paper.tables import density_comparison, find_test
-from experiments.tables import fmt_diff, fmt_metric, fmt_p, markdown_table, smoke_banner
+from experiments.tables import banner, caption, fmt_diff, fmt_metric, markdown_table, plural
 
 CLAIMS = (
-    ("steps_completed", "PQA needs fewer steps to complete the task than RA"),
-    ("steps_completed_final", "... at the final distance, where every period is equally long"),
+    ("steps_completed", "PQA needs fewer steps to complete the task than RA (conditional: completed periods)"),
+    ("steps_completed_final", "... at the final distance, where every period is equally long (conditional)"),
+    ("steps_both_completed", "... over the periods both completed (the same tasks, unbiased)"),
     ("steps_per_completion", "PQA needs fewer training steps per completion than RA"),
     ("completion_pct", "PQA completes the task more often than RA"),
     ("completion_final_pct", "... at the final distance"),
@@ -30,6 +30,8 @@ def claim(test: Mapping, want: str) -> str:
     ``"higher"``): ``reproduced`` or ``contradicted`` only from a significant test over at least
     ``stats.MIN_UNITS`` units; else ``not reproduced (no detectable difference)`` or ``no verdict``."""
     d = stats.decision(test)
+    if d == "smoke run":
+        return "no verdict (smoke run)"
     if d == "no data":
         return "untestable (no data)"
     if d == "too few units":
@@ -39,23 +41,43 @@ def claim(test: Mapping, want: str) -> str:
     return "reproduced" if d == want else "contradicted (significant, opposite direction)"
 
 
-def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float]) -> list[str]:
+AGGREGATION = ("Each cell: the mean over seeds of one value per seed (a seed's value pools the periods of all its "
+               "start points), with its 95 % percentile-bootstrap interval over seeds in brackets; [n/a]: one seed, "
+               "no interval; \"(k of n seeds)\": the metric was undefined for the other seeds (a conditional metric "
+               "of a seed that completed no period).")
+
+
+def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float],
+           family: Mapping[str, int]) -> list[str]:
     lines = ["# Paper reproduction: PQA vs RA, one robot among static obstacles (Fig. 5-7)", ""]
-    lines += smoke_banner(args.quick)
+    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
-        f"Protocol: {args.seeds} world(s) per density x {args.start_points} start points x {args.periods} "
-        f"training periods, at most {args.max_steps} steps a period, curriculum of start distances up to "
-        f"{args.final_distance:g}; strategies {', '.join(strategies)}; densities "
-        f"{', '.join(f'{100 * d:g} %' for d in densities)}. Before the first period, every {args.eval_every} "
-        f"periods and after the last, a frozen copy of each learner flies {args.eval_episodes} held-out greedy "
-        "period(s) from the final distance (the same for every strategy and evaluation point; no effect on "
-        "training). Each metric is reduced to one value per seed (its "
-        "start points pooled); tables show the mean over seeds with a 95 % percentile-bootstrap interval; "
-        "tests are paired t over seeds (same maps, goals and starts for every strategy), with the per-task "
-        f"view (seed x start point) beside it; no verdict from fewer than {stats.MIN_UNITS} units.",
+        f"Protocol: {plural(args.seeds, 'world')} per density x {plural(args.start_points, 'start point')} x "
+        f"{plural(args.periods, 'training period')}, at most {args.max_steps} steps a period, curriculum of start "
+        f"distances up to {args.final_distance:g}; strategies {', '.join(strategies)}; densities "
+        f"{', '.join(f'{100 * d:g} %' for d in densities)}. Before the first period, every "
+        f"{plural(args.eval_every, 'period')} and after the last, a frozen copy of each learner flies "
+        f"{plural(args.eval_episodes, 'held-out greedy period')} from the final distance (the same for every "
+        "strategy and evaluation point; no effect on training).",
+        "",
+        "**Statistics.** The unit is the seed (one world; every strategy meets the same maps, goals and starts): "
+        "each metric is reduced to one value per seed (its start points pooled), then averaged over seeds with a "
+        "95 % percentile-bootstrap interval over seeds, which stays inside the metric's range; rates get it too, "
+        "not a Wilson interval over periods, since the periods of one learner are not independent trials. Tests "
+        "are paired over the seeds of the table (the paired t-test primary, the Wilcoxon signed-rank p beside "
+        "it), with the per-task view (seed x start point) beside them; Holm's correction for multiple tests runs "
+        f"over each view's family ({_family(family)}, `tests.csv` column `p_holm`); a verdict needs a "
+        f"Holm-adjusted p below {stats.ALPHA:g} and at least {stats.MIN_UNITS} units. Metrics marked "
+        "*conditional* average only the completed periods and favour a strategy that completes mostly short ones; "
+        "training steps per completion and the steps over the periods both strategies completed are their "
+        "unbiased complements.",
         "",
     ]
     return lines
+
+
+def _family(sizes: Mapping[str, int]) -> str:
+    return ", ".join(f"{plural(sizes.get(u, 0), 'test')} in the {u} view" for u in ("seed", "task"))
 
 
 def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities: Sequence[float]) -> list[str]:
@@ -65,11 +87,14 @@ def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities:
     for d in densities:
         rows = [r for r in speed if r["density"] == d]
         if rows:
-            lines += [f"{100 * d:g} % obstacles:", "", speed_markdown(rows, "strategy"), ""]
+            lines += [f"{100 * d:g} % obstacles:", "",
+                      *caption("Plateau and target: means over seeds of the greedy success rate; periods to target: "
+                               "mean over seeds with its 95 % bootstrap interval over seeds."),
+                      speed_markdown(rows, "strategy"), ""]
             t = find_test(tests, "pqa vs ra", d, "periods_to_target")
             if t:
                 lines += [f"- *PQA learns faster than RA* (fewer periods to target): **{claim(t, 'lower')}**. PQA - RA "
-                          f"= {fmt_diff(t)} ({_p(t)} over {int(t.get('n', 0))} seeds).", ""]
+                          f"= {fmt_diff(t)} ({stats.p_text(t)}; over {plural(int(t.get('n', 0)), 'seed')}).", ""]
     return lines
 
 
@@ -77,18 +102,16 @@ def results_section(results: Sequence[Mapping]) -> list[str]:
     head = ["density", "strategy", "seeds"] + [METRICS[m][0] for m in METRICS]
     rows = [[f"{100 * r['density']:g} %", r["strategy"], r["seeds"]] + [fmt_metric(r, m) for m in METRICS]
             for r in results]
-    return ["## Results", "", markdown_table(head, rows), ""]
+    return ["## Results", "", *caption(AGGREGATION), markdown_table(head, rows), ""]
 
 
 def _claim_line(tests: Sequence[Mapping], d: float, metric: str, what: str) -> str:
     t, tt = find_test(tests, "pqa vs ra", d, metric), find_test(tests, "pqa vs ra", d, metric, "task")
-    want = METRICS[metric][1]
-    return (f"- {100 * d:g} %: *{what}*: **{claim(t, want)}**. PQA - RA = {fmt_diff(t)} ({_p(t)} over "
-            f"{int(t.get('n', 0))} seeds; over {int(tt.get('n', 0))} tasks: {claim(tt, want)}, {_p(tt)}).")
-
-
-def _p(t: Mapping) -> str:
-    return f"{t.get('test') or 'test'} p = {fmt_p(t.get('p', math.nan))}"
+    want = LABELS[metric][1]
+    matched = f"; {plural(int(t['periods']), 'period')} both completed" if "periods" in t else ""
+    return (f"- {100 * d:g} %: *{what}*: **{claim(t, want)}**. PQA - RA = {fmt_diff(t)} ({stats.p_text(t)}; over "
+            f"{plural(int(t.get('n', 0)), 'seed')}{matched}. Over {plural(int(tt.get('n', 0)), 'task')}: "
+            f"{claim(tt, want)}, {stats.p_text(tt)}).")
 
 
 def verdict_section(tests: Sequence[Mapping], strategies: Sequence[str], densities: Sequence[float]) -> list[str]:
@@ -102,7 +125,8 @@ def verdict_section(tests: Sequence[Mapping], strategies: Sequence[str], densiti
         for s in strategies:
             t = find_test(tests, density_comparison(s, hi_d, lo_d), hi_d, "steps_completed")
             lines.append(f"- {s}: *the denser world ({100 * hi_d:g} %) needs more steps to complete the task than "
-                         f"{100 * lo_d:g} %*: **{claim(t, 'higher')}** (difference {fmt_diff(t)}, {_p(t)}).")
+                         f"{100 * lo_d:g} %* (conditional: completed periods; unpaired, the maps differ): "
+                         f"**{claim(t, 'higher')}** (difference {fmt_diff(t)}, {stats.p_text(t)}).")
     if "boltzmann" in strategies and "pqa" in strategies:
         for d in densities:
             t = find_test(tests, "pqa vs boltzmann", d, "completion_pct")
@@ -113,19 +137,22 @@ def verdict_section(tests: Sequence[Mapping], strategies: Sequence[str], densiti
 
 def _where(r: Mapping) -> str:
     d = r["distance_completed"]
-    return f"{d:.0f} units from the goal" if np.isfinite(d) else "nowhere (no period was completed)"
+    if not np.isfinite(d):
+        return "no period was completed"
+    return (f"the completed periods started on average {d:.0f} units from the goal (the curriculum runs from the "
+            "first to the final distance)")
 
 
 def reading(results: Sequence[Mapping]) -> list[str]:
     """Plain-words notes computed from the results: what ends the periods, and how far the completed
     periods started (the curriculum makes a strategy that only completes short periods look fast)."""
-    out = ["## Reading", ""]
+    out = ["## Reading", "", "Means over seeds.", ""]
     for r in results:
+        greedy = (f"{100 * r['eval_success']:.0f} % of the held-out periods" if np.isfinite(r["eval_success"])
+                  else "not measured")
         out.append(f"- {r['strategy']} at {100 * r['density']:g} %: {r['completion_pct']:.1f} % of periods "
                    f"completed, {r['collision_pct']:.1f} % ended in a collision, {r['timeout_pct']:.1f} % at the step "
-                   f"limit; the completed periods started on average {_where(r)} (the curriculum runs from the "
-                   f"first to the final distance); greedy success after training "
-                   f"{100 * r['eval_success']:.0f} % of the held-out periods.")
+                   f"limit; {_where(r)}; greedy success after training {greedy}.")
     by = {(r["strategy"], r["density"]): r for r in results}
     for d in sorted({r["density"] for r in results}):
         pqa, ra = by.get(("pqa", d)), by.get(("ra", d))
@@ -161,19 +188,22 @@ def files_section(fig7_how: str, provenance_note: str) -> list[str]:
         "`eval_curve_per_seed.csv`, `eval_curve.csv`, `learning_speed.csv`, `per_seed.csv`, `per_task.csv`, "
         "`results.csv`, `tests.csv`",
         "- figures: `fig5_steps.png`, `fig6_completion.png`, `learning_curves.png` (greedy curves and training "
-        "completion), `fig7_trajectory.png`",
-        "- `config.json`: arguments, env config per density, every run's spec and seeds, package versions, git "
-        "revision; `identity.json`: the arguments that decide the results (`--out` this directory resumes only "
-        "with the same); `runs/`: one result file per finished run",
+        "completion), `fig7_trajectory.png`; `report.html` holds this text with every figure in one file",
+        "- `config.json`: arguments, env config per density, the full resolved config of every strategy's learner, "
+        "every run's spec and seeds, package versions, git revision; `identity.json`: the arguments that decide "
+        "the results (`--out` this directory resumes only with the same); `runs/`: one result file per finished run",
         f"- {provenance_note}", "",
     ]
 
 
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], strategies: Sequence[str],
                      densities: Sequence[float], args: Namespace, fig7_how: str, provenance_note: str) -> str:
-    lines = [*header(args, strategies, densities), *speed_section(speed, tests, densities), *results_section(results),
-             *verdict_section(tests, strategies, densities), *reading(results), *files_section(fig7_how,
-                                                                                              provenance_note)]
+    """The whole ``summary.md``: the sections above in order."""
+    family = {u: max((int(t.get("family_size", 0)) for t in tests if t.get("unit") == u), default=0)
+              for u in ("seed", "task")}
+    lines = [*header(args, strategies, densities, family), *speed_section(speed, tests, densities),
+             *results_section(results), *verdict_section(tests, strategies, densities), *reading(results),
+             *files_section(fig7_how, provenance_note)]
     return "\n".join(lines)
 
 

@@ -137,22 +137,52 @@ def _paired(units: list[Mapping], unit: Sequence[str], a: str, b: str, density: 
     return stats.compare([by[(a, *k)] for k in common], [by[(b, *k)] for k in common], paired=True)
 
 
+def both_completed(periods: list[Mapping], a: str, b: str, density: float,
+                   unit: Sequence[str]) -> dict[tuple, tuple[float, float, int]]:
+    """Per unit: the mean steps of ``a`` and of ``b`` over the training periods both completed, and their
+    number. Period ``p`` of a start point has the same map, goal and start for every strategy (the seeds
+    never depend on it), so this compares equally long tasks, free of the selection of the conditional
+    ``steps_completed`` (a strategy that completes only the short, early periods has short completions)."""
+    done: dict[tuple, float | None] = {}
+    groups: dict[tuple, list[tuple[float, float]]] = {}
+    for r in periods:
+        if r["density"] == density and r["strategy"] in (a, b):
+            done[(r["strategy"], r["seed"], r["start_point"], r["period"])] = (
+                float(r["steps"]) if r["success"] else None)
+            groups.setdefault(tuple(r[u] for u in unit), [])
+    for r in periods:
+        if r["density"] == density and r["strategy"] == a:
+            x, y = (done.get((s, r["seed"], r["start_point"], r["period"])) for s in (a, b))
+            if x is not None and y is not None:
+                groups[tuple(r[u] for u in unit)].append((x, y))
+    return {k: (float(np.mean([x for x, _ in v])), float(np.mean([y for _, y in v])), len(v)) if v else
+            (math.nan, math.nan, 0) for k, v in sorted(groups.items())}
+
+
 def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies: Sequence[str],
-                densities: Sequence[float]) -> list[dict[str, Any]]:
-    """PQA vs RA (and the ablation pairs) per density and metric, paired over seeds and over tasks;
-    and, per strategy, the dense world against the sparse one (unpaired, maps differ)."""
+                densities: Sequence[float], periods: Sequence[Mapping] = ()) -> list[dict[str, Any]]:
+    """PQA vs RA (and the ablation pairs) per density and metric, paired over seeds and over tasks; with
+    the raw ``periods``, ``steps_both_completed`` (:func:`both_completed`, ``periods`` of them per row);
+    and, per strategy, the dense world against the sparse one (unpaired, maps differ). Holm's correction
+    and the verdicts are applied by :func:`experiments.stats.adjust`, one family per unit."""
     pairs = [(a, b) for a, b in PAIRS if a in strategies and b in strategies]
     rows = []
+    views = (("seed", seed_units, ["seed"]), ("task", task_units, ["seed", "start_point"]))
     for a, b in pairs:
         for d in densities:
             for m in METRICS:
-                for unit_name, units, unit in (("seed", seed_units, ["seed"]),
-                                               ("task", task_units, ["seed", "start_point"])):
+                for unit_name, units, unit in views:
                     if unit_name == "task" and m == "periods_to_target":
                         continue  # the learning speed is measured per seed only
                     res = _paired(units, unit, a, b, d, m)
-                    rows.append({"comparison": f"{a} vs {b}", "density": d, "metric": m, "unit": unit_name, **res,
-                                 "verdict": stats.verdict(res)})
+                    rows.append({"comparison": f"{a} vs {b}", "density": d, "metric": m, "unit": unit_name, **res})
+            if periods:
+                for unit_name, _, unit in views:
+                    matched = both_completed(list(periods), a, b, d, unit)
+                    res = stats.compare([v[0] for v in matched.values()], [v[1] for v in matched.values()],
+                                        paired=True)
+                    rows.append({"comparison": f"{a} vs {b}", "density": d, "metric": "steps_both_completed",
+                                 "unit": unit_name, **res, "periods": sum(v[2] for v in matched.values())})
     if len(densities) >= 2:
         lo_d, hi_d = min(densities), max(densities)
         for s in strategies:
@@ -161,8 +191,16 @@ def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies
                 lo = [r[m] for r in seed_units if r["strategy"] == s and r["density"] == lo_d]
                 res = stats.compare(hi, lo)
                 rows.append({"comparison": density_comparison(s, hi_d, lo_d), "density": hi_d, "metric": m,
-                             "unit": "seed", **res, "verdict": stats.verdict(res)})
+                             "unit": "seed", **res})
     return rows
+
+
+def adjust(tests: list[dict[str, Any]], smoke: bool) -> list[dict[str, Any]]:
+    """Holm's correction over each unit's family of :func:`tests_table` rows (the seed view, which carries
+    the verdicts, and the per-task view beside it), then the decisions."""
+    for unit in ("seed", "task"):
+        stats.adjust([t for t in tests if t["unit"] == unit], family=f"paper summary, {unit} unit", smoke=smoke)
+    return tests
 
 
 def density_comparison(strategy: str, hi_d: float, lo_d: float) -> str:

@@ -1,0 +1,57 @@
+"""The full resolved configuration of every policy a study runs, for ``config.json``.
+
+A study names a policy and a few options (``layered`` with ``strategy="pqa"``); what decides its numbers
+is the whole configuration those resolve to: every field of :class:`swarmpqa.learning.LayeredQConfig`
+(``k``, ``gamma``, the learning rates, the state edges, ...), of the APF, ORCA or DQN config, or the
+hyper-parameters a trainer of :mod:`policies.training` uses. :func:`resolved_config` builds the policy
+(or the trainer's config) exactly as a run does and records its config dataclass field by field, so a
+reader sees every number and a rerun can check it meets the same ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from typing import Any
+
+from experiments.runner import json_ready
+
+# trainers of policies.training by policy name: the config class each resolves its options into
+TRAINER_CONFIGS = {
+    "mappo": "policies.mappo_trainer:MAPPOTrainConfig",
+    "sb3_ppo": "policies.sb3_trainer:PPOTrainConfig",
+}
+
+
+def _fields(config: Any) -> dict[str, Any]:
+    return json_ready(dataclasses.asdict(config))
+
+
+def policy_config(name: str, env: Any, seed: int | None = None, **options: Any) -> dict[str, Any]:
+    """``{"policy", "options", "class", "config"}`` of ``make_policy(name, env, seed, **options)``: the
+    policy's config dataclass field by field (``config`` is ``{}`` for a policy without parameters, such
+    as ``random``)."""
+    from swarmpqa.policy import make_policy
+
+    policy = make_policy(name, env, seed=seed, **options)
+    config = getattr(policy, "config", None)
+    return {"policy": name, "options": json_ready(dict(options)), "class": type(policy).__name__,
+            "config": _fields(config) if dataclasses.is_dataclass(config) else {}}
+
+
+def trainer_config(name: str, budget: int, num_envs: int, n_agents: int, **options: Any) -> dict[str, Any]:
+    """``{"policy", "trainer", "options", "config"}``: the hyper-parameters the trainer of ``name``
+    resolves ``options`` to for a budget of ``budget`` agent-steps on ``num_envs`` worlds of ``n_agents``
+    robots (DQN's exploration schedule depends on them)."""
+    if name == "dqn":
+        from policies.dqn_trainer import config_for
+
+        config = config_for(budget, num_envs, n_agents, **options)
+    elif name in TRAINER_CONFIGS:
+        module, _, attr = TRAINER_CONFIGS[name].partition(":")
+        config = getattr(importlib.import_module(module), attr).from_options(dict(options))
+    else:
+        raise ValueError(f"no trainer config known for {name!r}; known: {sorted({'dqn', *TRAINER_CONFIGS})}")
+    return {"policy": name, "trainer": f"policies.training ({name})", "options": json_ready(dict(options)),
+            "budget_agent_steps": budget, "num_envs": num_envs, "class": type(config).__name__,
+            "config": _fields(config)}
