@@ -49,6 +49,8 @@ def _save(fig, path: str | Path) -> Path:
 
 STYLES = ("-", "--", "-.", ":")
 MARKS = ("o", "s", "^", "D", "v", "P", "X", "*")
+# reference lines: grey and black dash patterns, apart from the series and from each other
+REF_STYLES = (("0.25", (0, (6, 3))), ("0.55", (0, (2, 2))), ("0.1", (0, (8, 2, 2, 2))), ("0.4", (0, (1, 3))))
 
 
 def _no_data(ax) -> None:
@@ -85,7 +87,8 @@ class Panel:
     hlines: tuple[tuple[float, str], ...] = ()
 
 
-def _draw_panel(ax, panel: Panel) -> None:
+def draw_panel(ax, panel: Panel) -> None:
+    """Draw one curve panel on ``ax``: every series with a finite point, its band, the reference lines."""
     drawn = False
     for j, (label, (x, m, lo, hi)) in enumerate(panel.series.items()):
         x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
@@ -97,19 +100,25 @@ def _draw_panel(ax, panel: Panel) -> None:
         band = np.isfinite(lo) & np.isfinite(hi)
         if band.any():
             ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.18, lw=0)
-    for y, label in panel.hlines:
+    for k, (y, label) in enumerate(panel.hlines):
         if y is not None and np.isfinite(y):
-            ax.axhline(y, color="0.3", ls=(0, (5, 3)), lw=0.9, label=label)
+            color, dashes = REF_STYLES[k % len(REF_STYLES)]
+            ax.axhline(y, color=color, ls=dashes, lw=1.1, label=label)
     if not drawn:
         _no_data(ax)
     ax.set_title(panel.title, fontsize=10)
     ax.set_xlabel(panel.xlabel)
     ax.set_ylabel(panel.ylabel)
+    xs = [float(v) for x, *_ in panel.series.values() for v in x if v is not None and np.isfinite(float(v))]
     if panel.logx:
-        ticks = sorted({float(v) for x, *_ in panel.series.values() for v in x})
+        ticks = sorted(set(xs))
         ax.set_xscale("log", base=2)
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         ax.minorticks_off()
+    elif xs and all(float(v).is_integer() for v in xs):
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if panel.ylim:
         ax.set_ylim(*panel.ylim)
     ax.grid(alpha=0.3)
@@ -121,7 +130,7 @@ def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = N
     """Curve panels in a grid of ``cols`` columns; each series its mean line with a shaded interval band."""
     fig, axes = _grid(len(panels), cols=cols)
     for ax, panel in zip(axes, panels):
-        _draw_panel(ax, panel)
+        draw_panel(ax, panel)
     _title(fig, title, min(cols, len(panels)))
     return _save(fig, path)
 
@@ -133,43 +142,48 @@ def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, titl
                        title)
 
 
+def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str) -> None:
+    """One panel of grouped bars: categories on x, one bar per series within a category, its value written
+    on it and a black error bar where its interval exists; a bar of height 0 keeps a visible outline."""
+    labels = list(dict.fromkeys(s for c in cats.values() for s in c))
+    width = 0.8 / max(len(labels), 1)
+    drawn = False
+    for j, label in enumerate(labels):
+        xs, ms, lows, highs = [], [], [], []
+        for i, c in enumerate(cats):
+            if label not in cats[c] or not np.isfinite(cats[c][label][0]):
+                continue
+            m, lo, hi = (float(v) for v in cats[c][label])
+            xs.append(i + (j - (len(labels) - 1) / 2) * width)
+            ms.append(m)
+            lows.append(lo)
+            highs.append(hi)
+        if not xs:
+            continue
+        drawn = True
+        color = f"C{j % 10}"
+        bars = ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
+        ax.bar_label(bars, labels=[f"{m:.3g}" for m in ms], fontsize=7, padding=2)
+        ok = np.isfinite(lows) & np.isfinite(highs)
+        if ok.any():
+            xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
+            err = [mm - np.asarray(lows)[ok], np.asarray(highs)[ok] - mm]
+            ax.errorbar(xm, mm, yerr=err, fmt="none", ecolor="0.15", elinewidth=1, capsize=3)
+    if not drawn:
+        _no_data(ax)
+    ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+    ax.set_title(str(title), fontsize=10)
+    ax.set_ylabel(ylabel)
+    ax.margins(y=0.12)
+    ax.grid(alpha=0.3, axis="y")
+    if drawn:
+        ax.legend(fontsize=8)
+
+
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:
-    """Grouped bars with interval error bars: categories on x, one bar per series within a category, the
-    value written on each bar; a missing interval (one seed) draws no error bar."""
+    """Grouped bars (:func:`draw_bars`), one panel per entry; a missing interval (one seed) draws no error bar."""
     fig, axes = _grid(len(panels))
     for ax, (ptitle, cats) in zip(axes, panels.items()):
-        labels = list(dict.fromkeys(s for c in cats.values() for s in c))
-        width = 0.8 / max(len(labels), 1)
-        drawn = False
-        for j, label in enumerate(labels):
-            xs, ms, lows, highs = [], [], [], []
-            for i, c in enumerate(cats):
-                if label not in cats[c] or not np.isfinite(cats[c][label][0]):
-                    continue
-                m, lo, hi = (float(v) for v in cats[c][label])
-                xs.append(i + (j - (len(labels) - 1) / 2) * width)
-                ms.append(m)
-                lows.append(lo)
-                highs.append(hi)
-            if not xs:
-                continue
-            drawn = True
-            color = f"C{j % 10}"
-            bars = ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
-            ax.bar_label(bars, labels=[f"{m:.3g}" for m in ms], fontsize=7, padding=2)
-            ok = np.isfinite(lows) & np.isfinite(highs)
-            if ok.any():
-                xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
-                err = [mm - np.asarray(lows)[ok], np.asarray(highs)[ok] - mm]
-                ax.errorbar(xm, mm, yerr=err, fmt="none", ecolor="0.15", elinewidth=1, capsize=3)
-        if not drawn:
-            _no_data(ax)
-        ax.set_xticks(range(len(cats)), [str(c) for c in cats])
-        ax.set_title(str(ptitle), fontsize=10)
-        ax.set_ylabel(ylabel)
-        ax.margins(y=0.12)
-        ax.grid(alpha=0.3, axis="y")
-        if drawn:
-            ax.legend(fontsize=8)
+        draw_bars(ax, ptitle, cats, ylabel)
     _title(fig, title, min(3, len(panels)))
     return _save(fig, path)

@@ -28,15 +28,23 @@ def _fields(config: Any) -> dict[str, Any]:
 
 
 def policy_config(name: str, env: Any, seed: int | None = None, **options: Any) -> dict[str, Any]:
-    """``{"policy", "options", "class", "config"}`` of ``make_policy(name, env, seed, **options)``: the
-    policy's config dataclass field by field (``config`` is ``{}`` for a policy without parameters, such
-    as ``random``)."""
+    """``{"policy", "options", "class", "config", "from_env"}`` of ``make_policy(name, env, seed,
+    **options)``: the policy's config dataclass field by field (``{}`` for a policy without parameters,
+    such as ``random``), a field left at ``None`` to be taken from the env (APF's ``influence``, ...)
+    given the value the policy took, and named in ``from_env``."""
     from swarmpqa.policy import make_policy
 
     policy = make_policy(name, env, seed=seed, **options)
     config = getattr(policy, "config", None)
+    fields = _fields(config) if dataclasses.is_dataclass(config) else {}
+    from_env = []
+    for key, value in fields.items():
+        taken = getattr(policy, key, None)
+        if value is None and isinstance(taken, (int, float)) and not isinstance(taken, bool):
+            fields[key] = json_ready(taken)
+            from_env.append(key)
     return {"policy": name, "options": json_ready(dict(options)), "class": type(policy).__name__,
-            "config": _fields(config) if dataclasses.is_dataclass(config) else {}}
+            "config": fields, "from_env": from_env}
 
 
 def trainer_config(name: str, budget: int, num_envs: int, n_agents: int, **options: Any) -> dict[str, Any]:

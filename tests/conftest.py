@@ -1,14 +1,18 @@
-"""Shared helpers of the environment tests: exact geometry and envs on hand-built maps.
+"""Shared helpers of the tests: exact geometry and envs on hand-built maps, and a headless browser.
 
 The helpers are handed out as session-scoped fixtures (``obstacle_distance``, ``walls``, ``overlaps``,
-``layout_env``; pure functions, so hypothesis tests may use them too) so that test modules need not
-import this file.
+``layout_env``; pure functions, so hypothesis tests may use them too; ``browser_check`` for the
+experiments' ``report.html``) so that test modules need not import this file.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import subprocess
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,3 +147,46 @@ def overlaps_fixture():
 def layout_env_fixture():
     """``layout_env(obstacles, starts, goals, headings, **flat_options)`` -> (env, obs) after reset."""
     return layout_env
+
+
+# appended to a copy of the page under test: one console line naming every image that did not decode
+_PROBE = ("<script>window.addEventListener('load', () => { const imgs = [...document.images]; "
+          "const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt); "
+          "console.log('REPORT-CHECK images=' + imgs.length + ' broken=' + bad.join(',')); });</script>")
+_CONSOLE = re.compile(r':CONSOLE(?:\(\d+\)|:\d+)\] "(.*)", source: ')
+
+
+def browser_check(page: Path, screenshot: Path, width: int = 1400, height: int = 2400) -> dict:
+    """Open ``page`` in headless Chromium, save a ``screenshot`` and return ``{"images": n, "broken": [alt,
+    ...], "console": [other console messages]}``. The page is opened as a copy with a probe script that
+    lists the images that did not load (its content security policy widened for that script only);
+    the page's own console messages (a blocked resource, a script error) come back in ``console``."""
+    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser") if shutil.which(n)), None)
+    if exe is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed; .ci/run installs Debian's chromium package")
+        pytest.skip("chromium is not installed (Debian: apt-get install chromium; .ci/run installs it)")
+    text = page.read_text(encoding="utf-8")
+    probe = page.with_name(f".probe-{page.name}")
+    probe.write_text(text.replace("style-src 'unsafe-inline'", "style-src 'unsafe-inline'; script-src 'unsafe-inline'")
+                     .replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    try:
+        res = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                              "--no-first-run", "--disable-extensions", f"--window-size={width},{height}",
+                              f"--screenshot={screenshot}", "--enable-logging=stderr", "--v=0",
+                              "--virtual-time-budget=10000", probe.resolve().as_uri()],
+                             capture_output=True, text=True, timeout=180)
+    finally:
+        probe.unlink()
+    messages = _CONSOLE.findall(res.stderr)
+    checks = [m for m in messages if m.startswith("REPORT-CHECK")]
+    assert len(checks) == 1, f"the probe did not report (exit {res.returncode}): {res.stderr[-3000:]}"
+    found = dict(kv.split("=", 1) for kv in checks[0].split()[1:])
+    return {"images": int(found["images"]), "broken": [b for b in found["broken"].split(",") if b],
+            "console": [m for m in messages if not m.startswith("REPORT-CHECK")]}
+
+
+@pytest.fixture(scope="session", name="browser_check")
+def browser_check_fixture():
+    """``browser_check(page, screenshot)`` -> ``{"images", "broken", "console"}`` (skips without chromium)."""
+    return browser_check

@@ -12,7 +12,7 @@ import numpy as np
 from experiments import plots
 from experiments.crowd.metrics import METRICS, SETTING, panel_name, robots, shown
 from experiments.crowd.spec import CrowdSpec, make_env
-from experiments.tables import group_by
+from experiments.tables import group_by, plural
 
 
 def _series(rows: list[Mapping], x: str, metric: str) -> tuple:
@@ -52,10 +52,11 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
                         (-0.02, 1.02), hlines=hlines),
             plots.Panel(f"{name}\ngreedy steps, non-arrivals at the step limit", steps, "training periods",
                         "steps per robot"),
-            plots.Panel(f"{name}\ntraining completion (mean of windows of {window} periods)", train,
+            plots.Panel(f"{name}\ntraining completion (mean over windows of {plural(window, 'period')})", train,
                         "training period (window centre)", "completion rate", (-0.02, 1.02)),
         ]
-    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out tasks (left, "
+    title = (f"Greedy evaluation every {plural(eval_every, 'training period')} on "
+             f"{plural(eval_episodes, 'held-out task')} (left, "
              "middle) and completion while training (right); mean over seeds, band: 95 % bootstrap interval over "
              "seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)

@@ -132,9 +132,9 @@ def learning_speed(speed: Sequence[Mapping], tests: Sequence[Mapping], settings:
     for s in settings:
         rows = [r for r in speed if setting_of(r) == s]
         if rows:
-            lines += [f"{panel_name(s)}:", "",
-                      *caption("Plateau and target: means over seeds of the greedy completion rate; periods to "
-                               "target: mean over seeds with its 95 % bootstrap interval over seeds."),
+            lines += [*caption(f"{panel_name(s)}. Plateau and target: means over seeds of the greedy completion "
+                               "rate; periods to target: mean over seeds with its 95 % bootstrap interval over "
+                               "seeds."),
                       speed_markdown(rows), ""]
             t = find_test(tests, s, PQA, RA, "periods_to_target")
             if t:
@@ -143,12 +143,12 @@ def learning_speed(speed: Sequence[Mapping], tests: Sequence[Mapping], settings:
 
 
 def final_metrics(results: Sequence[Mapping], eval_episodes: int) -> list[str]:
-    lines = ["## Final metrics (greedy evaluation)", "", *caption(aggregation(eval_episodes))]
+    lines = ["## Final metrics (greedy evaluation)", ""]
     for name, metrics in TABLES:
         head = ["method", "setting", "seeds"] + [METRICS[m][0] for m in metrics]
         rows = [[shown(r["method"]), panel_name(setting_of(r)), r["seeds"]] + [fmt_metric(r, m) for m in metrics]
                 for r in results]
-        lines += [f"{name.capitalize()}:", "", markdown_table(head, rows), ""]
+        lines += [*caption(f"{name.capitalize()}. {aggregation(eval_episodes)}"), markdown_table(head, rows), ""]
     return lines
 
 
@@ -193,9 +193,8 @@ def ranking(results: Sequence[Mapping], methods: Sequence[str], settings: Sequen
                  fmt_metric(r, "steps_charged"),
                  f"{r['contacts_obstacle'] + r['contacts_wall'] + r['contacts_robot']:.3g}",
                  fmt_metric(r, "path_efficiency"), fmt_metric(r, "team_success")] for r in grp]
-        lines += [f"{panel_name(s)}:", "",
-                  *caption(aggregation(eval_episodes) + " Contacts: the sum of the three means per robot-episode."),
-                  markdown_table(head, rows), ""]
+        lines += [*caption(f"{panel_name(s)}. {aggregation(eval_episodes)} Contacts: the sum of the three means "
+                           "per robot-episode."), markdown_table(head, rows), ""]
     return lines
 
 
@@ -239,7 +238,7 @@ def congestion(results: Sequence[Mapping], dynamic_avoidance: bool, eval_episode
         grp = sorted(grp, key=lambda r: (r["n_agents"], r["method"]))
         rows = [[r["n_agents"], shown(r["method"]), fmt_metric(r, "contacts_robot"), fmt_metric(r, "min_separation"),
                  fmt_metric(r, "met_rate"), fmt_metric(r, "completion")] for r in grp]
-        lines += [f"{scen}, {100 * d:g} % obstacles:", "", *caption(aggregation(eval_episodes)),
+        lines += [*caption(f"{scen}, {100 * d:g} % obstacles. {aggregation(eval_episodes)}"),
                   markdown_table(head, rows), ""]
         for (method,), mg in group_by(grp, ["method"]).items():
             xs = [g["n_agents"] for g in mg]
@@ -299,9 +298,9 @@ def experience(curve: Sequence[Mapping], args: Namespace) -> list[str]:
                 for x in ("agent_steps", "train_seconds")]]
             table.append([m, f"{end['agent_steps']:.0f}", f"{end['train_seconds']:.3g}", fmt_metric(end, "completion"),
                           *near[0]])
-        lines += [f"{panel_name(setting)}:", "",
-                  *caption("Agent-steps and seconds: means over seeds at the final evaluation; completion: mean over "
-                           "seeds with its 95 % bootstrap interval; the layered columns: means over seeds."),
+        lines += [*caption(f"{panel_name(setting)}. Agent-steps and seconds: means over seeds at the final "
+                           "evaluation; completion: mean over seeds with its 95 % bootstrap interval; the layered "
+                           "columns: means over seeds."),
                   markdown_table(head, table), ""]
     return lines
 

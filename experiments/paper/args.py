@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 from experiments import cli
@@ -89,3 +90,19 @@ def make_specs(args: argparse.Namespace) -> list[PaperSpec]:
         for k in range(args.start_points)
         for s in args.strategies
     ]
+
+
+def specs_from_config(config: Mapping[str, Any]) -> list[PaperSpec]:
+    """The run specs a run directory's ``config.json`` records, after checking that its recorded arguments
+    still mean exactly these runs (``ValueError`` naming the first difference otherwise): what a rerun of
+    the study from its ``config.json`` runs."""
+    from experiments.runner import spec_dict
+
+    recorded = [r["spec"] for r in config["runs"]]
+    again = [spec_dict(s) for s in make_specs(argparse.Namespace(**config["args"]))]
+    if again != recorded:
+        where = next((i for i, (a, b) in enumerate(zip(again, recorded)) if a != b), min(len(again), len(recorded)))
+        raise ValueError(f"config.json: its arguments now mean other runs than it records (first difference at "
+                         f"run {where}: {again[where] if where < len(again) else None} now, "
+                         f"{recorded[where] if where < len(recorded) else None} recorded)")
+    return [PaperSpec(**r) for r in recorded]

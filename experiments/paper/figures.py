@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from experiments import plots, stats
-from experiments.tables import group_by, nanmean
+from experiments.tables import group_by, nanmean, plural
 
 
 def _bars(results: list[Mapping], metric: str) -> dict[str, dict[str, tuple[float, float, float]]]:
@@ -85,12 +85,13 @@ def learning_figure(out: Path, curve: list[Mapping], periods: list[Mapping], spe
             plots.Panel(f"{name}\ngreedy steps (conditional: successful periods)",
                         {s: _curve_series(rows, "steps_completed") for (s,), rows in by.items()}, "training periods",
                         "steps"),
-            plots.Panel(f"{name}\ntraining completion (mean of windows of {window} periods)", train.get(name, {}),
+            plots.Panel(f"{name}\ntraining completion (mean over windows of {plural(window, 'period')})",
+                        train.get(name, {}),
                         "training period (window centre)", "completion %", (-2, 102)),
         ]
-    title = (f"Greedy evaluation every {eval_every} training periods on {eval_episodes} held-out period(s) per start "
-             "point (left, middle) and completion while training (right); mean over seeds, band: 95 % bootstrap "
-             "interval over seeds (none from one seed)")
+    title = (f"Greedy evaluation every {plural(eval_every, 'training period')} on "
+             f"{plural(eval_episodes, 'held-out period')} per start point (left, middle) and completion while "
+             "training (right); mean over seeds, band: 95 % bootstrap interval over seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 

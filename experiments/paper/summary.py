@@ -87,9 +87,9 @@ def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities:
     for d in densities:
         rows = [r for r in speed if r["density"] == d]
         if rows:
-            lines += [f"{100 * d:g} % obstacles:", "",
-                      *caption("Plateau and target: means over seeds of the greedy success rate; periods to target: "
-                               "mean over seeds with its 95 % bootstrap interval over seeds."),
+            lines += [*caption(f"{100 * d:g} % obstacles. Plateau and target: means over seeds of the greedy "
+                               "success rate; periods to target: mean over seeds with its 95 % bootstrap interval "
+                               "over seeds."),
                       speed_markdown(rows, "strategy"), ""]
             t = find_test(tests, "pqa vs ra", d, "periods_to_target")
             if t:
