@@ -49,11 +49,6 @@ def fmt_diff(test: Mapping[str, Any], digits: int = 3) -> str:
                   digits)
 
 
-def fmt_p(p: float) -> str:
-    """``"0.032"``, or ``"undefined"`` for a test that could not be computed."""
-    return f"{p:.2g}" if np.isfinite(p) else "undefined"
-
-
 def banner(quick: bool, seeds: int, min_units: int) -> list[str]:
     """The lines that open a summary whose numbers cannot carry a verdict: a ``--quick`` smoke run, or a
     run with fewer than ``min_units`` seeds (none for a real run)."""

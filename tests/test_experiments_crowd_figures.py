@@ -1,11 +1,16 @@
-"""Tests of experiments.crowd.figures: figures only from data there is; the replay sentence."""
+"""Tests of experiments.crowd.figures: figures only from data there is, each without a matplotlib warning;
+the replay's GIF (title, counter, every step) and its sentence."""
 
 from __future__ import annotations
+
+import pytest
 
 from experiments import runner
 from experiments.crowd import figures
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
+
+pytestmark = pytest.mark.filterwarnings("error")
 
 
 def test_no_figure_without_data(tmp_path):
@@ -19,6 +24,13 @@ def test_replay_of_a_recorded_episode_matches(tmp_path):
     records = runner.execute([spec], run_crowd, tmp_path, progress=False)
     figs, note = figures.replay_figures(tmp_path, records, make_gif=True)
     assert set(figs) == {"trajectory", "gif"} and "matched the recorded positions exactly" in note
+    steps = len(records[0]["result"]["replay"]["actions"])
+    from PIL import Image
+
+    with Image.open(figs["gif"]) as im:
+        assert im.n_frames == steps + 1 and im.size == (600, 400 + 44 + 26)  # every step, header and legend
+    assert f"({steps + 1} frames, every step, 15 frames/s)" in note and f"({steps} steps; robots: " in note
+    assert [p for p, _ in figures.captions(figs)] == list(figs.values())
 
 
 def _curve_row(method, point, steps, seconds, completion, density=0.1):

@@ -6,8 +6,15 @@ from experiments.crowd import metrics
 
 
 def test_vocabulary_is_complete():
-    assert set(metrics.TESTED) <= set(metrics.METRICS) and set(metrics.HEADLINE) <= set(metrics.METRICS)
-    assert all(better in ("higher", "lower", None) for _, better in metrics.METRICS.values())
+    assert set(metrics.TESTED) <= set(metrics.METRICS) and set(metrics.HEADLINE) <= set(metrics.LABELS)
+    assert all(better in ("higher", "lower", None) for _, better in metrics.LABELS.values())
+    assert set(metrics.CONDITIONAL) <= set(metrics.METRICS)
+    assert all("conditional" in metrics.METRICS[m][0] for m in metrics.CONDITIONAL)  # flagged in every label
+
+
+def test_privileged_baselines_are_marked():
+    assert metrics.shown("orca") == "orca (privileged)" and metrics.is_privileged("orca")
+    assert metrics.shown("apf") == "apf" and metrics.shown("layered:pqa") == "layered:pqa"
 
 
 def test_names():

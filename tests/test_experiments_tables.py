@@ -19,5 +19,13 @@ def test_markdown_table_and_formats():
     assert t.splitlines() == ["| a | b |", "|---|---|", "| 1 | 1 [0.5, 1.5] |"]
     assert tables.fmt_ci(float("nan"), 0, 0) == "n/a" and tables.fmt_ci(2.0, float("nan"), 3) == "2 [n/a]"
     assert tables.fmt_metric({"x": 1.0, "x_lo": 0.5, "x_hi": 2.0}, "x") == "1 [0.5, 2]"
-    assert tables.fmt_diff({}) == "n/a" and tables.fmt_p(0.0312) == "0.031"
-    assert tables.fmt_p(float("nan")) == "undefined"
+    assert tables.fmt_diff({}) == "n/a"
+    row = {"x": 2.0, "x_lo": 1.0, "x_hi": 3.0, "x_n": 3, "seeds": 5}
+    assert tables.fmt_metric(row, "x") == "2 [1, 3] (3 of 5 seeds)"  # the cell says which seeds it stands on
+    assert tables.fmt_metric({**row, "x_n": 5}, "x") == "2 [1, 3]"
+    assert tables.plural(1, "seed") == "1 seed" and tables.plural(5, "seed") == "5 seeds"
+
+
+def test_banner_labels_smoke_runs_and_runs_of_too_few_seeds():
+    assert tables.banner(True, 1, 5)[0].startswith("> **Smoke run")
+    assert "fewer than 5" in tables.banner(False, 2, 5)[0] and tables.banner(False, 5, 5) == []

@@ -41,7 +41,7 @@ def test_frame_puts_things_where_they_are(layout_env):
     assert tuple(frame[400 - 300, 300 + 25]) != (90, 90, 90)  # beside it
     assert tuple(frame[400 - 52, 97]) == rnd._COLORS[0]  # inside robot 0, behind its heading line
     assert tuple(frame[400 - 198, 503]) == rnd._COLORS[1]  # robot 1 faces left: behind is +x
-    assert tuple(frame[400 - 80, 400]) != rnd._COLORS[0]  # goal rings are outlines only
+    assert tuple(frame[400 - 80, 400]) == rnd._COLORS[1]  # both goals there: robot 1's star drawn last
     half = rnd.frame(env, scale=0.5)
     assert half.shape == (200, 300, 3)
 
@@ -146,3 +146,51 @@ def test_rays_are_drawn_at_their_angles(layout_env, layout, drawn, absent):
         assert _ray_drawn(frame, (300.0, 200.0), heading, math.radians(a)), (layout, a)
     for a in absent:
         assert not _ray_drawn(frame, (300.0, 200.0), heading, math.radians(a)), (layout, a)
+
+
+def _canvas():
+    from PIL import Image, ImageDraw
+
+    img = Image.new("RGB", (60, 60), (255, 255, 255))
+    return img, ImageDraw.Draw(img)
+
+
+@pytest.mark.parametrize("name, centre_filled", [("start", True), ("goal", True), ("reached", True),
+                                                 ("collision", True), ("timeout", False)])
+def test_markers_have_their_own_shapes(name, centre_filled):
+    img, d = _canvas()
+    rnd.draw_marker(d, name, 30, 30, 8, (200, 0, 0))
+    px = np.asarray(img)
+    assert (tuple(px[30, 30]) == (200, 0, 0)) == centre_filled  # the hollow diamond of a timeout is empty inside
+    assert (px != 255).any(axis=-1).sum() > 20
+    assert name in rnd.MARKERS and set(rnd.END_MARKER.values()) <= set(rnd.MARKERS)
+    with pytest.raises(ValueError, match="unknown marker"):
+        rnd.draw_marker(d, "ring", 30, 30, 8, (0, 0, 0))
+
+
+def test_frames_mark_starts_and_how_robots_ended(layout_env):
+    env, _ = layout_env([], [(100.0, 50.0), (500.0, 200.0)], [(400.0, 80.0), (300.0, 300.0)], [0.0, math.pi])
+    starts = np.array([[60.0, 300.0], [200.0, 300.0]])
+    env.world.in_space[0] = False  # robot 0 has left the world: drawn as how it ended
+    plain = rnd.frame(env, starts=starts)
+    ended = rnd.frame(env, starts=starts, outcomes={0: "collision"})
+    assert tuple(plain[400 - 300, 60]) == rnd._COLORS[0] and tuple(plain[400 - 300, 200]) == rnd._COLORS[1]
+    assert not np.array_equal(plain, ended) and tuple(ended[400 - 50, 100]) in (rnd._COLORS[0], (0, 0, 0))
+
+
+def test_annotate_adds_a_title_a_counter_and_the_legend():
+    img = np.full((100, 600, 3), 250, np.uint8)
+    out = rnd.annotate(img, "title", "step 3 of 10 (every step)")
+    assert out.shape == (100 + 44 + 26, 600, 3) and np.array_equal(out[44:144], img)
+    assert (out[:44] < 100).any() and (out[144:] < 100).any()  # text in the header, markers in the legend
+    assert rnd.annotate(img, "t", "s", legend=False).shape == (144, 600, 3)
+
+
+@pytest.mark.filterwarnings("error")
+def test_trajectory_picture_with_outcomes_and_legend(tmp_path):
+    traj = np.stack([np.linspace([50.0, 50.0], [300.0, 200.0], 20), np.linspace([500.0, 50.0], [400.0, 300.0], 20)],
+                    axis=1)
+    out = rnd.plot_trajectories([], traj, np.array([[300.0, 200.0], [100.0, 300.0]]), tmp_path / "t.png",
+                                title="two robots", radius=5.0, outcomes=["goal", "timeout"])
+    with Image.open(out) as im:
+        assert im.format == "PNG" and im.size[0] > 600

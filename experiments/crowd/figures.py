@@ -133,17 +133,19 @@ MAX_GIF_FRAMES = 400  # every step of an episode up to this many steps; a stated
 
 
 def replay_figures(out: Path, records: list[Mapping], make_gif: bool) -> tuple[dict[str, Path], str]:
-    """Trajectory picture (and GIF) of the first recorded evaluation episode, PQA preferred, both with the
-    markers of :data:`swarmpqa.render.MARKERS` (start, goal, and how each robot's period ended); the GIF
-    has a title, a step counter and every step (or every ``k``-th, stated in it, for episodes longer than
-    :data:`MAX_GIF_FRAMES`). Returns the files and a sentence saying which episode it is, the frame
-    stride, and whether the replay matched the record."""
+    """Trajectory picture (and GIF) of a recorded evaluation episode (PQA preferred, then 8 robots or the
+    most robots run, then the first recorded), both with the markers of :data:`swarmpqa.render.MARKERS`
+    (start, goal, and how each robot's period ended); the GIF has a title, a step counter and every step
+    (or every ``k``-th, stated in it, for episodes longer than :data:`MAX_GIF_FRAMES`). Returns the files
+    and a sentence saying which episode it is, the frame stride, and whether the replay matched the
+    record."""
     from swarmpqa import render
 
     recs = [r for r in records if r["result"].get("replay")]
     if not recs:
         return {}, "No evaluation episode was recorded."
-    rec = ([r for r in recs if r["spec"]["strategy"] == "pqa"] or recs)[0]
+    recs = [r for r in recs if r["spec"]["strategy"] == "pqa"] or recs
+    rec = max(recs, key=lambda r: (r["spec"]["n_agents"] == 8, r["spec"]["n_agents"], -recs.index(r)))
     spec = CrowdSpec(**rec["spec"])
     rp = rec["result"]["replay"]
     positions = np.asarray(rp["positions"], float)
