@@ -144,7 +144,8 @@ def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, titl
 
 def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str) -> None:
     """One panel of grouped bars: categories on x, one bar per series within a category, its value written
-    on it and a black error bar where its interval exists; a bar of height 0 keeps a visible outline."""
+    above it (and above its error bar) and a black error bar where its interval exists; a bar of height 0
+    keeps a visible outline."""
     labels = list(dict.fromkeys(s for c in cats.values() for s in c))
     width = 0.8 / max(len(labels), 1)
     drawn = False
@@ -162,8 +163,10 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
             continue
         drawn = True
         color = f"C{j % 10}"
-        bars = ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
-        ax.bar_label(bars, labels=[f"{m:.3g}" for m in ms], fontsize=7, padding=2)
+        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
+        for x, m, hi in zip(xs, ms, highs):  # the value, above the bar and its error bar
+            ax.annotate(f"{m:.3g}", (x, max(m, hi) if np.isfinite(hi) else m), xytext=(0, 2),
+                        textcoords="offset points", ha="center", va="bottom", fontsize=7)
         ok = np.isfinite(lows) & np.isfinite(highs)
         if ok.any():
             xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
@@ -173,11 +176,13 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
         _no_data(ax)
     ax.set_xticks(range(len(cats)), [str(c) for c in cats])
     ax.set_title(str(title), fontsize=10)
-    ax.set_ylabel(ylabel)
-    ax.margins(y=0.12)
+    ax.set_ylabel("\n".join(textwrap.wrap(ylabel, 40)))
     ax.grid(alpha=0.3, axis="y")
-    if drawn:
-        ax.legend(fontsize=8)
+    if drawn:  # headroom above the tallest bar or error bar, for the values and a one-row legend
+        tops = [v for c in cats.values() for m, _, hi in c.values() for v in (m, hi) if np.isfinite(v)]
+        top = max(tops) if tops and max(tops) > 0 else 1.0
+        ax.set_ylim(min(0.0, min(tops, default=0.0)), 1.35 * top)
+        ax.legend(fontsize=8, loc="upper center", ncols=min(len(labels), 4), frameon=False)
 
 
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:

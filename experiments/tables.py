@@ -56,8 +56,8 @@ def banner(quick: bool, seeds: int, min_units: int) -> list[str]:
         return ["> **Smoke run (`--quick`)**: a tiny budget that tests the pipeline; the numbers below mean nothing "
                 "and no verdict is drawn.", ""]
     if seeds < min_units:
-        return [f"> **{seeds} seed(s) per setting**: fewer than {min_units}, so intervals are wide or missing and "
-                "no verdict is drawn; run more seeds (`--seeds`) for conclusions.", ""]
+        return [f"> **{plural(seeds, 'seed')} per setting**: fewer than {min_units}, so intervals are wide or missing "
+                "and no verdict is drawn; run more seeds (`--seeds`) for conclusions.", ""]
     return []
 
 

@@ -46,8 +46,8 @@ def test_report_of_a_tiny_study(tiny):
         with Image.open(path) as im:
             assert im.format in ("PNG", "GIF")
     text = (out / "summary.md").read_text()
-    assert "**2 seed(s) per setting**: fewer than 5" in text.splitlines()[2]  # labelled at the top
-    assert text.count("no verdict from 2 seed(s)") >= 6  # 2 seeds: differences, never verdicts
+    assert "**2 seeds per setting**: fewer than 5" in text.splitlines()[2]  # labelled at the top
+    assert text.count("no verdict from 2 seeds") >= 6  # 2 seeds: differences, never verdicts
     assert " is better than " not in text and " is worse than " not in text
     assert f"1 of {len(records)} runs were reused" in text
     assert "Holm's correction" in text and "Wilcoxon p = " in text

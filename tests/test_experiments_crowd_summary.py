@@ -18,7 +18,7 @@ def test_better_or_worse_only_when_significant_over_enough_seeds():
     s = comparison_sentence(_t(0.2, 0.3), "completion", "PQA", "RA")
     assert "no detectable difference between PQA and RA" in s and "better" not in s
     s = comparison_sentence(_t(0.2, 0.001, n=2), "completion", "PQA", "RA")
-    assert s.startswith("completion rate: no verdict from 2 seed(s)") and "better" not in s
+    assert s.startswith("completion rate: no verdict from 2 seeds") and "better" not in s
     assert comparison_sentence(_t(math.nan, math.nan), "completion", "PQA", "RA").endswith("no data")
     assert comparison_sentence({}, "completion", "PQA", "RA").endswith("not compared")
     assert "PQA is higher than RA" in comparison_sentence(_t(0.2, 0.01), "met_rate", "PQA", "RA")
@@ -31,9 +31,9 @@ def test_the_verdict_follows_the_holm_adjusted_p_and_a_smoke_run_gets_none():
     s = comparison_sentence(_t(0.2, 0.001, smoke=True), "completion", "PQA", "RA")
     assert s.startswith("completion rate: no verdict (smoke run)") and "better" not in s
     s = comparison_sentence(_t(0.2, 0.3, n=3, seeds=5), "steps_to_goal", "PQA", "RA")
-    assert "over 3 seed(s) of 5 (the others undefined for one of the two)" in s
+    assert "over 3 seeds of 5 (the others undefined for one of the two)" in s
     s = comparison_sentence(_t(-4.0, 0.001, tasks=37), "steps_both_arrived", "PQA", "RA")
-    assert "37 robot-task(s) both arrived on" in s and "PQA is better than RA" in s
+    assert "37 robot-tasks both arrived on" in s and "PQA is better than RA" in s
 
 
 def _result(method, n, contacts, sep, met):

@@ -40,7 +40,7 @@ TABLES = (
 def aggregation(eval_episodes: int) -> str:
     """The aggregation rule of every results table, stated in its caption."""
     return (f"Each cell: the mean over seeds of one value per seed (a seed's value pools the robots of its "
-            f"{eval_episodes} held-out evaluation episode(s) at the last evaluation), with its 95 % percentile-"
+            f"{plural(eval_episodes, 'held-out evaluation episode')} at the last evaluation), with its 95 % percentile-"
             "bootstrap interval over seeds in brackets; [n/a]: one seed, no interval; \"(k of n seeds)\": the "
             "metric was undefined for the other seeds (conditional metrics, e.g. steps when no robot arrived).")
 
@@ -55,16 +55,16 @@ def comparison_sentence(t: Mapping, metric: str, a: str, b: str) -> str:
     d = stats.decision(t)
     if d == "no data":
         return f"{label}: no data"
-    over = f"over {int(t['n'])} seed(s)"
+    over = f"over {plural(int(t['n']), 'seed')}"
     if int(t["n"]) < int(t.get("seeds", t["n"])):
         over += f" of {int(t['seeds'])} (the others undefined for one of the two)"
     if "tasks" in t:
-        over += f", {int(t['tasks'])} robot-task(s) both arrived on"
+        over += f", {plural(int(t['tasks']), 'robot-task')} both arrived on"
     numbers = f"{a} - {b} = {fmt_diff(t)} {over}; {stats.p_text(t)}"
     if d == "smoke run":
         return f"{label}: no verdict (smoke run) ({numbers})"
     if d == "too few units":
-        return f"{label}: no verdict from {int(t['n'])} seed(s) (fewer than {stats.MIN_UNITS}) ({numbers})"
+        return f"{label}: no verdict from {plural(int(t['n']), 'seed')} (fewer than {stats.MIN_UNITS}) ({numbers})"
     if d == "no detectable difference":
         return f"{label}: no detectable difference between {a} and {b} ({numbers})"
     if better is None:
