@@ -98,10 +98,9 @@ def frame(env: Any, scale: float = 1.0, starts: np.ndarray | None = None,
     rays = np.asarray(cfg.sensors.ray_angles)
     mark = max(3.0, 6.0 * scale)
     for i, _ in enumerate(env.possible_agents):
-        col = _COLORS[i % len(_COLORS)]
-        if starts is not None:
-            draw_marker(d, "start", *pt(*starts[i]), mark * 0.8, col)
-        draw_marker(d, "goal", *pt(*env.goals[i]), mark, col)
+        draw_marker(d, "goal", *pt(*env.goals[i]), mark, _COLORS[i % len(_COLORS)])
+    for i, _ in enumerate(env.possible_agents if starts is not None else ()):  # the smaller squares on top
+        draw_marker(d, "start", *pt(*starts[i]), mark * 0.7, _COLORS[i % len(_COLORS)])
     for i, _ in enumerate(env.possible_agents):
         col = _COLORS[i % len(_COLORS)]
         x, y = pt(*env.world.positions[i])
@@ -179,7 +178,10 @@ def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> P
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.gif")
-    imgs = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    # each frame to a palette of its own first (fast octree): the GIF writer's own quantiser takes about
+    # three times as long and writes a file three times the size for these flat-coloured pictures
+    imgs = [Image.fromarray(np.asarray(f, dtype=np.uint8)).quantize(colors=128, method=Image.Quantize.FASTOCTREE)
+            for f in frames]
     imgs[0].save(tmp, save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0)
     tmp.replace(path)
     return path
@@ -219,7 +221,7 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
         ax.plot(traj[:, i, 0], traj[:, i, 1], "-", color=col, lw=1.4, zorder=2)
         if radius:
             ax.add_patch(Circle(traj[0, i], radius, fill=False, color=col, lw=0.8, zorder=2))
-        ax.plot(*traj[0, i], MARKERS["start"][0], color=col, ms=6, mec="k", mew=0.6, zorder=3)
+        ax.plot(*traj[0, i], MARKERS["start"][0], color=col, ms=6, mec="k", mew=0.6, zorder=4)  # over a goal
         if i < len(goals):
             ax.plot(*goals[i], MARKERS["goal"][0], color=col, ms=13, mec="k", mew=0.6, zorder=3)
         end = END_MARKER.get(outcomes[i]) if outcomes is not None and i < len(outcomes) else None

@@ -14,7 +14,7 @@ from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments import cli, html, provenance, stats
+from experiments import cli, provenance, report_html, stats
 from experiments.crowd import figures, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
@@ -93,7 +93,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
                             neighbor_range, curve=curve)
     atomic_write_text(out / "summary.md", text)
-    html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
+    report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}
 
 

@@ -11,7 +11,7 @@ from collections.abc import Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments import cli, html, provenance
+from experiments import cli, provenance, report_html
 from experiments.paper import figures, tables
 from experiments.paper.metrics import SPEC_COLUMNS
 from experiments.paper.spec import PaperSpec, make_env, task_seeds
@@ -65,5 +65,5 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     note = provenance.reuse_note(records, reused_keys)
     text = summary_markdown(results, tests, speed, strategies, densities, args, fig7_how, note)
     atomic_write_text(out / "summary.md", text)
-    html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
+    report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
     return {"results": results, "tests": tests, "speed": speed, "figures": figs}

@@ -141,7 +141,7 @@ def data_uri(path: str | Path) -> str:
     return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
 
 
-def report_html(title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> str:
+def page(title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> str:
     """The whole page: ``markdown`` (a summary) and then every figure (``(path, caption)``) embedded."""
     figs = "\n".join(
         f'<figure id="{html.escape(Path(p).stem)}"><img src="{data_uri(p)}" alt="{html.escape(Path(p).name)}">'
@@ -153,5 +153,5 @@ def report_html(title: str, markdown: str, figures: Sequence[tuple[str | Path, s
 
 
 def write_report(path: str | Path, title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> Path:
-    """Write :func:`report_html` to ``path`` atomically."""
-    return atomic_write_text(path, report_html(title, markdown, figures))
+    """Write :func:`page` to ``path`` atomically."""
+    return atomic_write_text(path, page(title, markdown, figures))

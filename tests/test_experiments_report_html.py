@@ -1,4 +1,4 @@
-"""Tests of experiments.html: the markdown of the summaries as HTML (escaped, tables, nested lists), and a
+"""Tests of experiments.report_html: the markdown of the summaries as HTML (escaped, tables, nested lists), and a
 report page that is one self-contained file: opened in headless Chromium it loads every image, logs
 nothing to the console and loads nothing from outside."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from experiments import html
+from experiments import report_html as html
 
 
 def test_markdown_subset():
@@ -32,7 +32,7 @@ def test_markdown_subset():
 def test_figures_are_embedded_and_nothing_else_is_loaded(tmp_path):
     png = tmp_path / "fig.png"
     Image.fromarray(np.full((20, 30, 3), 200, np.uint8)).save(png)
-    page = html.report_html("t", "# t", [(png, "a *caption*")])
+    page = html.page("t", "# t", [(png, "a *caption*")])
     (uri,) = re.findall(r'src="([^"]+)"', page)
     assert uri.startswith("data:image/png;base64,") and base64.b64decode(uri.split(",")[1]) == png.read_bytes()
     assert "<figcaption><code>fig.png</code>: a <em>caption</em></figcaption>" in page
@@ -56,7 +56,7 @@ def test_report_opens_in_chromium_with_every_image(tmp_path, browser_check):
 
 def test_the_check_finds_a_broken_image_and_a_blocked_resource(tmp_path, browser_check):
     page = tmp_path / "bad.html"
-    page.write_text(html.report_html("t", "# t", []).replace(
+    page.write_text(html.page("t", "# t", []).replace(
         "</body>", '<img src="data:image/png;base64,AAAA" alt="broken"><img src="elsewhere.png" alt="outside">'
                    "</body>"))
     seen = browser_check(page, tmp_path / "shot.png", height=400)
