@@ -3,12 +3,19 @@
 Every function takes already-aggregated numbers (means with interval bounds), so the tidy CSV tables are
 always written before any figure is drawn and a plotting problem can never lose data. Trajectory pictures
 and GIFs are drawn by :mod:`swarmpqa.render`.
+
+Readable on its own: every panel has a title, axis labels with units and a legend; each series has its
+own line style and marker, so equal series (all zeros) stay distinguishable; an interval is drawn only
+where it exists (none from one seed: no zero-width caps); a bar of height 0 keeps a visible outline and
+every bar its value; a panel without any finite value says "no data"; figures use matplotlib's
+constrained layout, so titles, labels and legends do not overlap.
 """
 
 from __future__ import annotations
 
 import io
 import math
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +47,21 @@ def _save(fig, path: str | Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+STYLES = ("-", "--", "-.", ":")
+MARKS = ("o", "s", "^", "D", "v", "P", "X", "*")
+# reference lines: grey and black dash patterns, apart from the series and from each other
+REF_STYLES = (("0.25", (0, (6, 3))), ("0.55", (0, (2, 2))), ("0.1", (0, (8, 2, 2, 2))), ("0.4", (0, (1, 3))))
+
+
+def _no_data(ax) -> None:
+    ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4", fontsize=11)
+
+
+def _title(fig, title: str | None, cols: int) -> None:
+    if title:
+        fig.suptitle("\n".join(textwrap.wrap(title, width=60 * cols)), fontsize=11)
+
+
 def _grid(n: int, size: tuple[float, float] = (5.0, 3.6), cols: int = 3):
     plt = _pyplot()
     cols = max(1, min(n, cols))
@@ -65,28 +87,42 @@ class Panel:
     hlines: tuple[tuple[float, str], ...] = ()
 
 
-def _draw_panel(ax, panel: Panel) -> None:
-    for label, (x, m, lo, hi) in panel.series.items():
+def draw_panel(ax, panel: Panel) -> None:
+    """Draw one curve panel on ``ax``: every series with a finite point, its band, the reference lines."""
+    drawn = False
+    for j, (label, (x, m, lo, hi)) in enumerate(panel.series.items()):
         x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
-        (line,) = ax.plot(x, m, marker="o" if len(x) <= 12 else None, ms=3, label=str(label))
+        if not (np.isfinite(x) & np.isfinite(m)).any():
+            continue
+        drawn = True
+        (line,) = ax.plot(x, m, ls=STYLES[j % len(STYLES)], marker=MARKS[j % len(MARKS)],
+                          ms=4 if len(x) <= 30 else 0, markevery=max(1, len(x) // 15), lw=1.5, label=str(label))
         band = np.isfinite(lo) & np.isfinite(hi)
         if band.any():
-            ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.2, lw=0)
-    for y, label in panel.hlines:
+            ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.18, lw=0)
+    for k, (y, label) in enumerate(panel.hlines):
         if y is not None and np.isfinite(y):
-            ax.axhline(y, color="0.3", ls="--", lw=0.8, label=label)
+            color, dashes = REF_STYLES[k % len(REF_STYLES)]
+            ax.axhline(y, color=color, ls=dashes, lw=1.1, label=label)
+    if not drawn:
+        _no_data(ax)
     ax.set_title(panel.title, fontsize=10)
     ax.set_xlabel(panel.xlabel)
     ax.set_ylabel(panel.ylabel)
+    xs = [float(v) for x, *_ in panel.series.values() for v in x if v is not None and np.isfinite(float(v))]
     if panel.logx:
-        ticks = sorted({float(v) for x, *_ in panel.series.values() for v in x})
+        ticks = sorted(set(xs))
         ax.set_xscale("log", base=2)
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         ax.minorticks_off()
+    elif xs and all(float(v).is_integer() for v in xs):
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if panel.ylim:
         ax.set_ylim(*panel.ylim)
     ax.grid(alpha=0.3)
-    if panel.series or panel.hlines:
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
 
 
@@ -94,9 +130,8 @@ def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = N
     """Curve panels in a grid of ``cols`` columns; each series its mean line with a shaded interval band."""
     fig, axes = _grid(len(panels), cols=cols)
     for ax, panel in zip(axes, panels):
-        _draw_panel(ax, panel)
-    if title:
-        fig.suptitle(title)
+        draw_panel(ax, panel)
+    _title(fig, title, min(cols, len(panels)))
     return _save(fig, path)
 
 
@@ -107,28 +142,53 @@ def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, titl
                        title)
 
 
+def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str) -> None:
+    """One panel of grouped bars: categories on x, one bar per series within a category, its value written
+    above it (and above its error bar) and a black error bar where its interval exists; a bar of height 0
+    keeps a visible outline."""
+    labels = list(dict.fromkeys(s for c in cats.values() for s in c))
+    width = 0.8 / max(len(labels), 1)
+    drawn = False
+    for j, label in enumerate(labels):
+        xs, ms, lows, highs = [], [], [], []
+        for i, c in enumerate(cats):
+            if label not in cats[c] or not np.isfinite(cats[c][label][0]):
+                continue
+            m, lo, hi = (float(v) for v in cats[c][label])
+            xs.append(i + (j - (len(labels) - 1) / 2) * width)
+            ms.append(m)
+            lows.append(lo)
+            highs.append(hi)
+        if not xs:
+            continue
+        drawn = True
+        color = f"C{j % 10}"
+        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
+        for x, m, hi in zip(xs, ms, highs):  # the value, above the bar and its error bar
+            ax.annotate(f"{m:.3g}", (x, max(m, hi) if np.isfinite(hi) else m), xytext=(0, 2),
+                        textcoords="offset points", ha="center", va="bottom", fontsize=7)
+        ok = np.isfinite(lows) & np.isfinite(highs)
+        if ok.any():
+            xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
+            err = [mm - np.asarray(lows)[ok], np.asarray(highs)[ok] - mm]
+            ax.errorbar(xm, mm, yerr=err, fmt="none", ecolor="0.15", elinewidth=1, capsize=3)
+    if not drawn:
+        _no_data(ax)
+    ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+    ax.set_title(str(title), fontsize=10)
+    ax.set_ylabel("\n".join(textwrap.wrap(ylabel, 40)))
+    ax.grid(alpha=0.3, axis="y")
+    if drawn:  # headroom above the tallest bar or error bar, for the values and a one-row legend
+        tops = [v for c in cats.values() for m, _, hi in c.values() for v in (m, hi) if np.isfinite(v)]
+        top = max(tops) if tops and max(tops) > 0 else 1.0
+        ax.set_ylim(min(0.0, min(tops, default=0.0)), 1.35 * top)
+        ax.legend(fontsize=8, loc="upper center", ncols=min(len(labels), 4), frameon=False)
+
+
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:
-    """Grouped bars with CI error bars: categories on x, one bar per series within a category."""
+    """Grouped bars (:func:`draw_bars`), one panel per entry; a missing interval (one seed) draws no error bar."""
     fig, axes = _grid(len(panels))
     for ax, (ptitle, cats) in zip(axes, panels.items()):
-        labels = list(dict.fromkeys(s for c in cats.values() for s in c))
-        width = 0.8 / max(len(labels), 1)
-        for j, label in enumerate(labels):
-            xs, ms, errs = [], [], [[], []]
-            for i, c in enumerate(cats):
-                if label not in cats[c]:
-                    continue
-                m, lo, hi = cats[c][label]
-                xs.append(i + (j - (len(labels) - 1) / 2) * width)
-                ms.append(m)
-                errs[0].append(m - lo if np.isfinite(lo) else 0.0)
-                errs[1].append(hi - m if np.isfinite(hi) else 0.0)
-            ax.bar(xs, ms, width=width, yerr=errs, capsize=3, label=str(label))
-        ax.set_xticks(range(len(cats)), [str(c) for c in cats])
-        ax.set_title(str(ptitle), fontsize=10)
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3, axis="y")
-        ax.legend(fontsize=8)
-    if title:
-        fig.suptitle(title)
+        draw_bars(ax, ptitle, cats, ylabel)
+    _title(fig, title, min(3, len(panels)))
     return _save(fig, path)
