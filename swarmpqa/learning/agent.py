@@ -50,6 +50,7 @@ import numpy as np
 from swarmpqa.config import SwarmConfig
 from swarmpqa.learning.actions import ActionRules
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
+from swarmpqa.learning.compiled import CompiledStep
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
 from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
@@ -126,6 +127,8 @@ class LayeredQAgent:
         self.coordinator: FixedPriorityCoordinator | None = None
         self.seed(seed)
         self.reset()
+        # the step as compiled kernels, the same numbers (None: the numpy formulation below runs)
+        self.compiled: CompiledStep | None = CompiledStep.build(self)
 
     def seed(self, seed: int | None) -> None:
         """Reseed the generators: behaviours' training draws, coordinator's, evaluation draws."""
@@ -281,6 +284,8 @@ class LayeredQAgent:
                 self._tables_of.clear()
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
         x = stack_observations(observations, names, self.geometry.layout.size, fallback)
+        if self.compiled is not None:
+            return _Context(names, got[0], got[1], *self.compiled.context(x))
         values = self.extractor.values(x)
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)
@@ -307,6 +312,9 @@ class LayeredQAgent:
         return np.where(ctx.applicable[:, goal] | (choice != goal), choice, self.behaviours.index(self.subtask))
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
+        got = self.compiled.select(self, ctx) if self.compiled is not None else None
+        if got is not None:
+            return got
         behaviour = self._choose_behaviour(ctx)
         n = len(behaviour)
         at = self._rows_of(n) + behaviour
@@ -326,6 +334,8 @@ class LayeredQAgent:
 
     def _update(self, ctx: _Context, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
                 nxt: _Context, terminal: np.ndarray) -> None:
+        if self.compiled is not None and self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal):
+            return
         cols = self._learning_columns(behaviour)
         unique = not self.config.shared_table
         q, nb, n = self.qtable, len(self.behaviours), len(acts)
