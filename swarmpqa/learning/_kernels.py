@@ -5,11 +5,14 @@ so that it computes *the same floating-point operations in the same order* (no f
 reassociation): the states, the draws and the Q updates of a seeded run do not depend on which path
 ran. The reference numpy code stays where it was (it documents the maths and serves the tests):
 
-* :func:`features` -- :meth:`swarmpqa.learning.features.FeatureExtractor.__call__` (values and angles);
+* :func:`static_weights`, :func:`features`, :func:`fill_turns` --
+  :meth:`swarmpqa.learning.features.FeatureExtractor.__call__` (values and angles);
 * :func:`encode` -- :meth:`swarmpqa.learning.discretize.StateEncoder.__call__`;
-* :func:`select` -- :func:`swarmpqa.learning.strategies.weights` followed by ``sample``;
-* :func:`bootstrap_targets` / :func:`apply_update` -- :meth:`swarmpqa.learning.qtable.QTable.targets`
-  and :meth:`~swarmpqa.learning.qtable.QTable.apply`.
+* :func:`q_update` -- :meth:`swarmpqa.learning.qtable.QTable.targets` then
+  :meth:`~swarmpqa.learning.qtable.QTable.apply`;
+* :func:`_row_sum` -- numpy's sum of a short row (the selection kernels' normalisations).
+
+The learner's whole step (context, selection, update) is in :mod:`swarmpqa.learning._step_kernels`.
 
 Random numbers are never drawn here: the callers draw their uniforms with their own generators and pass
 them in, so the generators are consumed exactly as by the numpy path.
@@ -223,118 +226,3 @@ def _row_sum(p, i):
         s += p[i, j]
         j += 1
     return s
-
-
-@njit(cache=True)
-def logits(q_rows, rows, which, q_scale, prior_table, prior_rows, use_prior, mask_table, masked):
-    """Shifted logits ``(n, A)``: ``q_scale[which] * Q[rows] + prior[prior_rows]``, masked actions at
-    ``-inf``, minus each row's max (``strategies.weights`` up to its ``exp``, which numpy then takes)."""
-    n = rows.shape[0]
-    na = q_rows.shape[1]
-    out = np.empty((n, na))
-    for i in range(n):
-        r = rows[i]
-        s = q_scale[which[i]]
-        mx = -np.inf
-        for a in range(na):
-            v = q_rows[r, a] * s
-            if use_prior:
-                v += prior_table[prior_rows[i], a]
-            if masked and not mask_table[which[i], a]:
-                v = -np.inf
-            out[i, a] = v
-            if v > mx or v != v:
-                mx = v
-        for a in range(na):
-            out[i, a] -= mx
-    return out
-
-
-@njit(cache=True)
-def sample_weights(p, which, epsilon, min_prob, mask_table, masked, u):
-    """From ``p = exp(logits)``: the epsilon mix and the floor of ``strategies.weights`` (each applied
-    to the whole batch when any row has it, as there), then the inverse-CDF draw of ``sample`` with the
-    uniforms ``u``. ``p`` is overwritten."""
-    n, na = p.shape
-    any_eps = False
-    any_floor = False
-    for i in range(n):
-        if epsilon[which[i]] != 0:
-            any_eps = True
-        if min_prob[which[i]] != 0:
-            any_floor = True
-    out = np.zeros(n, np.int64)
-    for i in range(n):
-        b = which[i]
-        if any_eps:
-            e = epsilon[b]
-            total = _row_sum(p, i)
-            width = na
-            if masked:
-                width = 0
-                for a in range(na):
-                    if mask_table[b, a]:
-                        width += 1
-            for a in range(na):
-                p[i, a] = (1.0 - e) * p[i, a] / total + e / width
-                if masked:
-                    p[i, a] *= 1.0 if mask_table[b, a] else 0.0
-        if any_floor:
-            low = _row_sum(p, i) * min_prob[b]
-            for a in range(na):
-                lo = low * (1.0 if mask_table[b, a] else 0.0) if masked else low
-                if not p[i, a] >= lo:
-                    p[i, a] = lo if p[i, a] == p[i, a] else p[i, a]
-        acc = 0.0
-        for a in range(na):
-            acc += p[i, a]
-            p[i, a] = acc
-        level = u[i] * acc
-        for a in range(na):
-            if p[i, a] >= level:
-                out[i] = a
-                break
-    return out
-
-
-@njit(cache=True)
-def layered_update(qf, nf, n_actions, base, states, next_base, next_states, acts, terms, term_cols, terminal,
-                   cols, mask, gamma, lr, unique):
-    """The behaviours' batch of one step, gathered and applied in one pass (:func:`q_update`).
-
-    Robot ``i`` updates behaviour column ``j`` -- every column in turn when ``cols`` is empty (off-policy),
-    else ``cols[i]`` -- at row ``base[i] + states[i, j]`` with action ``acts[i]``, reward
-    ``terms[i, term_cols[j]]`` and next row ``next_base[i] + next_states[i, j]``; ``mask[j]`` (when it has
-    rows) limits the bootstrap max. Transitions are ordered robot-major, as the numpy path ravels them.
-    """
-    n = base.shape[0]
-    nb = term_cols.shape[0]
-    every = cols.shape[0] == 0
-    group = nb if every else 1
-    m = n * group
-    flat = np.empty(m, np.int64)
-    next_rows = np.empty(m, np.int64)
-    rewards = np.empty(m)
-    valid_idx = np.empty(m, np.int64)
-    for t in range(m):
-        i = t // group
-        j = t % group if every else cols[i]
-        flat[t] = (base[i] + states[i, j]) * n_actions + acts[i]
-        next_rows[t] = next_base[i] + next_states[i, j]
-        rewards[t] = terms[i, term_cols[j]]
-        valid_idx[t] = j
-    q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, mask, valid_idx, gamma, lr, unique)
-
-
-@njit(cache=True)
-def table_update(qf, nf, n_states, n_actions, tables, states, actions, rewards, next_states, terminal, valid,
-                 gamma, lr, unique):
-    """``QTable.update`` in one pass: rows ``tables * n_states + states``; the bootstrap of transition
-    ``t`` runs over ``valid[next_states[t]]`` when ``valid`` has rows (a per-state mask)."""
-    m = tables.shape[0]
-    flat = np.empty(m, np.int64)
-    next_rows = np.empty(m, np.int64)
-    for t in range(m):
-        flat[t] = (tables[t] * n_states + states[t]) * n_actions + actions[t]
-        next_rows[t] = tables[t] * n_states + next_states[t]
-    q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, 1, valid, next_states, gamma, lr, unique)

@@ -38,8 +38,8 @@ STATIC, DYNAMIC, GOAL = 0, 1, 2  # behaviour kinds of ``context``'s ``kinds``
 # or ``cb``) and ``cf`` (floats); CompiledStep packs them, the names document the packing
 CONTEXT_INTS = ("first_turn", "n_turns", "col_front", "col_cone", "shield", "ranges0", "kinds0", "n_rays", "nb0",
                 "k_neighbors", "mask0", "any_turnaround", "col_static_turn", "col_dynamic_turn", "col_nb_present0",
-                "goal", "order0", "coord_col", "n_behaviours", "n_actions", "n_outputs",
-                "front0", "cone0", "cone1", "kinds_at", "cols0", "weights0", "starts0", "bias0",
+                "goal", "order0", "coord_col", "n_behaviours", "n_actions", "n_outputs", "n_groups",
+                "front0", "cone0", "cone1", "kinds_at", "gout0", "gcol0", "gweight0", "gstart0", "bias0",
                 "cos0", "sin0", "px0", "py0", "thresholds0", "forward0", "goal_turns0", "mask_table0")
 CONTEXT_FLOATS = ("max_range", "radius", "neighbor_range", "step_length", "need_static", "need_robot", "window")
 
@@ -51,17 +51,15 @@ def context(x, values, angles, ci, cf, cb):
     filled here in place) and ``angles``. ``ci``, ``cf`` and ``cb`` pack the constants (int, float and
     bool; see ``CONTEXT_INTS`` and ``CompiledStep``), so that a call costs little to dispatch.
 
-    The states are the encoder's integer-valued sums (``StateEncoder.encode``) summed in integers, per
-    output column: exact, so equal to the float sums in any order.
+    The states are the encoder's integer-valued sums (``StateEncoder.encode``) counted in integers: exact,
+    so equal to the float sums in any order.
     """
     first_turn, n_turns, col_front, col_cone, shield = ci[0], ci[1], ci[2], ci[3], ci[4] != 0
     ranges0, kinds0, n_rays, nb0, k_nb, mask0, any_turnaround = ci[5], ci[6], ci[7], ci[8], ci[9], ci[10], ci[11] != 0
     col_static_turn, col_dyn_turn, col_present0 = ci[12], ci[13], ci[14]
-    goal, order0, coord_col, nb, n_act, n_out = ci[15], ci[16], ci[17], ci[18], ci[19], ci[20]
-    front0, cone0, cone1, kinds_at, cols0, weights0, starts0, bias0 = (ci[21], ci[22], ci[23], ci[24], ci[25],
-                                                                     ci[26], ci[27], ci[28])
-    cos0, sin0, px0, py0, thr0, forward0, goal_turns0, mask_table0 = (ci[29], ci[30], ci[31], ci[32], ci[33],
-                                                                      ci[34], ci[35], ci[36])
+    goal, order0, coord_col, nb, n_act, n_out, n_groups = ci[15], ci[16], ci[17], ci[18], ci[19], ci[20], ci[21]
+    front0, cone0, cone1, kinds_at, gout0, gcol0, gweight0, gstart0, bias0 = ci[22:31]
+    cos0, sin0, px0, py0, thr0, forward0, goal_turns0, mask_table0 = ci[31:39]
     max_range, radius, neighbor_range, step_length = cf[0], cf[1], cf[2], cf[3]
     need_static, need_robot, window = cf[4], cf[5], cf[6]
     n = x.shape[0]
@@ -93,12 +91,25 @@ def context(x, values, angles, ci, cf, cb):
             if v < lo or v != v:
                 lo = v
         values[i, col_cone] = lo
-        # the states (StateEncoder.encode)
+        # the states (StateEncoder.encode): per group of terms on one column with one weight, the number of
+        # its (sorted) thresholds <= the value, found by bisection in long groups (a NaN passes none)
         for k in range(n_out):
-            acc = ci[bias0 + k]
-            for t in range(ci[starts0 + k], ci[starts0 + k + 1]):  # branch-free: the tests are random
-                acc += ci[weights0 + t] * np.int64(values[i, ci[cols0 + t]] >= cf[thr0 + t])
-            states[i, k] = acc
+            states[i, k] = ci[bias0 + k]
+        for g in range(n_groups):
+            v = values[i, ci[gcol0 + g]]
+            lo, hi = ci[gstart0 + g], ci[gstart0 + g + 1]
+            first = lo
+            if hi - lo > 4:
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if v >= cf[thr0 + mid]:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+            else:
+                while lo < hi and v >= cf[thr0 + lo]:
+                    lo += 1
+            states[i, ci[gout0 + g]] += (lo - first) * ci[gweight0 + g]
         # the shield (Shield.safe), as a bit set of actions
         safe = every
         if shield:

@@ -49,6 +49,7 @@ import numpy as np
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.learning.actions import ActionRules
+from swarmpqa.learning.arrays import ArrayInterface
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
 from swarmpqa.learning.compiled import CompiledStep
 from swarmpqa.learning.config import LayeredQConfig, make_config
@@ -75,7 +76,7 @@ class _Context:
                         self.allowed[keep], self.applicable[keep])
 
 
-class LayeredQAgent:
+class LayeredQAgent(ArrayInterface):
     """Layered tabular Q-learning with PQA (or another strategy) for every robot of a swarm.
 
     ``env_config`` is the env's :class:`~swarmpqa.config.SwarmConfig` (sensor geometry and actions),

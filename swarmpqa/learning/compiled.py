@@ -74,8 +74,13 @@ class CompiledStep:
         else:
             ray_cos, ray_sin = np.cos(ray), np.sin(ray)
             px, py = g.step_length * np.cos(turns), g.step_length * np.sin(turns)
-        order = np.argsort(enc._term_col, kind="stable")  # terms grouped by output column
-        term_col = enc._term_col[order]
+        # terms on one column with one weight, for one output, form a group: sorted thresholds
+        groups: dict[tuple[int, int, int], list[float]] = {}
+        for k, c, t, w in zip(enc._term_col.tolist(), enc._cols.tolist(), enc._thresholds.tolist(),
+                              np.round(enc._term_weight).astype(np.int64).tolist()):
+            groups.setdefault((k, c, w), []).append(t)
+        keys = sorted(groups)
+        thresholds = [t for key in keys for t in sorted(groups[key])]
         n_out = len(enc._bias)
         ints = {"first_turn": lay.n_rays + 3, "n_turns": 3 + ex.kd + (1 if ex.want_dynamic_prior else 0),
                 "col_front": cols["front_range"], "col_cone": cols["cone_range"], "shield": int(shield is not None),
@@ -84,19 +89,21 @@ class CompiledStep:
                 "any_turnaround": int(rules.any_turnaround), "col_static_turn": cols["static_turn"],
                 "col_dynamic_turn": cols.get("dynamic_turn", -1), "col_nb_present0": cols.get("nb_present0", -1),
                 "goal": -1 if coordinator._goal is None else coordinator._goal, "order0": coordinator._order[0],
-                "coord_col": nb, "n_behaviours": nb, "n_actions": len(turns), "n_outputs": n_out}
+                "coord_col": nb, "n_behaviours": nb, "n_actions": len(turns), "n_outputs": n_out,
+                "n_groups": len(keys)}
         int_parts = {"front0": ex._front, "cone0": ex._cone,
                      "kinds_at": [{"static": _sk.STATIC, "dynamic": _sk.DYNAMIC, "goal": _sk.GOAL}[b]
                                   for b in agent.behaviours],
-                     "cols0": enc._cols[order], "weights0": np.round(enc._term_weight[order]),
-                     "starts0": np.searchsorted(term_col, np.arange(n_out + 1)), "bias0": np.round(enc._bias)}
+                     "gout0": [k for k, _, _ in keys], "gcol0": [c for _, c, _ in keys],
+                     "gweight0": [w for _, _, w in keys],
+                     "gstart0": np.cumsum([0] + [len(groups[key]) for key in keys]), "bias0": np.round(enc._bias)}
         at = len(_sk.CONTEXT_INTS)
         offsets = {}
         for name, part in int_parts.items():
             offsets[name] = at
             at += len(part)
         offsets["cone1"] = offsets["cone0"] + len(ex._cone)
-        float_parts = {"cos0": ray_cos, "sin0": ray_sin, "px0": px, "py0": py, "thresholds0": enc._thresholds[order]}
+        float_parts = {"cos0": ray_cos, "sin0": ray_sin, "px0": px, "py0": py, "thresholds0": thresholds}
         floats = [g.max_range, g.radius, g.neighbor_range, g.step_length, 0.0, 0.0, rules._window]
         margin = shield.margin if shield is not None else g.d_min
         floats[4], floats[5] = (g.radius + margin) ** 2, (2 * g.radius + margin) ** 2

@@ -1,0 +1,96 @@
+"""The compiled step of the layered learner takes the actions and leaves the tables of the numpy formulation.
+
+Two learners with the same seed watch the same episodes: one runs the compiled step (the default), the
+other the numpy formulation (``agent.compiled = None``). Every action of every step and the tables at the
+end must be equal, over configurations that reach every branch of the kernels.
+"""
+
+import numpy as np
+import pytest
+
+from swarmpqa import parallel_env
+from swarmpqa.learning import make_layered
+from swarmpqa.learning.features import stack_observations
+
+CONFIGS = {
+    "pqa": ("pqa", {}),
+    "ra": ("ra", {}),
+    "pqa_all-two-neighbours": ("pqa_all", {"dynamic_neighbors": 2}),
+    "pqa-fixed": ("pqa_fixed", {}),
+    "boltzmann-per-robot": ("boltzmann", {"shared_table": False}),
+    "greedy-preset": ("greedy", {}),
+    "eps-on-policy": ("epsilon_greedy", {"off_policy": False, "epsilon": 0.3}),
+    "pqa-stochastic-eval": ("pqa", {"evaluation": "stochastic"}),
+    "pqa-prior-ties": ("pqa", {"greedy_fallback": "prior", "greedy_scope": "all"}),
+    "pqa-no-shield-any-turn": ("pqa", {"shield": False, "turnaround": "any"}),
+    "static-goal": ("pqa", {"behaviours": ("static", "goal"), "coordinator_mask": False, "override_level": 0}),
+    "goal-only": ("pqa", {"behaviours": ("goal",)}),
+    "dynamic-goal-no-neighbours": ("pqa_all", {"behaviours": ("dynamic", "goal"), "dynamic_neighbors": 0}),
+    "static-dynamic": ("ra", {"behaviours": ("static", "dynamic")}),
+    "constant-rate-per-robot": ("pqa", {"learning_rate": 0.2, "shared_table": False}),
+    "constant-rate-shared": ("ra", {"learning_rate": 0.2}),
+    "coordinator-eps": ("pqa", {"coordinator_strategy": "epsilon_greedy", "epsilon": 0.2, "k": 3.0}),
+}
+
+
+def _pair(layout, strategy, options, seed):
+    env = parallel_env(n_agents=6, obstacle_density=0.2, sensor_layout=layout, max_steps=80)
+    fast = make_layered(env, seed=seed, strategy=strategy, **options)
+    slow = make_layered(env, seed=seed, strategy=strategy, **options)
+    slow.compiled = None
+    assert fast.compiled is not None
+    return env, fast, slow
+
+
+@pytest.mark.parametrize("layout", ["front", "paper"])
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_compiled_and_numpy_steps_agree_action_for_action(name, layout):
+    strategy, options = CONFIGS[name]
+    env, fast, slow = _pair(layout, strategy, options, seed=3)
+    for episode, training in enumerate((True, True, False)):
+        fast.train(training)
+        slow.train(training)
+        obs, infos = env.reset(seed=100 + episode)
+        fast.reset(obs, infos)
+        slow.reset(obs, infos)
+        while env.agents:
+            a = fast.act(obs, infos)
+            assert slow.act(obs, infos) == a
+            nxt, rew, term, trunc, infos = env.step(a)
+            fast.learn(obs, a, rew, nxt, term, trunc, infos)
+            slow.learn(obs, a, rew, nxt, term, trunc, infos)
+            obs = nxt
+    assert np.array_equal(fast.qtable.q, slow.qtable.q) and np.array_equal(fast.qtable.n, slow.qtable.n)
+    if fast.coordinator.learns:
+        assert np.array_equal(fast.coordinator.qtable.q, slow.coordinator.qtable.q)
+        assert np.array_equal(fast.coordinator.qtable.n, slow.coordinator.qtable.n)
+
+
+def test_compiled_context_equals_the_numpy_context_on_edge_observations():
+    """Symmetric readings (F with an exact zero component), nothing in view, robots at the shield's edge."""
+    env = parallel_env(n_agents=16, obstacle_density=0.2)
+    agent = make_layered(env, seed=0, strategy="pqa_all", dynamic_neighbors=2)
+    obs, infos = env.reset(seed=0)
+    rows = []
+    for _ in range(40):
+        actions = agent.act(obs, infos)
+        if not actions:
+            break
+        rows.append(stack_observations(obs, list(obs), agent.geometry.layout.size))
+        obs, _, _, _, infos = env.step(actions)
+    x = np.vstack(rows)
+    ex = agent.extractor
+    r = ex.g.layout.n_rays
+    sym = x[:64].copy()
+    half = np.random.default_rng(0).choice([0.1, 0.3, 1.0], size=(64, r // 2 + 1))
+    sym[:, ex._ranges] = np.concatenate([half, half[:, -2::-1]], axis=1)[:, :r]
+    clear = x[:8].copy()
+    clear[:, ex._ranges], clear[:, ex._kinds] = 1.0, 0.0
+    x = np.vstack([x, sym, clear])
+    states, allowed, applicable = agent.compiled.context(x)
+    values = ex.values(x)
+    ref_states = agent.encoder.encode(values)
+    ref_allowed, goal_safe = agent.rules.allowed(x, values)
+    assert np.array_equal(states, ref_states)
+    assert np.array_equal(allowed, ref_allowed)
+    assert np.array_equal(applicable, agent.coordinator.applicable(ref_states[:, len(agent.behaviours)], goal_safe))
