@@ -12,7 +12,7 @@ times each, and medians are reported with the ratio; MPE2's cost grows with the 
 count, so its large sizes run few steps. The default rules (crashes end periods, episodes reset) are
 measured ``--repeats`` times on different seeds, medians reported. The batched env against VMAS and
 MAPPO's training throughput follow (``experiments.bench_vector``). The layered learner's selection + update cost per
-agent-step is reported beside the env step (``experiments.bench_learner``) when available.
+agent-step is reported beside the env step it serves, measured in the same rounds (``experiments.bench_learner``).
 """
 
 from __future__ import annotations
@@ -202,13 +202,19 @@ def main(argv: list[str] | None = None) -> None:
         print("learner benchmark not available (experiments.bench_learner missing)")
         return
     print()
-    print("| agents | learner µs per agent-step (select + update) | env µs per agent-step | learner / env |")
-    print("|---:|---:|---:|---:|")
-    for n, ra, _, _ in rows:
-        res = measure_learner(n_agents=n, steps=args.learner_steps or max(50, 4000 // n), seed=0)
-        us = float(res["us_per_agent_step"])
-        env_us = 1e6 / ra
-        print(f"| {n} | {us:.2f} | {env_us:.2f} | {us / env_us:.0%} |")
+    print("The layered learner's select + update beside the env step it serves (experiments.bench_learner: the")
+    print("steady-state env above driven by the learner, and the crowd study's env; medians of per-step times):")
+    print()
+    print("| agents | learner µs per agent-step, dict methods | array methods | env µs per agent-step | "
+          "learner / env | arrays / env | crowd env: learner / env | crowd env: arrays / env |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for n, _, _, _ in rows:
+        steps = args.learner_steps or max(50, 4000 // n)
+        res = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats)
+        crowd = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats, rules="crowd")
+        print(f"| {n} | {res['us_per_agent_step']:.2f} | {res['array_us_per_agent_step']:.2f} | "
+              f"{res['env_us_per_agent_step']:.2f} | {res['learner_to_env']:.0%} | {res['array_to_env']:.0%} | "
+              f"{crowd['learner_to_env']:.0%} | {crowd['array_to_env']:.0%} |")
 
 
 def batched(worlds: list[int], args: argparse.Namespace) -> None:

@@ -84,7 +84,7 @@ def test_array_methods_reject_bad_input_and_leave_the_tables_alone():
     assert acts.shape == (4,) and acts.dtype == np.int64
     terms, flags = np.zeros((4, 4)), np.zeros(4, bool)
     bad = [
-        (lambda: agent.act_arrays(x[:, :-1]), "observations must have shape"),
+        (lambda: agent.act_arrays(x[:, :-1]), r"observations must be an \(n, \d+\) array"),
         (lambda: agent.act_arrays(np.where(np.arange(x.shape[1]) == 3, np.nan, x)), "NaN or inf"),
         (lambda: agent.act_arrays(x, np.array([0, 1, 2, 9])), "robots must lie in"),
         (lambda: agent.act_arrays(x, np.array([0, 1, 1, 2])), "robots must be distinct"),

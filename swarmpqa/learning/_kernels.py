@@ -9,8 +9,7 @@ ran. The reference numpy code stays where it was (it documents the maths and ser
   :meth:`swarmpqa.learning.features.FeatureExtractor.__call__` (values and angles);
 * :func:`encode` -- :meth:`swarmpqa.learning.discretize.StateEncoder.__call__`;
 * :func:`q_update` -- :meth:`swarmpqa.learning.qtable.QTable.targets` then
-  :meth:`~swarmpqa.learning.qtable.QTable.apply`;
-* :func:`_row_sum` -- numpy's sum of a short row (the selection kernels' normalisations).
+  :meth:`~swarmpqa.learning.qtable.QTable.apply`.
 
 The learner's whole step (context, selection, update) is in :mod:`swarmpqa.learning._step_kernels`.
 
@@ -202,27 +201,3 @@ def q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, valid
         out[t] = qf[flat[t]] / (nf[flat[t]] + 1)
     for t in range(m):
         qf[flat[t]] = out[t]
-
-
-@njit(cache=True)
-def _row_sum(p, i):
-    """``p[i].sum()`` as numpy adds a short contiguous row (its pairwise sum, sequential below 8)."""
-    m = p.shape[1]
-    if m < 8:
-        s = 0.0
-        for a in range(m):
-            s += p[i, a]
-        return s
-    r = np.empty(8)
-    for a in range(8):
-        r[a] = p[i, a]
-    j = 8
-    while j < m - (m % 8):
-        for a in range(8):
-            r[a] += p[i, j + a]
-        j += 8
-    s = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while j < m:
-        s += p[i, j]
-        j += 1
-    return s

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmpqa.learning import _context_kernels as _ck
 from swarmpqa.learning.behaviours import TERMS
 
 
@@ -45,13 +46,14 @@ class ArrayInterface:
     def act_arrays(self: Any, observations: np.ndarray, robots: np.ndarray | None = None) -> np.ndarray:
         """Actions ``(n,)`` int64 of the robots ``robots`` (default ``0..n-1``) whose observations are the rows
         of ``observations`` ``(n, D)``."""
-        x = _rows(observations, self.geometry.layout.size, "observations")
-        robots = self._robots(robots, len(x))
+        pending = getattr(self, "_array_pending", None)
+        ref, ref_robots = (pending[0], pending[1]) if pending is not None else (_NO_ROWS, _NO_INT)
+        x, feats, robots, same = self._prepare(observations, robots, "observations", ref, ref_robots)
         if not len(x):
             return np.zeros(0, np.int64)
-        ctx = self._pending_context(x, robots)
+        ctx = pending[2] if same else self._pending_subset(x, robots)
         if ctx is None:
-            ctx = self._array_context(x, robots)
+            ctx = self._array_context(x, feats, robots)
         behaviour, actions = self._select(ctx)
         self._array_last = (x, robots, ctx, behaviour)
         return actions
@@ -63,97 +65,144 @@ class ArrayInterface:
         the order ``static, dynamic, goal, task`` (the env's ``reward_terms``), ``next_observations``
         ``(n, D)``, ``terminated`` / ``truncated`` ``(n,)`` bool (a no-op in evaluation mode, but the next
         context is kept)."""
-        size = self.geometry.layout.size
-        x = _rows(observations, size, "observations")
+        last = getattr(self, "_array_last", None)
+        ref, ref_robots = (last[0], last[1]) if last is not None else (_NO_ROWS, _NO_INT)
+        x, feats, robots, same = self._prepare(observations, robots, "observations", ref, ref_robots)
         n = len(x)
-        robots = self._robots(robots, n)
-        acts = np.asarray(actions)
-        if acts.shape != (n,) or not (np.issubdtype(acts.dtype, np.integer) and acts.dtype != bool):
-            raise ValueError(f"actions must be {n} ints, got {acts.dtype} array of shape {acts.shape}")
-        acts = acts.astype(np.int64, copy=False)
-        if n and (acts.min() < 0 or acts.max() >= self.n_actions):
+        acts = _ints(actions, n, "actions")
+        if not _ck.in_range(acts, self.n_actions):
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got {acts.min()}..{acts.max()}")
         terms = np.asarray(reward_terms, dtype=np.float64)
         if terms.shape != (n, len(TERMS)):
             raise ValueError(f"reward_terms must have shape ({n}, {len(TERMS)}) (terms {TERMS}), got {terms.shape}")
         terms = np.ascontiguousarray(terms)
-        terminal, trunc = (_flags(v, n, name) for v, name in ((terminated, "terminated"), (truncated, "truncated")))
+        terminal, trunc = _flags(terminated, n, "terminated"), _flags(truncated, n, "truncated")
+        nx = next_observations if isinstance(next_observations, np.ndarray) else np.asarray(next_observations)
+        if nx.ndim != 2 or len(nx) != n:
+            raise ValueError(f"next_observations must have {n} rows, got an array of shape {nx.shape}")
+        nx, next_feats, _, _ = self._prepare(nx, robots, "next_observations")
         if not n:
             return
-        nx = _rows(next_observations, size, "next_observations")
-        if len(nx) != n:
-            raise ValueError(f"next_observations must have {n} rows, got {len(nx)}")
-        last = getattr(self, "_array_last", None)
-        if last is not None and np.array_equal(last[0], x) and np.array_equal(last[1], robots):
+        if same:
             ctx, behaviour = last[2], last[3]
         else:  # act_arrays was not called on these rows: rebuild, and assume the coordinator's greedy choice
-            ctx = self._array_context(x, robots)
+            ctx = self._array_context(x, feats, robots)
             behaviour = self.coordinator.choose(ctx.states[:, len(self.behaviours)], ctx.tables, False,
                                                 ctx.applicable)
-        nxt = self._array_context(nx, robots)
-        self._array_pending = (nx, robots, nxt, ~(terminal | trunc))
+        nxt = self._array_context(nx, next_feats, robots)
+        self._array_pending = (nx, robots, nxt, terminal, trunc)
         self._array_last = None
         if self.training:
             self._update(ctx, behaviour, acts, terms, nxt, terminal)
 
     # ------------------------------------------------------------------ internals
-    def _pending_context(self: Any, x: np.ndarray, robots: np.ndarray) -> Any:
-        """The context ``learn_arrays`` kept for these rows: all its rows, or those still in their period."""
-        pending = getattr(self, "_array_pending", None)
-        if pending is None:
-            return None
-        nx, was, ctx, keep = pending
-        if np.array_equal(was, robots) and np.array_equal(nx, x):
-            return ctx
-        if not keep.all() and np.array_equal(was[keep], robots) and np.array_equal(nx[keep], x):
-            return ctx.subset(keep)
-        return None
-
-    def _robots(self: Any, robots: np.ndarray | None, n: int) -> np.ndarray:
+    def _prepare(self: Any, values: Any, robots: Any, name: str, ref: np.ndarray = None,
+                 ref_robots: np.ndarray = None) -> tuple[np.ndarray, Any, np.ndarray, bool]:
+        """``(rows, features, robots, same)``: checked float64 rows, what the compiled context needs of them
+        (``CompiledStep.prepare``), the robots as int64 (default ``0..n-1``), and whether both equal ``ref`` /
+        ``ref_robots``."""
+        size = self.geometry.layout.size
+        x = values if isinstance(values, np.ndarray) else np.asarray(values)
+        if x.ndim != 2 or x.shape[1] != size or x.dtype.kind not in "fiu":
+            raise ValueError(f"{name} must be an (n, {size}) array of numbers, got {x.dtype} array of shape "
+                             f"{x.shape}")
+        n = len(x)
         if robots is None:
             if n > len(self.agent_names):
                 raise ValueError(f"{n} rows but this learner drives {len(self.agent_names)} robots: pass robots")
-            return np.arange(n, dtype=np.int64)
-        r = np.asarray(robots)
-        if r.shape != (n,) or not (np.issubdtype(r.dtype, np.integer) and r.dtype != bool):
-            raise ValueError(f"robots must be {n} ints (indices into agent_names), got {r.dtype} array of shape "
-                             f"{r.shape}")
-        r = r.astype(np.int64)
-        if n and (r.min() < 0 or r.max() >= len(self.agent_names)):
-            raise ValueError(f"robots must lie in [0, {len(self.agent_names)}), got {r.min()}..{r.max()}")
-        if not self.config.shared_table and len(np.unique(r)) != n:
-            raise ValueError("robots must be distinct when every robot has its own table (shared_table=False)")
-        return r
+            r = _arange(n)
+        else:
+            r = _ints(robots, n, "robots")
+        distinct = not self.config.shared_table
+        step = self.compiled
+        if step is None:  # the numpy formulation (no compiled step for this learner)
+            return self._prepare_numpy(x, r, name, ref, ref_robots, distinct)
+        x64, w, values, yx, flags = step.prepare(x, r, len(self.agent_names), distinct,
+                                                 _NO_ROWS if ref is None else ref,
+                                                 _NO_INT if ref_robots is None else ref_robots)
+        if flags & (_ck.NOT_FINITE | _ck.BAD_ROBOT | _ck.REPEATED_ROBOT):
+            self._reject(x64, r, name, flags)
+        return x64, (w, values, yx), r, bool(flags & _ck.SAME_AS_REF)
 
-    def _array_context(self: Any, x: np.ndarray, robots: np.ndarray) -> Any:
+    def _prepare_numpy(self: Any, x, r, name, ref, ref_robots, distinct):
+        x64 = np.array(x, dtype=np.float64)
+        flags = 0 if np.isfinite(x64.sum()) else _ck.NOT_FINITE
+        flags |= _ck.BAD_ROBOT if len(r) and (r.min() < 0 or r.max() >= len(self.agent_names)) else 0
+        flags |= _ck.REPEATED_ROBOT if distinct and len(np.unique(r)) != len(r) else 0
+        if flags:
+            self._reject(x64, r, name, flags)
+        same = ref is not None and np.array_equal(ref, x64) and np.array_equal(ref_robots, r) and \
+            np.array_equal(np.signbit(ref), np.signbit(x64))
+        return x64, None, r, same
+
+    def _reject(self: Any, x: np.ndarray, robots: np.ndarray, name: str, flags: int) -> None:
+        if flags & _ck.NOT_FINITE:
+            raise ValueError(f"{name} rows {np.flatnonzero(~np.isfinite(x).all(axis=1)).tolist()} contain NaN "
+                             "or inf")
+        if flags & _ck.BAD_ROBOT:
+            raise ValueError(f"robots must lie in [0, {len(self.agent_names)}), got {robots.min()}..{robots.max()}")
+        raise ValueError("robots must be distinct when every robot has its own table (shared_table=False)")
+
+    def _pending_subset(self: Any, x: np.ndarray, robots: np.ndarray) -> Any:
+        """The context ``learn_arrays`` kept, for the rows still in their period (when those are ``x``)."""
+        pending = getattr(self, "_array_pending", None)
+        if pending is None:
+            return None
+        nx, was, ctx, terminal, trunc = pending
+        keep = ~(terminal | trunc)
+        if not keep.all() and np.array_equal(was[keep], robots) and np.array_equal(nx[keep], x) and \
+                np.array_equal(np.signbit(nx[keep]), np.signbit(x)):
+            return ctx.subset(keep)
+        return None
+
+    def _array_context(self: Any, x: np.ndarray, feats: Any, robots: np.ndarray) -> Any:
         from swarmpqa.learning.agent import _Context
 
-        tables = np.zeros(len(robots), np.int64) if self.config.shared_table else robots
-        base = tables * self.qtable.n_states
+        n = len(robots)
+        if self.config.shared_table:
+            tables = base = _zeros(n)
+        else:
+            tables, base = robots, robots * self.qtable.n_states
         if self.compiled is not None:
-            return _Context(range(len(robots)), tables, base, *self.compiled.context(x))
+            return _Context(range(n), tables, base, *self.compiled.context_from(x, *feats))
         values = self.extractor.values(x)
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)
         applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
-        return _Context(range(len(robots)), tables, base, states, allowed, applicable)
+        return _Context(range(n), tables, base, states, allowed, applicable)
 
 
-def _rows(values: Any, size: int, name: str) -> np.ndarray:
-    """A float64 copy of ``values`` checked as ``(n, size)`` finite rows."""
-    try:
-        x = np.array(values, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be an (n, {size}) array of numbers: {err}") from None
-    if x.ndim != 2 or x.shape[1] != size:
-        raise ValueError(f"{name} must have shape (n, {size}), got {x.shape}")
-    if not np.isfinite(x.sum()):
-        raise ValueError(f"{name} rows {np.flatnonzero(~np.isfinite(x).all(axis=1)).tolist()} contain NaN or inf")
-    return x
+_NO_ROWS = np.zeros((0, 0))
+_NO_INT = np.zeros(0, np.int64)
+_ARANGES: dict[int, np.ndarray] = {}
+_ZEROS: dict[int, np.ndarray] = {}
+
+
+def _arange(n: int) -> np.ndarray:
+    got = _ARANGES.get(n)
+    if got is None:
+        got = _ARANGES[n] = np.arange(n, dtype=np.int64)
+        got.flags.writeable = False
+    return got
+
+
+def _zeros(n: int) -> np.ndarray:
+    got = _ZEROS.get(n)
+    if got is None:
+        got = _ZEROS[n] = np.zeros(n, np.int64)
+        got.flags.writeable = False
+    return got
+
+
+def _ints(values: Any, n: int, name: str) -> np.ndarray:
+    a = values if isinstance(values, np.ndarray) else np.asarray(values)
+    if a.shape != (n,) or a.dtype.kind not in "iu":
+        raise ValueError(f"{name} must be {n} ints, got {a.dtype} array of shape {a.shape}")
+    return a if a.dtype == np.int64 else a.astype(np.int64)
 
 
 def _flags(values: Any, n: int, name: str) -> np.ndarray:
-    v = np.asarray(values)
+    v = values if isinstance(values, np.ndarray) else np.asarray(values)
     if v.shape != (n,) or v.dtype != bool:
         raise ValueError(f"{name} must be a bool array of shape ({n},), got {v.dtype} array of shape {v.shape}")
     return v

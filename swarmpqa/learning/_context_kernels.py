@@ -1,0 +1,305 @@
+"""Compiled context of the layered learner: observation rows -> states, allowed actions, applicable behaviours.
+
+Each kernel is the loop form of numpy code elsewhere in this package and computes *the same floating-point
+operations in the same order* (no fastmath, no reassociation), so a seeded run takes the same actions
+whichever path ran (``tests/test_learning_golden.py``, ``tests/test_learning_compiled.py``):
+
+* :func:`prepare` -- ``stack_observations``' conversion and checks, ``_kernels.static_weights`` and
+  ``_kernels.features`` but the static repulsion ``F`` (which needs the weights' BLAS product first);
+* :func:`context` / :func:`context_fused` -- the rest of ``FeatureExtractor.values`` (the angles as
+  turns, front and cone ranges), ``StateEncoder.encode``, ``Shield.safe``, ``ActionRules.allowed`` and
+  ``FixedPriorityCoordinator.applicable``; :func:`context_fused` also takes the angles' ``atan2`` itself,
+  for platforms on which numpy's ``arctan2`` is libm's (``swarmpqa.learning.compiled`` checks).
+
+``F = w @ away`` stays a numpy ``matmul``: its BLAS kernel decides the rounding (and the sign of an exactly
+symmetric ``F``), and the compiled path must round as the numpy formulation does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_INV_TWO_PI = 1.0 / (2 * math.pi)
+_HIT_NOTHING = 0.0
+_HIT_ROBOT = 3.0
+STATIC, DYNAMIC, GOAL = 0, 1, 2  # behaviour kinds of ``context``'s ``kinds_at``
+
+# the header of ``context``'s packed constants ``ci`` (ints; ``*0`` entries are offsets into ``ci``, ``cf``
+# or ``cb``) and ``cf`` (floats); CompiledStep packs them, the names document the packing
+CONTEXT_INTS = ("first_turn", "n_turns", "col_front", "col_cone", "shield", "ranges0", "kinds0", "n_rays", "nb0",
+                "k_neighbors", "mask0", "any_turnaround", "col_static_turn", "col_dynamic_turn", "col_nb_present0",
+                "goal", "order0", "coord_col", "n_behaviours", "n_actions", "n_outputs", "n_groups",
+                "front0", "cone0", "cone1", "kinds_at", "gout0", "gcol0", "gweight0", "gstart0", "bias0",
+                "cos0", "sin0", "px0", "py0", "thresholds0", "forward0", "goal_turns0", "mask_table0")
+CONTEXT_FLOATS = ("max_range", "radius", "neighbor_range", "step_length", "need_static", "need_robot", "window")
+
+
+# ``prepare``'s flags
+NOT_FINITE, BAD_ROBOT, REPEATED_ROBOT, SAME_AS_REF = 1, 2, 4, 8
+
+
+@njit(cache=True)
+def prepare(x, ref, robots, ref_robots, n_names, distinct, ints, floats):
+    """Rows ``x`` as float64 (a copy) with their static repulsion weights ``w`` ``(n, R)``, feature values
+    ``(n, C)`` (turn, front and cone columns to fill) and the angles' arguments ``yx`` ``(2, n, m)`` (``y``
+    then ``x``; column 2, the static ``F``, to fill once ``F = w @ away`` is known), and flags:
+    ``NOT_FINITE`` (a NaN or inf), ``BAD_ROBOT`` (an index outside ``[0, n_names)``), ``REPEATED_ROBOT``
+    (an index twice, checked when ``distinct``), ``SAME_AS_REF`` (``x`` and ``robots`` equal ``ref`` and
+    ``ref_robots`` bit for bit). ``ints`` and ``floats`` are ``FeatureExtractor``'s kernel constants, then
+    ``1 / max_range``."""
+    ranges0, kinds0, n_rays, speed_col, goal_dist_col = ints[0], ints[1], ints[2], ints[3], ints[4]
+    heading_col, goal_col, nb0, k_all, kd, mask0 = ints[5], ints[6], ints[7], ints[8], ints[9], ints[10]
+    want_dyn, n_cols = ints[11] != 0, ints[12]
+    max_range, d_min, neighbor_range, diagonal = floats[0], floats[1], floats[2], floats[3]
+    scale, two_radius, inv_neighbor_range, inv_range = floats[4], floats[5], floats[6], floats[7]
+    n, d = x.shape
+    out = np.empty((n, d))
+    flags = 0
+    same = ref.shape[0] == n and ref.shape[1] == d and ref_robots.shape[0] == n
+    for i in range(n):
+        for c in range(d):
+            v = np.float64(x[i, c])
+            out[i, c] = v
+            if v - v != 0.0:
+                flags |= NOT_FINITE
+            if same and (v != ref[i, c] or np.signbit(v) != np.signbit(ref[i, c])):
+                same = False
+    seen = np.zeros(n_names if distinct else 0, np.bool_)
+    for i in range(n):
+        r = robots[i]
+        if same and r != ref_robots[i]:
+            same = False
+        if r < 0 or r >= n_names:
+            flags |= BAD_ROBOT
+        elif distinct:
+            if seen[r]:
+                flags |= REPEATED_ROBOT
+            seen[r] = True
+    if same:
+        flags |= SAME_AS_REF
+    n_ang = 3 + kd + (1 if want_dyn else 0)
+    w = np.empty((n, n_rays))
+    values = np.empty((n, n_cols))
+    yx = np.empty((2, n, n_ang))
+    for i in range(n):
+        row = out[i]
+        mn = np.inf
+        for r in range(n_rays):  # _kernels.static_weights and features: the ranges, robots read as clear
+            v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
+            w[i, r] = 1.0 / max(v, d_min) - inv_range
+            values[i, r] = v
+            if v < mn:
+                mn = v
+        yx[0, i, 0] = row[heading_col + 1]
+        yx[1, i, 0] = row[heading_col]
+        yx[0, i, 1] = row[goal_col + 1]
+        yx[1, i, 1] = row[goal_col]
+        c = n_rays
+        values[i, c] = mn
+        values[i, c + 1] = row[speed_col]
+        values[i, c + 2] = row[goal_dist_col] * diagonal
+        for j in range(kd):
+            b = nb0 + 4 * j
+            yx[0, i, 3 + j] = row[b + 1]
+            yx[1, i, 3 + j] = row[b]
+        if want_dyn:
+            dx = 0.0
+            dy = 0.0
+            for j in range(k_all):
+                b = nb0 + 4 * j
+                px = row[b] + scale * row[b + 2]
+                py = row[b + 1] + scale * row[b + 3]
+                pd = math.hypot(px, py)
+                gap = max(pd * neighbor_range - two_radius, d_min)
+                wd = 1.0 / gap - inv_neighbor_range if row[mask0 + j] > 0.5 else 0.0
+                wd = max(wd, 0.0)
+                m = max(pd, 1e-9)
+                dx += wd * px / m
+                dy += wd * py / m
+            yx[0, i, n_ang - 1] = -dy + 0.0
+            yx[1, i, n_ang - 1] = -dx + 0.0
+        c = n_rays + 3 + n_ang
+        if kd:
+            for j in range(kd):
+                b = nb0 + 4 * j
+                values[i, c + j] = math.hypot(row[b], row[b + 1]) * neighbor_range
+                values[i, c + kd + j] = 1.0 if (row[b] * row[b + 2] + row[b + 1] * row[b + 3]) < 0 else 0.0
+                values[i, c + 2 * kd + j] = row[mask0 + j]
+            values[i, c + 3 * kd] = values[i, c] if row[mask0] > 0.5 else np.inf
+        else:
+            values[i, c] = np.inf
+    return out, w, values, yx, flags
+
+
+@njit(cache=True)
+def _finish(x, values, angles, ci, cf, cb):
+    """States ``(n, K)``, allowed actions ``(n, B, A)`` and applicable behaviours ``(n, B)`` of the rows
+    ``x``, from their feature ``values`` (turn, front and cone columns still to fill, filled here in place)
+    and ``angles``. ``ci``, ``cf`` and ``cb`` pack the constants (int, float and bool; see ``CONTEXT_INTS``
+    and ``CompiledStep``), so that a call costs little to dispatch.
+
+    The states are the encoder's integer-valued sums (``StateEncoder.encode``) counted in integers: exact,
+    so equal to the float sums in any order.
+    """
+    first_turn, n_turns, col_front, col_cone, shield = ci[0], ci[1], ci[2], ci[3], ci[4] != 0
+    ranges0, kinds0, n_rays, nb0, k_nb, mask0, any_turnaround = ci[5], ci[6], ci[7], ci[8], ci[9], ci[10], ci[11] != 0
+    col_static_turn, col_dyn_turn, col_present0 = ci[12], ci[13], ci[14]
+    goal, order0, coord_col, nb, n_act, n_out, n_groups = ci[15], ci[16], ci[17], ci[18], ci[19], ci[20], ci[21]
+    front0, cone0, cone1, kinds_at, gout0, gcol0, gweight0, gstart0, bias0 = ci[22:31]
+    cos0, sin0, px0, py0, thr0, forward0, goal_turns0, mask_table0 = ci[31:39]
+    max_range, radius, neighbor_range, step_length = cf[0], cf[1], cf[2], cf[3]
+    need_static, need_robot, window = cf[4], cf[5], cf[6]
+    n = x.shape[0]
+    states = np.empty((n, n_out), np.int64)
+    allowed = np.empty((n, nb, n_act), np.bool_)
+    applicable = np.empty((n, nb), np.bool_)
+    one = np.int64(1)
+    every = (one << n_act) - one  # action sets as bit sets (at most 63 actions)
+    forward = np.int64(0)
+    goal_turns = np.int64(0)
+    for a in range(n_act):
+        forward |= np.int64(cb[forward0 + a]) << a
+        goal_turns |= np.int64(cb[goal_turns0 + a]) << a
+    for i in range(n):
+        # the feature values' last columns (FeatureExtractor._compute); a turn is (angle / 2 pi) % 1, which
+        # for |angle| <= pi is t + 1 below 0, else t + 0 (-0 -> +0), bit for bit
+        for a in range(n_turns):
+            t = angles[i, a] * _INV_TWO_PI
+            values[i, first_turn + a] = t + 1.0 if t < 0.0 else t + 0.0
+        lo = np.inf
+        for t in range(front0, cone0):
+            v = values[i, ci[t]]
+            if v < lo or v != v:
+                lo = v
+        values[i, col_front] = lo
+        lo = np.inf
+        for t in range(cone0, cone1):
+            v = values[i, ci[t]]
+            if v < lo or v != v:
+                lo = v
+        values[i, col_cone] = lo
+        # the states (StateEncoder.encode): per group of terms on one column with one weight, the number of
+        # its (sorted) thresholds <= the value, found by bisection in long groups (a NaN passes none)
+        for k in range(n_out):
+            states[i, k] = ci[bias0 + k]
+        for g in range(n_groups):
+            v = values[i, ci[gcol0 + g]]
+            lo, hi = ci[gstart0 + g], ci[gstart0 + g + 1]
+            first = lo
+            if hi - lo > 4:
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if v >= cf[thr0 + mid]:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+            else:
+                while lo < hi and v >= cf[thr0 + lo]:
+                    lo += 1
+            states[i, ci[gout0 + g]] += (lo - first) * ci[gweight0 + g]
+        # the shield (Shield.safe), as a bit set of actions
+        safe = every
+        if shield:
+            for r in range(n_rays):
+                kind = x[i, kinds0 + r]
+                if kind == _HIT_NOTHING or kind == _HIT_ROBOT:
+                    continue
+                dist = x[i, ranges0 + r] * max_range + radius
+                hx = dist * cf[cos0 + r]
+                hy = dist * cf[sin0 + r]
+                for a in range(n_act):
+                    dx = hx - cf[px0 + a]
+                    dy = hy - cf[py0 + a]
+                    if dx * dx + dy * dy < need_static:
+                        safe &= ~(one << a)
+            for j in range(k_nb):
+                if not x[i, mask0 + j] > 0.5:
+                    continue
+                b = nb0 + 4 * j
+                qx = x[i, b] * neighbor_range + x[i, b + 2] * step_length
+                qy = x[i, b + 1] * neighbor_range + x[i, b + 3] * step_length
+                for a in range(n_act):
+                    ex = qx - cf[px0 + a]
+                    ey = qy - cf[py0 + a]
+                    if ex * ex + ey * ey < need_robot:
+                        safe &= ~(one << a)
+        # the action rules (ActionRules.allowed)
+        stuck = (safe & forward) == 0
+        goal_safe = True
+        for j in range(nb):
+            kind = ci[kinds_at + j]
+            if kind == GOAL:
+                base = goal_turns
+                m = safe & base
+                goal_safe = m != 0
+            else:
+                may_turn = stuck
+                if not any_turnaround:
+                    seen = False
+                    turn = 0.0
+                    if kind == STATIC:
+                        turn = values[i, col_static_turn]
+                        seen = values[i, col_front] < max_range
+                    elif col_dyn_turn >= 0:
+                        turn = values[i, col_dyn_turn]
+                        seen = values[i, col_present0] > 0.5
+                    may_turn = stuck or (seen and abs(turn - 0.5) <= window)
+                base = every if (may_turn or any_turnaround) else forward
+                m = safe & base
+            if m == 0:  # the shield gives way, then the rule
+                m = base if base != 0 else every
+            for a in range(n_act):
+                allowed[i, j, a] = (m >> a) & one != 0
+        # the behaviours the coordinator may pick (FixedPriorityCoordinator.applicable)
+        row = mask_table0 + states[i, coord_col] * nb
+        for j in range(nb):
+            applicable[i, j] = cb[row + j]
+        if goal >= 0 and not goal_safe:
+            applicable[i, goal] = False
+            some = False
+            for j in range(nb):
+                some = some or applicable[i, j]
+            if not some:
+                applicable[i, order0] = True
+    return states, allowed, applicable
+
+
+@njit(cache=True)
+def context(x, values, angles, ci, cf, cb):
+    """:func:`_finish` given the angles (numpy's ``arctan2`` of ``prepare``'s ``yx``, ``F`` filled in)."""
+    return _finish(x, values, angles, ci, cf, cb)
+
+
+@njit(cache=True)
+def context_fused(x, values, yx, f, ci, cf, cb):
+    """:func:`_finish` from ``prepare``'s ``yx`` and ``F = w @ away`` ``(n, 2)``: ``F`` (``+ 0.0``, so that
+    ``-0`` reads as ``+0``) goes into column 2, and the angles are libm's ``atan2``."""
+    n, m = yx.shape[1], yx.shape[2]
+    angles = np.empty((n, m))
+    for i in range(n):
+        yx[0, i, 2] = f[i, 1] + 0.0
+        yx[1, i, 2] = f[i, 0] + 0.0
+        for a in range(m):
+            angles[i, a] = math.atan2(yx[0, i, a], yx[1, i, a])
+    return _finish(x, values, angles, ci, cf, cb)
+
+
+@njit(cache=True)
+def atan2_all(y, x):
+    """libm's ``atan2`` of every pair (the probe that compares it with numpy's ``arctan2``)."""
+    out = np.empty(y.shape[0])
+    for i in range(y.shape[0]):
+        out[i] = math.atan2(y[i], x[i])
+    return out
+
+
+@njit(cache=True)
+def in_range(a, hi):
+    """Whether every entry of the int array ``a`` lies in ``[0, hi)``."""
+    for i in range(a.shape[0]):
+        if a[i] < 0 or a[i] >= hi:
+            return False
+    return True
