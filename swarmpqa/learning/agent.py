@@ -59,7 +59,7 @@ from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_o
 from swarmpqa.learning.strategies import make_strategy
 
 
-@dataclass
+@dataclass(slots=True)
 class _Context:
     """What one observation dict turned into (rows follow ``names``)."""
 
@@ -284,9 +284,10 @@ class LayeredQAgent(ArrayInterface):
             if len(self._tables_of) > 64:  # swarms shrink and regrow: keep the recent sets only
                 self._tables_of.clear()
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
-        x = stack_observations(observations, names, self.geometry.layout.size, fallback)
-        if self.compiled is not None:
-            return _Context(names, got[0], got[1], *self.compiled.context(x))
+        compiled = self.compiled
+        x = stack_observations(observations, names, self.geometry.layout.size, fallback, compiled is None)
+        if compiled is not None:  # it checks the values (NaN, inf) itself
+            return _Context(names, got[0], got[1], *compiled.context(x, names))
         values = self.extractor.values(x)
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)

@@ -156,20 +156,31 @@ class ArrayInterface:
         return None
 
     def _array_context(self: Any, x: np.ndarray, feats: Any, robots: np.ndarray) -> Any:
-        from swarmpqa.learning.agent import _Context
-
+        context = _context_class()
         n = len(robots)
         if self.config.shared_table:
             tables = base = _zeros(n)
         else:
             tables, base = robots, robots * self.qtable.n_states
         if self.compiled is not None:
-            return _Context(range(n), tables, base, *self.compiled.context_from(x, *feats))
+            return context(range(n), tables, base, *self.compiled.context_from(x, *feats))
         values = self.extractor.values(x)
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)
         applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
-        return _Context(range(n), tables, base, states, allowed, applicable)
+        return context(range(n), tables, base, states, allowed, applicable)
+
+
+_CONTEXT: list = []
+
+
+def _context_class() -> type:
+    """``agent._Context`` (imported on first use: the agent module imports this one)."""
+    if not _CONTEXT:
+        from swarmpqa.learning.agent import _Context
+
+        _CONTEXT.append(_Context)
+    return _CONTEXT[0]
 
 
 _NO_ROWS = np.zeros((0, 0))

@@ -34,6 +34,7 @@ import numpy as np
 
 from swarmpqa.learning import _context_kernels as _ck
 from swarmpqa.learning import _select_kernels as _sel
+from swarmpqa.learning.features import not_finite
 
 _NO_INT = np.zeros(0, np.int64)
 _NO_FLOAT = np.zeros(0)
@@ -198,10 +199,12 @@ class CompiledStep:
         """``_context_kernels.prepare`` of the rows ``x``: ``(rows, w, values, yx, flags)``."""
         return _ck.prepare(x, ref, robots, ref_robots, n_names, distinct, *self._prepare_args)
 
-    def context(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(states, allowed, applicable)`` of the stacked, checked observations ``x``
-        (``LayeredQAgent._context``)."""
-        x64, w, values, yx, _ = self.prepare(x, _zeros(len(x)), 1, False)
+    def context(self, x: np.ndarray, names: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(states, allowed, applicable)`` of the stacked observations ``x`` of robots ``names``
+        (``LayeredQAgent._context``); NaN or inf raise ``stack_observations``' ``ValueError``."""
+        x64, w, values, yx, flags = _ck.prepare(x, _NO_REF, _zeros(len(x)), _NO_INT, 1, False, *self._prepare_args)
+        if flags & _ck.NOT_FINITE:
+            raise not_finite(x, list(names) if names is not None else list(range(len(x))))
         return self.context_from(x64, w, values, yx)
 
     def context_from(self, x: np.ndarray, w: np.ndarray, values: np.ndarray, yx: np.ndarray) -> tuple:

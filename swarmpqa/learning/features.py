@@ -103,26 +103,35 @@ class Features:
 
 
 def stack_observations(observations: Mapping[str, Any], names: Sequence[str], size: int,
-                       fallback: Mapping[str, Any] | None = None) -> np.ndarray:
+                       fallback: Mapping[str, Any] | None = None, check_finite: bool = True) -> np.ndarray:
     """Rows of ``observations[name]`` for ``names`` as one ``(n, size)`` float64 array.
 
     A name missing from ``observations`` takes its row from ``fallback`` (used for a robot whose next
-    observation is absent: a terminal step needs none). Wrong widths and NaN raise ``ValueError``.
+    observation is absent: a terminal step needs none). Wrong widths and NaN raise ``ValueError`` (NaN only
+    with ``check_finite``: a caller that checks the values itself skips the pass; see :func:`not_finite`).
     """
     if not names:
         return np.zeros((0, size))
     try:
-        rows = [observations[a] if a in observations else fallback[a] for a in names]
+        try:
+            rows = list(map(observations.__getitem__, names))
+        except KeyError:
+            rows = [observations[a] if a in observations else fallback[a] for a in names]
         x = np.asarray(rows, dtype=np.float64)
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"observations must be arrays of width {size} for agents {list(names)}: {err}") \
             from err
     if x.ndim != 2 or x.shape[1] != size:
         raise ValueError(f"observations must have width {size}, got array of shape {x.shape}")
-    if not np.isfinite(x.sum()):  # NaN and inf survive the sum
-        bad = [names[i] for i in np.flatnonzero(~np.isfinite(x).all(axis=1))]
-        raise ValueError(f"observations of agents {bad} contain NaN or inf")
+    if check_finite and not np.isfinite(x.sum()):  # NaN and inf survive the sum
+        raise not_finite(x, names)
     return x
+
+
+def not_finite(x: np.ndarray, names: Sequence[str]) -> ValueError:
+    """The error of stacked observations ``x`` (rows follow ``names``) that hold NaN or inf."""
+    bad = [names[i] for i in np.flatnonzero(~np.isfinite(x).all(axis=1))]
+    return ValueError(f"observations of agents {bad} contain NaN or inf")
 
 
 class FeatureExtractor:
