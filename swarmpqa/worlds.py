@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmpqa import _kernels, _step_kernels
+from swarmpqa import _fused_step, _kernels, _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES, PeriodTracker
@@ -94,10 +94,29 @@ class WorldBatch:
         self.tracker = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
         self.num_steps = np.zeros(num_worlds, np.int64)
         self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
+        # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
+        self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
+        if self._fused:
+            self._fused_args = self._pack_fused()
 
     @property
     def n_actions(self) -> int:
         return len(self._turns)
+
+    def _pack_fused(self) -> tuple:
+        """The constants of :func:`swarmpqa._fused_step.after_physics` (see its ``INTS`` and ``FLOATS``)."""
+        cfg, rt = self.config, self.reward_terms
+        ints = {"n": self.n, "lifelong": int(cfg.scenario.lifelong), "crash_ends": int(cfg.crash_ends_period),
+                "max_steps": cfg.max_steps, "obs_size": self.layout.size}
+        ints.update(zip(("off_hit", "off_head", "off_speed", "off_goal", "off_nb", "off_mask"), self._obs_offsets))
+        floats = {"goal_radius": cfg.robot.goal_radius, "two_radius": self._two_radius,
+                  "step_length": float(cfg.robot.step_length), "d_min": cfg.sensors.d_min,
+                  "d_max": cfg.sensors.d_max, "k_static": rt.k_static, "k_dynamic": rt.k_dynamic,
+                  "arrival": cfg.rewards.arrival, "collision": cfg.rewards.collision,
+                  "step_cost": cfg.rewards.step_cost, "max_range": cfg.sensors.max_range,
+                  "neighbor_range": cfg.sensors.neighbor_range, "diagonal": self._diag}
+        return (np.array([ints[k] for k in _fused_step.INTS], np.int64),
+                np.array([floats[k] for k in _fused_step.FLOATS], np.float64))
 
     def world_slots(self, worlds: np.ndarray) -> np.ndarray:
         """All slots of ``worlds`` (ascending world indices), ascending."""
@@ -175,6 +194,8 @@ class WorldBatch:
         before, turned = np.empty((m, 2)), np.empty(m)
         _step_kernels.turn(slots, actions, self._turns, self.headings, self.positions, before, turned)
         contacts = self._physics(slots, turned)
+        if self._fused:
+            return self._after_physics(slots, before, contacts, metrics)
         moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
         arrived = np.empty(m, bool)
         _kernels.motion(slots, before, self.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
@@ -195,6 +216,23 @@ class WorldBatch:
                                    t.min_separation, t.steps, t.path_length, rows.terminated, rows.truncated,
                                    rows.outcome, rows.period_end, rows.period_steps, rows.period_path,
                                    rows.period_separation)
+        if ends:
+            self._end_periods(rows, metrics)
+        return rows
+
+    def _after_physics(self, slots: np.ndarray, before: np.ndarray, contacts: dict[int, Contacts],
+                       metrics: bool) -> StepRows:
+        """The rest of :meth:`step` in one kernel call (:mod:`swarmpqa._fused_step`; the same numbers)."""
+        hit_static, hit_robot, partner = self._hits(slots, contacts)
+        t, sonar = self.tracker, self.sensor_model
+        (obs, terms, reward, term, trunc, outcome, period_end, period_steps, period_path, period_sep,
+         ends) = _fused_step.after_physics(
+            slots, before, hit_static, hit_robot, self.positions, self.headings, self.velocities, self.goals,
+            self.in_space, self.bank.geometry, sonar.params, t.steps, t.path_length, t.min_separation,
+            self.num_steps, self.clear, self.reward_terms.front, self.reward_terms.weights, self._codes,
+            self._obs_lo, self._obs_hi, *self._fused_args)
+        rows = StepRows(slots, obs, terms, reward, term, trunc, outcome, partner, period_end, period_steps,
+                        period_path, period_sep, contacts)
         if ends:
             self._end_periods(rows, metrics)
         return rows
