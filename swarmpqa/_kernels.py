@@ -376,3 +376,38 @@ def raster_mask(cx, cy, reach, vx, vy, inflate, r0, r1, c0, c1, cell):
                 inside = best <= inflate ** 2
             mask[r - r0, c - c0] = inside
     return mask
+
+
+@njit(cache=True)
+def place_obstacle(cx, cy, radius, vx, vy, cell, n_rows, n_cols, occ, keep_out, use_keep_out, covered, total, target,
+                   tol):
+    """One candidate of ``geometry.generate_obstacles``: rasterise it (``rasterise``: its bounding rows and
+    cols, then :func:`raster_mask`), reject it when it covers no cell, touches ``keep_out`` (when
+    ``use_keep_out``) or would push the covered fraction above ``target + tol``; else mark its cells in
+    ``occ`` and return the new count of covered cells (-1: rejected). The arithmetic is that of the numpy
+    steps it replaced, so the same candidates are kept."""
+    reach = radius + 0.0
+    r0 = max(int((cy - reach) / cell), 0)
+    r1 = min(int((cy + reach) / cell) + 1, n_rows)
+    c0 = max(int((cx - reach) / cell), 0)
+    c1 = min(int((cx + reach) / cell) + 1, n_cols)
+    if r0 >= r1 or c0 >= c1:
+        return -1
+    mask = raster_mask(cx, cy, reach, vx, vy, 0.0, r0, r1, c0, c1, cell)
+    some = False
+    new = 0
+    for r in range(r1 - r0):
+        for c in range(c1 - c0):
+            if mask[r, c]:
+                some = True
+                if use_keep_out and keep_out[r0 + r, c0 + c]:
+                    return -1
+                if not occ[r0 + r, c0 + c]:
+                    new += 1
+    if not some or (covered + new) / total > target + tol:
+        return -1
+    for r in range(r1 - r0):
+        for c in range(c1 - c0):
+            if mask[r, c]:
+                occ[r0 + r, c0 + c] = True
+    return covered + new

@@ -101,6 +101,13 @@ def glide(moving, new_headings, step, positions, headings):
 
 
 @njit(cache=True)
+def glide_poses(moving, new_headings, step, positions, headings, pose, rows, robots, angle_col, pos_col):
+    """:func:`glide` then :func:`pose_records` (one world's glide step in one call)."""
+    glide(moving, new_headings, step, positions, headings)
+    pose_records(pose, rows, robots, headings, positions, angle_col, pos_col)
+
+
+@njit(cache=True)
 def pose_records(pose, rows, robots, headings, positions, angle_col, pos_col):
     """The physics world's pose records: robot ``robots[r]``'s angle and position into row ``rows[r]``."""
     for r in range(rows.shape[0]):

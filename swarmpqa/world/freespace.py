@@ -61,6 +61,11 @@ class FreeSpace:
         """Placement cells in the largest connected component (all mutually reachable)."""
         return self.placeable & (self.labels == self.main_label)
 
+    def _cell(self, xy) -> tuple[int, int]:
+        """``grid.index`` of one finite point in plain arithmetic (the same division and truncation)."""
+        cell, (h, w) = self.grid.cell, self.grid.shape
+        return min(max(int(float(xy[1]) / cell), 0), h - 1), min(max(int(float(xy[0]) / cell), 0), w - 1)
+
     def label_at(self, xy: np.ndarray) -> np.ndarray:
         rows, cols = self.grid.index(xy)
         return self.labels[rows, cols]
@@ -116,14 +121,13 @@ class FreeSpace:
         explores only the cells near the straight line instead of the whole map; a cached distance
         field is used when one exists for this goal.
         """
-        start, goal = np.asarray(start, float), np.asarray(goal, float)
-        if not bool(self.reachable(start, goal)):
+        (rs, cs), (rg, cg) = self._cell(start), self._cell(goal)  # = grid.index of each point
+        label = self.labels[rs, cs]
+        if not (label > 0 and label == self.labels[rg, cg]):  # = reachable(start, goal)
             return float("nan")
-        rs, cs = self.grid.index(start)
-        rg, cg = self.grid.index(goal)
-        key = int(rg) * self.passable.shape[1] + int(cg)
+        key = rg * self.passable.shape[1] + cg
         if key in self._fields:
             d = float(self._fields[key][rs, cs])
         else:
-            d = float(_kernels.astar(self.passable, int(rs), int(cs), int(rg), int(cg), self.grid.cell))
+            d = float(_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
         return d if math.isfinite(d) else float("nan")

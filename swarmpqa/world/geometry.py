@@ -7,6 +7,7 @@ always agree.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -169,9 +170,17 @@ def occupancy(obstacles: list[Obstacle], grid: Grid, inflate: float = 0.0) -> np
 
 
 def wall_margin(grid: Grid, width: float, height: float, margin: float) -> np.ndarray:
-    """True on cells whose centre lies within ``margin`` of the arena border."""
+    """True on cells whose centre lies within ``margin`` of the arena border (read-only: one array per
+    grid and margin, kept, since every new map asks for the same ones)."""
+    return _wall_margin(grid, float(width), float(height), float(margin))
+
+
+@functools.lru_cache(maxsize=64)
+def _wall_margin(grid: Grid, width: float, height: float, margin: float) -> np.ndarray:
     X, Y = grid.centers(0, grid.shape[0], 0, grid.shape[1])
-    return (X < margin) | (Y < margin) | (X > width - margin) | (Y > height - margin)
+    out = (X < margin) | (Y < margin) | (X > width - margin) | (Y > height - margin)
+    out.flags.writeable = False
+    return out
 
 
 def obstacle_clearance(obstacles: list[Obstacle], points: np.ndarray) -> np.ndarray:
@@ -216,6 +225,7 @@ def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: 
     target = config.obstacle_density
     tol = 0.005
     covered = int(occ.sum())
+    no_keep_out = np.zeros((0, 0), bool)
     tries = 0
     while covered / total < target - tol:
         tries += 1
@@ -223,15 +233,18 @@ def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: 
             raise ValueError(f"world.obstacle_density {target} could not be reached "
                              f"(stuck at {covered / total:.3f}); lower it or the keep-out area")
         ob = random_obstacle(config, rng)
-        (r0, r1, c0, c1), mask = rasterise(ob, grid)
-        if not mask.any():
+        # = rasterise(ob, grid); reject if it covers nothing, touches keep_out or overshoots the density
+        if ob.vertices is None:
+            vx = vy = _NO_VERTICES
+        else:
+            v = np.asarray(ob.vertices, float)
+            vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+        got = _kernels.place_obstacle(float(ob.center[0]), float(ob.center[1]), float(ob.radius), vx, vy,
+                                      float(grid.cell), grid.shape[0], grid.shape[1], occ, no_keep_out
+                                      if keep_out is None else keep_out, keep_out is not None, covered, total,
+                                      float(target), tol)
+        if got < 0:
             continue
-        if keep_out is not None and (keep_out[r0:r1, c0:c1] & mask).any():
-            continue
-        new = int((mask & ~occ[r0:r1, c0:c1]).sum())
-        if (covered + new) / total > target + tol:
-            continue
-        occ[r0:r1, c0:c1] |= mask
-        covered += new
+        covered = got
         obstacles.append(ob)
     return obstacles

@@ -83,6 +83,17 @@ class _Buffers(threading.local):
 
 
 _BUFFERS = _Buffers()
+_probe = pymunk.Circle(pymunk.Body(1.0, 1.0), 1.0)
+_DEFAULT_FRICTIONLESS = _probe.friction == 0.0 and _probe.elasticity == 0.0
+del _probe
+
+
+def _frictionless(shape: pymunk.Shape) -> None:
+    """Zero friction and elasticity: pymunk's defaults, so set only where they are not (each set costs a
+    Python attribute call and leaves the shape as it was)."""
+    if not _DEFAULT_FRICTIONLESS:
+        shape.friction = 0.0
+        shape.elasticity = 0.0
 
 
 @dataclass
@@ -110,6 +121,7 @@ class PhysicsWorld:
                  headings: np.ndarray) -> None:
         self.config = config
         self.obstacles = list(obstacles)
+        self._step_length = float(config.robot.step_length)
         w, h = config.world.width, config.world.height
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
@@ -126,7 +138,7 @@ class PhysicsWorld:
                                     ((w + t, h + t), (-t, h + t)), ((-t, h + t), (-t, -t))]):
             body = pymunk.Body(body_type=pymunk.Body.STATIC)
             seg = pymunk.Segment(body, a, b, t)
-            seg.friction = 0.0
+            _frictionless(seg)
             space.add(body, seg)
             self._owner[body.id] = (WALL, i)
         for j, ob in enumerate(self.obstacles):
@@ -135,7 +147,7 @@ class PhysicsWorld:
                 shape = pymunk.Circle(body, ob.radius, ob.center)
             else:
                 shape = pymunk.Poly(body, ob.vertices, radius=0.0)
-            shape.friction = 0.0
+            _frictionless(shape)
             space.add(body, shape)
             self._owner[body.id] = (OBSTACLE, j)
         self.bodies: list[pymunk.Body] = []
@@ -145,8 +157,7 @@ class PhysicsWorld:
             body.position = (float(p[0]), float(p[1]))
             body.angle = float(a)
             shape = pymunk.Circle(body, r)
-            shape.friction = 0.0
-            shape.elasticity = 0.0
+            _frictionless(shape)
             space.add(body, shape)
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
@@ -263,8 +274,15 @@ class PhysicsWorld:
         reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
         (a solver step refreshes the index itself; a glide would leave it one step behind).
         """
-        self.glide_positions(self.config, self.positions, self.headings, moving, new_headings)
-        self.sync_poses(moving)
+        if self._order_stale:
+            self._order, self._order_stale = self._space_order(), False
+        moving = np.asarray(moving, np.int64)
+        _step_kernels.glide_poses(moving, new_headings, self._step_length, self.positions, self.headings, self._pose,
+                                  self._robot_rows, self._row_robot, _P_ANGLE, _P_POS)  # = glide_positions, sync
+        self._set_bodies(_BUFFERS.write_pose, self._pose)
+        ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
+        for i in moving.tolist():
+            reindex(ptr, bodies[i])
         return Contacts()
 
     @staticmethod
