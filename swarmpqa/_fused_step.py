@@ -20,22 +20,24 @@ from swarmpqa.rewards import _terms
 
 # ``after_physics``' packed constants (the names document the packing)
 INTS = ("n", "lifelong", "crash_ends", "max_steps", "off_hit", "off_head", "off_speed", "off_goal", "off_nb",
-        "off_mask", "obs_size")
+        "off_mask")
 FLOATS = ("goal_radius", "two_radius", "step_length", "d_min", "d_max", "k_static", "k_dynamic", "arrival",
           "collision", "step_cost", "max_range", "neighbor_range", "diagonal")
 
 
 @njit(cache=True)
 def after_physics(slots, before, hit_static, hit_robot, positions, headings, velocities, goals, in_space, geometry,
-                  sonar, steps, path_length, min_separation, num_steps, clear, front, weights, codes, lo, hi, ci, cf):
+                  sonar, steps, path_length, min_separation, num_steps, clear, front, weights, codes, lo, hi, ci, cf,
+                  obs, floats, flags, outcome, period_steps):
     """Motion bookkeeping, sensing, clearance, reward terms and reward, observations and period rules of the
     rows ``slots`` that moved (``before`` their positions before the step; ``hit_*`` their contacts).
 
-    Returns ``(obs, terms, reward, terminated, truncated, outcome, period_end, period_steps, period_path,
-    period_separation, ends)`` as the separate kernels give them (``ends``: rows with an outcome).
+    Writes what the separate kernels give: ``obs`` ``(m, D)``; ``floats`` ``(m, 7)``: the reward terms, the
+    reward, the ended period's path length and separation; ``flags`` ``(m, 3)``: terminated, truncated,
+    period end; ``outcome``; ``period_steps``. Returns the number of rows with an outcome.
     """
     n, lifelong, crash_ends, max_steps = ci[0], ci[1] != 0, ci[2] != 0, ci[3]
-    off_hit, off_head, off_speed, off_goal, off_nb, off_mask, obs_size = ci[4:11]
+    off_hit, off_head, off_speed, off_goal, off_nb, off_mask = ci[4:10]
     goal_radius, two_radius, step_length, d_min, d_max = cf[0], cf[1], cf[2], cf[3], cf[4]
     k_static, k_dynamic, arrival, collision, step_cost = cf[5], cf[6], cf[7], cf[8], cf[9]
     max_range, neighbor_range, diagonal = cf[10], cf[11], cf[12]
@@ -58,18 +60,12 @@ def after_physics(slots, before, hit_static, hit_robot, positions, headings, vel
         for j in range(k):
             gaps[o, j] = nb_dist[o, j] - two_radius
     clear_worlds(slots, n, clearance, nb_dist, two_radius, step_length, clear)
-    terms = np.empty((m, 4))
+    terms = floats[:, :4]
     _terms(ranges, kinds, gaps, front, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max,
            k_static, k_dynamic, step_length, arrival, collision, step_cost, terms)
-    reward = np.empty(m)
-    weighted_sum(terms, weights, reward)
-    obs = np.empty((m, obs_size), np.float32)
+    weighted_sum(terms, weights, floats[:, 4])
     assemble_obs(slots, positions, headings, velocities, goals, ranges, kinds, nb_idx, moved, max_range, step_length,
                  neighbor_range, diagonal, off_hit, off_head, off_speed, off_goal, off_nb, off_mask, lo, hi, obs)
-    term, trunc, period_end = np.empty(m, np.bool_), np.empty(m, np.bool_), np.empty(m, np.bool_)
-    outcome = np.empty(m, np.int8)
-    period_steps, period_path, period_sep = np.empty(m, np.int64), np.empty(m), np.empty(m)
-    ends = rules(slots, n, arrived, hit_static, hit_robot, gaps, lifelong, crash_ends, max_steps, codes, num_steps,
-                 min_separation, steps, path_length, term, trunc, outcome, period_end, period_steps, period_path,
-                 period_sep)
-    return obs, terms, reward, term, trunc, outcome, period_end, period_steps, period_path, period_sep, ends
+    return rules(slots, n, arrived, hit_static, hit_robot, gaps, lifelong, crash_ends, max_steps, codes, num_steps,
+                 min_separation, steps, path_length, flags[:, 0], flags[:, 1], outcome, flags[:, 2], period_steps,
+                 floats[:, 5], floats[:, 6])

@@ -196,7 +196,7 @@ class SwarmEnv(ParallelEnv):
     # ------------------------------------------------------------------ step
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
         """The actions of ``self.agents`` as an int array; ``ValueError`` naming the agent otherwise."""
-        if not isinstance(actions, Mapping):
+        if type(actions) is not dict and not isinstance(actions, Mapping):
             raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
         agents = self.agents
         if len(actions) == len(agents):
@@ -240,7 +240,7 @@ class SwarmEnv(ParallelEnv):
             self._idx_for = agents
         rows = self.batch.step(self._idx, acts, metrics=True)
         out = self._dicts(agents, rows)
-        if rows.period_end.any():
+        if rows.ends and rows.period_end.any():  # ends: rows with an outcome (-1: not counted)
             done = (rows.terminated | rows.truncated).tolist()
             if any(done):
                 self.agents = [a for a, d in zip(agents, done) if not d]
@@ -265,7 +265,7 @@ class SwarmEnv(ParallelEnv):
                 a = self.possible_agents[i]
                 if a in infos:
                     infos[a]["events"] = got.events(i)
-        for k in (np.flatnonzero(rows.outcome).tolist() if rows.outcome.any() else ()):
+        for k in (np.flatnonzero(rows.outcome).tolist() if rows.ends and rows.outcome.any() else ()):
             info = infos[agents[k]]
             info["outcome"] = OUTCOMES[rows.outcome[k] - 1]
             if k in rows.metrics:

@@ -57,6 +57,7 @@ class StepRows:
     period_separation: np.ndarray  # (m,) its smallest rim gap to another robot (inf: none seen)
     contacts: dict[int, Contacts] = field(default_factory=dict)  # world -> its contacts, worlds with any
     metrics: dict[int, dict] = field(default_factory=dict)  # row -> PeriodTracker.finish dict (if asked)
+    ends: int = -1  # rows with an outcome (0: no period ended, no crash), -1 when not counted
 
 
 class WorldBatch:
@@ -97,17 +98,18 @@ class WorldBatch:
         # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
         self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
         if self._fused:
-            self._fused_args = self._pack_fused()
+            self._pack_fused()
 
     @property
     def n_actions(self) -> int:
         return len(self._turns)
 
-    def _pack_fused(self) -> tuple:
-        """The constants of :func:`swarmpqa._fused_step.after_physics` (see its ``INTS`` and ``FLOATS``)."""
-        cfg, rt = self.config, self.reward_terms
+    def _pack_fused(self) -> None:
+        """The arguments of :func:`swarmpqa._fused_step.after_physics` that stay (arrays updated in place):
+        the pose arrays before the geometry, the rest after it (see its ``INTS`` and ``FLOATS``)."""
+        cfg, rt, t = self.config, self.reward_terms, self.tracker
         ints = {"n": self.n, "lifelong": int(cfg.scenario.lifelong), "crash_ends": int(cfg.crash_ends_period),
-                "max_steps": cfg.max_steps, "obs_size": self.layout.size}
+                "max_steps": cfg.max_steps}
         ints.update(zip(("off_hit", "off_head", "off_speed", "off_goal", "off_nb", "off_mask"), self._obs_offsets))
         floats = {"goal_radius": cfg.robot.goal_radius, "two_radius": self._two_radius,
                   "step_length": float(cfg.robot.step_length), "d_min": cfg.sensors.d_min,
@@ -115,8 +117,11 @@ class WorldBatch:
                   "arrival": cfg.rewards.arrival, "collision": cfg.rewards.collision,
                   "step_cost": cfg.rewards.step_cost, "max_range": cfg.sensors.max_range,
                   "neighbor_range": cfg.sensors.neighbor_range, "diagonal": self._diag}
-        return (np.array([ints[k] for k in _fused_step.INTS], np.int64),
-                np.array([floats[k] for k in _fused_step.FLOATS], np.float64))
+        self._fused_state = (self.positions, self.headings, self.velocities, self.goals, self.in_space)
+        self._fused_args = (self.sensor_model.params, t.steps, t.path_length, t.min_separation, self.num_steps,
+                            self.clear, rt.front, rt.weights, self._codes, self._obs_lo, self._obs_hi,
+                            np.array([ints[k] for k in _fused_step.INTS], np.int64),
+                            np.array([floats[k] for k in _fused_step.FLOATS], np.float64))
 
     def world_slots(self, worlds: np.ndarray) -> np.ndarray:
         """All slots of ``worlds`` (ascending world indices), ascending."""
@@ -216,6 +221,7 @@ class WorldBatch:
                                    t.min_separation, t.steps, t.path_length, rows.terminated, rows.truncated,
                                    rows.outcome, rows.period_end, rows.period_steps, rows.period_path,
                                    rows.period_separation)
+        rows.ends = ends
         if ends:
             self._end_periods(rows, metrics)
         return rows
@@ -224,15 +230,15 @@ class WorldBatch:
                        metrics: bool) -> StepRows:
         """The rest of :meth:`step` in one kernel call (:mod:`swarmpqa._fused_step`; the same numbers)."""
         hit_static, hit_robot, partner = self._hits(slots, contacts)
-        t, sonar = self.tracker, self.sensor_model
-        (obs, terms, reward, term, trunc, outcome, period_end, period_steps, period_path, period_sep,
-         ends) = _fused_step.after_physics(
-            slots, before, hit_static, hit_robot, self.positions, self.headings, self.velocities, self.goals,
-            self.in_space, self.bank.geometry, sonar.params, t.steps, t.path_length, t.min_separation,
-            self.num_steps, self.clear, self.reward_terms.front, self.reward_terms.weights, self._codes,
-            self._obs_lo, self._obs_hi, *self._fused_args)
-        rows = StepRows(slots, obs, terms, reward, term, trunc, outcome, partner, period_end, period_steps,
-                        period_path, period_sep, contacts)
+        m = len(slots)
+        obs = np.empty((m, self.layout.size), np.float32)
+        floats = np.empty((m, 7))  # terms (4), reward, period path, period separation
+        flags = np.empty((m, 3), bool)  # terminated, truncated, period end
+        outcome, period_steps = np.empty(m, np.int8), np.empty(m, np.int64)
+        ends = _fused_step.after_physics(slots, before, hit_static, hit_robot, *self._fused_state, self.bank.geometry,
+                                         *self._fused_args, obs, floats, flags, outcome, period_steps)
+        rows = StepRows(slots, obs, floats[:, :4], floats[:, 4], flags[:, 0], flags[:, 1], outcome, partner,
+                        flags[:, 2], period_steps, floats[:, 5], floats[:, 6], contacts, ends=ends)
         if ends:
             self._end_periods(rows, metrics)
         return rows
