@@ -411,3 +411,25 @@ def place_obstacle(cx, cy, radius, vx, vy, cell, n_rows, n_cols, occ, keep_out, 
             if mask[r, c]:
                 occ[r0 + r, c0 + c] = True
     return covered + new
+
+
+@njit(cache=True)
+def occupancy_packed(cx, cy, rad, e0, e1, ax, ay, inflate, cell, n_rows, n_cols):
+    """``geometry.occupancy`` of a map given as :class:`swarmpqa.sensors.StaticGeometry` arrays: every
+    obstacle's :func:`raster_mask` (a circle where it has no edges) over the grid rows and cols its
+    ``rasterise`` spans, or-ed into one ``(n_rows, n_cols)`` grid -- the same masks, in one call."""
+    occ = np.zeros((n_rows, n_cols), np.bool_)
+    for j in range(cx.shape[0]):
+        reach = rad[j] + inflate
+        r0 = max(int((cy[j] - reach) / cell), 0)
+        r1 = min(int((cy[j] + reach) / cell) + 1, n_rows)
+        c0 = max(int((cx[j] - reach) / cell), 0)
+        c1 = min(int((cx[j] + reach) / cell) + 1, n_cols)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        mask = raster_mask(cx[j], cy[j], reach, ax[e0[j]:e1[j]], ay[e0[j]:e1[j]], inflate, r0, r1, c0, c1, cell)
+        for r in range(r1 - r0):
+            for c in range(c1 - c0):
+                if mask[r, c]:
+                    occ[r0 + r, c0 + c] = True
+    return occ

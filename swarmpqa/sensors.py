@@ -84,18 +84,20 @@ class StaticGeometry:
         self.cy = np.array([o.center[1] for o in obstacles], float)
         self.rad = np.array([o.radius for o in obstacles], float)
         self.is_circle = np.array([o.vertices is None for o in obstacles], bool)
-        e0, e1, a, e = np.zeros(n, np.int64), np.zeros(n, np.int64), [], []
+        e0, e1, verts, nxt = [0] * n, [0] * n, [], []
         count = 0
         for j, o in enumerate(obstacles):
             e0[j] = count
             if o.vertices is not None:
-                v = np.asarray(o.vertices, float)
-                a.append(v)
-                e.append(np.roll(v, -1, axis=0) - v)
-                count += len(v)
+                k = len(o.vertices)
+                verts.extend(o.vertices)
+                nxt.extend(range(count + 1, count + k))  # each vertex's successor on the closed outline
+                nxt.append(count)
+                count += k
             e1[j] = count
-        a_arr = np.concatenate(a) if a else np.zeros((0, 2))
-        e_arr = np.concatenate(e) if e else np.zeros((0, 2))
+        e0, e1 = np.array(e0, np.int64), np.array(e1, np.int64)
+        a_arr = np.array(verts, float).reshape(-1, 2)
+        e_arr = a_arr[np.array(nxt, np.int64)] - a_arr  # edge vectors, = np.roll(v, -1, axis=0) - v per outline
         self.e0, self.e1 = e0, e1
         self.ax, self.ay = np.ascontiguousarray(a_arr[:, 0]), np.ascontiguousarray(a_arr[:, 1])
         self.ex, self.ey = np.ascontiguousarray(e_arr[:, 0]), np.ascontiguousarray(e_arr[:, 1])

@@ -146,7 +146,7 @@ class WorldBatch:
                 obstacles, free = self.worlds[w].obstacles, self.free[w]
                 placement = self.scenario.place(cfg, rng, free, opts.start_distance, opts.goals)
             else:
-                obstacles, free, placement = self._new_map(rng, opts.start_distance, opts.goals)
+                obstacles, free, placement, geometry = self._new_map(rng, opts.start_distance, opts.goals)
                 check_on_map(opts, obstacles, cfg, new_map=True)
         except BaseException:
             rng.bit_generator.state = saved
@@ -162,8 +162,8 @@ class WorldBatch:
         world.positions, world.headings, world.in_space = self.positions[sl], self.headings[sl], self.in_space[sl]
         self.worlds[w], self.free[w] = world, free
         if not keep:
-            self.geometry[w] = StaticGeometry(obstacles, cfg)
-            self.bank.set(w, self.geometry[w])
+            self.geometry[w] = geometry
+            self.bank.set(w, geometry)
         self.goals[sl] = goals
         self.velocities[sl] = 0.0
         slots = np.arange(sl.start, sl.stop)
@@ -171,13 +171,14 @@ class WorldBatch:
         self.num_steps[w] = 0
 
     def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
-                 ) -> tuple[list, FreeSpace, Placement]:
+                 ) -> tuple[list, FreeSpace, Placement, StaticGeometry]:
         last: Exception | None = None
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
             obstacles = self.scenario.obstacles(self.config, rng)
-            free = FreeSpace(self.config, obstacles)
+            geometry = StaticGeometry(obstacles, self.config)  # packs the outlines once for the sonar and here
+            free = FreeSpace(self.config, obstacles, geometry)
             try:
-                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals)
+                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals), geometry
             except ValueError as err:
                 last = err
         raise ValueError(f"could not build a map with reachable starts and goals: {last}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -34,16 +35,24 @@ class FreeSpace:
 
     FIELD_CACHE_BYTES = 512 * 2**20
 
-    def __init__(self, config: SwarmConfig, obstacles: list[Obstacle]) -> None:
+    def __init__(self, config: SwarmConfig, obstacles: list[Obstacle], geometry: Any = None) -> None:
+        """``geometry``: the map's :class:`swarmpqa.sensors.StaticGeometry` when the caller has it (its
+        packed outlines rasterise in one kernel call; the masks are the same)."""
         w = config.world
         self.grid = Grid(2 * w.grid_cell, (math.ceil(w.height / (2 * w.grid_cell)),
                                            math.ceil(w.width / (2 * w.grid_cell))))
         r = config.robot.radius
         margin = r + config.scenario.clearance
-        self.passable = ~(occupancy(obstacles, self.grid, inflate=r)
-                          | wall_margin(self.grid, w.width, w.height, r))
-        self.placeable = self.passable & ~(occupancy(obstacles, self.grid, inflate=margin)
-                                           | wall_margin(self.grid, w.width, w.height, margin))
+        if geometry is None:
+            def occupied(inflate: float) -> np.ndarray:
+                return occupancy(obstacles, self.grid, inflate=inflate)
+        else:
+            def occupied(inflate: float) -> np.ndarray:
+                g = geometry
+                return _kernels.occupancy_packed(g.cx, g.cy, g.rad, g.e0, g.e1, g.ax, g.ay, float(inflate),
+                                                 float(self.grid.cell), *self.grid.shape)
+        self.passable = ~(occupied(r) | wall_margin(self.grid, w.width, w.height, r))
+        self.placeable = self.passable & ~(occupied(margin) | wall_margin(self.grid, w.width, w.height, margin))
         self.labels, n = ndimage.label(self.passable)
         sizes = np.bincount(self.labels.ravel(), minlength=n + 1)
         sizes[0] = 0
