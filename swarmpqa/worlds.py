@@ -74,6 +74,7 @@ class WorldBatch:
         n = self.n = config.scenario.n_agents
         slots = num_worlds * n
         self.layout = ObsLayout.from_config(config)
+        self._obs_size = self.layout.size
         self._obs_lo, self._obs_hi = self.layout.bounds()
         sl = self.layout.slices
         self._obs_offsets = tuple(sl[k].start for k in ("hit_kind", "heading", "speed", "goal", "neighbors",
@@ -95,6 +96,7 @@ class WorldBatch:
         self.tracker = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
         self.num_steps = np.zeros(num_worlds, np.int64)
         self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
+        self._no_hits: dict[int, np.ndarray] = {}  # m -> read-only zeros (the hit columns of a contact-free step)
         # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
         self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
         if self._fused:
@@ -230,9 +232,9 @@ class WorldBatch:
     def _after_physics(self, slots: np.ndarray, before: np.ndarray, contacts: dict[int, Contacts],
                        metrics: bool) -> StepRows:
         """The rest of :meth:`step` in one kernel call (:mod:`swarmpqa._fused_step`; the same numbers)."""
-        hit_static, hit_robot, partner = self._hits(slots, contacts)
+        hit_static, hit_robot, partner = self._hits(slots, contacts, shared=True)
         m = len(slots)
-        obs = np.empty((m, self.layout.size), np.float32)
+        obs = np.empty((m, self._obs_size), np.float32)
         floats = np.empty((m, 7))  # terms (4), reward, period path, period separation
         flags = np.empty((m, 3), bool)  # terminated, truncated, period end
         outcome, period_steps = np.empty(m, np.int8), np.empty(m, np.int64)
@@ -270,12 +272,17 @@ class WorldBatch:
                 contacts[w] = got
         return contacts
 
-    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts]) -> tuple[np.ndarray, ...]:
-        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none)."""
+    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts], shared: bool = False) -> tuple[np.ndarray, ...]:
+        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none). With
+        ``shared`` a step without contacts gets read-only zeros for the first two (the kernels only read)."""
         m = len(slots)
+        if not contacts and shared:  # a fresh partner column (it goes into the step's rows)
+            none = self._no_hits.get(m)
+            if none is None:
+                none = self._no_hits[m] = np.zeros(m, bool)
+                none.flags.writeable = False
+            return none, none, np.zeros(m, np.int8)
         hit_static, hit_robot, partner = np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, np.int8)
-        if not contacts:
-            return hit_static, hit_robot, partner
         for w, got in contacts.items():
             for i, pairs in got.by_robot.items():
                 k = int(np.searchsorted(slots, w * self.n + i))

@@ -236,6 +236,9 @@ class PhysicsWorld:
         # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
         self._rec = np.zeros((len(order), _W_STRIDE))
         self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
+        # their C views, made once (what pymunk's Buffer.set_float_buf makes on every call)
+        self._rec_c = ffi.from_buffer("cpFloat[]", self._rec.reshape(-1))
+        self._pose_c = ffi.from_buffer("cpFloat[]", self._pose.reshape(-1))
         return order
 
     def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
@@ -244,17 +247,20 @@ class PhysicsWorld:
         rec[rows, _W_ANGLE] = angles[robots]
         rec[rows, _W_VEL] = vel[robots, 0]
         rec[rows, _W_VEL + 1] = vel[robots, 1]
-        self._set_bodies(_BUFFERS.write_velocity, rec)
+        self._set_bodies(_BUFFERS.write_velocity, self._rec_c)
 
-    def _set_bodies(self, data, records: np.ndarray) -> None:
-        """Write ``records`` (one row per body in space order) through this thread's write buffer:
-        ``pbatch.set_space_bodies`` with the descriptor ``data`` (its fields) built once."""
+    def _set_bodies(self, data, records) -> None:
+        """Write ``records`` (the C view of ``_rec`` or ``_pose``: one row per body in space order) through
+        this thread's write buffer: ``pbatch.set_space_bodies`` with the descriptor ``data`` (its fields)
+        built once, and ``Buffer.set_float_buf`` done by hand on the view made once."""
         buf = _BUFFERS.write
-        buf.set_float_buf(records.reshape(-1))
+        buf._float_buf = records  # = buf.set_float_buf(array), then the iterator reads from 0
         arr = buf._float_arr
-        num, arr.num = arr.num, 0
+        arr.arr = records
+        arr.max = n = len(records)
+        arr.num = 0
         lib.cpSpaceEachBody(self.space._space, _SET_BODIES, data)
-        arr.num = num
+        arr.num = n
 
     def _space_step(self, dt: float) -> None:
         """``space.step(dt)``; straight into chipmunk when the wrapper has nothing of its own to do
@@ -279,7 +285,7 @@ class PhysicsWorld:
         moving = np.asarray(moving, np.int64)
         _step_kernels.glide_poses(moving, new_headings, self._step_length, self.positions, self.headings, self._pose,
                                   self._robot_rows, self._row_robot, _P_ANGLE, _P_POS)  # = glide_positions, sync
-        self._set_bodies(_BUFFERS.write_pose, self._pose)
+        self._set_bodies(_BUFFERS.write_pose, self._pose_c)
         ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
         for i in moving.tolist():
             reindex(ptr, bodies[i])
@@ -298,7 +304,7 @@ class PhysicsWorld:
             self._order, self._order_stale = self._space_order(), False
         _step_kernels.pose_records(self._pose, self._robot_rows, self._row_robot, self.headings, self.positions,
                                    _P_ANGLE, _P_POS)
-        self._set_bodies(_BUFFERS.write_pose, self._pose)
+        self._set_bodies(_BUFFERS.write_pose, self._pose_c)
         ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
         for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
             reindex(ptr, bodies[i])
@@ -316,7 +322,7 @@ class PhysicsWorld:
         _step_kernels.solver_records(np.asarray(moving, np.int64), new_headings, float(cfg.step_length),
                                      self.headings, self._rec, self._robot_rows, self._row_robot, self._robot_row,
                                      _W_ANGLE, _W_VEL)
-        self._set_bodies(_BUFFERS.write_velocity, self._rec)
+        self._set_bodies(_BUFFERS.write_velocity, self._rec_c)
         dt = 1.0 / cfg.n_substeps
         buf, ptr, arbiters = _BUFFERS.arbiters, self.space._space, _BUFFERS.read_arbiters
         buf.clear()
