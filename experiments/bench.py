@@ -10,7 +10,8 @@ a new goal on arrival (``crash_ends_period=False, lifelong=True``) so every robo
 (steady state; resets are timed separately). The two envs are measured alternately, ``--repeats``
 times each, and medians are reported with the ratio; MPE2's cost grows with the square of the agent
 count, so its large sizes run few steps. The default rules (crashes end periods, episodes reset) are
-measured ``--repeats`` times on different seeds, medians reported. The batched env against VMAS and
+measured ``--repeats`` times on different seeds, each run followed by a run of the peer, medians reported
+(the ratio is to the peer measured alongside). The batched env against VMAS and
 MAPPO's training throughput follow (``experiments.bench_vector``). The layered learner's selection + update cost per
 agent-step is reported beside the env step it serves, measured in the same rounds (``experiments.bench_learner``).
 """
@@ -187,14 +188,20 @@ def main(argv: list[str] | None = None) -> None:
     print("Default rules (a crash ends a robot's period; the episode resets when all have finished):")
     print()
     print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | ratio to MPE2 | "
-          "warm reset ms |")
-    print("|---:|---:|---:|---:|---:|---:|")
-    for n, _, rb, _ in rows:
-        runs = [paper_rules_rates(n, args.rule_steps or max(300, 30000 // n), seed=k) for k in range(args.repeats)]
+          "warm reset ms | MPE2 agent-steps/s (alongside) |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for n, _, rb_steady, _ in rows:
+        peer = None if args.no_mpe2 else mpe2_runner(n)
+        runs, peer_rates = [], []
+        for k in range(args.repeats):  # each seed's run beside a run of the peer: both see the same load
+            runs.append(paper_rules_rates(n, args.rule_steps or max(300, 30000 // n), seed=k))
+            if peer is not None:
+                peer_rates.append(_time_loop(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
+        rb = statistics.median(peer_rates) if peer_rates else rb_steady
         steps_only, with_resets = (statistics.median(r[i] for r in runs) for i in (0, 1))
         reset_ms = statistics.median(r[2] for r in runs)
         print(f"| {n} | {steps_only:,.0f} | {steps_only / rb:.1f}x | {with_resets:,.0f} | {with_resets / rb:.1f}x | "
-              f"{reset_ms:.1f} |")
+              f"{reset_ms:.1f} | {rb:,.0f} |")
     batched(worlds, args)
     try:
         from experiments.bench_learner import measure_learner
