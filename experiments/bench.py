@@ -209,19 +209,22 @@ def main(argv: list[str] | None = None) -> None:
         print("learner benchmark not available (experiments.bench_learner missing)")
         return
     print()
-    print("The layered learner's select + update beside the env step it serves (experiments.bench_learner: the")
-    print("steady-state env above driven by the learner, and the crowd study's env; medians of per-step times):")
+    print("The layered learner's select + update beside the env step it serves (experiments.bench_learner, CPU time):")
+    print("in a training loop (each learner step after the env step, learner-driven steady-state env above); alone")
+    print("(learner steps back to back) against the random-action steady-state rate above; the crowd study's env:")
     print()
     print("| agents | learner µs per agent-step, dict methods | array methods | env µs per agent-step | "
-          "learner / env | arrays / env | crowd env: learner / env | crowd env: arrays / env |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for n, _, _, _ in rows:
+          "learner / env | arrays / env | alone µs | alone / steady env above | crowd env: learner / env | "
+          "crowd env: arrays / env |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for n, ra, _, _ in rows:
         steps = args.learner_steps or max(50, 4000 // n)
         res = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats)
         crowd = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats, rules="crowd")
+        alone = res["alone_us_per_agent_step"]
         print(f"| {n} | {res['us_per_agent_step']:.2f} | {res['array_us_per_agent_step']:.2f} | "
               f"{res['env_us_per_agent_step']:.2f} | {res['learner_to_env']:.0%} | {res['array_to_env']:.0%} | "
-              f"{crowd['learner_to_env']:.0%} | {crowd['array_to_env']:.0%} |")
+              f"{alone:.2f} | {alone / (1e6 / ra):.0%} | {crowd['learner_to_env']:.0%} | {crowd['array_to_env']:.0%} |")
 
 
 def batched(worlds: list[int], args: argparse.Namespace) -> None:

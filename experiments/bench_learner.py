@@ -6,10 +6,11 @@ same seed and times ``act`` and ``learn`` alone: first through the dict methods 
 each step's ``next_observations`` dict goes to the next ``act``, as a training loop passes it, so the
 learner's context cache works as in real use), then through the array methods (``act_arrays`` /
 ``learn_arrays`` on the same rows, the interface a batched env feeds). Each replay runs twice: the first
-pass touches the fresh tables' memory for the first time (reported as ``cold``), the second is the steady
-state of a long training run, and in it every step of the learner follows the env stepping the same
-recorded actions again (reset with the same seed, the env repeats its episodes), so that learner and env
-are timed side by side under the same machine load. The whole measurement is repeated ``repeats`` times
+pass touches the fresh tables' memory for the first time (reported as ``cold``), a second runs the
+learner's steps back to back (``alone``: warm caches), and in the third, the steady state of a training
+loop, every step of the learner follows the env stepping the same recorded actions again (reset with the
+same seed, the env repeats its episodes): learner and env timed side by side under the same machine load,
+each finding the caches as the other left them. The whole measurement is repeated ``repeats`` times
 and medians are reported.
 
 ``rules="steady"`` is the env of ``experiments.bench``'s steady-state table (obstacle density 0.1, the
@@ -169,8 +170,10 @@ def measure_learner(n_agents: int, steps: int, seed: int, repeats: int = 3, rule
 
     Returns ``n_agents``, ``steps``, ``rules``, ``mean_live`` (robots per step), ``env_us_per_agent_step``,
     ``us_per_agent_step`` (dict methods, tables warm), ``act_us_per_agent_step``, ``learn_us_per_agent_step``,
-    ``cold_us_per_agent_step`` (the first replay, fresh tables), ``array_us_per_agent_step`` (the array
-    methods, warm), ``learner_to_env`` and ``array_to_env`` (warm learner / env), and the per-step medians
+    ``cold_us_per_agent_step`` (the first replay, fresh tables), ``alone_us_per_agent_step`` (warm, the
+    learner's steps back to back: caches hold only the learner), ``array_us_per_agent_step`` (the array
+    methods, warm, beside the env), ``learner_to_env`` and ``array_to_env`` (warm learner / env, each
+    step beside the env's: what a training loop pays), and the per-step medians
     ``median_env_us_per_agent_step`` and ``median_us_per_agent_step``; each the median over ``repeats``
     rounds.
     """
@@ -185,6 +188,7 @@ def measure_learner(n_agents: int, steps: int, seed: int, repeats: int = 3, rule
         per = np.asarray([len(s[2]) for s in record if s is not None], float)
         agent = make_layered_pqa(env, seed=seed)
         cold = _replay(agent, record)[:2]  # fresh tables: their memory is touched for the first time
+        alone = _replay(agent, record)[:2]  # warm, the learner's steps back to back (no env step between)
         act, learn, env_d = _replay(agent, record, env, seed)  # warm, each step beside the env's
         rows = _as_arrays(env, record)
         by_array = make_layered_pqa(env, seed=seed)
@@ -192,6 +196,7 @@ def measure_learner(n_agents: int, steps: int, seed: int, repeats: int = 3, rule
         a_act, a_learn, env_a = _replay_arrays(by_array, rows, record, env, seed)
         rounds.append({"env": _mean(per, env_d), "act": _mean(per, act), "learn": _mean(per, learn),
                        "total": _mean(per, act, learn), "cold": _mean(per, *cold), "array": _mean(per, a_act, a_learn),
+                       "alone": _mean(per, *alone),
                        "ratio": (sum(act) + sum(learn)) / sum(env_d),
                        "array_ratio": (sum(a_act) + sum(a_learn)) / sum(env_a),
                        "median_env": _median(per, env_d), "median_total": _median(per, act, learn),
@@ -200,7 +205,7 @@ def measure_learner(n_agents: int, steps: int, seed: int, repeats: int = 3, rule
     return {"n_agents": n_agents, "steps": steps, "rules": rules, "mean_live": m["live"],
             "env_us_per_agent_step": m["env"], "us_per_agent_step": m["total"], "act_us_per_agent_step": m["act"],
             "learn_us_per_agent_step": m["learn"], "cold_us_per_agent_step": m["cold"],
-            "array_us_per_agent_step": m["array"],
+            "array_us_per_agent_step": m["array"], "alone_us_per_agent_step": m["alone"],
             "learner_to_env": m["ratio"], "array_to_env": m["array_ratio"],
             "median_env_us_per_agent_step": m["median_env"], "median_us_per_agent_step": m["median_total"]}
 
@@ -221,7 +226,8 @@ def main(argv: list[str] | None = None) -> None:
         r = measure_learner(n, args.steps, args.seed, args.repeats, args.rules)
         print(f"{n:4d} agents ({args.rules}, {r['mean_live']:.1f} live): learner {r['us_per_agent_step']:6.2f} "
               f"us/agent-step (act {r['act_us_per_agent_step']:.2f}, learn {r['learn_us_per_agent_step']:.2f}; "
-              f"cold {r['cold_us_per_agent_step']:.2f}; arrays {r['array_us_per_agent_step']:.2f}); env "
+              f"cold {r['cold_us_per_agent_step']:.2f}; alone {r['alone_us_per_agent_step']:.2f}; arrays "
+              f"{r['array_us_per_agent_step']:.2f}); env "
               f"{r['env_us_per_agent_step']:6.2f}; learner/env {100 * r['learner_to_env']:.1f} % "
               f"(arrays {100 * r['array_to_env']:.1f} %; per-step medians: learner "
               f"{r['median_us_per_agent_step']:.2f}, env {r['median_env_us_per_agent_step']:.2f})")
