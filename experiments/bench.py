@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--rule-steps", type=int, default=None,
                    help="env steps of the default-rules loop (default max(300, 30000 / agents))")
     p.add_argument("--learner-steps", type=int, default=None,
-                   help="steps of the learner measurement (default max(50, 4000 / agents))")
+                   help="recorded steps of the learner measurement (default 300)")
     p.add_argument("--worlds", default="1024", help="world counts of the batched-env vs VMAS table ('' skips it)")
     p.add_argument("--mappo-frames", type=int, default=6000, help="frames of each MAPPO throughput run (0 skips)")
     args = p.parse_args(argv)
@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> None:
           "crowd env: arrays / env |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n, ra, _, _ in rows:
-        steps = args.learner_steps or max(50, 4000 // n)
+        steps = args.learner_steps or 300
         res = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats)
         crowd = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats, rules="crowd")
         alone = res["alone_us_per_agent_step"]
