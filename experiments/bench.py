@@ -10,9 +10,10 @@ a new goal on arrival (``crash_ends_period=False, lifelong=True``) so every robo
 (steady state; resets are timed separately). The two envs are measured alternately, ``--repeats``
 times each, and medians are reported with the ratio; MPE2's cost grows with the square of the agent
 count, so its large sizes run few steps. The default rules (crashes end periods, episodes reset) are
-measured ``--repeats`` times on different seeds, medians reported. The batched env against VMAS and
+measured ``--repeats`` times on different seeds, each run followed by a run of the peer, medians reported
+(the ratio is to the peer measured alongside). The batched env against VMAS and
 MAPPO's training throughput follow (``experiments.bench_vector``). The layered learner's selection + update cost per
-agent-step is reported beside the env step (``experiments.bench_learner``) when available.
+agent-step is reported beside the env step it serves, measured in the same rounds (``experiments.bench_learner``).
 """
 
 from __future__ import annotations
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--rule-steps", type=int, default=None,
                    help="env steps of the default-rules loop (default max(300, 30000 / agents))")
     p.add_argument("--learner-steps", type=int, default=None,
-                   help="steps of the learner measurement (default max(50, 4000 / agents))")
+                   help="recorded steps of the learner measurement (default 300)")
     p.add_argument("--worlds", default="1024", help="world counts of the batched-env vs VMAS table ('' skips it)")
     p.add_argument("--mappo-frames", type=int, default=6000, help="frames of each MAPPO throughput run (0 skips)")
     args = p.parse_args(argv)
@@ -187,14 +188,20 @@ def main(argv: list[str] | None = None) -> None:
     print("Default rules (a crash ends a robot's period; the episode resets when all have finished):")
     print()
     print("| agents | agent-steps/s, steps only | ratio to MPE2 | agent-steps/s, resets included | ratio to MPE2 | "
-          "warm reset ms |")
-    print("|---:|---:|---:|---:|---:|---:|")
-    for n, _, rb, _ in rows:
-        runs = [paper_rules_rates(n, args.rule_steps or max(300, 30000 // n), seed=k) for k in range(args.repeats)]
+          "warm reset ms | MPE2 agent-steps/s (alongside) |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for n, _, rb_steady, _ in rows:
+        peer = None if args.no_mpe2 else mpe2_runner(n)
+        runs, peer_rates = [], []
+        for k in range(args.repeats):  # each seed's run beside a run of the peer: both see the same load
+            runs.append(paper_rules_rates(n, args.rule_steps or max(300, 30000 // n), seed=k))
+            if peer is not None:
+                peer_rates.append(_time_loop(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
+        rb = statistics.median(peer_rates) if peer_rates else rb_steady
         steps_only, with_resets = (statistics.median(r[i] for r in runs) for i in (0, 1))
         reset_ms = statistics.median(r[2] for r in runs)
         print(f"| {n} | {steps_only:,.0f} | {steps_only / rb:.1f}x | {with_resets:,.0f} | {with_resets / rb:.1f}x | "
-              f"{reset_ms:.1f} |")
+              f"{reset_ms:.1f} | {rb:,.0f} |")
     batched(worlds, args)
     try:
         from experiments.bench_learner import measure_learner
@@ -202,13 +209,22 @@ def main(argv: list[str] | None = None) -> None:
         print("learner benchmark not available (experiments.bench_learner missing)")
         return
     print()
-    print("| agents | learner µs per agent-step (select + update) | env µs per agent-step | learner / env |")
-    print("|---:|---:|---:|---:|")
+    print("The layered learner's select + update beside the env step it serves (experiments.bench_learner, CPU time):")
+    print("in a training loop (each learner step after the env step, learner-driven steady-state env above); alone")
+    print("(learner steps back to back) against the random-action steady-state rate above; the crowd study's env:")
+    print()
+    print("| agents | learner µs per agent-step, dict methods | array methods | env µs per agent-step | "
+          "learner / env | arrays / env | alone µs | alone / steady env above | crowd env: learner / env | "
+          "crowd env: arrays / env |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n, ra, _, _ in rows:
-        res = measure_learner(n_agents=n, steps=args.learner_steps or max(50, 4000 // n), seed=0)
-        us = float(res["us_per_agent_step"])
-        env_us = 1e6 / ra
-        print(f"| {n} | {us:.2f} | {env_us:.2f} | {us / env_us:.0%} |")
+        steps = args.learner_steps or 300
+        res = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats)
+        crowd = measure_learner(n_agents=n, steps=steps, seed=0, repeats=args.repeats, rules="crowd")
+        alone = res["alone_us_per_agent_step"]
+        print(f"| {n} | {res['us_per_agent_step']:.2f} | {res['array_us_per_agent_step']:.2f} | "
+              f"{res['env_us_per_agent_step']:.2f} | {res['learner_to_env']:.0%} | {res['array_to_env']:.0%} | "
+              f"{alone:.2f} | {alone / (1e6 / ra):.0%} | {crowd['learner_to_env']:.0%} | {crowd['array_to_env']:.0%} |")
 
 
 def batched(worlds: list[int], args: argparse.Namespace) -> None:

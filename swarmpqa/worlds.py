@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmpqa import _kernels, _step_kernels
+from swarmpqa import _fused_step, _kernels, _step_kernels
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES, PeriodTracker
@@ -57,6 +57,7 @@ class StepRows:
     period_separation: np.ndarray  # (m,) its smallest rim gap to another robot (inf: none seen)
     contacts: dict[int, Contacts] = field(default_factory=dict)  # world -> its contacts, worlds with any
     metrics: dict[int, dict] = field(default_factory=dict)  # row -> PeriodTracker.finish dict (if asked)
+    ends: int = -1  # rows with an outcome (0: no period ended, no crash), -1 when not counted
 
 
 class WorldBatch:
@@ -73,6 +74,7 @@ class WorldBatch:
         n = self.n = config.scenario.n_agents
         slots = num_worlds * n
         self.layout = ObsLayout.from_config(config)
+        self._obs_size = self.layout.size
         self._obs_lo, self._obs_hi = self.layout.bounds()
         sl = self.layout.slices
         self._obs_offsets = tuple(sl[k].start for k in ("hit_kind", "heading", "speed", "goal", "neighbors",
@@ -94,10 +96,34 @@ class WorldBatch:
         self.tracker = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
         self.num_steps = np.zeros(num_worlds, np.int64)
         self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
+        self._no_hits: dict[int, np.ndarray] = {}  # m -> read-only zeros (the hit columns of a contact-free step)
+        # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
+        self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
+        if self._fused:
+            self._pack_fused()
 
     @property
     def n_actions(self) -> int:
         return len(self._turns)
+
+    def _pack_fused(self) -> None:
+        """The arguments of :func:`swarmpqa._fused_step.after_physics` that stay (arrays updated in place):
+        the pose arrays before the geometry, the rest after it (see its ``INTS`` and ``FLOATS``)."""
+        cfg, rt, t = self.config, self.reward_terms, self.tracker
+        ints = {"n": self.n, "lifelong": int(cfg.scenario.lifelong), "crash_ends": int(cfg.crash_ends_period),
+                "max_steps": cfg.max_steps}
+        ints.update(zip(("off_hit", "off_head", "off_speed", "off_goal", "off_nb", "off_mask"), self._obs_offsets))
+        floats = {"goal_radius": cfg.robot.goal_radius, "two_radius": self._two_radius,
+                  "step_length": float(cfg.robot.step_length), "d_min": cfg.sensors.d_min,
+                  "d_max": cfg.sensors.d_max, "k_static": rt.k_static, "k_dynamic": rt.k_dynamic,
+                  "arrival": cfg.rewards.arrival, "collision": cfg.rewards.collision,
+                  "step_cost": cfg.rewards.step_cost, "max_range": cfg.sensors.max_range,
+                  "neighbor_range": cfg.sensors.neighbor_range, "diagonal": self._diag}
+        self._fused_state = (self.positions, self.headings, self.velocities, self.goals, self.in_space)
+        self._fused_args = (self.sensor_model.params, t.steps, t.path_length, t.min_separation, self.num_steps,
+                            self.clear, rt.front, rt.weights, self._codes, self._obs_lo, self._obs_hi,
+                            np.array([ints[k] for k in _fused_step.INTS], np.int64),
+                            np.array([floats[k] for k in _fused_step.FLOATS], np.float64))
 
     def world_slots(self, worlds: np.ndarray) -> np.ndarray:
         """All slots of ``worlds`` (ascending world indices), ascending."""
@@ -122,7 +148,7 @@ class WorldBatch:
                 obstacles, free = self.worlds[w].obstacles, self.free[w]
                 placement = self.scenario.place(cfg, rng, free, opts.start_distance, opts.goals)
             else:
-                obstacles, free, placement = self._new_map(rng, opts.start_distance, opts.goals)
+                obstacles, free, placement, geometry = self._new_map(rng, opts.start_distance, opts.goals)
                 check_on_map(opts, obstacles, cfg, new_map=True)
         except BaseException:
             rng.bit_generator.state = saved
@@ -138,8 +164,8 @@ class WorldBatch:
         world.positions, world.headings, world.in_space = self.positions[sl], self.headings[sl], self.in_space[sl]
         self.worlds[w], self.free[w] = world, free
         if not keep:
-            self.geometry[w] = StaticGeometry(obstacles, cfg)
-            self.bank.set(w, self.geometry[w])
+            self.geometry[w] = geometry
+            self.bank.set(w, geometry)
         self.goals[sl] = goals
         self.velocities[sl] = 0.0
         slots = np.arange(sl.start, sl.stop)
@@ -147,13 +173,14 @@ class WorldBatch:
         self.num_steps[w] = 0
 
     def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
-                 ) -> tuple[list, FreeSpace, Placement]:
+                 ) -> tuple[list, FreeSpace, Placement, StaticGeometry]:
         last: Exception | None = None
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
             obstacles = self.scenario.obstacles(self.config, rng)
-            free = FreeSpace(self.config, obstacles)
+            geometry = StaticGeometry(obstacles, self.config)  # packs the outlines once for the sonar and here
+            free = FreeSpace(self.config, obstacles, geometry)
             try:
-                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals)
+                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals), geometry
             except ValueError as err:
                 last = err
         raise ValueError(f"could not build a map with reachable starts and goals: {last}")
@@ -175,6 +202,8 @@ class WorldBatch:
         before, turned = np.empty((m, 2)), np.empty(m)
         _step_kernels.turn(slots, actions, self._turns, self.headings, self.positions, before, turned)
         contacts = self._physics(slots, turned)
+        if self._fused:
+            return self._after_physics(slots, before, contacts, metrics)
         moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
         arrived = np.empty(m, bool)
         _kernels.motion(slots, before, self.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
@@ -195,6 +224,24 @@ class WorldBatch:
                                    t.min_separation, t.steps, t.path_length, rows.terminated, rows.truncated,
                                    rows.outcome, rows.period_end, rows.period_steps, rows.period_path,
                                    rows.period_separation)
+        rows.ends = ends
+        if ends:
+            self._end_periods(rows, metrics)
+        return rows
+
+    def _after_physics(self, slots: np.ndarray, before: np.ndarray, contacts: dict[int, Contacts],
+                       metrics: bool) -> StepRows:
+        """The rest of :meth:`step` in one kernel call (:mod:`swarmpqa._fused_step`; the same numbers)."""
+        hit_static, hit_robot, partner = self._hits(slots, contacts, shared=True)
+        m = len(slots)
+        obs = np.empty((m, self._obs_size), np.float32)
+        floats = np.empty((m, 7))  # terms (4), reward, period path, period separation
+        flags = np.empty((m, 3), bool)  # terminated, truncated, period end
+        outcome, period_steps = np.empty(m, np.int8), np.empty(m, np.int64)
+        ends = _fused_step.after_physics(slots, before, hit_static, hit_robot, *self._fused_state, self.bank.geometry,
+                                         *self._fused_args, obs, floats, flags, outcome, period_steps)
+        rows = StepRows(slots, obs, floats[:, :4], floats[:, 4], flags[:, 0], flags[:, 1], outcome, partner,
+                        flags[:, 2], period_steps, floats[:, 5], floats[:, 6], contacts, ends=ends)
         if ends:
             self._end_periods(rows, metrics)
         return rows
@@ -225,12 +272,17 @@ class WorldBatch:
                 contacts[w] = got
         return contacts
 
-    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts]) -> tuple[np.ndarray, ...]:
-        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none)."""
+    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts], shared: bool = False) -> tuple[np.ndarray, ...]:
+        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none). With
+        ``shared`` a step without contacts gets read-only zeros for the first two (the kernels only read)."""
         m = len(slots)
+        if not contacts and shared:  # a fresh partner column (it goes into the step's rows)
+            none = self._no_hits.get(m)
+            if none is None:
+                none = self._no_hits[m] = np.zeros(m, bool)
+                none.flags.writeable = False
+            return none, none, np.zeros(m, np.int8)
         hit_static, hit_robot, partner = np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, np.int8)
-        if not contacts:
-            return hit_static, hit_robot, partner
         for w, got in contacts.items():
             for i, pairs in got.by_robot.items():
                 k = int(np.searchsorted(slots, w * self.n + i))

@@ -49,7 +49,9 @@ import numpy as np
 
 from swarmpqa.config import SwarmConfig
 from swarmpqa.learning.actions import ActionRules
+from swarmpqa.learning.arrays import ArrayInterface
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
+from swarmpqa.learning.compiled import CompiledStep
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
 from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
@@ -57,7 +59,7 @@ from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_o
 from swarmpqa.learning.strategies import make_strategy
 
 
-@dataclass
+@dataclass(slots=True)
 class _Context:
     """What one observation dict turned into (rows follow ``names``)."""
 
@@ -74,7 +76,7 @@ class _Context:
                         self.allowed[keep], self.applicable[keep])
 
 
-class LayeredQAgent:
+class LayeredQAgent(ArrayInterface):
     """Layered tabular Q-learning with PQA (or another strategy) for every robot of a swarm.
 
     ``env_config`` is the env's :class:`~swarmpqa.config.SwarmConfig` (sensor geometry and actions),
@@ -126,6 +128,8 @@ class LayeredQAgent:
         self.coordinator: FixedPriorityCoordinator | None = None
         self.seed(seed)
         self.reset()
+        # the step as compiled kernels, the same numbers (None: the numpy formulation below runs)
+        self.compiled: CompiledStep | None = CompiledStep.build(self)
 
     def seed(self, seed: int | None) -> None:
         """Reseed the generators: behaviours' training draws, coordinator's, evaluation draws."""
@@ -280,7 +284,10 @@ class LayeredQAgent:
             if len(self._tables_of) > 64:  # swarms shrink and regrow: keep the recent sets only
                 self._tables_of.clear()
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
-        x = stack_observations(observations, names, self.geometry.layout.size, fallback)
+        compiled = self.compiled
+        x = stack_observations(observations, names, self.geometry.layout.size, fallback, compiled is None)
+        if compiled is not None:  # it checks the values (NaN, inf) itself
+            return _Context(names, got[0], got[1], *compiled.context(x, names))
         values = self.extractor.values(x)
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)
@@ -307,6 +314,9 @@ class LayeredQAgent:
         return np.where(ctx.applicable[:, goal] | (choice != goal), choice, self.behaviours.index(self.subtask))
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
+        got = self.compiled.select(self, ctx) if self.compiled is not None else None
+        if got is not None:
+            return got
         behaviour = self._choose_behaviour(ctx)
         n = len(behaviour)
         at = self._rows_of(n) + behaviour
@@ -326,6 +336,8 @@ class LayeredQAgent:
 
     def _update(self, ctx: _Context, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
                 nxt: _Context, terminal: np.ndarray) -> None:
+        if self.compiled is not None and self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal):
+            return
         cols = self._learning_columns(behaviour)
         unique = not self.config.shared_table
         q, nb, n = self.qtable, len(self.behaviours), len(acts)

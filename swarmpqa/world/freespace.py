@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -34,16 +35,24 @@ class FreeSpace:
 
     FIELD_CACHE_BYTES = 512 * 2**20
 
-    def __init__(self, config: SwarmConfig, obstacles: list[Obstacle]) -> None:
+    def __init__(self, config: SwarmConfig, obstacles: list[Obstacle], geometry: Any = None) -> None:
+        """``geometry``: the map's :class:`swarmpqa.sensors.StaticGeometry` when the caller has it (its
+        packed outlines rasterise in one kernel call; the masks are the same)."""
         w = config.world
         self.grid = Grid(2 * w.grid_cell, (math.ceil(w.height / (2 * w.grid_cell)),
                                            math.ceil(w.width / (2 * w.grid_cell))))
         r = config.robot.radius
         margin = r + config.scenario.clearance
-        self.passable = ~(occupancy(obstacles, self.grid, inflate=r)
-                          | wall_margin(self.grid, w.width, w.height, r))
-        self.placeable = self.passable & ~(occupancy(obstacles, self.grid, inflate=margin)
-                                           | wall_margin(self.grid, w.width, w.height, margin))
+        if geometry is None:
+            def occupied(inflate: float) -> np.ndarray:
+                return occupancy(obstacles, self.grid, inflate=inflate)
+        else:
+            def occupied(inflate: float) -> np.ndarray:
+                g = geometry
+                return _kernels.occupancy_packed(g.cx, g.cy, g.rad, g.e0, g.e1, g.ax, g.ay, float(inflate),
+                                                 float(self.grid.cell), *self.grid.shape)
+        self.passable = ~(occupied(r) | wall_margin(self.grid, w.width, w.height, r))
+        self.placeable = self.passable & ~(occupied(margin) | wall_margin(self.grid, w.width, w.height, margin))
         self.labels, n = ndimage.label(self.passable)
         sizes = np.bincount(self.labels.ravel(), minlength=n + 1)
         sizes[0] = 0
@@ -60,6 +69,11 @@ class FreeSpace:
     def main_placeable(self) -> np.ndarray:
         """Placement cells in the largest connected component (all mutually reachable)."""
         return self.placeable & (self.labels == self.main_label)
+
+    def _cell(self, xy) -> tuple[int, int]:
+        """``grid.index`` of one finite point in plain arithmetic (the same division and truncation)."""
+        cell, (h, w) = self.grid.cell, self.grid.shape
+        return min(max(int(float(xy[1]) / cell), 0), h - 1), min(max(int(float(xy[0]) / cell), 0), w - 1)
 
     def label_at(self, xy: np.ndarray) -> np.ndarray:
         rows, cols = self.grid.index(xy)
@@ -116,14 +130,13 @@ class FreeSpace:
         explores only the cells near the straight line instead of the whole map; a cached distance
         field is used when one exists for this goal.
         """
-        start, goal = np.asarray(start, float), np.asarray(goal, float)
-        if not bool(self.reachable(start, goal)):
+        (rs, cs), (rg, cg) = self._cell(start), self._cell(goal)  # = grid.index of each point
+        label = self.labels[rs, cs]
+        if not (label > 0 and label == self.labels[rg, cg]):  # = reachable(start, goal)
             return float("nan")
-        rs, cs = self.grid.index(start)
-        rg, cg = self.grid.index(goal)
-        key = int(rg) * self.passable.shape[1] + int(cg)
+        key = rg * self.passable.shape[1] + cg
         if key in self._fields:
             d = float(self._fields[key][rs, cs])
         else:
-            d = float(_kernels.astar(self.passable, int(rs), int(cs), int(rg), int(cg), self.grid.cell))
+            d = float(_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
         return d if math.isfinite(d) else float("nan")
