@@ -5,7 +5,8 @@ and must not move: every action a seeded learner takes during training and in a 
 episode, and its Q-values and visit counts afterwards, are compared bit for bit through SHA-256 digests.
 The cases cover both strategies of the studies (PQA, RA) on both sensor layouts, and the rarer paths of
 the learner (per-robot tables, on-policy updates, the fixed coordinator, frozen stochastic evaluation,
-PQA in every behaviour with the prior tie-break, a constant learning rate, two-phase pre-training).
+PQA in every behaviour with the prior tie-break, a constant learning rate, two-phase pre-training); the
+two ``-fade`` cases (the default fading PQA prior) were recorded on the numpy formulation too.
 
 The digests are of float64 bytes, so they hold on the platform the project is developed and tested on
 (x86-64, the pinned numpy and its OpenBLAS); ``_digests`` prints the values of a case for inspection.
@@ -46,6 +47,7 @@ def _digests(layout: str, strategy: str, seed: int, n_agents: int = 8, episodes:
              pretrain: bool = False, env_options: dict | None = None, **options) -> dict[str, str]:
     env = parallel_env(n_agents=n_agents, obstacle_density=0.1, sensor_layout=layout, max_steps=150,
                        **(env_options or {}))
+    options.setdefault("prior_fade", 0.0)  # the recorded cases predate the fading prior; it has its own below
     agent = make_layered(env, seed=seed, strategy=strategy, **options)
     if pretrain:
         def make_env(subtask, s):
@@ -86,6 +88,8 @@ CASES = {
     "front-pqa_all-prior": (("front", "pqa_all", 7), {"greedy_fallback": "prior", "greedy_scope": "all"}),
     "paper-eps-lr": (("paper", "epsilon_greedy", 8), {"learning_rate": 0.3, "shared_table": False}),
     "front-pqa-pretrained": (("front", "pqa", 9), {"pretrain": True, "coordination_trains_behaviours": False}),
+    "front-pqa-fade": (("front", "pqa", 11), {"prior_fade": 1.0}),
+    "paper-pqa-fade": (("paper", "pqa", 12), {"prior_fade": 1.0}),
 }
 
 # train actions, evaluation actions, Q-values + visits, coordinator Q-values + visits (when it learns)
@@ -106,6 +110,8 @@ GOLDEN = {
     "paper-pqa-lifelong": ("69ea8130897aceb9", "2e4ba05e5d97badf", "c8d9bf1768e921bd", "8e809284f32f09e9"),
     "paper-ra-0": ("ae22f4fb51617a64", "ceef8179061ae91a", "8e56897a74d18f05", "97956ee165d3e37a"),
     "paper-ra-1": ("88680c516a8f9c48", "d3cf1952650d432d", "4379efb14ad133a6", "0fbf32e55142754a"),
+    "front-pqa-fade": ("1a040b1040657d6c", "f758015abd433f25", "8794870443c2c0eb", "934bd4a5b73da483"),
+    "paper-pqa-fade": ("253bccae22ab51e5", "7f2789d9952b85bd", "84530325aaddc0d8", "829d083ff073d435"),
     "paper-ra-on-policy": ("52af47147f9d8ecf", "d9d7894325f3c5ec", "1a718361c53c1b60", "0dc3cb844e9d8de5"),
 }
 

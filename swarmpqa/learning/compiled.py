@@ -21,7 +21,8 @@ and ``arctan2`` instead (``CompiledStep.fused`` False), with the same numbers.
 
 What it does not cover falls back to the numpy formulation (``select`` and ``update`` return ``None`` or
 ``False``): the two-phase pre-training's sub-task rule, strategies whose generators differ between
-behaviours, and a constant learning rate on a shared table (the batch formula of ``QTable.batch_update``).
+behaviours, the training draw of a prior that fades with visits (``prior_fade``), and a constant learning
+rate on a shared table (the batch formula of ``QTable.batch_update``).
 """
 
 from __future__ import annotations
@@ -228,6 +229,8 @@ class CompiledStep:
         selector = layer._train if training else layer._frozen
         if stochastic and len(selector._rngs) != 1:
             return None
+        if training and cfg.prior_fade > 0 and selector.uses_prior:
+            return None  # the fading prior (visits per row) is drawn by the numpy formulation
         states, applicable = ctx.states, ctx.applicable
         gen_c, eps_c, q_scale_c, prior_scale_c = _NO_GEN, 0.0, 0.0, 0.0
         cq_rows, cn_rows, n_states_c, prior_table = _NO_ROWS, _NO_COUNTS, 0, _NO_ROWS
