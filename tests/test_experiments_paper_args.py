@@ -29,9 +29,8 @@ def test_the_default_arms_change_one_thing_each():
     assert arms == {
         ("pqa", "paper", "two_phase", "", p1), ("ra", "paper", "two_phase", "", p1),
         ("pqa[sensor_layout=front]", "front", "two_phase", "", p1),
-        ("ra[sensor_layout=front]", "front", "two_phase", "", p1),
         ("pqa[rank_rule=bisector]", "paper", "two_phase", "rank_rule=bisector", p1),
-        ("pqa+online", "paper", "online", "", 0), ("ra+online", "paper", "online", "", 0)}
+        ("pqa+online", "paper", "online", "", 0)}
 
 
 @pytest.mark.parametrize("flags,message", [

@@ -25,11 +25,11 @@ def test_report_of_tiny_runs(tmp_path, browser_check):
         with Image.open(path) as im:
             assert im.format == "PNG"
     text = (tmp_path / "summary.md").read_text()
-    assert "## Verdict" in text and "All 4 runs ran in this invocation (revision abc)" in text
+    assert "## Verdict" in text and "All 3 runs ran in this invocation (revision abc)" in text
     arms = {r["strategy"] for r in summary["results"]}
-    assert arms == {"pqa", "ra", "pqa+online", "ra+online"}
+    assert arms == {"pqa", "ra", "pqa+online"}
     compared = {t["comparison"] for t in summary["tests"]}
-    assert {"pqa vs ra", "pqa+online vs pqa", "ra+online vs ra", "pqa+online vs ra+online"} <= compared
+    assert {"pqa vs ra", "pqa+online vs pqa"} <= compared and "## Arms" in text
     assert text.splitlines()[2].startswith("> **Smoke run") and "**no verdict (smoke run)**" in text
     assert "**reproduced**" not in text and "**contradicted" not in text
     assert "Holm's correction" in text and "steps over the periods both strategies completed" in text

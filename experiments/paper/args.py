@@ -19,7 +19,9 @@ DEFAULT_STRATEGIES = ("pqa", "ra")
 # the arms beside the default one (paper sensing and rank lists, two-phase training): each changes one thing
 ARMS = {"layout": {"sensor_layout": OTHER_LAYOUT}, "bisector": {"learner": "rank_rule=bisector"},
         "online": {"training": variants.ONLINE}}
-ARM_STRATEGIES = {"layout": ("pqa", "ra"), "bisector": ("pqa",), "online": ("pqa", "ra")}
+# PQA only, so that the default run keeps to its budget (RA has no rank rule; the crowd study's --training
+# and --learner arms measure schedules and options for RA too)
+ARM_STRATEGIES = {"layout": ("pqa",), "bisector": ("pqa",), "online": ("pqa",)}
 DEFAULT_DENSITIES = (0.1, 0.2)
 FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
         "eval_episodes": 2, "phase_one_periods": 50}
@@ -69,8 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the default arm's sensing: {SENSOR_LAYOUT} (5 rays over the front 180 degrees, 2 at the "
                         f"rear sides; default) or {OTHER_LAYOUT} (all 7 over the front)")
     p.add_argument("--arms", type=cli.list_of(str, "arm", choices=tuple(ARMS) + ("none",)), default=list(ARMS),
-                   help="arms beside the default, each changing one thing: layout (the other sensor layout, pqa "
-                        "and ra), bisector (the bisector rank rule, pqa), online (online training, pqa and ra); "
+                   help="arms of PQA beside the default, each changing one thing: layout (the other sensor "
+                        "layout), bisector (the bisector rank rule), online (online training); "
                         f"'none' for the default arm only (default {','.join(ARMS)})")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/paper-<hash>-<time>)")
