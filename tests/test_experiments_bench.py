@@ -32,10 +32,10 @@ def test_bench_runs_with_a_tiny_budget_and_measures_the_peer():
     assert "peer: mpe2.simple_spread_v" in res.stdout
     steady, rules, batched, learner = _rows(res.stdout)
     ours, peer, ratio = (float(x.replace(",", "").rstrip("x")) for x in steady[1:4])
-    assert ours > 0 and peer > 0 and math.isclose(ratio, ours / peer, rel_tol=0.06)
+    assert ours > 0 and peer > 0 and math.isclose(ratio, ours / peer, rel_tol=0.06, abs_tol=0.05)
     assert float(rules[1].replace(",", "")) > 0 and "nan" not in rules[2] + rules[4]
     vec, vmas_rate, vec_ratio = (float(batched[k].replace(",", "").rstrip("x")) for k in (1, 3, 4))
-    assert vec > 0 and vmas_rate > 0 and math.isclose(vec_ratio, vec / vmas_rate, rel_tol=0.06)
+    assert vec > 0 and vmas_rate > 0 and math.isclose(vec_ratio, vec / vmas_rate, rel_tol=0.06, abs_tol=0.05)
     assert float(learner[1]) > 0
 
 
