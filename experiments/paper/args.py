@@ -23,7 +23,7 @@ ARMS = {"layout": {"sensor_layout": OTHER_LAYOUT}, "bisector": {"learner": "rank
 # and --learner arms measure schedules and options for RA too)
 ARM_STRATEGIES = {"layout": ("pqa",), "bisector": ("pqa",), "online": ("pqa",)}
 DEFAULT_DENSITIES = (0.1, 0.2)
-FULL = {"seeds": 3, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
+FULL = {"seeds": 2, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
         "eval_episodes": 2, "phase_one_periods": 50}
 QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0, "eval_every": 2,
          "eval_episodes": 1, "phase_one_periods": 2}
