@@ -14,7 +14,7 @@ def test_times_the_report_of_a_run_directory(tmp_path, capsys):
     from experiments.paper.run import run_paper
 
     args = parse_args(["--quick", "--densities", "0.1", "--strategies", "pqa,ra", "--start-points", "1",
-                       "--periods", "2"])
+                       "--periods", "2", "--arms", "none"])
     specs = make_specs(args)
     write_run_config(tmp_path, args, specs)
     runner.execute(specs, run_paper, tmp_path, progress=False)
