@@ -19,7 +19,7 @@ from typing import Any
 
 from experiments.crowd.metrics import SETTING, base_method, panel_name, setting_of
 from experiments.crowd.tables import find_test
-from experiments.tables import group_by, markdown_table, nanmean
+from experiments.tables import caption, group_by, markdown_table, nanmean
 
 BEHAVIOURS = ("static", "dynamic", "goal")
 
@@ -36,6 +36,9 @@ def diagnostics_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
                                                                                            "density"})
         row = {"method": method, **dict(zip(SETTING, setting)), "phase": phase, "point": last,
                "seeds": len(final), **{k: nanmean(r.get(k) for r in final) for k in numbers}}
+        for k in numbers:
+            if k.startswith("active_"):  # a behaviour that never drove in a seed drove 0 % of its steps
+                row[k] = nanmean(r.get(k, 0.0) for r in final)
         for k in numbers:  # who drove at an outcome: pooled over the seeds' robots with that outcome
             outcome, sep, _ = k.partition("_under_")
             if sep:
@@ -110,7 +113,9 @@ def diagnostics_section(table: Sequence[Mapping[str, Any]]) -> list[str]:
                      f"{r.get('switches_per_step', math.nan):.3f}", f"{timeouts:.1f}",
                      shares(r, "timeout_under_", timeouts), f"{crashes:.1f}",
                      shares(r, "collision_under_", crashes), cov, q])
-    return lines + [markdown_table(head, rows), ""]
+    cap = caption("Per method, setting and phase: means over seeds at the last evaluation point; shares of "
+                  "outcomes pooled over the seeds' robots with that outcome.")
+    return lines + [*cap, markdown_table(head, rows), ""]
 
 
 def phase_one_section(table: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -126,5 +131,7 @@ def phase_one_section(table: Sequence[Mapping[str, Any]]) -> list[str]:
             "completion last fifth"]
     rows = [[r["method"], panel_name(setting_of(r)), r["subtask"], r["periods"], f"{r['agent_steps']:.0f}",
              _pct(r["completion_first"]), _pct(r["completion_last"])] for r in table]
-    return lines + [markdown_table(head, rows), ""]
+    cap = caption("Per method, setting and sub-task: agent-steps the mean over seeds; completion the mean over "
+                  "seeds and periods of the first / last fifth.")
+    return lines + [*cap, markdown_table(head, rows), ""]
 
