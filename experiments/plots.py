@@ -76,7 +76,8 @@ def _grid(n: int, size: tuple[float, float] = (5.0, 3.6), cols: int = 3):
 @dataclass(frozen=True)
 class Panel:
     """One axes of a curve figure: ``series`` ``{label: (x, mean, low, high)}``, axis labels, optional
-    y-limits, a log2 x-axis, and labelled horizontal reference lines ``((y, label), ...)``."""
+    y-limits, a log2 x-axis (linear between 0 and 1 when a series starts at 0), and labelled horizontal
+    reference lines ``((y, label), ...)``."""
 
     title: str
     series: Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]
@@ -112,7 +113,11 @@ def draw_panel(ax, panel: Panel) -> None:
     xs = [float(v) for x, *_ in panel.series.values() for v in x if v is not None and np.isfinite(float(v))]
     if panel.logx:
         ticks = sorted(set(xs))
-        ax.set_xscale("log", base=2)
+        if ticks and ticks[0] <= 0:  # a point at 0 (before training): linear up to 1, log2 beyond
+            ax.set_xscale("symlog", base=2, linthresh=1.0, linscale=0.5)
+            ax.set_xlim(ticks[0] - 0.15, ticks[-1] * 1.15)
+        else:
+            ax.set_xscale("log", base=2)
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         ax.minorticks_off()
     elif xs and all(float(v).is_integer() for v in xs):

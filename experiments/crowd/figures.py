@@ -30,6 +30,8 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
     if not curve:
         return None
     panels = []
+    doubling = eval_every == 0  # evaluations after 0, 1, 2, 4, ...: a log2 axis spaces them evenly
+    periods_axis = "training periods (log2 scale above 1)" if doubling else "training periods"
     by_setting = group_by(curve, list(SETTING))
     train_by = group_by(train_curves, list(SETTING))
     targets = {tuple(r[k] for k in SETTING): r["target"] for r in speed}
@@ -48,10 +50,10 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
                  group_by(train_by.get(setting, []), ["method"]).items()}
         window = train_by[setting][0]["window"] if train_by.get(setting) else 1
         panels += [
-            plots.Panel(f"{name}\ngreedy completion, held-out tasks", comp, "training periods", "completion rate",
-                        (-0.02, 1.02), hlines=hlines),
-            plots.Panel(f"{name}\ngreedy steps, non-arrivals at the step limit", steps, "training periods",
-                        "steps per robot"),
+            plots.Panel(f"{name}\ngreedy completion, held-out tasks", comp, periods_axis, "completion rate",
+                        (-0.02, 1.02), logx=doubling, hlines=hlines),
+            plots.Panel(f"{name}\ngreedy steps, non-arrivals at the step limit", steps, periods_axis,
+                        "steps per robot", logx=doubling),
             plots.Panel(f"{name}\ntraining completion (mean over windows of {plural(window, 'period')})", train,
                         "training period (window centre)", "completion rate", (-0.02, 1.02)),
         ]
