@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import subprocess
 import sys
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from experiments.runner import atomic_write_json
+from experiments.runner import atomic_write_json, spec_dict
 
 PACKAGES = ("swarmpqa", "numpy", "scipy", "gymnasium", "pettingzoo", "pymunk", "numba", "matplotlib", "pillow",
             "tqdm", "ray", "torch", "pyrvo")
@@ -114,3 +115,17 @@ def write_config(out_dir: str | Path, experiment: str, args: Mapping[str, Any], 
     data = {"experiment": experiment, "args": dict(args), **extra, "packages": package_versions(),
             "git": git_revision(), "argv": sys.argv}
     return atomic_write_json(Path(out_dir) / "config.json", data)
+
+
+def recorded_specs(config: Mapping[str, Any], make_specs: Callable[[argparse.Namespace], list]) -> list[dict]:
+    """The run specs (as dicts) a run directory's ``config.json`` records, after checking that its recorded
+    arguments, given to the study's ``make_specs``, still mean exactly these runs (``ValueError`` naming the
+    first difference otherwise)."""
+    recorded = [r["spec"] for r in config["runs"]]
+    again = [spec_dict(s) for s in make_specs(argparse.Namespace(**config["args"]))]
+    if again != recorded:
+        where = next((i for i, (a, b) in enumerate(zip(again, recorded)) if a != b), min(len(again), len(recorded)))
+        raise ValueError(f"config.json: its arguments now mean other runs than it records (first difference at "
+                         f"run {where}: {again[where] if where < len(again) else None} now, "
+                         f"{recorded[where] if where < len(recorded) else None} recorded)")
+    return recorded

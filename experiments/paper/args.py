@@ -141,13 +141,6 @@ def specs_from_config(config: Mapping[str, Any]) -> list[PaperSpec]:
     """The run specs a run directory's ``config.json`` records, after checking that its recorded arguments
     still mean exactly these runs (``ValueError`` naming the first difference otherwise): what a rerun of
     the study from its ``config.json`` runs."""
-    from experiments.runner import spec_dict
+    from experiments.provenance import recorded_specs
 
-    recorded = [r["spec"] for r in config["runs"]]
-    again = [spec_dict(s) for s in make_specs(argparse.Namespace(**config["args"]))]
-    if again != recorded:
-        where = next((i for i, (a, b) in enumerate(zip(again, recorded)) if a != b), min(len(again), len(recorded)))
-        raise ValueError(f"config.json: its arguments now mean other runs than it records (first difference at "
-                         f"run {where}: {again[where] if where < len(again) else None} now, "
-                         f"{recorded[where] if where < len(recorded) else None} recorded)")
-    return [PaperSpec(**r) for r in recorded]
+    return [PaperSpec(**r) for r in recorded_specs(config, make_specs)]

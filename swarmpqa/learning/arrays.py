@@ -37,6 +37,7 @@ import numpy as np
 
 from swarmpqa.learning import _context_kernels as _ck
 from swarmpqa.learning.behaviours import TERMS
+from swarmpqa.learning.compiled import _zeros
 
 
 class ArrayInterface:
@@ -186,21 +187,12 @@ def _context_class() -> type:
 _NO_ROWS = np.zeros((0, 0))
 _NO_INT = np.zeros(0, np.int64)
 _ARANGES: dict[int, np.ndarray] = {}
-_ZEROS: dict[int, np.ndarray] = {}
 
 
 def _arange(n: int) -> np.ndarray:
     got = _ARANGES.get(n)
     if got is None:
         got = _ARANGES[n] = np.arange(n, dtype=np.int64)
-        got.flags.writeable = False
-    return got
-
-
-def _zeros(n: int) -> np.ndarray:
-    got = _ZEROS.get(n)
-    if got is None:
-        got = _ZEROS[n] = np.zeros(n, np.int64)
         got.flags.writeable = False
     return got
 
