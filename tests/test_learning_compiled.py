@@ -7,11 +7,16 @@ end must be equal, over configurations that reach every branch of the kernels.
 
 import numpy as np
 import pytest
+from _libm_probe import libm_matches_numpy
 
 from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered
-from swarmpqa.learning.compiled import CompiledStep, libm_matches_numpy
 from swarmpqa.learning.features import stack_observations
+
+# the numpy formulation takes numpy's exp and arctan2; the kernels take libm's: the two agree bit for bit only
+# where numpy's are libm's (not on machines where numpy dispatches its own AVX-512 loops)
+pytestmark = pytest.mark.skipif(not libm_matches_numpy(), reason="numpy's exp / arctan2 are not libm's on this "
+                                "machine: the numpy formulation rounds differently from the kernels there")
 
 CONFIGS = {
     "pqa": ("pqa", {}),
@@ -34,33 +39,28 @@ CONFIGS = {
     "pqa-24-robots": ("pqa", {"n_agents": 24}),
     "ra-24-robots-stochastic-eval": ("ra", {"n_agents": 24, "evaluation": "stochastic"}),
     "pqa-mixed-coordinator-reward": ("pqa", {"coordinator_reward": {"task": 1.0, "goal": 0.5}}),
+    "pqa-fading-prior-strong": ("pqa", {"prior_fade": 5.0}),
+    "pqa-no-fading": ("pqa", {"prior_fade": 0.0}),
+    "pqa_all-fading-eps-coordinator": ("pqa_all", {"coordinator_strategy": "epsilon_greedy", "epsilon": 0.1}),
 }
 
 
-def _pair(layout, strategy, options, seed, fused, n_agents=6):
+def _pair(layout, strategy, options, seed, n_agents=6):
     env = parallel_env(n_agents=n_agents, obstacle_density=0.2, sensor_layout=layout, max_steps=80)
     fast = make_layered(env, seed=seed, strategy=strategy, **options)
     slow = make_layered(env, seed=seed, strategy=strategy, **options)
     slow.compiled = None
-    if fused is not None:
-        fast.compiled = CompiledStep.build(fast, fused=fused)
     assert fast.compiled is not None
     return env, fast, slow
 
 
-# the kernels' own exp and atan2 where they equal numpy's (this machine: checked), and the split calls around
-# numpy's exp and arctan2 that other machines run (the small-batch and the per-row selection)
-PATHS = [None, False] if libm_matches_numpy() else [False]
-
-
-@pytest.mark.parametrize("fused", PATHS)
 @pytest.mark.parametrize("layout", ["front", "paper"])
 @pytest.mark.parametrize("name", sorted(CONFIGS))
-def test_compiled_and_numpy_steps_agree_action_for_action(name, layout, fused):
+def test_compiled_and_numpy_steps_agree_action_for_action(name, layout):
     strategy, options = CONFIGS[name]
     options = dict(options)
     n_agents = options.pop("n_agents", 6)
-    env, fast, slow = _pair(layout, strategy, options, 3, fused, n_agents)
+    env, fast, slow = _pair(layout, strategy, options, 3, n_agents)
     for episode, training in enumerate((True, True, False)):
         fast.train(training)
         slow.train(training)
@@ -84,7 +84,6 @@ def test_compiled_context_equals_the_numpy_context_on_edge_observations():
     """Symmetric readings (F with an exact zero component), nothing in view, robots at the shield's edge."""
     env = parallel_env(n_agents=16, obstacle_density=0.2)
     agent = make_layered(env, seed=0, strategy="pqa_all", dynamic_neighbors=2)
-    split = CompiledStep.build(agent, fused=False)
     obs, infos = env.reset(seed=0)
     rows = []
     for _ in range(40):
@@ -103,8 +102,6 @@ def test_compiled_context_equals_the_numpy_context_on_edge_observations():
     clear[:, ex._ranges], clear[:, ex._kinds] = 1.0, 0.0
     x = np.vstack([x, sym, clear])
     states, allowed, applicable = agent.compiled.context(x)
-    for got, want in zip(split.context(x), (states, allowed, applicable)):
-        assert np.array_equal(got, want)
     values = ex.values(x)
     ref_states = agent.encoder.encode(values)
     ref_allowed, goal_safe = agent.rules.allowed(x, values)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _libm_probe import libm_matches_numpy
 
 import swarmpqa
 from swarmpqa.learning import _select_kernels as SEL
@@ -41,7 +42,9 @@ def test_features_and_states_equal_the_numpy_reference_on_env_observations(strat
     assert np.array_equal(agent.encoder(fast), agent.encoder.reference(ref))
 
 
-NO_GEN = np.zeros(2, np.intp)
+NO_GEN = np.zeros((0, 2), np.intp)
+NUMPY_IS_LIBM = pytest.mark.skipif(not libm_matches_numpy(), reason="numpy's exp is not libm's on this machine: "
+                                   "the numpy references round differently from the kernels there")
 
 
 def _selection_case(seed, n=3000, nb=3, na=6):
@@ -50,7 +53,7 @@ def _selection_case(seed, n=3000, nb=3, na=6):
     rng = np.random.default_rng(seed)
     q_rows = rng.normal(size=(300, na)) * 3
     q_rows[rng.random(q_rows.shape) < 0.2] = 0.0  # exact ties
-    n_rows = (rng.random((300, na)) < 0.6).astype(np.int32)
+    n_rows = (rng.random((300, na)) < 0.6).astype(np.int32) * rng.integers(1, 5, (300, na)).astype(np.int32)
     n_rows[:20] = 0  # states with nothing experienced
     priors = rng.normal(size=(40, na))
     priors[:, 2] = priors[:, 1]  # tied priors
@@ -68,56 +71,46 @@ _KEEP = []  # the generators whose handles the kernels use (a handle is valid wh
 
 
 def _gen(seed):
-    """A generator, its kernel handle, and a twin that yields the uniforms the kernels will draw."""
+    """A generator, its ``(1, 2)`` kernel handle, and a twin that yields the uniforms the kernels will draw."""
     g = np.random.default_rng(seed)
     _KEEP.append(g)
-    return g, generator_handle(g), np.random.default_rng(seed)
-
-
-def _choose(mode, states, allowed, q_rows, n_rows, priors, stochastic, sel, gen_b=NO_GEN, experienced=True,
-            prior_tie=None, p=None, gen_c=NO_GEN, eps_c=0.0, cq=None, applicable=None):
-    n, nb = len(states), allowed.shape[1]
-    cq = (np.zeros((0, 1)), np.zeros((0, 1), np.int32), np.zeros((0, 1))) if cq is None else cq
-    return SEL.choose(mode, np.zeros((0, 1)) if p is None else p, gen_c, eps_c,
-                      np.ones((n, nb), bool) if applicable is None else applicable, np.arange(nb), np.arange(nb),
-                      cq[0], cq[1], len(cq[0]), np.zeros(n, np.int64), states, cq[2], stochastic, q_rows, n_rows,
-                      np.zeros(n, np.int64), allowed, sel._qs, sel._ps, sel.uses_prior, priors, gen_b, experienced,
-                      np.zeros(nb, bool) if prior_tie is None else prior_tie)
+    return g, generator_handle(g)[None], np.random.default_rng(seed)
 
 
 def _select(mode, states, allowed, q_rows, n_rows, priors, stochastic, sel, gen_b, experienced=True, prior_tie=None,
-            gen_c=NO_GEN, eps_c=0.0, cq=None, applicable=None, c_scales=(0.0, 0.0)):
+            gen_c=NO_GEN, eps_c=0.0, cq=None, applicable=None, c_scales=(0.0, 0.0), fade=0.0, group=None):
     n, nb = len(states), allowed.shape[1]
     cq = (np.zeros((0, 1)), np.zeros((0, 1), np.int32), np.zeros((0, 1))) if cq is None else cq
-    return SEL.select(mode, gen_c, eps_c, c_scales[0], c_scales[1],
-                      np.ones((n, nb), bool) if applicable is None else applicable, np.arange(nb), np.arange(nb),
-                      cq[0], cq[1], len(cq[0]), np.zeros(n, np.int64), states, cq[2], stochastic, q_rows, n_rows,
-                      np.zeros(n, np.int64), allowed, sel._qs, sel._ps, sel.uses_prior, priors, sel._eps, sel._floor,
-                      gen_b, experienced, np.zeros(nb, bool) if prior_tie is None else prior_tie)
+    coord = SEL.Coordination(mode, eps_c, c_scales[0], c_scales[1], np.arange(nb), np.arange(nb), cq[2], len(cq[0]),
+                             nb - 1, -1)
+    selection = SEL.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, priors,
+                              np.zeros(nb, bool) if prior_tie is None else prior_tie, experienced)
+    applicable = np.ones((n, nb), bool) if applicable is None else applicable
+    return SEL.select(coord, selection, stochastic, q_rows, n_rows, cq[0], cq[1], np.zeros(n, np.int64),
+                      np.zeros(n, np.int64), states, allowed, applicable, gen_c, gen_b,
+                      np.zeros(n, np.int64) if group is None else group)
 
 
+@NUMPY_IS_LIBM
+@pytest.mark.parametrize("fade", [0.0, 1.0, 4.0])
 @pytest.mark.parametrize("names", [("pqa", "boltzmann", "boltzmann"), ("random", "epsilon_greedy", "boltzmann"),
                                    ("pqa", "pqa", "greedy"), ("epsilon_greedy", "epsilon_greedy", "epsilon_greedy")])
-def test_compiled_behaviour_draws_equal_the_mixed_selector(names):
+def test_compiled_behaviour_draws_equal_the_mixed_selector(names, fade):
     rng, q_rows, n_rows, priors, which, states, allowed = _selection_case(1)
     sel = MixedSelector([make_strategy(s, 0, epsilon=0.2) for s in names])
     n = len(which)
     rows = states[np.arange(n), which]
-    ref = sel.weights(which, q_rows[rows], priors[states[np.arange(n), which + 4]], allowed[np.arange(n), which])
-    g, handle, twin = _gen(7)
-    want = sample(ref, twin.random(n))
-    behaviour, z, _ = _choose(SEL.FIXED, states, allowed, q_rows, n_rows, priors, True, sel)
-    p = np.exp(z, out=z)
-    acts = SEL.sample_actions(p, behaviour, allowed, sel._eps, sel._floor, handle)
-    assert np.array_equal(behaviour, which)
-    assert np.array_equal(p, np.add.accumulate(ref, axis=1))  # the kernel leaves the CDF behind
-    assert np.array_equal(acts, want)
+    prior = priors[states[np.arange(n), which + 4]]
+    if fade and sel.uses_prior:  # BehaviourLayer.select's fading prior
+        prior = prior * (fade / (fade + n_rows[rows].sum(axis=1)))[:, None]
+    ref = sel.weights(which, q_rows[rows], prior, allowed[np.arange(n), which])
+    g, handle, twin = _gen(8)
+    behaviour, acts = _select(SEL.FIXED, states, allowed, q_rows, n_rows, priors, True, sel, handle, fade=fade)
+    assert np.array_equal(behaviour, which) and np.array_equal(acts, sample(ref, twin.random(n)))
     assert g.random() == twin.random()  # the generator moved on as Generator.random moves it
-    _, handle, twin = _gen(8)
-    fused_behaviour, fused = _select(SEL.FIXED, states, allowed, q_rows, n_rows, priors, True, sel, handle)
-    assert np.array_equal(fused_behaviour, which) and np.array_equal(fused, sample(ref, twin.random(n)))
 
 
+@NUMPY_IS_LIBM
 @pytest.mark.parametrize("experienced, fallback", [(True, False), (True, True), (False, False), (False, True)])
 def test_compiled_greedy_choice_equals_greedy_choice(experienced, fallback):
     rng, q_rows, n_rows, priors, which, states, allowed = _selection_case(2)
@@ -127,15 +120,15 @@ def test_compiled_greedy_choice_equals_greedy_choice(experienced, fallback):
     mask = allowed[np.arange(n), which]
     seen = n_rows[rows] > 0 if experienced else None
     tie = np.array([True, False, True]) & fallback
-    for kernel in (_choose, _select):
-        _, handle, twin = _gen(3)
-        ref = greedy_choice(q_rows[rows], mask, twin.random(n), seen)
-        if fallback:
-            ref = np.where(tie[which], greedy_choice(q_rows[rows], mask, None, seen, priors[pr]), ref)
-        acts = kernel(SEL.FIXED, states, allowed, q_rows, n_rows, priors, False, sel, handle, experienced, tie)[-1]
-        assert np.array_equal(acts, ref)
+    _, handle, twin = _gen(3)
+    ref = greedy_choice(q_rows[rows], mask, twin.random(n), seen)
+    if fallback:
+        ref = np.where(tie[which], greedy_choice(q_rows[rows], mask, None, seen, priors[pr]), ref)
+    acts = _select(SEL.FIXED, states, allowed, q_rows, n_rows, priors, False, sel, handle, experienced, tie)[-1]
+    assert np.array_equal(acts, ref)
 
 
+@NUMPY_IS_LIBM
 @pytest.mark.parametrize("eps", [0.0, 0.15])
 def test_compiled_coordinator_choice_equals_weights_and_sample(eps):
     rng, q_rows, n_rows, priors, which, states, allowed = _selection_case(3)
@@ -150,39 +143,52 @@ def test_compiled_coordinator_choice_equals_weights_and_sample(eps):
     s = states[:, nb]
     ref = weights(cq[s], prior_table[s], np.log(1000.0), 1.0, eps, 0.0, applicable)
     coord = dict(eps_c=eps, cq=(cq, cn, prior_table), applicable=applicable)
-    z = SEL.coordinator_logits(cq, 36, np.zeros(n, np.int64), states, nb, prior_table, True, 1.0, np.log(1000.0),
-                               applicable)
-    _, handle, twin = _gen(4)
-    got = _choose(SEL.SAMPLED, states, allowed, q_rows, n_rows, priors, True, sel, p=np.exp(z), gen_c=handle,
-                  **coord)[0]
-    assert np.array_equal(got, sample(ref, twin.random(n)))
     _, handle, twin = _gen(5)
     _, b_handle, _ = _gen(6)
     got = _select(SEL.SAMPLED, states, allowed, q_rows, n_rows, priors, True, sel, b_handle, gen_c=handle,
                   c_scales=(np.log(1000.0), 1.0), **coord)[0]
     assert np.array_equal(got, sample(ref, twin.random(n)))
     want = greedy_choice(cq[s], applicable, None, cn[s] > 0, prior_table[s])
-    assert np.array_equal(_choose(SEL.GREEDY, states, allowed, q_rows, n_rows, priors, True, sel, **coord)[0], want)
+    _, b_handle, _ = _gen(7)
+    assert np.array_equal(_select(SEL.GREEDY, states, allowed, q_rows, n_rows, priors, True, sel, b_handle,
+                                  **coord)[0], want)
 
 
-def test_one_exp_for_a_small_batch_draws_what_the_split_calls_draw():
-    rng, q_rows, n_rows, priors, which, states, allowed = _selection_case(4, n=16)
+@pytest.mark.parametrize("stochastic", [True, False])
+def test_rows_of_several_learners_draw_what_each_learner_draws_alone(stochastic):
+    """A batch of rows from three groups (learners), interleaved, with a learned coordinator: each group's
+    behaviours and actions are those of a call with its rows alone, and each generator moves on as there.
+    Only group 1 has rows driven by the epsilon-greedy behaviour, so the epsilon mix applies to its rows only."""
+    rng, q_rows, n_rows, priors, which, states, allowed = _selection_case(4, n=600)
     n, nb = len(which), 3
-    cq, prior_table = rng.normal(size=(36, nb)), np.where(rng.random((36, nb)) < 0.3, 2.0, 0.0)
+    cq, cn = rng.normal(size=(3 * 36, nb)), (rng.random((3 * 36, nb)) < 0.5).astype(np.int32)
+    prior_table = np.where(rng.random((36, nb)) < 0.3, 2.0, 0.0)
     states[:, nb] = rng.integers(0, 36, n)
+    group = rng.integers(0, 3, n)
+    sel = MixedSelector([make_strategy(s, 0, epsilon=0.3) for s in ("pqa", "epsilon_greedy", "boltzmann")])
     applicable = np.ones((n, nb), bool)
-    sel = MixedSelector([make_strategy(s, 0, epsilon=0.1) for s in ("pqa", "epsilon_greedy", "boltzmann")])
-    z = SEL.all_logits(cq, 36, np.zeros(n, np.int64), states, prior_table, 1.0, np.log(1000.0), applicable, q_rows,
-                       np.zeros(n, np.int64), allowed, sel._qs, sel._ps, sel.uses_prior, priors)
-    _, hc, twin_c = _gen(1)
-    _, hb, twin_b = _gen(2)
-    behaviour, acts = SEL.choose_and_sample(np.exp(z, out=z), hc, 0.0, applicable, allowed, sel._eps, sel._floor, hb)
-    s = states[:, nb]
-    want_b = sample(weights(cq[s], prior_table[s], np.log(1000.0), 1.0, 0.0, 0.0, applicable), twin_c.random(n))
-    rows = states[np.arange(n), want_b]
-    ref = sel.weights(want_b, q_rows[rows], priors[states[np.arange(n), want_b + 4]],
-                      allowed[np.arange(n), want_b])
-    assert np.array_equal(behaviour, want_b) and np.array_equal(acts, sample(ref, twin_b.random(n)))
+    applicable[group != 1, 1] = False  # epsilon-greedy drives in group 1 only
+    seeds = [11, 12, 13]
+    gens = [_gen(s) for s in seeds] + [_gen(s + 100) for s in seeds]
+    gens_c = np.vstack([g[1] for g in gens[3:]])
+    gens_b = np.vstack([g[1] for g in gens[:3]])
+    coord = SEL.Coordination(SEL.SAMPLED, 0.0, np.log(1000.0), 1.0, np.arange(nb), np.arange(nb), prior_table, 36,
+                             nb - 1, -1)
+    selection = SEL.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, 1.0, priors, np.zeros(nb, bool),
+                              True)
+    tables = group.astype(np.int64)
+    base = np.zeros(n, np.int64)
+    together = SEL.select(coord, selection, stochastic, q_rows, n_rows, cq, cn, tables, base, states, allowed,
+                          applicable, gens_c, gens_b, group)
+    for g in range(3):
+        rows = np.flatnonzero(group == g)
+        twin_c = generator_handle(gens[3 + g][2])[None]
+        twin_b = generator_handle(gens[g][2])[None]
+        alone = SEL.select(coord, selection, stochastic, q_rows, n_rows, cq, cn, tables[rows], base[rows],
+                           states[rows], allowed[rows], applicable[rows], twin_c, twin_b,
+                           np.zeros(len(rows), np.int64))
+        assert np.array_equal(together[0][rows], alone[0]) and np.array_equal(together[1][rows], alone[1])
+        assert gens[g][0].random() == gens[g][2].random() and gens[3 + g][0].random() == gens[3 + g][2].random()
 
 
 @pytest.mark.parametrize("unique, lr", [(True, None), (False, None), (True, 0.3)])

@@ -6,10 +6,10 @@ whichever path ran (``tests/test_learning_golden.py``, ``tests/test_learning_com
 
 * :func:`prepare` -- ``stack_observations``' conversion and checks, ``_kernels.static_weights`` and
   ``_kernels.features`` but the static repulsion ``F`` (which needs the weights' BLAS product first);
-* :func:`context` / :func:`context_fused` -- the rest of ``FeatureExtractor.values`` (the angles as
+* :func:`context_fused` -- the rest of ``FeatureExtractor.values`` (the angles, with libm's ``atan2``, as
   turns, front and cone ranges), ``StateEncoder.encode``, ``Shield.safe``, ``ActionRules.allowed`` and
-  ``FixedPriorityCoordinator.applicable``; :func:`context_fused` also takes the angles' ``atan2`` itself,
-  for platforms on which numpy's ``arctan2`` is libm's (``swarmpqa.learning.compiled`` checks).
+  ``FixedPriorityCoordinator.applicable`` (the numpy formulation's numbers where numpy's ``arctan2`` is
+  libm's; ``swarmpqa.learning.compiled``).
 
 ``F = w @ away`` stays a numpy ``matmul``: its BLAS kernel decides the rounding (and the sign of an exactly
 symmetric ``F``), and the compiled path must round as the numpy formulation does.
@@ -265,12 +265,6 @@ def _finish(x, values, angles, ci, cf, cb):
             if not some:
                 applicable[i, order0] = True
     return states, allowed, applicable
-
-
-@njit(cache=True)
-def context(x, values, angles, ci, cf, cb):
-    """:func:`_finish` given the angles (numpy's ``arctan2`` of ``prepare``'s ``yx``, ``F`` filled in)."""
-    return _finish(x, values, angles, ci, cf, cb)
 
 
 @njit(cache=True)

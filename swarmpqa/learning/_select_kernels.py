@@ -24,6 +24,7 @@ draws them (all the coordinator's, then all the behaviours'), and the generator'
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -47,12 +48,15 @@ def _next_double(typingctx, fn, state):
 
 
 @njit(cache=True)
-def _uniforms(gen, n):
-    """``n`` uniforms in [0, 1) from the generator ``gen`` = ``(next_double address, state address)``, as
-    ``Generator.random(n)`` draws them; an empty array when ``gen[0]`` is 0."""
-    out = np.empty(n if gen[0] != 0 else 0)
-    for i in range(out.shape[0]):
-        out[i] = _next_double(gen[0], gen[1])
+def _row_uniforms(gens, group):
+    """One uniform in [0, 1) per row, row ``i`` from generator ``gens[group[i]]`` (``(next_double address,
+    state address)``), rows in order: each generator moves on as ``Generator.random(k)`` would for its ``k``
+    rows. An empty array when ``gens`` is empty."""
+    n = group.shape[0] if gens.shape[0] else 0
+    out = np.empty(n)
+    for i in range(n):
+        g = group[i]
+        out[i] = _next_double(gens[g, 0], gens[g, 1])
     return out
 
 
@@ -175,14 +179,15 @@ def _coordinator_row(z, q, prior, ok, q_scale, prior_scale):
 
 
 @njit(cache=True)
-def _behaviour_row(z, q, q_scale, uses_prior, prior, prior_scale, ok):
-    """``MixedSelector.weights`` of one row up to its ``exp``: ``q_scale * Q (+ prior_scale * prior)``,
-    masked at ``-inf``, minus the row's max, into ``z``."""
+def _behaviour_row(z, q, q_scale, uses_prior, prior, prior_scale, fade, ok):
+    """``MixedSelector.weights`` of one row up to its ``exp``: ``q_scale * Q (+ prior_scale * fade * prior)``,
+    masked at ``-inf``, minus the row's max, into ``z`` (``fade``: the fading prior's factor, 1.0 for none;
+    a product with 1.0 is exact)."""
     mx = -np.inf
     for a in range(z.shape[0]):
         v = q[a] * q_scale
         if uses_prior:
-            v = v + prior[a] * prior_scale
+            v = v + (prior[a] * fade) * prior_scale
         if not ok[a]:
             v = -np.inf
         z[a] = v
@@ -190,6 +195,18 @@ def _behaviour_row(z, q, q_scale, uses_prior, prior, prior_scale, ok):
             mx = v
     for a in range(z.shape[0]):
         z[a] = z[a] - mx
+
+
+@njit(cache=True)
+def _fade(counts, c):
+    """The fading prior's factor of a Q row visited ``sum(counts)`` times: ``c / (c + visits)``
+    (``BehaviourLayer.select``); 1.0 when ``c`` is 0 (no fading)."""
+    if c == 0.0:
+        return 1.0
+    visits = np.int64(0)
+    for a in range(counts.shape[0]):
+        visits += counts[a]
+    return c / (c + visits)
 
 
 @njit(cache=True)
@@ -204,185 +221,126 @@ def _fixed(choice_table, s, ok, order):
     return c
 
 
-@njit(cache=True)
-def coordinator_logits(q_rows, n_states, tables, states, coord_col, prior_table, use_prior, prior_scale, q_scale,
-                       mask):
-    """``(n, B)`` shifted logits of the learned coordinator (:func:`_coordinator_row`; no prior term unless
-    ``use_prior``), for numpy's ``exp``."""
-    n = tables.shape[0]
-    nb = q_rows.shape[1]
-    z = np.empty((n, nb))
-    for i in range(n):
-        s = states[i, coord_col]
-        _coordinator_row(z[i], q_rows[tables[i] * n_states + s], prior_table[s], mask[i], q_scale,
-                         prior_scale if use_prior else 0.0)
-    return z
-
-
 # coordinator modes
-FIXED, SAMPLED, GREEDY = 0, 1, 2
+FIXED, SAMPLED, GREEDY, SUBTASK = 0, 1, 2, 3
+
+
+class Coordination(NamedTuple):
+    """How the coordinator picks the driving behaviour (``CompiledStep`` builds it from the coordinator).
+
+    ``mode``: ``FIXED`` -- the fixed-priority choice (``choice_table``, falling back along ``order``);
+    ``SAMPLED`` -- drawn from the learned coordinator's weights (``q_scale * Q + prior_scale * prior``,
+    epsilon mix ``epsilon``); ``GREEDY`` -- its best experienced behaviour, ties to the prior; ``SUBTASK``
+    -- two-phase pre-training's rule: ``choice_table`` is the sub-task's choice per state, and where it
+    names goal approach without an allowed action, behaviour ``fallback`` drives (none when ``-1``).
+    """
+
+    mode: int
+    epsilon: float
+    q_scale: float
+    prior_scale: float
+    choice_table: np.ndarray  # (S_c,) int64 behaviour per coordinator state
+    order: np.ndarray  # (B,) int64 fallback order: static, dynamic, goal
+    prior_table: np.ndarray  # (S_c, B) prior logits
+    n_states: int  # coordinator states per table
+    goal: int  # goal approach's index, -1 without it
+    fallback: int  # SUBTASK's behaviour where goal approach has no action
+
+
+class Selection(NamedTuple):
+    """How a behaviour picks its action (``MixedSelector``'s per-behaviour constants and the evaluation rule).
+
+    Training (``stochastic``) draws from ``q_scale * Q + prior_scale * prior`` with the epsilon mix and the
+    floor of each behaviour's strategy, the prior faded by ``fade`` (``prior_fade``; 0: never fades);
+    evaluation takes the greedy action among the experienced allowed ones (``experienced``), ties to the
+    prior where ``prior_tie`` else drawn.
+    """
+
+    q_scale: np.ndarray  # (B,)
+    prior_scale: np.ndarray  # (B,)
+    epsilon: np.ndarray  # (B,)
+    floor: np.ndarray  # (B,)
+    uses_prior: bool
+    fade: float
+    priors: np.ndarray  # (P, A) stacked prior rows of every behaviour
+    prior_tie: np.ndarray  # (B,) bool
+    experienced: bool
 
 
 @njit(cache=True)
-def choose(coord_mode, p, gen_c, eps_c, applicable, choice_table, order, cq_rows, cn_rows, n_states_c, tables,
-           states, prior_table, stochastic, q_rows, n_rows, base, allowed, q_scale, prior_scale, uses_prior, priors,
-           gen_b, use_experienced, prior_tie):
-    """Each robot's behaviour, then its behaviour's shifted logits ``(n, A)`` (``stochastic``, for numpy's
-    ``exp`` and :func:`sample_actions`) or its greedy action (evaluation).
+def _choose_behaviour(coord, i, s, applicable, cq_rows, cn_rows, table, u):
+    """Row ``i``'s driving behaviour in coordinator state ``s`` (see :class:`Coordination`)."""
+    mode = coord.mode
+    ok = applicable[i]
+    if mode == FIXED:
+        return _fixed(coord.choice_table, s, ok, coord.order)
+    if mode == SUBTASK:
+        c = coord.choice_table[s]
+        if c == coord.goal and coord.fallback >= 0 and not ok[c]:
+            return coord.fallback
+        return c
+    r = table * coord.n_states + s
+    if mode == GREEDY:
+        return _greedy(cq_rows[r], ok, cn_rows[r], True, coord.prior_table[s], True, 0.0)
+    nb = ok.shape[0]
+    zc = np.empty(nb)
+    _coordinator_row(zc, cq_rows[r], coord.prior_table[s], ok, coord.q_scale, coord.prior_scale)
+    for b in range(nb):
+        zc[b] = math.exp(zc[b])
+    if coord.epsilon != 0:
+        _mix_epsilon(zc, ok, coord.epsilon)
+    return _draw(zc, u)
 
-    The coordinator (``coord_mode``): ``FIXED`` -- the fixed-priority choice; ``SAMPLED`` -- drawn from
-    ``p``, the ``exp`` of :func:`coordinator_logits` (overwritten), with the epsilon mix ``eps_c`` and
-    uniforms of ``gen_c``; ``GREEDY`` -- the best experienced behaviour, ties to the prior. Behaviour ``j``
-    of robot ``i`` reads Q row ``base[i] + states[i, j]`` and prior row ``states[i, j + B + 1]``; its greedy
-    action is ``strategies.greedy_choice`` with uniforms of ``gen_b``, ties to the prior where
-    ``prior_tie[j]``.
+
+@njit(cache=True)
+def select(coord, sel, stochastic, q_rows, n_rows, cq_rows, cn_rows, tables, base, states, allowed, applicable,
+           gens_c, gens_b, group):
+    """``LayeredQAgent._select``: the behaviour and the action of every robot, with libm's ``exp``.
+
+    Row ``i`` reads behaviour ``j``'s Q row ``base[i] + states[i, j]`` and prior row ``states[i, j + B + 1]``,
+    the coordinator's row ``tables[i] * n_states + states[i, B]``; it draws from the generators
+    ``gens_c[group[i]]`` (coordinator, when sampled) and ``gens_b[group[i]]`` (behaviours: the training
+    draw, or the greedy ties), all the coordinator's uniforms first. A group is one learner: its rows draw
+    what that learner alone would draw, and the batch-wide parts of the draw (the epsilon mix and the floor
+    apply to all rows of a batch when any row needs them, as ``strategies.weights``) are taken per group.
     """
     n = tables.shape[0]
     nb = allowed.shape[1]
     na = allowed.shape[2]
-    u_c = _uniforms(gen_c, n) if coord_mode == SAMPLED else np.empty(0)
-    u_b = np.empty(0) if stochastic else _uniforms(gen_b, n)
-    behaviour = np.empty(n, np.int64)
-    z = np.empty((n if stochastic else 0, na))
-    actions = np.zeros(0 if stochastic else n, np.int64)
-    for i in range(n):
-        s = states[i, nb]
-        if coord_mode == FIXED:
-            c = _fixed(choice_table, s, applicable[i], order)
-        elif coord_mode == SAMPLED:
-            if eps_c != 0:
-                _mix_epsilon(p[i], applicable[i], eps_c)
-            c = _draw(p[i], u_c[i])
-        else:
-            r = tables[i] * n_states_c + s
-            c = _greedy(cq_rows[r], applicable[i], cn_rows[r], True, prior_table[s], True, 0.0)
-        behaviour[i] = c
-        r = base[i] + states[i, c]
-        pr = states[i, c + nb + 1]
-        if stochastic:
-            _behaviour_row(z[i], q_rows[r], q_scale[c], uses_prior, priors[pr], prior_scale[c], allowed[i, c])
-        else:
-            actions[i] = _greedy(q_rows[r], allowed[i, c], n_rows[r], use_experienced, priors[pr], prior_tie[c],
-                                 u_b[i])
-    return behaviour, z, actions
-
-
-@njit(cache=True)
-def _finish_draws(p, which, allowed, epsilon, floor, u, row0):
-    """The behaviours' epsilon mix and floor (each for the whole batch when any row's behaviour has it, as
-    ``strategies.weights``), then their draws: row ``i``'s weights are ``p[i, row0(i):row0(i) + A]``."""
-    n = which.shape[0]
-    na = allowed.shape[2]
-    any_eps = False
-    any_floor = False
-    for i in range(n):
-        any_eps = any_eps or epsilon[which[i]] != 0
-        any_floor = any_floor or floor[which[i]] != 0
-    out = np.empty(n, np.int64)
-    for i in range(n):
-        j = which[i]
-        at = row0[j]
-        r = p[i, at:at + na]
-        if any_eps:
-            _mix_epsilon(r, allowed[i, j], epsilon[j])
-        if any_floor:
-            _floor(r, allowed[i, j], floor[j])
-        out[i] = _draw(r, u[i])
-    return out
-
-
-@njit(cache=True)
-def sample_actions(p, which, allowed, epsilon, floor, gen):
-    """From ``p``, the ``exp`` of :func:`choose`'s logits (overwritten): the rest of ``MixedSelector.select``
-    (epsilon mix, floor, inverse-CDF draw) with uniforms of ``gen``."""
-    return _finish_draws(p, which, allowed, epsilon, floor, _uniforms(gen, which.shape[0]),
-                         np.zeros(allowed.shape[1], np.int64))
-
-
-@njit(cache=True)
-def all_logits(cq_rows, n_states_c, tables, states, prior_table, c_prior_scale, c_q_scale, applicable, q_rows, base,
-               allowed, q_scale, prior_scale, uses_prior, priors):
-    """A small training batch's logits, for one numpy ``exp``: row ``i`` holds the learned coordinator's
-    shifted logits then, for every behaviour ``j``, the shifted logits ``j`` would have if it drove the
-    robot (a behaviour's logits do not depend on the choice). ``(n, B + B * A)``."""
-    n = tables.shape[0]
-    nb = allowed.shape[1]
-    na = allowed.shape[2]
-    z = np.empty((n, nb + nb * na))
-    for i in range(n):
-        s = states[i, nb]
-        _coordinator_row(z[i, :nb], cq_rows[tables[i] * n_states_c + s], prior_table[s], applicable[i], c_q_scale,
-                         c_prior_scale)
-        for j in range(nb):
-            at = nb + j * na
-            _behaviour_row(z[i, at:at + na], q_rows[base[i] + states[i, j]], q_scale[j], uses_prior,
-                           priors[states[i, j + nb + 1]], prior_scale[j], allowed[i, j])
-    return z
-
-
-@njit(cache=True)
-def choose_and_sample(p, gen_c, eps_c, applicable, allowed, epsilon, floor, gen_b):
-    """From ``p``, the ``exp`` of :func:`all_logits` (overwritten): the coordinator's draws (epsilon mix
-    ``eps_c``, uniforms of ``gen_c``), then the chosen behaviours' (uniforms of ``gen_b``). Returns
-    ``(behaviour, actions)``."""
-    n = p.shape[0]
-    nb = allowed.shape[1]
-    na = allowed.shape[2]
-    u_c = _uniforms(gen_c, n)
+    u_c = _row_uniforms(gens_c, group) if coord.mode == SAMPLED else np.empty(n)
+    u_b = _row_uniforms(gens_b, group)
     behaviour = np.empty(n, np.int64)
     for i in range(n):
-        if eps_c != 0:
-            _mix_epsilon(p[i, :nb], applicable[i], eps_c)
-        behaviour[i] = _draw(p[i, :nb], u_c[i])
-    row0 = nb + np.arange(nb) * na
-    return behaviour, _finish_draws(p, behaviour, allowed, epsilon, floor, _uniforms(gen_b, n), row0)
-
-
-@njit(cache=True)
-def select(coord_mode, gen_c, eps_c, c_q_scale, c_prior_scale, applicable, choice_table, order, cq_rows, cn_rows,
-           n_states_c, tables, states, prior_table, stochastic, q_rows, n_rows, base, allowed, q_scale, prior_scale,
-           uses_prior, priors, epsilon, floor, gen_b, use_experienced, prior_tie):
-    """``LayeredQAgent._select`` in one call, with libm's ``exp`` (see the module docstring): the behaviour
-    and the action of every robot (the arguments as for :func:`choose` and :func:`sample_actions`)."""
-    n = tables.shape[0]
-    nb = allowed.shape[1]
-    na = allowed.shape[2]
-    u_c = _uniforms(gen_c, n) if coord_mode == SAMPLED else np.empty(0)
-    u_b = _uniforms(gen_b, n)
-    behaviour = np.empty(n, np.int64)
-    zc = np.empty(nb)
-    for i in range(n):
-        s = states[i, nb]
-        if coord_mode == FIXED:
-            c = _fixed(choice_table, s, applicable[i], order)
-        elif coord_mode == SAMPLED:
-            _coordinator_row(zc, cq_rows[tables[i] * n_states_c + s], prior_table[s], applicable[i], c_q_scale,
-                             c_prior_scale)
-            for b in range(nb):
-                zc[b] = math.exp(zc[b])
-            if eps_c != 0:
-                _mix_epsilon(zc, applicable[i], eps_c)
-            c = _draw(zc, u_c[i])
-        else:
-            r = tables[i] * n_states_c + s
-            c = _greedy(cq_rows[r], applicable[i], cn_rows[r], True, prior_table[s], True, 0.0)
-        behaviour[i] = c
+        behaviour[i] = _choose_behaviour(coord, i, states[i, nb], applicable, cq_rows, cn_rows, tables[i], u_c[i])
+    actions = np.empty(n, np.int64)
     if not stochastic:
-        actions = np.empty(n, np.int64)
         for i in range(n):
             c = behaviour[i]
             r = base[i] + states[i, c]
-            actions[i] = _greedy(q_rows[r], allowed[i, c], n_rows[r], use_experienced, priors[states[i, c + nb + 1]],
-                                 prior_tie[c], u_b[i])
+            actions[i] = _greedy(q_rows[r], allowed[i, c], n_rows[r], sel.experienced,
+                                 sel.priors[states[i, c + nb + 1]], sel.prior_tie[c], u_b[i])
         return behaviour, actions
-    z = np.empty((n, na))
+    n_groups = gens_b.shape[0]
+    any_eps = np.zeros(n_groups, np.bool_)
+    any_floor = np.zeros(n_groups, np.bool_)
+    for i in range(n):
+        any_eps[group[i]] |= sel.epsilon[behaviour[i]] != 0
+        any_floor[group[i]] |= sel.floor[behaviour[i]] != 0
+    z = np.empty(na)
     for i in range(n):
         c = behaviour[i]
-        _behaviour_row(z[i], q_rows[base[i] + states[i, c]], q_scale[c], uses_prior, priors[states[i, c + nb + 1]],
-                       prior_scale[c], allowed[i, c])
+        r = base[i] + states[i, c]
+        fade = _fade(n_rows[r], sel.fade) if sel.uses_prior else 1.0
+        _behaviour_row(z, q_rows[r], sel.q_scale[c], sel.uses_prior, sel.priors[states[i, c + nb + 1]],
+                       sel.prior_scale[c], fade, allowed[i, c])
         for a in range(na):
-            z[i, a] = math.exp(z[i, a])
-    return behaviour, _finish_draws(z, behaviour, allowed, epsilon, floor, u_b, np.zeros(nb, np.int64))
+            z[a] = math.exp(z[a])
+        if any_eps[group[i]]:
+            _mix_epsilon(z, allowed[i, c], sel.epsilon[c])
+        if any_floor[group[i]]:
+            _floor(z, allowed[i, c], sel.floor[c])
+        actions[i] = _draw(z, u_b[i])
+    return behaviour, actions
 
 
 @njit(cache=True)

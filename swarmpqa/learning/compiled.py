@@ -2,33 +2,28 @@
 
 :class:`~swarmpqa.learning.agent.LayeredQAgent` wires its components -- features, state encoder, action
 rules, coordinator, behaviour layer, Q-tables -- with small numpy operations, one component at a time;
-that formulation is the readable definition and stays in place. This module runs the same step through
-the kernels of :mod:`swarmpqa.learning._context_kernels` and :mod:`swarmpqa.learning._select_kernels`:
+that formulation documents the maths. This module runs the step through the kernels of
+:mod:`swarmpqa.learning._context_kernels` and :mod:`swarmpqa.learning._select_kernels`, which define it:
 
 * context: observation rows -> states, allowed actions, applicable behaviours in two kernel calls around
   numpy's ``matmul`` (the static repulsion, whose BLAS rounding the kernels cannot repeat);
-* selection: one kernel call;
+* selection: one kernel call (the coordinator's choice, two-phase pre-training's sub-task rule, the
+  behaviours' draw with the fading prior, or the greedy choice);
 * update of the behaviours and the coordinator: one kernel call.
 
-The numbers are those of the numpy formulation, bit for bit: the kernels repeat its floating-point
-operations in order, and draw the uniforms from the learner's generators in the same order (through the
-bit generator's C interface). ``tests/test_learning_compiled.py`` checks it step by step.
+The kernels take libm's ``exp`` and ``atan2``. Where numpy's equal libm's (no AVX-512 loops of its own, no
+SVML), the numpy formulation gives the same numbers bit for bit (``tests/test_learning_compiled.py``
+checks it step by step on such machines); the kernels' numbers are the learner's on every machine.
 
-Where numpy's ``exp`` or ``arctan2`` is not libm's (numpy has its own SIMD versions on AVX-512 machines;
-numba may use Intel's SVML), the kernels cannot take them: :func:`libm_matches_numpy` compares both on a
-fixed probe once per process, and where they differ the step runs in more calls around numpy's ``exp``
-and ``arctan2`` instead (``CompiledStep.fused`` False), with the same numbers.
-
-What it does not cover falls back to the numpy formulation (``select`` and ``update`` return ``None`` or
-``False``): the two-phase pre-training's sub-task rule, strategies whose generators differ between
-behaviours, the training draw of a prior that fades with visits (``prior_fade``), and a constant learning
-rate on a shared table (the batch formula of ``QTable.batch_update``).
+Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
+learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the
+numbers each would have alone. One rule still runs in numpy: a constant learning rate on a shared table
+(the batch formula of ``QTable.batch_update``; ``update`` returns ``False``).
 """
 
 from __future__ import annotations
 
 import ctypes
-import functools
 from typing import Any
 
 import numpy as np
@@ -43,9 +38,8 @@ _NO_ROWS = np.zeros((0, 1))
 _NO_COUNTS = np.zeros((0, 1), np.int32)
 _NO_REF = np.zeros((0, 0))
 _NO_FLAT_COUNTS = np.zeros(0, np.int32)
-_NO_GEN = np.zeros(2, np.intp)
+_NO_GEN = np.zeros((0, 2), np.intp)
 _ZEROS: dict[int, np.ndarray] = {}
-FUSED_MAX_ROWS = 16  # up to this batch, the split training selection takes one exp over every behaviour
 
 
 def _zeros(n: int) -> np.ndarray:
@@ -54,29 +48,6 @@ def _zeros(n: int) -> np.ndarray:
         got = _ZEROS[n] = np.zeros(n, np.int64)
         got.flags.writeable = False
     return got
-
-
-@functools.cache
-def libm_matches_numpy() -> bool:
-    """Whether numpy's ``exp`` and ``arctan2`` give libm's results, as the kernels compute them, on a fixed
-    probe of 30,000 values (signed zeros, infinities, the ranges the learner meets); False on machines where
-    numpy dispatches its own AVX-512 loops, and where numba would vectorise with SVML."""
-    import numba
-
-    try:
-        from numpy._core._multiarray_umath import __cpu_features__ as features
-    except ImportError:  # numpy < 2
-        from numpy.core._multiarray_umath import __cpu_features__ as features
-    if numba.config.USING_SVML or any(features.get(f) for f in ("AVX512F", "AVX512_SKX")):
-        return False
-    rng = np.random.default_rng(20261216)
-    special = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, 5e-324, -5e-324, 1e-300, 1e300])
-    z = np.concatenate([-rng.exponential(3.0, 10_000), -rng.exponential(300.0, 2_000), -special[:8] ** 2])
-    ang = rng.uniform(-np.pi, np.pi, 8_000)
-    y = np.concatenate([rng.normal(size=6_000), np.sin(ang), rng.choice(special, 2_000)])
-    x = np.concatenate([rng.normal(size=6_000), np.cos(ang), rng.choice(special, 2_000)])
-    same = np.array_equal(np.exp(z).view(np.int64), _sel.exp_all(z).view(np.int64))
-    return bool(same and np.array_equal(np.arctan2(y, x).view(np.int64), _ck.atan2_all(y, x).view(np.int64)))
 
 
 def generator_handle(rng: np.random.Generator) -> np.ndarray:
@@ -91,13 +62,12 @@ class CompiledStep:
     :class:`~swarmpqa.learning.agent.LayeredQAgent`); the methods read the learner's state (tables,
     generators, training flag) at each call, so seeding, loading and copying the learner need no rebuild."""
 
-    def __init__(self, agent: Any, fused: bool | None = None) -> None:
+    def __init__(self, agent: Any) -> None:
         ex, enc, rules, g = agent.extractor, agent.encoder, agent.rules, agent.geometry
         cols = ex.columns
         lay = g.layout
         sl = lay.slices
         nb = len(agent.behaviours)
-        self.fused = libm_matches_numpy() if fused is None else bool(fused)
         self._away = ex._away
         self._prepare_args = (ex._kernel_ints, np.append(ex._kernel_floats, ex._inv_range))
         self._nb = nb
@@ -110,17 +80,17 @@ class CompiledStep:
         # a single weighted term is one product: the kernel forms it (several go through numpy's dot)
         self._coord_term = (TERMS.index(weights[0][0]), float(weights[0][1])) if len(weights) == 1 else (-1, 0.0)
         self._gens: dict[int, tuple[Any, np.ndarray]] = {}
+        self._subtasks: dict[str, tuple[np.ndarray, int]] = {}
 
     @classmethod
-    def build(cls, agent: Any, fused: bool | None = None) -> CompiledStep | None:
+    def build(cls, agent: Any) -> CompiledStep | None:
         """The compiled step of ``agent``, or ``None`` where its state encoder is not integer-valued (the
-        compiled encoder sums in integers). ``fused`` forces the kernels' own ``exp`` / ``atan2`` (True; only
-        right where :func:`libm_matches_numpy`) or numpy's (False); default: :func:`libm_matches_numpy`."""
+        compiled encoder sums in integers)."""
         enc = agent.encoder
         weights = np.concatenate([enc._term_weight, enc._bias])
         if not (np.all(weights == np.round(weights)) and np.all(np.abs(weights) < 2.0**52)):
             return None
-        return cls(agent, fused)
+        return cls(agent)
 
     def __getstate__(self) -> dict:  # copies and pickles drop the generator addresses (they are per object)
         state = dict(self.__dict__)
@@ -128,10 +98,11 @@ class CompiledStep:
         return state
 
     def _gen(self, rng: np.random.Generator) -> np.ndarray:
-        """:func:`generator_handle` of ``rng``, kept while ``rng`` lives in this step's learner."""
+        """:func:`generator_handle` of ``rng`` as a ``(1, 2)`` table, kept while ``rng`` lives in this step's
+        learner."""
         got = self._gens.get(id(rng))
         if got is None or got[0] is not rng:
-            got = self._gens[id(rng)] = (rng, generator_handle(rng))
+            got = self._gens[id(rng)] = (rng, generator_handle(rng)[None])
         return got[1]
 
     @staticmethod
@@ -208,74 +179,84 @@ class CompiledStep:
             raise not_finite(x, list(names) if names is not None else list(range(len(x))))
         return self.context_from(x64, w, values, yx)
 
-    def context_from(self, x: np.ndarray, w: np.ndarray, values: np.ndarray, yx: np.ndarray) -> tuple:
-        """:meth:`context` from :meth:`prepare`'s output."""
-        f = w @ self._away  # BLAS: its summation order decides the sign of an exactly symmetric F
-        if self.fused:
-            return _ck.context_fused(x, values, yx, f, *self._context_args)
-        np.add(f[:, ::-1].T, 0.0, out=yx[:, :, 2])  # F as the angles' column 2 (+ 0.0: -0 reads as +0)
-        angles = np.arctan2(yx[0], yx[1], out=yx[0])
-        return _ck.context(x, values, angles, *self._context_args)
-
-    def select(self, agent: Any, ctx: Any) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(behaviour, actions)`` of ``LayeredQAgent._select``, or ``None`` where it does not apply."""
-        if agent.subtask is not None:
-            return None
-        training = agent.training
-        cfg = agent.config
-        layer = agent.layer
-        coord = agent.coordinator
-        stochastic = training or cfg.evaluation == "stochastic"
-        selector = layer._train if training else layer._frozen
-        if stochastic and len(selector._rngs) != 1:
-            return None
-        if training and cfg.prior_fade > 0 and selector.uses_prior:
-            return None  # the fading prior (visits per row) is drawn by the numpy formulation
-        states, applicable = ctx.states, ctx.applicable
-        gen_c, eps_c, q_scale_c, prior_scale_c = _NO_GEN, 0.0, 0.0, 0.0
-        cq_rows, cn_rows, n_states_c, prior_table = _NO_ROWS, _NO_COUNTS, 0, _NO_ROWS
-        if not coord.learns:
-            mode = _sel.FIXED
+    def context_from(self, x: np.ndarray, w: np.ndarray, values: np.ndarray, yx: np.ndarray,
+                     segments: np.ndarray | None = None) -> tuple:
+        """:meth:`context` from :meth:`prepare`'s output. ``segments`` (row bounds, ascending from 0 to
+        ``len(x)``) splits the rows into the batches the static repulsion ``F = w @ away`` is formed over, one
+        BLAS product each: its rounding (and the sign of an exactly symmetric ``F``) depends on the rows of
+        the product, so a learner of a batch of learners forms it over its own rows only."""
+        if segments is None:
+            f = w @ self._away
         else:
-            cq = coord.qtable
-            cq_rows, cn_rows, n_states_c, prior_table = cq.q_rows, cq.n_rows, cq.n_states, coord.prior_table
-            if training or coord._stochastic_eval:
-                mode = _sel.SAMPLED
-                s = coord.strategy
-                gen_c = self._gen(s.rng if training else coord.eval_rng)
-                eps_c, q_scale_c, prior_scale_c = float(s.epsilon), float(s.q_scale), float(s.prior_scale)
+            f = np.empty((len(w), 2))
+            bounds = segments.tolist()
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                if b > a:
+                    np.matmul(w[a:b], self._away, out=f[a:b])
+        return _ck.context_fused(x, values, yx, f, *self._context_args)
+
+    def coordination(self, agent: Any) -> _sel.Coordination:
+        """The coordinator's record for the kernels, as the learner stands (training flag, sub-task)."""
+        coord, cfg = agent.coordinator, agent.config
+        goal = agent.behaviours.index("goal") if "goal" in agent.behaviours else -1
+        if agent.subtask is not None:
+            table, fallback = self._subtask_table(agent)
+            return _sel.Coordination(_sel.SUBTASK, 0.0, 0.0, 0.0, table, self._order, _NO_ROWS, 0, goal, fallback)
+        if not coord.learns:
+            return _sel.Coordination(_sel.FIXED, 0.0, 0.0, 0.0, coord.choice_table, self._order, _NO_ROWS, 0, goal, -1)
+        mode, eps, q_scale, prior_scale = _sel.GREEDY, 0.0, 0.0, 0.0
+        if agent.training or cfg.evaluation == "stochastic":
+            s = coord.strategy
+            mode, eps, q_scale, prior_scale = _sel.SAMPLED, float(s.epsilon), float(s.q_scale), float(s.prior_scale)
+        return _sel.Coordination(mode, eps, q_scale, prior_scale, coord.choice_table, self._order, coord.prior_table,
+                                 coord.qtable.n_states, goal, -1)
+
+    def _subtask_table(self, agent: Any) -> tuple[np.ndarray, int]:
+        """Two-phase pre-training's choice per coordinator state and its fallback (``LayeredQAgent``'s rule)."""
+        key = agent.subtask
+        got = self._subtasks.get(key)
+        if got is None:
+            goal = agent.behaviours.index("goal")
+            coord = agent.coordinator
+            n = agent.coord_discretiser.n_states
+            if key == "goal":
+                got = (np.full(n, goal, np.int64), -1)
             else:
-                mode = _sel.GREEDY
-        q = layer.qtable
-        gen_b = self._gen(selector._rngs[0] if stochastic else layer.eval_rng)
+                levels = agent.coord_discretiser.state_levels()
+                table = coord.choose_from_levels(*levels, allowed=frozenset((key, "goal")))
+                got = (np.ascontiguousarray(table, np.int64), agent.behaviours.index(key))
+            self._subtasks[key] = got
+        return got
+
+    def selection(self, agent: Any) -> _sel.Selection:
+        """The behaviour layer's record for the kernels, as the learner stands (training or evaluation)."""
+        layer, cfg = agent.layer, agent.config
+        training = agent.training
+        sel = layer._train if training else layer._frozen
+        fade = float(cfg.prior_fade) if training and sel.uses_prior else 0.0
         prior_tie = layer._uses_prior & (cfg.greedy_fallback == "prior")
-        experienced = cfg.greedy_scope == "experienced"
-        if self.fused:
-            return _sel.select(mode, gen_c, eps_c, q_scale_c, prior_scale_c, applicable, coord.choice_table,
-                               self._order, cq_rows, cn_rows, n_states_c, ctx.tables, states, prior_table, stochastic,
-                               q.q_rows, q.n_rows, ctx.base, ctx.allowed, selector._qs, selector._ps,
-                               selector.uses_prior, layer._prior_rows, selector._eps, selector._floor, gen_b,
-                               experienced, prior_tie)
-        p = _NO_ROWS
-        if mode == _sel.SAMPLED:
-            if len(ctx.tables) <= FUSED_MAX_ROWS and stochastic and prior_scale_c:
-                # a small batch: every behaviour's logits beside the coordinator's, one exp, one draw call
-                z = _sel.all_logits(cq_rows, n_states_c, ctx.tables, states, prior_table, prior_scale_c, q_scale_c,
-                                    applicable, q.q_rows, ctx.base, ctx.allowed, selector._qs, selector._ps,
-                                    selector.uses_prior, layer._prior_rows)
-                return _sel.choose_and_sample(np.exp(z, out=z), gen_c, eps_c, applicable, ctx.allowed, selector._eps,
-                                              selector._floor, gen_b)
-            z = _sel.coordinator_logits(cq_rows, n_states_c, ctx.tables, states, self._nb, prior_table,
-                                        bool(prior_scale_c), prior_scale_c, q_scale_c, applicable)
-            p = np.exp(z, out=z)
-        behaviour, z, actions = _sel.choose(
-            mode, p, gen_c, eps_c, applicable, coord.choice_table, self._order, cq_rows, cn_rows, n_states_c,
-            ctx.tables, states, prior_table, stochastic, q.q_rows, q.n_rows, ctx.base, ctx.allowed,
-            selector._qs, selector._ps, selector.uses_prior, layer._prior_rows, gen_b, experienced, prior_tie)
-        if stochastic:
-            actions = _sel.sample_actions(np.exp(z, out=z), behaviour, ctx.allowed, selector._eps, selector._floor,
-                                          gen_b)
-        return behaviour, actions
+        return _sel.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, layer._prior_rows,
+                              prior_tie, cfg.greedy_scope == "experienced")
+
+    def generators(self, agent: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(coordinator, behaviours)`` generator handles ``(1, 2)`` of ``agent`` for its current mode."""
+        coord, layer = agent.coordinator, agent.layer
+        stochastic = agent.training or agent.config.evaluation == "stochastic"
+        gen_b = self._gen(layer._train._rngs[0] if agent.training else layer.eval_rng)
+        gen_c = _NO_GEN
+        if coord.learns and agent.subtask is None and stochastic:
+            gen_c = self._gen(coord.strategy.rng if agent.training else coord.eval_rng)
+        return gen_c, gen_b
+
+    def select(self, agent: Any, ctx: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(behaviour, actions)`` of ``LayeredQAgent._select`` in one kernel call."""
+        coord, q = agent.coordinator, agent.layer.qtable
+        cq_rows, cn_rows = (coord.qtable.q_rows, coord.qtable.n_rows) if coord.learns else (_NO_ROWS, _NO_COUNTS)
+        gen_c, gen_b = self.generators(agent)
+        stochastic = agent.training or agent.config.evaluation == "stochastic"
+        return _sel.select(self.coordination(agent), self.selection(agent), stochastic, q.q_rows, q.n_rows, cq_rows,
+                           cn_rows, ctx.tables, ctx.base, ctx.states, ctx.allowed, ctx.applicable, gen_c, gen_b,
+                           _zeros(len(ctx.tables)))
 
     def update(self, agent: Any, ctx: Any, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
                nxt: Any, terminal: np.ndarray) -> bool:
