@@ -108,3 +108,26 @@ def test_compiled_context_equals_the_numpy_context_on_edge_observations():
     assert np.array_equal(states, ref_states)
     assert np.array_equal(allowed, ref_allowed)
     assert np.array_equal(applicable, agent.coordinator.applicable(ref_states[:, len(agent.behaviours)], goal_safe))
+
+
+@pytest.mark.parametrize("subtask", ["goal", "static", "dynamic"])
+def test_compiled_sub_task_rule_equals_the_numpy_formulation(subtask):
+    """Two-phase pre-training's rule (the sub-task's behaviour and goal approach drive, only the sub-task's
+    behaviour learns, the coordinator does not) runs in the kernels with the numpy formulation's numbers."""
+    env, fast, slow = _pair("front", "pqa_all", {}, 5, n_agents=6)
+    for agent in (fast, slow):
+        agent.subtask = subtask
+    for episode in range(2):
+        obs, infos = env.reset(seed=200 + episode)
+        fast.reset(obs, infos)
+        slow.reset(obs, infos)
+        while env.agents:
+            a = fast.act(obs, infos)
+            assert slow.act(obs, infos) == a
+            nxt, rew, term, trunc, infos = env.step(a)
+            fast.learn(obs, a, rew, nxt, term, trunc, infos)
+            slow.learn(obs, a, rew, nxt, term, trunc, infos)
+            obs = nxt
+    assert np.array_equal(fast.qtable.q, slow.qtable.q) and np.array_equal(fast.qtable.n, slow.qtable.n)
+    assert np.array_equal(fast.coordinator.qtable.n, slow.coordinator.qtable.n)
+    assert fast.qtable.n.sum() > 0

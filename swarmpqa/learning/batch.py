@@ -1,0 +1,210 @@
+"""Many layered learners of one configuration stepped as one (:class:`LearnerBatch`).
+
+A study runs the same learner on many seeds: each run is its own :class:`~swarmpqa.learning.agent.LayeredQAgent`
+with its own tables and generators, flying its own world. Stepping them one by one costs a kernel dispatch
+per learner and step; here every learner of the batch sits in a *slot* whose tables live in one shared
+array, and one kernel call serves the rows of all of them:
+
+* the rows of one step are robots of many learners; row ``i`` names its slot (``slots[i]``) and its robot
+  in that learner (``robots[i]``);
+* each row reads and updates its own learner's tables (the slot's range of the shared arrays) and draws
+  from its own learner's generators (the kernels' per-row generator handles), so **every learner gets the
+  numbers it would have alone**, whatever else shares the batch (``tests/test_learning_batch.py``);
+* the static repulsion ``F = w @ away`` is a BLAS product whose rounding depends on the rows it is formed
+  over, so it is formed per learner (``segments``: the rows of one learner are contiguous), over the
+  rows the learner alone would form it over.
+
+The learners themselves stay whole objects: :meth:`attach` moves a learner's tables into its slot (its
+``QTable`` arrays become views of the shared arrays), so inspecting, copying (``frozen_copy``) or saving a
+learner works as before; a copy owns its own arrays again. Training rows and evaluation rows go to
+separate calls (:meth:`select` with ``training``), since the two modes select differently.
+
+Not served here (``ValueError`` on :meth:`attach`): learners of another configuration or env than the
+first, a learner without a compiled step, and a constant learning rate on a shared table.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from swarmpqa.learning import _select_kernels as _sel
+from swarmpqa.learning.compiled import generator_handle
+
+_NO_GEN = np.zeros((0, 2), np.intp)
+_NO_INT = np.zeros(0, np.int64)
+_NO_FLOAT = np.zeros(0)
+_NO_ROWS = np.zeros((0, 1))
+_NO_COUNTS = np.zeros((0, 1), np.int32)
+_NO_FLAT_COUNTS = np.zeros(0, np.int32)
+
+
+class Context(NamedTuple):
+    """What a batch of observation rows turned into (rows follow the caller's ``slots`` / ``robots``)."""
+
+    tables: np.ndarray  # (m,) global table of each row (slot * tables per learner + local table)
+    base: np.ndarray  # (m,) first row of that table in the shared (tables * S, A) view
+    states: np.ndarray  # (m, 2B + 1) behaviour states, coordinator state, prior rows
+    allowed: np.ndarray  # (m, B, A) the actions each behaviour may choose
+    applicable: np.ndarray  # (m, B) the behaviours the coordinator may pick
+
+    def take(self, rows: np.ndarray) -> Context:
+        """The context of ``rows`` (indices or a bool mask)."""
+        return Context(*(a[rows] for a in self))
+
+
+def segments_of(slots: np.ndarray) -> np.ndarray:
+    """Row bounds ``[0, ..., m]`` of the runs of equal consecutive ``slots`` (one learner's contiguous rows)."""
+    m = len(slots)
+    if not m:
+        return np.zeros(1, np.int64)
+    cut = np.flatnonzero(slots[1:] != slots[:-1]) + 1
+    return np.concatenate([[0], cut, [m]]).astype(np.int64)
+
+
+class LearnerBatch:
+    """``capacity`` slots of layered learners sharing one configuration (see the module docstring).
+
+    ``template`` is a learner of that configuration (its env config, robots and learner config fix the
+    batch's); it is not attached.
+    """
+
+    def __init__(self, template: Any, capacity: int) -> None:
+        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
+            raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
+        if template.compiled is None:
+            raise ValueError("a LearnerBatch needs learners with a compiled step (an integer-valued state encoder)")
+        if template.qtable.learning_rate is not None and template.config.shared_table:
+            raise ValueError("a LearnerBatch does not serve a constant learning rate on a shared table")
+        self.capacity = int(capacity)
+        self.config, self.env_config = template.config, template.env_config
+        self.n_robots = len(template.agent_names)
+        self.step = template.compiled  # constants only: every learner of the configuration has the same
+        q = template.qtable
+        self.tables_per_slot, self.n_states, self.n_actions = q.n_tables, q.n_states, q.n_actions
+        self._q = np.zeros((self.capacity * q.n_tables, q.n_states, q.n_actions))
+        self._n = np.zeros(self._q.shape, np.int32)
+        self.q_rows, self.n_rows = self._q.reshape(-1, q.n_actions), self._n.reshape(-1, q.n_actions)
+        coord = template.coordinator
+        self.coordinator_learns = coord.learns
+        if coord.learns:
+            cq = coord.qtable
+            self.n_coord_states = cq.n_states
+            self._cq = np.zeros((self.capacity * cq.n_tables, cq.n_states, cq.n_actions))
+            self._cn = np.zeros(self._cq.shape, np.int32)
+            self.cq_rows, self.cn_rows = self._cq.reshape(-1, cq.n_actions), self._cn.reshape(-1, cq.n_actions)
+        else:
+            self.n_coord_states = 0
+            self.cq_rows, self.cn_rows = _NO_ROWS, _NO_COUNTS
+        self.agents: list[Any] = [None] * self.capacity
+        # generator handles per slot: (training behaviours, evaluation, training coordinator, evaluation coordinator)
+        self._gens = np.zeros((4, self.capacity, 2), np.intp)
+        self._robot_table = (np.zeros(self.n_robots, np.int64) if self.config.shared_table
+                             else np.arange(self.n_robots, dtype=np.int64))
+
+    # ------------------------------------------------------------------ slots
+    def attach(self, slot: int, agent: Any) -> None:
+        """Put ``agent`` in ``slot``: its tables' values move into the slot's range of the shared arrays and
+        its ``QTable`` arrays become views of it (whatever held the slot before is overwritten)."""
+        if not 0 <= slot < self.capacity:
+            raise ValueError(f"slot must lie in [0, {self.capacity}), got {slot!r}")
+        if agent.config != self.config or agent.env_config != self.env_config or agent.compiled is None:
+            raise ValueError("every learner of a LearnerBatch must have the batch's config and env config and a "
+                             "compiled step")
+        t = self.tables_per_slot
+        lo = slot * t
+        self._rehome(agent.qtable, self._q, self._n, lo, t)
+        if self.coordinator_learns:
+            self._rehome(agent.coordinator.qtable, self._cq, self._cn, lo, t)
+        self.agents[slot] = agent
+        self.refresh(slot)
+
+    @staticmethod
+    def _rehome(qt: Any, q: np.ndarray, n: np.ndarray, lo: int, t: int) -> None:
+        q[lo:lo + t] = qt.q
+        n[lo:lo + t] = qt.n
+        qt.q, qt.n = q[lo:lo + t], n[lo:lo + t]
+        qt._views()
+
+    def refresh(self, slot: int) -> None:
+        """Re-read ``slot``'s generators (after the learner was reseeded or loaded)."""
+        agent = self.agents[slot]
+        coord = agent.coordinator
+        rngs = [agent.layer._train._rngs[0], agent.layer.eval_rng]
+        if coord.learns:
+            rngs += [coord.strategy.rng, coord.eval_rng]
+        for k, rng in enumerate(rngs):
+            self._gens[k, slot] = generator_handle(rng)
+
+    # ------------------------------------------------------------------ per step
+    def context(self, x: np.ndarray, slots: np.ndarray, robots: np.ndarray) -> Context:
+        """The context of observation rows ``x`` ``(m, D)`` of robots ``robots`` of the learners in ``slots``
+        (rows of one learner contiguous, in the order that learner alone would see them). NaN or inf raise
+        ``ValueError`` naming the rows."""
+        step = self.step
+        x64, w, values, yx, flags = step.prepare(x, robots, self.n_robots, False)
+        if flags:
+            from swarmpqa.learning._context_kernels import NOT_FINITE
+
+            if flags & NOT_FINITE:
+                raise ValueError(f"observation rows {np.flatnonzero(~np.isfinite(x64).all(axis=1)).tolist()} "
+                                 "contain NaN or inf")
+            raise ValueError(f"robots must lie in [0, {self.n_robots})")
+        states, allowed, applicable = step.context_from(x64, w, values, yx, segments_of(slots))
+        tables = slots * self.tables_per_slot + self._robot_table[robots]
+        return Context(tables, tables * self.n_states, states, allowed, applicable)
+
+    def select(self, ctx: Context, slots: np.ndarray, training: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(behaviour, actions)`` of every row: the training draw (``training``) or the evaluation choice of
+        each row's learner (all of them in that mode)."""
+        agent = self._any_agent(slots)
+        if bool(agent.training) != bool(training):
+            raise ValueError(f"the learners of these rows are not in {'training' if training else 'evaluation'} "
+                             "mode")
+        step = self.step
+        stochastic = training or self.config.evaluation == "stochastic"
+        gens_b = self._gens[0 if training else 1]
+        gens_c = self._gens[2 if training else 3] if self.coordinator_learns and stochastic else _NO_GEN
+        return _sel.select(step.coordination(agent), step.selection(agent), stochastic, self.q_rows, self.n_rows,
+                           self.cq_rows, self.cn_rows, ctx.tables, ctx.base, ctx.states, ctx.allowed, ctx.applicable,
+                           gens_c, gens_b, slots)
+
+    def update(self, ctx: Context, behaviour: np.ndarray, actions: np.ndarray, terms: np.ndarray, nxt: Context,
+               terminal: np.ndarray, slots: np.ndarray) -> None:
+        """One batched Q update of every row's learner (``LayeredQAgent._update`` of each): ``terms`` ``(m, 4)``
+        the reward terms (static, dynamic, goal, task), ``terminal`` ``(m,)`` no bootstrap."""
+        if not len(slots):
+            return
+        agent = self._any_agent(slots)
+        step = self.step
+        cols = agent._learning_columns(behaviour)
+        mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
+        term, weight = step._coord_term
+        learns = self.coordinator_learns and agent.subtask is None
+        rewards = _NO_FLOAT
+        q = agent.qtable
+        if learns:
+            cq = agent.coordinator.qtable
+            cqf, cnf, c_actions, c_states, c_gamma = self._cq.reshape(-1), self._cn.reshape(-1), cq.n_actions, \
+                cq.n_states, cq.gamma
+            if term < 0:  # several weighted terms: numpy's dot, per learner (BLAS rounds by its rows)
+                rewards = np.empty(len(slots))
+                bounds = segments_of(slots).tolist()
+                for a, b in zip(bounds[:-1], bounds[1:]):
+                    rewards[a:b] = terms[a:b].dot(agent._coord_w)
+        else:
+            cqf, cnf, c_actions, c_states, c_gamma = _NO_FLOAT, _NO_FLAT_COUNTS, 1, 1, 0.0
+        lr = q.learning_rate
+        _sel.update(self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.gamma, 0.0 if lr is None else float(lr),
+                    not self.config.shared_table, mode, _NO_INT if cols is None else np.asarray(cols, np.int64),
+                    ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, agent.layer.term_columns, terminal,
+                    np.ascontiguousarray(nxt.allowed), learns, cqf, cnf, c_actions, c_states, ctx.tables,
+                    len(agent.behaviours), behaviour, rewards, term, weight, np.ascontiguousarray(nxt.applicable),
+                    c_gamma)
+
+    def _any_agent(self, slots: np.ndarray) -> Any:
+        agent = self.agents[int(slots[0])] if len(slots) else next(a for a in self.agents if a is not None)
+        if agent is None:
+            raise ValueError(f"slot {int(slots[0])} holds no learner")
+        return agent
