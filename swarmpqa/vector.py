@@ -48,8 +48,12 @@ does not end the period reports ``collision`` too), ``partner`` (``int8`` kind o
 partner: 0 none, 1 robot, 2 obstacle, 3 wall), ``period_end``, ``period_steps``, ``period_path_length``
 and ``period_min_separation`` (of the period that ended this step; NaN where none, or where no other
 robot came within sensing range), ``episode_steps`` ``(num_envs,)`` (steps of each world's episode,
-counted before any reset), ``final_obs`` and ``_final_obs`` (above). The shortest-path metrics of the
-single env (an A* per period) are not computed here.
+counted before any reset), ``contacts`` ``(num_envs, n_agents, 3)`` (this step's contact pairs of each
+robot that acted, by partner kind: robot, obstacle, wall; a robot touching two obstacles counts two, as the
+single env's ``events``), ``final_obs`` and ``_final_obs`` (above). With ``metrics=True``,
+``period_metrics`` maps ``(world, robot)`` to the metrics dict of each period that ended in the step,
+exactly the single env's ``infos[agent]["metrics"]`` (its shortest path is an A* on the world's grid:
+costly, hence off by default).
 
 ## Seeding
 ``reset(seed=s)`` seeds world ``w`` with ``s + w`` (Gymnasium's vector convention); ``seed`` may also
@@ -57,8 +61,8 @@ be a sequence of ``num_envs`` seeds. Unseeded resets continue every world's gene
 
 ## Arguments
 ``SwarmVectorEnv(num_envs, config=None, scenario=None, reward_terms=None, sensor_model=None,
-autoreset=True, tasks=None)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True, tasks=None,
-**flat_options)``.
+autoreset=True, tasks=None, metrics=False)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True,
+tasks=None, metrics=False, **flat_options)``.
 ``reset`` options are those of ``SwarmEnv.reset`` for every world, with ``starts``/``goals``/``headings``
 shaped ``(num_envs, n_agents, ...)``, checked as :mod:`swarmpqa.reset_options` says before any world
 changes; what needs a world's new map is checked on it, and a world rejected there is left as it was
@@ -91,7 +95,7 @@ class SwarmVectorEnv:
 
     def __init__(self, num_envs: int, config: SwarmConfig | None = None, scenario: Scenario | None = None,
                  reward_terms: RewardTerms | None = None, sensor_model: SonarModel | None = None,
-                 autoreset: bool = True, tasks: TaskSource | None = None) -> None:
+                 autoreset: bool = True, tasks: TaskSource | None = None, metrics: bool = False) -> None:
         if tasks is not None and not callable(tasks):
             raise ValueError(f"tasks must be a callable world -> (seed, options) or None, got {type(tasks).__name__}")
         self.tasks = tasks
@@ -102,6 +106,9 @@ class SwarmVectorEnv:
             raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
         self.num_envs, self.n_agents = int(num_envs), self.config.scenario.n_agents
         self.autoreset = bool(autoreset)
+        if not isinstance(metrics, (bool, np.bool_)):
+            raise ValueError(f"metrics must be a bool, got {metrics!r}")
+        self.metrics = bool(metrics)
         self.render_mode = None  # no rendering of a batch (render a SwarmEnv of the same seed instead)
         self.scenario, self.reward_terms, self.sensor_model = components(self.config, scenario, reward_terms,
                                                                          sensor_model)
@@ -237,11 +244,16 @@ class SwarmVectorEnv:
         rewards = np.zeros(E * N)
         term, trunc = np.zeros(E * N, bool), np.zeros(E * N, bool)
         infos = self._fresh_infos()
-        flat = {k: v.reshape((E * N,) + v.shape[2:]) for k, v in infos.items() if v.shape[:2] == (E, N)}
+        flat = {k: v.reshape((E * N,) + v.shape[2:]) for k, v in infos.items()
+                if isinstance(v, np.ndarray) and v.shape[:2] == (E, N)}
         infos["episode_steps"] = self.batch.num_steps.copy()
         if len(slots):
-            rows = self.batch.step(slots, acts)
+            rows = self.batch.step(slots, acts, metrics=self.metrics)
             obs[slots], rewards[slots] = rows.obs, rows.reward
+            if rows.contacts:
+                self._count_contacts(rows, infos["contacts"], alive)
+            if self.metrics and rows.metrics:
+                infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
             term[slots], trunc[slots] = rows.terminated, rows.truncated
             flat["reward_terms"][slots] = rows.terms
             flat["outcome"][slots], flat["partner"][slots] = rows.outcome, rows.partner
@@ -270,6 +282,16 @@ class SwarmVectorEnv:
         self._obs = obs
         return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
 
+    @staticmethod
+    def _count_contacts(rows: Any, out: np.ndarray, alive: np.ndarray) -> None:
+        """This step's contact pairs of every robot that acted, by partner kind (``out[w, i, kind - 1]``)."""
+        n = out.shape[1]
+        for w, got in rows.contacts.items():
+            for i, pairs in got.by_robot.items():
+                if alive[w * n + i]:
+                    for kind, _ in pairs:
+                        out[w, i, kind - 1] += 1
+
     def _validate(self, actions: Any, alive: np.ndarray) -> np.ndarray:
         """The actions of the live slots, in slot order; ``ValueError`` naming the first bad entry."""
         shape = (self.num_envs, self.n_agents)
@@ -297,6 +319,8 @@ class SwarmVectorEnv:
             "period_steps": np.zeros((E, N), np.int64),
             "period_path_length": np.zeros((E, N)),
             "period_min_separation": np.full((E, N), np.nan),
+            "contacts": np.zeros((E, N, 3), np.int64),
+            **({"period_metrics": {}} if self.metrics else {}),
             "episode_steps": self.batch.num_steps.copy(),
             "final_obs": np.zeros((E, N, self.obs_layout.size), np.float32),
             "_final_obs": np.zeros(E, bool),
@@ -307,7 +331,7 @@ class SwarmVectorEnv:
 
 
 def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, tasks: TaskSource | None = None,
-               **options: Any) -> SwarmVectorEnv:
+               metrics: bool = False, **options: Any) -> SwarmVectorEnv:
     """A :class:`SwarmVectorEnv` of ``num_envs`` worlds from flat options (as :func:`swarmpqa.parallel_env`)."""
     return SwarmVectorEnv(num_envs, config_from_kwargs(n_agents=n_agents, **options), autoreset=autoreset,
-                          tasks=tasks)
+                          tasks=tasks, metrics=metrics)

@@ -211,3 +211,24 @@ def test_compiled_update_equals_targets_then_apply(unique, lr):
         flat = ref.rows(tables, states) * 3 + acts
         ref.apply(flat, ref.targets(rew, ref.rows(tables, nxt), term, mask[nxt]), unique)
     assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.n, ref.n)
+
+
+def test_static_repulsion_rounds_as_numpys_blas_product():
+    """F = w @ away formed in the kernel equals numpy's BLAS product bit for bit, over several rows (fused
+    multiply-adds over the rays) and over one row (pairs of plain products), symmetric readings (exact
+    zeros) and other ray counts included."""
+    from swarmpqa.learning import _context_kernels as CK
+
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        r = int(rng.choice([3, 5, 7, 9, 11]))
+        ang = np.linspace(-np.pi / 2, np.pi / 2, r)
+        away = -np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        m = int(rng.integers(2, 70))
+        w = rng.exponential(size=(m, r)) * (rng.random((m, r)) < 0.6)
+        if trial % 2:
+            w[: m // 2] = np.concatenate([w[: m // 2, : r // 2 + 1], w[: m // 2, r // 2 - 1::-1]], axis=1)[:, :r]
+        got = CK.static_repulsion(w, away, np.zeros(m, bool), np.empty((m, 2)))
+        assert np.array_equal(got.view(np.int64), (w @ away).view(np.int64))
+        one = CK.static_repulsion(w[:1], away, np.ones(1, bool), np.empty((1, 2)))
+        assert np.array_equal(one.view(np.int64), (w[:1] @ away).view(np.int64))

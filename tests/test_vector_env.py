@@ -16,9 +16,9 @@ CASES = [
 ]
 
 
-def run_both(options, num_envs, seed, steps, action_seed=3):
+def run_both(options, num_envs, seed, steps, action_seed=3, metrics=False):
     """Step a vector env and ``num_envs`` single envs with the same actions; yield both sides per step."""
-    venv = swarmpqa.vector_env(num_envs, **options)
+    venv = swarmpqa.vector_env(num_envs, metrics=metrics, **options)
     singles = [swarmpqa.parallel_env(**options) for _ in range(num_envs)]
     obs, _ = venv.reset(seed=seed)
     first = [env.reset(seed=seed + w)[0] for w, env in enumerate(singles)]
@@ -52,6 +52,10 @@ def check_step(venv_out, single_out, env_names, n):
             assert infos["outcome"][w, i] == (0 if outcome is None else 1 + OUTCOMES.index(outcome))
             m = s_infos[a].get("metrics")
             assert infos["period_end"][w, i] == (m is not None)
+            kinds = [e["partner"] for e in s_infos[a]["events"]]
+            assert infos["contacts"][w, i].tolist() == [kinds.count(k) for k in ("robot", "obstacle", "wall")]
+            if "period_metrics" in infos:
+                assert infos["period_metrics"].get((w, i)) == m
             if m is not None:
                 assert infos["period_steps"][w, i] == m["steps"]
                 assert infos["period_path_length"][w, i] == m["path_length"]
@@ -66,11 +70,11 @@ def check_step(venv_out, single_out, env_names, n):
 
 
 @pytest.mark.parametrize("options", CASES)
-@pytest.mark.parametrize(("num_envs", "seed"), [(1, 0), (3, 11), (4, 5)])
-def test_batched_worlds_match_single_envs(options, num_envs, seed):
+@pytest.mark.parametrize(("num_envs", "seed", "metrics"), [(1, 0, False), (3, 11, True), (4, 5, False)])
+def test_batched_worlds_match_single_envs(options, num_envs, seed, metrics):
     names = swarmpqa.parallel_env(**options).reward_terms.names
     resets = 0
-    for kind, got, want in run_both(options, num_envs, seed, steps=150):
+    for kind, got, want in run_both(options, num_envs, seed, steps=150, metrics=metrics):
         if kind == "reset":
             for w, first in enumerate(want):
                 for a, o in first.items():

@@ -1,5 +1,11 @@
 """One run of the crowd study: train the swarm, evaluate the greedy policy on held-out tasks as it learns.
 
+A run is its *plan* (:func:`crowd_plan`): the episodes it flies, in order -- an evaluation of a frozen copy
+at every evaluation point, a training period between them -- and the rows it makes of them. Two drivers
+fly a plan (:mod:`experiments.flights`): :func:`run_crowd` flies one run through the PettingZoo dicts, and
+:func:`run_crowd_batch` flies many runs of one setting and one learner at once on a batched env, with the
+same results (all but the measured ``train_seconds``).
+
 :func:`run_crowd` is a pure function of its :class:`~experiments.crowd.spec.CrowdSpec`, so any
 backend, process or order gives the same result -- all but the ``train_seconds`` column of its
 ``progress`` table (one row per evaluation point: the training periods, agent-steps and wall-clock
@@ -11,15 +17,16 @@ trained in agent-steps on the batched env runs through :mod:`experiments.crowd.t
 
 from __future__ import annotations
 
-import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from experiments import cli, variants
-from experiments.crowd.evaluation import evaluate, replay, task_id
-from experiments.crowd.spec import CrowdSpec, make_env, phase_one_seed, run_seeds, subtask_env
+from experiments.crowd.evaluation import replay, task_id
+from experiments.crowd.spec import CrowdSpec, env_options, make_env, phase_one_seed, run_seeds, subtask_env
 from experiments.crowd.trained import run_trained
-from experiments.episodes import run_episode
+from experiments.episodes import frozen_copy
+from experiments.flights import Flight, Plan, fly, fly_alone
 
 
 def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, Any]:
@@ -30,11 +37,42 @@ def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, A
     checkpoint under ``out_dir/checkpoints/`` when ``out_dir`` is given."""
     if spec.trains_on_steps:
         return run_trained(spec, out_dir)
+    env = make_env(spec)
+    return fly_alone(crowd_plan(spec, env), env, run_seeds(spec)["map"])
+
+
+def batchable(spec: CrowdSpec) -> bool:
+    """Whether :func:`run_crowd_batch` flies ``spec`` (the layered learner trained in periods)."""
+    return spec.policy == cli.LAYERED and not spec.checkpoint and not spec.trains_on_steps
+
+
+def batch_key(spec: CrowdSpec) -> tuple:
+    """Runs with the same key can fly in one batch: one setting (the learners' configurations may differ)."""
+    return (spec.scenario, spec.density, spec.n_agents, spec.max_steps)
+
+
+def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
+    """:func:`run_crowd` of every spec (all :func:`batchable`, one :func:`batch_key`), flown together."""
+    specs = list(specs)
+    if not specs:
+        return []
+    if not all(batchable(s) for s in specs) or len({batch_key(s) for s in specs}) != 1:
+        raise ValueError("run_crowd_batch flies layered learners of one setting only")
+    from swarmpqa.vector import vector_env
+
+    venv = vector_env(len(specs), autoreset=False, metrics=True, **env_options(specs[0]))
+    runs = []
+    for s in specs:
+        runs.append((run_seeds(s)["map"], crowd_plan(s, make_env(s))))
+    return fly(runs, venv)
+
+
+def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
+    """The run's episodes and the rows made of them (see the module docstring); ``env`` is an env of the
+    run's setting that the policy is built for (the driver flies the episodes elsewhere)."""
     from swarmpqa.policy import make_policy
 
     seeds = run_seeds(spec)
-    env = make_env(spec)
-    env.reset(seed=seeds["map"])
     name, options = cli.policy_options(spec.policy, spec.strategy)
     if spec.checkpoint:
         options["path"] = spec.checkpoint
@@ -53,10 +91,19 @@ def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, A
             last = p == spec.train_periods
             head = {"point": points.index(p), "period": p, "agent_steps": None if spec.checkpoint else agent_steps}
             eval_probe = None if probe is None else type(probe)()
-            r, t, eps = evaluate(env, policy, seeds, head, record=spec.record and last, copy=spec.train_periods > 0,
-                                 probe=eval_probe)
-            robots += r
-            teams += t
+            if spec.train_periods > 0:
+                frozen = frozen_copy(policy, env)
+                frozen.probe = None
+            else:  # nothing to protect: a fixed policy, a loaded checkpoint or an untrained learner
+                frozen = policy
+                frozen.train(False)
+            eps = []
+            for e, s in enumerate(seeds["eval"]):
+                ep = yield Flight(frozen, s, learn=False, record=spec.record and last and e == 0, probe=eval_probe)
+                row = {"phase": "eval", **head, "episode": e}
+                robots += [{**row, **r} for r in ep.robots]
+                teams.append({**row, **ep.team})
+                eps.append(ep)
             progress.append({**head, "train_seconds": None if spec.checkpoint else seconds})
             if probe is not None:
                 diagnostics += _diagnostics(head, probe, eval_probe, policy)
@@ -66,9 +113,8 @@ def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, A
         if p == spec.train_periods:
             break
         policy.train(True)
-        t0 = time.perf_counter()
-        ep = run_episode(env, policy, seed=seeds["train"][p], options={"keep_map": True}, learn=True)
-        seconds += time.perf_counter() - t0
+        ep = yield Flight(policy, seeds["train"][p], learn=True, probe=probe)
+        seconds += ep.seconds
         agent_steps += sum(r["steps"] for r in ep.robots)
         head = {"phase": "train", "period": p, "episode": p}
         robots += [{**head, **r} for r in ep.robots]

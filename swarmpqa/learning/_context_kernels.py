@@ -11,8 +11,11 @@ whichever path ran (``tests/test_learning_golden.py``, ``tests/test_learning_com
   ``FixedPriorityCoordinator.applicable`` (the numpy formulation's numbers where numpy's ``arctan2`` is
   libm's; ``swarmpqa.learning.compiled``).
 
-``F = w @ away`` stays a numpy ``matmul``: its BLAS kernel decides the rounding (and the sign of an exactly
-symmetric ``F``), and the compiled path must round as the numpy formulation does.
+``F = w @ away`` is the numpy formulation's BLAS product; its rounding decides the sign of an exactly
+symmetric ``F``. :func:`static_repulsion` forms it as that product rounds, which depends on the rows it is
+formed over: over two rows or more each entry is a fused multiply-add chain over the rays in order (BLAS's
+matrix product), over one row a sum of pairs of plain products, four rays at a time (BLAS's matrix-vector
+product). ``tests/test_learning_kernels.py`` checks both against numpy bit for bit.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 _INV_TWO_PI = 1.0 / (2 * math.pi)
 _HIT_NOTHING = 0.0
@@ -35,6 +40,44 @@ CONTEXT_INTS = ("first_turn", "n_turns", "col_front", "col_cone", "shield", "ran
                 "front0", "cone0", "cone1", "kinds_at", "gout0", "gcol0", "gweight0", "gstart0", "bias0",
                 "cos0", "sin0", "px0", "py0", "thresholds0", "forward0", "goal_turns0", "mask_table0")
 CONTEXT_FLOATS = ("max_range", "radius", "neighbor_range", "step_length", "need_static", "need_robot", "window")
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``fma``: the hardware instruction, or libm's exact ``fma``)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def static_repulsion(w, away, alone, f):
+    """``F = w @ away`` ``(n, 2)`` into ``f`` as numpy's BLAS product rounds it: rows where ``alone`` as a
+    one-row product (pairs of plain products, four rays at a time, then the rest one by one), the others
+    as a product of several rows (a fused multiply-add chain over the rays)."""
+    n, r = w.shape
+    for i in range(n):
+        for j in range(2):
+            acc = 0.0
+            if alone[i]:
+                k = 0
+                while k + 4 <= r:
+                    acc = acc + (w[i, k] * away[k, j] + w[i, k + 1] * away[k + 1, j])
+                    acc = acc + (w[i, k + 2] * away[k + 2, j] + w[i, k + 3] * away[k + 3, j])
+                    k += 4
+                while k < r:
+                    acc = acc + w[i, k] * away[k, j]
+                    k += 1
+            else:
+                for k in range(r):
+                    acc = _fma(w[i, k], away[k, j], acc)
+            f[i, j] = acc
+    return f
 
 
 # ``prepare``'s flags

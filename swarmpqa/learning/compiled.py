@@ -5,8 +5,8 @@ rules, coordinator, behaviour layer, Q-tables -- with small numpy operations, on
 that formulation documents the maths. This module runs the step through the kernels of
 :mod:`swarmpqa.learning._context_kernels` and :mod:`swarmpqa.learning._select_kernels`, which define it:
 
-* context: observation rows -> states, allowed actions, applicable behaviours in two kernel calls around
-  numpy's ``matmul`` (the static repulsion, whose BLAS rounding the kernels cannot repeat);
+* context: observation rows -> states, allowed actions, applicable behaviours in three kernel calls (the
+  static repulsion rounded as the numpy formulation's BLAS product rounds it);
 * selection: one kernel call (the coordinator's choice, two-phase pre-training's sub-task rule, the
   behaviours' draw with the fading prior, or the greedy choice);
 * update of the behaviours and the coordinator: one kernel call.
@@ -40,6 +40,18 @@ _NO_REF = np.zeros((0, 0))
 _NO_FLAT_COUNTS = np.zeros(0, np.int32)
 _NO_GEN = np.zeros((0, 2), np.intp)
 _ZEROS: dict[int, np.ndarray] = {}
+
+
+_ONE = np.ones(1, bool)
+_BOOLS: dict[int, np.ndarray] = {}
+
+
+def _zeros_bool(n: int) -> np.ndarray:
+    got = _BOOLS.get(n)
+    if got is None:
+        got = _BOOLS[n] = np.zeros(n, bool)
+        got.flags.writeable = False
+    return got
 
 
 def _zeros(n: int) -> np.ndarray:
@@ -182,17 +194,17 @@ class CompiledStep:
     def context_from(self, x: np.ndarray, w: np.ndarray, values: np.ndarray, yx: np.ndarray,
                      segments: np.ndarray | None = None) -> tuple:
         """:meth:`context` from :meth:`prepare`'s output. ``segments`` (row bounds, ascending from 0 to
-        ``len(x)``) splits the rows into the batches the static repulsion ``F = w @ away`` is formed over, one
-        BLAS product each: its rounding (and the sign of an exactly symmetric ``F``) depends on the rows of
-        the product, so a learner of a batch of learners forms it over its own rows only."""
+        ``len(x)``) splits the rows into the batches the numpy formulation forms the static repulsion
+        ``F = w @ away`` over (one learner's rows; default: all rows): its rounding depends on whether a
+        batch has one row or more (:func:`~swarmpqa.learning._context_kernels.static_repulsion`)."""
+        n = len(w)
         if segments is None:
-            f = w @ self._away
+            alone = _ONE if n == 1 else _zeros_bool(n)
         else:
-            f = np.empty((len(w), 2))
-            bounds = segments.tolist()
-            for a, b in zip(bounds[:-1], bounds[1:]):
-                if b > a:
-                    np.matmul(w[a:b], self._away, out=f[a:b])
+            alone = np.zeros(n, bool)
+            sizes = np.diff(segments)
+            alone[segments[:-1][sizes == 1]] = True
+        f = _ck.static_repulsion(w, self._away, alone, np.empty((n, 2)))
         return _ck.context_fused(x, values, yx, f, *self._context_args)
 
     def coordination(self, agent: Any) -> _sel.Coordination:

@@ -1,0 +1,349 @@
+"""Many runs of the layered learner flown at once: every run a lane of one batched env and one learner batch.
+
+A study's run is a sequence of episodes -- training periods, greedy evaluations of a frozen copy -- that
+the run's *plan* asks for one at a time. A plan is a generator: it yields a :class:`Flight` (which learner
+flies which task, learning or not) and receives the :class:`~experiments.episodes.Episode` it gave; what
+it returns is the run's result. Two drivers fly plans:
+
+* :func:`fly_alone` -- one plan on one :class:`~swarmpqa.env.SwarmEnv` through the PettingZoo dicts and
+  :func:`~experiments.episodes.run_episode`, the loop every other policy is measured with;
+* :func:`fly` -- many plans of one setting at once: run ``k`` flies in world ``k`` of one
+  :func:`swarmpqa.vector_env` (its map kept, its tasks reset by seed), every learner sits in a slot of one
+  :class:`~swarmpqa.learning.batch.LearnerBatch`, and each step is one env step and a few kernel calls for
+  all runs together. Runs move on independently: one may be training while another flies an evaluation.
+
+Both give every run the same result (``tests/test_experiments_flights.py`` compares them table for table):
+each learner meets exactly the observations, draws and updates it would alone, its rows in the order it
+would see them, and the contexts it would keep (a robot's context is the one its learner's last update
+computed for it, as the dict methods keep it). Only the measured seconds differ: :func:`fly` shares each
+batched step's time out over the runs by their rows.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Generator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode
+from swarmpqa.learning.batch import Context, LearnerBatch
+from swarmpqa.learning.behaviours import TERMS
+from swarmpqa.metrics import OUTCOMES
+from swarmpqa.vector import SwarmVectorEnv
+
+Plan = Generator["Flight", Episode, Any]
+_CONTACT_COLS = [("robot", "obstacle", "wall").index(p) for p in PARTNERS]  # vector env's kinds -> PARTNERS
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One episode a plan asks for: ``agent`` flies task ``seed`` (a reset seed on the run's kept map),
+    learning when ``learn`` (its training mode; otherwise it is in evaluation mode); ``record`` keeps the
+    positions and actions; ``probe`` (a :class:`~swarmpqa.learning.diagnostics.Probe`) counts the flight."""
+
+    agent: Any
+    seed: int
+    learn: bool
+    record: bool = False
+    probe: Any = None
+
+
+@dataclass
+class Timed(Episode):
+    """An :class:`Episode` with the seconds its flight took (measured, or a share of batched steps)."""
+
+    seconds: float = 0.0
+
+
+# ---------------------------------------------------------------------------------------------- one run
+def fly_alone(plan: Plan, env: Any, map_seed: int) -> Any:
+    """Fly ``plan`` on ``env`` (reset once with ``map_seed`` to build the run's map) through the dicts."""
+    env.reset(seed=map_seed)
+    try:
+        flight = next(plan)
+        while True:
+            agent = flight.agent
+            own = getattr(agent, "probe", None)
+            if flight.probe is not None:
+                agent.probe = flight.probe
+            t0 = time.perf_counter()
+            ep = run_episode(env, agent, seed=flight.seed, options={"keep_map": True}, learn=flight.learn,
+                             record=flight.record)
+            seconds = time.perf_counter() - t0
+            if flight.probe is not None and not flight.learn:  # no learn calls: the runner names the outcomes
+                names = env.possible_agents
+                flight.probe.end_episode({names[r["robot"]]: r["outcome"] for r in ep.robots})
+            agent.probe = own
+            flight = plan.send(Timed(**vars(ep), seconds=seconds))
+    except StopIteration as stop:
+        return stop.value
+
+
+# ---------------------------------------------------------------------------------------------- many runs
+def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv) -> list[Any]:
+    """Fly every ``(map_seed, plan)`` of ``runs`` at once, run ``k`` in world ``k`` of ``venv`` (a batched env
+    of ``len(runs)`` worlds of the runs' setting, ``autoreset=False``, ``metrics=True``); return the plans'
+    results in order. The runs' learners may differ in configuration (strategy, overrides): each
+    configuration has its own :class:`LearnerBatch`, and all share the env's steps."""
+    if venv.num_envs != len(runs) or venv.autoreset or not venv.metrics:
+        raise ValueError("fly needs a vector env of one world per run, autoreset=False and metrics=True")
+    engine = _Engine(venv, [plan for _, plan in runs])
+    venv.reset(seed=[int(s) for s, _ in runs])  # every run's map (and a first placement, as the single env)
+    engine.start()
+    while engine.step():
+        pass
+    return engine.results
+
+
+class _Engine:
+    """The step loop of :func:`fly` (see the module docstring).
+
+    Lane ``k`` is run ``k``: world ``k`` of the env, slot ``k`` of its configuration's learner batch for the
+    training learner and slot ``L + k`` for the frozen copy an evaluation flies. Each step's rows are the
+    live robots of every lane in flight, grouped by (batch, training or evaluation), lanes in order
+    within a group, robots in order within a lane: each group is one context, one selection and (training)
+    one update call.
+    """
+
+    def __init__(self, venv: SwarmVectorEnv, plans: list[Plan]) -> None:
+        self.venv = venv
+        self.plans = plans
+        L, n = self.L, self.n = venv.num_envs, venv.n_agents
+        self.flights: list[Flight | None] = [None] * L
+        self.results: list[Any] = [None] * L
+        self.batches: list[LearnerBatch] = []
+        self.lane_batch = np.full(L, -1, np.int64)
+        self.group = np.full(L, -1, np.int64)  # 2 * batch + (0 training, 1 evaluation); -1: no flight
+        self.fresh = np.ones(L, bool)  # no context kept yet for the lane's robots
+        self.terms = [venv.reward_names.index(t) for t in TERMS]
+        self.obs = np.zeros((L, n, venv.obs_layout.size), np.float32)
+        self.pending: dict[int, tuple[Context, np.ndarray, np.ndarray]] = {}  # batch -> last update's next contexts
+        # the episode under way in every lane
+        self.steps = np.zeros(L, np.int64)
+        self.seconds = np.zeros(L)
+        self.returns = np.zeros((L, n))
+        self.contacts = np.zeros((L, n, 3), np.int64)
+        self.outcome = np.zeros((L, n), np.int64)  # OUTCOMES code + 1 at the robot's period end
+        self.done_at = np.zeros((L, n), np.int64)
+        self.metrics: list[dict] = [{} for _ in range(L)]
+        self.starts, self.goals, self.headings = np.zeros((L, n, 2)), np.zeros((L, n, 2)), np.zeros((L, n))
+        self.records: dict[int, tuple[list, list]] = {}  # lane -> positions, actions of a recorded flight
+        # the probes' counters, per lane: robot-steps by behaviour, switches, (outcome, behaviour) at period ends
+        self.nb = 0
+        self.counts = np.zeros((L, 0), np.int64)
+        self.switches = np.zeros(L, np.int64)
+        self.ended = np.zeros((L, len(OUTCOMES), 0), np.int64)
+        self.last = np.full((L, n), -1, np.int64)  # behaviour of each robot's previous step
+
+    # ------------------------------------------------------------------ flights
+    def start(self) -> None:
+        self._advance(list(range(self.L)), [None] * self.L)
+
+    def _advance(self, lanes: list[int], episodes: list[Episode | None]) -> None:
+        """Hand each lane's finished episode to its plan (or start it) and reset the worlds of the next flights."""
+        worlds, seeds = [], []
+        for k, ep in zip(lanes, episodes):
+            try:
+                flight = next(self.plans[k]) if ep is None else self.plans[k].send(ep)
+            except StopIteration as stop:
+                self.flights[k], self.results[k], self.group[k] = None, stop.value, -1
+                continue
+            self._attach(k, flight)
+            self.flights[k] = flight
+            self.group[k] = 2 * self.lane_batch[k] + (0 if flight.learn else 1)
+            worlds.append(k)
+            seeds.append(int(flight.seed))
+        if not worlds:
+            return
+        w = np.array(worlds)
+        obs, _ = self.venv.reset_worlds(w, seed=seeds, options={"keep_map": True})
+        self.obs[w] = obs[w]
+        self.fresh[w] = True
+        for a in (self.steps, self.seconds, self.returns, self.contacts, self.outcome, self.done_at):
+            a[w] = 0
+        self.last[w] = -1
+        self.starts[w], self.goals[w] = self.venv.positions[w], self.venv.goals[w]
+        self.headings[w] = self.venv.batch.headings.reshape(self.L, self.n)[w]
+        for k in worlds:
+            self.metrics[k] = {}
+            if self.flights[k].record:
+                self.records[k] = ([self.starts[k].copy()], [])
+
+    def _attach(self, k: int, flight: Flight) -> None:
+        agent = flight.agent
+        if bool(agent.training) != bool(flight.learn):
+            raise ValueError("a Flight's agent must be in training mode exactly when it learns")
+        if self.lane_batch[k] < 0:
+            for g, batch in enumerate(self.batches):
+                if batch.config == agent.config and batch.env_config == agent.env_config:
+                    self.lane_batch[k] = g
+                    break
+            else:
+                self.batches.append(LearnerBatch(agent, capacity=2 * self.L))
+                self.lane_batch[k] = len(self.batches) - 1
+                nb = len(agent.behaviours)
+                if self.nb and nb != self.nb:
+                    raise ValueError("every learner of a flight batch needs the same behaviours")
+                self.nb = nb
+                if self.counts.shape[1] != nb:
+                    self.counts = np.zeros((self.L, nb), np.int64)
+                    self.ended = np.zeros((self.L, len(OUTCOMES), nb), np.int64)
+        batch = self.batches[self.lane_batch[k]]
+        slot = k if flight.learn else self.L + k
+        if batch.agents[slot] is not agent:
+            batch.attach(slot, agent)
+
+    # ------------------------------------------------------------------ one step of every run
+    def step(self) -> bool:
+        """One env step of every lane in flight; False when every plan has finished."""
+        t0 = time.perf_counter()
+        if not (self.group >= 0).any():
+            return False
+        alive = self.venv.batch.in_space.reshape(self.L, self.n)
+        lane, robot = np.nonzero(alive & (self.group >= 0)[:, None])
+        key = self.group[lane]
+        order = np.argsort(key, kind="stable")
+        lane, robot, key = lane[order], robot[order], key[order]
+        cuts = np.flatnonzero(key[1:] != key[:-1]) + 1
+        bounds = [0, *cuts.tolist(), len(lane)]
+        actions = np.zeros((self.L, self.n), np.int64)
+        behaviour = np.empty(len(lane), np.int64)
+        done_groups = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            g, learn = divmod(int(key[a]), 2)
+            learn = learn == 0
+            ln, rb = lane[a:b], robot[a:b]
+            slots = ln if learn else ln + self.L
+            batch = self.batches[g]
+            ctx = self._training_context(g, ln, rb, slots) if learn else batch.context(self.obs[ln, rb], slots, rb)
+            bh, acts = batch.select(ctx, slots, learn)
+            actions[ln, rb] = acts
+            behaviour[a:b] = bh
+            if learn:
+                done_groups.append((g, ln, rb, slots, ctx, bh, acts))
+        obs, rew, term, trunc, infos = self.venv.step(actions)
+        for g, ln, rb, slots, ctx, bh, acts in done_groups:
+            batch = self.batches[g]
+            nxt = batch.context(obs[ln, rb], slots, rb)
+            terminal = term[ln, rb]
+            terms = np.ascontiguousarray(infos["reward_terms"][ln, rb][:, self.terms])
+            batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
+            self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
+            self.fresh[ln] = False
+        self.obs = obs
+        learn_row = (key % 2) == 0
+        self._book(lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos)
+        dt = time.perf_counter() - t0
+        per_lane = np.bincount(lane, minlength=self.L)
+        self.seconds += dt * per_lane / len(lane)
+        finished = np.flatnonzero((per_lane > 0) & ~self.venv.batch.in_space.reshape(self.L, self.n).any(axis=1))
+        if len(finished):
+            lanes = finished.tolist()
+            self._advance(lanes, [self._episode(k) for k in lanes])
+        return True
+
+    def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray) -> Context:
+        """The training rows' contexts: kept from the last update for robots still flying, fresh for new flights."""
+        batch = self.batches[g]
+        new = self.fresh[lanes]
+        pending = self.pending.get(g)
+        if pending is None or new.all():
+            return batch.context(self.obs[lanes, robots], slots, robots)
+        nxt, done, was = pending
+        keep = ~done & ~self.fresh[was] & (self.group[was] == 2 * g)
+        kept = nxt.take(keep)
+        if not new.any():
+            return kept
+        fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new])
+        parts = []
+        for a_kept, a_fresh in zip(kept, fresh):
+            out = np.empty((len(lanes),) + a_kept.shape[1:], a_kept.dtype)
+            out[~new], out[new] = a_kept, a_fresh
+            parts.append(out)
+        return Context(*parts)
+
+    def _book(self, lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos) -> None:
+        """The step's accounting for every lane's episode (returns, contacts, outcomes, metrics) and probes."""
+        stepped = np.zeros(self.L, bool)
+        stepped[lane] = True
+        self.steps += stepped
+        self.returns += rew  # 0 for robots that did not act
+        self.contacts += infos["contacts"]
+        ended = term[lane, robot] | trunc[lane, robot]
+        code = infos["outcome"][lane, robot].astype(np.int64)
+        el, er = lane[ended], robot[ended]
+        fallback = np.where(trunc[el, er], 1 + OUTCOMES.index("timeout"), 1 + OUTCOMES.index("collision"))
+        self.outcome[el, er] = np.where(code[ended] > 0, code[ended], fallback)
+        self.done_at[el, er] = self.steps[el]
+        for (k, i), m in infos.get("period_metrics", {}).items():
+            self.metrics[k][i] = m
+        for k, (positions, acts) in self.records.items():
+            if stepped[k]:
+                positions.append(self.venv.positions[k].copy())
+                acts.append(np.where(alive_row(lane, robot, k, self.n), actions[k], -1))
+        # the probes (Probe.on_act, on_learn, end_episode): who drove, switches, who drove at a period's end
+        nb = self.nb
+        flat = lane * nb + behaviour
+        self.counts += np.bincount(flat, minlength=self.L * nb).reshape(self.L, nb)
+        prev = self.last[lane, robot]
+        self.switches += np.bincount(lane, weights=(prev >= 0) & (prev != behaviour), minlength=self.L).astype(np.int64)
+        self.last[lane, robot] = behaviour
+        # training counts every step with an outcome, an evaluation each robot's final outcome
+        counted = np.where(learn_row, code > 0, ended)
+        final = np.where(code > 0, code, np.where(trunc[lane, robot], 1 + OUTCOMES.index("timeout"),
+                                                 1 + OUTCOMES.index("collision")))
+        outcome = np.where(learn_row, code, final)
+        c = counted
+        idx = (lane[c] * len(OUTCOMES) + outcome[c] - 1) * nb + behaviour[c]
+        self.ended += np.bincount(idx, minlength=self.ended.size).reshape(self.ended.shape)
+        self.last[el, er] = -1
+
+    def _flush_probe(self, k: int, flight: Flight) -> None:
+        probe = flight.probe
+        if probe is not None:
+            names = flight.agent.behaviours
+            for b, c in enumerate(self.counts[k].tolist()):
+                if c:
+                    probe.active[names[b]] = probe.active.get(names[b], 0) + c
+            probe.robot_steps += int(self.counts[k].sum())
+            probe.switches += int(self.switches[k])
+            for o, outcome in enumerate(OUTCOMES):
+                for b, c in enumerate(self.ended[k, o].tolist()):
+                    if c:
+                        got = probe.ended[outcome]
+                        got[names[b]] = got.get(names[b], 0) + c
+        self.counts[k] = 0
+        self.switches[k] = 0
+        self.ended[k] = 0
+
+    def _episode(self, k: int) -> Timed:
+        """The finished episode of lane ``k``, summarised as :func:`~experiments.episodes.run_episode` does."""
+        self._flush_probe(k, self.flights[k])
+        robots = []
+        contacts = self.contacts[k].tolist()
+        returns = self.returns[k].tolist()
+        done_at = self.done_at[k].copy()
+        outcome = self.outcome[k].tolist()
+        for i in range(self.n):
+            counter = Counter({p: contacts[i][c] for p, c in zip(PARTNERS, _CONTACT_COLS) if contacts[i][c]})
+            robots.append(_robot_row(i, "", self.metrics[k].get(i), OUTCOMES[outcome[i] - 1] if outcome[i] else None,
+                                     done_at[i], counter, returns[i]))
+        steps = int(self.steps[k])
+        ep = Timed(robots, _team_row(robots, steps), done_at=done_at, starts=self.starts[k].copy(),
+                   goals=self.goals[k].copy(), headings=self.headings[k].copy(), seconds=float(self.seconds[k]))
+        record = self.records.pop(k, None)
+        if record is not None:
+            ep.positions = np.stack(record[0])
+            ep.actions = np.stack(record[1]) if record[1] else np.zeros((0, self.n), np.int64)
+        return ep
+
+
+def alive_row(lane: np.ndarray, robot: np.ndarray, k: int, n: int) -> np.ndarray:
+    """``(n,)`` bool: the robots of lane ``k`` among the rows."""
+    out = np.zeros(n, bool)
+    out[robot[lane == k]] = True
+    return out
