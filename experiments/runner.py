@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -213,13 +214,60 @@ class ResultStore:
 
 
 # ---------------------------------------------------------------------------------------- execution
-def _timed_call(fn: RunFn, spec: Any) -> tuple[dict, float]:
-    """Run ``fn(spec)`` and time it; module level so that process pools and Ray can ship it."""
+@dataclass(frozen=True)
+class Batching:
+    """How a study flies several runs as one unit of work.
+
+    ``key(spec)`` says which runs may share a unit (equal keys; ``None``: the run goes alone through the run
+    function); ``fn(specs)`` returns the results of a unit's specs, in order, each the result the run
+    function gives that spec alone; a unit holds at most ``size`` specs. Units are what the backends ship:
+    a killed study loses the units in flight, never a finished run (results are saved run by run).
+    """
+
+    key: Callable[[Any], Any]
+    fn: Callable[[list], list]
+    size: int = 64
+
+
+def _timed_call(fn: RunFn, unit: Sequence[Any], batch_fn: Callable[[list], list] | None = None
+                ) -> tuple[list[dict], float]:
+    """Run one unit -- ``fn(spec)`` of its single spec, or ``batch_fn(specs)`` -- and time it; module level so
+    that process pools and Ray can ship it."""
     t0 = time.perf_counter()
-    result = fn(spec)
-    if not isinstance(result, dict):
-        raise TypeError(f"run function must return a dict, got {type(result).__name__}")
-    return result, time.perf_counter() - t0
+    results = [fn(unit[0])] if batch_fn is None else list(batch_fn(list(unit)))
+    if len(results) != len(unit):
+        raise TypeError(f"a batch of {len(unit)} runs returned {len(results)} results")
+    for result in results:
+        if not isinstance(result, dict):
+            raise TypeError(f"run function must return a dict, got {type(result).__name__}")
+    return results, time.perf_counter() - t0
+
+
+def units_of(specs: Sequence[Any], batching: Batching | None, workers: int = 1) -> list[tuple[list, bool]]:
+    """The units of work of ``specs``: ``(specs, batched)``. Runs with one :class:`Batching` key form units of
+    at most ``size`` runs, split further so that there are at least ``workers`` units when the runs allow;
+    the rest go one by one."""
+    if batching is None:
+        return [([s], False) for s in specs]
+    groups: dict[Any, list] = {}
+    alone = []
+    for s in specs:
+        k = batching.key(s)
+        if k is None:
+            alone.append(([s], False))
+        else:
+            groups.setdefault(k, []).append(s)
+    chunks = []
+    for group in groups.values():
+        parts = -(-len(group) // batching.size)
+        chunks += [group[i::parts] for i in range(parts)]
+    while len(chunks) + len(alone) < workers:
+        big = max(range(len(chunks)), key=lambda i: len(chunks[i]), default=None)
+        if big is None or len(chunks[big]) < 2:
+            break
+        group = chunks.pop(big)
+        chunks += [group[0::2], group[1::2]]
+    return [(c, True) for c in chunks] + alone
 
 
 def _progress(total: int, initial: int, desc: str, enabled: bool):
@@ -231,13 +279,16 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
 
 def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: int = 1,
             backend: str = "process", address: str | None = None, desc: str = "runs",
-            progress: bool = True, provenance: Mapping[str, Any] | None = None) -> list[dict]:
+            progress: bool = True, provenance: Mapping[str, Any] | None = None,
+            batching: Batching | None = None) -> list[dict]:
     """Run every spec without a finished result; return all records in the order of ``specs``.
 
     ``workers`` bounds the local process pool (1 runs in this process) or the local Ray instance's CPUs
     (ignored when ``address`` joins an existing cluster). Finished runs are saved as they complete, each
     with ``provenance`` (say, the git revision) so that a report can tell when resumed runs mix code
-    versions: a run's key depends on its spec only.
+    versions: a run's key depends on its spec only. With ``batching`` the runs it keys fly in units of
+    several runs (:class:`Batching`); each run's record is what ``fn`` alone gives it, but for the measured
+    seconds (a unit's are shared out over its runs).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -253,22 +304,29 @@ def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: in
         if rec is not None:
             records[key] = rec
     todo = [s for s, k in zip(specs, keys) if k not in records]
+    units = units_of(todo, batching, workers if backend == "process" else max(workers, 1))
+    batch_fn = None if batching is None else batching.fn
     bar = _progress(len(specs), len(specs) - len(todo), desc, progress)
     try:
         if not todo:
             pass
         elif backend == "ray":
-            _run_ray(todo, fn, store, records, bar, workers, address)
-        elif workers == 1 or len(todo) == 1:
-            for spec in todo:
-                result, dt = _timed_call(fn, spec)
-                records[run_key(spec)] = store.save(spec, result, dt)
-                bar.update(1)
+            _run_ray(units, fn, batch_fn, store, records, bar, workers, address)
+        elif workers == 1 or len(units) == 1:
+            for unit, batched in units:
+                results, dt = _timed_call(fn, unit, batch_fn if batched else None)
+                _save(store, records, unit, results, dt, bar)
         else:
-            _run_pool(todo, fn, store, records, bar, workers)
+            _run_pool(units, fn, batch_fn, store, records, bar, workers)
     finally:
         bar.close()
     return [records[k] for k in keys]
+
+
+def _save(store: ResultStore, records: dict, unit: Sequence[Any], results: list[dict], dt: float, bar) -> None:
+    for spec, result in zip(unit, results):
+        records[run_key(spec)] = store.save(spec, result, dt / len(unit))
+    bar.update(len(unit))
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -281,21 +339,20 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
-def _run_pool(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, workers: int) -> None:
+def _run_pool(units: list, fn: RunFn, batch_fn, store: ResultStore, records: dict, bar, workers: int) -> None:
     ctx = multiprocessing.get_context("spawn")  # no inherited threads or torch state from the driver
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx,
                                initializer=_exit_with_parent, initargs=(os.getpid(),))
     pending: dict = {}  # bound before anything can fail, so the error path below reports the real error
     try:
-        for spec in todo:  # a worker that dies now makes submit raise BrokenProcessPool: that is the error
-            pending[pool.submit(_timed_call, fn, spec)] = spec
+        for unit, batched in units:  # a worker that dies now makes submit raise BrokenProcessPool: that is the error
+            pending[pool.submit(_timed_call, fn, unit, batch_fn if batched else None)] = unit
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                spec = pending.pop(fut)
-                result, dt = fut.result()
-                records[run_key(spec)] = store.save(spec, result, dt)
-                bar.update(1)
+                unit = pending.pop(fut)
+                results, dt = fut.result()
+                _save(store, records, unit, results, dt, bar)
     except BaseException:
         for fut in list(pending):
             fut.cancel()
@@ -304,7 +361,7 @@ def _run_pool(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, wor
     pool.shutdown(wait=True)
 
 
-def _run_ray(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, workers: int,
+def _run_ray(units: list, fn: RunFn, batch_fn, store: ResultStore, records: dict, bar, workers: int,
              address: str | None) -> None:
     try:
         import ray
@@ -327,14 +384,14 @@ def _run_ray(todo: list, fn: RunFn, store: ResultStore, records: dict, bar, work
     try:
         remote = ray.remote(num_cpus=1)(_timed_call)
         fn_ref = ray.put(fn)
-        pending = {remote.remote(fn_ref, spec): spec for spec in todo}
+        batch_ref = ray.put(batch_fn)
+        pending = {remote.remote(fn_ref, unit, batch_ref if batched else None): unit for unit, batched in units}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
-                spec = pending.pop(ref)
-                result, dt = ray.get(ref)
-                records[run_key(spec)] = store.save(spec, result, dt)
-                bar.update(1)
+                unit = pending.pop(ref)
+                results, dt = ray.get(ref)
+                _save(store, records, unit, results, dt, bar)
     except BaseException:
         for ref in list(pending):
             ray.cancel(ref, force=True)

@@ -234,3 +234,48 @@ def test_a_killed_ray_driver_leaves_no_ray_process(tmp_path, sig):
         for p, s in seen.items():
             if _alive(p, s):
                 os.kill(p, signal.SIGKILL)
+
+
+def toy_batch(specs: list) -> list:
+    """A batch function: the results ``toy_run`` gives each spec alone (module level: picklable)."""
+    return [toy_run(s) for s in specs]
+
+
+def toy_key(spec: ToySpec):
+    return None if spec.name == "alone" else spec.n
+
+
+TOY_BATCHING = runner.Batching(toy_key, toy_batch, size=3)
+
+
+def test_units_group_by_key_bound_their_size_and_feed_every_worker():
+    specs = [ToySpec("a", s, n=2) for s in range(7)] + [ToySpec("b", 0, n=3), ToySpec("alone", 0)]
+    units = runner.units_of(specs, TOY_BATCHING, workers=1)
+    sizes = sorted(len(u) for u, batched in units if batched)
+    assert sizes == [1, 2, 2, 3] and [u for u, batched in units if not batched] == [[ToySpec("alone", 0)]]
+    assert sorted(s.seed for u, batched in units if batched for s in u if s.name == "a") == list(range(7))
+    few = runner.units_of([ToySpec("a", s) for s in range(4)], runner.Batching(toy_key, toy_batch, size=64),
+                          workers=2)
+    assert len(few) == 2 and sorted(len(u) for u, _ in few) == [2, 2]
+    assert runner.units_of(specs, None) == [([s], False) for s in specs]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_batched_units_give_the_records_of_runs_alone(tmp_path, workers):
+    specs = [ToySpec("a", s, n=2) for s in range(5)] + [ToySpec("alone", 1)]
+    plain = runner.execute(specs, toy_run, tmp_path / "plain", progress=False)
+    batched = runner.execute(specs, toy_run, tmp_path / "batched", workers=workers, progress=False,
+                             batching=TOY_BATCHING)
+    assert [r["result"] for r in batched] == [r["result"] for r in plain]
+    again = runner.execute(specs, toy_run, tmp_path / "batched", progress=False, batching=TOY_BATCHING)
+    assert [r["finished_at"] for r in again] == [r["finished_at"] for r in batched]  # resumed: nothing rerun
+
+
+def short_batch(specs: list) -> list:
+    return [toy_run(s) for s in specs[:-1]]
+
+
+def test_a_batch_that_loses_a_result_is_an_error(tmp_path):
+    with pytest.raises(TypeError, match="returned 1 results"):
+        runner.execute([ToySpec("a", 0), ToySpec("a", 1)], toy_run, tmp_path, progress=False,
+                       batching=runner.Batching(toy_key, short_batch))

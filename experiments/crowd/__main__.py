@@ -7,7 +7,7 @@ import sys
 from experiments import cli
 from experiments.crowd.args import identity, make_specs, parse_args
 from experiments.crowd.report import build_report, terminal_table, write_run_config
-from experiments.crowd.run import run_crowd
+from experiments.crowd.run import BATCHING, run_crowd
 from experiments.crowd.spec import EXPERIMENT
 from experiments.driver import drive
 
@@ -17,7 +17,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     return drive(EXPERIMENT, args, make_specs(args), run_crowd, identity=identity(args), write_config=write_run_config,
                  build_report=build_report, terminal_table=terminal_table, out_arg="out_dir", backend=args.backend,
-                 address=args.address)
+                 address=args.address, batching=BATCHING)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from experiments.crowd.spec import CrowdSpec, env_options, make_env, phase_one_s
 from experiments.crowd.trained import run_trained
 from experiments.episodes import frozen_copy
 from experiments.flights import Flight, Plan, fly, fly_alone
+from experiments.runner import Batching
 
 
 def run_crowd(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str, Any]:
@@ -46,8 +47,11 @@ def batchable(spec: CrowdSpec) -> bool:
     return spec.policy == cli.LAYERED and not spec.checkpoint and not spec.trains_on_steps
 
 
-def batch_key(spec: CrowdSpec) -> tuple:
-    """Runs with the same key can fly in one batch: one setting (the learners' configurations may differ)."""
+def batch_key(spec: CrowdSpec) -> tuple | None:
+    """Runs with the same key can fly in one batch -- one setting; the learners' configurations may differ
+    -- and ``None`` for a run that flies alone (not :func:`batchable`)."""
+    if not batchable(spec):
+        return None
     return (spec.scenario, spec.density, spec.n_agents, spec.max_steps)
 
 
@@ -56,7 +60,7 @@ def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
     specs = list(specs)
     if not specs:
         return []
-    if not all(batchable(s) for s in specs) or len({batch_key(s) for s in specs}) != 1:
+    if len({batch_key(s) for s in specs}) != 1 or batch_key(specs[0]) is None:
         raise ValueError("run_crowd_batch flies layered learners of one setting only")
     from swarmpqa.vector import vector_env
 
@@ -65,6 +69,9 @@ def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
     for s in specs:
         runs.append((run_seeds(s)["map"], crowd_plan(s, make_env(s))))
     return fly(runs, venv)
+
+
+BATCHING = Batching(batch_key, run_crowd_batch, size=64)  # how the study's runs fly together
 
 
 def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:

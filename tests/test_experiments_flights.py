@@ -1,0 +1,64 @@
+"""Runs flown together on a batched env give the results each run gives alone, table for table."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import swarmpqa
+from experiments.crowd.evaluation import without_timings
+from experiments.crowd.run import BATCHING, batch_key, run_crowd, run_crowd_batch
+from experiments.crowd.spec import CrowdSpec
+from experiments.flights import fly
+from experiments.runner import json_ready
+
+
+def _canon(result: dict) -> str:
+    return json.dumps(json_ready(without_timings(result)), sort_keys=True)
+
+
+def _spec(strategy="pqa", seed=0, **kw):
+    base = dict(policy="layered", strategy=strategy, scenario="random", density=0.2, n_agents=5, seed=seed,
+                train_periods=4, eval_episodes=2, max_steps=90, eval_every=0)
+    base.update(kw)
+    return CrowdSpec(**base)
+
+
+def test_a_batch_of_mixed_learners_gives_every_run_its_result_alone():
+    """Strategies, an ablation arm, per-robot tables, two-phase training, a fixed coordinator, a stochastic
+    evaluation, an untrained learner and a recorded episode, all in one batch of one setting."""
+    specs = [_spec("pqa", 0, record=True), _spec("pqa", 1), _spec("ra", 0), _spec("pqa_all", 2),
+             _spec("pqa", 0, learner="shared_table=False"), _spec("pqa", 3, learner="evaluation=stochastic"),
+             _spec("pqa_fixed", 1), _spec("pqa", 0, training="two_phase", phase_one_periods=2),
+             _spec("ra", 4, train_periods=0)]
+    together = run_crowd_batch(specs)
+    for spec, got in zip(specs, together):
+        assert _canon(got) == _canon(run_crowd(spec)), spec.label()
+    assert together[0]["replay"] is not None and together[1]["replay"] is None
+    steps = [r["train_seconds"] for r in together[0]["tables"]["progress"]]
+    assert steps == sorted(steps) and steps[-1] > 0  # measured: a share of the batched steps' time
+
+
+@pytest.mark.parametrize("scenario, n", [("circle_swap", 6), ("doorway", 6)])
+def test_crowded_settings_fly_the_same_together(scenario, n):
+    specs = [_spec(s, seed, scenario=scenario, n_agents=n, density=0.1) for s in ("pqa", "ra") for seed in (0, 1)]
+    for spec, got in zip(specs, run_crowd_batch(specs)):
+        assert _canon(got) == _canon(run_crowd(spec))
+
+
+def test_batching_keys_the_setting_and_leaves_other_policies_alone():
+    assert batch_key(_spec("pqa")) == batch_key(_spec("ra", 3, learner="shield=False"))
+    assert batch_key(_spec("pqa")) != batch_key(_spec("pqa", n_agents=6))
+    apf = CrowdSpec("apf", "-", "random", 0.2, 5, 0, 0, 2, 90)
+    assert batch_key(apf) is None and BATCHING.key(apf) is None
+    with pytest.raises(ValueError, match="one setting"):
+        run_crowd_batch([_spec(n_agents=5), _spec(n_agents=6)])
+    with pytest.raises(ValueError, match="one setting"):
+        run_crowd_batch([apf])
+
+
+def test_fly_needs_one_world_per_run_and_the_metrics():
+    venv = swarmpqa.vector_env(2, n_agents=3, autoreset=False)
+    with pytest.raises(ValueError, match="metrics=True"):
+        fly([(0, iter(())), (1, iter(()))], venv)
