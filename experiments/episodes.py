@@ -11,8 +11,8 @@ from __future__ import annotations
 import copy
 import math
 from collections import Counter
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,6 +31,8 @@ class Episode:
     (completion, team success, makespan, steps, contacts). ``positions``: ``(T + 1, n, 2)`` robot centres
     after each step (only when recorded), ``done_at``: ``(n,)`` the step each robot left at, ``actions``:
     ``(T, n)`` ints (-1 for robots no longer live), ``starts``/``goals``/``headings`` at reset.
+    ``snapshots``: frozen copies of the policy taken during the episode (``run_episode``'s ``snapshots``),
+    as ``(agent-steps, copy)`` pairs.
     """
 
     robots: list[dict[str, Any]]
@@ -41,6 +43,7 @@ class Episode:
     starts: np.ndarray | None = None
     goals: np.ndarray | None = None
     headings: np.ndarray | None = None
+    snapshots: list = field(default_factory=list)
 
     def trajectories(self) -> list[np.ndarray]:
         """Each robot's path, cut at the step it left the env: a list of ``(t_i + 1, 2)`` arrays."""
@@ -62,13 +65,24 @@ def frozen_copy(policy: Any, *envs: Any) -> Any:
     return frozen
 
 
+def snapshot(policy: Any, *envs: Any) -> Any:
+    """A frozen copy of ``policy`` (:func:`frozen_copy`) without the diagnostics probe it may carry."""
+    frozen = frozen_copy(policy, *envs)
+    if hasattr(frozen, "probe"):
+        frozen.probe = None
+    return frozen
+
+
 def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapping[str, Any] | None = None,
-                learn: bool = True, record: bool = False) -> Episode:
+                learn: bool = True, record: bool = False, snapshots: Sequence[int] = ()) -> Episode:
     """Reset ``env`` (``seed``, ``options``), run ``policy`` until every robot has left, return the summary.
 
     With ``learn`` the policy's ``learn`` is called after every parallel step (a training period); without
     it the policy only acts (set ``policy.train(False)`` beforehand for a greedy evaluation). With
     ``record`` the positions after every step and the actions are kept for pictures and replays.
+    ``snapshots`` (ascending agent-step counts) asks for a frozen copy of the policy (:func:`frozen_copy`,
+    without its probe) after the first step at which the episode's agent-steps (robots that acted, summed
+    over the steps) reach each count; counts the episode does not reach are not taken.
     """
     obs, infos = env.reset(seed=seed, options=dict(options) if options else None)
     policy.reset(obs, infos)
@@ -85,13 +99,19 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
     headings = np.array(env.headings, float, copy=True)
     pos_log = [starts.copy()] if record else None
     act_log: list[np.ndarray] = []
-    steps = 0
+    steps = agent_steps = 0
+    want = list(snapshots)
+    taken: list = []
     while env.agents:
         actions = policy.act(obs, infos)
         nxt, rew, term, trunc, infos = env.step(actions)
         if learn:
             policy.learn(obs, actions, rew, nxt, term, trunc, infos)
         steps += 1
+        agent_steps += len(actions)
+        while want and agent_steps >= want[0]:
+            taken.append((agent_steps, snapshot(policy, env)))
+            want.pop(0)
         for a, r in rew.items():
             returns[a] += float(r)
         for a, info in infos.items():
@@ -113,7 +133,7 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
     robots = [_robot_row(i, a, metrics.get(a), outcomes[a], done_at[i], contacts[a], returns[a])
               for i, a in enumerate(names)]
     team = _team_row(robots, steps)
-    ep = Episode(robots, team, done_at=done_at, starts=starts, goals=goals, headings=headings)
+    ep = Episode(robots, team, done_at=done_at, starts=starts, goals=goals, headings=headings, snapshots=taken)
     if record:
         ep.positions = np.stack(pos_log)
         ep.actions = np.stack(act_log) if act_log else np.zeros((0, n), np.int64)

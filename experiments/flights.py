@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode
+from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode, snapshot
 from swarmpqa.learning.batch import Context, LearnerBatch
 from swarmpqa.learning.behaviours import TERMS
 from swarmpqa.metrics import OUTCOMES
@@ -43,13 +43,16 @@ _CONTACT_COLS = [("robot", "obstacle", "wall").index(p) for p in PARTNERS]  # ve
 class Flight:
     """One episode a plan asks for: ``agent`` flies task ``seed`` (a reset seed on the run's kept map),
     learning when ``learn`` (its training mode; otherwise it is in evaluation mode); ``record`` keeps the
-    positions and actions; ``probe`` (a :class:`~swarmpqa.learning.diagnostics.Probe`) counts the flight."""
+    positions and actions; ``probe`` (a :class:`~swarmpqa.learning.diagnostics.Probe`) counts the flight;
+    ``snapshots`` asks for frozen copies of the agent when the flight's agent-steps reach these counts
+    (:func:`~experiments.episodes.run_episode`)."""
 
     agent: Any
     seed: int
     learn: bool
     record: bool = False
     probe: Any = None
+    snapshots: tuple[int, ...] = ()
 
 
 @dataclass
@@ -72,7 +75,7 @@ def fly_alone(plan: Plan, env: Any, map_seed: int) -> Any:
                 agent.probe = flight.probe
             t0 = time.perf_counter()
             ep = run_episode(env, agent, seed=flight.seed, options={"keep_map": True}, learn=flight.learn,
-                             record=flight.record)
+                             record=flight.record, snapshots=flight.snapshots)
             seconds = time.perf_counter() - t0
             if flight.probe is not None and not flight.learn:  # no learn calls: the runner names the outcomes
                 names = env.possible_agents
@@ -132,6 +135,8 @@ class _Engine:
         self.metrics: list[dict] = [{} for _ in range(L)]
         self.starts, self.goals, self.headings = np.zeros((L, n, 2)), np.zeros((L, n, 2)), np.zeros((L, n))
         self.records: dict[int, tuple[list, list]] = {}  # lane -> positions, actions of a recorded flight
+        self.agent_steps = np.zeros(L, np.int64)  # robots that acted, summed over the flight's steps
+        self.snapshots: dict[int, tuple[list, list]] = {}  # lane -> (counts still wanted, copies taken)
         # the probes' counters, per lane: robot-steps by behaviour, switches, (outcome, behaviour) at period ends
         self.nb = 0
         self.counts = np.zeros((L, 0), np.int64)
@@ -163,7 +168,7 @@ class _Engine:
         obs, _ = self.venv.reset_worlds(w, seed=seeds, options={"keep_map": True})
         self.obs[w] = obs[w]
         self.fresh[w] = True
-        for a in (self.steps, self.seconds, self.returns, self.contacts, self.outcome, self.done_at):
+        for a in (self.steps, self.seconds, self.returns, self.contacts, self.outcome, self.done_at, self.agent_steps):
             a[w] = 0
         self.last[w] = -1
         self.starts[w], self.goals[w] = self.venv.positions[w], self.venv.goals[w]
@@ -172,6 +177,8 @@ class _Engine:
             self.metrics[k] = {}
             if self.flights[k].record:
                 self.records[k] = ([self.starts[k].copy()], [])
+            if self.flights[k].snapshots:
+                self.snapshots[k] = (list(self.flights[k].snapshots), [])
 
     def _attach(self, k: int, flight: Flight) -> None:
         agent = flight.agent
@@ -237,8 +244,13 @@ class _Engine:
         self.obs = obs
         learn_row = (key % 2) == 0
         self._book(lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos)
-        dt = time.perf_counter() - t0
         per_lane = np.bincount(lane, minlength=self.L)
+        self.agent_steps += per_lane
+        for k, (want, taken) in self.snapshots.items():
+            while want and self.agent_steps[k] >= want[0]:
+                taken.append((int(self.agent_steps[k]), snapshot(self.flights[k].agent)))
+                want.pop(0)
+        dt = time.perf_counter() - t0
         self.seconds += dt * per_lane / len(lane)
         finished = np.flatnonzero((per_lane > 0) & ~self.venv.batch.in_space.reshape(self.L, self.n).any(axis=1))
         if len(finished):
@@ -335,6 +347,7 @@ class _Engine:
         steps = int(self.steps[k])
         ep = Timed(robots, _team_row(robots, steps), done_at=done_at, starts=self.starts[k].copy(),
                    goals=self.goals[k].copy(), headings=self.headings[k].copy(), seconds=float(self.seconds[k]))
+        ep.snapshots = self.snapshots.pop(k, ([], []))[1]
         record = self.records.pop(k, None)
         if record is not None:
             ep.positions = np.stack(record[0])

@@ -10,10 +10,11 @@ Both studies run the layered learner in one of two **schedules** (``swarmpqa.lea
 
 **Overrides** (``--learner KEY=VALUE``) set any field of
 :class:`~swarmpqa.learning.config.LayeredQConfig` for one arm of a study, so an ablation is a study
-run, not a separate code path. Values read as ``true``/``false``, integers, floats, ``a|b|c`` tuples of
-numbers, or strings. A variant is stored in its canonical text (``"shield=False,turnaround=any"``,
+run, not a separate code path; ``preset=paper`` starts from the learner as published
+(``LayeredQConfig.paper()``) instead of the engineered defaults. Values read as ``true``/``false``,
+integers, floats, ``a|b|c`` tuples of numbers, or strings. A variant is stored in its canonical text (``"shield=False,turnaround=any"``,
 sorted by key) and named in tables after the method: ``layered:pqa+two_phase``,
-``layered:pqa+two_phase(frozen)``, ``layered:pqa[shield=False]``.
+``layered:pqa+two_phase(frozen)``, ``layered:pqa[shield=False]``, ``layered:pqa[paper]``.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-from swarmpqa.learning.config import LayeredQConfig, make_config
+from swarmpqa.learning.config import PRESETS_OF_LEARNER, LayeredQConfig, make_config
 from swarmpqa.learning.training import PHASE_TWO, SCHEDULES, pretrain_behaviours
 
 ONLINE, TWO_PHASE = SCHEDULES
 FINE_TUNE, FROZEN = PHASE_TWO
 _FIELDS = frozenset(LayeredQConfig.__dataclass_fields__)
+PRESET = "preset"  # the override key that picks a whole learner (``preset=paper``: the learner as published)
 
 
 def _value(text: str) -> Any:
@@ -57,13 +59,18 @@ def parse_overrides(items: Iterable[str] | str) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key or not text.strip():
             raise ValueError(f"learner override {item!r} must read KEY=VALUE")
+        if key == PRESET:
+            if text.strip() not in PRESETS_OF_LEARNER:
+                raise ValueError(f"learner override {item!r}: the preset must be one of {PRESETS_OF_LEARNER}")
+            out[key] = text.strip()
+            continue
         if key not in _FIELDS:
-            raise ValueError(f"learner override {item!r}: {key!r} is not a LayeredQConfig field")
+            raise ValueError(f"learner override {item!r}: {key!r} is not a LayeredQConfig field (or 'preset')")
         if key.endswith("_strategy"):
             raise ValueError(f"learner override {item!r}: choose strategies with --strategies")
         out[key] = _value(text)
     try:
-        make_config(None, None, None, **out)
+        make_config(None, None, None, **out)  # a preset goes by name
     except ValueError as err:
         raise ValueError(f"learner override {','.join(map(str, items))!r}: {err}") from None
     return out
@@ -116,7 +123,7 @@ def suffix(training: str, phase_two: str, learner: str) -> str:
     if training == TWO_PHASE:
         out += "+two_phase" + ("(frozen)" if phase_two == FROZEN else "")
     if learner:
-        out += f"[{learner}]"
+        out += f"[{learner.replace(PRESET + '=', '')}]"  # [paper], [paper,shield=True], [shield=False]
     return out
 
 

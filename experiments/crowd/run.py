@@ -23,7 +23,15 @@ from typing import Any
 
 from experiments import cli, variants
 from experiments.crowd.evaluation import replay, task_id
-from experiments.crowd.spec import CrowdSpec, env_options, make_env, phase_one_seed, run_seeds, subtask_env
+from experiments.crowd.spec import (
+    CrowdSpec,
+    env_options,
+    make_env,
+    phase_one_seed,
+    run_seeds,
+    subtask_env,
+    training_tasks,
+)
 from experiments.crowd.trained import run_trained
 from experiments.episodes import frozen_copy
 from experiments.flights import Flight, Plan, fly, fly_alone
@@ -86,55 +94,105 @@ def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
     if spec.policy == cli.LAYERED:
         options.update(variants.learner_options(spec.phase_two, spec.learner))
     policy = make_policy(name, env, seed=seeds["learner"], **options)
-    probe = _probe(policy)
-    points = spec.eval_points()
-    robots, teams, progress, train_tasks, eval_tasks, replay_ = [], [], [], set(), [], None
-    agent_steps, seconds, phase_one, diagnostics = 0, 0.0, [], []
+    run = _Run(spec, env, seeds, policy, _probe(policy))
     if spec.training == variants.TWO_PHASE:
-        phase_one, agent_steps, seconds = variants.phase_one(
+        run.phase_one, run.agent_steps, run.seconds = variants.phase_one(
             policy, lambda task, seed: subtask_env(spec, task, seed), spec.phase_one_periods, phase_one_seed(spec))
+    if spec.budget:
+        yield from _train_for_budget(run)
+    else:
+        yield from _train_for_periods(run)
+    return run.result()
+
+
+class _Run:
+    """What a run's plan accumulates: its rows, where training stands, the tasks it flew."""
+
+    def __init__(self, spec: CrowdSpec, env: Any, seeds: dict, policy: Any, probe: Any) -> None:
+        self.spec, self.env, self.seeds, self.policy, self.probe = spec, env, seeds, policy, probe
+        self.points = spec.eval_points()
+        self.robots, self.teams, self.progress, self.diagnostics, self.phase_one = [], [], [], [], []
+        self.train_tasks, self.eval_tasks, self.replay = set(), [], None
+        self.agent_steps, self.seconds, self.periods = 0, 0.0, 0
+
+    def evaluate(self, point: int, frozen: Any, agent_steps: int | None, last: bool, period: int | None = None
+                 ) -> Plan:
+        """Fly the held-out tasks with ``frozen`` (in evaluation mode) as evaluation point ``point``, taken after
+        ``period`` training periods (default: the periods done)."""
+        spec, seeds = self.spec, self.seeds
+        head = {"point": point, "period": self.periods if period is None else period,
+                "agent_steps": None if spec.checkpoint else agent_steps}
+        eval_probe = None if self.probe is None else type(self.probe)()
+        eps = []
+        for e, s in enumerate(seeds["eval"]):
+            ep = yield Flight(frozen, s, learn=False, record=spec.record and last and e == 0, probe=eval_probe)
+            row = {"phase": "eval", **head, "episode": e}
+            self.robots += [{**row, **r} for r in ep.robots]
+            self.teams.append({**row, **ep.team})
+            eps.append(ep)
+        self.progress.append({**head, "train_seconds": None if spec.checkpoint else self.seconds})
+        if self.probe is not None:
+            self.diagnostics += _diagnostics(head, self.probe, eval_probe, frozen)
+        self.eval_tasks = [task_id(ep.starts, ep.goals) for ep in eps]
+        if last and eps[0].positions is not None:
+            self.replay = replay(eps[0], seeds)
+
+    def train(self, seed: int, snapshots: tuple[int, ...] = ()) -> Plan:
+        """One training period on task ``seed``; returns its episode."""
+        self.policy.train(True)
+        ep = yield Flight(self.policy, seed, learn=True, probe=self.probe, snapshots=snapshots)
+        self.seconds += ep.seconds
+        self.agent_steps += sum(r["steps"] for r in ep.robots)
+        head = {"phase": "train", "period": self.periods, "episode": self.periods}
+        self.robots += [{**head, **r} for r in ep.robots]
+        self.teams.append({**head, **ep.team})
+        self.train_tasks.add(task_id(ep.starts, ep.goals))
+        self.periods += 1
+        return ep
+
+    def result(self) -> dict[str, Any]:
+        seen = sum(t in self.train_tasks for t in self.eval_tasks)
+        tables = {"robots": self.robots, "teams": self.teams, "progress": self.progress}
+        if self.diagnostics:
+            tables["diagnostics"] = self.diagnostics
+        if self.phase_one:
+            tables["phase_one"] = self.phase_one
+        return {"tables": tables, "replay": self.replay,
+                "heldout": {"eval_tasks": len(self.eval_tasks), "seen_in_training": seen}}
+
+
+def _train_for_periods(run: _Run) -> Plan:
+    """Training periods, evaluated after the periods of ``spec.eval_points()``."""
+    spec = run.spec
     for p in range(spec.train_periods + 1):
-        if p in points:
-            last = p == spec.train_periods
-            head = {"point": points.index(p), "period": p, "agent_steps": None if spec.checkpoint else agent_steps}
-            eval_probe = None if probe is None else type(probe)()
+        if p in run.points:
             if spec.train_periods > 0:
-                frozen = frozen_copy(policy, env)
+                frozen = frozen_copy(run.policy, run.env)
                 frozen.probe = None
             else:  # nothing to protect: a fixed policy, a loaded checkpoint or an untrained learner
-                frozen = policy
+                frozen = run.policy
                 frozen.train(False)
-            eps = []
-            for e, s in enumerate(seeds["eval"]):
-                ep = yield Flight(frozen, s, learn=False, record=spec.record and last and e == 0, probe=eval_probe)
-                row = {"phase": "eval", **head, "episode": e}
-                robots += [{**row, **r} for r in ep.robots]
-                teams.append({**row, **ep.team})
-                eps.append(ep)
-            progress.append({**head, "train_seconds": None if spec.checkpoint else seconds})
-            if probe is not None:
-                diagnostics += _diagnostics(head, probe, eval_probe, policy)
-            eval_tasks = [task_id(ep.starts, ep.goals) for ep in eps]
-            if last and eps[0].positions is not None:
-                replay_ = replay(eps[0], seeds)
+            yield from run.evaluate(run.points.index(p), frozen, run.agent_steps, p == spec.train_periods)
         if p == spec.train_periods:
             break
-        policy.train(True)
-        ep = yield Flight(policy, seeds["train"][p], learn=True, probe=probe)
-        seconds += ep.seconds
-        agent_steps += sum(r["steps"] for r in ep.robots)
-        head = {"phase": "train", "period": p, "episode": p}
-        robots += [{**head, **r} for r in ep.robots]
-        teams.append({**head, **ep.team})
-        train_tasks.add(task_id(ep.starts, ep.goals))
-    seen = sum(t in train_tasks for t in eval_tasks)
-    tables = {"robots": robots, "teams": teams, "progress": progress}
-    if diagnostics:
-        tables["diagnostics"] = diagnostics
-    if phase_one:
-        tables["phase_one"] = phase_one
-    return {"tables": tables, "replay": replay_,
-            "heldout": {"eval_tasks": len(eval_tasks), "seen_in_training": seen}}
+        yield from run.train(run.seeds["train"][p])
+
+
+def _train_for_budget(run: _Run) -> Plan:
+    """Training periods until their agent-steps reach ``spec.budget``; each evaluation point of the agent-step
+    grid is a frozen copy taken at the first step that reaches it (mid-period), flown once its period ends."""
+    grid = run.points
+    frozen = frozen_copy(run.policy, run.env)
+    frozen.probe = None
+    yield from run.evaluate(0, frozen, run.agent_steps, len(grid) == 1)
+    tasks = training_tasks(run.spec)
+    done = 1
+    while done < len(grid):
+        start = run.agent_steps
+        ep = yield from run.train(next(tasks), tuple(t - start for t in grid[done:]))
+        for steps, copy_ in ep.snapshots:  # taken during the period just flown
+            yield from run.evaluate(done, copy_, start + steps, done == len(grid) - 1, period=run.periods - 1)
+            done += 1
 
 
 def _probe(policy: Any) -> Any:

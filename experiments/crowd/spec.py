@@ -60,6 +60,12 @@ class CrowdSpec:
     ``two_phase`` (then ``phase_one_periods`` periods in each sub-task world of :func:`subtask_env`
     before the ``train_periods``, and ``phase_two`` ``fine_tune`` or ``frozen``), and ``learner``, config
     overrides in canonical text.
+
+    With ``budget`` > 0 (then ``train_periods`` is 0) the layered learner trains for ``budget`` agent-steps
+    instead (periods until their agent-steps reach it, the last one flown to its end), and is evaluated at
+    the agent-step grid of :func:`eval_steps` -- after 0, 128, 256, ... agent-steps and at the budget, each
+    taken by a frozen copy at the first step that reaches the count, mid-period if need be -- so that the
+    first evaluations fall where learning happens.
     """
 
     policy: str
@@ -82,6 +88,7 @@ class CrowdSpec:
     phase_one_periods: int = 0
     phase_two: str = variants.FINE_TUNE
     learner: str = ""
+    budget: int = 0
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
@@ -100,7 +107,12 @@ class CrowdSpec:
              f"must be a path of a saved policy of {sorted(TRAINED)}, or ''"),
             *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
                             cli.LAYERED),
+            _check_int(self, "budget", 0),
         ]
+        if self.budget:
+            checks += [("budget", self.policy == cli.LAYERED and not self.checkpoint,
+                        "(agent-steps of training) applies to the layered learner only"),
+                       ("train_periods", self.train_periods == 0, "must be 0 when a budget of agent-steps is set")]
         if self.trains_on_steps:
             checks += [("train_periods", self.train_periods == 0, "must be 0 for a policy trained in agent-steps"),
                        _check_int(self, "train_steps", 1), _check_int(self, "eval_every_steps", 1),
@@ -134,6 +146,8 @@ class CrowdSpec:
         agent-steps, after 0, every ``eval_every_steps`` and ``train_steps`` agent-steps."""
         if self.trains_on_steps:
             return sorted({*range(0, self.train_steps, self.eval_every_steps), self.train_steps})
+        if self.budget:
+            return eval_steps(self.budget)
         return eval_periods(self.train_periods, self.eval_every)
 
 
@@ -143,6 +157,20 @@ def eval_periods(train_periods: int, eval_every: int) -> list[int]:
         return sorted({0, *(2**i for i in range(max(train_periods, 1).bit_length()) if 2**i < train_periods),
                        train_periods})
     return sorted({*range(0, train_periods, eval_every), train_periods})
+
+
+EVAL_START = 128  # the first evaluation after the untrained one, in agent-steps (a few steps of a swarm)
+
+
+def eval_steps(budget: int) -> list[int]:
+    """The agent-step grid of a budget: 0, then :data:`EVAL_START` doubling while below ``budget``, then the
+    budget (dense early, where the greedy policy changes most)."""
+    grid = [0]
+    t = EVAL_START
+    while t < budget:
+        grid.append(t)
+        t *= 2
+    return grid + ([budget] if budget else [])
 
 
 def eval_schedule(eval_every: int) -> str:

@@ -398,13 +398,14 @@ def _env_parts(env: Any) -> tuple[SwarmConfig, list[str]]:
 
 
 def make_layered(env: Any, seed: int | None = None, strategy: str = "pqa", coordinator: str | None = None,
-                 config: LayeredQConfig | None = None, **options: Any) -> LayeredQAgent:
+                 config: LayeredQConfig | None = None, preset: str | None = None, **options: Any) -> LayeredQAgent:
     """A :class:`LayeredQAgent` for ``env``: ``strategy`` a name of ``swarmpqa.learning.config.STRATEGY_NAMES``
     (pqa, ra or random, boltzmann, epsilon_greedy, greedy, pqa_all, pqa_fixed, ra_fixed), ``coordinator``
-    learned or fixed (default: the config's, learned, or fixed for a ``*_fixed`` strategy),
+    learned or fixed (default: the config's, learned, or fixed for a ``*_fixed`` strategy), ``preset``
+    ``engineered`` (the default) or ``paper`` (the learner as published, ``LayeredQConfig.paper()``),
     ``options`` any :class:`LayeredQConfig` field (``shared_table=False``, ``k=20``, ...)."""
     env_config, agents = _env_parts(env)
-    return LayeredQAgent(env_config, agents, make_config(config, strategy, coordinator, **options), seed)
+    return LayeredQAgent(env_config, agents, make_config(config, strategy, coordinator, preset, **options), seed)
 
 
 def make_layered_pqa(env: Any, seed: int | None = None, **options: Any) -> LayeredQAgent:

@@ -307,16 +307,54 @@ class LayeredQConfig:
         kw = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return cls(**kw)
 
+    @classmethod
+    def paper(cls) -> LayeredQConfig:
+        """The learner as published (:data:`PAPER_RULES` over the defaults)."""
+        return preset_config("paper")
+
     def replace(self, **changes: Any) -> LayeredQConfig:
         """A validated copy with ``changes`` (unknown names raise ``ValueError``)."""
         return self.from_dict({**self.to_dict(), **changes})
 
 
+# The learner as published: every field whose engineered default (the competent learner the crowd study
+# measures) is a rule the paper does not have, with the paper's value and where the paper says so. The
+# shared table stays: the paper's learner is a single robot's, so one table per robot or one for identical
+# robots are both readings of it for a swarm (and per-robot tables do not fit the memory of a large study).
+PAPER_RULES: dict[str, tuple[Any, str]] = {
+    "direction_frame": ("world", "II.A: the state is the sonar readings (S_ext) with the robot's own speed and "
+                                 "heading (S_int), not the goal's bearing"),
+    "speed_edges": ((0.5,), "II.A: the speed is part of the internal state S_int"),
+    "shield": (False, "II.B, eq. 4: every state-action pair keeps a non-zero probability; no safety filter"),
+    "turnaround": ("any", "II.B: the six actions, the -180 degree turn among them, in every state"),
+    "goal_max_turn_deg": (180.0, "II.B: the same six actions for every behaviour"),
+    "prior_fade": (0.0, "II.B: PQA weights eq. 4 by the rank, whatever the visits"),
+    "override_level": (0, "Fig. 2: coordination is learned; no rule hands control to avoidance"),
+    "danger_cone_deg": (180.0, "eq. 1: danger is read from the front half (the five front readings)"),
+    "coordinator_prior": (0.0, "Fig. 2: the coordinator learns from its reward, without a fixed-rule prior"),
+    "coordinator_mask": (False, "Fig. 2: the coordinator chooses among all behaviours"),
+    "greedy_scope": ("all", "eq. 5-6: Q starts at 0; the best action is the argmax over all six"),
+}
+PRESETS_OF_LEARNER = ("engineered", "paper")  # what make_config's ``preset`` may name
+
+
+def preset_config(name: str) -> LayeredQConfig:
+    """The learner of a preset: ``engineered`` (the defaults) or ``paper`` (:data:`PAPER_RULES` applied)."""
+    if name == "engineered":
+        return LayeredQConfig()
+    if name == "paper":
+        return LayeredQConfig().replace(**{k: v for k, (v, _) in PAPER_RULES.items()})
+    raise ValueError(f"preset must be one of {PRESETS_OF_LEARNER}, got {name!r}")
+
+
 def make_config(config: LayeredQConfig | None = None, strategy: str | None = None,
-                coordinator: str | None = None, **options: Any) -> LayeredQConfig:
-    """A config from a base, a strategy name, a coordinator name and field overrides (in that order: a
-    ``coordinator`` given here overrides a ``*_fixed`` strategy's)."""
-    base = config if config is not None else LayeredQConfig()
+                coordinator: str | None = None, preset: str | None = None, **options: Any) -> LayeredQConfig:
+    """A config from a base (``config``, or the ``preset``'s: ``engineered`` or ``paper``), a strategy name,
+    a coordinator name and field overrides (in that order: a ``coordinator`` given here overrides a
+    ``*_fixed`` strategy's)."""
+    if config is not None and preset is not None:
+        raise ValueError("give a config or a preset, not both")
+    base = config if config is not None else (preset_config(preset) if preset is not None else LayeredQConfig())
     if not isinstance(base, LayeredQConfig):
         raise ValueError(f"config must be a LayeredQConfig, got {type(base).__name__}")
     changes: dict[str, Any] = {}
