@@ -12,9 +12,10 @@ Both studies run the layered learner in one of two **schedules** (``swarmpqa.lea
 :class:`~swarmpqa.learning.config.LayeredQConfig` for one arm of a study, so an ablation is a study
 run, not a separate code path; ``preset=paper`` starts from the learner as published
 (``LayeredQConfig.paper()``) instead of the engineered defaults. Values read as ``true``/``false``,
-integers, floats, ``a|b|c`` tuples of numbers, or strings. A variant is stored in its canonical text (``"shield=False,turnaround=any"``,
-sorted by key) and named in tables after the method: ``layered:pqa+two_phase``,
-``layered:pqa+two_phase(frozen)``, ``layered:pqa[shield=False]``, ``layered:pqa[paper]``.
+integers, floats, ``a|b|c`` tuples of numbers, or strings. A variant is stored in its canonical text
+(``"shield=False,turnaround=any"``, sorted by key) and named in tables after the method:
+``layered:pqa+two_phase``, ``layered:pqa+two_phase(frozen)``, ``layered:pqa[shield=False]``,
+``layered:pqa[paper]``.
 """
 
 from __future__ import annotations
