@@ -226,16 +226,18 @@ class _Engine:
             ln, rb = lane[a:b], robot[a:b]
             slots = ln if learn else ln + self.L
             batch = self.batches[g]
-            ctx = self._training_context(g, ln, rb, slots) if learn else batch.context(self.obs[ln, rb], slots, rb)
+            alone = np.bincount(ln, minlength=self.L)[ln] == 1  # a lane's only robot: a one-row product
+            ctx = (self._training_context(g, ln, rb, slots, alone) if learn
+                   else batch.context(self.obs[ln, rb], slots, rb, alone))
             bh, acts = batch.select(ctx, slots, learn)
             actions[ln, rb] = acts
             behaviour[a:b] = bh
             if learn:
-                done_groups.append((g, ln, rb, slots, ctx, bh, acts))
+                done_groups.append((g, ln, rb, slots, ctx, bh, acts, alone))
         obs, rew, term, trunc, infos = self.venv.step(actions)
-        for g, ln, rb, slots, ctx, bh, acts in done_groups:
+        for g, ln, rb, slots, ctx, bh, acts, alone in done_groups:
             batch = self.batches[g]
-            nxt = batch.context(obs[ln, rb], slots, rb)
+            nxt = batch.context(obs[ln, rb], slots, rb, alone)
             terminal = term[ln, rb]
             terms = np.ascontiguousarray(infos["reward_terms"][ln, rb][:, self.terms])
             batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
@@ -258,19 +260,20 @@ class _Engine:
             self._advance(lanes, [self._episode(k) for k in lanes])
         return True
 
-    def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray) -> Context:
+    def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray,
+                          alone: np.ndarray) -> Context:
         """The training rows' contexts: kept from the last update for robots still flying, fresh for new flights."""
         batch = self.batches[g]
         new = self.fresh[lanes]
         pending = self.pending.get(g)
         if pending is None or new.all():
-            return batch.context(self.obs[lanes, robots], slots, robots)
+            return batch.context(self.obs[lanes, robots], slots, robots, alone)
         nxt, done, was = pending
         keep = ~done & ~self.fresh[was] & (self.group[was] == 2 * g)
         kept = nxt.take(keep)
         if not new.any():
             return kept
-        fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new])
+        fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new], alone[new])
         parts = []
         for a_kept, a_fresh in zip(kept, fresh):
             out = np.empty((len(lanes),) + a_kept.shape[1:], a_kept.dtype)

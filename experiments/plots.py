@@ -86,6 +86,7 @@ class Panel:
     ylim: tuple[float, float] | None = None
     logx: bool = False
     hlines: tuple[tuple[float, str], ...] = ()
+    styles: Mapping[str, tuple[Any, str]] | None = None  # label -> (line style, marker); default: by position
 
 
 def draw_panel(ax, panel: Panel) -> None:
@@ -96,8 +97,9 @@ def draw_panel(ax, panel: Panel) -> None:
         if not (np.isfinite(x) & np.isfinite(m)).any():
             continue
         drawn = True
-        (line,) = ax.plot(x, m, ls=STYLES[j % len(STYLES)], marker=MARKS[j % len(MARKS)],
-                          ms=4 if len(x) <= 30 else 0, markevery=max(1, len(x) // 15), lw=1.5, label=str(label))
+        ls, mark = (panel.styles or {}).get(label, (STYLES[j % len(STYLES)], MARKS[j % len(MARKS)]))
+        (line,) = ax.plot(x, m, ls=ls, marker=mark, ms=4 if len(x) <= 30 else 0, markevery=max(1, len(x) // 15),
+                          lw=1.5, label=str(label), clip_on=False)
         band = np.isfinite(lo) & np.isfinite(hi)
         if band.any():
             ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.18, lw=0)

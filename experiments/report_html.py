@@ -141,15 +141,37 @@ def data_uri(path: str | Path) -> str:
     return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode('ascii')}"
 
 
+_PLACED = re.compile(r"^!\[[^\]]*\]\(([^)\s]+\.(?:png|gif))\)$")  # a figure placed in the text: ![alt](file.png)
+
+
+def _figure(path: str | Path, caption: str) -> str:
+    p = Path(path)
+    return (f'<figure id="{html.escape(p.stem)}"><img src="{data_uri(p)}" alt="{html.escape(p.name)}">'
+            f"<figcaption><code>{html.escape(p.name)}</code>: {inline(caption)}</figcaption></figure>")
+
+
 def page(title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> str:
-    """The whole page: ``markdown`` (a summary) and then every figure (``(path, caption)``) embedded."""
-    figs = "\n".join(
-        f'<figure id="{html.escape(Path(p).stem)}"><img src="{data_uri(p)}" alt="{html.escape(Path(p).name)}">'
-        f"<figcaption><code>{html.escape(Path(p).name)}</code>: {inline(caption)}</figcaption></figure>"
-        for p, caption in figures)
+    """The whole page: ``markdown`` (a summary) and every figure (``(path, caption)``) embedded. A figure the
+    summary places on a line of its own (``![what](learning_curves.png)``, a file of ``figures``) is embedded
+    there, with its caption; the others follow the text."""
+    by_name = {Path(p).name: (p, caption) for p, caption in figures}
+    placed: set[str] = set()
+    parts, chunk = [], []
+    for line in markdown.splitlines():
+        m = _PLACED.match(line.strip())
+        if m and m.group(1) in by_name:
+            parts.append(markdown_to_html("\n".join(chunk)))
+            chunk = []
+            parts.append(_figure(*by_name[m.group(1)]))
+            placed.add(m.group(1))
+        else:
+            chunk.append(line)
+    parts.append(markdown_to_html("\n".join(chunk)))
+    figs = "\n".join(_figure(p, c) for p, c in figures if Path(p).name not in placed)
+    body = "\n".join(x for x in parts if x)
     return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n{CSP}\n'
-            f"<title>{html.escape(title)}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n{markdown_to_html(markdown)}\n"
-            f"<h2>Figures</h2>\n{figs or '<p>No figure was drawn.</p>'}\n</body>\n</html>\n")
+            f"<title>{html.escape(title)}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n{body}\n"
+            f"<h2>Figures</h2>\n{figs or '<p>No other figure was drawn.</p>'}\n</body>\n</html>\n")
 
 
 def write_report(path: str | Path, title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> Path:

@@ -3,9 +3,12 @@
 The unit of every interval and test is a *seed* (or another independent replicate the caller groups by):
 a study first reduces its raw rows to one number per unit, then calls these functions on those numbers.
 
-* :func:`mean_ci` -- the mean over units with a percentile-bootstrap interval (``scipy.stats.bootstrap``):
-  the bounds are means of resampled units, so they never leave the range of the data (a rate stays in
-  [0, 1], a count stays >= 0), unlike a Student-t interval on a handful of seeds.
+* :func:`mean_ci` / :func:`t_interval` -- the mean over units with its Student-t interval, clipped to the
+  metric's range (a rate's interval stays in [0, 1], a count's above 0): a percentile bootstrap over a
+  handful of seeds covers the mean less often than it claims (about 82 % for a nominal 95 % over 5 seeds,
+  in simulation), the t-interval close to its level (``tests/test_experiments_stats.py`` measures both);
+* :func:`paired_t`, :func:`finish_family` -- the paired t-test with its interval, the equivalence test
+  (TOST) and the minimum detectable effect (:func:`mde`) of a family of comparisons after Holm;
 * :func:`compare` -- ``a`` against ``b``: the mean difference with a bootstrap interval, and the paired t and
   Wilcoxon signed-rank tests (paired units: same seeds and maps) or Welch's and the Mann-Whitney U test.
   A test that is undefined (fewer than two units, zero spread of the differences) gives NaN, never 0.
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import stats as sps
@@ -57,23 +61,12 @@ def _mean(x, axis=-1):
     return np.mean(x, axis=axis)
 
 
-def mean_ci(values: Iterable[float | None], level: float = LEVEL) -> tuple[float, float, float, int]:
-    """``(mean, low, high, n)`` over the ``n`` finite ``values`` (one per unit), percentile bootstrap.
-
-    One unit gives NaN bounds (no interval from one seed), none gives NaN throughout; equal values give
-    the zero-width interval ``(m, m)``.
-    """
-    x = finite(values)
-    n = len(x)
-    if n == 0:
-        return math.nan, math.nan, math.nan, 0
-    m = float(x.mean())
-    if n == 1:
-        return m, math.nan, math.nan, 1
-    if np.all(x == x[0]):
-        return m, m, m, n
-    lo, hi = _bootstrap((x,), _mean, paired=False, level=level)
-    return m, min(lo, m), max(hi, m), n
+def mean_ci(values: Iterable[float | None], level: float = LEVEL,
+            bounds: tuple[float, float] = (-math.inf, math.inf)) -> tuple[float, float, float, int]:
+    """``(mean, low, high, n)`` over the ``n`` finite ``values`` (one per unit): the Student-t interval,
+    clipped to ``bounds`` (the metric's range; :func:`t_interval`). One unit gives NaN bounds (no interval
+    from one seed), none gives NaN throughout; equal values give the zero-width interval ``(m, m)``."""
+    return t_interval(values, level, bounds)
 
 
 def _diff_of_means(a, b, axis=-1):
@@ -82,7 +75,8 @@ def _diff_of_means(a, b, axis=-1):
 
 def compare(a: Sequence[float | None], b: Sequence[float | None], paired: bool = False,
             level: float = LEVEL) -> dict[str, float]:
-    """``mean(a) - mean(b)`` with its bootstrap interval and two-sided tests.
+    """``mean(a) - mean(b)`` with its interval (paired: the t-interval of the differences; unpaired: a
+    percentile bootstrap) and two-sided tests.
 
     ``paired``: ``a[i]`` and ``b[i]`` belong to the same unit (seed, map); units where either value is
     missing are dropped from both, so ``n`` counts the units compared. Returns ``n``, ``n_a``, ``n_b``,
@@ -127,7 +121,7 @@ def _paired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
     if np.all(d == d[0]):
         res["diff_lo"] = res["diff_hi"] = float(d[0])  # no spread: the t-test is undefined (NaN), not p = 0
     else:
-        res["diff_lo"], res["diff_hi"] = _bootstrap((d,), _mean, paired=False, level=level)
+        _, res["diff_lo"], res["diff_hi"], _ = t_interval(d, level)
         res["paired_p"] = float(sps.ttest_rel(a, b).pvalue)
     if np.any(d != 0):
         res["wilcoxon_p"] = float(sps.wilcoxon(a, b).pvalue)
@@ -225,3 +219,132 @@ def p_text(test: Mapping[str, float]) -> str:
         if key in test and not name.startswith(label):
             parts.append(f"{label} p = {fmt(test.get(key, math.nan))}")
     return "; ".join(parts)
+
+
+# ---------------------------------------------------------------------------------------- t-based, with power
+POWER = 0.8
+MARGIN = 0.05  # the equivalence margin of rates and areas (completion, AUC): +-0.05
+
+
+def t_interval(values: Iterable[float | None], level: float = LEVEL,
+               bounds: tuple[float, float] = (-math.inf, math.inf)) -> tuple[float, float, float, int]:
+    """``(mean, low, high, n)``: the Student-t interval of the mean over the ``n`` finite ``values`` (one per
+    unit), clipped to ``bounds`` (the metric's range: a rate's interval never leaves [0, 1]). One unit
+    gives NaN bounds; equal values give the zero-width interval."""
+    x = finite(values)
+    n = len(x)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    m = float(x.mean())
+    if n == 1:
+        return m, math.nan, math.nan, 1
+    half = float(sps.t.ppf(0.5 + level / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
+    return m, max(bounds[0], m - half), min(bounds[1], m + half), n
+
+
+def mde(sd: float, n: int, alpha: float = ALPHA, power: float = POWER) -> float:
+    """The smallest true mean difference a two-sided paired t-test at level ``alpha`` over ``n`` units with
+    differences of standard deviation ``sd`` detects with probability ``power`` (the usual approximation
+    ``(t_{1 - alpha/2} + t_{power}) sd / sqrt(n)`` with ``n - 1`` degrees of freedom); NaN below 2 units."""
+    if n < 2 or not np.isfinite(sd):
+        return math.nan
+    return float((sps.t.ppf(1 - alpha / 2, n - 1) + sps.t.ppf(power, n - 1)) * sd / math.sqrt(n))
+
+
+def seeds_for(sd: float, effect: float, alpha: float = ALPHA, power: float = POWER, most: int = 10_000) -> int:
+    """The fewest units at which :func:`mde` falls to ``effect`` (``most`` when it never does)."""
+    if not (np.isfinite(sd) and sd >= 0 and effect > 0):
+        return most
+    for n in range(2, most):
+        if mde(sd, n, alpha, power) <= effect:
+            return n
+    return most
+
+
+def paired_t(a: Sequence[float | None], b: Sequence[float | None], level: float = LEVEL,
+             bounds: tuple[float, float] = (-math.inf, math.inf), margin: float | None = None) -> dict[str, Any]:
+    """``mean(a - b)`` over the units where both are finite: the t-interval (clipped to ``bounds``, the
+    range a difference can take), the paired t-test's p (``p``), the Wilcoxon signed-rank p beside it, the
+    standard deviation of the differences (``sd``, what :func:`mde` needs) and, with ``margin``, the
+    equivalence test (TOST: two one-sided t-tests against ``-margin`` and ``+margin``; ``tost_p`` is the
+    larger p). Undefined tests give NaN, never 0; ``diffs`` keeps the differences (to find duplicate tests)."""
+    a_ = np.asarray([math.nan if v is None else float(v) for v in a], float)
+    b_ = np.asarray([math.nan if v is None else float(v) for v in b], float)
+    if len(a_) != len(b_):
+        raise ValueError(f"paired comparison needs equal lengths, got {len(a_)} and {len(b_)}")
+    keep = np.isfinite(a_) & np.isfinite(b_)
+    d = a_[keep] - b_[keep]
+    n = len(d)
+    out: dict[str, Any] = {"n": n, "diff": math.nan, "diff_lo": math.nan, "diff_hi": math.nan, "sd": math.nan,
+                           "p": math.nan, "wilcoxon_p": math.nan, "tost_p": math.nan, "margin": margin,
+                           "test": "paired t" if n >= 2 else "", "diffs": d.tolist()}
+    if n == 0:
+        return out
+    out["diff"], out["diff_lo"], out["diff_hi"], _ = t_interval(d, level, bounds)
+    if n < 2:
+        return out
+    sd = float(d.std(ddof=1))
+    out["sd"] = sd
+    if sd > 0:
+        t = float(d.mean()) / (sd / math.sqrt(n))
+        out["p"] = float(2 * sps.t.sf(abs(t), n - 1))
+        if margin is not None:
+            se = sd / math.sqrt(n)
+            p_low = float(sps.t.sf((d.mean() + margin) / se, n - 1))  # H0: diff <= -margin
+            p_high = float(sps.t.cdf((d.mean() - margin) / se, n - 1))  # H0: diff >= +margin
+            out["tost_p"] = max(p_low, p_high)
+    elif margin is not None:  # no spread: equivalent exactly when the one difference lies inside the margin
+        out["tost_p"] = 0.0 if abs(d[0]) < margin else 1.0
+    if np.any(d != 0):
+        out["wilcoxon_p"] = float(sps.wilcoxon(d).pvalue)
+    return out
+
+
+def drop_duplicates(rows: Sequence[dict]) -> list[dict]:
+    """``rows`` with a test that repeats an earlier one exactly (same units, same differences) marked
+    ``duplicate_of`` (its index) and given no p of its own, so that Holm's family counts it once."""
+    seen: dict[tuple, int] = {}
+    for i, r in enumerate(rows):
+        key = tuple(np.round(r.get("diffs", []), 12).tolist())
+        if key and key in seen and np.isfinite(r.get("p", math.nan)):
+            r["duplicate_of"] = seen[key]
+            r["p_own"], r["p"] = r["p"], math.nan
+        elif key:
+            seen.setdefault(key, i)
+    return list(rows)
+
+
+def finish_family(rows: Sequence[dict], family: str, alpha: float = ALPHA, power: float = POWER,
+                  smoke: bool = False) -> list[dict]:
+    """Holm over the family (duplicates counted once, :func:`drop_duplicates`), then per row: ``p_holm``,
+    ``tost_holm`` (Holm over the equivalence tests of the family), the minimum detectable effect at the
+    family's most stringent level (``mde``: ``alpha / m`` for ``m`` tests, Holm's first step) and the
+    ``verdict``: ``higher`` / ``lower`` (``p_holm`` < alpha), ``equivalent`` (``tost_holm`` < alpha: the
+    difference lies within the margin), else ``inconclusive``; ``too few units`` below :data:`MIN_UNITS`,
+    ``smoke run`` for a smoke run."""
+    rows = drop_duplicates(rows)
+    adjusted = holm([r.get("p", math.nan) for r in rows])
+    tost = holm([r.get("tost_p", math.nan) for r in rows])
+    m = sum(np.isfinite(v) for v in adjusted)
+    for r, q, e in zip(rows, adjusted, tost):
+        dup = r.get("duplicate_of")
+        if dup is not None:
+            q, e = adjusted[dup], tost[dup]
+        r.update({"p_holm": q, "tost_holm": e, "family": family, "family_size": m, "smoke": bool(smoke),
+                  "mde": mde(r.get("sd", math.nan), int(r.get("n", 0)), alpha / max(m, 1), power)})
+        r["decision"] = _family_decision(r, alpha)
+    return list(rows)
+
+
+def _family_decision(r: Mapping[str, Any], alpha: float) -> str:
+    if r.get("smoke"):
+        return "smoke run"
+    if not np.isfinite(r.get("diff", math.nan)):
+        return "no data"
+    if r.get("n", 0) < MIN_UNITS:
+        return "too few units"
+    if np.isfinite(r.get("p_holm", math.nan)) and r["p_holm"] < alpha:
+        return "higher" if r["diff"] > 0 else "lower"
+    if np.isfinite(r.get("tost_holm", math.nan)) and r["tost_holm"] < alpha:
+        return "equivalent"
+    return "inconclusive"

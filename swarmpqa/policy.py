@@ -87,6 +87,7 @@ _REGISTRY: dict[str, PolicyFactory | str] = {
     "layered_pqa": "swarmpqa.learning.agent:make_layered_pqa",
     "layered_ra": "swarmpqa.learning.agent:make_layered_ra",
     "layered": "swarmpqa.learning.agent:make_layered",
+    "prior": "swarmpqa.learning.agent:make_layered_prior",
     "random": "policies.random:make",
     "apf": "policies.apf:make",
     "orca": "policies.orca:make",

@@ -14,20 +14,75 @@ from scipy import stats as sps
 from experiments import stats
 
 
-def test_mean_ci_is_a_bootstrap_interval_inside_the_data():
+def test_mean_ci_is_the_t_interval_clipped_to_the_metrics_range():
     x = [0.0, 0.1, 0.9, 1.0, 1.0]
-    m, lo, hi, n = stats.mean_ci(x)
+    m, lo, hi, n = stats.mean_ci(x, bounds=(0.0, 1.0))
+    t_lo, t_hi = sps.t.interval(0.95, 4, loc=np.mean(x), scale=sps.sem(x))
     assert n == 5 and m == pytest.approx(0.6)
-    assert 0.0 <= lo < m < hi <= 1.0  # a Student-t interval here would reach past 1
-    t_hi = sps.t.interval(0.95, 4, loc=np.mean(x), scale=sps.sem(x))[1]
-    assert t_hi > 1.0
-    assert stats.mean_ci(x) == (m, lo, hi, n)  # reproducible: the bootstrap generator is fixed
+    assert lo == pytest.approx(max(0.0, t_lo)) and hi == 1.0 < t_hi  # clipped: a rate's interval stays in [0, 1]
+    assert stats.mean_ci(x)[2] == pytest.approx(t_hi)  # unbounded by default
 
 
 @given(st.lists(st.floats(0, 1), min_size=2, max_size=12))
-def test_mean_ci_never_leaves_the_range_of_the_values(xs):
-    m, lo, hi, _ = stats.mean_ci(xs)
-    assert min(xs) - 1e-12 <= lo <= m + 1e-12 and m - 1e-12 <= hi <= max(xs) + 1e-12
+def test_a_clipped_interval_stays_in_the_range_and_holds_the_mean(xs):
+    m, lo, hi, _ = stats.mean_ci(xs, bounds=(0.0, 1.0))
+    assert 0.0 <= lo <= m + 1e-12 and m - 1e-12 <= hi <= 1.0
+
+
+def _coverage(draw, true_mean, n, trials, interval) -> float:
+    rng = np.random.default_rng(11)
+    hits = 0
+    for _ in range(trials):
+        _, lo, hi, _ = interval(draw(rng, n))
+        hits += lo <= true_mean <= hi
+    return hits / trials
+
+
+@pytest.mark.parametrize("n", [5, 24])
+def test_t_intervals_cover_the_true_mean_at_their_level(n):
+    """Coverage measured by simulation: per-seed completion rates (a seed's rate pools 16 correlated
+    robot-episodes: beta-binomial), 2,000 simulated studies; the t-interval clipped to [0, 1] covers the true
+    mean about 95 % of the time (within Monte-Carlo error), the percentile bootstrap of 5 seeds clearly less."""
+    def rates(rng, k):
+        p = rng.beta(8, 2, k)  # seeds differ in difficulty
+        return rng.binomial(16, p) / 16
+
+    cover = _coverage(rates, 0.8, n, 2000, lambda x: stats.t_interval(x, bounds=(0.0, 1.0)))
+    assert 0.925 <= cover <= 0.97
+    if n == 5:
+        boot = _coverage(rates, 0.8, n, 400, lambda x: (0, *stats._bootstrap((x,), stats._mean, False, 0.95), 0))
+        assert boot < cover - 0.03
+
+
+def test_paired_t_gives_interval_tost_and_a_detectable_effect_that_matches_simulation():
+    rng = np.random.default_rng(3)
+    a = rng.normal(0.8, 0.05, 30)
+    b = a - 0.01 + rng.normal(0, 0.03, 30)
+    res = stats.paired_t(a, b, bounds=(-1.0, 1.0), margin=0.05)
+    assert res["n"] == 30 and res["p"] == pytest.approx(sps.ttest_rel(a, b).pvalue)
+    assert res["diff_lo"] < res["diff"] < res["diff_hi"] and res["tost_p"] < 0.05  # equivalent within 0.05
+    assert stats.paired_t(a, b + 0.2, margin=0.05)["tost_p"] > 0.5
+    # the MDE is the effect found with 80 % power: simulate tests at it
+    sd, n, alpha = 0.04, 20, 0.05 / 14
+    effect = stats.mde(sd, n, alpha)
+    sims = np.random.default_rng(5).normal(effect, sd, (3000, n))
+    power = np.mean(sps.ttest_1samp(sims, 0.0, axis=1).pvalue < alpha)
+    assert 0.76 <= power <= 0.84
+    assert stats.seeds_for(sd, effect, alpha) == n
+
+
+def test_a_family_counts_a_repeated_test_once_and_reads_verdicts():
+    rng = np.random.default_rng(1)
+    d = rng.normal(0.3, 0.05, 8)
+    same = stats.paired_t(d, np.zeros(8))
+    small = stats.paired_t(np.zeros(8), np.array([0.01, -0.012, 0.004, -0.006, 0.015, -0.01, 0.0, 0.002]),
+                           margin=0.05)
+    rows = stats.finish_family([dict(same), dict(same), small], "toy")
+    assert rows[1]["duplicate_of"] == 0 and rows[0]["family_size"] == 2
+    assert rows[0]["p_holm"] == rows[1]["p_holm"] and rows[0]["decision"] == rows[1]["decision"] == "higher"
+    assert rows[2]["decision"] == "equivalent"
+    few = stats.finish_family([stats.paired_t(d[:3], np.zeros(3))], "toy")
+    assert few[0]["decision"] == "too few units"
 
 
 def test_mean_ci_edge_cases():

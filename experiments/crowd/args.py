@@ -1,14 +1,29 @@
-"""The crowd study's command line: flags, budgets, and the list of run specs they mean."""
+"""The crowd study's command line: flags, budgets, and the list of run specs they mean.
+
+**The default study** (no flag that names settings or methods): every method on the *congestion ladder*
+-- random obstacle maps at 10 % and 20 % density, with N, 2N and 4N robots in the same 600 x 400 arena
+(``--agents N``, default 8) -- and through a *bottleneck*, a doorway in a wall with 10 % clutter, with 2N
+robots. Its arms (:data:`DEFAULT_ARMS`): the layered learner with PQA, RA and PQA's priors in every
+behaviour (``pqa_all``); the learner as published with PQA and RA (``preset=paper``); APF; and the prior
+alone (``prior``, the untrained learner). Each layered learner trains for ``--budget`` agent-steps and is
+evaluated on the agent-step grid 128, 256, ..., budget (:func:`experiments.crowd.spec.eval_steps`); each
+evaluation flies about :data:`EVAL_ROBOT_EPISODES` held-out robot-episodes (``ceil(16 / robots)`` tasks).
+
+Naming settings (``--scenario``, ``--densities``, several ``--agents``) runs their cross product instead;
+naming methods (``--policy``, ``--strategies``, ``--learner``, ``--training``) runs the cross product of
+those; ``--train-periods N`` trains for N periods instead of a budget of agent-steps (the earlier schedule).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from experiments import cli, variants
-from experiments.crowd.spec import FIXED_POLICIES, SCENARIOS, TRAINED, CrowdSpec, method_name
+from experiments.crowd.spec import SCENARIOS, TRAINED, CrowdSpec, method_name
 from experiments.runner import BACKENDS
 
 USAGE = """\
@@ -23,17 +38,25 @@ USAGE = """\
     python -m experiments.crowd --learner shield=false --learner turnaround=any   # ablation arms
     python -m experiments.crowd --backend ray [--address HOST:PORT]
 """
-# what the study runs unless a flag says otherwise; --dynamic-avoidance swaps in DYNAMIC and its budget: the
-# dynamic-avoidance subtask, robots crossing an obstacle-free ring, 1 to 32 of them
-SETTINGS = {"agents": [8], "scenario": ["random", "circle_swap"], "densities": [0.1, 0.2],
-            "strategies": ["pqa", "ra"]}
+LADDER = 3  # the default study's robot counts: N, 2N, 4N
+LADDER_DENSITIES = (0.1, 0.2)
+BOTTLENECK = ("doorway", 0.1, 2)  # scenario, density, robots as a multiple of N
+# (policy, strategy, learner overrides): the default study's arms
+DEFAULT_ARMS = (("layered", "pqa", ""), ("layered", "ra", ""), ("layered", "pqa_all", ""),
+                ("layered", "pqa", "preset=paper"), ("layered", "ra", "preset=paper"), ("apf", "-", ""),
+                ("prior", "-", ""))
+EVAL_ROBOT_EPISODES = 16  # robot-episodes per evaluation point: ceil(16 / robots) held-out tasks
+# what a flag left out means when the study names its own settings or methods
+CROSS = {"agents": [8], "scenario": ["random"], "densities": [0.1, 0.2], "strategies": ["pqa", "ra"],
+         "policy": [cli.LAYERED]}
+# --dynamic-avoidance swaps in DYNAMIC and its budget: robots crossing an obstacle-free ring, 1 to 32 of them
 DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
-           "strategies": ["pqa", "ra", "pqa_all"]}
-DEFAULT = {"seeds": 5, "train_periods": 64, "eval_episodes": 6, "max_steps": 400, "eval_every": 0,
+           "strategies": ["pqa", "ra", "pqa_all"], "policy": [cli.LAYERED]}
+DEFAULT = {"seeds": 24, "budget": 8_192, "train_periods": 0, "eval_episodes": 0, "max_steps": 400, "eval_every": 0,
            "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 40}
-DYNAMIC_BUDGET = {"seeds": 5, "train_periods": 60, "eval_episodes": 5, "max_steps": 300, "eval_every": 20,
-                  "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 20}
-QUICK = {"seeds": 1, "train_periods": 2, "eval_episodes": 1, "max_steps": 60, "eval_every": 1,
+DYNAMIC_BUDGET = {"seeds": 5, "budget": 0, "train_periods": 60, "eval_episodes": 5, "max_steps": 300,
+                  "eval_every": 20, "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 20}
+QUICK = {"seeds": 1, "budget": 512, "train_periods": 0, "eval_episodes": 1, "max_steps": 60, "eval_every": 1,
          "train_steps": 400, "train_worlds": 2, "phase_one_periods": 1}
 # flags that do not change any result: left out of the configuration's identity
 EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif")
@@ -48,30 +71,40 @@ def build_parser() -> argparse.ArgumentParser:
     )
     strategies = ", ".join(cli.STRATEGY_CHOICES)
     p.add_argument("--agents", type=cli.list_of(int, "agent count", lo=1, hi=256), default=None,
-                   help=f"robots per world, comma-separated for a congestion sweep (default {SETTINGS['agents']})")
-    p.add_argument("--policy", type=cli.list_of(str, "policy"), default=[cli.LAYERED],
-                   help="registered policies, comma-separated (default layered); 'layered' expands over "
+                   help=f"robots per world: one count N runs the default study's ladder (N, 2N, 4N robots on "
+                        f"random maps at {', '.join(f'{100 * d:g} %' for d in LADDER_DENSITIES)}, 2N through a "
+                        f"{BOTTLENECK[0]} at {100 * BOTTLENECK[1]:g} %; default N = {CROSS['agents'][0]}); several "
+                        "counts run exactly those (a congestion sweep)")
+    p.add_argument("--policy", type=cli.list_of(str, "policy"), default=None,
+                   help="registered policies, comma-separated (default: the default study's arms, or layered "
+                        "when --strategies, --learner or --training names methods); 'layered' expands over "
                         f"--strategies; {', '.join(sorted(TRAINED))} train in each run for --train-steps; "
                         "NAME:PATH evaluates the policy saved in folder PATH instead (no training)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=None,
-                   help=f"strategies of the layered learner, from {strategies} (default pqa,ra)")
+                   help=f"strategies of the layered learner, from {strategies} (default: the default study's "
+                        "arms, or pqa,ra when methods are named)")
     p.add_argument("--scenario", type=cli.list_of(str, "scenario", choices=SCENARIOS), default=None,
-                   help=f"from {', '.join(SCENARIOS)}, comma-separated (default random,circle_swap)")
+                   help=f"from {', '.join(SCENARIOS)}, comma-separated (default: the default study's settings, "
+                        "or random when settings are named)")
     p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5), default=None,
-                   help="obstacle densities, comma-separated (default 0.1,0.2)")
+                   help="obstacle densities, comma-separated (default: the default study's, or 0.1,0.2 when "
+                        "settings are named)")
     p.add_argument("--dynamic-avoidance", action="store_true",
                    help=f"the dynamic-avoidance subtask: settings {DYNAMIC} and budget {DYNAMIC_BUDGET} unless given")
     p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
                    help=f"seeds (maps and learners) per setting (default {DEFAULT['seeds']})")
+    p.add_argument("--budget", type=cli.bounded_int(1, 10**9), default=None,
+                   help="agent-steps (steps of live robots) each layered learner trains for, evaluated after "
+                        f"128, 256, ... agent-steps and at the budget (default {DEFAULT['budget']})")
     p.add_argument("--train-periods", type=cli.bounded_int(0, 1_000_000), default=None,
-                   help=f"training periods per run (default {DEFAULT['train_periods']})")
+                   help="train for this many periods instead of a budget of agent-steps, evaluated by "
+                        "--eval-every (the earlier schedule)")
     p.add_argument("--eval-episodes", type=cli.bounded_int(1, 100_000), default=None,
-                   help="held-out greedy evaluation tasks per run, flown at every evaluation "
-                        f"(default {DEFAULT['eval_episodes']})")
+                   help="held-out greedy evaluation tasks per run, flown at every evaluation (default: "
+                        f"ceil({EVAL_ROBOT_EPISODES} / robots), about {EVAL_ROBOT_EPISODES} robot-episodes)")
     p.add_argument("--eval-every", type=cli.bounded_int(0, 1_000_000), default=None,
-                   help="evaluate the greedy policy on the held-out tasks every K training periods, and at 0 and "
-                        "at the end; 0: after 1, 2, 4, 8, ... periods (doubling, dense where learning is fast; "
-                        "the default)")
+                   help="with --train-periods: evaluate every K training periods, and at 0 and at the end; 0: "
+                        "after 1, 2, 4, 8, ... periods (doubling, the default)")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help=f"step limit of one episode (default {DEFAULT['max_steps']})")
     p.add_argument("--train-steps", type=cli.bounded_int(1, 10**9), default=None,
@@ -84,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worlds of the batched env they train on, all on the run's map, one task per world "
                         f"episode from the run's training tasks (default {DEFAULT['train_worlds']})")
     p.add_argument("--training", type=cli.list_of(str, "training schedule", choices=variants.SCHEDULES),
-                   default=[variants.ONLINE],
+                   default=None,
                    help="training schedules of the layered learner, comma-separated: online (everything learns "
                         "on the full task) and two_phase (each behaviour first in its own sub-task world for "
                         "--phase-one-periods, then the coordinator on the full task); default online")
@@ -112,15 +145,26 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
-    cli.fill_budget(args, DYNAMIC if args.dynamic_avoidance else SETTINGS)
-    cli.fill_budget(args, QUICK if args.quick else DYNAMIC_BUDGET if args.dynamic_avoidance else DEFAULT)
+    args.default_settings = not args.dynamic_avoidance and args.scenario is None and args.densities is None and (
+        args.agents is None or len(args.agents) == 1)
+    args.default_arms = (not args.dynamic_avoidance and args.policy is None and args.strategies is None
+                         and not args.learner and args.training is None)
+    budget = QUICK if args.quick else DYNAMIC_BUDGET if args.dynamic_avoidance else DEFAULT
+    if args.train_periods is not None and args.budget is None:
+        args.budget = 0  # the period schedule
+    cli.fill_budget(args, DYNAMIC if args.dynamic_avoidance else CROSS)
+    cli.fill_budget(args, budget)
+    if args.training is None:
+        args.training = [variants.ONLINE]
+    if args.budget and args.train_periods:
+        parser.error("--budget and --train-periods are two schedules: give one of them")
     from swarmpqa.policy import registered_policies
 
     if args.eval_every_steps is None:
-        from experiments.crowd.spec import eval_periods
+        from experiments.crowd.spec import eval_periods, eval_steps
 
-        share = 1.0 / max(1, len(eval_periods(args.train_periods, args.eval_every)) - 1)
-        args.eval_every_steps = max(1, round(args.train_steps * share))
+        points = eval_steps(args.budget) if args.budget else eval_periods(args.train_periods, args.eval_every)
+        args.eval_every_steps = max(1, round(args.train_steps / max(1, len(points) - 1)))
     known = registered_policies()
     labels = set()
     for entry in args.policy:
@@ -141,11 +185,52 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error("--learner: each arm must differ from the others and from the default")
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
+    args.settings = [list(s) for s in settings(args)]
     try:
         _check_checkpoints(make_specs(args))
     except ValueError as err:  # e.g. more robots than the free space allows, a checkpoint for other robots
         parser.error(str(err))
     return args
+
+
+def settings(args: argparse.Namespace) -> list[tuple[str, float, int]]:
+    """The study's settings ``(scenario, density, robots)``: the default study's ladder and bottleneck (see
+    the module docstring), or the cross product of the named scenarios, densities and robot counts."""
+    if getattr(args, "default_settings", False):
+        n = args.agents[0]
+        ladder = [("random", float(d), n * 2**k) for d in LADDER_DENSITIES for k in range(LADDER)]
+        scen, d, times = BOTTLENECK
+        return [*ladder, (scen, float(d), n * times)]
+    return [(scen, float(d), int(n)) for scen in args.scenario for d in args.densities for n in args.agents]
+
+
+def arms(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
+    """The study's methods ``(policy, strategy, variant fields)``: the default arms, or the cross product of
+    ``--policy`` (``layered`` over ``--strategies``, ``--learner`` arms and ``--training`` schedules)."""
+    def variant(training: str, learner: str) -> dict[str, Any]:
+        return {"training": training, "learner": learner,
+                **({"phase_one_periods": args.phase_one_periods, "phase_two": args.phase_two}
+                   if training == variants.TWO_PHASE else {})}
+
+    if getattr(args, "default_arms", False):
+        return [(p, s, variant(variants.ONLINE, learner) if p == cli.LAYERED else {}) for p, s, learner in
+                DEFAULT_ARMS]
+    variants_ = [variant(t, arm) for arm in ["", *args.learner] for t in args.training]
+    methods = [(p, s, v if p == cli.LAYERED else {}) for p in args.policy if ":" not in p
+               for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])
+               for v in (variants_ if p == cli.LAYERED else [{}])]
+    from swarmpqa.checkpoint import fingerprint
+
+    for entry in (p for p in args.policy if ":" in p):
+        name, _, path = entry.partition(":")
+        folder = Path(path).expanduser().resolve()
+        methods.append((name, cli.NO_STRATEGY, {"checkpoint": str(folder), "checkpoint_sha": fingerprint(folder)}))
+    return methods
+
+
+def eval_episodes(args: argparse.Namespace, n_agents: int) -> int:
+    """Held-out tasks per evaluation: ``--eval-episodes``, or about :data:`EVAL_ROBOT_EPISODES` robot-episodes."""
+    return args.eval_episodes or max(1, math.ceil(EVAL_ROBOT_EPISODES / n_agents))
 
 
 def _check_checkpoints(specs: list[CrowdSpec]) -> None:
@@ -171,34 +256,24 @@ def identity(args: argparse.Namespace) -> dict[str, Any]:
 
 def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     """Every run of the study; seed 0 of each setting records its final evaluation's first episode."""
-    from swarmpqa.checkpoint import fingerprint
     from swarmpqa.config import config_from_kwargs
 
-    arms = [{"training": t, "learner": arm,
-             **({"phase_one_periods": args.phase_one_periods, "phase_two": args.phase_two}
-                if t == variants.TWO_PHASE else {})}
-            for arm in ["", *args.learner] for t in args.training]
-    methods = [(p, s, arm if p == cli.LAYERED else {}) for p in args.policy if ":" not in p
-               for s in (args.strategies if p == cli.LAYERED else [cli.NO_STRATEGY])
-               for arm in (arms if p == cli.LAYERED else [{}])]
-    for entry in (p for p in args.policy if ":" in p):
-        name, _, path = entry.partition(":")
-        folder = Path(path).expanduser().resolve()
-        methods.append((name, cli.NO_STRATEGY, {"checkpoint": str(folder), "checkpoint_sha": fingerprint(folder)}))
+    methods = arms(args)
     steps = {"train_steps": args.train_steps, "eval_every_steps": args.eval_every_steps,
              "train_worlds": args.train_worlds}
     specs = []
-    for scen in args.scenario:
-        for d in args.densities:
-            for n in args.agents:
-                config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
-                for seed in range(args.seeds):
-                    for pol, strat, extra in methods:
-                        trained = pol in TRAINED and "checkpoint" not in extra
-                        periods = 0 if pol in FIXED_POLICIES or pol in TRAINED else args.train_periods
-                        specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods,
-                                               args.eval_episodes, args.max_steps, args.eval_every,
-                                               record=seed == 0, **(steps if trained else {}), **extra))
+    for scen, d, n in (tuple(s) for s in args.settings):
+        config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
+        episodes = eval_episodes(args, n)
+        for seed in range(args.seeds):
+            for pol, strat, extra in methods:
+                trained = pol in TRAINED and "checkpoint" not in extra
+                learns = pol == cli.LAYERED
+                periods = args.train_periods if learns else 0
+                budget = args.budget if learns else 0
+                specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods, episodes, args.max_steps,
+                                       args.eval_every, record=seed == 0, budget=budget,
+                                       **(steps if trained else {}), **extra))
     return specs
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -88,6 +89,41 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     title = ("Greedy completion on the held-out tasks against the training experience and time before each "
              "evaluation; mean over seeds, band: 95 % bootstrap interval over seeds (none from one seed)")
     return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
+
+
+def method_style(method: str, j: int) -> tuple[Any, str]:
+    """Line style and marker of a method: the competent learner solid, the learner as published dashed,
+    other variants dash-dotted; one marker per strategy (so that the legend and the lines agree)."""
+    base, _, rest = method.partition("[")
+    ls = "--" if rest.startswith("paper") else "-." if rest or "+" in base else "-"
+    strategy = base.split(":")[-1].split("+")[0]
+    marks = {"pqa": "o", "ra": "s", "pqa_all": "^", "boltzmann": "D", "epsilon_greedy": "v", "greedy": "P"}
+    return ls, marks.get(strategy, plots.MARKS[j % len(plots.MARKS)])
+
+
+def steps_figure(out: Path, curve: list[Mapping], per_point: str) -> Path | None:
+    """The key figure: greedy completion on the held-out tasks against training agent-steps (log2 axis), one
+    panel per setting, every learning method a line (band: 95 % t-interval over seeds), every method
+    without training a labelled horizontal line."""
+    panels = []
+    for setting, grp in group_by(curve, list(SETTING)).items():
+        series, styles, fixed = {}, {}, []
+        for j, ((method,), rows) in enumerate(group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items()):
+            if len(rows) == 1:
+                fixed.append((rows[0]["completion"], f"{shown(method)} (no training)"))
+                continue
+            label = shown(method)
+            series[label] = tuple([r[c] for r in rows] for c in ("agent_steps", "completion", "completion_lo",
+                                                                 "completion_hi"))
+            styles[label] = method_style(method, j)
+        panels.append(plots.Panel(panel_name(setting), series, "training agent-steps (log2 scale)",
+                                  "greedy completion", (0.0, 1.0), logx=True, hlines=tuple(fixed), styles=styles))
+    if not panels:
+        return None
+    title = ("Greedy completion on the held-out tasks against training agent-steps, per setting: mean over seeds, "
+             f"band: 95 % t-interval over seeds; {per_point}; "
+             "solid: the competent learner, dashed: the learner as published; grey lines: methods without training")
+    return plots.plot_panels(panels, out / "learning_curves.png", title=title, cols=4)
 
 
 FINAL_BARS = ("completion", "contacts_robot", "team_success", "steps_to_goal", "steps_charged")
@@ -206,6 +242,10 @@ def captions(figs: Mapping[str, Path]) -> list[tuple[Path, str]]:
                     "on the held-out tasks against training periods, beside the completion rate while training "
                     f"(means over windows of periods, window stated in each panel); {band}; dashed lines: methods "
                     "without training and the learning-speed target",
+        "steps": "greedy completion on the held-out tasks against the training agent-steps before each evaluation "
+                 "(log2 axis), one panel per setting; means over seeds, bands: 95 % t-interval over seeds; solid "
+                 "lines: the competent learner (o PQA, s RA, ^ PQA in every behaviour), dashed: the learner as "
+                 "published; grey dashed horizontal lines: methods without training (APF, the prior alone)",
         "experience": f"greedy completion against the agent-steps and the seconds of training before each evaluation; "
                       f"{band}",
         "trajectory": "the paths of one greedy evaluation episode, one colour per robot: square = start, star = goal, "

@@ -71,6 +71,12 @@ TESTED = ("periods_to_target", "train_completion", "completion", "steps_to_goal"
 HEADLINE = ("periods_to_target", "train_completion", "completion", "steps_to_goal", "steps_charged",
             "steps_both_arrived", "contacts_robot", "contacts_obstacle", "team_success")
 PQA, RA = "layered:pqa", "layered:ra"
+RATES = ("completion", "timeout_rate", "collision_rate", "met_rate", "team_success", "train_completion")
+
+
+def bounds(metric: str) -> tuple[float, float]:
+    """The range a metric's value (and so its interval) can take: [0, 1] for rates, [0, inf) otherwise."""
+    return (0.0, 1.0) if metric in RATES else (0.0, float("inf"))
 
 
 def method_of(row: Mapping[str, Any]) -> str:

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from experiments import cli, provenance, report_html, stats
-from experiments.crowd import figures, learner, tables
+from experiments.crowd import endpoints, figures, headline, learner, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
-from experiments.crowd.summary import comparison_sentence, summary_markdown
+from experiments.crowd.summary import comparison_sentence, study_markdown, summary_markdown
 from experiments.policy_configs import policy_config, trainer_config
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
 from experiments.tables import fmt_metric, markdown_table
@@ -69,24 +69,43 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     atomic_write_csv(out / "progress.csv", progress)
     curve_seeds = tables.eval_curve_seed_table(robots, teams, args.max_steps, progress)
     curve = tables.eval_curve_table(curve_seeds)
-    speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + max(1, args.eval_every))
-    seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
-    results = tables.results_table(seeds)
-    train_curves = tables.train_curves_table(robots, max(1, args.train_periods // 10))
-    tests = stats.adjust(tables.tests_table(seeds, robots), family="crowd summary", smoke=args.quick)
     for row in raw.get("diagnostics", []) + raw.get("phase_one", []):
         row["method"] = method_of(row)
+    budget_mode = bool(getattr(args, "budget", 0))
+    endpoint_rows: list[dict] = []
+    if budget_mode:  # the pre-registered endpoints and their three families of tests
+        speed, speed_seeds = [], []
+        endpoint_rows = endpoints.endpoint_table(curve_seeds, robots, args.budget, raw.get("diagnostics", []))
+        tests = headline.endpoint_tests(endpoint_rows, smoke=args.quick)
+    else:
+        speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + max(1, args.eval_every))
+    seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
+    results = tables.results_table(seeds)
+    periods = max([r["period"] for r in robots if r["phase"] == "train"], default=0) + 1
+    train_curves = tables.train_curves_table(robots, max(1, (args.train_periods or periods) // 10))
+    if not budget_mode:
+        tests = stats.adjust(tables.tests_table(seeds, robots), family="crowd summary", smoke=args.quick)
     diagnostics = learner.diagnostics_table(raw.get("diagnostics", []))
     phase_one = learner.phase_one_table(raw.get("phase_one", []))
     for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
-                       ("per_seed", seeds), ("results", results), ("train_curves", train_curves), ("tests", tests),
-                       ("diagnostics", diagnostics), ("phase_one", phase_one)):
-        if rows or name not in ("diagnostics", "phase_one"):
+                       ("endpoints", endpoint_rows), ("per_seed", seeds), ("results", results),
+                       ("train_curves", train_curves), ("tests", tests), ("diagnostics", diagnostics),
+                       ("phase_one", phase_one)):
+        if rows or name not in ("diagnostics", "phase_one", "endpoints", "learning_speed"):
             atomic_write_csv(out / f"{name}.csv", rows)
     figs = {}
-    learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
-    if learning:
-        figs["learning"] = learning
+    if budget_mode:
+        from experiments.crowd.args import EVAL_ROBOT_EPISODES
+
+        per_point = (f"{args.eval_episodes} held-out tasks per point" if args.eval_episodes else
+                     f"about {EVAL_ROBOT_EPISODES} held-out robot-episodes per point")
+        key = figures.steps_figure(out, curve, per_point)
+        if key:
+            figs["steps"] = key
+    else:
+        learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
+        if learning:
+            figs["learning"] = learning
     experience = figures.experience_figure(out, curve)
     if experience:
         figs["experience"] = experience
@@ -100,11 +119,17 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     settings = list(dict.fromkeys(tuple(r[k] for k in ("scenario", "density", "n_agents")) for r in results))
     learner_lines = [*learner.variants_section(tests, methods, settings, comparison_sentence),
                      *learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
-    text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
-                            neighbor_range, curve=curve, learner_lines=learner_lines)
+    if budget_mode:
+        learner_lines = [*learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
+        text = study_markdown(results, tests, endpoint_rows, heldout_counts(records), args, replay_note, figs, note,
+                              neighbor_range, learner_lines)
+    else:
+        text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
+                                neighbor_range, curve=curve, learner_lines=learner_lines)
     atomic_write_text(out / "summary.md", text)
     report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
-    return {"results": results, "tests": tests, "speed": speed, "figures": figs}
+    return {"results": results, "tests": tests, "speed": speed, "figures": figs, "quick": bool(args.quick),
+            "report": out / "report.html"}
 
 
 def heldout_counts(records: Sequence[Mapping]) -> dict[str, int]:

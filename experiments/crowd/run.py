@@ -182,11 +182,8 @@ def _train_for_budget(run: _Run) -> Plan:
     """Training periods until their agent-steps reach ``spec.budget``; each evaluation point of the agent-step
     grid is a frozen copy taken at the first step that reaches it (mid-period), flown once its period ends."""
     grid = run.points
-    frozen = frozen_copy(run.policy, run.env)
-    frozen.probe = None
-    yield from run.evaluate(0, frozen, run.agent_steps, len(grid) == 1)
     tasks = training_tasks(run.spec)
-    done = 1
+    done = 0
     while done < len(grid):
         start = run.agent_steps
         ep = yield from run.train(next(tasks), tuple(t - start for t in grid[done:]))

@@ -27,7 +27,7 @@ from experiments.runner import derive_seeds
 from policies.training import trainable
 
 EXPERIMENT = "crowd"
-FIXED_POLICIES = frozenset({"random", "apf", "orca"})
+FIXED_POLICIES = frozenset({"random", "apf", "orca", "prior"})
 TRAINED = frozenset(trainable())  # trained on the batched env for a budget of agent-steps
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 _SEED_HI = 2**31 - 1
@@ -63,7 +63,7 @@ class CrowdSpec:
 
     With ``budget`` > 0 (then ``train_periods`` is 0) the layered learner trains for ``budget`` agent-steps
     instead (periods until their agent-steps reach it, the last one flown to its end), and is evaluated at
-    the agent-step grid of :func:`eval_steps` -- after 0, 128, 256, ... agent-steps and at the budget, each
+    the agent-step grid of :func:`eval_steps` -- after 128, 256, ... agent-steps and at the budget, each
     taken by a frozen copy at the first step that reaches the count, mid-period if need be -- so that the
     first evaluations fall where learning happens.
     """
@@ -163,9 +163,10 @@ EVAL_START = 128  # the first evaluation after the untrained one, in agent-steps
 
 
 def eval_steps(budget: int) -> list[int]:
-    """The agent-step grid of a budget: 0, then :data:`EVAL_START` doubling while below ``budget``, then the
-    budget (dense early, where the greedy policy changes most)."""
-    grid = [0]
+    """The agent-step grid of a budget: :data:`EVAL_START`, doubling while below ``budget``, then the budget
+    (dense early, where the greedy policy changes most). No evaluation before training: the untrained
+    learner's greedy choice is a uniform tie-break, the same for every strategy."""
+    grid = []
     t = EVAL_START
     while t < budget:
         grid.append(t)

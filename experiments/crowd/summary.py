@@ -338,3 +338,57 @@ def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[M
              *encounters(results, neighbor_range, ep), *congestion(results, args.dynamic_avoidance, ep),
              *contacts(results), *learner_lines, *files(replay_note, figs, provenance_note)]
     return "\n".join(lines)
+
+
+def study_header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int]) -> list[str]:
+    """The opening of a study trained for a budget of agent-steps: the question, the design and the
+    pre-registered endpoints, before any number."""
+    from experiments.crowd.endpoints import THRESHOLD
+
+    settings = [panel_name(tuple(s)) for s in args.settings]
+    lines = ["# Crowd study: does PQA beat random selection when every obstacle is a learning robot?", ""]
+    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
+    lines += [
+        f"**Design.** Every robot of a world learns at once and every other robot is a moving obstacle to it. "
+        f"Settings: {'; '.join(settings)}. Methods: {', '.join(shown(m) for m in methods)}. "
+        f"{plural(args.seeds, 'seed')} per setting (a seed: a map, the training and held-out tasks, the learners' "
+        f"generators; every method meets the same ones). Each learner trains for {args.budget:,} agent-steps (steps "
+        "of live robots) and a frozen copy flies the held-out tasks greedily after 128, 256, ... agent-steps and at "
+        f"the budget (at most {args.max_steps} steps an episode); {_heldout(heldout)}",
+        "",
+        "**Endpoints, fixed before the run** (one value per seed, compared paired over seeds): *learning "
+        "efficiency* -- the area under the greedy completion curve over log2 agent-steps from 128 to the budget, "
+        f"normalised to [0, 1], and the agent-steps until greedy completion first reaches {THRESHOLD:g}; *online "
+        "performance*, where the selection strategy acts -- the share of training robot-periods that reached "
+        "their goal, and contacts per 1,000 training agent-steps with robots and with obstacles; *final greedy "
+        "completion*. The primary family is PQA against RA on the area and on online completion, every setting; "
+        f"Holm's correction runs within each family; a difference is a verdict at Holm p < {stats.ALPHA:g}, "
+        f"equivalence needs both one-sided tests within +-{stats.MARGIN:g} after Holm.",
+        "",
+    ]
+    return lines
+
+
+def study_markdown(results: list[Mapping], tests: list[Mapping], endpoint_rows: list[Mapping],
+                   heldout: Mapping[str, int], args: Namespace, replay_note: str, figs: Mapping[str, Path],
+                   provenance_note: str, neighbor_range: float, learner_lines: Sequence[str] = ()) -> str:
+    """``summary.md`` of a budget study: the answer first (headline table, key figure, power, what explains
+    it, congestion), then the descriptive tables."""
+    from experiments.crowd import headline
+
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
+    ep = args.eval_episodes or 0
+    key = []
+    if "steps" in figs:
+        key = [f"![greedy completion against training agent-steps]({figs['steps'].name})", "",
+               f"*`{figs['steps'].name}`: greedy completion on the held-out tasks against training agent-steps, "
+               "one panel per setting; means over seeds with 95 % t-intervals; solid lines the competent learner, "
+               "dashed the learner as published, grey horizontal lines the methods without training.*", ""]
+    lines = [*study_header(args, methods, heldout), *headline.headline_section(tests, args.seeds, args.quick),
+             *key, *headline.power_section(tests, args.seeds), *headline.explain_section(tests),
+             *headline.congestion_section(endpoint_rows), *final_metrics(results, ep),
+             *ranking(results, methods, settings, ep), *encounters(results, neighbor_range, ep),
+             *congestion(results, args.dynamic_avoidance, ep), *contacts(results), *learner_lines,
+             *files(replay_note, figs, provenance_note)]
+    return "\n".join(lines)

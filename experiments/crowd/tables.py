@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from experiments import learning_speed, stats
-from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, base_method, trains_on_steps
+from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, base_method, bounds, trains_on_steps
 from experiments.episodes import PARTNERS
 from experiments.tables import group_by, nanmean
 
@@ -72,7 +72,7 @@ def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
         row: dict[str, Any] = {**dict(zip([*KEYS, "point"], key)), "seeds": len(grp)}
         row.update({k: nanmean(g[k] for g in grp) for k in EXPERIENCE})
         for m in CURVE:
-            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
         rows.append(row)
     return rows
@@ -108,7 +108,7 @@ def results_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
     for key, grp in group_by(seed_rows, KEYS).items():
         row: dict[str, Any] = {**dict(zip(KEYS, key)), "seeds": len(grp)}
         for m in METRICS:
-            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
         rows.append(row)
     return rows
@@ -124,8 +124,9 @@ def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any
         n_ep = max(r["period"] for r in grp) + 1
         for w0 in range(0, n_ep, window):
             inside = [[r for r in g if w0 <= r["period"] < w0 + window] for g in per_seed.values()]
-            comp = stats.mean_ci(_rate(g, lambda r: r["success"]) for g in inside)
-            steps = stats.mean_ci(nanmean(r["steps"] for r in g if r["success"]) for g in inside)
+            comp = stats.mean_ci((_rate(g, lambda r: r["success"]) for g in inside), bounds=(0.0, 1.0))
+            steps = stats.mean_ci((nanmean(r["steps"] for r in g if r["success"]) for g in inside),
+                                  bounds=(0.0, math.inf))
             rows.append({
                 **dict(zip(KEYS, key)),
                 "period": w0 + min(window, n_ep - w0) / 2,

@@ -80,6 +80,9 @@ def static_repulsion(w, away, alone, f):
     return f
 
 
+_NO_REF = np.zeros((0, 0))
+_NO_INT = np.zeros(0, np.int64)
+
 # ``prepare``'s flags
 NOT_FINITE, BAD_ROBOT, REPEATED_ROBOT, SAME_AS_REF = 1, 2, 4, 8
 
@@ -340,3 +343,14 @@ def in_range(a, hi):
         if a[i] < 0 or a[i] >= hi:
             return False
     return True
+
+
+@njit(cache=True)
+def context_rows(x, robots, n_names, alone, ints, floats, away, ci, cf, cb):
+    """:func:`prepare`, :func:`static_repulsion` and :func:`context_fused` in one call, for a caller that
+    keeps no reference rows and has checked its robots (:class:`swarmpqa.learning.batch.LearnerBatch`):
+    ``(states, allowed, applicable, flags)``; ``alone`` marks the rows whose learner has only them."""
+    x64, w, values, yx, flags = prepare(x, _NO_REF, robots, _NO_INT, n_names, False, ints, floats)
+    f = static_repulsion(w, away, alone, np.empty((w.shape[0], 2)))
+    states, allowed, applicable = context_fused(x64, values, yx, f, ci, cf, cb)
+    return states, allowed, applicable, flags

@@ -418,3 +418,15 @@ def make_layered_ra(env: Any, seed: int | None = None, **options: Any) -> Layere
     """The paper's baseline RA: uniform random selection in static avoidance (``strategy="random"``)."""
     options.setdefault("strategy", "random")
     return make_layered(env, seed=seed, **options)
+
+
+def make_layered_prior(env: Any, seed: int | None = None, **options: Any) -> LayeredQAgent:
+    """The untrained layered learner flying its priors alone: PQA's priors in every behaviour, each greedy
+    choice among untried actions going to the prior's first-ranked action (``greedy_fallback="prior"``), the
+    coordinator's to the fixed-priority rule; in evaluation mode from the start. What the learner would do
+    without learning: the baseline that separates the prior from what learning adds."""
+    options.setdefault("strategy", "pqa_all")
+    options.setdefault("greedy_fallback", "prior")
+    agent = make_layered(env, seed=seed, **options)
+    agent.train(False)
+    return agent

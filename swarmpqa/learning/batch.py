@@ -100,6 +100,7 @@ class LearnerBatch:
         self.agents: list[Any] = [None] * self.capacity
         # generator handles per slot: (training behaviours, evaluation, training coordinator, evaluation coordinator)
         self._gens = np.zeros((4, self.capacity, 2), np.intp)
+        self._record_cache: dict[tuple, tuple] = {}
         self._robot_table = (np.zeros(self.n_robots, np.int64) if self.config.shared_table
                              else np.arange(self.n_robots, dtype=np.int64))
 
@@ -138,20 +139,24 @@ class LearnerBatch:
             self._gens[k, slot] = generator_handle(rng)
 
     # ------------------------------------------------------------------ per step
-    def context(self, x: np.ndarray, slots: np.ndarray, robots: np.ndarray) -> Context:
+    def context(self, x: np.ndarray, slots: np.ndarray, robots: np.ndarray, alone: np.ndarray | None = None
+                ) -> Context:
         """The context of observation rows ``x`` ``(m, D)`` of robots ``robots`` of the learners in ``slots``
-        (rows of one learner contiguous, in the order that learner alone would see them). NaN or inf raise
-        ``ValueError`` naming the rows."""
-        step = self.step
-        x64, w, values, yx, flags = step.prepare(x, robots, self.n_robots, False)
+        (rows of one learner contiguous, in the order that learner alone would see them; ``alone``, if the
+        caller knows it, marks the rows that are their learner's only row). NaN or inf raise ``ValueError``
+        naming the rows."""
+        if alone is None:
+            seg = segments_of(slots)
+            alone = np.zeros(len(slots), bool)
+            alone[seg[:-1][np.diff(seg) == 1]] = True
+        states, allowed, applicable, flags = self.step.context_rows(x, robots, self.n_robots, alone)
         if flags:
             from swarmpqa.learning._context_kernels import NOT_FINITE
 
             if flags & NOT_FINITE:
-                raise ValueError(f"observation rows {np.flatnonzero(~np.isfinite(x64).all(axis=1)).tolist()} "
-                                 "contain NaN or inf")
+                bad = np.flatnonzero(~np.isfinite(np.asarray(x, float)).all(axis=1))
+                raise ValueError(f"observation rows {bad.tolist()} contain NaN or inf")
             raise ValueError(f"robots must lie in [0, {self.n_robots})")
-        states, allowed, applicable = step.context_from(x64, w, values, yx, segments_of(slots))
         tables = slots * self.tables_per_slot + self._robot_table[robots]
         return Context(tables, tables * self.n_states, states, allowed, applicable)
 
@@ -162,13 +167,20 @@ class LearnerBatch:
         if bool(agent.training) != bool(training):
             raise ValueError(f"the learners of these rows are not in {'training' if training else 'evaluation'} "
                              "mode")
-        step = self.step
         stochastic = training or self.config.evaluation == "stochastic"
         gens_b = self._gens[0 if training else 1]
         gens_c = self._gens[2 if training else 3] if self.coordinator_learns and stochastic else _NO_GEN
-        return _sel.select(step.coordination(agent), step.selection(agent), stochastic, self.q_rows, self.n_rows,
-                           self.cq_rows, self.cn_rows, ctx.tables, ctx.base, ctx.states, ctx.allowed, ctx.applicable,
-                           gens_c, gens_b, slots)
+        coord, sel = self._records(agent)
+        return _sel.select(coord, sel, stochastic, self.q_rows, self.n_rows, self.cq_rows, self.cn_rows, ctx.tables,
+                           ctx.base, ctx.states, ctx.allowed, ctx.applicable, gens_c, gens_b, slots)
+
+    def _records(self, agent: Any) -> tuple:
+        """The kernels' records for the mode ``agent`` is in (every learner of the batch has the same)."""
+        key = (bool(agent.training), agent.subtask)
+        got = self._record_cache.get(key)
+        if got is None:
+            got = self._record_cache[key] = (self.step.coordination(agent), self.step.selection(agent))
+        return got
 
     def update(self, ctx: Context, behaviour: np.ndarray, actions: np.ndarray, terms: np.ndarray, nxt: Context,
                terminal: np.ndarray, slots: np.ndarray) -> None:

@@ -207,6 +207,13 @@ class CompiledStep:
         f = _ck.static_repulsion(w, self._away, alone, np.empty((n, 2)))
         return _ck.context_fused(x, values, yx, f, *self._context_args)
 
+    def context_rows(self, x: np.ndarray, robots: np.ndarray, n_names: int, alone: np.ndarray) -> tuple:
+        """``(states, allowed, applicable, flags)`` of rows ``x`` in one kernel call (no reference rows, no
+        check of repeated robots); ``alone`` marks the rows formed as a one-row product (see
+        :meth:`context_from`)."""
+        ints, floats = self._prepare_args
+        return _ck.context_rows(x, robots, n_names, alone, ints, floats, self._away, *self._context_args)
+
     def coordination(self, agent: Any) -> _sel.Coordination:
         """The coordinator's record for the kernels, as the learner stands (training flag, sub-task)."""
         coord, cfg = agent.coordinator, agent.config
