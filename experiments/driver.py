@@ -48,6 +48,6 @@ def _run(experiment, args, specs, run_fn, out, write_config, build_report, termi
     summary = build_report(out, records, args, reused)
     print(terminal_table(summary))
     print(f"finished {len(records)} runs ({len(reused)} reused) in {time.perf_counter() - t0:.0f} s; "
-          f"report: {out / 'summary.md'}")
+          f"report: {out / 'report.html'} (text: {out / 'summary.md'})")
     print(f"run directory: {out}")
     return 0

@@ -53,6 +53,13 @@ MARKS = ("o", "s", "^", "D", "v", "P", "X", "*")
 REF_STYLES = (("0.25", (0, (6, 3))), ("0.55", (0, (2, 2))), ("0.1", (0, (8, 2, 2, 2))), ("0.4", (0, (1, 3))))
 
 
+def _tick(t: float) -> str:
+    """An axis tick: ``128``, ``8k`` (thousands from 1,024 on, as the doubling grids run)."""
+    if t >= 1000 and float(t / 1024).is_integer():
+        return f"{t / 1024:g}k"
+    return f"{t:g}"
+
+
 def _no_data(ax) -> None:
     ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center", color="0.4", fontsize=11)
 
@@ -86,20 +93,21 @@ class Panel:
     ylim: tuple[float, float] | None = None
     logx: bool = False
     hlines: tuple[tuple[float, str], ...] = ()
-    styles: Mapping[str, tuple[Any, str]] | None = None  # label -> (line style, marker); default: by position
+    styles: Mapping[str, tuple[Any, ...]] | None = None  # label -> (line style, marker[, colour]); default: by position
 
 
-def draw_panel(ax, panel: Panel) -> None:
-    """Draw one curve panel on ``ax``: every series with a finite point, its band, the reference lines."""
+def draw_panel(ax, panel: Panel, legend: bool = True) -> None:
+    """Draw one curve panel on ``ax``: every series with a finite point, its band, the reference lines (and
+    the panel's legend unless ``legend`` is False)."""
     drawn = False
     for j, (label, (x, m, lo, hi)) in enumerate(panel.series.items()):
         x, m, lo, hi = (np.asarray(v, float) for v in (x, m, lo, hi))
         if not (np.isfinite(x) & np.isfinite(m)).any():
             continue
         drawn = True
-        ls, mark = (panel.styles or {}).get(label, (STYLES[j % len(STYLES)], MARKS[j % len(MARKS)]))
+        ls, mark, *colour = (panel.styles or {}).get(label, (STYLES[j % len(STYLES)], MARKS[j % len(MARKS)]))
         (line,) = ax.plot(x, m, ls=ls, marker=mark, ms=4 if len(x) <= 30 else 0, markevery=max(1, len(x) // 15),
-                          lw=1.5, label=str(label), clip_on=False)
+                          lw=1.5, label=str(label), clip_on=False, **({"color": colour[0]} if colour else {}))
         band = np.isfinite(lo) & np.isfinite(hi)
         if band.any():
             ax.fill_between(x[band], lo[band], hi[band], color=line.get_color(), alpha=0.18, lw=0)
@@ -120,7 +128,7 @@ def draw_panel(ax, panel: Panel) -> None:
             ax.set_xlim(ticks[0] - 0.15, ticks[-1] * 1.15)
         else:
             ax.set_xscale("log", base=2)
-        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.set_xticks(ticks, [_tick(t) for t in ticks])
         ax.minorticks_off()
     elif xs and all(float(v).is_integer() for v in xs):
         from matplotlib.ticker import MaxNLocator
@@ -129,15 +137,26 @@ def draw_panel(ax, panel: Panel) -> None:
     if panel.ylim:
         ax.set_ylim(*panel.ylim)
     ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
+    if legend and ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
 
 
-def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = None, cols: int = 3) -> Path:
-    """Curve panels in a grid of ``cols`` columns; each series its mean line with a shaded interval band."""
+def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = None, cols: int = 3,
+                shared_legend: bool = False) -> Path:
+    """Curve panels in a grid of ``cols`` columns; each series its mean line with a shaded interval band.
+    ``shared_legend``: one legend for the figure (the series of every panel, by label), under the panels,
+    instead of one in each panel (for panels that show the same methods)."""
     fig, axes = _grid(len(panels), cols=cols)
     for ax, panel in zip(axes, panels):
-        draw_panel(ax, panel)
+        draw_panel(ax, panel, legend=not shared_legend)
+    if shared_legend:
+        seen: dict[str, Any] = {}
+        for ax in axes:
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                seen.setdefault(label, handle)
+        if seen:
+            fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=min(4, len(seen)),
+                       fontsize=9)
     _title(fig, title, min(cols, len(panels)))
     return _save(fig, path)
 

@@ -91,30 +91,39 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
 
 
-def method_style(method: str, j: int) -> tuple[Any, str]:
-    """Line style and marker of a method: the competent learner solid, the learner as published dashed,
-    other variants dash-dotted; one marker per strategy (so that the legend and the lines agree)."""
+STRATEGY_LOOK = {"pqa": ("o", "C0"), "ra": ("s", "C1"), "pqa_all": ("^", "C2"), "boltzmann": ("D", "C3"),
+                 "epsilon_greedy": ("v", "C4"), "greedy": ("P", "C5"), "pqa_fixed": ("X", "C6"),
+                 "ra_fixed": ("*", "C7")}
+
+
+def method_style(method: str, j: int) -> tuple[Any, str, str]:
+    """Line style, marker and colour of a method, the same in every panel: one marker and colour per
+    strategy; the competent learner solid, the learner as published dashed, other variants dash-dotted."""
     base, _, rest = method.partition("[")
     ls = "--" if rest.startswith("paper") else "-." if rest or "+" in base else "-"
     strategy = base.split(":")[-1].split("+")[0]
-    marks = {"pqa": "o", "ra": "s", "pqa_all": "^", "boltzmann": "D", "epsilon_greedy": "v", "greedy": "P"}
-    return ls, marks.get(strategy, plots.MARKS[j % len(plots.MARKS)])
+    mark, colour = STRATEGY_LOOK.get(strategy, (plots.MARKS[j % len(plots.MARKS)], f"C{8 + j % 2}"))
+    return ls, mark, colour
 
 
-def steps_figure(out: Path, curve: list[Mapping], per_point: str) -> Path | None:
-    """The key figure: greedy completion on the held-out tasks against training agent-steps (log2 axis), one
-    panel per setting, every learning method a line (band: 95 % t-interval over seeds), every method
-    without training a labelled horizontal line."""
+def steps_figure(out: Path, curve: list[Mapping], per_point: str, budget: int) -> Path | None:
+    """The key figure: greedy completion on the held-out tasks against training agent-steps (log2 axis, at
+    the points of the budget's grid), one panel per setting, every learning method a line (band: 95 %
+    t-interval over seeds), every method without training a labelled horizontal line."""
+    from experiments.crowd.spec import eval_steps
+
+    grid = eval_steps(budget)
     panels = []
-    for setting, grp in group_by(curve, list(SETTING)).items():
+    for setting, grp in group_by(curve, list(SETTING)).items():  # curve rows come in the study's setting order
         series, styles, fixed = {}, {}, []
-        for j, ((method,), rows) in enumerate(group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items()):
+        by_method = group_by(sorted(grp, key=lambda r: r["point"]), ["method"])
+        for j, ((method,), rows) in enumerate(sorted(by_method.items(), key=lambda kv: _order(kv[0][0]))):
             if len(rows) == 1:
                 fixed.append((rows[0]["completion"], f"{shown(method)} (no training)"))
                 continue
             label = shown(method)
-            series[label] = tuple([r[c] for r in rows] for c in ("agent_steps", "completion", "completion_lo",
-                                                                 "completion_hi"))
+            series[label] = ([grid[r["point"]] for r in rows],
+                             *([r[c] for r in rows] for c in ("completion", "completion_lo", "completion_hi")))
             styles[label] = method_style(method, j)
         panels.append(plots.Panel(panel_name(setting), series, "training agent-steps (log2 scale)",
                                   "greedy completion", (0.0, 1.0), logx=True, hlines=tuple(fixed), styles=styles))
@@ -123,7 +132,15 @@ def steps_figure(out: Path, curve: list[Mapping], per_point: str) -> Path | None
     title = ("Greedy completion on the held-out tasks against training agent-steps, per setting: mean over seeds, "
              f"band: 95 % t-interval over seeds; {per_point}; "
              "solid: the competent learner, dashed: the learner as published; grey lines: methods without training")
-    return plots.plot_panels(panels, out / "learning_curves.png", title=title, cols=4)
+    return plots.plot_panels(panels, out / "learning_curves.png", title=title, cols=4, shared_legend=True)
+
+
+def _order(method: str) -> tuple:
+    """Legend order: the competent learner's strategies, then the published learner's, then the rest."""
+    base, _, rest = method.partition("[")
+    strategy = base.split(":")[-1].split("+")[0]
+    look = list(STRATEGY_LOOK)
+    return (bool(rest), look.index(strategy) if strategy in look else len(look), method)
 
 
 FINAL_BARS = ("completion", "contacts_robot", "team_success", "steps_to_goal", "steps_charged")

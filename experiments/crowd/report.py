@@ -99,7 +99,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
 
         per_point = (f"{args.eval_episodes} held-out tasks per point" if args.eval_episodes else
                      f"about {EVAL_ROBOT_EPISODES} held-out robot-episodes per point")
-        key = figures.steps_figure(out, curve, per_point)
+        key = figures.steps_figure(out, curve, per_point, args.budget)
         if key:
             figs["steps"] = key
     else:
@@ -140,10 +140,13 @@ def heldout_counts(records: Sequence[Mapping]) -> dict[str, int]:
 
 
 def terminal_table(summary: Mapping[str, Any]) -> str:
-    """The short results table printed at the end of a run."""
+    """The short results table printed at the end of a run (a smoke run says so first)."""
     head = ["method", "scenario", "density", "robots", "completion", "steps to goal", "robot contacts",
             "team success"]
     rows = [[shown(r["method"]), r["scenario"], f"{100 * r['density']:g} %", r["n_agents"],
              *(fmt_metric(r, m) for m in ("completion", "steps_to_goal", "contacts_robot", "team_success"))]
             for r in summary["results"]]
-    return markdown_table(head, rows)
+    table = markdown_table(head, rows)
+    if summary.get("quick"):
+        return ("SMOKE RUN (--quick): a tiny budget that tests the pipeline; these numbers mean nothing.\n" + table)
+    return "Final greedy evaluation (means over seeds, 95 % t-intervals); the answer is in the report.\n" + table

@@ -74,8 +74,19 @@ def comparison_sentence(t: Mapping, metric: str, a: str, b: str) -> str:
     return f"{label}: {a} is {'better' if good else 'worse'} than {b} ({numbers})"
 
 
+def title(methods: Sequence[str]) -> str:
+    """The summary's title: the question when PQA and RA learn, what ran otherwise (never "learning" when
+    nothing learned)."""
+    if PQA in methods and RA in methods:
+        return "Crowd study: does PQA beat random selection when every obstacle is a learning robot?"
+    learners = [m for m in methods if m.startswith("layered:") or trains_on_steps(m)]
+    if learners:
+        return f"Crowd study: {', '.join(shown(m) for m in methods)} learning among each other"
+    return f"Crowd study: {', '.join(shown(m) for m in methods)} (no learning in this study)"
+
+
 def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int], family_size: int) -> list[str]:
-    lines = ["# Crowd study: layered Q-learners among each other", ""]
+    lines = [f"# {title(methods)}", ""]
     lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
         f"Every robot learns at once and every other robot is a moving obstacle to it. Methods: "
@@ -346,7 +357,7 @@ def study_header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, 
     from experiments.crowd.endpoints import THRESHOLD
 
     settings = [panel_name(tuple(s)) for s in args.settings]
-    lines = ["# Crowd study: does PQA beat random selection when every obstacle is a learning robot?", ""]
+    lines = [f"# {title(methods)}", ""]
     lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
         f"**Design.** Every robot of a world learns at once and every other robot is a moving obstacle to it. "
