@@ -82,7 +82,7 @@ def learning_speed(curve: list[Mapping], group: Sequence[str], censor: float,
                 value = (t if reached else float(censor)) if measurable else math.nan
                 per_seed.append({**head, "method": m, "seed": seed, "periods_to_target": value,
                                  "reached": reached and measurable})
-            mean, lo, hi, n = stats.mean_ci(r["periods_to_target"] for r in per_seed)
+            mean, lo, hi, n = stats.mean_ci((r["periods_to_target"] for r in per_seed), bounds=(0.0, censor))
             speed.append({
                 **head, "method": m, "plateau": plateaus[m], "best_method": best,
                 "best_plateau": finite.get(best, math.nan) if best else math.nan, "target": target,

@@ -48,6 +48,13 @@ def _digest_single(options: dict, seed: int, steps: int) -> str:
     return h.hexdigest()[:16]
 
 
+# the infos the digests were recorded with (later entries, e.g. ``contacts``, are checked against the single
+# env in tests/test_vector_env.py and do not move the trajectories)
+RECORDED_INFOS = frozenset({"alive", "reward_terms", "outcome", "partner", "period_end", "period_steps",
+                            "period_path_length", "period_min_separation", "episode_steps", "final_obs",
+                            "_final_obs"})
+
+
 def _digest_vector(options: dict, worlds: int, seed: int, steps: int) -> str:
     env = swarmpqa.vector_env(worlds, **options)
     rng = np.random.default_rng(seed + 2000)
@@ -56,7 +63,7 @@ def _digest_vector(options: dict, worlds: int, seed: int, steps: int) -> str:
     _update(h, obs)
     for _ in range(steps):
         obs, rew, term, trunc, infos = env.step(rng.integers(6, size=(worlds, env.n_agents)))
-        for x in (obs, rew, term, trunc, *(infos[k] for k in sorted(infos))):
+        for x in (obs, rew, term, trunc, *(infos[k] for k in sorted(infos) if k in RECORDED_INFOS)):
             _update(h, np.nan_to_num(x, nan=-7.0) if x.dtype.kind == "f" else x)
     return h.hexdigest()[:16]
 

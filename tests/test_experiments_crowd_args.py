@@ -14,12 +14,33 @@ from experiments.crowd import args as crowd_args
 def test_default_and_quick_specs():
     args = crowd_args.parse_args([])
     specs = crowd_args.make_specs(args)
-    n_settings = len(args.scenario) * len(args.densities) * len(args.agents)
-    assert len(specs) == n_settings * args.seeds * len(args.strategies)
-    assert {s.train_periods for s in specs} == {crowd_args.DEFAULT["train_periods"]}
-    assert sum(s.record for s in specs) == n_settings * len(args.strategies)
+    settings = {(s.scenario, s.density, s.n_agents) for s in specs}
+    assert settings == {("random", d, n) for d in (0.1, 0.2) for n in (8, 16, 32)} | {("doorway", 0.1, 16)}
+    assert {s.method for s in specs} == {"layered:pqa", "layered:ra", "layered:pqa_all", "layered:pqa[paper]",
+                                         "layered:ra[paper]", "apf", "prior"}
+    assert len(specs) == len(settings) * len(crowd_args.DEFAULT_ARMS) * args.seeds
+    learners = [s for s in specs if s.policy == "layered"]
+    assert {(s.budget, s.train_periods) for s in learners} == {(crowd_args.DEFAULT["budget"], 0)}
+    assert {(s.budget, s.train_periods) for s in specs if s.policy != "layered"} == {(0, 0)}
+    assert {(s.n_agents, s.eval_episodes) for s in specs} == {(8, 2), (16, 1), (32, 1)}  # about 16 robot-episodes
+    assert sum(s.record for s in specs) == len(settings) * len(crowd_args.DEFAULT_ARMS)
+    assert learners[0].eval_points() == [128, 256, 512, 1024, 2048, 4096, 8192]
+    n8 = crowd_args.parse_args(["--agents", "8"])  # the README's main job is the default study
+    assert crowd_args.make_specs(n8) == specs
     quick = crowd_args.make_specs(crowd_args.parse_args(["--quick", "--policy", "layered,apf"]))
     assert {s.train_periods for s in quick if s.policy == "apf"} == {0}
+    periods = crowd_args.make_specs(crowd_args.parse_args(["--train-periods", "10", "--seeds", "1"]))
+    assert {(s.budget, s.train_periods) for s in periods if s.policy == "layered"} == {(0, 10)}
+
+
+def test_named_settings_and_methods_replace_the_default_study():
+    sweep = crowd_args.parse_args(["--agents", "2,4", "--seeds", "1"])  # several counts: exactly those
+    assert sweep.settings == [["random", d, n] for d in (0.1, 0.2) for n in (2, 4)]
+    named = crowd_args.parse_args(["--agents", "16", "--scenario", "doorway", "--strategies", "pqa,ra", "--seeds", "1"])
+    assert named.settings == [["doorway", 0.1, 16], ["doorway", 0.2, 16]]
+    assert {s.method for s in crowd_args.make_specs(named)} == {"layered:pqa", "layered:ra"}
+    ladder = crowd_args.parse_args(["--agents", "4", "--seeds", "1"])  # one count: its ladder and bottleneck
+    assert [s[2] for s in ladder.settings] == [4, 8, 16, 4, 8, 16, 8]
 
 
 def test_identity_leaves_out_execution_flags():
@@ -43,8 +64,8 @@ def test_bad_flags_exit_with_a_clear_message(tmp_path, flags, message):
     assert res.returncode == 2 and message in res.stderr, res.stderr
 
 
-def test_dynamic_avoidance_preset_and_default_crossing_setting():
-    assert "circle_swap" in crowd_args.parse_args([]).scenario  # robots that meet, in the default study
+def test_dynamic_avoidance_preset_and_the_default_bottleneck():
+    assert ["doorway", 0.1, 16] in crowd_args.parse_args([]).settings  # robots that must meet, by default
     args = crowd_args.parse_args(["--dynamic-avoidance"])
     assert (args.agents, args.scenario, args.densities, args.strategies) == (
         [1, 2, 4, 8, 16, 32], ["circle_swap"], [0.0], ["pqa", "ra", "pqa_all"])
@@ -61,7 +82,8 @@ def test_trained_policies_get_an_agent_step_budget_and_as_many_evaluations():
         (0, crowd_args.DEFAULT["train_steps"], crowd_args.DEFAULT["train_worlds"])}
     assert {len(s.eval_points()) for s in deep} == {len(layered[0].eval_points())}  # the same schedule, in steps
     assert {s.train_steps for s in layered} == {0}
-    custom = crowd_args.parse_args(["--policy", "sb3_ppo", "--train-steps", "1000", "--eval-every-steps", "300"])
+    custom = crowd_args.parse_args(["--policy", "sb3_ppo", "--train-steps", "1000", "--eval-every-steps", "300",
+                                    "--scenario", "random"])
     assert crowd_args.make_specs(custom)[0].eval_points() == [0, 300, 600, 900, 1000]
 
 

@@ -20,7 +20,8 @@ from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
 
-SMOKE = ["--quick", "--agents", "2", "--densities", "0.1", "--scenario", "random", "--no-progress"]
+SMOKE = ["--quick", "--agents", "2", "--densities", "0.1", "--scenario", "random", "--strategies", "pqa,ra",
+         "--no-progress"]
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -43,7 +44,7 @@ def test_smoke_run_writes_every_output_and_resumes(tmp_path):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["experiment"] == "crowd" and cfg["git"]["commit"] and cfg["packages"]["numpy"]
     summary = (out / "summary.md").read_text()
-    assert "## PQA against RA" in summary and "matched the recorded positions exactly" in summary
+    assert "## The answer: PQA against RA" in summary and "matched the recorded positions exactly" in summary
 
     # resume: a finished run is skipped; a missing and a half-written run file are redone, same results
     files = sorted((out / "runs").glob("*.json"))

@@ -35,7 +35,7 @@ def test_periods_to_target_per_seed_with_censoring():
     assert [r["periods_to_target"] for r in slow] == [30, 30, 30, 50, 50] and sum(r["reached"] for r in slow) == 3
     assert by["slow"]["periods_to_target"] == pytest.approx(38) and by["slow"]["seeds_reached"] == 3
     lo, hi = by["slow"]["periods_to_target_lo"], by["slow"]["periods_to_target_hi"]
-    assert 30 <= lo <= 38 <= hi <= 50
+    assert 0 <= lo < 38 < hi <= 50  # a t-interval over the seeds, clipped to [0, censor]
     assert math.isnan(by["slow"]["mean_curve_periods"])  # the seed mean never reaches 0.8
 
 

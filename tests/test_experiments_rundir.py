@@ -70,8 +70,8 @@ def test_lock_stops_a_second_driver(tmp_path):
 @pytest.mark.slow
 def test_cli_refuses_a_locked_directory_and_a_file(tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    flags = ["--quick", "--agents", "2", "--densities", "0.1", "--scenario", "random", "--no-progress",
-             "--workers", "1"]
+    flags = ["--quick", "--agents", "2", "--densities", "0.1", "--scenario", "random", "--strategies", "pqa,ra",
+             "--no-progress", "--workers", "1"]
 
     def cli(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "experiments.crowd", *flags, *args], cwd=tmp_path, env=env,

@@ -59,7 +59,7 @@ def learning_figure(out: Path, curve: list[Mapping], train_curves: list[Mapping]
                         "training period (window centre)", "completion rate", (-0.02, 1.02)),
         ]
     title = (f"Greedy evaluation {eval_schedule(eval_every)} on {plural(eval_episodes, 'held-out task')} (left, "
-             "middle) and completion while training (right); mean over seeds, band: 95 % bootstrap interval over "
+             "middle) and completion while training (right); mean over seeds, band: 95 % t-interval over "
              "seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
@@ -87,7 +87,7 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     if not rows_out:
         return None
     title = ("Greedy completion on the held-out tasks against the training experience and time before each "
-             "evaluation; mean over seeds, band: 95 % bootstrap interval over seeds (none from one seed)")
+             "evaluation; mean over seeds, band: 95 % t-interval over seeds (none from one seed)")
     return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
 
 
@@ -160,8 +160,8 @@ def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
                     r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
         figs[f"final_{metric}"] = plots.plot_bars(
             bars, out / f"final_{metric}.png", METRICS[metric][0],
-            title=f"{METRICS[metric][0]}: last greedy evaluation, mean over seeds; error bars: 95 % bootstrap "
-                  "interval over seeds (none from one seed)")
+            title=f"{METRICS[metric][0]}: last greedy evaluation, mean over seeds; error bars: 95 % t-interval "
+                  "over seeds (none from one seed)")
     return figs
 
 
@@ -178,7 +178,7 @@ def congestion_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
                 grp, "n_agents", metric)
         figs[f"congestion_{metric}"] = plots.plot_curves(
             panels, out / f"congestion_{metric}.png", "robots in the world (log scale)", METRICS[metric][0],
-            title=f"{METRICS[metric][0]} against the robot count: mean over seeds, band: 95 % bootstrap interval "
+            title=f"{METRICS[metric][0]} against the robot count: mean over seeds, band: 95 % t-interval "
                   "over seeds", logx=True)
     return figs
 
@@ -253,7 +253,7 @@ def _ended(outcomes: Mapping[int, str]) -> str:
 def captions(figs: Mapping[str, Path]) -> list[tuple[Path, str]]:
     """Each figure of ``figs`` with the caption ``report.html`` prints under it (what it shows, how it
     aggregates, what its marks mean), in the order of ``figs``."""
-    band = "means over seeds; bands and error bars: 95 % percentile-bootstrap interval over seeds (none from one seed)"
+    band = "means over seeds; bands and error bars: 95 % t-interval over seeds (none from one seed)"
     fixed = {
         "learning": "greedy completion and greedy steps (the step limit charged to every robot that did not arrive) "
                     "on the held-out tasks against training periods, beside the completion rate while training "

@@ -41,8 +41,8 @@ TABLES = (
 def aggregation(eval_episodes: int) -> str:
     """The aggregation rule of every results table, stated in its caption."""
     return (f"Each cell: the mean over seeds of one value per seed (a seed's value pools the robots of its "
-            f"{plural(eval_episodes, 'held-out evaluation episode')} at the last evaluation), with its 95 % percentile-"
-            "bootstrap interval over seeds in brackets; [n/a]: one seed, no interval; \"(k of n seeds)\": the "
+            f"{plural(eval_episodes, 'held-out evaluation episode')} at the last evaluation), with its 95 % t-interval over "
+            "seeds (clipped to the metric's range) in brackets; [n/a]: one seed, no interval; \"(k of n seeds)\": the "
             "metric was undefined for the other seeds (conditional metrics, e.g. steps when no robot arrived).")
 
 
@@ -100,8 +100,8 @@ def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int], 
         "evaluation. Every method meets the same maps, starts and goals per seed.",
         "",
         "**Statistics.** The unit is the seed: each metric is first reduced to one value per seed (its robots "
-        "and episodes pooled), then averaged over seeds with a 95 % percentile-bootstrap interval over seeds, "
-        "which stays inside the metric's range. Rates get this interval too, not a Wilson interval over "
+        "and episodes pooled), then averaged over seeds with a 95 % t-interval over seeds, "
+        "clipped to the metric's range. Rates get this interval too, not a Wilson interval over "
         "robot-episodes: the robots of one seed share its map and learner and meet each other, so they are not "
         "independent trials. Comparisons are paired over the seeds of the table (same maps and tasks): the "
         "paired t-test is primary, the Wilcoxon signed-rank p stands beside it, and Holm's correction for "
@@ -145,7 +145,7 @@ def learning_speed(speed: Sequence[Mapping], tests: Sequence[Mapping], settings:
         rows = [r for r in speed if setting_of(r) == s]
         if rows:
             lines += [*caption(f"{panel_name(s)}. Plateau and target: means over seeds of the greedy completion "
-                               "rate; periods to target: mean over seeds with its 95 % bootstrap interval over "
+                               "rate; periods to target: mean over seeds with its 95 % t-interval over "
                                "seeds."),
                       speed_markdown(rows), ""]
             t = find_test(tests, s, PQA, RA, "periods_to_target")
@@ -311,7 +311,7 @@ def experience(curve: Sequence[Mapping], args: Namespace) -> list[str]:
             table.append([m, f"{end['agent_steps']:.0f}", f"{end['train_seconds']:.3g}", fmt_metric(end, "completion"),
                           *near[0]])
         lines += [*caption(f"{panel_name(setting)}. Agent-steps and seconds: means over seeds at the final "
-                           "evaluation; completion: mean over seeds with its 95 % bootstrap interval; the layered "
+                           "evaluation; completion: mean over seeds with its 95 % t-interval; the layered "
                            "columns: means over seeds."),
                   markdown_table(head, table), ""]
     return lines

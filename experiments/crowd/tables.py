@@ -103,7 +103,7 @@ def seed_table(curve_seeds: list[Mapping], robots: list[Mapping],
 
 
 def results_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
-    """Mean and 95 % bootstrap interval over seeds of every metric per (method, setting)."""
+    """Mean and 95 % t-interval over seeds of every metric per (method, setting)."""
     rows = []
     for key, grp in group_by(seed_rows, KEYS).items():
         row: dict[str, Any] = {**dict(zip(KEYS, key)), "seeds": len(grp)}

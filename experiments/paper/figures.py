@@ -33,7 +33,7 @@ def curves(periods: list[Mapping], value: str, window: int) -> dict[str, dict[st
         for w0 in range(0, n_periods, window):
             vals = [nanmean(float(r[value]) for r in rows if w0 <= r["period"] < w0 + window)
                     for rows in per_seed.values()]
-            mean, l_, h_, _ = stats.mean_ci(vals)
+            mean, l_, h_, _ = stats.mean_ci(vals, bounds=(0.0, float("inf")))
             x.append(w0 + min(window, n_periods - w0) / 2)
             m.append(scale * mean)
             lo.append(scale * l_)
@@ -44,7 +44,7 @@ def curves(periods: list[Mapping], value: str, window: int) -> dict[str, dict[st
 
 def bar_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     """Fig. 5 (steps) and Fig. 6 (completion) analogues."""
-    title = "mean over seeds; error bars: 95 % bootstrap interval over seeds (none from one seed)"
+    title = "mean over seeds; error bars: 95 % t-interval over seeds (none from one seed)"
     return {
         "fig5": plots.plot_bars(
             {"mean steps of completed periods\n(conditional: completed periods only)":
@@ -92,7 +92,7 @@ def learning_figure(out: Path, curve: list[Mapping], periods: list[Mapping], spe
         ]
     title = (f"Greedy evaluation every {plural(eval_every, 'training period')} on "
              f"{plural(eval_episodes, 'held-out period')} per start point (left, middle) and completion while "
-             "training (right); mean over seeds, band: 95 % bootstrap interval over seeds (none from one seed)")
+             "training (right); mean over seeds, band: 95 % t-interval over seeds (none from one seed)")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title)
 
 
@@ -134,12 +134,12 @@ def trajectory_figure(out: Path, records: list[Mapping]) -> tuple[Path | None, s
 CAPTIONS = {
     "fig5": "Fig. 5 analogue: mean steps of the completed training periods (conditional on completing), the same at "
             "the final distance, and all training steps per completed period; bars: means over seeds, the number "
-            "on a bar its mean; error bars: 95 % percentile-bootstrap interval over seeds (none from one seed)",
+            "on a bar its mean; error bars: 95 % t-interval over seeds (none from one seed)",
     "fig6": "Fig. 6 analogue: percent of training periods completed, overall and at the final distance; bars and "
             "error bars as in Fig. 5",
     "learning": "greedy success and greedy steps (conditional on success) on the held-out periods against training "
                 "periods, beside the completion while training (means over windows of periods, window stated in "
-                "each panel); means over seeds, bands: 95 % bootstrap interval over seeds; dashed line: the "
+                "each panel); means over seeds, bands: 95 % t-interval over seeds; dashed line: the "
                 "learning-speed target",
     "fig7": "Fig. 7: the greedy PQA path of one start point: square = start, star = goal, filled circle with a black "
             "rim = reached its goal, cross = collision, hollow diamond = step limit",

@@ -43,6 +43,14 @@ METRICS = {
 PAIRED = {"steps_both_completed": ("mean steps over the training periods both strategies completed", "lower")}
 LABELS = {**METRICS, **PAIRED}
 CURVE = ("success", "steps_completed", "timeout", "collision")
+SHARES = ("eval_success", "success", "timeout", "collision")  # shares in [0, 1]; *_pct metrics in [0, 100]
+
+
+def bounds(metric: str) -> tuple[float, float]:
+    """The range of a metric's value and interval: [0, 100] for percentages, [0, 1] for shares, else >= 0."""
+    if metric.endswith("_pct"):
+        return 0.0, 100.0
+    return (0.0, 1.0) if metric in SHARES else (0.0, float("inf"))
 # the strategy pairs compared, in this order; every other arm (``pqa+online``, ``pqa[sensor_layout=front]``)
 # is compared with its strategy's default arm, and PQA with RA within each arm both strategies ran
 PAIRS = (("pqa", "ra"), ("boltzmann", "ra"), ("pqa", "boltzmann"))

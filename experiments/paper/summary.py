@@ -42,7 +42,7 @@ def claim(test: Mapping, want: str) -> str:
 
 
 AGGREGATION = ("Each cell: the mean over seeds of one value per seed (a seed's value pools the periods of all its "
-               "start points), with its 95 % percentile-bootstrap interval over seeds in brackets; [n/a]: one seed, "
+               "start points), with its 95 % t-interval over seeds in brackets; [n/a]: one seed, "
                "no interval; \"(k of n seeds)\": the metric was undefined for the other seeds (a conditional metric "
                "of a seed that completed no period).")
 
@@ -62,7 +62,7 @@ def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float
         "",
         "**Statistics.** The unit is the seed (one world; every strategy meets the same maps, goals and starts): "
         "each metric is reduced to one value per seed (its start points pooled), then averaged over seeds with a "
-        "95 % percentile-bootstrap interval over seeds, which stays inside the metric's range; rates get it too, "
+        "95 % t-interval over seeds, clipped to the metric's range; rates get it too, "
         "not a Wilson interval over periods, since the periods of one learner are not independent trials. Tests "
         "are paired over the seeds of the table (the paired t-test primary, the Wilcoxon signed-rank p beside "
         "it), with the per-task view (seed x start point) beside them; Holm's correction for multiple tests runs "
@@ -88,7 +88,7 @@ def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities:
         rows = [r for r in speed if r["density"] == d]
         if rows:
             lines += [*caption(f"{100 * d:g} % obstacles. Plateau and target: means over seeds of the greedy "
-                               "success rate; periods to target: mean over seeds with its 95 % bootstrap interval "
+                               "success rate; periods to target: mean over seeds with its 95 % t-interval "
                                "over seeds."),
                       speed_markdown(rows, "strategy"), ""]
             t = find_test(tests, "pqa vs ra", d, "periods_to_target")

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from experiments import learning_speed, stats
-from experiments.paper.metrics import CURVE, METRICS, PAIRS
+from experiments.paper.metrics import CURVE, METRICS, PAIRS, bounds
 from experiments.tables import group_by, nanmean
 
 
@@ -57,7 +57,7 @@ def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
     for key, grp in group_by(curve_seeds, keys).items():
         row: dict[str, Any] = {**dict(zip(keys, key)), "seeds": len(grp)}
         for m in CURVE:
-            mean, lo, hi, n = stats.mean_ci(g[m] for g in grp)
+            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
         rows.append(row)
     return rows
@@ -116,12 +116,12 @@ def unit_table(periods: list[Mapping], evals: list[Mapping], unit: Sequence[str]
 
 
 def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
-    """Mean and 95 % bootstrap interval over seeds of every metric, per (strategy, density)."""
+    """Mean and 95 % t-interval (clipped to the metric's range) over seeds of every metric, per (strategy, density)."""
     rows = []
     for (strategy, density), grp in group_by(units, ["strategy", "density"]).items():
         row: dict[str, Any] = {"strategy": strategy, "density": density, "seeds": len(grp)}
         for m in METRICS:
-            mean, lo, hi, n = stats.mean_ci([g[m] for g in grp])
+            mean, lo, hi, n = stats.mean_ci([g[m] for g in grp], bounds=bounds(m))
             row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
         for m in ("collision_pct", "timeout_pct", "distance_completed", "efficiency_completed"):
             row[m] = nanmean(g[m] for g in grp)
