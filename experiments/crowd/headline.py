@@ -165,19 +165,45 @@ def _short(metric: str) -> str:
 
 
 def explain_section(tests: Sequence[Mapping]) -> list[str]:
-    """How much of the result is the learning, the prior and the engineering."""
+    """How much of the result is the learning, the prior and the engineering: one sentence per contrast
+    (the range of its differences over the settings and its verdicts), then one row per contrast and
+    endpoint with a column per setting."""
     rows = [t for t in tests if t["family"] == "explanatory"]
     if not rows:
         return []
-    head = ["contrast", "endpoint", "setting", "difference [95 % CI]", "verdict"]
-    table = [[f"{t['contrast']} ({shown(t['method'])} - {shown(t['reference'])})", _short(t["metric"]),
-              panel_name(setting_of(t)), _diff(t), verdict_text(t, t["method"], t["reference"])] for t in rows]
+    settings = list(dict.fromkeys(setting_of(t) for t in rows))
+    by = group_by(rows, ["contrast", "method", "reference", "metric"])
+    words = []
+    for (contrast, a, b, metric), grp in by.items():
+        diffs = [t["diff"] for t in grp if np.isfinite(t["diff"])]
+        if not diffs:
+            continue
+        counts = {w: sum(_word(t) == w for t in grp) for w in ("better", "worse", "equivalent", "inconclusive",
+                                                                 "no verdict")}
+        verdicts = ", ".join(f"{n} {d}" for d, n in counts.items() if n)
+        words.append(f"- {contrast}, {_short(metric)}: {shown(a)} - {shown(b)} = {_num(min(diffs))} to "
+                     f"{_num(max(diffs))} over {plural(len(grp), 'setting')} ({verdicts}).")
+    head = ["contrast", "endpoint", *(panel_name(s) for s in settings)]
+    table = []
+    for (contrast, a, b, metric), grp in by.items():
+        cell = {setting_of(t): t for t in grp}
+        table.append([f"{contrast} ({shown(a)} - {shown(b)})", _short(metric),
+                      *(f"{_diff(cell[s])}: {_word(cell[s])}" if s in cell else "n/a" for s in settings)])
     cap = ("Paired over seeds; its own Holm family (of "
-           f"{int(rows[0]['family_size'])} tests). *Learning* is PQA against the untrained learner's priors "
-           "flown greedily; *the prior* is PQA against RA inside the learner as published; *engineering* is the "
-           "competent learner (shield, override, fading prior, goal-relative state) against the published one.")
-    return ["## What explains it: learning, the prior, the engineering", "", *caption(cap),
+           f"{int(rows[0]['family_size'])} tests); each cell the difference [95 % CI] and its verdict. *Learning* is "
+           "PQA against the untrained learner's priors flown greedily; *the prior* is PQA against RA inside the "
+           "learner as published; *engineering* is the competent learner (shield, override, fading prior, "
+           "goal-relative state) against the published one.")
+    return ["## What explains it: learning, the prior, the engineering", "", *words, "", *caption(cap),
             markdown_table(head, table), ""]
+
+
+def _word(t: Mapping) -> str:
+    d = t.get("decision", "no data")
+    if d in ("higher", "lower"):
+        good = (d == "higher") == (ENDPOINTS[t["metric"]][1] == "higher")
+        return "better" if good else "worse"
+    return {"equivalent": "equivalent", "inconclusive": "inconclusive"}.get(d, "no verdict")
 
 
 def power_section(tests: Sequence[Mapping], seeds: int) -> list[str]:

@@ -40,8 +40,9 @@ TABLES = (
 
 def aggregation(eval_episodes: int) -> str:
     """The aggregation rule of every results table, stated in its caption."""
+    episodes = plural(eval_episodes, "held-out evaluation episode") if eval_episodes else "held-out evaluation episodes"
     return (f"Each cell: the mean over seeds of one value per seed (a seed's value pools the robots of its "
-            f"{plural(eval_episodes, 'held-out evaluation episode')} at the last evaluation), with its 95 % "
+            f"{episodes} at the last evaluation), with its 95 % "
             "t-interval over seeds (clipped to the metric's range) in brackets; [n/a]: one seed, no interval; "
             "\"(k of n seeds)\": the metric was undefined for the other seeds (conditional metrics, e.g. steps "
             "when no robot arrived).")
