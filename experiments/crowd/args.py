@@ -52,7 +52,7 @@ CROSS = {"agents": [8], "scenario": ["random"], "densities": [0.1, 0.2], "strate
 # --dynamic-avoidance swaps in DYNAMIC and its budget: robots crossing an obstacle-free ring, 1 to 32 of them
 DYNAMIC = {"agents": [1, 2, 4, 8, 16, 32], "scenario": ["circle_swap"], "densities": [0.0],
            "strategies": ["pqa", "ra", "pqa_all"], "policy": [cli.LAYERED]}
-DEFAULT = {"seeds": 24, "budget": 8_192, "train_periods": 0, "eval_episodes": 0, "max_steps": 400, "eval_every": 0,
+DEFAULT = {"seeds": 32, "budget": 8_192, "train_periods": 0, "eval_episodes": 0, "max_steps": 400, "eval_every": 0,
            "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 40}
 DYNAMIC_BUDGET = {"seeds": 5, "budget": 0, "train_periods": 60, "eval_episodes": 5, "max_steps": 300,
                   "eval_every": 20, "train_steps": 30_000, "train_worlds": 4, "phase_one_periods": 20}

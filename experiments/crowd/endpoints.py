@@ -17,7 +17,8 @@ Fixed in code before any run, the same for every arm and setting, none relative 
 A fixed policy (APF, the prior alone) is evaluated once: its curve is flat, so its ``auc`` and
 ``final_completion`` are that completion, and it has no online endpoints.
 
-Beside them, what makes a setting congested: ``robot_contacts_per_episode`` (robot-robot contacts per
+Beside them, how the training periods ended (``online_timeouts``, ``online_collisions``: shares of the
+training robot-periods), and what makes a setting congested: ``robot_contacts_per_episode`` (robot-robot contacts per
 evaluation episode, all its robots together, at the last evaluation) and ``dynamic_share`` (the share of
 robot-steps in which dynamic avoidance drove, final evaluation, from the learner's probe).
 """
@@ -107,6 +108,8 @@ def endpoint_table(curve_seeds: Sequence[Mapping], robots: Sequence[Mapping], bu
             "online_robot_contacts": _per_1k(sum(r["contacts_robot"] for r in tr), steps) if tr else math.nan,
             "online_static_contacts": (_per_1k(sum(r["contacts_obstacle"] + r["contacts_wall"] for r in tr), steps)
                                        if tr else math.nan),
+            "online_timeouts": float(np.mean([r["outcome"] == "timeout" for r in tr])) if tr else math.nan,
+            "online_collisions": float(np.mean([r["outcome"] == "collision" for r in tr])) if tr else math.nan,
             "training_agent_steps": steps,
             "robot_contacts_per_episode": last["contacts_robot"] * n_robots,
             "dynamic_share": dyn.get(key, math.nan),

@@ -198,6 +198,10 @@ def explain_section(tests: Sequence[Mapping]) -> list[str]:
             markdown_table(head, table), ""]
 
 
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %" if np.isfinite(x) else "n/a"
+
+
 def _word(t: Mapping) -> str:
     d = t.get("decision", "no data")
     if d in ("higher", "lower"):
@@ -228,19 +232,23 @@ def congestion_section(rows: Sequence[Mapping]) -> list[str]:
     if not rows:
         return []
     head = ["setting", "method", "robot-robot contacts per evaluation episode", "dynamic avoidance drives",
-            "final greedy completion"]
+            "final greedy completion", "training periods: timeouts / collisions"]
     table = []
-    for (method, *setting), grp in group_by(rows, ["method", *SETTING]).items():
-        if method not in (PQA, RA, PAPER_PQA, PAPER_RA):
-            continue
+    order = (PQA, RA, PAPER_PQA, PAPER_RA)
+    settings = list(dict.fromkeys(setting_of(r) for r in rows))
+    groups = sorted(((k, g) for k, g in group_by(rows, ["method", *SETTING]).items() if k[0] in order),
+                    key=lambda kg: (settings.index(tuple(kg[0][1:])), order.index(kg[0][0])))
+    for (method, *setting), grp in groups:
         ci = {k: stats.t_interval([g[k] for g in grp], bounds=(0.0, math.inf)) for k in CONGESTION}
         fin = stats.t_interval([g["final_completion"] for g in grp], bounds=(0.0, 1.0))
         share = ci["dynamic_share"]
+        ends = [float(np.nanmean([g.get(k, math.nan) for g in grp])) for k in ("online_timeouts", "online_collisions")]
         table.append([panel_name(setting), shown(method), f"{_num(ci['robot_contacts_per_episode'][0])}",
                       f"{_num(100 * share[0], 2)} % of robot-steps" if np.isfinite(share[0]) else "n/a",
-                      _num(fin[0])])
+                      _num(fin[0]), f"{_pct(ends[0])} / {_pct(ends[1])}"])
     cap = ("Means over seeds at the final evaluation: contacts between robots per evaluation episode (all its "
            "robots together), and the share of robot-steps in which the coordinator handed control to dynamic "
-           "avoidance (the learner's probe).")
+           "avoidance (the learner's probe); last column: how the training robot-periods that did not reach their "
+           "goal ended (shares of all training robot-periods), what separates the online completions.")
     return ["## Congestion: do the robots have to deal with each other?", "", *caption(cap),
             markdown_table(head, table), ""]
