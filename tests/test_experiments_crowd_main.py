@@ -121,3 +121,21 @@ def test_process_pool_and_ray_give_identical_results(tmp_path):
         ray.shutdown()
     assert [r["key"] for r in pooled] == [r["key"] for r in remote]
     assert [without_timings(r["result"]) for r in pooled] == [without_timings(r["result"]) for r in remote]
+
+
+@pytest.mark.slow
+def test_batched_and_run_by_run_studies_write_the_same_tables(tmp_path):
+    """The CLI with its batches of runs (default) and with --batch-size 0 (every run alone through the
+    PettingZoo dicts): the same raw tables, cell by cell, but for the measured seconds."""
+    flags = ["--quick", "--agents", "3", "--densities", "0.2", "--scenario", "random", "--seeds", "2",
+             "--no-progress", "--no-gif", "--workers", "1"]
+    for name, extra in (("batched", []), ("alone", ["--batch-size", "0"])):
+        res = _cli(*flags, *extra, "--out", str(tmp_path / name), cwd=tmp_path)
+        assert res.returncode == 0, res.stderr[-2000:]
+    for table in ("robots.csv", "teams.csv", "endpoints.csv", "diagnostics.csv"):
+        a, b = (runner.read_csv(tmp_path / d / table) for d in ("batched", "alone"))
+        assert a == b and a, table
+    drop = ("train_seconds",)
+    a, b = ([{k: v for k, v in r.items() if k not in drop} for r in runner.read_csv(tmp_path / d / "progress.csv")]
+            for d in ("batched", "alone"))
+    assert a == b

@@ -112,6 +112,8 @@ def test_the_study_trains_mappo_sb3_ppo_and_dqn_and_reloads_them_by_name_and_pat
                str(tmp_path / "loaded"), cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     assert not (tmp_path / "loaded" / "checkpoints").exists()
+    summary = (tmp_path / "loaded" / "summary.md").read_text()
+    assert summary.count("was trained on") == 3 and "the setting it flies here" in summary
 
     def final(path, method):
         rows = [r for r in runner.read_csv(path / "robots.csv") if r["phase"] == "eval" and r["method"] == method]

@@ -59,5 +59,7 @@ def test_readme_command_runs_on_a_smoke_budget(cmd, tmp_path):
     res = subprocess.run([sys.executable, "-m", *cmd, *extra], cwd=tmp_path, env=env, capture_output=True, text=True,
                          timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
+    warnings = [ln for ln in res.stderr.splitlines() if "Warning" in ln]
+    assert not warnings, "\n".join(warnings)  # a README command prints no library warnings
     made = [p for p in (tmp_path / "runs").iterdir() if not p.is_symlink()]
     assert len(made) == 1 and (made[0] / "summary.md").exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 from experiments import cli
@@ -17,7 +18,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     return drive(EXPERIMENT, args, make_specs(args), run_crowd, identity=identity(args), write_config=write_run_config,
                  build_report=build_report, terminal_table=terminal_table, out_arg="out_dir", backend=args.backend,
-                 address=args.address, batching=BATCHING)
+                 address=args.address,
+                 batching=dataclasses.replace(BATCHING, size=args.batch_size) if args.batch_size else None)
 
 
 if __name__ == "__main__":

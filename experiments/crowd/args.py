@@ -59,7 +59,7 @@ DYNAMIC_BUDGET = {"seeds": 5, "budget": 0, "train_periods": 60, "eval_episodes":
 QUICK = {"seeds": 1, "budget": 512, "train_periods": 0, "eval_episodes": 1, "max_steps": 60, "eval_every": 1,
          "train_steps": 400, "train_worlds": 2, "phase_one_periods": 1}
 # flags that do not change any result: left out of the configuration's identity
-EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif")
+EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif", "batch_size")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run directory to write or resume (default: a new runs/crowd-<hash>-<time>)")
     p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),
                    help="local worker processes, or local Ray CPUs (default: the CPUs available)")
+    p.add_argument("--batch-size", type=cli.bounded_int(0, 4096), default=64,
+                   help="runs of one setting flown together as one unit of work (default 64; 0: every run alone "
+                        "through the PettingZoo dicts, the reference path; the results are the same)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process pool (default) or ray")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--no-gif", action="store_true", help="skip the GIF of an evaluation episode")

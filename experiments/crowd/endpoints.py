@@ -56,10 +56,10 @@ def auc_log(points: Sequence[tuple[float, float]], start: float = EVAL_START) ->
     pts = sorted((float(t), float(c)) for t, c in points if t >= start and c is not None and np.isfinite(c))
     if not pts:
         return math.nan
-    if len(pts) == 1:
-        return pts[0][1]
     x = np.log2([t for t, _ in pts])
     y = np.array([c for _, c in pts])
+    if x[-1] == x[0]:  # one point, or all at one count: a flat curve
+        return float(y.mean())
     return float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2) / (x[-1] - x[0]))
 
 

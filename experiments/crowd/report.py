@@ -18,7 +18,7 @@ from experiments import cli, provenance, report_html, stats
 from experiments.crowd import endpoints, figures, headline, learner, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
-from experiments.crowd.summary import comparison_sentence, study_markdown, summary_markdown
+from experiments.crowd.summary import checkpoint_notes, comparison_sentence, study_markdown, summary_markdown
 from experiments.policy_configs import policy_config, trainer_config
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
 from experiments.tables import fmt_metric, markdown_table
@@ -122,10 +122,11 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     if budget_mode:
         learner_lines = [*learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
         text = study_markdown(results, tests, endpoint_rows, heldout_counts(records), args, replay_note, figs, note,
-                              neighbor_range, learner_lines)
+                              neighbor_range, learner_lines, notes=checkpoint_notes(records))
     else:
         text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
-                                neighbor_range, curve=curve, learner_lines=learner_lines)
+                                neighbor_range, curve=curve, learner_lines=learner_lines,
+                                notes=checkpoint_notes(records))
     atomic_write_text(out / "summary.md", text)
     report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
     return {"results": results, "tests": tests, "speed": speed, "figures": figs, "quick": bool(args.quick),

@@ -338,14 +338,15 @@ def files(replay_note: str, figs: Mapping[str, Path], provenance_note: str) -> l
 
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], heldout: Mapping[str, int],
                      args: Namespace, replay_note: str, figs: Mapping[str, Path], provenance_note: str,
-                     neighbor_range: float, curve: Sequence[Mapping] = (), learner_lines: Sequence[str] = ()) -> str:
+                     neighbor_range: float, curve: Sequence[Mapping] = (), learner_lines: Sequence[str] = (),
+                     notes: Sequence[str] = ()) -> str:
     """The whole ``summary.md``: the sections above in order (``learner_lines``: the layered learner's own
     sections, :mod:`experiments.crowd.learner`, before the files)."""
     methods = list(dict.fromkeys(r["method"] for r in results))
     settings = list(dict.fromkeys(tuple(r[k] for k in SETTING) for r in results))
     family = max((int(t.get("family_size", 0)) for t in tests), default=0)
     ep = args.eval_episodes
-    lines = [*header(args, methods, heldout, family), *learning_speed(speed, tests, settings),
+    lines = [*header(args, methods, heldout, family), *notes, *learning_speed(speed, tests, settings),
              *experience(curve, args), *final_metrics(results, ep), *pqa_vs_ra(tests, methods, settings),
              *ablations(tests, methods, settings), *ranking(results, methods, settings, ep),
              *encounters(results, neighbor_range, ep), *congestion(results, args.dynamic_avoidance, ep),
@@ -384,7 +385,8 @@ def study_header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, 
 
 def study_markdown(results: list[Mapping], tests: list[Mapping], endpoint_rows: list[Mapping],
                    heldout: Mapping[str, int], args: Namespace, replay_note: str, figs: Mapping[str, Path],
-                   provenance_note: str, neighbor_range: float, learner_lines: Sequence[str] = ()) -> str:
+                   provenance_note: str, neighbor_range: float, learner_lines: Sequence[str] = (),
+                   notes: Sequence[str] = ()) -> str:
     """``summary.md`` of a budget study: the answer first (headline table, key figure, power, what explains
     it, congestion), then the descriptive tables."""
     from experiments.crowd import headline
@@ -398,10 +400,44 @@ def study_markdown(results: list[Mapping], tests: list[Mapping], endpoint_rows: 
                f"*`{figs['steps'].name}`: greedy completion on the held-out tasks against training agent-steps, "
                "one panel per setting; means over seeds with 95 % t-intervals; solid lines the competent learner, "
                "dashed the learner as published, grey horizontal lines the methods without training.*", ""]
-    lines = [*study_header(args, methods, heldout), *headline.headline_section(tests, args.seeds, args.quick),
+    lines = [*study_header(args, methods, heldout), *notes, *headline.headline_section(tests, args.seeds, args.quick),
              *key, *headline.power_section(tests, args.seeds), *headline.explain_section(tests),
              *headline.congestion_section(endpoint_rows), *final_metrics(results, ep),
              *ranking(results, methods, settings, ep), *encounters(results, neighbor_range, ep),
              *congestion(results, args.dynamic_avoidance, ep), *contacts(results), *learner_lines,
              *files(replay_note, figs, provenance_note)]
     return "\n".join(lines)
+
+
+def checkpoint_notes(records: Sequence[Mapping]) -> list[str]:
+    """For every saved policy the study evaluated (``--policy NAME:PATH``): what it was trained on, and the
+    settings here that differ from it (or that its folder does not say)."""
+    from experiments.crowd.spec import method_name
+    from experiments.crowd.trained import trained_on
+
+    flown: dict[str, set] = {}
+    for r in records:
+        spec = r["spec"]
+        if spec.get("checkpoint"):
+            flown.setdefault(spec["checkpoint"], set()).add((spec["policy"], spec["scenario"], spec["density"],
+                                                             spec["n_agents"], spec["max_steps"]))
+    lines = []
+    for folder, where in flown.items():
+        policy = next(iter(where))[0]
+        name = method_name(policy, "-", folder)
+        got = trained_on(folder)
+        here = "; ".join(f"{panel_name((s, d, n))}, {m} steps" for _, s, d, n, m in sorted(where))
+        if got is None:
+            lines.append(f"- **{name}** is a saved policy whose folder does not record what it was trained on "
+                         f"(no `trained_on.json`); it flies {here} without training.")
+            continue
+        trained = (got.get("scenario"), got.get("density"), got.get("n_agents"), got.get("max_steps"))
+        other = [w for w in sorted(where) if w[1:] != trained]
+        what = (f"{panel_name(trained[:3])}, {trained[3]} steps, seed {got.get('seed')}, "
+                f"{got.get('train_steps') or 0:,} agent-steps")
+        if other:
+            lines.append(f"- **{name}** was trained on {what}; **here it flies settings it was not trained for**: "
+                         + "; ".join(f"{panel_name((s, d, n))}, {m} steps" for _, s, d, n, m in other) + ".")
+        else:
+            lines.append(f"- **{name}** was trained on {what}, the setting it flies here, without training.")
+    return [*lines, ""] if lines else []

@@ -18,7 +18,7 @@ from typing import Any
 
 from experiments.crowd.evaluation import evaluate, replay, task_id
 from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, training_tasks
-from experiments.runner import run_key
+from experiments.runner import atomic_write_json, run_key
 from policies.training import Progress, Snapshot, train
 from swarmpqa.vector import vector_env
 
@@ -84,5 +84,21 @@ def run_trained(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str,
     if out_dir is not None:
         folder = checkpoint_dir(out_dir, spec)
         result.snapshot(env).save(folder)
+        atomic_write_json(folder / TRAINED_ON, {k: getattr(spec, k) for k in TRAINED_ON_FIELDS})
         out["checkpoint"] = str(folder.relative_to(Path(out_dir)))
     return out
+
+
+TRAINED_ON = "trained_on.json"  # beside a study's checkpoint: the setting and budget it was trained on
+TRAINED_ON_FIELDS = ("policy", "scenario", "density", "n_agents", "max_steps", "seed", "train_steps", "train_worlds")
+
+
+def trained_on(folder: str | Path) -> dict[str, Any] | None:
+    """What a checkpoint folder saved by the study was trained on (``None`` when it does not say)."""
+    import json
+
+    try:
+        got = json.loads((Path(folder) / TRAINED_ON).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return got if isinstance(got, dict) else None
