@@ -269,6 +269,8 @@ class SwarmConfig:
         _set(self, "max_steps", check.integer(self.max_steps, "max_steps", lo=1, hi=MAX_STEPS))
         _set(self, "crash_ends_period", check.boolean(self.crash_ends_period, "crash_ends_period"))
         w, r, s = self.world, self.robot, self.scenario
+        _check(2 * r.radius + s.clearance < math.hypot(w.width, w.height), "scenario.clearance",
+               "plus the robot's diameter must be below the arena diagonal", s.clearance)
         footprint = math.pi * (2 * r.radius + s.clearance) ** 2
         free = w.width * w.height * (1 - w.obstacle_density)
         # starts and goals both need a disc of free space each; ask for at most a third of it

@@ -32,8 +32,8 @@ def test_quick_run_writes_well_formed_outputs(tmp_path):
     assert {"strategy", "density", "start_point", "seed", "period", "steps", "outcome"} <= set(rows[0])
     assert {r["outcome"] for r in rows} <= {"goal", "collision", "timeout"}
     assert all(0 < int(r["steps"]) <= q["max_steps"] for r in rows)
-    assert {r["strategy"] for r in rows} == {*DEFAULT_STRATEGIES, "pqa[sensor_layout=front]", "pqa[rank_rule=bisector]",
-                                             "pqa+online"}
+    assert {r["strategy"] for r in rows} == {*DEFAULT_STRATEGIES, "pqa[engineered]", "ra[engineered]",
+                                             "pqa[sensor_layout=front]", "pqa[rank_rule=bisector]", "pqa+online"}
     for name in ("eval.csv", "eval_curve_per_seed.csv", "eval_curve.csv", "learning_speed.csv", "per_seed.csv",
                  "per_task.csv", "results.csv", "tests.csv"):
         assert (out / name).stat().st_size > 0

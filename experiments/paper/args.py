@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from experiments import cli, variants
-from experiments.paper.spec import OTHER_LAYOUT, SENSOR_LAYOUT, PaperSpec
+from experiments.paper.spec import OTHER_LAYOUT, PAPER_LEARNER, SENSOR_LAYOUT, PaperSpec
 
 USAGE = """\
     python -m experiments.paper                      # the published protocol, default seeds
@@ -16,12 +16,13 @@ USAGE = """\
     python -m experiments.paper --seeds 5 --workers 2
 """
 DEFAULT_STRATEGIES = ("pqa", "ra")
-# the arms beside the default one (paper sensing and rank lists, two-phase training): each changes one thing
-ARMS = {"layout": {"sensor_layout": OTHER_LAYOUT}, "bisector": {"learner": "rank_rule=bisector"},
-        "online": {"training": variants.ONLINE}}
-# PQA only, so that the default run keeps to its budget (RA has no rank rule; the crowd study's --training
-# and --learner arms measure schedules and options for RA too)
-ARM_STRATEGIES = {"layout": ("pqa",), "bisector": ("pqa",), "online": ("pqa",)}
+# the arms beside the default one (the learner as published, with the paper's sensing, rank lists and two-phase
+# training): the engineered learner (every rule the crowd study measures), and arms that change one thing
+ARMS = {"engineered": {"learner": ""}, "layout": {"sensor_layout": OTHER_LAYOUT},
+        "bisector": {"learner": "preset=paper,rank_rule=bisector"}, "online": {"training": variants.ONLINE}}
+# the engineered learner for both strategies (what each deviation buys, PQA and RA alike); the others for PQA
+# only, so that the default run keeps to its budget (RA has no rank rule)
+ARM_STRATEGIES = {"engineered": ("pqa", "ra"), "layout": ("pqa",), "bisector": ("pqa",), "online": ("pqa",)}
 DEFAULT_DENSITIES = (0.1, 0.2)
 FULL = {"seeds": 2, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
         "eval_episodes": 2, "phase_one_periods": 50}
@@ -35,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m experiments.paper",
         description="Reproduce section IV of the paper: PQA vs RA for one robot among static obstacles "
-                    "(Fig. 5-7).",
+                    "(Fig. 5-7), with the learner as published (LayeredQConfig.paper(): its state, its six actions, "
+                    "no safety filter) in the default arm.",
         epilog=USAGE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -59,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5),
                    default=list(DEFAULT_DENSITIES), help="obstacle densities, comma-separated (default 0.1,0.2)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=list(DEFAULT_STRATEGIES),
-                   help=f"comma-separated, from {', '.join(cli.STRATEGY_CHOICES)} (default pqa,ra,boltzmann)")
+                   help=f"comma-separated, from {', '.join(cli.STRATEGY_CHOICES)} (default "
+                        f"{','.join(DEFAULT_STRATEGIES)})")
     p.add_argument("--training", choices=variants.SCHEDULES, default=variants.TWO_PHASE,
                    help="the default arm's training: two_phase (goal approach and static avoidance first in their "
                         "own sub-task worlds, then the curriculum; default) or online")
@@ -71,9 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the default arm's sensing: {SENSOR_LAYOUT} (5 rays over the front 180 degrees, 2 at the "
                         f"rear sides; default) or {OTHER_LAYOUT} (all 7 over the front)")
     p.add_argument("--arms", type=cli.list_of(str, "arm", choices=tuple(ARMS) + ("none",)), default=list(ARMS),
-                   help="arms of PQA beside the default, each changing one thing: layout (the other sensor "
-                        "layout), bisector (the bisector rank rule), online (online training); "
-                        f"'none' for the default arm only (default {','.join(ARMS)})")
+                   help="arms beside the default (the learner as published, LayeredQConfig.paper()): engineered "
+                        "(the crowd study's learner, PQA and RA), and for PQA layout (the other sensor layout), "
+                        "bisector (the bisector rank rule), online (online training); 'none' for the default arm "
+                        f"only (default {','.join(ARMS)})")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/paper-<hash>-<time>)")
     p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),
@@ -104,7 +108,7 @@ def arms(args: argparse.Namespace) -> list[tuple[str, dict[str, Any]]]:
     """``(strategy, arm fields)`` of every arm: the default arm for every strategy, then each of
     ``args.arms`` for its strategies (:data:`ARM_STRATEGIES`) that the run has."""
     base = {"sensor_layout": args.sensor_layout, "training": args.training, "phase_two": args.phase_two,
-            "learner": ""}
+            "learner": PAPER_LEARNER}
     out = [(s, dict(base)) for s in args.strategies]
     for name in args.arms:
         if name == "none":

@@ -36,6 +36,8 @@ _SEED_HI = 2**31 - 1
 # the other named layout, kept as an arm of the study
 SENSOR_LAYOUT = "paper"
 OTHER_LAYOUT = "front"
+# the default arm's learner: the learner as published (LayeredQConfig.paper()); "" is the engineered learner
+PAPER_LEARNER = "preset=paper"
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,7 @@ class PaperSpec:
     training: str = variants.TWO_PHASE
     phase_one_periods: int = 50
     phase_two: str = variants.FINE_TUNE
-    learner: str = ""
+    learner: str = PAPER_LEARNER
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on an unknown strategy
@@ -124,16 +126,20 @@ class PaperSpec:
 
 
 def arm_name(strategy: str, sensor_layout: str = SENSOR_LAYOUT, training: str = variants.TWO_PHASE,
-             phase_two: str = variants.FINE_TUNE, learner: str = "") -> str:
-    """``pqa`` for the default arm; ``pqa+online``, ``pqa+frozen``, ``pqa[sensor_layout=front]``,
-    ``pqa[rank_rule=bisector]`` (and combinations) for the others."""
+             phase_two: str = variants.FINE_TUNE, learner: str = PAPER_LEARNER) -> str:
+    """``pqa`` for the default arm (the learner as published); ``pqa[engineered]`` for the engineered
+    learner; ``pqa+online``, ``pqa+frozen``, ``pqa[sensor_layout=front]``, ``pqa[rank_rule=bisector]`` (and
+    combinations) for the arms that change one thing of the default."""
     out = strategy
     if training == variants.ONLINE:
         out += "+online"
     elif phase_two == variants.FROZEN:
         out += "+frozen"
     extra = [f"sensor_layout={sensor_layout}"] if sensor_layout != SENSOR_LAYOUT else []
-    extra += [learner] if learner else []
+    if learner == "":
+        extra.append("engineered")
+    elif learner != PAPER_LEARNER:
+        extra += [t for t in learner.split(",") if t != PAPER_LEARNER]
     return out + (f"[{','.join(extra)}]" if extra else "")
 
 
