@@ -87,18 +87,23 @@ def fly_alone(plan: Plan, env: Any, map_seed: int) -> Any:
 
 
 # ---------------------------------------------------------------------------------------------- many runs
-def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv) -> list[Any]:
+def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv, timing: dict | None = None) -> list[Any]:
     """Fly every ``(map_seed, plan)`` of ``runs`` at once, run ``k`` in world ``k`` of ``venv`` (a batched env
     of ``len(runs)`` worlds of the runs' setting, ``autoreset=False``, ``metrics=True``); return the plans'
     results in order. The runs' learners may differ in configuration (strategy, overrides): each
-    configuration has its own :class:`LearnerBatch`, and all share the env's steps."""
+    configuration has its own :class:`LearnerBatch`, and all share the env's steps. ``timing`` (a dict) is
+    filled with the seconds spent in the learners' kernel calls (``learner``), in the env's steps (``env``),
+    in all (``total``) and the agent-steps flown (``agent_steps``)."""
     if venv.num_envs != len(runs) or venv.autoreset or not venv.metrics:
         raise ValueError("fly needs a vector env of one world per run, autoreset=False and metrics=True")
     engine = _Engine(venv, [plan for _, plan in runs])
     venv.reset(seed=[int(s) for s, _ in runs])  # every run's map (and a first placement, as the single env)
     engine.start()
+    t0 = time.perf_counter()
     while engine.step():
         pass
+    if timing is not None:
+        timing.update(engine.timing, total=time.perf_counter() - t0)
     return engine.results
 
 
@@ -143,6 +148,7 @@ class _Engine:
         self.switches = np.zeros(L, np.int64)
         self.ended = np.zeros((L, len(OUTCOMES), 0), np.int64)
         self.last = np.full((L, n), -1, np.int64)  # behaviour of each robot's previous step
+        self.timing = {"learner": 0.0, "env": 0.0, "agent_steps": 0}
 
     # ------------------------------------------------------------------ flights
     def start(self) -> None:
@@ -220,6 +226,7 @@ class _Engine:
         actions = np.zeros((self.L, self.n), np.int64)
         behaviour = np.empty(len(lane), np.int64)
         done_groups = []
+        t_learn = time.perf_counter()
         for a, b in zip(bounds[:-1], bounds[1:]):
             g, learn = divmod(int(key[a]), 2)
             learn = learn == 0
@@ -234,7 +241,9 @@ class _Engine:
             behaviour[a:b] = bh
             if learn:
                 done_groups.append((g, ln, rb, slots, ctx, bh, acts, alone))
+        t_env = time.perf_counter()
         obs, rew, term, trunc, infos = self.venv.step(actions)
+        t_back = time.perf_counter()
         for g, ln, rb, slots, ctx, bh, acts, alone in done_groups:
             batch = self.batches[g]
             nxt = batch.context(obs[ln, rb], slots, rb, alone)
@@ -243,6 +252,10 @@ class _Engine:
             batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
             self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
             self.fresh[ln] = False
+        t_done = time.perf_counter()
+        self.timing["learner"] += (t_env - t_learn) + (t_done - t_back)
+        self.timing["env"] += t_back - t_env
+        self.timing["agent_steps"] += len(lane)
         self.obs = obs
         learn_row = (key % 2) == 0
         self._book(lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos)

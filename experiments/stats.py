@@ -118,6 +118,7 @@ def _paired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
     res: dict[str, float] = {}
     if len(d) < 2:
         return res
+    res["sd"] = float(d.std(ddof=1))  # of the differences: what the minimum detectable effect needs
     if np.all(d == d[0]):
         res["diff_lo"] = res["diff_hi"] = float(d[0])  # no spread: the t-test is undefined (NaN), not p = 0
     else:
@@ -160,12 +161,14 @@ def holm(pvalues: Sequence[float]) -> list[float]:
 
 def adjust(rows: Sequence[dict], family: str, smoke: bool = False) -> list[dict]:
     """Holm over ``rows`` (one family of :func:`compare` results, each with its primary ``p``): sets
-    ``p_holm``, ``family`` (its name), ``family_size`` (the finite p-values in it), ``smoke``, then
+    ``p_holm``, ``family`` (its name), ``family_size`` (the finite p-values in it), ``smoke``, the minimum
+    detectable effect of a paired row (``mde``: 80 % power at the family's most stringent Holm level), then
     ``decision`` and ``verdict``; returns ``rows``. A smoke run's rows get no decision."""
     adjusted = holm([r.get("p", math.nan) for r in rows])
     size = sum(np.isfinite(v) for v in adjusted)
     for r, q in zip(rows, adjusted):
-        r.update({"p_holm": q, "family": family, "family_size": size, "smoke": bool(smoke)})
+        r.update({"p_holm": q, "family": family, "family_size": size, "smoke": bool(smoke),
+                  "mde": mde(r.get("sd", math.nan), int(r.get("n", 0)), ALPHA / max(size, 1))})
         r["decision"] = decision(r)
         r["verdict"] = verdict(r)
     return list(rows)

@@ -22,8 +22,9 @@ def test_quick_specs_and_identity():
         ["--quick", "--strategies", "pqa,ra", "--workers", "1", "--arms", "none"]))
 
 
-def test_the_default_arms_change_one_thing_each():
-    args = paper_args.parse_args(["--quick"])
+def test_the_arms_change_one_thing_each():
+    assert paper_args.parse_args(["--quick"]).arms == ["engineered"]  # the default: the published and ours
+    args = paper_args.parse_args(["--quick", "--arms", "engineered,layout,bisector,online"])
     arms = {(s.arm, s.sensor_layout, s.training, s.learner, s.phase_one_periods) for s in paper_args.make_specs(args)}
     p1 = paper_args.QUICK["phase_one_periods"]
     paper = "preset=paper"  # the default arm: the learner as published

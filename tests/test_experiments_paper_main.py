@@ -11,7 +11,7 @@ import sys
 import pytest
 from PIL import Image
 
-from experiments.paper.args import ARM_STRATEGIES, DEFAULT_DENSITIES, DEFAULT_STRATEGIES, QUICK
+from experiments.paper.args import ARM_STRATEGIES, DEFAULT_ARMS, DEFAULT_DENSITIES, DEFAULT_STRATEGIES, QUICK
 
 
 @pytest.mark.slow
@@ -23,7 +23,7 @@ def test_quick_run_writes_well_formed_outputs(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     assert str(out / "summary.md") in res.stdout
     q = QUICK
-    n_arms = len(DEFAULT_STRATEGIES) + sum(map(len, ARM_STRATEGIES.values()))  # default arm + one change each
+    n_arms = len(DEFAULT_STRATEGIES) + sum(len(ARM_STRATEGIES[a]) for a in DEFAULT_ARMS)  # default arm + arms
     n_runs = n_arms * len(DEFAULT_DENSITIES) * q["seeds"] * q["start_points"]
     assert len(list((out / "runs").glob("*.json"))) == n_runs
     with open(out / "periods.csv") as fh:
@@ -32,8 +32,7 @@ def test_quick_run_writes_well_formed_outputs(tmp_path):
     assert {"strategy", "density", "start_point", "seed", "period", "steps", "outcome"} <= set(rows[0])
     assert {r["outcome"] for r in rows} <= {"goal", "collision", "timeout"}
     assert all(0 < int(r["steps"]) <= q["max_steps"] for r in rows)
-    assert {r["strategy"] for r in rows} == {*DEFAULT_STRATEGIES, "pqa[engineered]", "ra[engineered]",
-                                             "pqa[sensor_layout=front]", "pqa[rank_rule=bisector]", "pqa+online"}
+    assert {r["strategy"] for r in rows} == {*DEFAULT_STRATEGIES, "pqa[engineered]", "ra[engineered]"}
     for name in ("eval.csv", "eval_curve_per_seed.csv", "eval_curve.csv", "learning_speed.csv", "per_seed.csv",
                  "per_task.csv", "results.csv", "tests.csv"):
         assert (out / name).stat().st_size > 0

@@ -23,8 +23,9 @@ ARMS = {"engineered": {"learner": ""}, "layout": {"sensor_layout": OTHER_LAYOUT}
 # the engineered learner for both strategies (what each deviation buys, PQA and RA alike); the others for PQA
 # only, so that the default run keeps to its budget (RA has no rank rule)
 ARM_STRATEGIES = {"engineered": ("pqa", "ra"), "layout": ("pqa",), "bisector": ("pqa",), "online": ("pqa",)}
+DEFAULT_ARMS = ("engineered",)  # the others by --arms: each costs another 10 runs per density
 DEFAULT_DENSITIES = (0.1, 0.2)
-FULL = {"seeds": 2, "periods": 200, "start_points": 5, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
+FULL = {"seeds": 5, "periods": 200, "start_points": 3, "max_steps": 5000, "final_distance": 300.0, "eval_every": 25,
         "eval_episodes": 2, "phase_one_periods": 50}
 QUICK = {"seeds": 1, "periods": 6, "start_points": 2, "max_steps": 300, "final_distance": 120.0, "eval_every": 2,
          "eval_episodes": 1, "phase_one_periods": 2}
@@ -43,11 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quick", action="store_true", help=f"smoke budget for tests: {QUICK}")
     p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
-                   help=f"replicate worlds (maps and learners) per density (default {FULL['seeds']})")
+                   help=f"replicate worlds (maps and learners) per density (default {FULL['seeds']}: the fewest a "
+                        "verdict over worlds needs)")
     p.add_argument("--periods", type=cli.bounded_int(1, 100_000), default=None,
                    help="training periods per start point (default 200, as published)")
     p.add_argument("--start-points", type=cli.bounded_int(1, 100), default=None,
-                   help="start points (independent tasks) per world (default 5, as published)")
+                   help=f"start points (independent tasks) per world (default {FULL['start_points']}; the paper has "
+                        "5 on its one world per density: more worlds with fewer start points give the verdicts their "
+                        "units within the budget)")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help="step limit of one period (default 5000, as published)")
     p.add_argument("--final-distance", type=float, default=None,
@@ -73,11 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensor-layout", choices=(SENSOR_LAYOUT, OTHER_LAYOUT), default=SENSOR_LAYOUT,
                    help=f"the default arm's sensing: {SENSOR_LAYOUT} (5 rays over the front 180 degrees, 2 at the "
                         f"rear sides; default) or {OTHER_LAYOUT} (all 7 over the front)")
-    p.add_argument("--arms", type=cli.list_of(str, "arm", choices=tuple(ARMS) + ("none",)), default=list(ARMS),
+    p.add_argument("--arms", type=cli.list_of(str, "arm", choices=tuple(ARMS) + ("none",)), default=list(DEFAULT_ARMS),
                    help="arms beside the default (the learner as published, LayeredQConfig.paper()): engineered "
                         "(the crowd study's learner, PQA and RA), and for PQA layout (the other sensor layout), "
                         "bisector (the bisector rank rule), online (online training); 'none' for the default arm "
-                        f"only (default {','.join(ARMS)})")
+                        f"only (default {','.join(DEFAULT_ARMS)})")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/paper-<hash>-<time>)")
     p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),

@@ -159,11 +159,14 @@ def make_env(spec: PaperSpec, max_steps: int | None = None):
 
 def subtask_env(spec: PaperSpec, subtask: str, seed: int):
     """Phase one's world for ``subtask``: ``goal`` an open field, ``static`` the paper's world at the run's
-    density (a new map at every reset); one robot, the run's sensing and step limit."""
+    density (a new map at every reset); one robot, the run's sensing, and the greedy periods' step limit
+    (``eval_max_steps``): phase one is our reading of the paper's Fig. 1-2, not its protocol, and a sub-task
+    period that has not arrived by then is looping (with the paper's never-fading prior, PQA circles an open
+    field until the limit, so a 5,000-step limit made phase one the study's largest cost)."""
     from swarmpqa.env import parallel_env
 
     density = spec.density if subtask == "static" else 0.0
-    return parallel_env(n_agents=1, obstacle_density=density, scenario="random", max_steps=spec.max_steps,
+    return parallel_env(n_agents=1, obstacle_density=density, scenario="random", max_steps=spec.eval_max_steps,
                         sensor_layout=spec.sensor_layout)
 
 

@@ -66,8 +66,12 @@ def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float
         "not a Wilson interval over periods, since the periods of one learner are not independent trials. Tests "
         "are paired over the seeds of the table (the paired t-test primary, the Wilcoxon signed-rank p beside "
         "it), with the per-task view (seed x start point) beside them; Holm's correction for multiple tests runs "
-        f"over each view's family ({_family(family)}, `tests.csv` column `p_holm`); a verdict needs a "
-        f"Holm-adjusted p below {stats.ALPHA:g} and at least {stats.MIN_UNITS} units. Metrics marked "
+        f"within two families per view -- the paper's claims (PQA against RA in the default arm) and every other "
+        f"test ({_family(family)}, `tests.csv` columns `family`, `p_holm`, `mde`); a verdict needs a "
+        f"Holm-adjusted p below {stats.ALPHA:g} and at least {stats.MIN_UNITS} units, and every claim states the "
+        "smallest difference its test detects with 80 % power at its family's most stringent Holm level. "
+        f"{plural(args.seeds, 'world')} per density: a verdict over worlds needs at least {stats.MIN_UNITS}; the "
+        f"per-task view has {args.seeds * args.start_points} units per density. Metrics marked "
         "*conditional* average only the completed periods and favour a strategy that completes mostly short ones; "
         "training steps per completion and the steps over the periods both strategies completed are their "
         "unbiased complements.",
@@ -77,7 +81,8 @@ def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float
 
 
 def _family(sizes: Mapping[str, int]) -> str:
-    return ", ".join(f"{plural(sizes.get(u, 0), 'test')} in the {u} view" for u in ("seed", "task"))
+    return "; ".join(f"{what}: {plural(sizes.get(f'{what} {u}', 0), 'test')} in the {u} view"
+                     for what in ("the paper's claims", "arms and ablations") for u in ("seed", "task"))
 
 
 def speed_section(speed: Sequence[Mapping], tests: Sequence[Mapping], densities: Sequence[float]) -> list[str]:
@@ -105,13 +110,18 @@ def results_section(results: Sequence[Mapping]) -> list[str]:
     return ["## Results", "", *caption(AGGREGATION), markdown_table(head, rows), ""]
 
 
+def _mde(t: Mapping) -> str:
+    v = t.get("mde", float("nan"))
+    return f"smallest detectable {v:.3g}" if np.isfinite(v) else "smallest detectable: n/a"
+
+
 def _claim_line(tests: Sequence[Mapping], d: float, metric: str, what: str) -> str:
     t, tt = find_test(tests, "pqa vs ra", d, metric), find_test(tests, "pqa vs ra", d, metric, "task")
     want = LABELS[metric][1]
     matched = f"; {plural(int(t['periods']), 'period')} both completed" if "periods" in t else ""
-    return (f"- {100 * d:g} %: *{what}*: **{claim(t, want)}**. PQA - RA = {fmt_diff(t)} ({stats.p_text(t)}; over "
-            f"{plural(int(t.get('n', 0)), 'seed')}{matched}. Over {plural(int(tt.get('n', 0)), 'task')}: "
-            f"{claim(tt, want)}, {stats.p_text(tt)}).")
+    return (f"- {100 * d:g} %: *{what}*: **{claim(t, want)}**. PQA - RA = {fmt_diff(t)} ({stats.p_text(t)}; "
+            f"{_mde(t)}; over {plural(int(t.get('n', 0)), 'seed')}{matched}. Over "
+            f"{plural(int(tt.get('n', 0)), 'task')}: {claim(tt, want)}, {stats.p_text(tt)}; {_mde(tt)}).")
 
 
 def verdict_section(tests: Sequence[Mapping], strategies: Sequence[str], densities: Sequence[float]) -> list[str]:
@@ -235,8 +245,9 @@ def files_section(fig7_how: str, provenance_note: str) -> list[str]:
 def summary_markdown(results: list[Mapping], tests: list[Mapping], speed: list[Mapping], strategies: Sequence[str],
                      densities: Sequence[float], args: Namespace, fig7_how: str, provenance_note: str) -> str:
     """The whole ``summary.md``: the sections above in order."""
-    family = {u: max((int(t.get("family_size", 0)) for t in tests if t.get("unit") == u), default=0)
-              for u in ("seed", "task")}
+    family = {f"{what} {u}": max((int(t.get("family_size", 0)) for t in tests
+                                  if t.get("unit") == u and t.get("family", "").startswith(what)), default=0)
+              for u in ("seed", "task") for what in ("the paper's claims", "arms and ablations")}
     lines = [*header(args, strategies, densities, family), *speed_section(speed, tests, densities),
              *results_section(results), *verdict_section(tests, strategies, densities),
              *arms_section(tests, strategies, densities, args), *reading(results),

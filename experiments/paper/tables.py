@@ -202,11 +202,23 @@ def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies
     return rows
 
 
+CLAIM_METRICS = ("steps_completed", "steps_completed_final", "steps_both_completed", "steps_per_completion",
+                 "completion_pct", "completion_final_pct", "periods_to_target")
+
+
+def is_claim(test: Mapping[str, Any]) -> bool:
+    """A test of one of the paper's claims: PQA against RA in the default arm on a claimed metric."""
+    return test["comparison"] == "pqa vs ra" and test["metric"] in CLAIM_METRICS
+
+
 def adjust(tests: list[dict[str, Any]], smoke: bool) -> list[dict[str, Any]]:
-    """Holm's correction over each unit's family of :func:`tests_table` rows (the seed view, which carries
-    the verdicts, and the per-task view beside it), then the decisions."""
+    """Holm's correction, then the decisions, over four families: the paper's claims (PQA against RA in the
+    default arm, :func:`is_claim`) and every other test, each in the seed view (which carries the verdicts)
+    and in the per-task view beside it."""
     for unit in ("seed", "task"):
-        stats.adjust([t for t in tests if t["unit"] == unit], family=f"paper summary, {unit} unit", smoke=smoke)
+        for claims, name in ((True, "the paper's claims"), (False, "arms and ablations")):
+            stats.adjust([t for t in tests if t["unit"] == unit and is_claim(t) == claims],
+                         family=f"{name}, {unit} unit", smoke=smoke)
     return tests
 
 
