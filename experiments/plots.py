@@ -168,13 +168,17 @@ def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, titl
                        title)
 
 
-def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str) -> None:
+def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str,
+              points: Mapping[Any, Mapping[str, Sequence[float]]] | None = None, top: float | None = None) -> None:
     """One panel of grouped bars: categories on x, one bar per series within a category, its value written
-    above it (and above its error bar) and a black error bar where its interval exists; a bar of height 0
-    keeps a visible outline."""
+    above it (inside a tall bar whose axis ends at ``top``) and a black error bar where its interval exists;
+    ``points`` (per category and series: the per-seed values) are drawn over their bar as small dots; a bar
+    of height 0 keeps a visible outline. ``top`` (a rate's 1) ends the axis there, the legend then goes
+    below the panel."""
     labels = list(dict.fromkeys(s for c in cats.values() for s in c))
     width = 0.8 / max(len(labels), 1)
     drawn = False
+    jitter = np.random.default_rng(0)  # fixed: a figure is a function of its tables
     for j, label in enumerate(labels):
         xs, ms, lows, highs = [], [], [], []
         for i, c in enumerate(cats):
@@ -189,10 +193,19 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
             continue
         drawn = True
         color = f"C{j % 10}"
-        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
-        for x, m, hi in zip(xs, ms, highs):  # the value, above the bar and its error bar
-            ax.annotate(f"{m:.3g}", (x, max(m, hi) if np.isfinite(hi) else m), xytext=(0, 2),
-                        textcoords="offset points", ha="center", va="bottom", fontsize=7)
+        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label), alpha=0.85)
+        if points:
+            for i, c in enumerate(cats):
+                vals = [float(v) for v in (points.get(c, {}).get(label) or ()) if v is not None and np.isfinite(v)]
+                if vals:
+                    x0 = i + (j - (len(labels) - 1) / 2) * width
+                    ax.scatter(x0 + jitter.uniform(-0.25, 0.25, len(vals)) * width, vals, s=6, color="0.1",
+                               alpha=0.55, lw=0, zorder=3)
+        for x, m, hi in zip(xs, ms, highs):  # the value, above the bar and its error bar (inside a tall bar)
+            inside = top is not None and m > 0.75 * top
+            ax.annotate(f"{m:.3g}", (x, m if inside else (max(m, hi) if np.isfinite(hi) else m)),
+                        xytext=(0, -3 if inside else 2), textcoords="offset points", ha="center",
+                        va="top" if inside else "bottom", fontsize=7, color="white" if inside else "black")
         ok = np.isfinite(lows) & np.isfinite(highs)
         if ok.any():
             xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
@@ -204,17 +217,24 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
     ax.set_title(str(title), fontsize=10)
     ax.set_ylabel("\n".join(textwrap.wrap(ylabel, 40)))
     ax.grid(alpha=0.3, axis="y")
-    if drawn:  # headroom above the tallest bar or error bar, for the values and a one-row legend
+    if drawn and top is not None:  # a rate: the axis ends at its top, the legend goes below the panel
+        ax.set_ylim(0.0, top)
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=min(len(labels), 3),
+                  frameon=False)
+    elif drawn:  # headroom above the tallest bar or error bar, for the values and a one-row legend
         tops = [v for c in cats.values() for m, _, hi in c.values() for v in (m, hi) if np.isfinite(v)]
-        top = max(tops) if tops and max(tops) > 0 else 1.0
-        ax.set_ylim(min(0.0, min(tops, default=0.0)), 1.35 * top)
+        high = max(tops) if tops and max(tops) > 0 else 1.0
+        ax.set_ylim(min(0.0, min(tops, default=0.0)), 1.35 * high)
         ax.legend(fontsize=8, loc="upper center", ncols=min(len(labels), 4), frameon=False)
 
 
-def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None) -> Path:
-    """Grouped bars (:func:`draw_bars`), one panel per entry; a missing interval (one seed) draws no error bar."""
+def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None,
+              points: Mapping[str, Mapping[Any, Mapping[str, Sequence[float]]]] | None = None,
+              top: float | None = None) -> Path:
+    """Grouped bars (:func:`draw_bars`), one panel per entry (``points``: per panel, the per-seed values; ``top``:
+    where a rate's axis ends); a missing interval (one seed) draws no error bar."""
     fig, axes = _grid(len(panels))
     for ax, (ptitle, cats) in zip(axes, panels.items()):
-        draw_bars(ax, ptitle, cats, ylabel)
+        draw_bars(ax, ptitle, cats, ylabel, (points or {}).get(ptitle), top)
     _title(fig, title, min(3, len(panels)))
     return _save(fig, path)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from experiments import plots
-from experiments.crowd.metrics import METRICS, SETTING, panel_name, robots, shown
+from experiments.crowd.metrics import METRICS, SETTING, bounds, panel_name, robots, shown
 from experiments.crowd.spec import CrowdSpec, eval_schedule, make_env
 from experiments.tables import group_by, plural
 
@@ -146,22 +146,29 @@ def _order(method: str) -> tuple:
 FINAL_BARS = ("completion", "contacts_robot", "team_success", "steps_to_goal", "steps_charged")
 
 
-def final_bars(out: Path, results: list[Mapping]) -> dict[str, Path]:
-    """One bar figure per headline metric, at 8 robots (or the largest count run)."""
+def final_bars(out: Path, results: list[Mapping], seeds: list[Mapping] = ()) -> dict[str, Path]:
+    """One bar figure per headline metric, at 8 robots (or the largest count run), each seed's value a dot
+    over its bar (``seeds``: the per-seed rows), rates on an axis that ends at 1."""
     counts = sorted({r["n_agents"] for r in results})
     n_show = 8 if 8 in counts else counts[-1]
     figs = {}
     for metric in FINAL_BARS:
         bars: dict[str, dict[str, dict[str, tuple]]] = {}
+        points: dict[str, dict[str, dict[str, list]]] = {}
         for r in results:
             if r["n_agents"] == n_show:
-                bars.setdefault(f"{r['scenario']}, {robots(n_show)}", {}).setdefault(
-                    f"{100 * r['density']:g} % obstacles", {})[shown(r["method"])] = (
+                panel, cat = f"{r['scenario']}, {robots(n_show)}", f"{100 * r['density']:g} % obstacles"
+                bars.setdefault(panel, {}).setdefault(cat, {})[shown(r["method"])] = (
                     r[metric], r[f"{metric}_lo"], r[f"{metric}_hi"])
+        for r in seeds:
+            if r["n_agents"] == n_show:
+                panel, cat = f"{r['scenario']}, {robots(n_show)}", f"{100 * r['density']:g} % obstacles"
+                points.setdefault(panel, {}).setdefault(cat, {}).setdefault(shown(r["method"]), []).append(r[metric])
         figs[f"final_{metric}"] = plots.plot_bars(
             bars, out / f"final_{metric}.png", METRICS[metric][0],
-            title=f"{METRICS[metric][0]}: last greedy evaluation, mean over seeds; error bars: 95 % t-interval "
-                  "over seeds (none from one seed)")
+            title=f"{METRICS[metric][0]}: last greedy evaluation, mean over seeds (dots: the seeds); error bars: "
+                  "95 % t-interval over seeds (none from one seed)", points=points,
+            top=1.0 if bounds(metric) == (0.0, 1.0) else None)
     return figs
 
 

@@ -109,7 +109,7 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
     experience = figures.experience_figure(out, curve)
     if experience:
         figs["experience"] = experience
-    figs.update(figures.final_bars(out, results))
+    figs.update(figures.final_bars(out, results, seeds))
     figs.update(figures.congestion_figures(out, results))
     replay_figs, replay_note = figures.replay_figures(out, records, make_gif=not args.no_gif)
     figs.update(replay_figs)
