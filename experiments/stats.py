@@ -248,8 +248,9 @@ def t_interval(values: Iterable[float | None], level: float = LEVEL,
 def mde(sd: float, n: int, alpha: float = ALPHA, power: float = POWER) -> float:
     """The smallest true mean difference a two-sided paired t-test at level ``alpha`` over ``n`` units with
     differences of standard deviation ``sd`` detects with probability ``power`` (the usual approximation
-    ``(t_{1 - alpha/2} + t_{power}) sd / sqrt(n)`` with ``n - 1`` degrees of freedom); NaN below 2 units."""
-    if n < 2 or not np.isfinite(sd):
+    ``(t_{1 - alpha/2} + t_{power}) sd / sqrt(n)`` with ``n - 1`` degrees of freedom); NaN below 2 units or
+    without spread (the test is undefined there)."""
+    if n < 2 or not np.isfinite(sd) or sd <= 0:  # no spread: no test, nothing it could detect
         return math.nan
     return float((sps.t.ppf(1 - alpha / 2, n - 1) + sps.t.ppf(power, n - 1)) * sd / math.sqrt(n))
 

@@ -22,6 +22,7 @@ CLAIMS = (
     ("steps_per_completion", "PQA needs fewer training steps per completion than RA"),
     ("completion_pct", "PQA completes the task more often than RA"),
     ("completion_final_pct", "... at the final distance"),
+    ("eval_success", "(Fig. 7) PQA's learned path, flown greedily, reaches the goal more often than RA's"),
 )
 
 

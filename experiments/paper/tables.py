@@ -203,7 +203,7 @@ def tests_table(seed_units: list[Mapping], task_units: list[Mapping], strategies
 
 
 CLAIM_METRICS = ("steps_completed", "steps_completed_final", "steps_both_completed", "steps_per_completion",
-                 "completion_pct", "completion_final_pct", "periods_to_target")
+                 "completion_pct", "completion_final_pct", "eval_success", "periods_to_target")
 
 
 def is_claim(test: Mapping[str, Any]) -> bool:
