@@ -86,3 +86,13 @@ def test_bench_vector_rejects_bad_flags_and_fails_loudly_without_vmas(monkeypatc
     monkeypatch.setitem(sys.modules, "vmas", None)
     with pytest.raises(SystemExit, match="VMAS peer cannot be imported"):
         bench_vector.main(["--worlds", "2", "--mappo-frames", "0"])
+
+
+def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
+    from experiments import bench_flights
+
+    got = bench_flights.measure(4, runs=2, periods=1)
+    assert got["agent_steps"] > 0 and got["learner_us"] > 0 and got["env_us"] > 0 and 0 < got["share"]
+    assert bench_flights.main(["--agents", "3", "--runs", "2", "--periods", "1", "--repeats", "1"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 3 and "| 3 | 2 |" in out
