@@ -193,7 +193,7 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
             continue
         drawn = True
         color = f"C{j % 10}"
-        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label), alpha=0.85)
+        ax.bar(xs, ms, width=width, color=color, edgecolor=color, lw=1.5, label=str(label))
         if points:
             for i, c in enumerate(cats):
                 vals = [float(v) for v in (points.get(c, {}).get(label) or ()) if v is not None and np.isfinite(v)]

@@ -113,6 +113,23 @@ def compare(a: Sequence[float | None], b: Sequence[float | None], paired: bool =
     return out
 
 
+def _paired_t_p(d: np.ndarray) -> float:
+    """The paired t-test's two-sided p of the differences ``d`` (spread > 0), computed from the mean and the
+    standard deviation as ``scipy.stats.ttest_rel`` does, without its warning about nearly equal values
+    (a tiny spread is a sure difference, not a numerical problem)."""
+    n = len(d)
+    t = float(d.mean()) / (float(d.std(ddof=1)) / math.sqrt(n))
+    return float(2 * sps.t.sf(abs(t), n - 1))
+
+
+def _welch_p(a: np.ndarray, b: np.ndarray) -> float:
+    """Welch's t-test's two-sided p (``scipy.stats.ttest_ind(equal_var=False)``), computed directly."""
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    t = float(a.mean() - b.mean()) / math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    return float(2 * sps.t.sf(abs(t), df))
+
+
 def _paired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
     d = a - b
     res: dict[str, float] = {}
@@ -123,7 +140,7 @@ def _paired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
         res["diff_lo"] = res["diff_hi"] = float(d[0])  # no spread: the t-test is undefined (NaN), not p = 0
     else:
         _, res["diff_lo"], res["diff_hi"], _ = t_interval(d, level)
-        res["paired_p"] = float(sps.ttest_rel(a, b).pvalue)
+        res["paired_p"] = _paired_t_p(d)
     if np.any(d != 0):
         res["wilcoxon_p"] = float(sps.wilcoxon(a, b).pvalue)
     return res
@@ -138,7 +155,7 @@ def _unpaired(a: np.ndarray, b: np.ndarray, level: float) -> dict[str, float]:
         return res
     res["diff_lo"], res["diff_hi"] = _bootstrap((a, b), _diff_of_means, paired=False, level=level)
     if a.var(ddof=1) + b.var(ddof=1) > 0:
-        res["welch_p"] = float(sps.ttest_ind(a, b, equal_var=False).pvalue)
+        res["welch_p"] = _welch_p(a, b)
     res["mannwhitney_p"] = float(sps.mannwhitneyu(a, b, alternative="two-sided").pvalue)
     return res
 
