@@ -46,9 +46,11 @@ def list_of(conv: Callable[[str], Any], what: str, choices: Sequence[Any] | None
     a bad item raises ``argparse.ArgumentTypeError`` naming it, so argparse prints a clear usage error.
     """
     def parse(text: str) -> list[Any]:
-        items = [t.strip() for t in str(text).split(",") if t.strip()]
-        if not items:
+        items = [t.strip() for t in str(text).split(",")]
+        if not any(items):
             raise argparse.ArgumentTypeError(f"expected a comma-separated list of {what}, got {text!r}")
+        if not all(items):
+            raise argparse.ArgumentTypeError(f"an empty {what} in {text!r} (two commas, or one at an end)")
         out = []
         for t in items:
             try:

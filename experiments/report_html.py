@@ -55,7 +55,12 @@ def inline(text: str) -> str:
 
 
 def _cells(line: str) -> list[str]:
-    return [c.strip() for c in line.strip().strip("|").split("|")]
+    """The cells of a table row: split at the bars that are not escaped (``\\|`` is a bar inside a cell)."""
+    body = line.strip()
+    body = body[1:] if body.startswith("|") else body
+    body = body[:-1] if body.endswith("|") and not body.endswith("\\|") else body
+    cells = re.split(r"(?<!\\)\|", body)
+    return [c.strip().replace("\\|", "|").replace("\\\\", "\\") for c in cells]
 
 
 def _table(lines: list[str]) -> str:

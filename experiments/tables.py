@@ -71,8 +71,13 @@ def caption(text: str) -> list[str]:
     return [f"*{text}*", ""]
 
 
+def _cell(value: Any) -> str:
+    """A table cell's text: ``|`` escaped (a name with a bar must not shift the columns), one line."""
+    return str(value).replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+
+
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """A GitHub-flavoured markdown table."""
-    lines = ["| " + " | ".join(str(h) for h in headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    """A GitHub-flavoured markdown table (``|`` in a cell escaped as ``\\|``)."""
+    lines = ["| " + " | ".join(_cell(h) for h in headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)

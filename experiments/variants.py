@@ -53,11 +53,15 @@ def parse_overrides(items: Iterable[str] | str) -> dict[str, Any]:
     Raises ``ValueError`` naming the item that is not ``KEY=VALUE``, names no config field, or gives a
     value the config rejects (strategy fields belong to ``--strategies``)."""
     if isinstance(items, str):
-        items = [t for t in items.split(",") if t.strip()]
+        items = items.split(",")
     out: dict[str, Any] = {}
     for item in items:
+        if not str(item).strip():
+            raise ValueError(f"learner overrides {','.join(map(str, items))!r} hold an empty item")
         key, sep, text = str(item).partition("=")
         key = key.strip()
+        if key in out:
+            raise ValueError(f"learner override {key!r} is given twice in one arm")
         if not sep or not key or not text.strip():
             raise ValueError(f"learner override {item!r} must read KEY=VALUE")
         if key == PRESET:
@@ -75,6 +79,11 @@ def parse_overrides(items: Iterable[str] | str) -> dict[str, Any]:
     except ValueError as err:
         raise ValueError(f"learner override {','.join(map(str, items))!r}: {err}") from None
     return out
+
+
+def same_as_default(overrides: Mapping[str, Any]) -> bool:
+    """Whether ``overrides`` build exactly the default learner (an arm that would repeat the default's)."""
+    return make_config(None, None, None, **overrides) == LayeredQConfig()
 
 
 def canonical(overrides: Mapping[str, Any]) -> str:

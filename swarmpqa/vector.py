@@ -38,7 +38,11 @@ reset seed and ``SwarmEnv.reset`` options for world ``w``. It is consulted by ev
 neither a seed nor options -- ``reset()``, ``reset_worlds(worlds)`` and every autoreset -- once per reset
 world in ascending world order, so a caller can feed all worlds one stream of tasks, e.g. new starts and
 goals on a kept map (``(seed, {"keep_map": True})``: the world then follows ``SwarmEnv.reset(seed=seed,
-options={"keep_map": True})`` exactly). Resets given a seed or options do not consult it.
+options={"keep_map": True})`` exactly). Resets given a seed or options do not consult it. An autoreset
+draws and checks every finishing world's task before it resets any; when the source fails (raises, or
+returns a bad task), the step still returns its outputs (``infos["reset_error"]`` says why; the finished
+worlds are not reset), and the next ``step`` raises ``ValueError`` before anything moves, until
+``reset_worlds`` resets those worlds: no world silently stops living.
 
 ## Infos
 A dict of arrays, every entry shaped ``(num_envs, n_agents, ...)`` unless noted:
@@ -79,6 +83,7 @@ from gymnasium import spaces
 
 from swarmpqa import validation as check
 from swarmpqa.config import SwarmConfig, config_from_kwargs
+from swarmpqa.layout import ObsLayout
 from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario
@@ -86,6 +91,10 @@ from swarmpqa.sensors import SonarModel
 from swarmpqa.worlds import WorldBatch, components
 
 TaskSource = Callable[[int], tuple[int, Mapping[str, Any]]]  # world -> (reset seed, reset options)
+# sizes checked before anything is allocated: worlds, robots over all worlds, observation floats of a step
+MAX_WORLDS = 2**16
+MAX_SLOTS = 2**20
+MAX_OBS_FLOATS = 2**27  # 512 MiB of float32 observations
 
 
 class SwarmVectorEnv:
@@ -99,12 +108,20 @@ class SwarmVectorEnv:
         if tasks is not None and not callable(tasks):
             raise ValueError(f"tasks must be a callable world -> (seed, options) or None, got {type(tasks).__name__}")
         self.tasks = tasks
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_WORLDS:
+            raise ValueError(f"num_envs must be an int in [1, {MAX_WORLDS:,}], got {num_envs!r}")
         self.config = config if config is not None else SwarmConfig()
         if not isinstance(self.config, SwarmConfig):
             raise ValueError(f"config must be a SwarmConfig, got {type(self.config).__name__}")
         self.num_envs, self.n_agents = int(num_envs), self.config.scenario.n_agents
+        slots = self.num_envs * self.n_agents
+        if slots > MAX_SLOTS:
+            raise ValueError(f"num_envs x n_agents must be <= {MAX_SLOTS:,} robots, got {self.num_envs:,} x "
+                             f"{self.n_agents:,} = {slots:,}")
+        width = ObsLayout.from_config(self.config).size
+        if slots * width > MAX_OBS_FLOATS:
+            raise ValueError(f"num_envs x n_agents x observation width must be <= {MAX_OBS_FLOATS:,} floats "
+                             f"(512 MiB a step), got {slots:,} x {width} = {slots * width:,}")
         self.autoreset = bool(autoreset)
         if not isinstance(metrics, (bool, np.bool_)):
             raise ValueError(f"metrics must be a bool, got {metrics!r}")
@@ -123,6 +140,7 @@ class SwarmVectorEnv:
                                             np.broadcast_to(hi, shape + hi.shape), dtype=np.float32)
         self.action_space = spaces.MultiDiscrete(np.full(shape, self.batch.n_actions))
         self._started = False
+        self._stranded: dict[int, str] = {}  # worlds an autoreset could not reset (their task source failed)
 
     # ------------------------------------------------------------------ state
     @property
@@ -153,6 +171,10 @@ class SwarmVectorEnv:
         Returns the whole batch's observations (the others' current ones) and fresh-step infos.
         """
         worlds = self._world_index(worlds)
+        if not len(worlds):  # nothing to reset: the batch as it stands
+            if not self._started:
+                raise RuntimeError("call reset() before resetting no world")
+            return self._obs.copy(), self._fresh_infos()
         if seed is None and options is None and self.tasks is not None:
             seeds, per_world = self._draw_tasks(worlds)
         else:
@@ -165,6 +187,8 @@ class SwarmVectorEnv:
             except ValueError as err:  # a start or goal on world w's new map: that world is left as it was
                 raise ValueError(f"world {w}: {err} (worlds before it in this call were reset)") from err
         first = self.batch.observe_reset(worlds)
+        for w in worlds.tolist():
+            self._stranded.pop(int(w), None)
         if not self._started:
             self._obs = np.zeros((self.num_envs, self.n_agents, self.obs_layout.size), np.float32)
             self._started = True
@@ -236,6 +260,10 @@ class SwarmVectorEnv:
         """One step of every world (see the module docstring for the outputs and the autoreset)."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        if self._stranded:  # an autoreset's task source failed: nothing moves until those worlds are reset
+            worlds, err = sorted(self._stranded), next(iter(self._stranded.values()))
+            raise ValueError(f"worlds {worlds} finished but their next task could not be drawn ({err}); "
+                             "reset them with reset_worlds (a seed, options, or a working task source)")
         alive = self.batch.in_space.copy()
         slots = np.flatnonzero(alive)
         acts = self._validate(actions, alive)
@@ -275,7 +303,13 @@ class SwarmVectorEnv:
                 for w in worlds.tolist():
                     self.batch.reset_world(w)
             else:
-                seeds, opts = self._draw_tasks(worlds)
+                try:
+                    seeds, opts = self._draw_tasks(worlds)  # every task drawn and checked before any reset
+                except ValueError as err:  # this step's outputs stand; the worlds wait, and the next step says so
+                    self._stranded = {int(w): str(err) for w in worlds}
+                    infos["reset_error"] = str(err)
+                    self._obs = obs
+                    return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
                 for w, s, o in zip(worlds.tolist(), seeds, opts):
                     self.batch.reset_world(w, o, np.random.default_rng(s))
             obs[worlds] = self.batch.observe_reset(worlds).reshape(len(worlds), N, D)

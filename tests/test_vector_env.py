@@ -294,3 +294,43 @@ def test_bad_task_sources_are_named():
     venv = swarmpqa.vector_env(2, n_agents=2, tasks=lambda w: (3, {"start_distance": -1}))
     with pytest.raises(ValueError, match=r"tasks\(0\).*start_distance"):
         venv.reset()
+
+
+def test_a_failing_task_source_strands_no_world_and_loses_no_step():
+    """The source fails at its first call (an autoreset): that step's outputs are returned, the next step
+    raises before the physics moves (every world as it was, against a twin that never stepped it), and
+    reset_worlds brings the stranded worlds back."""
+    calls = []
+
+    def tasks(w):
+        calls.append(w)
+        return ("bad", None) if len(calls) == 1 else (7 + len(calls), {"keep_map": True})
+
+    venv = swarmpqa.vector_env(2, n_agents=2, max_steps=5, tasks=tasks)
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        out = venv.step(rng.integers(6, size=(2, 2)))
+    assert "reset_error" in out[4] and "tasks(0) must return" in out[4]["reset_error"]
+    assert out[0].shape == (2, 2, venv.obs_layout.size) and out[3].any()  # the step's outputs are there
+    before = (venv.positions.copy(), venv.batch.num_steps.copy(), venv.alive)
+    for _ in range(2):
+        with pytest.raises(ValueError, match=r"worlds \[0, 1\] finished but their next task could not be drawn"):
+            venv.step(np.zeros((2, 2), np.int64))
+        assert np.array_equal(venv.positions, before[0]) and np.array_equal(venv.batch.num_steps, before[1])
+        assert np.array_equal(venv.alive, before[2])
+    venv.reset_worlds([0, 1], seed=[1, 2])
+    assert venv.alive.all() and "reset_error" not in venv.step(np.zeros((2, 2), np.int64))[4]
+
+
+def test_empty_resets_and_oversized_batches_are_clear():
+    venv = swarmpqa.vector_env(2, n_agents=2)
+    with pytest.raises(RuntimeError, match="call reset"):
+        venv.reset_worlds([])
+    obs, _ = venv.reset(seed=0)
+    again, infos = venv.reset_worlds([])
+    assert np.array_equal(obs, again) and not infos["alive"].any()
+    for args, match in (((2**63, 1), "num_envs must be an int in"), ((10**9, 2), "num_envs must be an int in"),
+                        ((60_000, 32), "num_envs x n_agents must be"), ((0, 2), "num_envs")):
+        with pytest.raises(ValueError, match=match):
+            swarmpqa.vector_env(*args)

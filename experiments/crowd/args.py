@@ -181,9 +181,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error(f"--policy: two checkpoints are both called {label!r}: give folders of different names")
         labels.add(label)
     try:
-        args.learner = [variants.canonical(variants.parse_overrides(t)) for t in args.learner]
+        parsed = [variants.parse_overrides(t) for t in args.learner]
     except ValueError as err:
         parser.error(f"--learner: {err}")
+    for text, overrides in zip(args.learner, parsed):
+        if variants.same_as_default(overrides):
+            parser.error(f"--learner {text}: this arm is the default learner itself (it runs anyway)")
+    args.learner = [variants.canonical(o) for o in parsed]
     if len(set(args.learner)) < len(args.learner) or "" in args.learner:
         parser.error("--learner: each arm must differ from the others and from the default")
     if args.address and args.backend != "ray":
