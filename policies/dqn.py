@@ -294,6 +294,8 @@ class DQNPolicy(PolicyBase):
         unknown = sorted(k for k in arrays if ".".join(k.split(".")[:2]) not in names)
         if unknown:
             raise ValueError(f"{where} holds unknown arrays {unknown[:4]}")
+        if int(counters[1]) > 0 and not any(".optim." in k for k in arrays):  # Adam would silently start afresh
+            raise ValueError(f"{where}: {counters[1]} updates were made but no optimiser state is saved")
         # build everything on copies; the policy changes only once all of it loaded
         staged = copy.deepcopy([(ln.net, ln.target, ln.optim) for ln in self.learners])
         for i, (net, target, optim) in enumerate(staged):

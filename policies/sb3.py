@@ -39,7 +39,7 @@ from torch import nn
 
 from policies.adapters import padded
 from policies.common import check_seed, live_only, stack
-from policies.torch_state import module_arrays, module_state
+from policies.torch_state import module_arrays, module_state, only_known
 from swarmpqa import validation as check
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
@@ -190,6 +190,7 @@ def _from_checkpoint(path: Path, device: str | torch.device) -> ActorCriticPolic
             policy = ActorCriticPolicy(obs, act, lambda _: 0.0, **kwargs)
     except (KeyError, TypeError, ValueError, AssertionError) as err:
         raise ValueError(f"{where} cannot rebuild the policy: {err!r}") from err
+    only_known(where, arrays, ("policy",))
     policy.load_state_dict(module_state(where, "policy", arrays, policy))
     return policy.to(device)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -56,9 +56,28 @@ def optimizer_arrays(prefix: str, optim: torch.optim.Optimizer) -> tuple[list[di
     return groups, arrays
 
 
+def required_state(optim: torch.optim.Optimizer) -> set[str] | None:
+    """The per-parameter state keys a stepped ``optim`` holds (Adam: step and both moments), or ``None`` for
+    an optimiser this module does not know."""
+    group = optim.param_groups[0] if optim.param_groups else {}
+    if isinstance(optim, (torch.optim.Adam, torch.optim.AdamW)):
+        return {"step", "exp_avg", "exp_avg_sq"} | ({"max_exp_avg_sq"} if group.get("amsgrad") else set())
+    return None
+
+
+def only_known(where: str, arrays: Mapping[str, np.ndarray], prefixes: Sequence[str]) -> None:
+    """``ValueError`` when ``arrays`` hold an array under none of ``prefixes`` (a checkpoint of something else,
+    or a tampered one: it would be ignored silently otherwise)."""
+    unknown = sorted(k for k in arrays if not any(k == p or k.startswith(p + ".") for p in prefixes))
+    if unknown:
+        raise ValueError(f"{where} holds unknown arrays {unknown[:4]}")
+
+
 def optimizer_state(where: str, prefix: str, groups: Any, arrays: Mapping[str, np.ndarray],
-                    optim: torch.optim.Optimizer, device: Any = "cpu") -> dict[str, Any]:
-    """A state dict for ``optim`` from ``groups`` and ``arrays`` (checked against its parameters)."""
+                    optim: torch.optim.Optimizer, device: Any = "cpu", stepped: bool = False) -> dict[str, Any]:
+    """A state dict for ``optim`` from ``groups`` and ``arrays`` (checked against its parameters): every
+    parameter's state complete (Adam's step and both moments) or none at all, and, when the checkpoint says
+    the optimiser ``stepped``, present (a missing state would silently reset it)."""
     mine = optim.state_dict()
     ref_groups = mine["param_groups"]
     fits = isinstance(groups, list) and len(groups) == len(ref_groups) and all(
@@ -92,4 +111,15 @@ def optimizer_state(where: str, prefix: str, groups: Any, arrays: Mapping[str, n
     extra = sorted(k for k in arrays if k.startswith(prefix + ".") and k not in seen)
     if extra:
         raise ValueError(f"{where}: {prefix} holds state for unknown parameters {extra[:4]}")
+    need = required_state(optim)
+    if state and len(state) != len(ids):
+        raise ValueError(f"{where}: {prefix} holds state for {len(state)} of its {len(ids)} parameters")
+    if need is not None:
+        for pid, entry in state.items():
+            missing = sorted(need - set(entry))
+            if missing or set(entry) - need:
+                raise ValueError(f"{where}: {prefix} state of parameter {pid} has keys {sorted(entry)}, "
+                                 f"expected {sorted(need)}")
+    if stepped and ids and not state:
+        raise ValueError(f"{where}: {prefix} was stepped but its state is missing (it would start afresh)")
     return {"state": state, "param_groups": groups}

@@ -32,7 +32,7 @@ from torchrl.modules import MultiAgentMLP
 
 from policies.adapters import padded
 from policies.common import agent_names, check_seed, live_only
-from policies.torch_state import module_arrays, module_state
+from policies.torch_state import module_arrays, module_state, only_known
 from swarmpqa import parallel_env
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
@@ -166,6 +166,7 @@ def load_actor(path: str | Path, agents: Sequence[str]) -> MultiAgentMLP:
                            meta["depth"], activation, meta["share_params"], meta["centralized"])
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
         raise ValueError(f"{where} cannot rebuild the actor: {err!r}") from err
+    only_known(where, arrays, ("actor",))
     actor.load_state_dict(module_state(where, "actor", arrays, actor))
     return actor
 

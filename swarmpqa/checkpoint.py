@@ -46,6 +46,7 @@ MAGIC = b"swarmpqa-checkpoint/1\n"
 DTYPES = ("bool", "int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "uint64", "float16",
           "float32", "float64")
 MAX_HEADER = 64 * 2**20  # a header larger than this is not one of ours
+MAX_FILE = 2**32  # 4 GiB: a Q-table is at most 3 GiB; a larger slot file is not read at all
 
 
 def slot_paths(folder: str | Path, stem: str) -> tuple[Path, Path]:
@@ -158,6 +159,12 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
     path = Path(path)
     where = str(path)
     try:
+        if not path.is_file():
+            raise ValueError(f"checkpoint slot {where!r} is not a file")
+        size = path.stat().st_size
+        if size > MAX_FILE:
+            raise ValueError(f"checkpoint slot {where!r} holds {size:,} bytes, more than any checkpoint "
+                             f"({MAX_FILE:,}): not read")
         data = path.read_bytes()
     except OSError as err:
         raise ValueError(f"cannot read checkpoint {where!r}: {err}") from err
@@ -173,16 +180,16 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
     if not sep or not size.isdigit() or int(size) > min(len(rest), MAX_HEADER):
         raise ValueError(f"{where!r} is corrupt: bad header length")
     n = int(size)
-    try:
+    try:  # the parser's own recursion limit bounds the nesting (a deep one raises RecursionError)
         header = json.loads(rest[:n])
-    except ValueError as err:
+    except (ValueError, RecursionError) as err:
         raise ValueError(f"{where!r} is corrupt: unreadable header: {err}") from err
     if not isinstance(header, dict) or header.get("kind") != kind:
         got = header.get("kind") if isinstance(header, dict) else type(header).__name__
         raise ValueError(f"{where!r} holds a {got!r} checkpoint, expected {kind!r}")
     meta, entries, seq = header.get("meta"), header.get("arrays"), header.get("sequence")
-    if not isinstance(meta, dict) or not isinstance(entries, list) or not isinstance(seq, int):
-        raise ValueError(f"{where!r} is corrupt: header without sequence, meta or arrays")
+    if not isinstance(meta, dict) or not isinstance(entries, list) or type(seq) is not int or seq < 0:
+        raise ValueError(f"{where!r} is corrupt: header without sequence (an int >= 0), meta or arrays")
     blob = memoryview(rest)[n:]
     arrays: dict[str, np.ndarray] = {}
     offset = 0
@@ -190,13 +197,18 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
         arrays_name = e.get("name") if isinstance(e, dict) else None
         try:
             name, dtype, shape = str(e["name"]), e["dtype"], tuple(e["shape"])
-            if dtype not in DTYPES or not all(isinstance(d, int) and d >= 0 for d in shape) or name in arrays:
+            if dtype not in DTYPES or not all(type(d) is int and d >= 0 for d in shape) or name in arrays \
+                    or len(shape) > 32:
                 raise ValueError("bad dtype, shape or repeated name")
-            count = int(np.prod(shape, dtype=np.int64)) if shape else 1
+            count = 1
+            for d in shape:  # Python ints: a declared shape cannot overflow, and must fit the data
+                count *= d
+                if count * np.dtype(dtype).itemsize > len(blob):
+                    raise ValueError(f"shape {list(shape)} is larger than the file's data")
             nbytes = count * np.dtype(dtype).itemsize
             if e["offset"] != offset or e["nbytes"] != nbytes or offset + nbytes > len(blob):
                 raise ValueError("offsets do not tile the data")
-        except (KeyError, TypeError, ValueError) as err:
+        except (KeyError, TypeError, ValueError, OverflowError) as err:
             raise ValueError(f"{where!r} is corrupt: bad entry for array {arrays_name!r}: {err}") from err
         arr = np.frombuffer(blob[offset:offset + nbytes], dtype=np.dtype(dtype).newbyteorder("<"))
         arrays[name] = arr.astype(np.dtype(dtype), copy=True).reshape(shape)

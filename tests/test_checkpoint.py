@@ -228,3 +228,81 @@ def test_sb3_saves_survive_kills(tmp_path):
     counts = _kill_saves(folder, "sb3_policy", save, load, KILLS, seed=2)
     print("sb3", counts)
     assert counts["kills"] == KILLS
+
+
+# ------------------------------------------------------------------------------------------ crafted headers
+def _forge(slot: Path, header: bytes, blob: bytes = b"") -> None:
+    """Write a slot with ``header`` and ``blob`` under a valid checksum (as an attacker who rewrites both would)."""
+    import hashlib
+
+    body = str(len(header)).encode() + b"\n" + header + blob
+    slot.write_bytes(b"swarmpqa-checkpoint/1\n" + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
+
+
+def _header(**changes) -> bytes:
+    import json
+
+    h = {"kind": "t/1", "sequence": 1, "meta": {}, "arrays": [{"name": "a", "dtype": "float64", "shape": [2],
+                                                              "offset": 0, "nbytes": 16}]}
+    h.update(changes)
+    return json.dumps(h).encode()
+
+
+@pytest.mark.parametrize("header", [
+    _header(arrays=[{"name": "a", "dtype": "float64", "shape": [10**30], "offset": 0, "nbytes": 16}]),
+    _header(arrays=[{"name": "a", "dtype": "float64", "shape": [2**40, 2**40], "offset": 0, "nbytes": 16}]),
+    _header(arrays=[{"name": "a", "dtype": "float64", "shape": [True, 2], "offset": 0, "nbytes": 16}]),
+    _header(sequence=-5), _header(sequence=True), _header(sequence=1.5),
+    b"[" * 200_000 + b"]" * 200_000, b'{"kind": "t/1", "sequence": ' + b"9" * 5000 + b"}",
+])
+def test_crafted_headers_are_value_errors(tmp_path, header):
+    slot = slot_paths(tmp_path, "x")[0]
+    tmp_path.mkdir(exist_ok=True)
+    _forge(slot, header, np.zeros(2).tobytes())
+    with pytest.raises(ValueError, match="no intact checkpoint"):
+        read_checkpoint(tmp_path, "x", "t/1")
+
+
+def test_a_huge_slot_file_is_not_read_and_a_slot_that_is_a_folder_is_named(tmp_path):
+    slot = slot_paths(tmp_path, "x")[0]
+    with open(slot, "wb") as fh:  # sparse: nothing is written but the size
+        fh.truncate(8 * 2**30)
+    with pytest.raises(ValueError, match="more than any checkpoint"):
+        read_checkpoint(tmp_path, "x", "t/1")
+    slot.unlink()
+    slot.mkdir()
+    with pytest.raises(ValueError, match="is not a file"):
+        read_checkpoint(tmp_path, "x", "t/1")
+
+
+def test_fuzzed_headers_never_crash_the_loader(tmp_path):
+    """Property: whatever a forged header holds (any JSON of the header's shape, mutated), the loader gives
+    back the arrays or raises ValueError, nothing else."""
+    import json
+
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    leaf = st.one_of(st.none(), st.booleans(), st.integers(-2**70, 2**70), st.floats(allow_nan=False),
+                     st.text(max_size=8))
+    value = st.recursive(leaf, lambda kids: st.lists(kids, max_size=3) | st.dictionaries(st.text(max_size=5), kids,
+                                                                                          max_size=3), max_leaves=10)
+    entry = st.fixed_dictionaries({"name": value, "dtype": st.sampled_from(["float64", "int32", "bool", "x"]) | value,
+                                   "shape": st.lists(st.integers(-3, 2**62), max_size=4) | value,
+                                   "offset": st.integers(-1, 64) | value, "nbytes": st.integers(-1, 64) | value})
+    header = st.fixed_dictionaries({"kind": st.just("t/1") | value, "sequence": st.integers(-3, 5) | value,
+                                    "meta": st.dictionaries(st.text(max_size=4), value, max_size=3) | value,
+                                    "arrays": st.lists(entry, max_size=3) | value})
+    slot = slot_paths(tmp_path, "x")[0]
+
+    @settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(header, st.binary(max_size=64))
+    def check(h, blob):
+        _forge(slot, json.dumps(h).encode(), blob)
+        try:
+            meta, arrays = read_checkpoint(tmp_path, "x", "t/1")
+        except ValueError:
+            return
+        assert isinstance(meta, dict) and all(isinstance(a, np.ndarray) for a in arrays.values())
+
+    check()

@@ -134,7 +134,8 @@ def _weights(policy):
             for ln in policy.learners for m in (ln.net, ln.target)]
 
 
-@pytest.mark.parametrize("attack", ["nan_weight", "bad_optimizer", "bad_generator", "wrong_shape", "flipped_byte"])
+@pytest.mark.parametrize("attack", ["nan_weight", "bad_optimizer", "bad_generator", "wrong_shape", "flipped_byte",
+                                    "one_moment_missing", "no_optimizer_state", "unknown_array"])
 def test_bad_checkpoints_are_rejected_before_the_policy_changes(tmp_path, attack):
     from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 
@@ -151,6 +152,12 @@ def test_bad_checkpoints_are_rejected_before_the_policy_changes(tmp_path, attack
         meta["rng"] = {"bit_generator": "PCG64", "state": "zero"}
     elif attack == "wrong_shape":
         arrays["0.target.body.0.bias"] = np.zeros(3, np.float32)
+    elif attack == "one_moment_missing":  # an incomplete Adam state: the next update would crash
+        del arrays["0.optim.0.exp_avg_sq"]
+    elif attack == "no_optimizer_state":  # a stepped optimiser without state: Adam would start afresh
+        arrays = {k: v for k, v in arrays.items() if ".optim." not in k}
+    elif attack == "unknown_array":
+        arrays["0.extra.thing"] = np.zeros(2)
     if attack == "flipped_byte":
         (slot,) = (tmp_path / "ck").iterdir()
         data = bytearray(slot.read_bytes())
