@@ -86,6 +86,25 @@ def live_only(env: Any, observations: Mapping[str, Any]) -> Mapping[str, Any]:
     return {a: o for a, o in observations.items() if a in live}
 
 
+MAX_WIDTH = 65_536  # units of one hidden layer
+MAX_LAYER_WEIGHTS = 2**26  # weights between the hidden layers, all together (256 MiB of float32)
+
+
+def layer_widths(value: Any, name: str) -> tuple[int, ...]:
+    """A network's hidden layer widths, checked before anything is allocated: 1 to 16 layers of 1 to
+    :data:`MAX_WIDTH` units, and at most :data:`MAX_LAYER_WEIGHTS` weights between consecutive layers in
+    all (``(65536, 65536)`` alone would be 17 GB); ``ValueError`` naming ``name`` otherwise."""
+    from swarmpqa import validation as check
+
+    widths = check.sequence(value, name, lambda x, n: check.integer(x, n, lo=1, hi=MAX_WIDTH), min_len=1, max_len=16,
+                            what="layer widths")
+    weights = sum(a * b for a, b in zip(widths, widths[1:]))
+    if weights > MAX_LAYER_WEIGHTS:
+        raise ValueError(f"{name} {list(widths)} would hold {weights:,} weights between its layers; at most "
+                         f"{MAX_LAYER_WEIGHTS:,} (256 MiB of float32)")
+    return tuple(widths)
+
+
 def check_seed(seed: Any) -> int | None:
     """Validate a policy seed: ``None`` or a non-negative int."""
     if seed is None:

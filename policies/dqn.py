@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from policies.common import agent_names, check_seed, live_only, stack
+from policies.common import agent_names, check_seed, layer_widths, live_only, stack
 from policies.qnet import QNetwork, pick_device
 from policies.replay import ReplayBuffer
 from policies.torch_state import module_arrays, module_state, optimizer_arrays, optimizer_state
@@ -41,7 +41,6 @@ from swarmpqa import validation as check
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
 from swarmpqa.policy import PolicyBase
 
-MAX_WIDTH = 65_536  # units per hidden layer
 MAX_BUFFER = 10_000_000  # replay rows (x 2 float32 observations each)
 CHECKPOINT, FORMAT = "dqn", "policies.dqn/2"
 
@@ -75,8 +74,7 @@ class DQNConfig:
 
         for name in ("shared", "double"):
             put(name, check.boolean(getattr(self, name), f"dqn.{name}"))
-        put("hidden", check.sequence(self.hidden, "dqn.hidden", lambda x, n: check.integer(x, n, lo=1, hi=MAX_WIDTH),
-                                 min_len=1, max_len=16, what="layer widths"))
+        put("hidden", layer_widths(self.hidden, "dqn.hidden"))
         # buffer_size rows of two float32 observations are allocated up front (per robot when not shared)
         put("buffer_size", check.integer(self.buffer_size, "dqn.buffer_size", lo=1, hi=MAX_BUFFER,
                                      why="the replay buffer is allocated up front"))
@@ -90,6 +88,7 @@ class DQNConfig:
             put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, hi=1))
         if not isinstance(self.device, str):
             raise ValueError(f"dqn.device must be a string ('auto', 'cpu', 'cuda', ...), got {self.device!r}")
+        pick_device(self.device)  # one this torch has (a CUDA device on a CPU-only build is refused here)
         if self.num_threads is not None:
             put("num_threads", check.integer(self.num_threads, "dqn.num_threads", lo=1, hi=1024))
 

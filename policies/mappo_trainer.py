@@ -29,7 +29,7 @@ from torchrl.data.replay_buffers.storages import LazyTensorStorage
 from torchrl.modules import MultiAgentMLP, ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
-from policies.common import agent_names
+from policies.common import agent_names, layer_widths
 from policies.torchrl_mappo import MAPPOPolicy
 from policies.torchrl_vector import GROUP, SwarmTorchRLEnv
 from policies.training import Session, Snapshot
@@ -56,9 +56,7 @@ class MAPPOTrainConfig:
     def __post_init__(self) -> None:
         for name in ("steps_per_batch", "epochs", "minibatch_size"):
             object.__setattr__(self, name, check.integer(getattr(self, name), f"mappo.{name}", lo=1))
-        object.__setattr__(self, "hidden", check.sequence(self.hidden, "mappo.hidden",
-                                                           lambda x, n: check.integer(x, n, lo=1, hi=65_536),
-                                                           min_len=1, max_len=16, what="layer widths"))
+        object.__setattr__(self, "hidden", layer_widths(self.hidden, "mappo.hidden"))
         for name in ("lr", "clip_epsilon", "max_grad_norm"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, lo_open=True))
         for name in ("gamma", "lmbda"):

@@ -45,11 +45,23 @@ class QNetwork(nn.Module):
         return self.body((obs - self.offset) / self.scale)
 
 
-def pick_device(name: str) -> torch.device:
-    """``"auto"``: the GPU when one is present, else the CPU; otherwise ``torch.device(name)``."""
+def pick_device(name: str, field: str = "dqn.device") -> torch.device:
+    """``"auto"``: the GPU when one is present, else the CPU; otherwise ``torch.device(name)``, which must be
+    one this torch build and machine have (``ValueError`` naming ``field`` otherwise: a CUDA device on a
+    CPU-only build would fail only at first use)."""
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:
-        return torch.device(name)
-    except RuntimeError as err:
-        raise ValueError(f"dqn.device {name!r} is not a torch device: {err}") from err
+        device = torch.device(name)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"{field} {name!r} is not a torch device: {err}") from err
+    if device.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0 or (device.index is not None and device.index >= count):
+            raise ValueError(f"{field} {name!r}: this torch sees {count} CUDA device(s) "
+                             f"(CUDA build: {torch.version.cuda or 'no'})")
+    elif device.type == "mps" and not (hasattr(torch.backends, "mps") and torch.backends.mps.is_available()):
+        raise ValueError(f"{field} {name!r}: no MPS device here")
+    elif device.type not in ("cpu", "cuda", "mps"):
+        raise ValueError(f"{field} {name!r}: only cpu, cuda and mps devices are supported")
+    return device

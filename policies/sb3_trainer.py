@@ -17,6 +17,7 @@ from typing import Any
 
 from stable_baselines3 import PPO
 
+from policies.common import layer_widths
 from policies.sb3 import SB3Policy, clone_policy
 from policies.sb3_vector import SwarmSB3VecEnv
 from policies.training import Session, Snapshot
@@ -41,9 +42,7 @@ class PPOTrainConfig:
         for name in ("n_steps", "batch_size", "n_epochs"):
             object.__setattr__(self, name, check.integer(getattr(self, name), f"sb3_ppo.{name}", lo=2 if
                                                          name == "batch_size" else 1))
-        object.__setattr__(self, "hidden", check.sequence(self.hidden, "sb3_ppo.hidden",
-                                                           lambda x, n: check.integer(x, n, lo=1, hi=65_536),
-                                                           min_len=1, max_len=16, what="layer widths"))
+        object.__setattr__(self, "hidden", layer_widths(self.hidden, "sb3_ppo.hidden"))
         for name in ("lr", "clip_range"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, lo_open=True))
         for name in ("gamma", "gae_lambda"):

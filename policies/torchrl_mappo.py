@@ -31,7 +31,7 @@ from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 from torchrl.modules import MultiAgentMLP
 
 from policies.adapters import padded
-from policies.common import agent_names, check_seed, live_only
+from policies.common import agent_names, check_seed, layer_widths, live_only
 from policies.torch_state import module_arrays, module_state, only_known
 from swarmpqa import parallel_env
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
@@ -181,6 +181,7 @@ def make(env: Any, seed: int | None = None, path: str | Path | None = None,
     agents = agent_names(env)
     if path is not None:
         return MAPPOPolicy(load_actor(path, agents), agents, seed=seed, env=env)
+    hidden = layer_widths(hidden, "mappo.hidden")
     space = env.observation_space(agents[0])
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(0 if seed is None else check_seed(seed))

@@ -7,6 +7,7 @@ import pytest
 
 from policies.common import (
     check_seed,
+    layer_widths,
     live_only,
     nearest_action,
     obs_layout,
@@ -79,3 +80,12 @@ def test_rollout_is_reproducible_and_accounts_for_every_robot():
     assert set(s) == {"steps", "return", "success", "collision", "timeout", "steps_per_s"}
     with pytest.raises(ValueError, match="episodes"):
         rollout(env, make_random(env), episodes=0)
+
+
+def test_layer_widths_checked_before_allocation():
+    assert layer_widths([64, 64], "dqn.hidden") == (64, 64)
+    for bad, what in (([], "dqn.hidden"), ([0], r"dqn.hidden\[0\]"), ([65_537], r"dqn.hidden\[0\]"),
+                      ([8] * 17, "dqn.hidden"), ([65_536, 65_536], "weights between its layers"),
+                      ("64", "dqn.hidden"), ([1.5], r"dqn.hidden\[0\]")):
+        with pytest.raises(ValueError, match=what):
+            layer_widths(bad, "dqn.hidden")

@@ -38,3 +38,13 @@ def test_pick_device():
     assert pick_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
     with pytest.raises(ValueError, match="dqn.device"):
         pick_device("toaster")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_pick_device_refuses_a_device_this_build_lacks():
+    with pytest.raises(ValueError, match=r"dqn.device 'cuda:0'.*0 CUDA device"):
+        pick_device("cuda:0")
+    with pytest.raises(ValueError, match="mappo.device"):
+        pick_device("cuda", "mappo.device")
+    with pytest.raises(ValueError, match="only cpu, cuda and mps"):
+        pick_device("meta")
