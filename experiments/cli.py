@@ -110,6 +110,31 @@ def out_dir(arg: str | None, experiment: str) -> Path:
     return (Path(arg) if arg else Path.cwd() / "runs" / experiment).expanduser().resolve()
 
 
+def writable_out_dir(arg: str | None, experiment: str) -> Path:
+    """:func:`out_dir`, created and checked writable before any work starts (a training run must not end in
+    an unwritable folder); ``SystemExit`` naming ``--out`` and the OS's reason otherwise."""
+    path = out_dir(arg, experiment)
+    if path.exists() and not path.is_dir():
+        raise SystemExit(f"error: --out {path} is a file, not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise SystemExit(f"error: --out {path} cannot be written ({err.strerror or err})") from None
+    return path
+
+
+def checked(parser: argparse.ArgumentParser, make: Callable[[], Any]) -> Any:
+    """``make()``, a ``ValueError`` from its validation becoming ``parser.error`` (usage, the message naming
+    the field, exit status 2) rather than a traceback."""
+    try:
+        return make()
+    except ValueError as err:
+        parser.error(str(err))
+
+
 def limit_threads() -> None:
     """One BLAS/torch thread per worker process (inherited by spawned workers): the machine is shared."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):

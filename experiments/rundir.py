@@ -65,8 +65,17 @@ def _update_latest(root: Path, experiment: str, target: Path) -> None:
             tmp.unlink()
 
 
+def _mkdir(path: Path, what: str) -> None:
+    """``path.mkdir(parents=True, exist_ok=True)``, an OS error becoming a :class:`RunDirError` naming it."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RunDirError(f"{what} {path} cannot be created ({err.strerror or err}): give a directory this user "
+                          "can write") from None
+
+
 def _new_dir(root: Path, experiment: str, identity: Mapping[str, Any]) -> Path:
-    root.mkdir(parents=True, exist_ok=True)
+    _mkdir(root, "the run root")
     stem = f"{experiment}-{identity_hash(experiment, identity)}-{time.strftime('%Y%m%d-%H%M%S')}"
     for i in range(1, 1000):
         path = root / (stem if i == 1 else f"{stem}-{i}")
@@ -74,6 +83,9 @@ def _new_dir(root: Path, experiment: str, identity: Mapping[str, Any]) -> Path:
             path.mkdir()
         except FileExistsError:
             continue
+        except OSError as err:
+            raise RunDirError(f"the run directory {path} cannot be created ({err.strerror or err}): give --out "
+                              "a directory this user can write") from None
         return path
     raise RunDirError(f"could not create a new run directory {stem} under {root}")  # pragma: no cover
 
@@ -116,7 +128,7 @@ def run_directory(out: str | Path | None, experiment: str, identity: Mapping[str
         if path.exists() and not path.is_dir():
             raise RunDirError(f"--out {path} is a file, not a directory: give a new or empty directory, or an "
                               "earlier run directory of the same configuration")
-        path.mkdir(parents=True, exist_ok=True)
+        _mkdir(path, "--out")
     with RunDirLock(path):
         resumed = _check(path, experiment, identity)
         if out is None:
@@ -132,7 +144,11 @@ class RunDirLock:
         self._fd: int | None = None
 
     def __enter__(self) -> RunDirLock:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise RunDirError(f"cannot write the lock file {self.path} ({err.strerror or err}): give --out a "
+                              "directory this user can write") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -21,7 +21,8 @@ import json
 import time
 from dataclasses import asdict, dataclass
 
-from experiments.cli import limit_threads, out_dir
+from experiments.cli import checked, limit_threads, writable_out_dir
+from experiments.provenance import PACKAGES, package_versions
 
 
 @dataclass(frozen=True)
@@ -42,9 +43,21 @@ class Args:
     out: str | None = None
 
     def __post_init__(self) -> None:
+        from policies.common import layer_widths
+        from swarmpqa import validation as check
+        from swarmpqa.config import config_from_kwargs
+
         for name in ("agents", "max_steps", "timesteps", "n_envs", "n_steps", "eval_episodes"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, check.integer(getattr(self, name), name.replace("_", "-"), lo=1))
+        object.__setattr__(self, "hidden", layer_widths(self.hidden, "hidden"))
+        object.__setattr__(self, "lr", check.number(self.lr, "lr", lo=0, lo_open=True))
+        object.__setattr__(self, "seed", check.integer(self.seed, "seed", lo=0))
+        config_from_kwargs(n_agents=self.agents, obstacle_density=self.density, max_steps=self.max_steps)
+        if not isinstance(self.device, str):
+            raise ValueError(f"device must be a string ('cpu', 'cuda', ...), got {self.device!r}")
+        from policies.qnet import pick_device  # torch: needed by this script anyway
+
+        pick_device(self.device, "device")
 
 
 def parse(argv: list[str] | None = None) -> Args:
@@ -66,8 +79,9 @@ def parse(argv: list[str] | None = None) -> Args:
     ns = p.parse_args(argv)
     if ns.quick:
         ns.timesteps, ns.n_steps, ns.max_steps, ns.eval_episodes = 2048, 128, 40, 1
-    return Args(ns.agents, ns.density, ns.max_steps, ns.timesteps, ns.n_envs, ns.n_steps, tuple(ns.hidden),
-                ns.lr, ns.eval_episodes, ns.seed, ns.device, ns.out)
+    return checked(p, lambda: Args(
+        ns.agents, ns.density, ns.max_steps, ns.timesteps, ns.n_envs, ns.n_steps, tuple(ns.hidden),
+        ns.lr, ns.eval_episodes, ns.seed, ns.device, ns.out))
 
 
 def train(args: Args):
@@ -93,8 +107,7 @@ def train(args: Args):
 def main(argv: list[str] | None = None) -> dict:
     limit_threads()
     args = parse(argv)
-    out = out_dir(args.out, "sb3_ppo")
-    out.mkdir(parents=True, exist_ok=True)
+    out = writable_out_dir(args.out, "sb3_ppo")
 
     from policies.common import rollout, summarise
     from policies.random import make as make_random
@@ -111,7 +124,8 @@ def main(argv: list[str] | None = None) -> dict:
     policy.save(out / "policy")
     seeds = 10_000 + args.seed * 1000  # evaluation maps never seen in training
     result = {
-        "args": asdict(args), "train_seconds": train_s, "timesteps": int(model.num_timesteps),
+        "args": asdict(args), "provenance": package_versions((*PACKAGES, "stable-baselines3", "supersuit")),
+        "train_seconds": train_s, "timesteps": int(model.num_timesteps),
         "ppo": summarise(rollout(env, policy, args.eval_episodes, seed=seeds)),
         "random": summarise(rollout(env, make_random(env, seed=args.seed), args.eval_episodes, seed=seeds)),
         "policy_dir": str(out / "policy"), "model": str(out / "ppo.zip"),

@@ -62,3 +62,16 @@ def test_bounded_int_and_fill_budget():
     cli.fill_budget(args, budget)
     args.agents.append(16)
     assert (args.seeds, budget["agents"]) == (5, [8])  # a copy: the defaults stay as they were
+
+
+def test_writable_out_dir_is_made_before_work_and_names_its_problem(tmp_path):
+    from experiments.cli import writable_out_dir
+
+    assert writable_out_dir(str(tmp_path / "a" / "b"), "x") == tmp_path / "a" / "b"
+    assert list((tmp_path / "a" / "b").iterdir()) == []  # the write probe is gone
+    (tmp_path / "f").write_text("keep")
+    with pytest.raises(SystemExit, match="--out .* is a file"):
+        writable_out_dir(str(tmp_path / "f"), "x")
+    with pytest.raises(SystemExit, match=r"--out .*f/sub cannot be written \(Not a directory\)"):
+        writable_out_dir(str(tmp_path / "f" / "sub"), "x")
+    assert (tmp_path / "f").read_text() == "keep"

@@ -58,6 +58,25 @@ def test_out_that_is_a_file_or_a_foreign_directory(tmp_path):
     assert sorted(p.name for p in other.iterdir()) == [".lock", "a.jpg"]
 
 
+def test_a_directory_that_cannot_be_created_or_written_names_its_path(tmp_path):
+    f = tmp_path / "notes.txt"
+    f.write_text("x")
+    with pytest.raises(RunDirError, match=r"--out .*notes.txt/sub cannot be created \(Not a directory\)"):
+        with run_directory(f / "sub", "crowd", ID):
+            pass
+    with pytest.raises(RunDirError, match=r"the run root .*notes.txt/runs cannot be created"):
+        with run_directory(None, "crowd", ID, root=f / "runs"):
+            pass
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        with pytest.raises(RunDirError, match="cannot write the lock file"):
+            with run_directory(locked, "crowd", ID):
+                pass
+    assert f.read_text() == "x"
+
+
 def test_lock_stops_a_second_driver(tmp_path):
     with run_directory(tmp_path / "d", "crowd", ID) as (path, _):
         with pytest.raises(RunDirError, match=f"another driver \\(pid {os.getpid()}\\) is writing"):

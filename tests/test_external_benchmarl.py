@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -86,3 +87,14 @@ def test_example_runs_as_a_new_user_would(tmp_path, flags):
         assert 0.0 <= result[name]["success"] <= 1.0
     assert (tmp_path / "policy" / "mappo.0.ckpt").exists()  # the weights-only checkpoint format
     assert "greedy evaluation" in res.stdout
+    assert result["provenance"]["torchrl"] and result["args"]["vector"] == bool(flags)
+
+
+def test_example_refuses_bad_flags_before_training(capsys):
+    from experiments.benchmarl_mappo import parse
+
+    for flags, field in ((["--frames", "10"], "frames"), (["--hidden", "8", "-1"], r"hidden\[1\]"),
+                         (["--n-envs", "0"], "n-envs")):
+        with pytest.raises(SystemExit):
+            parse(flags if flags[0] == "--frames" else ["--quick", *flags])  # --quick sets the frames
+        assert re.search(f"error: {field}", capsys.readouterr().err), flags

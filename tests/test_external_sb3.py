@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -96,3 +97,16 @@ def test_example_runs_as_a_new_user_would(tmp_path):
         assert 0.0 <= result[name]["success"] <= 1.0
     assert (tmp_path / "ppo.zip").exists() and (tmp_path / "policy" / "sb3_policy.0.ckpt").exists()
     assert "greedy evaluation" in res.stdout
+    assert result["provenance"]["stable-baselines3"] and result["args"]["hidden"] == [64, 64]
+
+
+@pytest.mark.parametrize("flags, field", [(["--hidden", "0"], r"hidden\[0\]"), (["--lr", "nan"], "lr"),
+                                          (["--density", "2"], r"world\.obstacle_density"),
+                                          (["--agents", "0"], "agents"), (["--device", "toaster"], "device")])
+def test_example_refuses_bad_flags_before_training(flags, field, capsys):
+    from experiments.sb3_ppo import parse
+
+    with pytest.raises(SystemExit) as err:
+        parse(["--quick", *flags])
+    assert err.value.code == 2
+    assert re.search(f"error: {field}", capsys.readouterr().err)
