@@ -32,6 +32,7 @@ returned metadata and arrays against its own object before it changes anything.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -81,6 +82,8 @@ def _encode(kind: str, sequence: int, meta: Mapping[str, Any], arrays: Mapping[s
 def _sequence(path: Path) -> int:
     """The sequence number of an intact slot (checksum verified), -1 where absent or damaged."""
     try:
+        if not path.is_file() or path.stat().st_size > MAX_FILE:
+            return -1
         data = path.read_bytes()
     except OSError:
         return -1
@@ -111,8 +114,8 @@ def write_checkpoint(folder: str | Path, stem: str, kind: str, meta: Mapping[str
     Replaces the older of the two slots (see the module docstring) and returns its path.
     """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     slots = slot_paths(folder, stem)
+    _check_location(folder, slots)
     seqs = [_sequence(p) for p in slots]
     target = slots[0] if seqs[0] <= seqs[1] else slots[1]
     parts = _encode(kind, max(seqs) + 1, meta, arrays)  # everything is encoded before the disk is touched
@@ -121,6 +124,23 @@ def write_checkpoint(folder: str | Path, stem: str, kind: str, meta: Mapping[str
             _write_parts(fh, parts)
     _fsync_folder(folder)
     return target
+
+
+def _check_location(folder: Path, slots: tuple[Path, Path]) -> None:
+    """Make ``folder`` and check that both slots can be files there, before anything is encoded or written:
+    ``ValueError`` naming the path where something else is in the way, ``OSError`` naming it where the
+    system refuses."""
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"checkpoint folder {folder} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(err.errno, f"cannot create the checkpoint folder {folder}: {err.strerror or err}") from None
+    for slot in slots:
+        if slot.exists() and not slot.is_file():
+            raise ValueError(f"checkpoint slot {slot} exists and is not a file (a folder?): move it away")
+    if not os.access(folder, os.W_OK):
+        raise OSError(errno.EACCES, f"cannot write into the checkpoint folder {folder}: permission denied")
 
 
 def _write_parts(fh: Any, parts: list[bytes]) -> None:

@@ -38,7 +38,10 @@ many recent steps of robot positions ``env.trajectory`` keeps (a bounded buffer,
 ``reset(seed=None, options=None)`` options: ``keep_map`` (keep the obstacles, redraw starts and goals),
 ``start_distance`` (start about this far from the goal: the paper's curriculum), ``starts``, ``goals``
 ((n, 2) arrays) and ``headings`` ((n,)); checked as :mod:`swarmpqa.reset_options` says (inside the
-arena, off obstacles, starts not overlapping) before anything changes.
+arena, off obstacles, starts not overlapping) before anything changes. An unknown key is a ``ValueError``
+(a misspelt option must not be ignored); ``unknown_reset_options="warn"`` ignores it with a warning instead,
+for callers that pass options of their own (PettingZoo's ``parallel_api_test`` resets with
+``options={"options": 1}``).
 
 ## Version history
 * v0: initial release.
@@ -58,7 +61,7 @@ from swarmpqa import validation as check
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
 from swarmpqa.metrics import OUTCOMES
-from swarmpqa.reset_options import parse_reset_options
+from swarmpqa.reset_options import UNKNOWN_KEYS, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario
 from swarmpqa.sensors import SonarModel
@@ -75,7 +78,9 @@ class SwarmEnv(ParallelEnv):
 
     def __init__(self, config: SwarmConfig | None = None, render_mode: str | None = None,
                  scenario: Scenario | None = None, reward_terms: RewardTerms | None = None,
-                 sensor_model: SonarModel | None = None, trajectory_steps: int = 0) -> None:
+                 sensor_model: SonarModel | None = None, trajectory_steps: int = 0,
+                 unknown_reset_options: str = "raise") -> None:
+        self.unknown_reset_options = check.choice(unknown_reset_options, "unknown_reset_options", UNKNOWN_KEYS)
         self.trajectory_steps = check.integer(trajectory_steps, "trajectory_steps", lo=0, hi=10**7)
         self.trajectory: deque[np.ndarray] = deque(maxlen=self.trajectory_steps + 1)
         self.config = config if config is not None else SwarmConfig()
@@ -175,7 +180,7 @@ class SwarmEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: Mapping[str, Any] | None = None):
         # every option is checked before anything changes; what needs the map is checked on the map this
         # reset uses, and a rejected reset puts the generator back (see swarmpqa.reset_options)
-        opts = parse_reset_options(options, self.config)
+        opts = parse_reset_options(options, self.config, self.unknown_reset_options)
         if seed is not None and (not check.is_integer(seed) or seed < 0):
             raise ValueError(f"seed must be None or an int >= 0, got {seed!r}")
         self.batch.reset_world(0, opts, None if seed is None else np.random.default_rng(int(seed)))
@@ -292,9 +297,11 @@ class SwarmEnv(ParallelEnv):
             self._viewer = None
 
 
-def parallel_env(render_mode: str | None = None, trajectory_steps: int = 0, **options: Any) -> SwarmEnv:
+def parallel_env(render_mode: str | None = None, trajectory_steps: int = 0, unknown_reset_options: str = "raise",
+                 **options: Any) -> SwarmEnv:
     """A :class:`SwarmEnv` from flat options (``n_agents=8, obstacle_density=0.1, scenario="random"``)."""
-    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode, trajectory_steps=trajectory_steps)
+    return SwarmEnv(config_from_kwargs(**options), render_mode=render_mode, trajectory_steps=trajectory_steps,
+                    unknown_reset_options=unknown_reset_options)
 
 
 def aec_env(**options: Any):

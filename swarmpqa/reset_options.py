@@ -26,6 +26,9 @@ from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle, obstacle_clearance
 
 KNOWN = ("keep_map", "start_distance", "starts", "goals", "headings")
+# what an unknown key gets: "raise" (the default: a misspelt option must not be ignored) or "warn" (for
+# callers that pass options of their own, as PettingZoo's API test does with ``{"options": 1}``)
+UNKNOWN_KEYS = ("raise", "warn")
 
 
 @dataclass(frozen=True)
@@ -59,14 +62,21 @@ def _array(options: Mapping[str, Any], key: str, shape: tuple[int, ...]) -> np.n
     return arr
 
 
-def parse_reset_options(options: Mapping[str, Any] | None, config: SwarmConfig) -> ResetOptions:
-    """Check ``options`` against ``config`` (everything that does not need the map); see the module doc."""
+def parse_reset_options(options: Mapping[str, Any] | None, config: SwarmConfig,
+                        unknown_keys: str = "raise") -> ResetOptions:
+    """Check ``options`` against ``config`` (everything that does not need the map); see the module doc.
+
+    A key outside :data:`KNOWN` raises ``ValueError`` (``unknown_keys="raise"``) or is ignored with a
+    warning (``"warn"``)."""
     if options is None:
         return ResetOptions()
     if not isinstance(options, Mapping):
         raise ValueError(f"reset options must be a mapping (dict) or None, got {type(options).__name__}")
     unknown = sorted(str(k) for k in set(options) - set(KNOWN))
-    if unknown:  # PettingZoo's API test passes arbitrary options, so warn rather than fail
+    if unknown and unknown_keys == "raise":
+        raise ValueError(f"unknown reset options {unknown}; known: {sorted(KNOWN)} (an env made with "
+                         "unknown_reset_options='warn' ignores them with a warning)")
+    if unknown:
         warnings.warn(f"ignoring unknown reset options {unknown}; known: {sorted(KNOWN)}", stacklevel=3)
     n = config.scenario.n_agents
     keep = options.get("keep_map", False)

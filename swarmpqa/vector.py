@@ -39,9 +39,10 @@ neither a seed nor options -- ``reset()``, ``reset_worlds(worlds)`` and every au
 world in ascending world order, so a caller can feed all worlds one stream of tasks, e.g. new starts and
 goals on a kept map (``(seed, {"keep_map": True})``: the world then follows ``SwarmEnv.reset(seed=seed,
 options={"keep_map": True})`` exactly). Resets given a seed or options do not consult it. An autoreset
-draws and checks every finishing world's task before it resets any; when the source fails (raises, or
-returns a bad task), the step still returns its outputs (``infos["reset_error"]`` says why; the finished
-worlds are not reset), and the next ``step`` raises ``ValueError`` before anything moves, until
+draws and checks every finishing world's task before it resets any. When the source fails (raises
+anything, or returns a bad task) or a world's reset is rejected on its new map (a start on an obstacle),
+the step still returns its outputs (``infos["reset_error"]`` says why; the worlds concerned are left as
+they were, the others reset), and the next ``step`` raises ``ValueError`` before anything moves, until
 ``reset_worlds`` resets those worlds: no world silently stops living.
 
 ## Infos
@@ -144,6 +145,11 @@ class SwarmVectorEnv:
 
     # ------------------------------------------------------------------ state
     @property
+    def stranded(self) -> dict[int, str]:
+        """Worlds whose autoreset failed, with the reason; :meth:`step` refuses to run until they are reset."""
+        return dict(self._stranded)
+
+    @property
     def alive(self) -> np.ndarray:
         """(num_envs, n_agents) bool: robots that will act in the next step."""
         return self.batch.in_space.reshape(self.num_envs, self.n_agents).copy()
@@ -180,19 +186,27 @@ class SwarmVectorEnv:
         else:
             per_world = self._world_options(options, worlds)  # raises before anything changes
             seeds = self._seeds(seed, worlds)
+        failed = None
         for k, w in enumerate(worlds.tolist()):
             rng = None if seeds is None else np.random.default_rng(seeds[k])
             try:
                 self.batch.reset_world(w, per_world[k], rng)
             except ValueError as err:  # a start or goal on world w's new map: that world is left as it was
-                raise ValueError(f"world {w}: {err} (worlds before it in this call were reset)") from err
-        first = self.batch.observe_reset(worlds)
-        for w in worlds.tolist():
-            self._stranded.pop(int(w), None)
+                failed = ValueError(f"world {w}: {err} (worlds before it in this call were reset)")
+                failed.__cause__, worlds = err, worlds[:k]
+                break
         if not self._started:
+            if failed is not None:  # the batch has never been reset: nothing half-made may be stepped
+                raise failed
             self._obs = np.zeros((self.num_envs, self.n_agents, self.obs_layout.size), np.float32)
             self._started = True
-        self._obs[worlds] = first.reshape(len(worlds), self.n_agents, -1)
+        if len(worlds):  # those reset (all of them, or those before a rejected one) are observed and live
+            first = self.batch.observe_reset(worlds)
+            for w in worlds.tolist():
+                self._stranded.pop(int(w), None)
+            self._obs[worlds] = first.reshape(len(worlds), self.n_agents, -1)
+        if failed is not None:
+            raise failed
         return self._obs.copy(), self._fresh_infos()
 
     def _world_index(self, worlds: Any) -> np.ndarray:
@@ -261,8 +275,8 @@ class SwarmVectorEnv:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         if self._stranded:  # an autoreset's task source failed: nothing moves until those worlds are reset
-            worlds, err = sorted(self._stranded), next(iter(self._stranded.values()))
-            raise ValueError(f"worlds {worlds} finished but their next task could not be drawn ({err}); "
+            worlds, err = sorted(self._stranded), "; ".join(dict.fromkeys(self._stranded.values()))
+            raise ValueError(f"worlds {worlds} finished but their autoreset failed ({err}); "
                              "reset them with reset_worlds (a seed, options, or a working task source)")
         alive = self.batch.in_space.copy()
         slots = np.flatnonzero(alive)
@@ -298,23 +312,38 @@ class SwarmVectorEnv:
         if self.autoreset and finished.any():
             infos["final_obs"][finished] = obs[finished]
             infos["_final_obs"][:] = finished
-            worlds = np.flatnonzero(finished)
-            if self.tasks is None:
-                for w in worlds.tolist():
-                    self.batch.reset_world(w)
-            else:
-                try:
-                    seeds, opts = self._draw_tasks(worlds)  # every task drawn and checked before any reset
-                except ValueError as err:  # this step's outputs stand; the worlds wait, and the next step says so
-                    self._stranded = {int(w): str(err) for w in worlds}
-                    infos["reset_error"] = str(err)
-                    self._obs = obs
-                    return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
-                for w, s, o in zip(worlds.tolist(), seeds, opts):
-                    self.batch.reset_world(w, o, np.random.default_rng(s))
-            obs[worlds] = self.batch.observe_reset(worlds).reshape(len(worlds), N, D)
+            worlds = self._autoreset(np.flatnonzero(finished))
+            if self._stranded:
+                infos["reset_error"] = "; ".join(dict.fromkeys(self._stranded.values()))
+            if len(worlds):
+                obs[worlds] = self.batch.observe_reset(worlds).reshape(len(worlds), N, D)
         self._obs = obs
         return obs.copy(), rewards.reshape(E, N), term.reshape(E, N), trunc.reshape(E, N), infos
+
+    def _autoreset(self, worlds: np.ndarray) -> np.ndarray:
+        """Reset the finished ``worlds`` (their tasks all drawn and checked first); returns those reset.
+
+        A world whose task cannot be drawn, or whose reset is rejected on its new map, is left as it was and
+        recorded in :attr:`_stranded` (every finishing world, when the task source itself fails), so the
+        step's outputs still come back and the next step refuses to run until those worlds are reset."""
+        if self.tasks is None:
+            tasks: list[tuple[Any, Any]] = [(None, None)] * len(worlds)
+        else:
+            try:
+                seeds, opts = self._draw_tasks(worlds)
+            except Exception as err:  # noqa: BLE001 - any failure of the caller's source strands, never kills
+                self._stranded = {int(w): _reason(err) for w in worlds}
+                return worlds[:0]
+            tasks = [(np.random.default_rng(s), o) for s, o in zip(seeds, opts)]
+        done = []
+        for w, (rng, opt) in zip(worlds.tolist(), tasks):
+            try:
+                self.batch.reset_world(w, opt, rng)
+            except Exception as err:  # noqa: BLE001 - world w is left as it was (reset_world's contract)
+                self._stranded[int(w)] = f"world {w}: {_reason(err)}"
+            else:
+                done.append(w)
+        return np.asarray(done, dtype=np.int64)
 
     @staticmethod
     def _count_contacts(rows: Any, out: np.ndarray, alive: np.ndarray) -> None:
@@ -362,6 +391,11 @@ class SwarmVectorEnv:
 
     def close(self) -> None:
         """Nothing to release (kept for the vector-env protocol)."""
+
+
+def _reason(err: BaseException) -> str:
+    """An exception as a sentence: its message, with its type where that is not ``ValueError``."""
+    return str(err) if type(err) is ValueError else f"{type(err).__name__}: {err}"
 
 
 def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, tasks: TaskSource | None = None,

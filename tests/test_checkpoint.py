@@ -306,3 +306,21 @@ def test_fuzzed_headers_never_crash_the_loader(tmp_path):
         assert isinstance(meta, dict) and all(isinstance(a, np.ndarray) for a in arrays.values())
 
     check()
+
+
+def test_a_bad_save_location_is_named_before_anything_is_written(tmp_path):
+    arrays = {"a": np.zeros(3)}
+    afile = tmp_path / "notes.txt"
+    afile.write_text("keep")
+    with pytest.raises(ValueError, match=r"checkpoint folder .*notes.txt is a file"):
+        write_checkpoint(afile, "s", "k", {}, arrays)
+    with pytest.raises(NotADirectoryError, match=r"cannot create the checkpoint folder .*notes.txt/sub"):
+        write_checkpoint(afile / "sub", "s", "k", {}, arrays)
+    assert afile.read_text() == "keep"
+    folder = tmp_path / "ck"
+    write_checkpoint(folder, "s", "k", {"n": 1}, arrays)
+    slot_paths(folder, "s")[1].mkdir()  # a folder where the next save would go
+    with pytest.raises(ValueError, match=r"checkpoint slot .*s.1.ckpt exists and is not a file"):
+        write_checkpoint(folder, "s", "k", {"n": 2}, arrays)
+    with pytest.warns(UserWarning, match="is not a file"):  # the load skips the folder, saying so
+        assert read_checkpoint(folder, "s", "k")[0]["n"] == 1  # the saved one is still there

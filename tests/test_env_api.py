@@ -26,8 +26,27 @@ def _quiet():
 
 
 def test_pettingzoo_parallel_api():
-    parallel_api_test(make(), num_cycles=400)
-    parallel_api_test(make(lifelong=True, crash_ends_period=False, max_steps=150), num_cycles=200)
+    # the API test resets with options={"options": 1}: an env made to ignore unknown keys takes it
+    parallel_api_test(make(unknown_reset_options="warn"), num_cycles=400)
+    parallel_api_test(make(lifelong=True, crash_ends_period=False, max_steps=150, unknown_reset_options="warn"),
+                      num_cycles=200)
+    with pytest.raises(ValueError, match=r"unknown reset options \['options'\]"):
+        parallel_api_test(make(), num_cycles=10)
+
+
+def test_unknown_reset_option_is_refused_and_changes_nothing():
+    env, twin = make(), make()
+    env.reset(seed=3)
+    twin.reset(seed=3)
+    with pytest.raises(ValueError, match=r"unknown reset options \['keepmap'\]; known: .*keep_map"):
+        env.reset(seed=4, options={"keepmap": True})
+    act = {a: 1 for a in env.agents}
+    a, b = env.step(act), twin.step(act)
+    assert all(np.array_equal(a[0][k], b[0][k]) for k in a[0])
+    with pytest.warns(UserWarning, match="ignoring unknown reset options"):
+        make(unknown_reset_options="warn").reset(seed=0, options={"keepmap": True})
+    with pytest.raises(ValueError, match="unknown_reset_options"):
+        make(unknown_reset_options="loud")
 
 
 def test_pettingzoo_seed_test():
@@ -35,7 +54,7 @@ def test_pettingzoo_seed_test():
 
 
 def test_paper_sensor_layout_passes_the_api_tests():
-    parallel_api_test(make(sensor_layout="paper", obstacle_density=0.2), num_cycles=300)
+    parallel_api_test(make(sensor_layout="paper", obstacle_density=0.2, unknown_reset_options="warn"), num_cycles=300)
     parallel_seed_test(lambda: make(sensor_layout="paper", obstacle_density=0.2))
     env = make(sensor_layout="paper")
     assert env.config.sensors.layout == "paper" and env.obs_layout.front_rays == (1, 2, 3, 4, 5)
@@ -43,7 +62,7 @@ def test_paper_sensor_layout_passes_the_api_tests():
 
 
 def test_aec_wrapper_passes_the_aec_api_test():
-    api_test(swarmpqa.aec_env(n_agents=3, max_steps=200), num_cycles=300)
+    api_test(swarmpqa.aec_env(n_agents=3, max_steps=200, unknown_reset_options="warn"), num_cycles=300)
 
 
 def test_spaces_built_once_and_named_layout():

@@ -315,7 +315,7 @@ def test_a_failing_task_source_strands_no_world_and_loses_no_step():
     assert out[0].shape == (2, 2, venv.obs_layout.size) and out[3].any()  # the step's outputs are there
     before = (venv.positions.copy(), venv.batch.num_steps.copy(), venv.alive)
     for _ in range(2):
-        with pytest.raises(ValueError, match=r"worlds \[0, 1\] finished but their next task could not be drawn"):
+        with pytest.raises(ValueError, match=r"worlds \[0, 1\] finished but their autoreset failed"):
             venv.step(np.zeros((2, 2), np.int64))
         assert np.array_equal(venv.positions, before[0]) and np.array_equal(venv.batch.num_steps, before[1])
         assert np.array_equal(venv.alive, before[2])
