@@ -38,7 +38,8 @@ from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 from torch import nn
 
 from policies.adapters import padded
-from policies.common import check_seed, live_only, stack
+from policies.common import check_seed, layer_widths, live_only, stack
+from policies.qnet import pick_device
 from policies.torch_state import module_arrays, module_state, only_known
 from swarmpqa import validation as check
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
@@ -224,10 +225,18 @@ def make(env: Any, seed: int | None = None, path: str | Path | None = None, devi
     ``net_arch=[64, 64]``) for a fresh one; its initial weights are drawn under ``seed`` without
     touching the global torch RNG.
     """
+    if isinstance(device, str):
+        pick_device(device, "sb3.device")
     if path is not None:
         if policy_kwargs:
             raise ValueError(f"options {sorted(policy_kwargs)} apply only to a fresh policy, not with path")
         return SB3Policy(load_sb3_policy(path, device=device, trusted=trusted), seed=seed, env=env)
+    arch = policy_kwargs.get("net_arch")
+    if isinstance(arch, Mapping):  # separate actor and critic widths, e.g. {"pi": [64], "vf": [64]}
+        for key, widths in arch.items():
+            layer_widths(widths, f"sb3.net_arch[{key!r}]")
+    elif arch is not None:
+        layer_widths(arch, "sb3.net_arch")
     agent = env.possible_agents[0]
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(0 if seed is None else check_seed(seed))

@@ -32,6 +32,7 @@ from torchrl.modules import MultiAgentMLP
 
 from policies.adapters import padded
 from policies.common import agent_names, check_seed, layer_widths, live_only
+from policies.qnet import pick_device
 from policies.torch_state import module_arrays, module_state, only_known
 from swarmpqa import parallel_env
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
@@ -44,6 +45,8 @@ CHECKPOINT, FORMAT = "mappo", "policies.torchrl_mappo/2"
 def torchrl_env(seed: int | None = None, device: str | torch.device = "cpu", **env_options: Any
                 ) -> PettingZooWrapper:
     """A padded swarm env (flat ``env_options`` of :func:`swarmpqa.parallel_env`) as a TorchRL env."""
+    if isinstance(device, str):
+        pick_device(device, "torchrl.device")
     env = padded(parallel_env(**env_options))
     with warnings.catch_warnings():  # "tested with pettingzoo 1.24.3": this env is tested here instead
         warnings.filterwarnings("ignore", message="PettingZoo in TorchRL is tested")

@@ -110,3 +110,13 @@ def test_example_refuses_bad_flags_before_training(flags, field, capsys):
         parse(["--quick", *flags])
     assert err.value.code == 2
     assert re.search(f"error: {field}", capsys.readouterr().err)
+
+
+def test_fresh_policy_sizes_and_devices_checked_before_allocation():
+    env = _make_env()
+    with pytest.raises(ValueError, match="weights between its layers"):
+        make_policy("sb3_ppo", env, net_arch=[65_536, 65_536])
+    with pytest.raises(ValueError, match=r"sb3.net_arch\['pi'\]\[0\]"):
+        make_policy("sb3_ppo", env, net_arch={"pi": [0], "vf": [8]})
+    with pytest.raises(ValueError, match="sb3.device 'toaster'"):
+        make_policy("sb3_ppo", env, device="toaster")
