@@ -16,8 +16,11 @@ from swarmpqa.config import SCENARIOS, SENSOR_LAYOUTS
 
 # sizes that must be refused before allocation (the limits are 2^16 worlds and 2^20 robots in all)
 HUGE_WORLDS = (2**16 + 1, 10**6, 10**9, 2**63, 2**200)
-ANY = st.one_of(st.none(), st.booleans(), st.text(max_size=3), st.floats(allow_nan=True),
-                st.integers(-(2**70), 2**70), st.lists(st.integers(-2, 2), max_size=3))
+NOT_INT = st.one_of(st.none(), st.booleans(), st.text(max_size=3), st.floats(allow_nan=True),
+                    st.lists(st.integers(-2, 2), max_size=3))
+ANY = st.one_of(NOT_INT, st.integers(-(2**70), 2**70))
+# junk for a size: never a valid one (so an accepted batch is a small one), ints beyond the limits included
+BAD_SIZE = st.one_of(NOT_INT, st.integers(-(2**70), 0), st.integers(2**16 + 1, 2**70))
 
 
 VALID = {"obstacle_density": st.floats(0, 0.3), "max_steps": st.integers(1, 50), "scenario": st.sampled_from(SCENARIOS),
@@ -33,8 +36,8 @@ def half_valid(bad: st.SearchStrategy) -> st.SearchStrategy:
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(num_envs=half_valid(st.one_of(st.integers(-3, 0), st.sampled_from(HUGE_WORLDS), ANY)),
-       n_agents=half_valid(st.one_of(st.integers(-3, 0), st.sampled_from((2**16 + 1, 2**20, 2**40)), ANY)),
+@given(num_envs=half_valid(st.one_of(st.integers(-3, 0), st.sampled_from(HUGE_WORLDS), BAD_SIZE)),
+       n_agents=half_valid(st.one_of(st.integers(-3, 0), st.sampled_from((2**16 + 1, 2**20, 2**40)), BAD_SIZE)),
        options=OPTIONS, spoilt=st.sampled_from((None, None, None, "no_such_option", *VALID)), junk=ANY)
 def test_construction_either_works_or_names_a_field(num_envs, n_agents, options, spoilt, junk):
     if spoilt is not None:  # one option replaced by junk (which may happen to be valid) or misspelt
