@@ -140,6 +140,17 @@ def _resolve(name: str) -> PolicyFactory:
     return factory
 
 
-def make_policy(name: str, env: Any, seed: int | None = None, **options: Any) -> Policy:
-    """Build the registered policy ``name`` for ``env``."""
-    return _resolve(name)(env, seed=seed, **options)
+def make_policy(name: str, env: Any, seed: int | None = None, mask: str | None = None, **options: Any) -> Policy:
+    """Build the registered policy ``name`` for ``env``; with ``mask`` (``"shield"``) it flies behind that
+    action mask (:class:`swarmpqa.masks.Masked`; not for the layered learner, which has its own shield)."""
+    if mask is not None:
+        from swarmpqa.masks import MASKS
+
+        if mask not in MASKS:
+            raise ValueError(f"mask must be one of {MASKS} or None, got {mask!r}")
+    policy = _resolve(name)(env, seed=seed, **options)
+    if mask is None:
+        return policy
+    from swarmpqa.masks import Masked
+
+    return Masked(policy, env, mask)

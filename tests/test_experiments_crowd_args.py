@@ -43,6 +43,22 @@ def test_named_settings_and_methods_replace_the_default_study():
     assert [s[2] for s in ladder.settings] == [4, 8, 16, 4, 8, 16, 8]
 
 
+def test_mask_adds_a_shielded_arm_of_every_policy_but_the_layered_learner():
+    args = crowd_args.parse_args(["--agents", "4", "--scenario", "random", "--densities", "0.1", "--seeds", "1",
+                                  "--policy", "apf,random,layered", "--strategies", "pqa", "--mask", "shield"])
+    methods = [s.method for s in crowd_args.make_specs(args)]
+    assert methods == ["apf", "random", "layered:pqa", "apf+shield", "random+shield"]
+    default = crowd_args.parse_args(["--mask", "shield", "--seeds", "1"])  # the default arms, and APF shielded
+    assert "apf+shield" in {s.method for s in crowd_args.make_specs(default)}
+    assert "layered:pqa+shield" not in {s.method for s in crowd_args.make_specs(default)}
+    from experiments.crowd.spec import CrowdSpec
+
+    with pytest.raises(ValueError, match="CrowdSpec.mask"):
+        CrowdSpec("layered", "pqa", "random", 0.1, 4, 0, 1, 1, 10, mask="shield")
+    with pytest.raises(ValueError, match="CrowdSpec.mask"):
+        CrowdSpec("apf", "-", "random", 0.1, 4, 0, 0, 1, 10, mask="helmet")
+
+
 def test_identity_leaves_out_execution_flags():
     a = crowd_args.parse_args(["--workers", "1", "--no-progress", "--out", "x"])
     b = crowd_args.parse_args(["--workers", "2"])
@@ -56,6 +72,7 @@ def test_identity_leaves_out_execution_flags():
     (["--address", "x:1"], "--backend ray"), (["--agents", "5000"], "agent count"),
     (["--strategies", "ra,random"], "given twice"), (["--policy", "apf:x"], "loads a saved policy of"),
     (["--policy", "mappo:no/such/folder"], "holds no checkpoint"), (["--train-steps", "0"], "--train-steps"),
+    (["--policy", "layered", "--mask", "shield"], "no arm to mask"), (["--mask", "helmet"], "mask"),
 ])
 def test_bad_flags_exit_with_a_clear_message(tmp_path, flags, message):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

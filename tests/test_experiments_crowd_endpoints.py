@@ -104,3 +104,18 @@ def test_explanatory_contrasts_need_both_arms_and_name_them():
     assert sum("duplicate_of" in t for t in tests) == 1
     lines = headline.explain_section(tests)
     assert any("learning: PQA against its untrained prior" in ln and "0.3 to 0.3" in ln for ln in lines)
+
+
+def test_a_masked_arm_is_contrasted_with_its_bare_policy_and_with_the_learner():
+    assert headline.mask_contrasts({"apf", "apf+shield", "layered:pqa", "random+shield"}) == [
+        ("apf+shield", "apf", "the shield: apf behind it against apf bare"),
+        ("layered:pqa", "apf+shield", "the learner against apf, both behind the shield"),
+        ("layered:pqa", "random+shield", "the learner against random, both behind the shield")]
+    rng = np.random.default_rng(1)
+    n, setting = 10, ("random", 0.2, 8)
+    bare = {m: rng.uniform(0.5, 0.6, n) for m in endpoints.ENDPOINTS}
+    shielded = {m: v + 0.2 + 0.01 * rng.normal(size=n) for m, v in bare.items()}
+    rows = _rows("apf", setting, bare, n) + _rows("apf+shield", setting, shielded, n)
+    tests = [t for t in headline.endpoint_tests(rows) if t["family"] == "explanatory"]
+    assert {(t["method"], t["reference"]) for t in tests} == {("apf+shield", "apf")}
+    assert {t["decision"] for t in tests} == {"higher"}

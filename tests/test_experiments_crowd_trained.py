@@ -125,3 +125,12 @@ def test_the_study_trains_mappo_sb3_ppo_and_dqn_and_reloads_them_by_name_and_pat
     for f in folders:
         name = f.name.split("-")[0]
         assert final(tmp_path / "loaded", f"{name}:{f.name}") == final(trained, name)
+
+
+def test_a_masked_trained_run_trains_the_same_network_and_flies_it_behind_the_shield():
+    bare, masked = run_crowd(_spec("dqn")), run_crowd(_spec("dqn", mask="shield"))
+    # the same training (the trainer trains bare) ...
+    assert [r for r in bare["tables"]["robots"] if r["phase"] == "train"] == \
+        [r for r in masked["tables"]["robots"] if r["phase"] == "train"]
+    # ... and its untrained evaluation differs only where the shield stepped in
+    assert _eval_rows(bare, 0) != _eval_rows(masked, 0)

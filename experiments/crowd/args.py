@@ -23,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from experiments import cli, variants
-from experiments.crowd.spec import SCENARIOS, TRAINED, CrowdSpec, method_name
+from experiments.crowd.spec import LAYERED_POLICIES, SCENARIOS, TRAINED, CrowdSpec, method_name
 from experiments.runner import BACKENDS
+from swarmpqa.masks import MASKS
 
 USAGE = """\
     python -m experiments.crowd --agents 8                      # the default study (minutes on 2 cores)
@@ -130,6 +131,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
                    help="an extra arm of the layered learner with these LayeredQConfig overrides (e.g. "
                         "shield=false); repeat for more arms; the default arm always runs")
+    p.add_argument("--mask", type=cli.list_of(str, "mask", choices=MASKS), default=None,
+                   help="also fly every policy but the layered learner behind this action mask, as arms named "
+                        "POLICY+shield beside the bare ones (shield: the layered learner's one-step safety filter, "
+                        "swarmpqa.masks; a trained policy trains bare and is evaluated behind it); the layered "
+                        "learner has its own (--learner shield=false flies it bare)")
     p.add_argument("--quick", action="store_true", help=f"tiny budget for smoke tests: {QUICK}")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/crowd-<hash>-<time>)")
@@ -190,6 +196,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.learner = [variants.canonical(o) for o in parsed]
     if len(set(args.learner)) < len(args.learner) or "" in args.learner:
         parser.error("--learner: each arm must differ from the others and from the default")
+    if args.mask and not any(p not in LAYERED_POLICIES for p, _, _ in arms(args)):
+        parser.error("--mask: no arm to mask (it applies to policies other than the layered learner, which has "
+                     "its own shield: --learner shield=false flies it bare)")
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
     args.settings = [list(s) for s in settings(args)]
@@ -213,12 +222,20 @@ def settings(args: argparse.Namespace) -> list[tuple[str, float, int]]:
 
 def arms(args: argparse.Namespace) -> list[tuple[str, str, dict[str, Any]]]:
     """The study's methods ``(policy, strategy, variant fields)``: the default arms, or the cross product of
-    ``--policy`` (``layered`` over ``--strategies``, ``--learner`` arms and ``--training`` schedules)."""
+    ``--policy`` (``layered`` over ``--strategies``, ``--learner`` arms and ``--training`` schedules); then,
+    for each ``--mask``, every arm of a policy other than the layered learner again, behind that mask."""
     def variant(training: str, learner: str) -> dict[str, Any]:
         return {"training": training, "learner": learner,
                 **({"phase_one_periods": args.phase_one_periods, "phase_two": args.phase_two}
                    if training == variants.TWO_PHASE else {})}
 
+    methods = _unmasked_arms(args, variant)
+    masked = [(p, s, {**extra, "mask": m}) for m in (getattr(args, "mask", None) or [])
+              for p, s, extra in methods if p not in LAYERED_POLICIES]
+    return methods + masked
+
+
+def _unmasked_arms(args: argparse.Namespace, variant: Any) -> list[tuple[str, str, dict[str, Any]]]:
     if getattr(args, "default_arms", False):
         return [(p, s, variant(variants.ONLINE, learner) if p == cli.LAYERED else {}) for p, s, learner in
                 DEFAULT_ARMS]

@@ -10,7 +10,8 @@ Three families of paired tests over seeds (:func:`endpoint_tests`), each with Ho
 * ``explanatory`` -- the contrasts of :data:`CONTRASTS` on learning efficiency and final completion: how
   much of a result is the learning (PQA against its untrained prior), the prior inside the paper's learner,
   the engineering (the competent learner against the learner as published), the dynamic prior, and where
-  the learner stands against APF.
+  the learner stands against APF; and, for every arm behind an action mask (``--mask shield``), the mask's
+  effect on its policy and the learner against that policy behind the same shield (:func:`mask_contrasts`).
 
 Every row carries the difference with its t-interval (clipped to what a difference can be), the minimum
 detectable effect at 80 % power and the family's most stringent Holm level, and a verdict: ``higher`` /
@@ -29,6 +30,7 @@ import numpy as np
 from experiments import stats
 from experiments.crowd.endpoints import CONGESTION, ENDPOINTS, PRIMARY, SECONDARY, THRESHOLD
 from experiments.crowd.metrics import PQA, RA, SETTING, panel_name, setting_of, shown
+from experiments.crowd.spec import unmasked
 from experiments.tables import caption, group_by, markdown_table, plural
 
 PAPER_PQA, PAPER_RA = "layered:pqa[paper]", "layered:ra[paper]"
@@ -71,12 +73,13 @@ def endpoint_tests(rows: Sequence[Mapping], smoke: bool = False) -> list[dict[st
                                  "mean_a": float(np.nanmean([by[(a, s)][metric] for s in seeds])),
                                  "mean_b": float(np.nanmean([by[(b, s)][metric] for s in seeds])), **res})
 
+    contrasts = (*CONTRASTS, *mask_contrasts({r["method"] for r in rows}))
     for setting, grp in by_setting.items():
         for metric in PRIMARY:
             test("primary", setting, grp, PQA, RA, metric, "PQA against RA")
         for metric in SECONDARY:
             test("secondary", setting, grp, PQA, RA, metric, "PQA against RA")
-        for a, b, what in CONTRASTS:
+        for a, b, what in contrasts:
             for metric in EXPLAINED:
                 test("explanatory", setting, grp, a, b, metric, what)
     out = []
@@ -84,6 +87,23 @@ def endpoint_tests(rows: Sequence[Mapping], smoke: bool = False) -> list[dict[st
         out += stats.finish_family(families[family], family, smoke=smoke)
     for r in out:
         r.pop("diffs", None)
+    return out
+
+
+def mask_contrasts(methods: set[str]) -> list[tuple[str, str, str]]:
+    """The explanatory contrasts of every masked arm (``apf+shield``): against the same policy flying bare
+    (what the shield does for it), and PQA against it (the learner and the policy behind the same shield:
+    the comparison like for like)."""
+    out = []
+    for m in sorted(methods):
+        base = unmasked(m)
+        if base == m:
+            continue
+        mask = m[len(base) + 1:]
+        if base in methods:
+            out.append((m, base, f"the {mask}: {base} behind it against {base} bare"))
+        if PQA in methods:
+            out.append((PQA, m, f"the learner against {base}, both behind the {mask}"))
     return out
 
 

@@ -28,10 +28,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from experiments import variants
-from experiments.crowd.spec import TRAINED, method_name
+from experiments.crowd.spec import TRAINED, method_name, unmasked
 
-SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "training", "phase_two", "learner", "scenario", "density",
-                "n_agents", "seed")
+SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "training", "phase_two", "learner", "mask", "scenario",
+                "density", "n_agents", "seed")
 SETTING = ("scenario", "density", "n_agents")
 # name: (label, the better direction or None where neither is better)
 METRICS: dict[str, tuple[str, str | None]] = {
@@ -81,10 +81,10 @@ def bounds(metric: str) -> tuple[float, float]:
 
 def method_of(row: Mapping[str, Any]) -> str:
     """``"layered:pqa"`` for a row of the learner with a strategy (``"layered:pqa+two_phase"`` for a
-    variant), ``"mappo:NAME"`` for a saved policy, else the policy name."""
+    variant), ``"mappo:NAME"`` for a saved policy, else the policy name; ``"+shield"`` behind a mask."""
     variant = variants.suffix(row.get("training") or variants.ONLINE, row.get("phase_two") or variants.FINE_TUNE,
                               row.get("learner") or "")
-    return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "", variant)
+    return method_name(row["policy"], row["strategy"], row.get("checkpoint") or "", variant, row.get("mask") or "")
 
 
 def base_method(method: str) -> str:
@@ -96,7 +96,7 @@ def base_method(method: str) -> str:
 
 def is_privileged(method: str) -> bool:
     """A method of a :data:`PRIVILEGED` policy."""
-    return method.split(":")[0] in PRIVILEGED
+    return unmasked(method).split(":")[0] in PRIVILEGED
 
 
 def shown(method: str) -> str:
@@ -106,7 +106,7 @@ def shown(method: str) -> str:
 
 def trains_on_steps(method: str) -> bool:
     """A method trained in agent-steps in the run (its evaluation points are agent-steps, not periods)."""
-    return method in TRAINED
+    return unmasked(method) in TRAINED
 
 
 def setting_of(row: Mapping[str, Any]) -> tuple:

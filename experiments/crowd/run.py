@@ -93,6 +93,8 @@ def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
         options["path"] = spec.checkpoint
     if spec.policy == cli.LAYERED:
         options.update(variants.learner_options(spec.phase_two, spec.learner))
+    if spec.mask:
+        options["mask"] = spec.mask
     policy = make_policy(name, env, seed=seeds["learner"], **options)
     run = _Run(spec, env, seeds, policy, _probe(policy))
     if spec.training == variants.TWO_PHASE:

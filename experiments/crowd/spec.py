@@ -25,9 +25,12 @@ import numpy as np
 from experiments import cli, variants
 from experiments.runner import derive_seeds
 from policies.training import trainable
+from swarmpqa.masks import MASKS
 
 EXPERIMENT = "crowd"
 FIXED_POLICIES = frozenset({"random", "apf", "orca", "prior"})
+# the layered learner under its registered names: it has its own shield, so no mask applies to it
+LAYERED_POLICIES = frozenset({cli.LAYERED, "layered_pqa", "layered_ra", "prior"})
 TRAINED = frozenset(trainable())  # trained on the batched env for a budget of agent-steps
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 _SEED_HI = 2**31 - 1
@@ -89,6 +92,7 @@ class CrowdSpec:
     phase_two: str = variants.FINE_TUNE
     learner: str = ""
     budget: int = 0
+    mask: str = ""
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
@@ -108,6 +112,8 @@ class CrowdSpec:
             *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
                             cli.LAYERED),
             _check_int(self, "budget", 0),
+            ("mask", self.mask in ("", *MASKS) and not (self.mask and self.policy in LAYERED_POLICIES),
+             f"must be '' or one of {MASKS}, for a policy other than the layered learner (it has its own shield)"),
         ]
         if self.budget:
             checks += [("budget", self.policy == cli.LAYERED and not self.checkpoint,
@@ -134,7 +140,7 @@ class CrowdSpec:
         """``"layered:pqa"`` for the learner with a strategy, ``"mappo:NAME"`` for the saved policy in folder
         ``NAME``, else the policy name."""
         return method_name(self.policy, self.strategy, self.checkpoint,
-                           variants.suffix(self.training, self.phase_two, self.learner))
+                           variants.suffix(self.training, self.phase_two, self.learner), self.mask)
 
     def label(self) -> str:
         method = re.sub(r"[^\w.+-]+", "-", self.method)
@@ -181,12 +187,22 @@ def eval_schedule(eval_every: int) -> str:
     return f"before the first training period, every {eval_every} periods and after the last"
 
 
-def method_name(policy: str, strategy: str, checkpoint: str = "", variant: str = "") -> str:
+def method_name(policy: str, strategy: str, checkpoint: str = "", variant: str = "", mask: str = "") -> str:
     """The method column: ``layered:pqa``, ``mappo``, or ``mappo:NAME`` for a checkpoint in folder ``NAME``;
-    a learner variant's suffix (:func:`experiments.variants.suffix`) follows, as in ``layered:pqa+two_phase``."""
+    a learner variant's suffix (:func:`experiments.variants.suffix`) follows, as in ``layered:pqa+two_phase``,
+    and a mask's, as in ``apf+shield``."""
+    tail = f"+{mask}" if mask else ""
     if checkpoint:
-        return f"{policy}:{Path(checkpoint).name}"
-    return (policy if strategy == cli.NO_STRATEGY else f"{policy}:{strategy}") + variant
+        return f"{policy}:{Path(checkpoint).name}{tail}"
+    return (policy if strategy == cli.NO_STRATEGY else f"{policy}:{strategy}") + variant + tail
+
+
+def unmasked(method: str) -> str:
+    """``method`` without its mask suffix (``apf+shield`` -> ``apf``)."""
+    for mask in MASKS:
+        if method.endswith(f"+{mask}"):
+            return method[: -len(mask) - 1]
+    return method
 
 
 def env_options(spec: CrowdSpec) -> dict[str, Any]:

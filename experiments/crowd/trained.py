@@ -8,7 +8,8 @@ experience of the same tasks rather than other maps. The greedy evaluation is th
 (:func:`experiments.crowd.evaluation.evaluate`: a snapshot of the weights flies the same held-out tasks on the
 single env), at the first report at or after each point of ``spec.eval_points()`` (agent-steps); a
 report that passes several points at once is evaluated once and counted at each. The final policy is
-saved under ``<out>/checkpoints/<run key>/`` for ``--policy NAME:PATH``.
+saved under ``<out>/checkpoints/<run key>/`` for ``--policy NAME:PATH``. With ``spec.mask`` the evaluations fly
+the snapshot behind that mask (:class:`swarmpqa.masks.Masked`); training is unmasked.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from experiments.crowd.evaluation import evaluate, replay, task_id
 from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, training_tasks
 from experiments.runner import atomic_write_json, run_key
 from policies.training import Progress, Snapshot, train
+from swarmpqa.masks import Masked
 from swarmpqa.vector import vector_env
 
 AUTORESET = {"mappo": False, "sb3_ppo": True, "dqn": True}  # what each trainer's adapter expects
@@ -61,6 +63,8 @@ def run_trained(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str,
             return
         last = due[-1] == len(points) - 1
         policy = snapshot(env)
+        if spec.mask:  # a deployment shield: the trainer trained it bare
+            policy = Masked(policy, env, spec.mask)
         head = {"period": at.periods, "agent_steps": at.agent_steps}
         r, t, eps = evaluate(env, policy, seeds, head, record=spec.record and last, copy=False)
         for k in due:
