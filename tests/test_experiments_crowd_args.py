@@ -124,3 +124,38 @@ def test_a_checkpoint_by_name_and_path_is_evaluated_without_training(tmp_path, c
     with pytest.raises(SystemExit):  # saved for 8 robots: a study of 4 stops before it starts
         crowd_args.parse_args(["--policy", f"dqn:{folder}", "--agents", "4"])
     assert "does not fit 4 robots" in capsys.readouterr().err
+
+
+def test_settings_flag_names_exactly_those_settings_and_first_seed_shifts_the_seeds():
+    args = crowd_args.parse_args(["--settings", "random:0.1:8,doorway:0.1:16", "--first-seed", "100", "--seeds", "2",
+                                  "--policy", "apf"])
+    specs = crowd_args.make_specs(args)
+    assert [(s.scenario, s.density, s.n_agents, s.seed, s.record) for s in specs] == [
+        ("random", 0.1, 8, 100, True), ("random", 0.1, 8, 101, False),
+        ("doorway", 0.1, 16, 100, True), ("doorway", 0.1, 16, 101, False)]
+    base = crowd_args.make_specs(crowd_args.parse_args(["--settings", "random:0.1:8", "--seeds", "2",
+                                                        "--policy", "apf"]))
+    assert [s.seed for s in base] == [0, 1]  # the default first seed
+    # a shifted seed is another map: seed 100 of the shifted study is seed 100 of a longer one
+    longer = crowd_args.make_specs(crowd_args.parse_args(["--settings", "random:0.1:8", "--seeds", "101",
+                                                          "--policy", "apf"]))
+    from experiments.crowd.spec import run_seeds
+
+    assert run_seeds(specs[0]) == run_seeds(longer[100])
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--settings", "random:0.1"], "SCENARIO:DENSITY:ROBOTS"),
+    (["--settings", "moon:0.1:8"], "scenario 'moon'"),
+    (["--settings", "random:0.9:8"], "density '0.9'"),
+    (["--settings", "random:0.1:0"], "robots '0'"),
+    (["--settings", "random:0.1:x"], "not a valid setting"),
+    (["--settings", "random:0.1:8,random:0.1:8"], "given twice"),
+    (["--settings", "random:0.1:8", "--agents", "4"], "--settings names every setting"),
+    (["--settings", "random:0.1:8", "--densities", "0.2"], "--settings names every setting"),
+    (["--first-seed", "-1"], "--first-seed"),
+])
+def test_bad_settings_and_first_seed_are_usage_errors(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        crowd_args.parse_args(argv)
+    assert exc.value.code == 2 and needle in capsys.readouterr().err

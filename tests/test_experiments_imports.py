@@ -1,5 +1,6 @@
 """The experiments import one way: no module imports, directly or through others, a module that imports
-it (lazy imports inside functions count too), and each study's modules import no other study's."""
+it (lazy imports inside functions count too), and each study's modules import no other study's (the
+leaderboard is the crowd study on a fixed suite: it builds on the crowd study and on nothing of the paper's)."""
 
 from __future__ import annotations
 
@@ -56,5 +57,7 @@ def test_studies_are_independent_and_shared_layers_import_no_study():
         for study, other in (("experiments.crowd", "experiments.paper"), ("experiments.paper", "experiments.crowd")):
             if m.startswith(study):
                 assert not any(d.startswith(other) for d in deps), (m, deps)
-        if m.count(".") == 1 and m not in ("experiments.crowd", "experiments.paper"):
+        if m == "experiments.leaderboard":
+            assert not any(d.startswith("experiments.paper") for d in deps), (m, deps)
+        elif m.count(".") == 1 and m not in ("experiments.crowd", "experiments.paper"):
             assert not any(d.startswith(("experiments.crowd", "experiments.paper")) for d in deps), (m, deps)

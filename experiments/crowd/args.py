@@ -63,6 +63,24 @@ QUICK = {"seeds": 1, "budget": 512, "train_periods": 0, "eval_episodes": 1, "max
 EXECUTION_FLAGS = ("out", "workers", "backend", "address", "no_progress", "no_gif", "batch_size")
 
 
+def parse_setting(text: str) -> tuple[str, float, int]:
+    """``"doorway:0.1:16"`` -> ``("doorway", 0.1, 16)``: one setting of ``--settings`` (``ValueError`` naming
+    the part that is wrong)."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError("a setting is SCENARIO:DENSITY:ROBOTS, e.g. doorway:0.1:16")
+    scenario, density, robots = parts
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario {scenario!r} is not one of {', '.join(SCENARIOS)}")
+    d = float(density)
+    if not 0.0 <= d <= 0.5:
+        raise ValueError(f"density {density!r} must lie in [0, 0.5]")
+    n = int(robots)
+    if not 1 <= n <= 256:
+        raise ValueError(f"robots {robots!r} must lie in [1, 256]")
+    return scenario, d, n
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m experiments.crowd",
@@ -90,10 +108,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--densities", type=cli.list_of(float, "density", lo=0.0, hi=0.5), default=None,
                    help="obstacle densities, comma-separated (default: the default study's, or 0.1,0.2 when "
                         "settings are named)")
+    p.add_argument("--settings", dest="named_settings", type=cli.list_of(parse_setting, "setting"), default=None,
+                   metavar="SCENARIO:DENSITY:ROBOTS[,...]",
+                   help="exactly these settings, e.g. random:0.1:8,doorway:0.1:16 (instead of the default study's or "
+                        "the cross product of --scenario, --densities and --agents)")
     p.add_argument("--dynamic-avoidance", action="store_true",
                    help=f"the dynamic-avoidance subtask: settings {DYNAMIC} and budget {DYNAMIC_BUDGET} unless given")
     p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
                    help=f"seeds (maps and learners) per setting (default {DEFAULT['seeds']})")
+    p.add_argument("--first-seed", type=cli.bounded_int(0, 10**9), default=0,
+                   help="the seeds are FIRST, FIRST+1, ... (default 0; a larger one gives maps and tasks that no "
+                        "study with the default has met: held-out seeds)")
     p.add_argument("--budget", type=cli.bounded_int(1, 10**9), default=None,
                    help="agent-steps (steps of live robots) each layered learner trains for, evaluated after "
                         f"128, 256, ... agent-steps and at the budget (default {DEFAULT['budget']})")
@@ -154,8 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.default_settings = not args.dynamic_avoidance and args.scenario is None and args.densities is None and (
-        args.agents is None or len(args.agents) == 1)
+    if args.named_settings is not None and (args.scenario is not None or args.densities is not None
+                                            or args.agents is not None or args.dynamic_avoidance):
+        parser.error("--settings names every setting: leave out --scenario, --densities, --agents and "
+                     "--dynamic-avoidance")
+    args.default_settings = (args.named_settings is None and not args.dynamic_avoidance and args.scenario is None
+                             and args.densities is None and (args.agents is None or len(args.agents) == 1))
     args.default_arms = (not args.dynamic_avoidance and args.policy is None and args.strategies is None
                          and not args.learner and args.training is None)
     budget = QUICK if args.quick else DYNAMIC_BUDGET if args.dynamic_avoidance else DEFAULT
@@ -211,7 +240,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def settings(args: argparse.Namespace) -> list[tuple[str, float, int]]:
     """The study's settings ``(scenario, density, robots)``: the default study's ladder and bottleneck (see
-    the module docstring), or the cross product of the named scenarios, densities and robot counts."""
+    the module docstring), those of ``--settings``, or the cross product of the named scenarios, densities
+    and robot counts."""
+    if getattr(args, "named_settings", None):
+        return [(scen, float(d), int(n)) for scen, d, n in args.named_settings]
     if getattr(args, "default_settings", False):
         n = args.agents[0]
         ladder = [("random", float(d), n * 2**k) for d in LADDER_DENSITIES for k in range(LADDER)]
@@ -279,7 +311,7 @@ def identity(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
-    """Every run of the study; seed 0 of each setting records its final evaluation's first episode."""
+    """Every run of the study; the first seed of each setting records its final evaluation's first episode."""
     from swarmpqa.config import config_from_kwargs
 
     methods = arms(args)
@@ -289,14 +321,15 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     for scen, d, n in (tuple(s) for s in args.settings):
         config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
         episodes = eval_episodes(args, n)
-        for seed in range(args.seeds):
+        first = getattr(args, "first_seed", 0)
+        for seed in range(first, first + args.seeds):
             for pol, strat, extra in methods:
                 trained = pol in TRAINED and "checkpoint" not in extra
                 learns = pol == cli.LAYERED
                 periods = args.train_periods if learns else 0
                 budget = args.budget if learns else 0
                 specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods, episodes, args.max_steps,
-                                       args.eval_every, record=seed == 0, budget=budget,
+                                       args.eval_every, record=seed == first, budget=budget,
                                        **(steps if trained else {}), **extra))
     return specs
 
