@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode, snapshot
+from swarmpqa.codes import OUTCOME_COLLISION, OUTCOME_TIMEOUT, OUTCOMES
 from swarmpqa.learning.batch import Context, LearnerBatch
 from swarmpqa.learning.behaviours import TERMS
-from swarmpqa.metrics import OUTCOMES
 from swarmpqa.vector import SwarmVectorEnv
 
 Plan = Generator["Flight", Episode, Any]
@@ -304,7 +304,7 @@ class _Engine:
         ended = term[lane, robot] | trunc[lane, robot]
         code = infos["outcome"][lane, robot].astype(np.int64)
         el, er = lane[ended], robot[ended]
-        fallback = np.where(trunc[el, er], 1 + OUTCOMES.index("timeout"), 1 + OUTCOMES.index("collision"))
+        fallback = np.where(trunc[el, er], OUTCOME_TIMEOUT, OUTCOME_COLLISION)
         self.outcome[el, er] = np.where(code[ended] > 0, code[ended], fallback)
         self.done_at[el, er] = self.steps[el]
         for (k, i), m in infos.get("period_metrics", {}).items():
@@ -322,8 +322,7 @@ class _Engine:
         self.last[lane, robot] = behaviour
         # training counts every step with an outcome, an evaluation each robot's final outcome
         counted = np.where(learn_row, code > 0, ended)
-        final = np.where(code > 0, code, np.where(trunc[lane, robot], 1 + OUTCOMES.index("timeout"),
-                                                 1 + OUTCOMES.index("collision")))
+        final = np.where(code > 0, code, np.where(trunc[lane, robot], OUTCOME_TIMEOUT, OUTCOME_COLLISION))
         outcome = np.where(learn_row, code, final)
         c = counted
         idx = (lane[c] * len(OUTCOMES) + outcome[c] - 1) * nb + behaviour[c]

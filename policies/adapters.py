@@ -21,13 +21,13 @@ from typing import Any
 
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-INFO_KEYS = ("static", "dynamic", "goal", "task", "success", "collision")
+NUMERIC_INFO_KEYS = ("static", "dynamic", "goal", "task", "success", "collision")
 
 
 def numeric_info(info: dict[str, Any]) -> dict[str, float]:
-    """One agent's swarm info as flat floats (keys :data:`INFO_KEYS`)."""
+    """One agent's swarm info as flat floats (keys :data:`NUMERIC_INFO_KEYS`)."""
     terms = info.get("reward_terms", {})
-    out = {k: float(terms.get(k, 0.0)) for k in INFO_KEYS[:4]}
+    out = {k: float(terms.get(k, 0.0)) for k in NUMERIC_INFO_KEYS[:4]}
     out["success"] = float(info.get("outcome") == "goal")
     out["collision"] = float(info.get("outcome") == "collision")
     return out

@@ -37,7 +37,8 @@ import numpy as np
 
 from policies.common import check_seed, env_config, live_only, obs_layout, stack, turn_angles, wrap_angle
 from swarmpqa import validation as check
-from swarmpqa.layout import HIT_NOTHING, HIT_ROBOT, ObsLayout
+from swarmpqa.codes import HIT_NOTHING, HIT_ROBOT
+from swarmpqa.layout import ObsLayout
 from swarmpqa.policy import PolicyBase
 
 

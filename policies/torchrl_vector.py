@@ -6,7 +6,7 @@ take it as it is (:class:`policies.benchmarl_task.SwarmVectorTask`):
 
 * ``("agents", "observation")`` ``(E, N, D)`` float32, ``("agents", "action")`` ``(E, N)`` categorical,
   ``("agents", "reward")`` ``(E, N, 1)``, ``("agents", "info")`` the numeric infos of
-  :data:`policies.adapters.INFO_KEYS` ``(E, N)`` each;
+  :data:`policies.adapters.NUMERIC_INFO_KEYS` ``(E, N)`` each;
 * ``("agents", "done" | "terminated" | "truncated")`` ``(E, N, 1)``: True from the step a robot's period
   ends until its world resets (a finished robot sees zeros and gets reward 0 meanwhile, as with
   SuperSuit's black death); the root ``done``/``terminated``/``truncated`` ``(E, 1)`` are True when no
@@ -29,12 +29,12 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from policies.adapters import INFO_KEYS
-from swarmpqa.metrics import OUTCOMES
+from policies.adapters import NUMERIC_INFO_KEYS
+from swarmpqa.codes import OUTCOME_COLLISION as _COLLISION
+from swarmpqa.codes import OUTCOME_GOAL as _GOAL
 from swarmpqa.vector import SwarmVectorEnv, vector_env
 
 GROUP = "agents"
-_GOAL, _COLLISION = 1 + OUTCOMES.index("goal"), 1 + OUTCOMES.index("collision")
 
 
 class SwarmTorchRLEnv(EnvBase):
@@ -56,7 +56,8 @@ class SwarmTorchRLEnv(EnvBase):
         space = self.venv.single_observation_space
         lo = torch.as_tensor(np.broadcast_to(space.low, (E, N) + space.shape).copy())
         hi = torch.as_tensor(np.broadcast_to(space.high, (E, N) + space.shape).copy())
-        info = Composite({k: Unbounded(shape=(E, N), dtype=torch.float32, device=self.device) for k in INFO_KEYS},
+        info = Composite({k: Unbounded(shape=(E, N), dtype=torch.float32, device=self.device)
+                          for k in NUMERIC_INFO_KEYS},
                          shape=(E, N), device=self.device)
         self.observation_spec = Composite(
             {GROUP: Composite({"observation": Bounded(lo, hi, shape=(E, N) + space.shape, dtype=torch.float32,
@@ -110,10 +111,10 @@ class SwarmTorchRLEnv(EnvBase):
         world_done = agent_done.all(axis=1, keepdims=True)
         world_trunc = world_done & self._trunc.any(axis=1, keepdims=True)
         terms = infos["reward_terms"]
-        numeric = {name: terms[..., k] for k, name in enumerate(self.venv.reward_names) if name in INFO_KEYS}
+        numeric = {name: terms[..., k] for k, name in enumerate(self.venv.reward_names) if name in NUMERIC_INFO_KEYS}
         numeric["success"] = infos["outcome"] == _GOAL
         numeric["collision"] = infos["outcome"] == _COLLISION
-        info = TensorDict({k: torch.as_tensor(numeric[k], dtype=torch.float32) for k in INFO_KEYS},
+        info = TensorDict({k: torch.as_tensor(numeric[k], dtype=torch.float32) for k in NUMERIC_INFO_KEYS},
                           batch_size=(E, N))
 
         def flag(a: np.ndarray) -> torch.Tensor:

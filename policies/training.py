@@ -40,9 +40,8 @@ from typing import Any
 import numpy as np
 
 from swarmpqa import validation as check
-from swarmpqa.metrics import OUTCOMES
+from swarmpqa.codes import OUTCOMES, PARTNER_NAMES
 from swarmpqa.policy import Policy
-from swarmpqa.world.physics import PARTNER_NAMES
 
 Snapshot = Callable[[Any], Policy]
 # trainers by policy name: a callable, or "module:attr" imported lazily (each needs its extra: torch,

@@ -58,9 +58,9 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from swarmpqa import validation as check
+from swarmpqa.codes import OUTCOMES
 from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
-from swarmpqa.metrics import OUTCOMES
 from swarmpqa.reset_options import UNKNOWN_KEYS, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario

@@ -36,10 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmpqa.codes import OBS_PARTS
 from swarmpqa.config import SwarmConfig
-
-HIT_NOTHING, HIT_WALL, HIT_OBSTACLE, HIT_ROBOT = 0, 1, 2, 3
-HIT_KINDS = ("nothing", "wall", "obstacle", "robot")
 
 
 @dataclass(frozen=True)
@@ -63,15 +61,9 @@ class ObsLayout:
 
     @property
     def widths(self) -> dict[str, int]:
-        return {
-            "ranges": self.n_rays,
-            "hit_kind": self.n_rays,
-            "heading": 2,
-            "speed": 1,
-            "goal": 3,
-            "neighbors": 4 * self.k_neighbors,
-            "neighbor_mask": self.k_neighbors,
-        }
+        # in the order of swarmpqa.codes.OBS_PARTS: ranges, hit_kind, heading, speed, goal, neighbors, neighbor_mask
+        sizes = (self.n_rays, self.n_rays, 2, 1, 3, 4 * self.k_neighbors, self.k_neighbors)
+        return dict(zip(OBS_PARTS, sizes, strict=True))
 
     @property
     def slices(self) -> dict[str, slice]:

@@ -13,8 +13,6 @@ import numpy as np
 
 from swarmpqa.world.freespace import FreeSpace
 
-OUTCOMES = ("goal", "collision", "timeout")
-
 
 class PeriodTracker:
     """Running statistics of each robot's current period.

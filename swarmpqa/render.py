@@ -22,7 +22,7 @@ _COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
            (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 
 
-# marker name: (matplotlib marker, legend text); the outcomes are those of ``swarmpqa.metrics.OUTCOMES``
+# marker name: (matplotlib marker, legend text); the outcomes are those of ``swarmpqa.codes.OUTCOMES``
 MARKERS = {
     "start": ("s", "start"),
     "goal": ("*", "goal"),
@@ -192,7 +192,7 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
                       title: str | None = None, radius: float | None = None,
                       outcomes: Sequence[str | None] | None = None) -> Path:
     """Draw obstacles, each robot's flown path ((T, n, 2) array, NaN-free), its start, its goal and,
-    with ``outcomes`` (one per robot, ``swarmpqa.metrics.OUTCOMES``), how its period ended, with the
+    with ``outcomes`` (one per robot, ``swarmpqa.codes.OUTCOMES``), how its period ended, with the
     markers of :data:`MARKERS` and a legend; axes in world units. ``radius`` (the robot radius) draws the
     robot's body at its start.
 

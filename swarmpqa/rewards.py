@@ -29,8 +29,8 @@ import numpy as np
 from numba import njit
 
 from swarmpqa._step_kernels import weighted_sum
+from swarmpqa.codes import HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 from swarmpqa.config import SwarmConfig
-from swarmpqa.layout import HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 
 
 @dataclass

@@ -20,18 +20,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmpqa import _fused_step, _kernels, _step_kernels
+from swarmpqa.codes import (
+    OBSTACLE,
+    OUTCOME_COLLISION,
+    OUTCOME_GOAL,
+    OUTCOME_TIMEOUT,
+    OUTCOMES,
+    PARTNER_NAMES,
+    ROBOT,
+    WALL,
+)
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
-from swarmpqa.metrics import OUTCOMES, PeriodTracker
+from swarmpqa.metrics import PeriodTracker
 from swarmpqa.reset_options import ResetOptions, check_on_map
 from swarmpqa.rewards import RewardTerms, StepOutcome
 from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
 from swarmpqa.world.freespace import FreeSpace
-from swarmpqa.world.physics import OBSTACLE, PARTNER_NAMES, ROBOT, WALL, Contacts, PhysicsWorld
-
-NO_OUTCOME = 0  # outcome code 0; OUTCOMES[c - 1] names code c >= 1 ("goal", "collision", "timeout")
-OUTCOME_CODES = {name: k + 1 for k, name in enumerate(OUTCOMES)}
+from swarmpqa.world.physics import Contacts, PhysicsWorld
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -49,7 +56,7 @@ class StepRows:
     reward: np.ndarray  # (m,) weighted sum of the terms
     terminated: np.ndarray  # (m,) bool
     truncated: np.ndarray  # (m,) bool
-    outcome: np.ndarray  # (m,) int8 OUTCOME_CODES, NO_OUTCOME while the period goes on
+    outcome: np.ndarray  # (m,) int8 swarmpqa.codes.OUTCOME_CODES, NO_OUTCOME (0) while the period goes on
     partner: np.ndarray  # (m,) int8 kind (ROBOT, OBSTACLE, WALL) of the first contact partner, 0 for none
     period_end: np.ndarray  # (m,) bool: the robot's period ended (metrics taken; a lifelong arrival too)
     period_steps: np.ndarray  # (m,) steps of the period that ended (0 elsewhere)
@@ -82,7 +89,7 @@ class WorldBatch:
         self._turns = np.asarray(config.robot.turn_angles)
         self._diag = float(np.hypot(config.world.width, config.world.height))
         self._two_radius = 2 * config.robot.radius
-        self._codes = np.array([OUTCOME_CODES[name] for name in ("goal", "collision", "timeout")], np.int8)
+        self._codes = np.array([OUTCOME_GOAL, OUTCOME_COLLISION, OUTCOME_TIMEOUT], np.int8)
         self.rngs = [np.random.default_rng() for _ in range(num_worlds)]
         self.worlds: list[PhysicsWorld | None] = [None] * num_worlds
         self.free: list[FreeSpace | None] = [None] * num_worlds

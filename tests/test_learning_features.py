@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from swarmpqa.codes import HIT_ROBOT, HIT_WALL
 from swarmpqa.config import SwarmConfig
-from swarmpqa.layout import HIT_ROBOT, HIT_WALL
 from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, make_observation, stack_observations
 from swarmpqa.learning.priors import pqa_case, pqa_ranking
 

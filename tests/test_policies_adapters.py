@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from policies.adapters import INFO_KEYS, NumericInfos, numeric_info, padded
+from policies.adapters import NUMERIC_INFO_KEYS, NumericInfos, numeric_info, padded
 from swarmpqa import parallel_env
 
 
@@ -11,7 +11,7 @@ def test_numeric_info_flattens_reward_terms_and_outcome():
     info = {"reward_terms": {"static": -0.5, "dynamic": 0.0, "goal": 0.2, "task": 1.0}, "events": [],
             "outcome": "goal", "metrics": {"steps": 3}}
     out = numeric_info(info)
-    assert list(out) == list(INFO_KEYS)
+    assert list(out) == list(NUMERIC_INFO_KEYS)
     assert out == {"static": -0.5, "dynamic": 0.0, "goal": 0.2, "task": 1.0, "success": 1.0, "collision": 0.0}
     assert numeric_info({})["success"] == 0.0
 
@@ -22,7 +22,7 @@ def test_numeric_infos_wrapper_passes_the_rest_through():
     assert set(obs) == set(infos) == {"robot_0", "robot_1"}
     assert all(isinstance(v, float) for i in infos.values() for v in i.values())
     _, rew, _, _, infos = env.step({"robot_0": 0, "robot_1": 0})
-    assert all(set(i) == set(INFO_KEYS) for i in infos.values())
+    assert all(set(i) == set(NUMERIC_INFO_KEYS) for i in infos.values())
     assert infos["robot_0"]["task"] == pytest.approx(env.unwrapped.config.rewards.step_cost)
 
 

@@ -9,7 +9,7 @@ from policies.apf import APFConfig, APFPolicy, make
 from policies.common import rollout, summarise
 from policies.random import make as make_random
 from swarmpqa import parallel_env
-from swarmpqa.layout import HIT_OBSTACLE
+from swarmpqa.codes import HIT_OBSTACLE
 
 ENV = parallel_env(n_agents=2, obstacle_density=0.0)
 LAYOUT = ENV.obs_layout

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 from swarmpqa.config import SwarmConfig
-from swarmpqa.layout import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 from swarmpqa.rewards import RewardTerms, StepOutcome, eq1
 
 CFG = SwarmConfig()  # d_min 2, d_max 30, 7 rays, 4 neighbours

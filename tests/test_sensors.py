@@ -9,11 +9,10 @@ import pymunk
 import pytest
 
 from swarmpqa import parallel_env
+from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL, OBSTACLE, ROBOT, WALL
 from swarmpqa.config import SwarmConfig, config_from_kwargs
-from swarmpqa.layout import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 from swarmpqa.sensors import SonarModel, StaticGeometry
 from swarmpqa.world.geometry import circle, polygon, rect
-from swarmpqa.world.physics import OBSTACLE, ROBOT, WALL
 
 CFG = SwarmConfig()
 R = CFG.robot.radius  # 5

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import swarmpqa
-from swarmpqa.metrics import OUTCOMES
+from swarmpqa.codes import OUTCOMES
 
 CASES = [
     dict(n_agents=4, obstacle_density=0.2, max_steps=60),  # crashes end periods, worlds reset often

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from swarmpqa import parallel_env
+from swarmpqa.codes import HIT_WALL
 from swarmpqa.config import SwarmConfig
-from swarmpqa.layout import HIT_WALL
 from swarmpqa.world.geometry import circle, rect
 from swarmpqa.world.physics import PhysicsWorld
 

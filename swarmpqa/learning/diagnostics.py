@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmpqa.metrics import OUTCOMES
+from swarmpqa.codes import OUTCOMES
 
 
 class Probe:

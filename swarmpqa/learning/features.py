@@ -44,8 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from swarmpqa.codes import HIT_ROBOT
 from swarmpqa.config import SwarmConfig
-from swarmpqa.layout import HIT_ROBOT, ObsLayout
+from swarmpqa.layout import ObsLayout
 from swarmpqa.learning import _kernels as _k
 
 _INV_TWO_PI = 1.0 / (2 * math.pi)
@@ -272,7 +273,7 @@ def make_observation(layout: ObsLayout, *, ranges: Sequence[float] | None = None
     a fraction of the arena diagonal, ``neighbors`` rows ``(x ahead, y left, vx, vy)`` already scaled as
     in the layout (positions / neighbor_range, velocities / step_length), nearest first.
     """
-    from swarmpqa.layout import HIT_NOTHING, HIT_OBSTACLE
+    from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE
 
     obs = np.zeros(layout.size, np.float32)
     sl = layout.slices

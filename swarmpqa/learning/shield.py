@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from swarmpqa.layout import HIT_NOTHING, HIT_ROBOT
+from swarmpqa.codes import HIT_NOTHING, HIT_ROBOT
 from swarmpqa.learning.features import SensorGeometry
 
 

@@ -19,8 +19,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from swarmpqa import _kernels
 from swarmpqa.config import SwarmConfig
+from swarmpqa.world import _grid_kernels
 from swarmpqa.world.geometry import Grid, Obstacle, occupancy, wall_margin
 
 
@@ -49,7 +49,7 @@ class FreeSpace:
         else:
             def occupied(inflate: float) -> np.ndarray:
                 g = geometry
-                return _kernels.occupancy_packed(g.cx, g.cy, g.rad, g.e0, g.e1, g.ax, g.ay, float(inflate),
+                return _grid_kernels.occupancy_packed(g.cx, g.cy, g.rad, g.e0, g.e1, g.ax, g.ay, float(inflate),
                                                  float(self.grid.cell), *self.grid.shape)
         self.passable = ~(occupied(r) | wall_margin(self.grid, w.width, w.height, r))
         self.placeable = self.passable & ~(occupied(margin) | wall_margin(self.grid, w.width, w.height, margin))
@@ -138,5 +138,5 @@ class FreeSpace:
         if key in self._fields:
             d = float(self._fields[key][rs, cs])
         else:
-            d = float(_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
+            d = float(_grid_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
         return d if math.isfinite(d) else float("nan")

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmpqa import _kernels
 from swarmpqa.config import WorldConfig
+from swarmpqa.world import _grid_kernels
 
 _NO_VERTICES = np.zeros(0)
 
@@ -126,7 +126,7 @@ def rasterise(obstacle: Obstacle, grid: Grid, inflate: float = 0.0) -> tuple[tup
     else:
         v = np.asarray(obstacle.vertices, float)
         vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
-    mask = _kernels.raster_mask(float(cx), float(cy), float(reach), vx, vy, float(inflate), r0, r1, c0, c1,
+    mask = _grid_kernels.raster_mask(float(cx), float(cy), float(reach), vx, vy, float(inflate), r0, r1, c0, c1,
                                 float(grid.cell))
     return (r0, r1, c0, c1), mask
 
@@ -239,7 +239,7 @@ def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: 
         else:
             v = np.asarray(ob.vertices, float)
             vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
-        got = _kernels.place_obstacle(float(ob.center[0]), float(ob.center[1]), float(ob.radius), vx, vy,
+        got = _grid_kernels.place_obstacle(float(ob.center[0]), float(ob.center[1]), float(ob.radius), vx, vy,
                                       float(grid.cell), grid.shape[0], grid.shape[1], occ, no_keep_out
                                       if keep_out is None else keep_out, keep_out is not None, covered, total,
                                       float(target), tol)

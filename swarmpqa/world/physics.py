@@ -34,11 +34,10 @@ import pymunk.batch as pbatch
 from pymunk._chipmunk import ffi, lib
 
 from swarmpqa import _step_kernels
+from swarmpqa.codes import OBSTACLE, PARTNER_NAMES, ROBOT, WALL
 from swarmpqa.config import SwarmConfig
 from swarmpqa.world.geometry import Obstacle
 
-ROBOT, OBSTACLE, WALL = 1, 2, 3
-PARTNER_NAMES = {ROBOT: "robot", OBSTACLE: "obstacle", WALL: "wall"}
 _F = pbatch.BodyFields
 _READ = _F.BODY_ID | _F.POSITION
 _WRITE = _F.ANGLE | _F.VELOCITY
