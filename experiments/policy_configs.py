@@ -11,16 +11,9 @@ reader sees every number and a rerun can check it meets the same ones.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from typing import Any
 
 from experiments.runner import json_ready
-
-# trainers of policies.training by policy name: the config class each resolves its options into
-TRAINER_CONFIGS = {
-    "mappo": "policies.mappo_trainer:MAPPOTrainConfig",
-    "sb3_ppo": "policies.sb3_trainer:PPOTrainConfig",
-}
 
 
 def _fields(config: Any) -> dict[str, Any]:
@@ -51,15 +44,9 @@ def trainer_config(name: str, budget: int, num_envs: int, n_agents: int, **optio
     """``{"policy", "trainer", "options", "config"}``: the hyper-parameters the trainer of ``name``
     resolves ``options`` to for a budget of ``budget`` agent-steps on ``num_envs`` worlds of ``n_agents``
     robots (DQN's exploration schedule depends on them)."""
-    if name == "dqn":
-        from policies.dqn_trainer import config_for
+    from swarmpqa.policy import trainer_of
 
-        config = config_for(budget, num_envs, n_agents, **options)
-    elif name in TRAINER_CONFIGS:
-        module, _, attr = TRAINER_CONFIGS[name].partition(":")
-        config = getattr(importlib.import_module(module), attr).from_options(dict(options))
-    else:
-        raise ValueError(f"no trainer config known for {name!r}; known: {sorted({'dqn', *TRAINER_CONFIGS})}")
+    config = trainer_of(name)[1](budget, num_envs, n_agents, **options)
     return {"policy": name, "trainer": f"policies.training ({name})", "options": json_ready(dict(options)),
             "budget_agent_steps": budget, "num_envs": num_envs, "class": type(config).__name__,
             "config": _fields(config)}

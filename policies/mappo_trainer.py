@@ -77,6 +77,12 @@ def _mlp(inputs: int, outputs: int, n_agents: int, hidden: tuple[int, ...], cent
                          share_params=True, num_cells=list(hidden), activation_class=nn.Tanh)
 
 
+def config_for(budget: int, num_envs: int, n_agents: int, **options: Any) -> MAPPOTrainConfig:
+    """The :class:`MAPPOTrainConfig` :func:`train` resolves ``options`` to (the same for every budget and batch: the
+    registry's ``trainer_config``)."""
+    return MAPPOTrainConfig.from_options(dict(options))
+
+
 def train(session: Session, seed: int, **options: Any) -> Snapshot:
     """Train MAPPO on ``session.env`` (a batched env without autoreset) until the budget is spent."""
     cfg = MAPPOTrainConfig.from_options(options)

@@ -58,6 +58,12 @@ class PPOTrainConfig:
         return cls(**options)
 
 
+def config_for(budget: int, num_envs: int, n_agents: int, **options: Any) -> PPOTrainConfig:
+    """The :class:`PPOTrainConfig` :func:`train` resolves ``options`` to (the same for every budget and batch: the
+    registry's ``trainer_config``)."""
+    return PPOTrainConfig.from_options(dict(options))
+
+
 def train(session: Session, seed: int, **options: Any) -> Snapshot:
     """Train PPO on ``session.env`` (a batched env with autoreset) until the budget is spent."""
     cfg = PPOTrainConfig.from_options(options)

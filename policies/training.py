@@ -3,9 +3,10 @@
 Every deep policy of the project trains through one protocol, so a study can train any of them the
 same way and compare them at equal experience and equal time:
 
-* a *trainer* is a function ``trainer(session, seed, **options) -> Snapshot`` registered by policy name
-  in :data:`TRAINERS` (``mappo``: TorchRL MAPPO, ``sb3_ppo``: Stable-Baselines3 PPO, ``dqn``: the
-  project's DQN). It builds its model, collects from ``session.env`` (the caller's batched env,
+* a *trainer* is a function ``trainer(session, seed, **options) -> Snapshot`` registered with its policy
+  (``swarmpqa.policy.register_policy(name, factory, trainer=..., trainer_config=...)``; built in:
+  ``mappo``: TorchRL MAPPO, ``sb3_ppo``: Stable-Baselines3 PPO, ``dqn``: the project's DQN). It builds
+  its model, collects from ``session.env`` (the caller's batched env,
   :class:`swarmpqa.vector.SwarmVectorEnv`, behind an :class:`EpisodeMeter`), updates until
   ``session.done`` and calls ``session.report(snapshot)`` once before the first update and after every
   update; it returns the final snapshot;
@@ -29,7 +30,6 @@ period it saw begin (:attr:`EpisodeMeter.tasks`).
 from __future__ import annotations
 
 import contextlib
-import importlib
 import math
 import random
 import time
@@ -41,18 +41,9 @@ import numpy as np
 
 from swarmpqa import validation as check
 from swarmpqa.codes import OUTCOMES, PARTNER_NAMES
-from swarmpqa.policy import Policy
+from swarmpqa.policy import Policy, trainable_policies, trainer_of
 
 Snapshot = Callable[[Any], Policy]
-# trainers by policy name: a callable, or "module:attr" imported lazily (each needs its extra: torch,
-# torchrl, stable-baselines3)
-TRAINERS: dict[str, str | Callable[..., Snapshot]] = {
-    "mappo": "policies.mappo_trainer:train",
-    "sb3_ppo": "policies.sb3_trainer:train",
-    "dqn": "policies.dqn_trainer:train",
-}
-
-
 @dataclass(frozen=True)
 class Progress:
     """Where training stands at a report."""
@@ -179,22 +170,13 @@ class Session:
 
 
 def trainable() -> tuple[str, ...]:
-    """Policy names with a trainer."""
-    return tuple(TRAINERS)
+    """Policy names with a trainer (the registry's entries with one: :func:`swarmpqa.policy.trainable_policies`)."""
+    return trainable_policies()
 
 
 def trainer(name: str) -> Callable[..., Snapshot]:
     """The trainer of policy ``name`` (``ValueError`` for one without; ``ImportError`` naming the extra)."""
-    if name not in TRAINERS:
-        raise ValueError(f"policy {name!r} has no trainer; trainable: {', '.join(TRAINERS)}")
-    if callable(TRAINERS[name]):
-        return TRAINERS[name]
-    module, _, attr = TRAINERS[name].partition(":")
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except ImportError as err:
-        raise ImportError(f"training {name!r} needs an optional dependency: {err}. Install the matching "
-                          "extra, e.g. pip install -e '.[all]'") from err
+    return trainer_of(name)[0]
 
 
 def train(name: str, venv: Any, seed: int, budget: int, callback: Callback, num_threads: int = 1,

@@ -11,7 +11,7 @@ import pytest
 
 import swarmpqa
 from policies import training
-from swarmpqa.policy import make_policy
+from swarmpqa.policy import make_policy, policy_entry
 
 torch = pytest.importorskip("torch")
 
@@ -20,13 +20,12 @@ NEEDS = {"mappo": "torchrl", "sb3_ppo": "stable_baselines3", "dqn": "torch"}
 SMALL = {"mappo": {"steps_per_batch": 32, "minibatch_size": 16, "hidden": (16,)},
          "sb3_ppo": {"n_steps": 32, "batch_size": 32, "hidden": (16,)},
          "dqn": {"hidden": (16,), "learning_starts": 50, "batch_size": 16}}
-AUTORESET = {"mappo": False, "sb3_ppo": True, "dqn": True}
 
 
 def _venv(name):
     seeds = iter(range(1000, 10**6))
-    venv = swarmpqa.vector_env(2, autoreset=AUTORESET[name], tasks=lambda w: (next(seeds), {"keep_map": True}),
-                               **OPTIONS)
+    venv = swarmpqa.vector_env(2, autoreset=policy_entry(name).autoreset,  # what the trainer expects
+                               tasks=lambda w: (next(seeds), {"keep_map": True}), **OPTIONS)
     venv.reset(seed=[3, 3])
     return venv
 

@@ -85,21 +85,26 @@ def _walker(session, seed, stop_early=False):
 
 
 def test_train_runs_a_registered_trainer_and_checks_it_spent_the_budget(monkeypatch):
-    monkeypatch.setitem(training.TRAINERS, "walker", _walker)
+    from swarmpqa import policy as registry
+
+    def entry(trainer):
+        return registry.PolicyEntry("policies.random:make", trainer, lambda budget, num_envs, n_agents: None)
+
+    monkeypatch.setitem(registry._REGISTRY, "walker", entry(_walker))
     venv = swarmpqa.vector_env(2, tasks=lambda w: (7, {}), **OPTIONS)
     venv.reset(seed=1)
     reports = []
     result = training.train("walker", venv, 3, 40, lambda p, s: reports.append(p))
     assert result.progress == reports[-1] and result.progress.agent_steps >= 40
     assert len(result.tasks) == result.progress.periods + 2  # every world began one more than it ended
-    monkeypatch.setitem(training.TRAINERS, "quitter", lambda s, seed: _walker(s, seed, stop_early=True))
+    monkeypatch.setitem(registry._REGISTRY, "quitter", entry(lambda s, seed: _walker(s, seed, stop_early=True)))
     with pytest.raises(RuntimeError, match="before its budget"):
         training.train("quitter", swarmpqa.vector_env(1, **OPTIONS), 0, 40, lambda p, s: None)
     with pytest.raises(ValueError, match="has no trainer"):
         training.train("apf", venv, 0, 10, lambda p, s: None)
     with pytest.raises(ValueError, match="budget"):
         training.train("walker", venv, 0, 0, lambda p, s: None)
-    assert training.trainable() == tuple(training.TRAINERS)
+    assert training.trainable() == ("mappo", "sb3_ppo", "dqn", "walker", "quitter")
 
 
 def test_isolated_rngs_seed_the_global_generators_and_put_them_back():

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments import cli, variants
-from experiments.crowd.spec import LAYERED_POLICIES, SCENARIOS, TRAINED, CrowdSpec, method_name
+from experiments.crowd.spec import LAYERED_POLICIES, SCENARIOS, CrowdSpec, method_name, trained_policies
 from experiments.runner import BACKENDS
 from swarmpqa.masks import MASKS
 
@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", type=cli.list_of(str, "policy"), default=None,
                    help="registered policies, comma-separated (default: the default study's arms, or layered "
                         "when --strategies, --learner or --training names methods); 'layered' expands over "
-                        f"--strategies; {', '.join(sorted(TRAINED))} train in each run for --train-steps; "
+                        f"--strategies; {', '.join(sorted(trained_policies()))} train in each run for --train-steps; "
                         "NAME:PATH evaluates the policy saved in folder PATH instead (no training)")
     p.add_argument("--strategies", type=cli.strategy_list(), default=None,
                    help=f"strategies of the layered learner, from {strategies} (default: the default study's "
@@ -134,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help=f"step limit of one episode (default {DEFAULT['max_steps']})")
     p.add_argument("--train-steps", type=cli.bounded_int(1, 10**9), default=None,
-                   help=f"agent-steps (steps of live robots) each run of {', '.join(sorted(TRAINED))} trains for "
+                   help="agent-steps (steps of live robots) each run of a policy with a trainer "
+                        f"({', '.join(sorted(trained_policies()))}) trains for "
                         f"(default {DEFAULT['train_steps']})")
     p.add_argument("--eval-every-steps", type=cli.bounded_int(1, 10**9), default=None,
                    help="evaluate those policies every N agent-steps, and at 0 and the end (default: as many "
@@ -209,8 +210,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         name, _, path = entry.partition(":")
         if name not in known:
             parser.error(f"--policy: unknown policy {name!r}; registered: {', '.join(known)}")
-        if path and name not in TRAINED:
-            parser.error(f"--policy {entry}: NAME:PATH loads a saved policy of {', '.join(sorted(TRAINED))} only")
+        if path and name not in trained_policies():
+            parser.error(f"--policy {entry}: NAME:PATH loads a saved policy of "
+                         f"{', '.join(sorted(trained_policies()))} only")
         label = method_name(name, cli.NO_STRATEGY, path)
         if path and label in labels:
             parser.error(f"--policy: two checkpoints are both called {label!r}: give folders of different names")
@@ -315,6 +317,7 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     from swarmpqa.config import config_from_kwargs
 
     methods = arms(args)
+    trainable = trained_policies()
     steps = {"train_steps": args.train_steps, "eval_every_steps": args.eval_every_steps,
              "train_worlds": args.train_worlds}
     specs = []
@@ -324,7 +327,7 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
         first = getattr(args, "first_seed", 0)
         for seed in range(first, first + args.seeds):
             for pol, strat, extra in methods:
-                trained = pol in TRAINED and "checkpoint" not in extra
+                trained = pol in trainable and "checkpoint" not in extra
                 learns = pol == cli.LAYERED
                 periods = args.train_periods if learns else 0
                 budget = args.budget if learns else 0

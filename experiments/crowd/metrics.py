@@ -28,7 +28,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from experiments import variants
-from experiments.crowd.spec import TRAINED, method_name, unmasked
+from experiments.crowd.spec import method_name, trained_policies, unmasked
 
 SPEC_COLUMNS = ("policy", "strategy", "checkpoint", "training", "phase_two", "learner", "mask", "scenario",
                 "density", "n_agents", "seed")
@@ -106,7 +106,7 @@ def shown(method: str) -> str:
 
 def trains_on_steps(method: str) -> bool:
     """A method trained in agent-steps in the run (its evaluation points are agent-steps, not periods)."""
-    return unmasked(method) in TRAINED
+    return unmasked(method) in trained_policies()
 
 
 def setting_of(row: Mapping[str, Any]) -> tuple:

@@ -7,7 +7,7 @@ held-out evaluation tasks and the learner's seed from (scenario, density, agent 
 strategy therefore meets the same maps and tasks, and comparisons pair up over seeds.
 
 Training tasks are one stream per setting and seed (:func:`training_tasks`): the layered learner's
-period ``p`` flies task ``p`` of it, and a policy trained on the batched env (:data:`TRAINED`) takes the
+period ``p`` flies task ``p`` of it, and a policy trained on the batched env (:func:`trained_policies`) takes the
 tasks in the same order, world episode by world episode, as far as its budget goes. No task of the
 stream is an evaluation task.
 """
@@ -31,7 +31,13 @@ EXPERIMENT = "crowd"
 FIXED_POLICIES = frozenset({"random", "apf", "orca", "prior"})
 # the layered learner under its registered names: it has its own shield, so no mask applies to it
 LAYERED_POLICIES = frozenset({cli.LAYERED, "layered_pqa", "layered_ra", "prior"})
-TRAINED = frozenset(trainable())  # trained on the batched env for a budget of agent-steps
+
+
+def trained_policies() -> frozenset[str]:
+    """The registered policies trained on the batched env for a budget of agent-steps (those with a trainer;
+    read from the registry when asked, so a policy registered after this import counts too)."""
+    return frozenset(trainable())
+
 SCENARIOS = ("random", "circle_swap", "corridor", "doorway")
 _SEED_HI = 2**31 - 1
 
@@ -53,7 +59,7 @@ class CrowdSpec:
     (positions and actions) for the trajectory picture and the GIF. ``strategy`` is stored in its
     canonical spelling (``random`` becomes ``ra``).
 
-    A policy of :data:`TRAINED` trains instead for ``train_steps`` agent-steps on ``train_worlds``
+    A policy of :func:`trained_policies` trains instead for ``train_steps`` agent-steps on ``train_worlds``
     worlds of the batched env, all on the run's map (``train_periods = 0``), and is evaluated the same
     way after every ``eval_every_steps`` agent-steps (at the first update at or after each point), and
     at the end. With ``checkpoint`` (the path of a saved policy, ``checkpoint_sha`` its fingerprint) it
@@ -97,6 +103,7 @@ class CrowdSpec:
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
         object.__setattr__(self, "strategy", strategy)
+        trained = trained_policies()
         checks = [
             ("scenario", self.scenario in SCENARIOS, f"must be one of {SCENARIOS}"),
             ("density", 0.0 <= self.density <= 0.5, "must be in [0, 0.5]"),
@@ -107,8 +114,8 @@ class CrowdSpec:
             _check_int(self, "max_steps", 1),
             _check_int(self, "eval_every", 0),
             *(_check_int(self, name, 0) for name in ("train_steps", "eval_every_steps", "train_worlds")),
-            ("checkpoint", isinstance(self.checkpoint, str) and (not self.checkpoint or self.policy in TRAINED),
-             f"must be a path of a saved policy of {sorted(TRAINED)}, or ''"),
+            ("checkpoint", isinstance(self.checkpoint, str) and (not self.checkpoint or self.policy in trained),
+             f"must be a path of a saved policy of {sorted(trained)}, or ''"),
             *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
                             cli.LAYERED),
             _check_int(self, "budget", 0),
@@ -125,7 +132,7 @@ class CrowdSpec:
                        _check_int(self, "train_worlds", 1)]
         elif self.train_steps or self.eval_every_steps or self.train_worlds:
             checks.append(("train_steps", False, "(and eval_every_steps, train_worlds) apply only to "
-                                                 f"{sorted(TRAINED)} trained in the run"))
+                                                 f"{sorted(trained)} trained in the run"))
         for name, ok, msg in checks:
             if not ok:
                 raise ValueError(f"CrowdSpec.{name} {msg}, got {getattr(self, name)!r}")
@@ -133,7 +140,7 @@ class CrowdSpec:
     @property
     def trains_on_steps(self) -> bool:
         """True for a policy trained in the run on the batched env for ``train_steps`` agent-steps."""
-        return self.policy in TRAINED and not self.checkpoint
+        return self.policy in trained_policies() and not self.checkpoint
 
     @property
     def method(self) -> str:

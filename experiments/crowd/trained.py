@@ -1,4 +1,4 @@
-"""One run of a policy trained in agent-steps (:data:`~experiments.crowd.spec.TRAINED`) inside the study.
+"""One run of a policy trained in agent-steps (:func:`~experiments.crowd.spec.trained_policies`) inside the study.
 
 The policy trains through :func:`policies.training.train` on ``spec.train_worlds`` worlds of the batched
 env (:func:`swarmpqa.vector_env`), every one of them on the run's map: each world episode is one
@@ -22,9 +22,8 @@ from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, 
 from experiments.runner import atomic_write_json, run_key
 from policies.training import Progress, Snapshot, train
 from swarmpqa.masks import Masked
+from swarmpqa.policy import policy_entry
 from swarmpqa.vector import vector_env
-
-AUTORESET = {"mappo": False, "sb3_ppo": True, "dqn": True}  # what each trainer's adapter expects
 
 
 def checkpoint_dir(out_dir: str | Path, spec: CrowdSpec) -> Path:
@@ -50,7 +49,8 @@ def run_trained(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str,
     def next_task(world: int) -> tuple[int, dict[str, Any]]:
         return next(tasks), {"keep_map": True}
 
-    venv = vector_env(spec.train_worlds, autoreset=AUTORESET[spec.policy], tasks=next_task, **env_options(spec))
+    autoreset = policy_entry(spec.policy).autoreset  # what the policy's trainer expects
+    venv = vector_env(spec.train_worlds, autoreset=autoreset, tasks=next_task, **env_options(spec))
     venv.reset(seed=[seeds["map"]] * spec.train_worlds)  # every world on the run's map (its tasks come next)
 
     points = spec.eval_points()
