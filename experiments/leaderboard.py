@@ -46,7 +46,8 @@ ALIASES = frozenset({"layered_pqa", "layered_ra"})
 METRICS = (("completion", "completion"), ("collision_rate", "collision rate"),
            ("steps_charged", "steps (limit charged)"))
 # flags handed to the crowd study as they are
-PASSED = ("budget", "train_steps", "train_worlds", "max_steps", "mask", "out", "workers", "backend", "address")
+PASSED = ("budget", "train_steps", "train_worlds", "max_steps", "mask", "device", "out", "workers", "backend",
+          "address")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="agent-steps each policy with a trainer trains for (default: the crowd study's)")
     p.add_argument("--train-worlds", type=cli.bounded_int(1, 4096), default=None,
                    help="worlds of the batched env those train on (default: the crowd study's)")
+    p.add_argument("--device", default=None,
+                   help="torch device the policies with a trainer train on (cpu, cuda, auto; default cpu)")
+    p.add_argument("--trainer", action="append", default=[], metavar="POLICY:KEY=VALUE[,KEY=VALUE]",
+                   help="hyper-parameters of a policy's trainer over its defaults (as the crowd study's --trainer)")
     p.add_argument("--max-steps", type=cli.bounded_int(1, 1_000_000), default=None,
                    help="step limit of an episode (default: the crowd study's)")
     p.add_argument("--mask", choices=MASKS, default=None,
@@ -107,6 +112,8 @@ def crowd_argv(args: argparse.Namespace, policies: Sequence[str]) -> list[str]:
         value = getattr(args, name)
         if value is not None:
             argv += [f"--{name.replace('_', '-')}", str(value)]
+    for text in args.trainer:
+        argv += ["--trainer", text]
     return argv + [f"--{f.replace('_', '-')}" for f in ("quick", "no_gif", "no_progress") if getattr(args, f)]
 
 

@@ -33,12 +33,13 @@ _FIELDS = frozenset(LayeredQConfig.__dataclass_fields__)
 PRESET = "preset"  # the override key that picks a whole learner (``preset=paper``: the learner as published)
 
 
-def _value(text: str) -> Any:
+def literal(text: str) -> Any:
+    """The value a ``KEY=VALUE`` item means: ``true``/``false``, ``a|b`` a tuple, an int, a float, else the text."""
     low = text.strip().lower()
     if low in ("true", "false"):
         return low == "true"
     if "|" in text:
-        return tuple(_value(t) for t in text.split("|") if t.strip())
+        return tuple(literal(t) for t in text.split("|") if t.strip())
     for conv in (int, float):
         try:
             return conv(text)
@@ -73,7 +74,7 @@ def parse_overrides(items: Iterable[str] | str) -> dict[str, Any]:
             raise ValueError(f"learner override {item!r}: {key!r} is not a LayeredQConfig field (or 'preset')")
         if key.endswith("_strategy"):
             raise ValueError(f"learner override {item!r}: choose strategies with --strategies")
-        out[key] = _value(text)
+        out[key] = literal(text)
     try:
         make_config(None, None, None, **out)  # a preset goes by name
     except ValueError as err:

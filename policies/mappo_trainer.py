@@ -5,8 +5,10 @@ The recipe is TorchRL's multi-agent PPO (the one BenchMARL's MAPPO runs): a ``Co
 the group ``"agents"``), GAE computes advantages from the critic, and ``ClipPPOLoss`` takes
 ``epochs`` passes of minibatches over the batch. The actor is a parameter-shared ``MultiAgentMLP``
 that sees one robot's observation (what :class:`policies.torchrl_mappo.MAPPOPolicy` flies); the critic
-is a parameter-shared, centralised ``MultiAgentMLP`` that sees every robot's. A finished robot's slot
-(zeros, reward 0, ``done``) stays in the batch until its world resets, as with BenchMARL's black death.
+is a parameter-shared, centralised ``MultiAgentMLP`` that sees every robot's (``centralised_critic=False``:
+each robot's own, which is IPPO). A finished robot's slot (zeros, reward 0, ``done``) stays in the batch
+until its world resets, as with BenchMARL's black death. ``device`` is where the networks train (the
+snapshots fly on the CPU).
 
 :func:`train` is the trainer of :mod:`policies.training` for ``"mappo"``; :class:`MAPPOTrainConfig`
 holds its hyper-parameters (every field an option of ``train``).
@@ -30,6 +32,7 @@ from torchrl.modules import MultiAgentMLP, ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from policies.common import agent_names, layer_widths
+from policies.qnet import pick_device
 from policies.torchrl_mappo import MAPPOPolicy
 from policies.torchrl_vector import GROUP, SwarmTorchRLEnv
 from policies.training import Session, Snapshot
@@ -52,6 +55,9 @@ class MAPPOTrainConfig:
     clip_epsilon: float = 0.2
     entropy_coef: float = 0.01
     max_grad_norm: float = 1.0
+    normalize_advantage: bool = False
+    centralised_critic: bool = True
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         for name in ("steps_per_batch", "epochs", "minibatch_size"):
@@ -62,6 +68,12 @@ class MAPPOTrainConfig:
         for name in ("gamma", "lmbda"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, hi=1))
         object.__setattr__(self, "entropy_coef", check.number(self.entropy_coef, "mappo.entropy_coef", lo=0))
+        for name in ("normalize_advantage", "centralised_critic"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"mappo.{name} must be a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.device, str):
+            raise ValueError(f"mappo.device must be a device name such as 'cpu', 'cuda' or 'auto', got {self.device!r}")
+        pick_device(self.device, "mappo.device")  # refuses a device this build or machine lacks
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> MAPPOTrainConfig:
@@ -86,28 +98,30 @@ def config_for(budget: int, num_envs: int, n_agents: int, **options: Any) -> MAP
 def train(session: Session, seed: int, **options: Any) -> Snapshot:
     """Train MAPPO on ``session.env`` (a batched env without autoreset) until the budget is spent."""
     cfg = MAPPOTrainConfig.from_options(options)
-    env = SwarmTorchRLEnv(venv=session.env)
+    device = pick_device(cfg.device, "mappo.device")
+    env = SwarmTorchRLEnv(venv=session.env, device=device)
     n, dim = env.n_agents, env.venv.single_observation_space.shape[0]
-    actor_net = _mlp(dim, int(env.venv.single_action_space.n), n, cfg.hidden, centralised=False)
+    actor_net = _mlp(dim, int(env.venv.single_action_space.n), n, cfg.hidden, centralised=False).to(device)
     actor = ProbabilisticActor(
         TensorDictModule(actor_net, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "logits")]),
         spec=env.full_action_spec[GROUP, "action"], in_keys=[(GROUP, "logits")], out_keys=[(GROUP, "action")],
         distribution_class=torch.distributions.Categorical, return_log_prob=True,
         log_prob_key=(GROUP, "sample_log_prob"))
-    critic = TensorDictModule(_mlp(dim, 1, n, cfg.hidden, centralised=True), in_keys=[(GROUP, "observation")],
-                              out_keys=[(GROUP, "state_value")])
+    critic = TensorDictModule(_mlp(dim, 1, n, cfg.hidden, centralised=cfg.centralised_critic).to(device),
+                              in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")])
     loss = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=cfg.clip_epsilon,
-                       entropy_coeff=cfg.entropy_coef, normalize_advantage=False)
+                       entropy_coeff=cfg.entropy_coef, normalize_advantage=cfg.normalize_advantage)
     loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), sample_log_prob=(GROUP, "sample_log_prob"),
                   value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda)
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     frames = cfg.steps_per_batch * env.batch_size.numel()
-    buffer = ReplayBuffer(storage=LazyTensorStorage(frames), sampler=SamplerWithoutReplacement(),
+    buffer = ReplayBuffer(storage=LazyTensorStorage(frames, device=device), sampler=SamplerWithoutReplacement(),
                           batch_size=min(cfg.minibatch_size, frames))
 
     def snapshot(target_env: Any) -> MAPPOPolicy:
-        return MAPPOPolicy(copy.deepcopy(actor_net).eval(), agent_names(target_env), seed=seed, env=target_env)
+        # evaluated on the CPU, one robot-step at a time: a copy of the weights there
+        return MAPPOPolicy(copy.deepcopy(actor_net).cpu().eval(), agent_names(target_env), seed=seed, env=target_env)
 
     with warnings.catch_warnings():  # TorchRL's notes on its own weight-sync API, raised on import
         warnings.simplefilter("ignore", DeprecationWarning)

@@ -18,6 +18,7 @@ from typing import Any
 from stable_baselines3 import PPO
 
 from policies.common import layer_widths
+from policies.qnet import pick_device
 from policies.sb3 import SB3Policy, clone_policy
 from policies.sb3_vector import SwarmSB3VecEnv
 from policies.training import Session, Snapshot
@@ -37,6 +38,7 @@ class PPOTrainConfig:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.01
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "batch_size", "n_epochs"):
@@ -48,6 +50,10 @@ class PPOTrainConfig:
         for name in ("gamma", "gae_lambda"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, hi=1))
         object.__setattr__(self, "ent_coef", check.number(self.ent_coef, "sb3_ppo.ent_coef", lo=0))
+        if not isinstance(self.device, str):
+            raise ValueError(f"sb3_ppo.device must be a device name such as 'cpu', 'cuda' or 'auto', got "
+                             f"{self.device!r}")
+        pick_device(self.device, "sb3_ppo.device")  # refuses a device this build or machine lacks
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> PPOTrainConfig:
@@ -72,11 +78,11 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
     # seed=None: SB3 would reseed the env (new maps) and the global generators; train() has seeded those
     model = PPO("MlpPolicy", vec, n_steps=cfg.n_steps, batch_size=min(cfg.batch_size, rollout), n_epochs=cfg.n_epochs,
                 learning_rate=cfg.lr, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
-                ent_coef=cfg.ent_coef, seed=None, device="cpu", verbose=0,
+                ent_coef=cfg.ent_coef, seed=None, device=pick_device(cfg.device, "sb3_ppo.device"), verbose=0,
                 policy_kwargs={"net_arch": list(cfg.hidden)})
 
     def snapshot(target_env: Any) -> SB3Policy:
-        return SB3Policy(clone_policy(model.policy), seed=seed, env=target_env)
+        return SB3Policy(clone_policy(model.policy).to("cpu"), seed=seed, env=target_env)  # evaluated on the CPU
 
     session.report(snapshot)
     while not session.done:

@@ -96,3 +96,21 @@ def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
     assert bench_flights.main(["--agents", "3", "--runs", "2", "--periods", "1", "--repeats", "1"]) == 0
     out = capsys.readouterr().out
     assert out.count("\n") == 3 and "| 3 | 2 |" in out
+
+
+def test_bench_trainers_times_every_trainer_and_prints_its_table(capsys):
+    pytest.importorskip("torchrl")
+    pytest.importorskip("stable_baselines3")
+    from experiments import bench_trainers
+
+    got = bench_trainers.measure("dqn", worlds=2, steps=200, options={"hidden": (16,), "learning_starts": 20})
+    assert got["agent_steps"] >= 200 and got["seconds"] > 0 and got["updates"] > 0
+    assert bench_trainers.main(["--worlds", "2", "--steps", "200", "--repeats", "1",
+                                "--trainer", "mappo:hidden=16|,steps_per_batch=16",
+                                "--trainer", "sb3_ppo:hidden=16|,n_steps=16"]) == 0
+    out = capsys.readouterr().out
+    rows = [ln for ln in out.splitlines() if ln.startswith("| ") and "trainer" not in ln]
+    assert {ln.split("|")[1].strip() for ln in rows} == {"mappo", "sb3_ppo", "dqn"}
+    assert all(float(ln.split("|")[3].replace(",", "")) > 0 for ln in rows)
+    with pytest.raises(SystemExit):
+        bench_trainers.main(["--policy", "apf"])

@@ -159,3 +159,47 @@ def test_bad_settings_and_first_seed_are_usage_errors(argv, needle, capsys):
     with pytest.raises(SystemExit) as exc:
         crowd_args.parse_args(argv)
     assert exc.value.code == 2 and needle in capsys.readouterr().err
+
+
+def test_device_goes_to_the_trained_policies_only_and_an_absent_one_is_refused(capsys):
+    pytest.importorskip("torch")
+    import torch
+
+    args = crowd_args.parse_args(["--policy", "dqn,apf", "--device", "cpu", "--settings", "random:0.1:4",
+                                  "--seeds", "1", "--quick"])
+    assert {(s.policy, s.device) for s in crowd_args.make_specs(args)} == {("dqn", "cpu"), ("apf", "")}
+    plain = crowd_args.parse_args(["--policy", "dqn", "--settings", "random:0.1:4", "--seeds", "1", "--quick"])
+    assert {s.device for s in crowd_args.make_specs(plain)} == {""}
+    bad = [["--policy", "apf", "--device", "cpu"], ["--policy", "dqn", "--device", "nope"]]
+    if not torch.cuda.is_available():
+        bad.append(["--policy", "dqn", "--device", "cuda"])
+    for argv in bad:
+        with pytest.raises(SystemExit) as exc:
+            crowd_args.parse_args(argv)
+        assert exc.value.code == 2 and "--device" in capsys.readouterr().err
+    from experiments.crowd.spec import CrowdSpec
+
+    with pytest.raises(ValueError, match="CrowdSpec.device"):
+        CrowdSpec("apf", "-", "random", 0.1, 4, 0, 0, 1, 50, device="cpu")
+
+
+def test_trainer_options_reach_the_trained_runs_checked_by_the_trainers_config(capsys):
+    pytest.importorskip("stable_baselines3")
+    args = crowd_args.parse_args(["--policy", "sb3_ppo,apf", "--trainer", "sb3_ppo:lr=0.001,hidden=32|32,batch_size=64",
+                                  "--settings", "random:0.1:4", "--seeds", "1", "--quick"])
+    specs = crowd_args.make_specs(args)
+    assert {(s.policy, s.trainer_options) for s in specs} == {("sb3_ppo", "batch_size=64,hidden=32|32,lr=0.001"),
+                                                             ("apf", "")}
+    from experiments.crowd.spec import trainer_options
+
+    assert trainer_options(next(s for s in specs if s.policy == "sb3_ppo")) == {"batch_size": 64, "hidden": (32, 32),
+                                                                                "lr": 0.001}
+    for argv, needle in ([["--trainer", "sb3_ppo:nope=1"], "unknown sb3_ppo option"],
+                         [["--trainer", "sb3_ppo:lr=-1"], "sb3_ppo.lr"],
+                         [["--trainer", "apf:lr=1"], "a policy with a trainer"],
+                         [["--trainer", "sb3_ppo:lr=1", "--trainer", "sb3_ppo:n_steps=8"], "given twice"],
+                         [["--trainer", "sb3_ppo:device=cpu"], "--device"],
+                         [["--trainer", "dqn:lr=0.1"], "not among --policy"]):
+        with pytest.raises(SystemExit) as exc:
+            crowd_args.parse_args(["--policy", "sb3_ppo", *argv])
+        assert exc.value.code == 2 and needle in capsys.readouterr().err

@@ -110,3 +110,30 @@ def test_trainers_reject_options_they_do_not_have_and_the_wrong_env():
         training.train("mappo", _venv("sb3_ppo"), 0, 10, lambda p, s: None)
     with pytest.raises(ValueError, match="mappo.hidden"):
         training.train("mappo", _venv("mappo"), 0, 10, lambda p, s: None, hidden=())
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_a_device_this_machine_lacks_is_refused_naming_the_field(name):
+    pytest.importorskip(NEEDS[name])
+    field = {"mappo": "mappo.device", "sb3_ppo": "sb3_ppo.device", "dqn": "dqn.device"}[name]
+    for bad in ("nope", "cuda:99"):
+        with pytest.raises(ValueError, match=field):
+            training.train(name, _venv(name), 0, 10, lambda p, s: None, **SMALL[name], device=bad)
+    if name != "dqn":  # DQN's device field has its own type check in DQNConfig
+        with pytest.raises(ValueError, match=field):
+            training.train(name, _venv(name), 0, 10, lambda p, s: None, **SMALL[name], device=3)
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_training_on_a_gpu_gives_snapshots_that_fly_on_the_cpu(name):
+    pytest.importorskip(NEEDS[name])
+    if not torch.cuda.is_available():
+        pytest.skip(f"no CUDA device here (torch {torch.__version__}, CUDA build: {torch.version.cuda or 'no'})")
+    venv = _venv(name)
+    result = training.train(name, venv, 0, 300, lambda p, s: None, **SMALL[name], device="cuda")
+    assert result.progress.agent_steps >= 300
+    env = swarmpqa.parallel_env(**OPTIONS)
+    obs, _ = env.reset(seed=0)
+    policy = result.snapshot(env)
+    policy.train(False)
+    assert set(policy.act(obs)) == set(env.agents)

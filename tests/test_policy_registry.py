@@ -69,11 +69,15 @@ class HeadingConfig:
     turn: int = 0
 
 
+TURNS_SEEN: list[int] = []
+
+
 def heading_trainer(session, seed, turn=0):
     """'Learns' nothing: steps every world with the action ``turn`` until the budget is spent (the harness
     is under test, not learning); the snapshot is the random policy."""
     from policies.random import make
 
+    TURNS_SEEN.append(turn)
     venv = session.env
     venv.reset()
 
@@ -93,12 +97,14 @@ def test_a_new_trainable_policy_runs_through_the_crowd_study(clean_registry, tmp
     from experiments.crowd.__main__ import main
 
     out = tmp_path / "run"
-    code = main(["--policy", "heading,apf", "--settings", "random:0.1:4", "--seeds", "1", "--quick", "--train-steps",
-                 "300", "--workers", "1", "--no-gif", "--no-progress", "--out", str(out)])
+    code = main(["--policy", "heading,apf", "--settings", "random:0.1:4", "--seeds", "1", "--quick",
+                 "--train-steps", "300", "--trainer", "heading:turn=2", "--workers", "1", "--no-gif", "--no-progress",
+                 "--out", str(out)])
     assert code == 0
     config = json.loads((out / "config.json").read_text())
     entry = next(p for p in config["policies"] if p["method"] == "heading")
-    assert entry["class"] == "HeadingConfig" and entry["config"] == {"turn": 0}
+    assert entry["class"] == "HeadingConfig" and entry["config"] == {"turn": 2}
+    assert TURNS_SEEN == [2]  # the --trainer option reached the trainer
     rows = [ln.split(",") for ln in (out / "per_seed.csv").read_text().splitlines()]
     head, body = rows[0], rows[1:]
     heading = next(r for r in body if r[head.index("method")] == "heading")

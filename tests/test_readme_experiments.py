@@ -1,5 +1,6 @@
 """Every ``python -m experiments.<study>`` command of the README's Experiments section parses, and runs to
-the end on a smoke budget (``--quick`` and one density appended: the README's own flags stay as given)."""
+the end on a smoke budget (``--quick`` and, unless the command names its settings, one density appended:
+the README's own flags stay as given)."""
 
 from __future__ import annotations
 
@@ -52,7 +53,9 @@ def test_readme_command_runs_on_a_smoke_budget(cmd, tmp_path):
     for name, module in (("dqn", "torch"), ("mappo", "torchrl"), ("sb3_ppo", "stable_baselines3")):
         if any(name in c for c in cmd):
             pytest.importorskip(module)
-    extra = ["--quick", "--densities", "0.1", "--no-progress", "--workers", "2"]
+    extra = ["--quick", *([] if "--settings" in cmd else ["--densities", "0.1"]), "--no-progress", "--workers", "2"]
+    if "--train-steps" in cmd:  # a long deep-MARL budget: later flags win, so the smoke run stays small
+        extra += ["--train-steps", "300", "--eval-every-steps", "150", "--seeds", "1", "--eval-episodes", "1"]
     if cmd[0] == "experiments.crowd":
         extra += ["--no-gif"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -143,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--train-worlds", type=cli.bounded_int(1, 4096), default=None,
                    help="worlds of the batched env they train on, all on the run's map, one task per world "
                         f"episode from the run's training tasks (default {DEFAULT['train_worlds']})")
+    p.add_argument("--trainer", action="append", default=[], metavar="POLICY:KEY=VALUE[,KEY=VALUE]",
+                   help="hyper-parameters of a policy's trainer over its defaults, e.g. "
+                        "sb3_ppo:batch_size=1024,lr=0.001 (tuples as a|b, e.g. hidden=128|128); once per policy")
+    p.add_argument("--device", default=None,
+                   help="torch device the policies with a trainer train on: cpu (default), cuda, cuda:1 or auto (the "
+                        "GPU when one is present); evaluation flies on the CPU")
     p.add_argument("--training", type=cli.list_of(str, "training schedule", choices=variants.SCHEDULES),
                    default=None,
                    help="training schedules of the layered learner, comma-separated: online (everything learns "
@@ -230,6 +236,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.mask and not any(p not in LAYERED_POLICIES for p, _, _ in arms(args)):
         parser.error("--mask: no arm to mask (it applies to policies other than the layered learner, which has "
                      "its own shield: --learner shield=false flies it bare)")
+    args.trainer = _trainer_options(parser, args)
+    if args.device:
+        try:
+            from policies.qnet import pick_device
+        except ImportError as err:
+            parser.error(f"--device needs torch ({err})")
+        try:
+            pick_device(args.device, "--device")
+        except ValueError as err:
+            parser.error(str(err))
+        if not any(p in trained_policies() for p, _, extra in arms(args) if "checkpoint" not in extra):
+            parser.error("--device: no policy of the study trains in the run "
+                         f"({', '.join(sorted(trained_policies()))} do)")
     if args.address and args.backend != "ray":
         parser.error("--address needs --backend ray")
     args.settings = [list(s) for s in settings(args)]
@@ -238,6 +257,39 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     except ValueError as err:  # e.g. more robots than the free space allows, a checkpoint for other robots
         parser.error(str(err))
     return args
+
+
+def _trainer_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, str]:
+    """``--trainer`` as ``{policy: canonical KEY=VALUE text}``, each checked by the trainer's config (an
+    unknown option or a bad value is a usage error naming it)."""
+    if isinstance(args.trainer, Mapping):  # already parsed (a recorded configuration)
+        return dict(args.trainer)
+    from experiments.policy_configs import trainer_config
+
+    out: dict[str, str] = {}
+    for text in args.trainer:
+        name, sep, items = text.partition(":")
+        if not sep or name not in trained_policies():
+            parser.error(f"--trainer {text}: give POLICY:KEY=VALUE[,...] for a policy with a trainer "
+                         f"({', '.join(sorted(trained_policies()))})")
+        if name in out:
+            parser.error(f"--trainer: {name} is given twice (put all its options in one --trainer)")
+        options = {}
+        for item in items.split(","):
+            key, eq, value = item.partition("=")
+            if not eq or not key.strip() or key.strip() in options or key.strip() == "device":
+                parser.error(f"--trainer {text}: {item!r} is not a new KEY=VALUE (the device is --device)")
+            options[key.strip()] = variants.literal(value)
+        if name not in {p.partition(":")[0] for p in args.policy}:
+            parser.error(f"--trainer {text}: {name} is not among --policy")
+        try:
+            trainer_config(name, args.train_steps, args.train_worlds, 1, **options)
+        except (ValueError, TypeError) as err:
+            parser.error(f"--trainer {text}: {err}")
+        except ImportError as err:
+            parser.error(f"--trainer {text}: {err}")
+        out[name] = variants.canonical(options)
+    return out
 
 
 def settings(args: argparse.Namespace) -> list[tuple[str, float, int]]:
@@ -319,7 +371,8 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
     methods = arms(args)
     trainable = trained_policies()
     steps = {"train_steps": args.train_steps, "eval_every_steps": args.eval_every_steps,
-             "train_worlds": args.train_worlds}
+             "train_worlds": args.train_worlds, "device": getattr(args, "device", None) or ""}
+    tuned = getattr(args, "trainer", None) or {}
     specs = []
     for scen, d, n in (tuple(s) for s in args.settings):
         config_from_kwargs(n_agents=n, obstacle_density=d, scenario=scen, max_steps=args.max_steps)
@@ -333,7 +386,8 @@ def make_specs(args: argparse.Namespace) -> list[CrowdSpec]:
                 budget = args.budget if learns else 0
                 specs.append(CrowdSpec(pol, strat, scen, float(d), int(n), seed, periods, episodes, args.max_steps,
                                        args.eval_every, record=seed == first, budget=budget,
-                                       **(steps if trained else {}), **extra))
+                                       **(steps if trained else {}),
+                                       **({"trainer_options": tuned.get(pol, "")} if trained else {}), **extra))
     return specs
 
 

@@ -17,7 +17,7 @@ from typing import Any
 from experiments import cli, provenance, report_html, stats
 from experiments.crowd import endpoints, figures, headline, learner, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
-from experiments.crowd.spec import CrowdSpec, make_env, run_seeds
+from experiments.crowd.spec import CrowdSpec, make_env, run_seeds, trainer_options
 from experiments.crowd.summary import checkpoint_notes, comparison_sentence, study_markdown, summary_markdown
 from experiments.policy_configs import policy_config, trainer_config
 from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
@@ -33,7 +33,7 @@ def policy_configs(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
             continue
         seen.add((s.method, s.n_agents))
         if s.trains_on_steps:
-            entry = trainer_config(s.policy, s.train_steps, s.train_worlds, s.n_agents)
+            entry = trainer_config(s.policy, s.train_steps, s.train_worlds, s.n_agents, **trainer_options(s))
         else:
             name, options = cli.policy_options(s.policy, s.strategy)
             if s.checkpoint:

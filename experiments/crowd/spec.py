@@ -62,8 +62,10 @@ class CrowdSpec:
     A policy of :func:`trained_policies` trains instead for ``train_steps`` agent-steps on ``train_worlds``
     worlds of the batched env, all on the run's map (``train_periods = 0``), and is evaluated the same
     way after every ``eval_every_steps`` agent-steps (at the first update at or after each point), and
-    at the end. With ``checkpoint`` (the path of a saved policy, ``checkpoint_sha`` its fingerprint) it
-    is not trained: the saved policy is evaluated once.
+    at the end, training on ``device`` (a torch device name; ``""``: the trainer's default, the CPU) with
+    the hyper-parameters ``trainer_options`` (``KEY=VALUE,...`` over the trainer's defaults). With
+    ``checkpoint`` (the path of a saved policy, ``checkpoint_sha`` its fingerprint) it is not trained: the
+    saved policy is evaluated once.
 
     The layered learner's variant (:mod:`experiments.variants`): ``training`` ``online`` or
     ``two_phase`` (then ``phase_one_periods`` periods in each sub-task world of :func:`subtask_env`
@@ -99,6 +101,8 @@ class CrowdSpec:
     learner: str = ""
     budget: int = 0
     mask: str = ""
+    device: str = ""
+    trainer_options: str = ""
 
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on a bad strategy
@@ -126,6 +130,12 @@ class CrowdSpec:
             checks += [("budget", self.policy == cli.LAYERED and not self.checkpoint,
                         "(agent-steps of training) applies to the layered learner only"),
                        ("train_periods", self.train_periods == 0, "must be 0 when a budget of agent-steps is set")]
+        checks.append(("trainer_options", isinstance(self.trainer_options, str) and (
+            not self.trainer_options or self.trains_on_steps), "(the trainer's KEY=VALUE hyper-parameters) apply to "
+                       f"{sorted(trained)} trained in the run only"))
+        checks.append(("device", isinstance(self.device, str) and (not self.device or self.trains_on_steps),
+                       f"(a torch device name, '' for the trainer's default) applies to {sorted(trained)} trained in "
+                       "the run only"))
         if self.trains_on_steps:
             checks += [("train_periods", self.train_periods == 0, "must be 0 for a policy trained in agent-steps"),
                        _check_int(self, "train_steps", 1), _check_int(self, "eval_every_steps", 1),
@@ -162,6 +172,15 @@ class CrowdSpec:
         if self.budget:
             return eval_steps(self.budget)
         return eval_periods(self.train_periods, self.eval_every)
+
+
+def trainer_options(spec: CrowdSpec) -> dict[str, Any]:
+    """The options a run hands its trainer: ``spec.trainer_options`` parsed, and ``device`` when set."""
+    out = {}
+    for item in filter(None, spec.trainer_options.split(",")):
+        key, _, text = item.partition("=")
+        out[key] = variants.literal(text)
+    return {**out, **({"device": spec.device} if spec.device else {})}
 
 
 def eval_periods(train_periods: int, eval_every: int) -> list[int]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.crowd.evaluation import evaluate, replay, task_id
-from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, training_tasks
+from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, trainer_options, training_tasks
 from experiments.runner import atomic_write_json, run_key
 from policies.training import Progress, Snapshot, train
 from swarmpqa.masks import Masked
@@ -75,7 +75,7 @@ def run_trained(spec: CrowdSpec, out_dir: str | Path | None = None) -> dict[str,
             state["replay"] = replay(eps[0], seeds)
         state["next"] = due[-1] + 1
 
-    result = train(spec.policy, venv, seeds["learner"], spec.train_steps, on_report)
+    result = train(spec.policy, venv, seeds["learner"], spec.train_steps, on_report, **trainer_options(spec))
     robots += [{"phase": "train", **row, "episode": row["period"]} for row in result.finished]
     trained_on = {task_id(s, g) for s, g in result.tasks}
     eval_tasks = [task_id(*_eval_task(env, s)) for s in seeds["eval"]]
