@@ -75,3 +75,19 @@ def test_writable_out_dir_is_made_before_work_and_names_its_problem(tmp_path):
     with pytest.raises(SystemExit, match=r"--out .*f/sub cannot be written \(Not a directory\)"):
         writable_out_dir(str(tmp_path / "f" / "sub"), "x")
     assert (tmp_path / "f").read_text() == "keep"
+
+
+HELP_MODULES = ("experiments.crowd", "experiments.paper", "experiments.leaderboard", "experiments.bench",
+                "experiments.bench_vector", "experiments.bench_flights", "experiments.bench_trainers",
+                "experiments.bench_memory", "experiments.bench_report", "experiments.bench_learner",
+                "experiments.sb3_ppo", "experiments.benchmarl_mappo")
+
+
+@pytest.mark.parametrize("module", HELP_MODULES)
+def test_every_experiment_cli_prints_its_help(module):
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.startswith("usage: ") and "--" in res.stdout

@@ -90,10 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     strategies = ", ".join(cli.STRATEGY_CHOICES)
     p.add_argument("--agents", type=cli.list_of(int, "agent count", lo=1, hi=256), default=None,
-                   help=f"robots per world: one count N runs the default study's ladder (N, 2N, 4N robots on "
+                   help=(f"robots per world: one count N runs the default study's ladder (N, 2N, 4N robots on "
                         f"random maps at {', '.join(f'{100 * d:g} %' for d in LADDER_DENSITIES)}, 2N through a "
                         f"{BOTTLENECK[0]} at {100 * BOTTLENECK[1]:g} %; default N = {CROSS['agents'][0]}); several "
-                        "counts run exactly those (a congestion sweep)")
+                        "counts run exactly those (a congestion sweep)").replace("%", "%%"))
     p.add_argument("--policy", type=cli.list_of(str, "policy"), default=None,
                    help="registered policies, comma-separated (default: the default study's arms, or layered "
                         "when --strategies, --learner or --training names methods); 'layered' expands over "
