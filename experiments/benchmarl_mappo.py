@@ -24,7 +24,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from experiments.cli import checked, limit_threads, writable_out_dir
+from experiments.cli import check_training_args, checked, limit_threads, writable_out_dir
 from experiments.provenance import PACKAGES, package_versions
 
 
@@ -47,21 +47,8 @@ class Args:
     n_envs: int = 2  # worlds collected from at once
 
     def __post_init__(self) -> None:
-        from policies.common import layer_widths
-        from swarmpqa import validation as check
-        from swarmpqa.config import config_from_kwargs
-
-        for name in ("agents", "max_steps", "frames", "frames_per_batch", "eval_episodes", "n_envs"):
-            object.__setattr__(self, name, check.integer(getattr(self, name), name.replace("_", "-"), lo=1))
-        object.__setattr__(self, "hidden", layer_widths(self.hidden, "hidden"))
-        object.__setattr__(self, "lr", check.number(self.lr, "lr", lo=0, lo_open=True))
-        object.__setattr__(self, "seed", check.integer(self.seed, "seed", lo=0))
-        config_from_kwargs(n_agents=self.agents, obstacle_density=self.density, max_steps=self.max_steps)
-        if not isinstance(self.device, str):
-            raise ValueError(f"device must be a string ('cpu', 'cuda', ...), got {self.device!r}")
-        from policies.qnet import pick_device  # torch: needed by this script anyway
-
-        pick_device(self.device, "device")
+        check_training_args(self, ("agents", "max_steps", "frames", "frames_per_batch", "eval_episodes",
+                                       "n_envs"))
         if self.frames < self.frames_per_batch:
             raise ValueError(f"frames ({self.frames}) must be >= frames-per-batch ({self.frames_per_batch})")
 

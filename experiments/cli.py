@@ -126,6 +126,25 @@ def writable_out_dir(arg: str | None, experiment: str) -> Path:
     return path
 
 
+def check_training_args(args: Any, integers: Sequence[str]) -> None:
+    """The checks the library examples' frozen ``Args`` share, in ``__post_init__``: ``integers`` (field
+    names) are ints >= 1, named as their flags (``max_steps`` -> ``max-steps``); ``hidden`` layer widths,
+    ``lr`` > 0, ``seed`` >= 0; the env options (``agents``, ``density``, ``max_steps``) make a valid env; and
+    ``device`` is one this torch build and machine have. A bad value is a ``ValueError`` naming it."""
+    from policies.common import layer_widths
+    from policies.qnet import pick_device  # torch: the examples need it anyway
+    from swarmpqa import validation as check
+    from swarmpqa.config import config_from_kwargs
+
+    for name in integers:
+        object.__setattr__(args, name, check.integer(getattr(args, name), name.replace("_", "-"), lo=1))
+    object.__setattr__(args, "hidden", layer_widths(args.hidden, "hidden"))
+    object.__setattr__(args, "lr", check.number(args.lr, "lr", lo=0, lo_open=True))
+    object.__setattr__(args, "seed", check.integer(args.seed, "seed", lo=0))
+    config_from_kwargs(n_agents=args.agents, obstacle_density=args.density, max_steps=args.max_steps)
+    pick_device(args.device, "device")
+
+
 def checked(parser: argparse.ArgumentParser, make: Callable[[], Any]) -> Any:
     """``make()``, a ``ValueError`` from its validation becoming ``parser.error`` (usage, the message naming
     the field, exit status 2) rather than a traceback."""

@@ -24,7 +24,6 @@ processes import too, or, from any installed package, an entry point in the ``sw
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import sys
 from collections.abc import Mapping, Sequence
@@ -32,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments import cli, report_html, stats
-from experiments.crowd.metrics import PRIVILEGED, bounds, panel_name, shown
+from experiments.crowd.metrics import PRIVILEGED, bounds, panel_name, setting_of, shown
 from experiments.runner import BACKENDS, atomic_write_text
 from experiments.tables import caption, fmt_ci, markdown_table
 from swarmpqa.masks import MASKS
@@ -132,26 +131,13 @@ def policy_class(method: str, crowd_args: argparse.Namespace) -> tuple[str, str]
     return "fixed", "none"
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
-    """A CSV table as dicts, numbers parsed (empty cells NaN)."""
-    def value(v: str) -> Any:
-        try:
-            return float(v) if v != "" else float("nan")
-        except ValueError:
-            return v
-
-    with path.open(newline="", encoding="utf-8") as fh:
-        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(fh)]
-
-
 def ranking(per_seed: Sequence[Mapping[str, Any]], settings: Sequence[tuple]) -> list[dict[str, Any]]:
     """One row per method, best first: suite completion (the mean over ``settings`` of each seed's
     completion, then its t-interval over seeds; a seed missing a setting counts as missing) and the mean
     collision rate likewise; ties broken by fewer collisions, then by name."""
     by: dict[str, dict[float, dict[tuple, Mapping]]] = {}
     for r in per_seed:
-        key = (r["scenario"], float(r["density"]), int(r["n_agents"]))
-        by.setdefault(r["method"], {}).setdefault(r["seed"], {})[key] = r
+        by.setdefault(r["method"], {}).setdefault(r["seed"], {})[setting_of(r)] = r
     out = []
     for method, seeds in by.items():
         row: dict[str, Any] = {"method": method}
@@ -174,7 +160,7 @@ def cost_by_method(per_seed: Sequence[Mapping[str, Any]]) -> dict[tuple, tuple]:
     """``(method, setting)`` -> t-intervals of the training agent-steps and seconds over seeds."""
     groups: dict[tuple, list[Mapping]] = {}
     for r in per_seed:
-        groups.setdefault((r["method"], r["scenario"], float(r["density"]), int(r["n_agents"])), []).append(r)
+        groups.setdefault((r["method"], *setting_of(r)), []).append(r)
     return {k: tuple(stats.t_interval([r[c] for r in rows], bounds=(0.0, float("inf")))
                      for c in ("agent_steps", "train_seconds"))
             for k, rows in groups.items()}
@@ -183,8 +169,7 @@ def cost_by_method(per_seed: Sequence[Mapping[str, Any]]) -> dict[tuple, tuple]:
 def leaderboard_markdown(results: Sequence[Mapping[str, Any]], per_seed: Sequence[Mapping[str, Any]],
                          crowd_args: argparse.Namespace, missing: Mapping[str, str]) -> str:
     """The leaderboard page: the ranking, then every setting's table."""
-    settings = [tuple(s) for s in crowd_args.settings]
-    settings = [(s, float(d), int(n)) for s, d, n in settings]
+    settings = [(s, float(d), int(n)) for s, d, n in crowd_args.settings]
     ranked = ranking(per_seed, settings)
     lines = ["# Leaderboard: every registered policy on the crowd suite", ""]
     if crowd_args.quick or crowd_args.seeds < stats.MIN_UNITS:
@@ -216,7 +201,7 @@ def leaderboard_markdown(results: Sequence[Mapping[str, Any]], per_seed: Sequenc
     for s in settings:
         lines += [f"## {panel_name(s)}", ""]
         head = ["policy", *(label for _, label in METRICS), "training agent-steps", "training seconds"]
-        here = sorted((r for r in results if (r["scenario"], float(r["density"]), int(r["n_agents"])) == s),
+        here = sorted((r for r in results if setting_of(r) == s),
                       key=lambda r: order.get(r["method"], len(order)))
         rows = []
         for r in here:
@@ -252,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def report(out: Path, records: list, _args: Any, reused: Any = ()) -> dict[str, Any]:
         summary = build_report(out, records, crowd_args, reused)
-        text = leaderboard_markdown(summary["results"], read_rows(out / "per_seed.csv"), crowd_args, missing)
+        text = leaderboard_markdown(summary["results"], summary["seeds"], crowd_args, missing)
         atomic_write_text(out / "leaderboard.md", text)
         report_html.write_report(out / "leaderboard.html", "Leaderboard", text, [])
         print(f"leaderboard: {out / 'leaderboard.md'} (and leaderboard.html)")

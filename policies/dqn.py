@@ -86,8 +86,6 @@ class DQNConfig:
         put("tau", check.number(self.tau, "dqn.tau", lo=0, hi=1, lo_open=True))
         for name in ("gamma", "eps_start", "eps_end"):
             put(name, check.number(getattr(self, name), f"dqn.{name}", lo=0, hi=1))
-        if not isinstance(self.device, str):
-            raise ValueError(f"dqn.device must be a string ('auto', 'cpu', 'cuda', ...), got {self.device!r}")
         pick_device(self.device)  # one this torch has (a CUDA device on a CPU-only build is refused here)
         if self.num_threads is not None:
             put("num_threads", check.integer(self.num_threads, "dqn.num_threads", lo=1, hi=1024))

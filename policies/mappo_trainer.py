@@ -71,8 +71,6 @@ class MAPPOTrainConfig:
         for name in ("normalize_advantage", "centralised_critic"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"mappo.{name} must be a bool, got {getattr(self, name)!r}")
-        if not isinstance(self.device, str):
-            raise ValueError(f"mappo.device must be a device name such as 'cpu', 'cuda' or 'auto', got {self.device!r}")
         pick_device(self.device, "mappo.device")  # refuses a device this build or machine lacks
 
     @classmethod

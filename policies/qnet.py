@@ -48,7 +48,9 @@ class QNetwork(nn.Module):
 def pick_device(name: str, field: str = "dqn.device") -> torch.device:
     """``"auto"``: the GPU when one is present, else the CPU; otherwise ``torch.device(name)``, which must be
     one this torch build and machine have (``ValueError`` naming ``field`` otherwise: a CUDA device on a
-    CPU-only build would fail only at first use)."""
+    CPU-only build would fail only at first use; a name that is not a string likewise)."""
+    if not isinstance(name, str):
+        raise ValueError(f"{field} must be a device name such as 'cpu', 'cuda' or 'auto', got {name!r}")
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:

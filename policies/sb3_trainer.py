@@ -50,9 +50,6 @@ class PPOTrainConfig:
         for name in ("gamma", "gae_lambda"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, hi=1))
         object.__setattr__(self, "ent_coef", check.number(self.ent_coef, "sb3_ppo.ent_coef", lo=0))
-        if not isinstance(self.device, str):
-            raise ValueError(f"sb3_ppo.device must be a device name such as 'cpu', 'cuda' or 'auto', got "
-                             f"{self.device!r}")
         pick_device(self.device, "sb3_ppo.device")  # refuses a device this build or machine lacks
 
     @classmethod

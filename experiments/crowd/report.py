@@ -129,8 +129,8 @@ def build_report(out: Path, records: list[Mapping], args: Namespace,
                                 notes=checkpoint_notes(records))
     atomic_write_text(out / "summary.md", text)
     report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
-    return {"results": results, "tests": tests, "speed": speed, "figures": figs, "quick": bool(args.quick),
-            "report": out / "report.html"}
+    return {"results": results, "seeds": seeds, "tests": tests, "speed": speed, "figures": figs,
+            "quick": bool(args.quick), "report": out / "report.html"}
 
 
 def heldout_counts(records: Sequence[Mapping]) -> dict[str, int]:
