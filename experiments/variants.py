@@ -24,13 +24,20 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-from swarmpqa.learning.config import PRESETS_OF_LEARNER, LayeredQConfig, make_config
+from swarmpqa.learning.config import FLAT_FIELDS, PRESETS_OF_LEARNER, LayeredQConfig, make_config
 from swarmpqa.learning.training import PHASE_TWO, SCHEDULES, pretrain_behaviours
 
 ONLINE, TWO_PHASE = SCHEDULES
 FINE_TUNE, FROZEN = PHASE_TWO
-_FIELDS = frozenset(LayeredQConfig.__dataclass_fields__)
+_FIELDS = frozenset(FLAT_FIELDS)
 PRESET = "preset"  # the override key that picks a whole learner (``preset=paper``: the learner as published)
+
+
+def fields_by_section() -> str:
+    """The override keys grouped by the config's sections, for ``--help``:
+    ``"learning: gamma, k, ...; selection: ..."`` (the strategy fields are ``--strategies``')."""
+    return "; ".join(f"{sec}: {', '.join(n for n in names if not n.endswith('_strategy'))}"
+                     for sec, names in LayeredQConfig.sections().items())
 
 
 def literal(text: str) -> Any:

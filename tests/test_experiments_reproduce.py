@@ -34,12 +34,13 @@ def test_crowd_config_json_reproduces_the_run(tmp_path):
     config = json.loads((tmp_path / "config.json").read_text())
 
     layered = next(p for p in config["policies"] if p["method"] == "layered:pqa")
-    for field in ("k", "gamma", "learning_rate", "range_edges", "static_danger_edges", "goal_edges", "rank_decay",
-                  "static_strategy", "coordinator"):
-        assert field in layered["config"], field
-    assert layered["config"]["static_strategy"] == "pqa" and layered["class"] == "LayeredQAgent"
+    for section, field in (("learning", "k"), ("learning", "gamma"), ("learning", "learning_rate"),
+                           ("state", "range_edges"), ("state", "static_danger_edges"), ("state", "goal_edges"),
+                           ("pqa", "rank_decay"), ("selection", "static_strategy"), ("coordination", "coordinator")):
+        assert field in layered["config"][section], field  # every field, by section
+    assert layered["config"]["selection"]["static_strategy"] == "pqa" and layered["class"] == "LayeredQAgent"
     ra = next(p for p in config["policies"] if p["method"] == "layered:ra")
-    assert ra["config"]["static_strategy"] == "random"  # RA: uniform random selection
+    assert ra["config"]["selection"]["static_strategy"] == "random"  # RA: uniform random selection
     apf = next(p for p in config["policies"] if p["method"] == "apf")
     assert {"k_att", "noise"} <= set(apf["config"]) and "influence" in apf["from_env"]
     assert apf["config"]["influence"] > 0  # the value the policy took from the env, not None
@@ -62,8 +63,9 @@ def test_paper_config_json_reproduces_the_run(tmp_path):
     write_run_config(tmp_path, args, specs)
     runner.execute(specs, run_paper, tmp_path, progress=False)
     config = json.loads((tmp_path / "config.json").read_text())
-    assert config["policies"]["pqa"]["config"]["static_strategy"] == "pqa"
-    assert {"k", "gamma", "range_edges"} <= set(config["policies"]["ra"]["config"])
+    assert config["policies"]["pqa"]["config"]["selection"]["static_strategy"] == "pqa"
+    assert {"k", "gamma"} <= set(config["policies"]["ra"]["config"]["learning"])
+    assert "range_edges" in config["policies"]["ra"]["config"]["state"]
     again = paper_args.specs_from_config(config)
     assert again == specs
     assert _as_stored(run_paper(again[0])) == _stored(tmp_path, again[0])["result"]

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from swarmpqa import parallel_env
 from swarmpqa.config import FLAT_OPTIONS, SwarmConfig, config_from_kwargs
-from swarmpqa.learning.config import LayeredQConfig
+from swarmpqa.learning.config import FLAT_FIELDS, LayeredQConfig
 from swarmpqa.world.geometry import obstacle_clearance
 
 _DEFAULTS = SwarmConfig()
@@ -81,7 +81,7 @@ learner_values = st.one_of(values, st.floats(0.0, 1.0), st.lists(st.floats(1.0, 
 
 
 @settings(max_examples=100, deadline=None)
-@given(changes=st.dictionaries(st.sampled_from([f for f in LayeredQConfig.__dataclass_fields__]), learner_values,
+@given(changes=st.dictionaries(st.sampled_from(FLAT_FIELDS), learner_values,
                                min_size=1, max_size=3))
 def test_learner_config_is_validated_up_front(changes):
     try:

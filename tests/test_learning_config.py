@@ -66,3 +66,70 @@ def test_strategy_vocabulary_aliases_and_fixed_coordinator():
         make_config(strategy=name)
     with pytest.raises(ValueError, match="strategy"):
         canonical_strategy("ppo")
+
+
+# ------------------------------------------------------------------------------------------ sections
+def test_sections_and_flat_names_build_the_same_config():
+    from swarmpqa.learning import SafetyConfig, StateConfig
+
+    by_section = LayeredQConfig(safety=SafetyConfig(shield=False), state={"range_edges": (8.0, 20.0)})
+    flat = LayeredQConfig(shield=False, range_edges=(8.0, 20.0))
+    assert by_section == flat and hash(by_section) == hash(flat)
+    assert flat.shield is False and flat.safety.shield is False and flat.state == StateConfig(range_edges=(8.0, 20.0))
+    # a flat name over a given section changes that field only
+    mixed = LayeredQConfig(safety=SafetyConfig(turnaround="any"), shield=False)
+    assert (mixed.shield, mixed.turnaround) == (False, "any")
+    assert flat.replace(safety={"turnaround": "any"}) == LayeredQConfig(shield=False, turnaround="any",
+                                                                        range_edges=(8.0, 20.0))
+
+
+def test_every_field_has_one_section_and_reads_flat():
+    from dataclasses import fields
+
+    from swarmpqa.learning.config_sections import FLAT_FIELDS, SECTION_OF, SECTIONS
+
+    sections = LayeredQConfig.sections()
+    assert list(sections) == ["learning", "selection", "pqa", "safety", "state", "coordination"]
+    names = [n for group in sections.values() for n in group]
+    assert len(names) == len(set(names)) == len(FLAT_FIELDS) == 44
+    c = LayeredQConfig.paper()
+    for name in names:
+        sec = SECTION_OF[name]
+        assert getattr(c, name) == getattr(getattr(c, sec), name)
+    for sec, cls in SECTIONS.items():  # each section's docstring says what each of its fields is
+        for f in fields(cls):
+            assert f"``{f.name}``" in cls.__doc__ or f"``{f.name}=" in cls.__doc__, (sec, f.name)
+
+
+def test_the_record_is_by_section_and_the_flat_record_still_reads():
+    c = LayeredQConfig.paper()
+    d = json.loads(json.dumps(c.to_dict()))
+    assert set(d) == set(LayeredQConfig.sections()) and d["safety"]["shield"] is False
+    assert LayeredQConfig.from_dict(d) == c
+    flat = json.loads(json.dumps(c.flat_dict()))
+    assert set(flat) == {n for g in LayeredQConfig.sections().values() for n in g}
+    assert LayeredQConfig.from_dict(flat) == c
+    assert LayeredQConfig.from_dict({"safety": {"shield": False}, "k": 20.0}) == LayeredQConfig(shield=False, k=20.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"safety": {"sheild": False}}, r"unknown LayeredQConfig.safety keys \['sheild'\]"),
+    ({"safety": 3}, "LayeredQConfig.safety must be a SafetyConfig or a mapping"),
+    ({"gama": 0.5}, r"unknown LayeredQConfig keys \['gama'\]"),
+    ({"state": {"static_danger_edges": (10.0,)}, "fixed_static_level": 2}, "LayeredQConfig.fixed_static_level"),
+    ({"static_danger_edges": (), "dynamic_edges": (), "override_level": 1}, "LayeredQConfig.override_level"),
+])
+def test_bad_sections_name_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LayeredQConfig(**kwargs)
+    with pytest.raises(ValueError, match="must come from a mapping|LayeredQConfig.learning must be a mapping"):
+        LayeredQConfig.from_dict({"learning": 0.9})
+
+
+def test_the_readme_lists_the_fields_by_section():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for sec, names in LayeredQConfig.sections().items():
+        row = next(line for line in readme.splitlines() if line.startswith(f"| `{sec}` |"))
+        assert row.endswith(" | " + ", ".join(f"`{n}`" for n in names) + " |"), sec

@@ -32,8 +32,29 @@ def test_round_trip_restores_tables_and_the_random_stream(tmp_path):
     b = run_period(other, env, 7, NAMES)
     assert a == b and np.array_equal(other.qtable.q, agent.qtable.q)
     meta, _ = read_checkpoint(tmp_path / "ckpt", STEM, FORMAT)
-    assert meta["versions"]["numpy"] == np.__version__ and meta["config"]["gamma"] == 0.9
+    assert meta["versions"]["numpy"] == np.__version__ and meta["config"]["learning"]["gamma"] == 0.9
     assert [p.name for p in sorted((tmp_path / "ckpt").iterdir())] == ["layered_q.0.ckpt"]
+
+
+def test_a_checkpoint_with_the_flat_config_record_still_loads(tmp_path):
+    # checkpoints written before the config had sections hold it by flat field name
+    env, agent = _trained(tmp_path)
+    meta, arrays = agent_state(agent)
+    meta["config"] = agent.config.flat_dict()
+    assert "gamma" in meta["config"] and "learning" not in meta["config"]
+    write_checkpoint(tmp_path / "flat", STEM, FORMAT, meta, arrays)
+    other = make_layered_pqa(env, seed=99)
+    other.load(tmp_path / "flat")
+    assert np.array_equal(other.qtable.q, agent.qtable.q)
+    assert run_period(other, env, 7, NAMES) == run_period(agent, env, 7, NAMES)
+    meta["config"] = {**agent.config.flat_dict(), "rank_decay": 0.5}  # a flat record of another learner
+    write_checkpoint(tmp_path / "other", STEM, FORMAT, meta, arrays)
+    with pytest.raises(ValueError, match="rank_decay"):
+        make_layered_pqa(env).load(tmp_path / "other")
+    meta["config"] = {"gama": 0.9}
+    write_checkpoint(tmp_path / "bad", STEM, FORMAT, meta, arrays)
+    with pytest.raises(ValueError, match="not a LayeredQConfig.*gama"):
+        make_layered_pqa(env).load(tmp_path / "bad")
 
 
 def test_mismatched_learner_is_rejected(tmp_path):

@@ -162,7 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "default) or stay as phase one left them (frozen)")
     p.add_argument("--learner", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
                    help="an extra arm of the layered learner with these LayeredQConfig overrides (e.g. "
-                        "shield=false); repeat for more arms; the default arm always runs")
+                        "shield=false, or preset=paper for the learner as published); repeat for more arms; the "
+                        "default arm always runs. Keys by section: " + variants.fields_by_section().replace("%", "%%"))
     p.add_argument("--mask", type=cli.list_of(str, "mask", choices=MASKS), default=None,
                    help="also fly every policy but the layered learner behind this action mask, as arms named "
                         "POLICY+shield beside the bare ones (shield: the layered learner's one-step safety filter, "

@@ -20,8 +20,7 @@ from typing import Any
 from experiments.crowd.metrics import SETTING, base_method, panel_name, setting_of
 from experiments.crowd.tables import find_test
 from experiments.tables import caption, group_by, markdown_table, nanmean
-
-BEHAVIOURS = ("static", "dynamic", "goal")
+from swarmpqa.learning.config_sections import BEHAVIOURS
 
 
 def diagnostics_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:

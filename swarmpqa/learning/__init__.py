@@ -3,6 +3,8 @@
 Modules, one concern each:
 
 * :mod:`~swarmpqa.learning.config` -- :class:`LayeredQConfig` (every knob, validated), strategy presets;
+* :mod:`~swarmpqa.learning.config_sections` -- its six frozen sections (learning, selection, pqa, safety,
+  state, coordination);
 * :mod:`~swarmpqa.learning.features` -- observation dict -> array -> shared per-step features;
 * :mod:`~swarmpqa.learning.discretize` -- state abstraction per behaviour (documented state counts);
 * :mod:`~swarmpqa.learning.priors` -- PQA: repulsion direction -> action ranking -> prior weights;
@@ -16,9 +18,18 @@ Modules, one concern each:
 
 from swarmpqa.learning.agent import LayeredQAgent, make_layered, make_layered_pqa, make_layered_ra
 from swarmpqa.learning.config import LayeredQConfig, strategy_preset
+from swarmpqa.learning.config_sections import (
+    CoordinationConfig,
+    LearningConfig,
+    PQAConfig,
+    SafetyConfig,
+    SelectionConfig,
+    StateConfig,
+)
 from swarmpqa.learning.qtable import QTable
 from swarmpqa.learning.strategies import make_strategy
 from swarmpqa.learning.training import pretrain_behaviours
 
-__all__ = ["LayeredQAgent", "LayeredQConfig", "QTable", "make_layered", "make_layered_pqa", "make_layered_ra",
+__all__ = ["CoordinationConfig", "LayeredQAgent", "LayeredQConfig", "LearningConfig", "PQAConfig", "QTable",
+           "SafetyConfig", "SelectionConfig", "StateConfig", "make_layered", "make_layered_pqa", "make_layered_ra",
            "make_strategy", "pretrain_behaviours", "strategy_preset"]

@@ -1,10 +1,13 @@
 """The frozen, validated configuration of the layered Q-learner (:class:`LayeredQConfig`).
 
-Every knob of :mod:`swarmpqa.learning` lives here; ``__post_init__`` rejects a bad value with a
-``ValueError`` that names the field (``"LayeredQConfig.gamma must be in [0, 1), got 1.5"``). Distances are
-world units (the env's pixels), angles degrees. :meth:`LayeredQConfig.to_dict` / :meth:`from_dict` give a
-JSON round trip (used by ``save``/``load``), and :func:`strategy_preset` maps the strategy names the
-experiments use onto the per-behaviour strategies.
+Every knob of :mod:`swarmpqa.learning` lives in one of its six sections
+(:mod:`swarmpqa.learning.config_sections`: learning, selection, pqa, safety, state, coordination), each of
+which rejects a bad value with a ``ValueError`` that names the field (``"LayeredQConfig.gamma must be in
+[0, 1), got 1.5"``). Distances are world units (the env's pixels), angles degrees.
+:meth:`LayeredQConfig.to_dict` / :meth:`from_dict` give a JSON round trip by section (used by
+``save``/``load``; the flat record of older checkpoints reads too), the learner as published is
+:data:`PAPER_RULES` over the defaults, and :func:`strategy_preset` maps the strategy names the experiments
+use onto the per-behaviour strategies.
 
 Strategy presets (``strategy=`` of the factories; the name picks the *static-avoidance* strategy, the
 behaviour in which the paper compares PQA with RA):
@@ -28,28 +31,20 @@ same presets with the fixed-priority coordinator (an explicit ``coordinator=`` s
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
 from swarmpqa import validation as check
-from swarmpqa.learning.priors import RANK_RULES
+from swarmpqa.learning import config_sections as sections
+from swarmpqa.learning.config_sections import FLAT_FIELDS as FLAT_FIELDS  # re-exported: the --learner keys
+from swarmpqa.learning.config_sections import SECTION_OF, SECTIONS
 
-BEHAVIOURS = ("static", "dynamic", "goal")
-STRATEGIES = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy")
 PRESETS = ("random", "boltzmann", "pqa", "epsilon_greedy", "greedy", "pqa_all")
 # the strategy vocabulary of the factories and the experiments (see the module docstring)
 STRATEGY_NAMES = ("pqa", "ra", "boltzmann", "epsilon_greedy", "greedy", "pqa_all", "pqa_fixed", "ra_fixed")
 STRATEGY_ALIASES = {"random": "ra", "random_fixed": "ra_fixed"}
 _FIXED_SUFFIX = "_fixed"
-COORDINATORS = ("learned", "fixed")
-EVALUATIONS = ("greedy", "stochastic")
-GREEDY_SCOPES = ("experienced", "all")
-GREEDY_FALLBACKS = ("prior", "uniform")
-DIRECTION_FRAMES = ("goal", "world")
-TURNAROUND_RULES = ("dead_ahead", "any")
-REWARD_TERMS = ("static", "dynamic", "goal", "task")
 
 
 def canonical_strategy(name: str) -> str:
@@ -75,237 +70,99 @@ def strategy_preset(name: str) -> dict[str, str]:
     return {"static_strategy": name, "dynamic_strategy": "boltzmann", "goal_strategy": "boltzmann"}
 
 
-MAX_EDGES = 8  # bin edges per tuple: tables grow with (edges + 1) ** rays, so longer tuples cannot fit memory
-
-
-def _name(name: str) -> str:
-    return f"LayeredQConfig.{name}"
-
-
-def _fail(name: str, msg: str, value: Any) -> None:
-    raise ValueError(f"LayeredQConfig.{name} {msg}, got {value!r}")
-
-
-def _set(cfg: Any, name: str, value: Any) -> None:
-    object.__setattr__(cfg, name, value)
-
-
-def _num(cfg: Any, name: str, **bounds: Any) -> None:
-    _set(cfg, name, check.number(getattr(cfg, name), _name(name), **bounds))
-
-
-def _edges(cfg: Any, name: str) -> None:
-    edges = check.sequence(getattr(cfg, name), _name(name), lambda x, n: check.number(x, n, lo=0, lo_open=True),
-                       max_len=MAX_EDGES, what="positive bin edges")
-    if any(b <= a for a, b in zip(edges, edges[1:])):
-        _fail(name, "must be strictly increasing positive bin edges", edges)
-    _set(cfg, name, edges)
-
-
-def _int(cfg: Any, name: str, lo: int, hi: int) -> None:
-    _set(cfg, name, check.integer(getattr(cfg, name), _name(name), lo=lo, hi=hi))
-
-
-def _choice(cfg: Any, name: str, options: tuple[str, ...]) -> None:
-    _set(cfg, name, check.choice(getattr(cfg, name), _name(name), options))
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class LayeredQConfig:
-    """All knobs of the layered Q-learner (defaults: the competent learner measured in the crowd study).
+    """All knobs of the layered Q-learner (defaults: the competent learner measured in the crowd study),
+    in six frozen sections (:mod:`swarmpqa.learning.config_sections`):
 
-    **Learning** (paper eq. 4-6): ``gamma`` discount; ``k`` the base of the behaviours' selection
-    probabilities ``p ~ k**Q`` (k > 1: larger is greedier); ``learning_rate`` ``None`` for the paper's
-    schedule ``a_n = 1 / (1 + n(s, a))`` (n counts the visit being made, so the first update uses 1/2),
-    or a constant in (0, 1]; ``shared_table`` one set of tables for the whole swarm (every robot's
-    experience trains every robot; the robots are identical) instead of one per robot; ``off_policy``
-    every behaviour learns from every transition with its own reward (else only the active one).
+    ``learning`` (:class:`LearningConfig`: ``gamma``, ``k``, ``learning_rate``, ``shared_table``,
+    ``off_policy``), ``selection`` (:class:`SelectionConfig`: the four strategies, ``epsilon``,
+    ``min_prob``, ``evaluation``, ``greedy_scope``, ``greedy_fallback``), ``pqa`` (:class:`PQAConfig`: the
+    rank rule and the priors), ``safety`` (:class:`SafetyConfig`: ``shield``, ``turnaround``,
+    ``goal_max_turn_deg``), ``state`` (:class:`StateConfig`: the bin edges and sectors of every state) and
+    ``coordination`` (:class:`CoordinationConfig`: the behaviours, the coordinator, the override and the
+    danger levels). Each section's docstring says what its fields mean.
 
-    **Selection**: ``static_strategy`` / ``dynamic_strategy`` / ``goal_strategy`` each one of
-    ``random, boltzmann, pqa, epsilon_greedy, greedy``; ``coordinator_strategy`` the same for the
-    learned coordinator, whose PQA-style prior is the fixed-priority choice (``pqa``, the default);
-    ``epsilon`` for epsilon-greedy; ``min_prob`` a floor that keeps every probability non-zero.
-    ``evaluation`` is what ``train(False)`` does: ``greedy`` (the protocol's evaluation) or
-    ``stochastic`` (the training strategies' own draws, frozen). A greedy choice is the best Q-value
-    among the *experienced* actions of the state (``greedy_scope="experienced"``: an action never tried
-    there has no estimate, and with rewards <= 0 its initial 0 would otherwise outrank every tried action)
-    or among all (``"all"``); a state with no experienced action is a tie between all its allowed
-    actions, broken by ``greedy_fallback``: a uniform draw from the evaluation generator (``uniform``,
-    the usual argmax tie-break) or the behaviour's prior (``prior``: the PQA ranking, the goal bearing;
-    deterministic, but a deterministic prior can lock a greedy robot into a loop).
+    Built from sections, from flat field names, or both (a flat name sets that field of its section, over
+    the section given or the default one)::
 
-    **PQA** (section II.B): ``rank_rule`` ``paper`` (cases 3 and 4 each give one fixed list: left turns
-    first, or right turns first, -180 last) or ``bisector`` (rank by the angular distance between each
-    action and the bisector of straight ahead and the repulsion: the same lists away from the case edges,
-    -180 moving up near them); ``rank_decay`` in (0, 1): the action ranked r (0 = best) gets the weight
-    ``rank_decay**r`` on top of ``k**Q``, faded by ``prior_fade`` = c: in a state visited n times the rank
-    weight is ``rank_decay**(r * c / (c + n))`` -- a prior is a guess for states without experience, and a
-    prior that never fades makes PQA repeat the same turns in a pocket for thousands of steps (single robot,
-    20 % obstacles: 94 of 120 training periods at the step limit without fading, 3 with c = 1); 0 never
-    fades (the prior keeps its full weight); ``turnaround_deg`` the half-width of the turn-around window
-    around 180 degrees (15 gives the paper's 165-195); ``predict_steps`` how far ahead the dynamic prior
-    predicts the neighbours.
+        LayeredQConfig(safety=sections.SafetyConfig(shield=False))
+        LayeredQConfig(shield=False, k=20)            # the same sections, by flat names
+        LayeredQConfig(state={"range_edges": (8.0, 20.0)})
 
-    **Action rules** (which actions a behaviour may choose; every rule falls back to all actions when it
-    leaves none): ``shield`` drops the actions whose one-step move would bring the robot within
-    ``d_min`` of a sensed point (a sonar hit, or a neighbour at its predicted place): a one-step safety
-    filter on the observation, as a potential-field controller has; ``turnaround`` when the avoidance
-    behaviours may take the half turn: ``dead_ahead`` (PQA's case 2, or when no forward action is safe)
-    or ``any``; ``goal_max_turn_deg`` the largest turn goal approach may choose (90: the half turn is
-    an avoidance manoeuvre, and goal approach that may turn around undoes every avoidance turn at once).
-
-    **States** (see :mod:`swarmpqa.learning.discretize` for the counts): ``range_edges`` bin edges of
-    each sonar reading (rim distance); the robot's direction (the paper's internal state) in
-    ``direction_frame`` ``goal`` (the goal bearing relative to the heading: the direction that matters
-    for a task whose goal moves every period) or ``world`` (the world heading), in
-    ``direction_sectors`` sectors (1 drops it); ``speed_edges`` of the speed (fraction of a step; empty
-    drops it); ``dynamic_neighbors`` how many nearest robots the dynamic state encodes, each by
-    ``dynamic_sectors`` bearing sectors x distance bins (``dynamic_edges``, centre to centre) x
-    closing/receding; ``goal_sectors`` x ``goal_edges`` for goal approach. The coordinator's state is
-    static danger (``static_danger_edges`` on the nearest static reading within ``danger_cone_deg`` of
-    the heading: an obstacle beside the robot does not block its way) x robot danger (``dynamic_edges``
-    on the nearest robot) x ``coordinator_goal_sectors``.
-
-    **Layering**: ``behaviours`` the enabled subset of ``static, dynamic, goal``; ``coordinator``
-    ``learned`` or ``fixed`` (subsumption: static when a static danger level reaches
-    ``fixed_static_level``, else dynamic when the robot danger reaches ``fixed_dynamic_level``, else goal);
-    ``coordinator_k`` the learned coordinator's ``k``; ``coordinator_prior`` the logit bonus of the
-    fixed-priority choice (0 = learn from scratch); ``coordinator_reward`` weights of the reward terms
-    the coordinator learns from (the task reward by default); ``coordinator_mask`` lets only applicable
-    behaviours compete (static / dynamic avoidance where a static / robot danger is sensed, goal
-    approach where it has a safe action); ``override_level`` the danger level from which the avoidance
-    behaviour of that danger must drive (0: never; 2, the default: an obstacle within the first static
-    edge ahead, or a robot within the first dynamic edge); ``coordination_trains_behaviours`` whether the
-    behaviours keep learning after two-phase pre-training
-    (:func:`swarmpqa.learning.training.pretrain_behaviours`), or stay frozen while the coordinator learns.
+    Every field reads flat too (``config.shield`` is ``config.safety.shield``), so a component reads the
+    field it needs by the name a user types. A bad value raises a ``ValueError`` naming the field
+    (``"LayeredQConfig.gamma must be in [0, 1), got 1.5"``); an unknown name lists the known ones.
     """
 
-    gamma: float = 0.9
-    k: float = 10.0
-    learning_rate: float | None = None
-    shared_table: bool = True
-    off_policy: bool = True
-    static_strategy: str = "pqa"
-    dynamic_strategy: str = "boltzmann"
-    goal_strategy: str = "boltzmann"
-    coordinator_strategy: str = "pqa"
-    epsilon: float = 0.1
-    min_prob: float = 1e-6
-    evaluation: str = "greedy"
-    greedy_scope: str = "experienced"
-    greedy_fallback: str = "uniform"
-    rank_rule: str = "paper"
-    rank_decay: float = 0.3
-    prior_fade: float = 1.0
-    turnaround_deg: float = 15.0
-    predict_steps: float = 2.0
-    shield: bool = True
-    turnaround: str = "dead_ahead"
-    goal_max_turn_deg: float = 90.0
-    range_edges: tuple[float, ...] = (10.0, 30.0)
-    direction_frame: str = "goal"
-    direction_sectors: int = 4
-    speed_edges: tuple[float, ...] = ()
-    dynamic_neighbors: int = 1
-    dynamic_sectors: int = 8
-    dynamic_edges: tuple[float, ...] = (20.0, 40.0)
-    goal_sectors: int = 8
-    goal_edges: tuple[float, ...] = (25.0, 100.0)
-    static_danger_edges: tuple[float, ...] = (10.0, 30.0)
-    danger_cone_deg: float = 60.0
-    coordinator_goal_sectors: int = 4
-    behaviours: tuple[str, ...] = BEHAVIOURS
-    coordinator: str = "learned"
-    coordinator_k: float = 1000.0
-    coordinator_prior: float = 2.0
-    coordinator_reward: tuple[tuple[str, float], ...] = (("task", 1.0),)
-    coordinator_mask: bool = True
-    override_level: int = 2
-    fixed_static_level: int = 1
-    fixed_dynamic_level: int = 1
-    coordination_trains_behaviours: bool = True
+    learning: sections.LearningConfig
+    selection: sections.SelectionConfig
+    pqa: sections.PQAConfig
+    safety: sections.SafetyConfig
+    state: sections.StateConfig
+    coordination: sections.CoordinationConfig
 
-    def __post_init__(self) -> None:
-        _num(self, "gamma", lo=0, hi=1, hi_open=True)
-        for name in ("k", "coordinator_k"):
-            _num(self, name, lo=1, lo_open=True)
-        if self.learning_rate is not None:
-            _num(self, "learning_rate", lo=0, hi=1, lo_open=True)
-        for name in ("static_strategy", "dynamic_strategy", "goal_strategy", "coordinator_strategy"):
-            _choice(self, name, STRATEGIES)
-        _num(self, "epsilon", lo=0, hi=1)
-        _num(self, "min_prob", lo=0, hi=0.01, lo_open=True, hi_open=True)
-        _choice(self, "evaluation", EVALUATIONS)
-        _choice(self, "greedy_scope", GREEDY_SCOPES)
-        _choice(self, "greedy_fallback", GREEDY_FALLBACKS)
-        _choice(self, "rank_rule", RANK_RULES)
-        _num(self, "rank_decay", lo=0, hi=1, lo_open=True, hi_open=True)
-        _num(self, "prior_fade", lo=0)
-        _num(self, "turnaround_deg", lo=0, hi=90, hi_open=True)
-        _num(self, "predict_steps", lo=0)
-        _choice(self, "turnaround", TURNAROUND_RULES)
-        _num(self, "goal_max_turn_deg", lo=0, hi=180)
-        for name in ("range_edges", "speed_edges", "dynamic_edges", "goal_edges", "static_danger_edges"):
-            _edges(self, name)
-        _choice(self, "direction_frame", DIRECTION_FRAMES)
-        _int(self, "direction_sectors", 1, 36)
-        _int(self, "dynamic_neighbors", 0, 3)
-        _int(self, "dynamic_sectors", 1, 36)
-        _int(self, "goal_sectors", 1, 36)
-        _num(self, "danger_cone_deg", lo=0, hi=180)
-        _int(self, "coordinator_goal_sectors", 1, 36)
-        n_static_levels = len(self.static_danger_edges) + 1
-        n_dyn_levels = len(self.dynamic_edges) + 1
-        _int(self, "fixed_static_level", 1, n_static_levels - 1 if n_static_levels > 1 else 1)
-        _int(self, "fixed_dynamic_level", 1, n_dyn_levels - 1 if n_dyn_levels > 1 else 1)
-        _int(self, "override_level", 0, max(n_static_levels, n_dyn_levels) - 1)
-        b = check.sequence(self.behaviours, _name("behaviours"), lambda x, n: check.choice(x, n, BEHAVIOURS), min_len=1,
-                       max_len=len(BEHAVIOURS), what="behaviour names")
-        if len(set(b)) != len(b):
-            _fail("behaviours", f"must be a non-empty subset of {BEHAVIOURS} without repeats", b)
-        _set(self, "behaviours", tuple(x for x in BEHAVIOURS if x in b))
-        _choice(self, "coordinator", COORDINATORS)
-        _num(self, "coordinator_prior", lo=0)
-        cr = self.coordinator_reward
-        if isinstance(cr, Mapping):
-            items = tuple(cr.items())
-        elif isinstance(cr, (tuple, list)) and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in cr):
-            items = tuple(tuple(p) for p in cr)
-        else:
-            _fail("coordinator_reward", "must map reward terms to weights", cr)
-        if not items or len(items) > len(REWARD_TERMS):
-            _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
-        items = tuple(sorted((check.choice(t, _name("coordinator_reward"), REWARD_TERMS),
-                              check.number(w, _name(f"coordinator_reward[{t!r}]"))) for t, w in items))
-        if len({t for t, _ in items}) != len(items):
-            _fail("coordinator_reward", f"must map terms of {REWARD_TERMS} to finite weights", cr)
-        _set(self, "coordinator_reward", items)
-        for name in ("shared_table", "off_policy", "shield", "coordination_trains_behaviours",
-                     "coordinator_mask"):
-            _set(self, name, check.boolean(getattr(self, name), _name(name)))
+    def __init__(self, learning: sections.LearningConfig | Mapping[str, Any] | None = None,
+                 selection: sections.SelectionConfig | Mapping[str, Any] | None = None,
+                 pqa: sections.PQAConfig | Mapping[str, Any] | None = None,
+                 safety: sections.SafetyConfig | Mapping[str, Any] | None = None,
+                 state: sections.StateConfig | Mapping[str, Any] | None = None,
+                 coordination: sections.CoordinationConfig | Mapping[str, Any] | None = None, **flat: Any) -> None:
+        given = {"learning": learning, "selection": selection, "pqa": pqa, "safety": safety, "state": state,
+                 "coordination": coordination}
+        unknown = sorted(set(flat) - set(SECTION_OF))
+        if unknown:
+            raise ValueError(f"unknown LayeredQConfig keys {unknown}; known: {sorted([*SECTIONS, *SECTION_OF])}")
+        changes: dict[str, dict[str, Any]] = {sec: {} for sec in SECTIONS}
+        for key, value in flat.items():
+            changes[SECTION_OF[key]][key] = value
+        for sec, cls in SECTIONS.items():
+            object.__setattr__(self, sec, _section(sec, cls, given[sec], changes[sec]))
+        self._check_levels()
+
+    def _check_levels(self) -> None:
+        """The danger levels the coordination names must exist among the state's danger edges."""
+        n_static = len(self.state.static_danger_edges) + 1
+        n_dynamic = len(self.state.dynamic_edges) + 1
+        c = self.coordination
+        for name, hi in (("fixed_static_level", max(n_static - 1, 1)), ("fixed_dynamic_level", max(n_dynamic - 1, 1)),
+                         ("override_level", max(n_static, n_dynamic) - 1)):
+            check.integer(getattr(c, name), _name(name), lo=0 if name == "override_level" else 1, hi=hi)
 
     # ------------------------------------------------------------------ helpers
     def strategy_of(self, behaviour: str) -> str:
         """The strategy name of ``behaviour`` (``static``, ``dynamic``, ``goal`` or ``coordinator``)."""
-        return getattr(self, f"{behaviour}_strategy")
+        return getattr(self.selection, f"{behaviour}_strategy")
 
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict that :meth:`from_dict` turns back into an equal config."""
-        d = dataclasses.asdict(self)
-        d["coordinator_reward"] = dict(self.coordinator_reward)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """A JSON-ready dict by section (``{"learning": {"gamma": 0.9, ...}, ...}``) that :meth:`from_dict`
+        turns back into an equal config."""
+        out = {sec: {f.name: _jsonable(getattr(part, f.name)) for f in fields(part)}
+               for sec, part in ((sec, getattr(self, sec)) for sec in SECTIONS)}
+        out["coordination"]["coordinator_reward"] = dict(self.coordination.coordinator_reward)
+        return out
+
+    def flat_dict(self) -> dict[str, Any]:
+        """Every field by its flat name (the format checkpoints had before the sections; :meth:`from_dict`
+        reads it too)."""
+        return {k: v for part in self.to_dict().values() for k, v in part.items()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> LayeredQConfig:
-        """Build from a dict (as :meth:`to_dict` writes it); unknown keys raise ``ValueError``."""
+        """Build from a dict by section (as :meth:`to_dict` writes it), by flat field name (as checkpoints
+        held it before the sections), or a mix; unknown keys raise ``ValueError``."""
         if not isinstance(data, Mapping):
             raise ValueError(f"LayeredQConfig must come from a mapping, got {type(data).__name__}")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown LayeredQConfig keys {unknown}; known: {sorted(names)}")
-        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**kw)
+        sections: dict[str, Any] = {}
+        flat: dict[str, Any] = {}
+        for key, value in data.items():
+            if key in SECTIONS:
+                if not isinstance(value, Mapping):
+                    raise ValueError(f"LayeredQConfig.{key} must be a mapping of its fields, got {value!r:.80}")
+                sections[key] = {k: _tuples(v) for k, v in value.items()}
+            else:
+                flat[key] = _tuples(value)
+        return cls(**sections, **flat)
 
     @classmethod
     def paper(cls) -> LayeredQConfig:
@@ -313,8 +170,67 @@ class LayeredQConfig:
         return preset_config("paper")
 
     def replace(self, **changes: Any) -> LayeredQConfig:
-        """A validated copy with ``changes`` (unknown names raise ``ValueError``)."""
-        return self.from_dict({**self.to_dict(), **changes})
+        """A validated copy with ``changes``: flat field names, or sections (a section given as a mapping
+        changes those fields of this config's section); unknown names raise ``ValueError``."""
+        parts: dict[str, Any] = {sec: getattr(self, sec) for sec in SECTIONS}
+        for sec in SECTIONS:
+            if sec in changes:
+                new = changes.pop(sec)
+                parts[sec] = ({**_fields_of(parts[sec]), **new} if isinstance(new, Mapping) else new)
+        return LayeredQConfig(**parts, **changes)
+
+    @staticmethod
+    def sections() -> dict[str, tuple[str, ...]]:
+        """The field names of every section, in order (for ``--help`` and the README's table)."""
+        return {sec: tuple(f.name for f in fields(cls)) for sec, cls in SECTIONS.items()}
+
+
+def _name(name: str) -> str:
+    return f"LayeredQConfig.{name}"
+
+
+def _fields_of(part: Any) -> dict[str, Any]:
+    return {f.name: getattr(part, f.name) for f in fields(part)}
+
+
+def _section(sec: str, cls: type, given: Any, changes: dict[str, Any]) -> Any:
+    """The section ``sec``: ``given`` (an instance, a mapping of its fields or ``None``) with ``changes``."""
+    if given is None:
+        base: dict[str, Any] = {}
+    elif isinstance(given, cls):
+        if not changes:
+            return given
+        base = _fields_of(given)
+    elif isinstance(given, Mapping):
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(given) - names)
+        if unknown:
+            raise ValueError(f"unknown LayeredQConfig.{sec} keys {unknown}; known: {sorted(names)}")
+        base = dict(given)
+    else:
+        raise ValueError(f"LayeredQConfig.{sec} must be a {cls.__name__} or a mapping of its fields, "
+                         f"got {type(given).__name__}")
+    return cls(**{**base, **changes})
+
+
+def _tuples(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _jsonable(value: Any) -> Any:
+    return [_jsonable(v) for v in value] if isinstance(value, (tuple, list)) else value
+
+
+def _flat_property(sec: str, name: str) -> property:
+    def get(self: LayeredQConfig) -> Any:
+        return getattr(getattr(self, sec), name)
+
+    get.__name__ = name
+    return property(get, doc=f"``{sec}.{name}`` (see :class:`{SECTIONS[sec].__name__}`)")
+
+
+for _field, _sec in SECTION_OF.items():
+    setattr(LayeredQConfig, _field, _flat_property(_sec, _field))
 
 
 # The learner as published: every field whose engineered default (the competent learner the crowd study

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from swarmpqa.checkpoint import read_checkpoint, write_checkpoint
+from swarmpqa.learning.config import LayeredQConfig
 
 FORMAT = "swarmpqa.layered_q/2"
 STEM = "layered_q"
@@ -81,6 +82,15 @@ def _diff(saved: Any, mine: Any, prefix: str) -> list[str]:
     return [] if saved == mine else [f"{prefix} (saved {saved!r}, this learner {mine!r})"]
 
 
+def _config_record(where: str, saved: Any) -> dict[str, Any]:
+    """A saved learner config in today's record (by section): checkpoints written before the sections hold
+    it by flat field name, and load the same."""
+    try:
+        return LayeredQConfig.from_dict(saved).to_dict()
+    except ValueError as err:
+        raise ValueError(f"{where} holds a config that is not a LayeredQConfig: {err}") from None
+
+
 def _check_arrays(where: str, arrays: dict[str, np.ndarray], expected: dict[str, np.ndarray]) -> None:
     if set(arrays) != set(expected):
         raise ValueError(f"{where} holds arrays {sorted(arrays)}, this learner has {sorted(expected)}")
@@ -111,7 +121,9 @@ def load_agent(agent: Any, path: str | Path) -> None:
     """Load what :func:`save_agent` wrote into ``agent`` (which must be built for the same setup)."""
     where = f"layered-Q checkpoint {str(path)!r}"
     meta, arrays = read_checkpoint(path, STEM, FORMAT)
-    mismatch = _diff({k: meta.get(k) for k in _MATCH}, _identity(agent), "checkpoint")
+    saved = {k: meta.get(k) for k in _MATCH}
+    saved["config"] = _config_record(where, saved["config"])
+    mismatch = _diff(saved, _identity(agent), "checkpoint")
     if mismatch:
         raise ValueError(f"{where} does not match this learner: " + "; ".join(mismatch[:6]))
     _check_arrays(where, arrays, _arrays(agent))
