@@ -15,8 +15,8 @@ Each module exposes ``make(env, seed=None, **options)`` and is registered by nam
 :mod:`policies.training` (trainers :mod:`policies.dqn_trainer`, :mod:`policies.sb3_trainer`,
 :mod:`policies.mappo_trainer`), and load what they saved with ``make_policy(name, env, path=...)``.
 Adapters for external libraries (Stable-Baselines3 + SuperSuit, TorchRL/BenchMARL) live in :mod:`policies.sb3` and
-:mod:`policies.torchrl_mappo`; the runnable training examples are ``experiments/sb3_ppo.py`` and
-``experiments/benchmarl_mappo.py``. Importing this package imports no torch.
+:mod:`policies.torchrl_mappo`; the runnable training examples are ``examples/sb3_ppo.py`` and
+``examples/benchmarl_mappo.py``. Importing this package imports no torch.
 """
 
 from policies.common import nearest_action, rollout

@@ -79,7 +79,7 @@ class SB3Policy(PolicyBase):
 
     Actions come from the policy's action distribution: its mode in evaluation (``train(False)``),
     a draw with this object's own ``numpy`` generator in training mode (so no torch RNG is used).
-    ``learn`` is a no-op: train with SB3 (``experiments/sb3_ppo.py``) and wrap the result.
+    ``learn`` is a no-op: train with SB3 (``examples/sb3_ppo.py``) and wrap the result.
     """
 
     def __init__(self, policy: ActorCriticPolicy, seed: int | None = None, env: Any = None) -> None:

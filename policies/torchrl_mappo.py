@@ -5,7 +5,7 @@
   parameter-shared actor sees ``("agents", "observation")`` of shape ``(n_agents, obs_dim)``.
 * :class:`MAPPOPolicy` drives the swarm with a TorchRL ``MultiAgentMLP`` actor (the network BenchMARL's
   MLP model builds), e.g. one trained by BenchMARL's MAPPO (:meth:`MAPPOPolicy.from_benchmarl`, see
-  ``experiments/benchmarl_mappo.py``). Finished robots are fed zeros, as in training (a shared,
+  ``examples/benchmarl_mappo.py``). Finished robots are fed zeros, as in training (a shared,
   decentralised actor, the default, sees one robot at a time, so they do not matter). Evaluation takes
   the most likely action; training mode draws from the softmax with the policy's own generator.
   ``learn`` is a no-op: train with BenchMARL/TorchRL (:mod:`policies.mappo_trainer` trains one on the

@@ -1,5 +1,5 @@
-"""Tiny-budget smoke runs of ``python -m experiments.bench``, ``experiments.bench_vector`` and
-``experiments.bench_memory``: every table row is measured (no ``nan`` where a peer belongs), and a
+"""Tiny-budget smoke runs of ``python -m experiments.bench``, ``experiments.bench.vector`` and
+``experiments.bench.memory``: every table row is measured (no ``nan`` where a peer belongs), and a
 missing peer stops the run loudly. The figures themselves live in BENCHMARKS.md."""
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def test_bench_runs_with_a_tiny_budget_and_measures_the_peer():
 
 
 def test_bench_fails_loudly_without_its_peer(monkeypatch, capsys):
-    from experiments import bench
+    from experiments.bench import env as bench
 
     monkeypatch.setitem(sys.modules, "mpe2", None)  # "import mpe2" now raises ImportError
     with pytest.raises(SystemExit, match="MPE2 peer cannot be imported"):
@@ -49,7 +49,7 @@ def test_bench_fails_loudly_without_its_peer(monkeypatch, capsys):
 
 
 def test_bench_memory_runs_with_a_tiny_budget():
-    res = subprocess.run([sys.executable, "-m", "experiments.bench_memory", "--agents", "2", "--agent-steps", "4000",
+    res = subprocess.run([sys.executable, "-m", "experiments.bench.memory", "--agents", "2", "--agent-steps", "4000",
                           "--resets", "20", "--new-map-resets", "10"], cwd=ROOT, env=ENV,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -59,7 +59,7 @@ def test_bench_memory_runs_with_a_tiny_budget():
 
 def test_mpe2_spread_finds_either_version():
     pytest.importorskip("mpe2")
-    from experiments.bench import mpe2_spread
+    from experiments.bench.env import mpe2_spread
 
     assert mpe2_spread().__name__.split(".")[-1] in ("simple_spread_v4", "simple_spread_v3")
 
@@ -68,7 +68,7 @@ def test_mpe2_spread_finds_either_version():
 def test_bench_vector_with_mappo():
     pytest.importorskip("benchmarl")
     pytest.importorskip("vmas")
-    res = subprocess.run([sys.executable, "-m", "experiments.bench_vector", "--worlds", "2", "--agents", "2",
+    res = subprocess.run([sys.executable, "-m", "experiments.bench.vector", "--worlds", "2", "--agents", "2",
                           "--repeats", "1", "--seconds", "0.05", "--mappo-frames", "120", "--mappo-envs", "2"],
                          cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -78,10 +78,10 @@ def test_bench_vector_with_mappo():
 
 
 def test_bench_vector_rejects_bad_flags_and_fails_loudly_without_vmas(monkeypatch):
-    res = subprocess.run([sys.executable, "-m", "experiments.bench_vector", "--worlds", "0"], cwd=ROOT, env=ENV,
+    res = subprocess.run([sys.executable, "-m", "experiments.bench.vector", "--worlds", "0"], cwd=ROOT, env=ENV,
                          capture_output=True, text=True, timeout=120)
     assert res.returncode != 0 and "--worlds" in res.stderr
-    from experiments import bench_vector
+    from experiments.bench import vector as bench_vector
 
     monkeypatch.setitem(sys.modules, "vmas", None)
     with pytest.raises(SystemExit, match="VMAS peer cannot be imported"):
@@ -89,7 +89,7 @@ def test_bench_vector_rejects_bad_flags_and_fails_loudly_without_vmas(monkeypatc
 
 
 def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
-    from experiments import bench_flights
+    from experiments.bench import flights as bench_flights
 
     got = bench_flights.measure(4, runs=2, periods=1)
     assert got["agent_steps"] > 0 and got["learner_us"] > 0 and got["env_us"] > 0 and 0 < got["share"]
@@ -101,7 +101,7 @@ def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
 def test_bench_trainers_times_every_trainer_and_prints_its_table(capsys):
     pytest.importorskip("torchrl")
     pytest.importorskip("stable_baselines3")
-    from experiments import bench_trainers
+    from experiments.bench import trainers as bench_trainers
 
     got = bench_trainers.measure("dqn", worlds=2, steps=200, options={"hidden": (16,), "learning_starts": 20})
     assert got["agent_steps"] >= 200 and got["seconds"] > 0 and got["updates"] > 0

@@ -1,11 +1,12 @@
-"""Tests of experiments.bench_report: it times the report of a finished run directory, and refuses a
+"""Tests of experiments.bench.report: it times the report of a finished run directory, and refuses a
 directory that is none."""
 
 from __future__ import annotations
 
 import pytest
 
-from experiments import bench_report, runner
+from experiments import runner
+from experiments.bench import report as bench_report
 
 
 def test_times_the_report_of_a_run_directory(tmp_path, capsys):

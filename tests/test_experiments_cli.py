@@ -78,9 +78,9 @@ def test_writable_out_dir_is_made_before_work_and_names_its_problem(tmp_path):
 
 
 HELP_MODULES = ("experiments.crowd", "experiments.paper", "experiments.leaderboard", "experiments.bench",
-                "experiments.bench_vector", "experiments.bench_flights", "experiments.bench_trainers",
-                "experiments.bench_memory", "experiments.bench_report", "experiments.bench_learner",
-                "experiments.sb3_ppo", "experiments.benchmarl_mappo")
+                "experiments.bench.vector", "experiments.bench.flights", "experiments.bench.trainers",
+                "experiments.bench.memory", "experiments.bench.report", "experiments.bench.learner",
+                "examples.sb3_ppo", "examples.benchmarl_mappo")
 
 
 @pytest.mark.parametrize("module", HELP_MODULES)
@@ -91,3 +91,18 @@ def test_every_experiment_cli_prints_its_help(module):
     res = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.startswith("usage: ") and "--" in res.stdout
+
+
+def test_every_module_the_docs_run_exists():
+    # the README and BENCHMARKS name modules by their `python -m` path; a moved module must not leave a stale one
+    import importlib.util
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    named = set()
+    for doc in ("README.md", "BENCHMARKS.md"):
+        named |= set(re.findall(r"python -m ((?:experiments|examples)(?:\.\w+)*)", (root / doc).read_text()))
+    assert {"experiments.crowd", "experiments.bench", "examples.sb3_ppo"} <= named
+    missing = sorted(m for m in named if importlib.util.find_spec(m) is None)
+    assert not missing, missing

@@ -55,7 +55,7 @@ def test_fresh_actor_is_seeded_and_round_trips(tmp_path):
 
 def test_benchmarl_mappo_trains_and_exports_the_same_actor(tmp_path):
     pytest.importorskip("benchmarl")
-    from experiments.benchmarl_mappo import Args, train
+    from examples.benchmarl_mappo import Args, train
     from policies.benchmarl_task import SwarmTask
 
     with pytest.raises(ValueError, match="obstacle_densit"):
@@ -77,7 +77,7 @@ def test_benchmarl_mappo_trains_and_exports_the_same_actor(tmp_path):
 def test_example_runs_as_a_new_user_would(tmp_path, flags):
     pytest.importorskip("benchmarl")
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-m", "experiments.benchmarl_mappo", "--quick", "--out", str(tmp_path),
+    res = subprocess.run([sys.executable, "-m", "examples.benchmarl_mappo", "--quick", "--out", str(tmp_path),
                           *flags],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -91,7 +91,7 @@ def test_example_runs_as_a_new_user_would(tmp_path, flags):
 
 
 def test_example_refuses_bad_flags_before_training(capsys):
-    from experiments.benchmarl_mappo import parse
+    from examples.benchmarl_mappo import parse
 
     for flags, field in ((["--frames", "10"], "frames"), (["--hidden", "8", "-1"], r"hidden\[1\]"),
                          (["--n-envs", "0"], "n-envs")):

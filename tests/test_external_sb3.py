@@ -88,7 +88,7 @@ def test_fresh_policy_is_seeded_and_leaves_the_global_rng_alone():
 @pytest.mark.slow
 def test_example_runs_as_a_new_user_would(tmp_path):
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-m", "experiments.sb3_ppo", "--quick", "--out", str(tmp_path)],
+    res = subprocess.run([sys.executable, "-m", "examples.sb3_ppo", "--quick", "--out", str(tmp_path)],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr[-2000:]
     result = json.loads((tmp_path / "eval.json").read_text())
@@ -104,7 +104,7 @@ def test_example_runs_as_a_new_user_would(tmp_path):
                                           (["--density", "2"], r"world\.obstacle_density"),
                                           (["--agents", "0"], "agents"), (["--device", "toaster"], "device")])
 def test_example_refuses_bad_flags_before_training(flags, field, capsys):
-    from experiments.sb3_ppo import parse
+    from examples.sb3_ppo import parse
 
     with pytest.raises(SystemExit) as err:
         parse(["--quick", *flags])

@@ -61,7 +61,7 @@ def test_steps_equal_the_vector_env():
 @pytest.mark.slow
 def test_benchmarl_mappo_trains_on_the_vector_task(tmp_path):
     pytest.importorskip("benchmarl")
-    from experiments.benchmarl_mappo import Args, train
+    from examples.benchmarl_mappo import Args, train
     from policies.benchmarl_task import SwarmVectorTask
     from policies.torchrl_mappo import MAPPOPolicy
 

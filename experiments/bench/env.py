@@ -12,8 +12,8 @@ times each, and medians are reported with the ratio; MPE2's cost grows with the 
 count, so its large sizes run few steps. The default rules (crashes end periods, episodes reset) are
 measured ``--repeats`` times on different seeds, each run followed by a run of the peer, medians reported
 (the ratio is to the peer measured alongside). The batched env against VMAS and
-MAPPO's training throughput follow (``experiments.bench_vector``). The layered learner's selection + update cost per
-agent-step is reported beside the env step it serves, measured in the same rounds (``experiments.bench_learner``).
+MAPPO's training throughput follow (``experiments.bench.vector``). The layered learner's selection + update cost per
+agent-step is reported beside the env step it serves, measured in the same rounds (``experiments.bench.learner``).
 """
 
 from __future__ import annotations
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> None:
         spread = mpe2_spread()  # fails here, before any measurement, when the peer is missing
         print(f"peer: {spread.__name__}")
     if worlds:
-        from experiments.bench_vector import require_vmas
+        from experiments.bench.vector import require_vmas
 
         require_vmas("experiments.bench", "--worlds ''")
     print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
@@ -204,12 +204,12 @@ def main(argv: list[str] | None = None) -> None:
               f"{reset_ms:.1f} | {rb:,.0f} |")
     batched(worlds, args)
     try:
-        from experiments.bench_learner import measure_learner
+        from experiments.bench.learner import measure_learner
     except ImportError:
-        print("learner benchmark not available (experiments.bench_learner missing)")
+        print("learner benchmark not available (experiments.bench.learner missing)")
         return
     print()
-    print("The layered learner's select + update beside the env step it serves (experiments.bench_learner, CPU time):")
+    print("The layered learner's select + update beside the env step it serves (experiments.bench.learner, CPU time):")
     print("in a training loop (each learner step after the env step, learner-driven steady-state env above); alone")
     print("(learner steps back to back) against the random-action steady-state rate above; the crowd study's env:")
     print()
@@ -228,8 +228,8 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def batched(worlds: list[int], args: argparse.Namespace) -> None:
-    """The batched env against VMAS, and MAPPO on it against the PettingZoo path (``experiments.bench_vector``)."""
-    from experiments import bench_vector
+    """The batched env against VMAS, and MAPPO on it against the PettingZoo path (``experiments.bench.vector``)."""
+    from experiments.bench import vector as bench_vector
 
     if worlds:
         bench_vector.print_env_table(bench_vector.env_rows(worlds, args.repeats, args.seconds), 8)

@@ -1,7 +1,7 @@
 """Memory benchmark: resident-set growth of the swarm env per 100k agent-steps and per 1,000 resets.
 
-    python -m experiments.bench_memory                      # 8 robots: 1M agent-steps, 2,000 + 1,000 resets
-    python -m experiments.bench_memory --agent-steps 200000 --resets 500 --new-map-resets 100
+    python -m experiments.bench.memory                      # 8 robots: 1M agent-steps, 2,000 + 1,000 resets
+    python -m experiments.bench.memory --agent-steps 200000 --resets 500 --new-map-resets 100
 
 Three loops, each in a fresh process after a warm-up as long as the loop itself (allocator pools,
 numba and pymunk caches filled, the heap settled) and with a

@@ -1,6 +1,6 @@
 """Where the time of the batched study goes: the learners' kernel calls against the env's steps.
 
-``python -m experiments.bench_flights --agents 8,32,128 --runs 16 --periods 4`` flies ``runs`` layered PQA
+``python -m experiments.bench.flights --agents 8,32,128 --runs 16 --periods 4`` flies ``runs`` layered PQA
 learners at once (:func:`experiments.flights.fly`), each training for ``periods`` periods in its own world
 (random map, 10 % obstacles, the arena growing as 600 x 400 per 8 robots above 8, so that crowding stays
 constant; a crash ends a robot's period, periods of at most 400 steps), and prints per agent-step the
@@ -51,7 +51,7 @@ def measure(n_agents: int, runs: int, periods: int, seed: int = 0) -> dict[str, 
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_flights", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.bench.flights", description=__doc__.splitlines()[0])
     p.add_argument("--agents", default="8,32,128", help="robots per world, comma-separated (default 8,32,128)")
     p.add_argument("--runs", type=int, default=16, help="learners flown together (default 16)")
     p.add_argument("--periods", type=int, default=4, help="training periods of each (default 4)")

@@ -1,8 +1,8 @@
 """Train parameter-shared PPO on the swarm with Stable-Baselines3 + SuperSuit, then evaluate it.
 
-    python -m experiments.sb3_ppo                     # 100k robot-steps, well under a minute on one core
-    python -m experiments.sb3_ppo --timesteps 1000000 --agents 8 --density 0.1
-    python -m experiments.sb3_ppo --quick             # a couple of thousand steps: the smoke test
+    python -m examples.sb3_ppo                     # 100k robot-steps, well under a minute on one core
+    python -m examples.sb3_ppo --timesteps 1000000 --agents 8 --density 0.1
+    python -m examples.sb3_ppo --quick             # a couple of thousand steps: the smoke test
 
 What it does: SuperSuit pads the swarm env so finished robots stay in with zero observations
 (``black_death_v3``), turns its robots into the sub-envs of one vector env

@@ -1,6 +1,6 @@
 """How fast each deep trainer learns from the batched env: training agent-steps per second.
 
-``python -m experiments.bench_trainers --worlds 4,16,64 --steps 30000 --repeats 3`` trains every policy with
+``python -m experiments.bench.trainers --worlds 4,16,64 --steps 30000 --repeats 3`` trains every policy with
 a trainer (:func:`swarmpqa.policy.trainable_policies`: MAPPO, SB3 PPO, DQN) for ``--steps`` agent-steps on
 ``--worlds`` worlds of the batched env (random map, 10 % obstacles, 8 robots, episodes of at most 400
 steps; every world on one map, tasks from a seeded stream, as the crowd study trains them), through
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     cli.limit_threads()
     from swarmpqa.policy import trainable_policies
 
-    parser = argparse.ArgumentParser(prog="python -m experiments.bench_trainers", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m experiments.bench.trainers", description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=cli.list_of(str, "policy"), default=None,
                         help="trainers to time (default: every policy with a trainer)")
     parser.add_argument("--worlds", type=cli.list_of(int, "world count", lo=1, hi=4096), default=[4, 16, 64])

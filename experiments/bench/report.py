@@ -1,6 +1,6 @@
 """How long a study's report takes: ``build_report`` on the finished runs of a run directory.
 
-    python -m experiments.bench_report runs/crowd-latest --repeat 3
+    python -m experiments.bench.report runs/crowd-latest --repeat 3
 
 Loads ``runs/*.json`` and ``config.json`` of the directory (a ``crowd`` or ``paper`` run directory) and
 builds the whole report (tables, tests, figures, ``summary.md``, ``report.html``) ``--repeat`` times in
@@ -23,7 +23,7 @@ from experiments import cli
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_report", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.bench.report", description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", help="a crowd or paper run directory with finished runs")
     p.add_argument("--repeat", type=cli.bounded_int(1, 100), default=3, help="reports to build (default 3)")
     args = p.parse_args(argv)

@@ -1,9 +1,9 @@
 """Train parameter-shared MAPPO on the swarm with BenchMARL (TorchRL), then evaluate it as a swarm Policy.
 
-    python -m experiments.benchmarl_mappo                 # 6k frames, about 30 s on one CPU core
-    python -m experiments.benchmarl_mappo --frames 200000 --agents 8 --density 0.1
-    python -m experiments.benchmarl_mappo --quick         # a few hundred frames: the smoke test
-    python -m experiments.benchmarl_mappo --vector        # collect from the batched env instead
+    python -m examples.benchmarl_mappo                 # 6k frames, about 30 s on one CPU core
+    python -m examples.benchmarl_mappo --frames 200000 --agents 8 --density 0.1
+    python -m examples.benchmarl_mappo --quick         # a few hundred frames: the smoke test
+    python -m examples.benchmarl_mappo --vector        # collect from the batched env instead
 
 What it does: :class:`policies.benchmarl_task.SwarmTask` hands BenchMARL the swarm env as a TorchRL
 ``PettingZooWrapper`` (all robots in one group, finished robots padded by SuperSuit's black death);

@@ -1,7 +1,7 @@
 """Throughput of the batched env against VMAS, and of MAPPO training on it against the PettingZoo path.
 
-    python -m experiments.bench_vector                       # 1,024 worlds x 8 robots vs VMAS navigation
-    python -m experiments.bench_vector --worlds 32,1024 --repeats 5 --mappo-frames 6000
+    python -m experiments.bench.vector                       # 1,024 worlds x 8 robots vs VMAS navigation
+    python -m experiments.bench.vector --worlds 32,1024 --repeats 5 --mappo-frames 6000
 
 Env: :func:`swarmpqa.vector_env` with ``num_envs`` worlds of 8 robots (600 x 400 arena, 10 % obstacles,
 7 sonar rays), random actions, one process on one CPU thread (``torch.set_num_threads(1)`` for VMAS,
@@ -11,7 +11,7 @@ and get new goals, so every robot acts every step), plus the default rules with 
 The peer is VMAS's ``navigation`` scenario on CPU with the same numbers of worlds and agents (discrete
 actions, its default lidar), measured alternately with ours; medians of the repeats and their ratio.
 
-MAPPO: BenchMARL's MAPPO (``experiments.benchmarl_mappo.train``, the same hyper-parameters for both)
+MAPPO: BenchMARL's MAPPO (``examples.benchmarl_mappo.train``, the same hyper-parameters for both)
 collecting from the batched env (``SwarmVectorTask``: one TorchRL env of ``n_envs`` worlds) and from
 ``n_envs`` padded PettingZoo envs in TorchRL's ``PettingZooWrapper`` + ``SerialEnv`` (``SwarmTask``):
 frames (env steps of one world) per second of the whole run, collection and updates included.
@@ -113,7 +113,7 @@ def env_rows(worlds: list[int], repeats: int, seconds: float, n_agents: int = 8)
 
 def mappo_rates(frames: int, n_envs: int, n_agents: int = 8, seed: int = 0) -> dict[str, float]:
     """Frames per second of BenchMARL MAPPO training on the batched env and on the PettingZoo path."""
-    from experiments.benchmarl_mappo import Args, train
+    from examples.benchmarl_mappo import Args, train
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     if not worlds or min(worlds) < 1 or args.agents < 1 or args.repeats < 1 or args.seconds <= 0 \
             or args.mappo_frames < 0 or args.mappo_envs < 1:
         p.error("--worlds, --agents, --repeats, --mappo-envs must be >= 1, --seconds > 0, --mappo-frames >= 0")
-    require_vmas("experiments.bench_vector", "nothing: VMAS is this benchmark's peer")
+    require_vmas("experiments.bench.vector", "nothing: VMAS is this benchmark's peer")
     print_env_table(env_rows(worlds, args.repeats, args.seconds, args.agents), args.agents)
     if args.mappo_frames:
         print_mappo(args.mappo_frames, args.mappo_envs, args.agents)

@@ -24,7 +24,7 @@ take are not counted; costs are total time over agent-steps (robots that acted),
 figures are medians over steps of the per-step cost instead (the env's steps are not alike: a step in
 which robots can touch runs the physics solver, most steps glide, so its median is well below its mean).
 
-``python -m experiments.bench_learner --agents 8,128 --steps 300`` prints one line per swarm size.
+``python -m experiments.bench.learner --agents 8,128 --steps 300`` prints one line per swarm size.
 """
 
 from __future__ import annotations
