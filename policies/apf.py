@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from policies.common import check_seed, env_config, live_only, obs_layout, stack, turn_angles, wrap_angle
+from swarmpqa import libm
 from swarmpqa import validation as check
 from swarmpqa.codes import HIT_NOTHING, HIT_ROBOT
 from swarmpqa.layout import ObsLayout
@@ -168,7 +169,7 @@ class APFPolicy(PolicyBase):
         if not names:
             return {}
         f = self.force(obs)
-        want = np.arctan2(f[:, 1], f[:, 0])                                     # (n,)
+        want = libm.arctan2(f[:, 1], f[:, 0])                                   # (n,)
         if self.config.noise > 0:
             want = want + self._rng.normal(0.0, self.config.noise, size=want.shape)
         dist = np.abs(wrap_angle(self.turn[None, :] - want[:, None]))           # (n, A)

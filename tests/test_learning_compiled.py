@@ -13,10 +13,10 @@ from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered
 from swarmpqa.learning.features import stack_observations
 
-# the numpy formulation takes numpy's exp and arctan2; the kernels take libm's: the two agree bit for bit only
-# where numpy's are libm's (not on machines where numpy dispatches its own AVX-512 loops)
-pytestmark = pytest.mark.skipif(not libm_matches_numpy(), reason="numpy's exp / arctan2 are not libm's on this "
-                                "machine: the numpy formulation rounds differently from the kernels there")
+# the numpy formulation and the kernels both take libm's exp and atan2 (swarmpqa.libm): they agree bit for bit
+# wherever numba does not vectorise with SVML
+pytestmark = pytest.mark.skipif(not libm_matches_numpy(), reason="numba vectorises with SVML on this machine: "
+                                "the numpy formulation rounds differently from the kernels there")
 
 CONFIGS = {
     "pqa": ("pqa", {}),

@@ -43,7 +43,7 @@ def test_features_and_states_equal_the_numpy_reference_on_env_observations(strat
 
 
 NO_GEN = np.zeros((0, 2), np.intp)
-NUMPY_IS_LIBM = pytest.mark.skipif(not libm_matches_numpy(), reason="numpy's exp is not libm's on this machine: "
+NUMPY_IS_LIBM = pytest.mark.skipif(not libm_matches_numpy(), reason="numba vectorises with SVML on this machine: "
                                    "the numpy references round differently from the kernels there")
 
 

@@ -11,9 +11,10 @@ that formulation documents the maths. This module runs the step through the kern
   behaviours' draw with the fading prior, or the greedy choice);
 * update of the behaviours and the coordinator: one kernel call.
 
-The kernels take libm's ``exp`` and ``atan2``. Where numpy's equal libm's (no AVX-512 loops of its own, no
-SVML), the numpy formulation gives the same numbers bit for bit (``tests/test_learning_compiled.py``
-checks it step by step on such machines); the kernels' numbers are the learner's on every machine.
+The kernels take libm's ``exp`` and ``atan2``, and so does the numpy formulation (through
+:mod:`swarmpqa.libm`, not numpy's own AVX-512 loops), which gives the same numbers bit for bit
+(``tests/test_learning_compiled.py`` checks it step by step wherever numba does not vectorise with SVML);
+the kernels' numbers are the learner's on every machine.
 
 Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
 learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmpqa import libm
 from swarmpqa.codes import HIT_ROBOT
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
@@ -207,7 +208,7 @@ class FeatureExtractor:
         w = _k.static_weights(x, self._ranges.start, self._kinds.start, r, g.max_range, g.d_min, self._inv_range)
         f = w @ self._away  # (n, 2) the paper's F
         values, ys, xs, dyn_clear = _k.features(x, f, self._kernel_ints, self._kernel_floats)
-        angles = np.arctan2(ys, xs, out=ys)  # heading, goal, static F, robots..., [dynamic F]
+        angles = libm.arctan2(ys, xs)  # heading, goal, static F, robots..., [dynamic F]
         _k.fill_turns(values, angles, r + 3)
         np.min(values.take(self._front, axis=1), axis=1, out=values[:, -2])  # front_range
         np.min(values.take(self._cone, axis=1), axis=1, out=values[:, -1])  # cone_range
@@ -243,7 +244,7 @@ class FeatureExtractor:
             dyn_f += 0.0
             ys.append(dyn_f[:, 1:])
             xs.append(dyn_f[:, :1])
-        angles = np.arctan2(np.concatenate(ys, axis=1), np.concatenate(xs, axis=1))  # (n, 3 + kd [+ 1])
+        angles = libm.arctan2(np.concatenate(ys, axis=1), np.concatenate(xs, axis=1))  # (n, 3 + kd [+ 1])
         turns = (angles * _INV_TWO_PI) % 1.0  # heading, goal, static F, robots..., [dynamic F]
         parts = [ranges, min_range[:, None], x[:, self._speed:self._speed + 1],
                  x[:, self._goal_dist:self._goal_dist + 1] * g.diagonal, turns]

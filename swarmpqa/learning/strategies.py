@@ -32,6 +32,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from swarmpqa import libm
+
 GREEDY_SCALE = 1e9
 
 
@@ -70,7 +72,7 @@ def weights(q: np.ndarray, prior: np.ndarray | None, q_scale, prior_scale, epsil
         logits += _scaled(prior, prior_scale) if np.ndim(prior_scale) or prior_scale != 1 else prior
     if mask is not None:
         logits = np.where(mask, logits, -np.inf)
-    p = np.exp(logits - logits.max(axis=1, keepdims=True))
+    p = libm.exp(logits - logits.max(axis=1, keepdims=True))
     if np.any(epsilon):
         e = _column(epsilon)
         width = p.shape[1] if mask is None else mask.sum(axis=1, keepdims=True)

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from swarmpqa import libm
 from swarmpqa.config import SwarmConfig
 from swarmpqa.scenarios.base import Placement, Scenario
 from swarmpqa.world.freespace import FreeSpace
@@ -51,7 +52,7 @@ class _TwoSided(Scenario):
         starts, goals = starts[order], goals[order]
         if not free.reachable(starts, goals).all() or not free.passable[free.grid.index(starts)].all():
             raise ValueError(f"{self.name}: random clutter blocked a start or goal (redraw)")
-        headings = np.arctan2(goals[:, 1] - starts[:, 1], goals[:, 0] - starts[:, 0])
+        headings = libm.arctan2(goals[:, 1] - starts[:, 1], goals[:, 0] - starts[:, 0])
         return Placement(starts, goals, headings)
 
     def _keep_out(self, config: SwarmConfig, boxes: list[tuple[float, float, float, float]]) -> np.ndarray:
@@ -122,4 +123,4 @@ class CircleSwapScenario(Scenario):
         starts = np.stack([cx + r * np.cos(ang), cy + r * np.sin(ang)], axis=1)
         goals = np.stack([cx - r * np.cos(ang), cy - r * np.sin(ang)], axis=1)
         headings = ang + np.pi
-        return Placement(starts, goals, np.arctan2(np.sin(headings), np.cos(headings)))
+        return Placement(starts, goals, libm.arctan2(np.sin(headings), np.cos(headings)))
