@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from experiments import stats
 
 
 def group_by(rows: Iterable[Mapping[str, Any]], keys: Sequence[str]) -> dict[tuple, list[Mapping[str, Any]]]:
@@ -21,6 +23,22 @@ def nanmean(xs: Iterable[float | None]) -> float:
     """Mean of the finite values, NaN when there are none (no warning)."""
     arr = np.asarray([float(x) for x in xs if x is not None and np.isfinite(float(x))], float)
     return float(arr.mean()) if arr.size else math.nan
+
+
+def mean_rows(rows: Iterable[Mapping[str, Any]], keys: Sequence[str], metrics: Iterable[str],
+              bounds: Callable[[str], tuple[float, float]] = lambda _m: (-math.inf, math.inf)) -> list[dict[str, Any]]:
+    """One row per group of ``keys``: its ``seeds`` (rows in the group), and per metric the mean over the group
+    with its 95 % t-interval (``m``, ``m_lo``, ``m_hi``, ``m_n``: :func:`experiments.stats.mean_ci`, clipped to
+    ``bounds(m)``)."""
+    metrics = list(metrics)
+    out = []
+    for key, grp in group_by(rows, keys).items():
+        row: dict[str, Any] = {**dict(zip(keys, key)), "seeds": len(grp)}
+        for m in metrics:
+            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
+            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+        out.append(row)
+    return out
 
 
 def fmt_ci(m: float, lo: float, hi: float, digits: int = 3) -> str:

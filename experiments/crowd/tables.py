@@ -18,7 +18,7 @@ import numpy as np
 from experiments import learning_speed, stats
 from experiments.crowd.metrics import CURVE, METRICS, PQA, RA, SETTING, TESTED, base_method, bounds, trains_on_steps
 from experiments.episodes import PARTNERS
-from experiments.tables import group_by, nanmean
+from experiments.tables import group_by, mean_rows, nanmean
 
 KEYS = ["method", *SETTING]
 
@@ -67,14 +67,11 @@ def eval_curve_seed_table(robots: list[Mapping], teams: list[Mapping], max_steps
 def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
     """The greedy evaluation curve: per (method, setting, evaluation point), the mean over seeds of where
     training stood (:data:`EXPERIENCE`), and of every curve metric with its interval."""
-    rows = []
-    for key, grp in group_by(curve_seeds, [*KEYS, "point"]).items():
-        row: dict[str, Any] = {**dict(zip([*KEYS, "point"], key)), "seeds": len(grp)}
+    keys = [*KEYS, "point"]
+    groups = group_by(curve_seeds, keys)
+    rows = mean_rows(curve_seeds, keys, CURVE, bounds)
+    for row, grp in zip(rows, groups.values()):
         row.update({k: nanmean(g[k] for g in grp) for k in EXPERIENCE})
-        for m in CURVE:
-            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
-            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
-        rows.append(row)
     return rows
 
 
@@ -104,14 +101,7 @@ def seed_table(curve_seeds: list[Mapping], robots: list[Mapping],
 
 def results_table(seed_rows: list[Mapping]) -> list[dict[str, Any]]:
     """Mean and 95 % t-interval over seeds of every metric per (method, setting)."""
-    rows = []
-    for key, grp in group_by(seed_rows, KEYS).items():
-        row: dict[str, Any] = {**dict(zip(KEYS, key)), "seeds": len(grp)}
-        for m in METRICS:
-            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
-            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
-        rows.append(row)
-    return rows
+    return mean_rows(seed_rows, KEYS, METRICS, bounds)
 
 
 def train_curves_table(robots: list[Mapping], window: int) -> list[dict[str, Any]]:

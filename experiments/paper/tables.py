@@ -13,7 +13,7 @@ import numpy as np
 
 from experiments import learning_speed, stats
 from experiments.paper.metrics import CURVE, METRICS, PAIRS, bounds
-from experiments.tables import group_by, nanmean
+from experiments.tables import group_by, mean_rows, nanmean
 
 
 def _first_completions(periods: list[Mapping]) -> tuple[list[float], int]:
@@ -52,15 +52,7 @@ def eval_curve_seed_table(evals: list[Mapping]) -> list[dict[str, Any]]:
 
 def eval_curve_table(curve_seeds: list[Mapping]) -> list[dict[str, Any]]:
     """The greedy evaluation curve: per (strategy, density, evaluation point), mean and interval over seeds."""
-    keys = ["strategy", "density", "period"]
-    rows = []
-    for key, grp in group_by(curve_seeds, keys).items():
-        row: dict[str, Any] = {**dict(zip(keys, key)), "seeds": len(grp)}
-        for m in CURVE:
-            mean, lo, hi, n = stats.mean_ci((g[m] for g in grp), bounds=bounds(m))
-            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
-        rows.append(row)
-    return rows
+    return mean_rows(curve_seeds, ["strategy", "density", "period"], CURVE, bounds)
 
 
 def speed_tables(curve_seeds: list[Mapping], censor: float) -> tuple[list[dict], list[dict]]:
@@ -117,16 +109,12 @@ def unit_table(periods: list[Mapping], evals: list[Mapping], unit: Sequence[str]
 
 def results_table(units: list[Mapping]) -> list[dict[str, Any]]:
     """Mean and 95 % t-interval (clipped to the metric's range) over seeds of every metric, per (strategy, density)."""
-    rows = []
-    for (strategy, density), grp in group_by(units, ["strategy", "density"]).items():
-        row: dict[str, Any] = {"strategy": strategy, "density": density, "seeds": len(grp)}
-        for m in METRICS:
-            mean, lo, hi, n = stats.mean_ci([g[m] for g in grp], bounds=bounds(m))
-            row.update({m: mean, f"{m}_lo": lo, f"{m}_hi": hi, f"{m}_n": n})
+    keys = ["strategy", "density"]
+    rows = mean_rows(units, keys, METRICS, bounds)
+    for row, grp in zip(rows, group_by(units, keys).values()):
         for m in ("collision_pct", "timeout_pct", "distance_completed", "efficiency_completed"):
             row[m] = nanmean(g[m] for g in grp)
         row["never_completed_tasks"] = int(sum(g["never_completed_tasks"] for g in grp))
-        rows.append(row)
     return rows
 
 
