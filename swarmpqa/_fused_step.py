@@ -11,61 +11,71 @@ step one kernel at a time.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from swarmpqa._kernels import assemble_obs, cast, motion
-from swarmpqa._step_kernels import clear_worlds, rules, weighted_sum
-from swarmpqa.rewards import _terms
+from swarmpqa._kernels import ObsParams, assemble_obs, cast, motion
+from swarmpqa._step_kernels import RuleParams, clear_worlds, rules, weighted_sum
+from swarmpqa.rewards import RewardParams, _terms
 
-# ``after_physics``' packed constants (the names document the packing)
-INTS = ("n", "lifelong", "crash_ends", "max_steps", "off_hit", "off_head", "off_speed", "off_goal", "off_nb",
-        "off_mask")
-FLOATS = ("goal_radius", "two_radius", "step_length", "d_min", "d_max", "k_static", "k_dynamic", "arrival",
-          "collision", "step_cost", "max_range", "neighbor_range", "diagonal")
+
+class StepParams(NamedTuple):
+    """The constants of :func:`after_physics`: its own and each kernel's record."""
+
+    n: int  # robots per world
+    goal_radius: float
+    two_radius: float  # twice the robot radius: centre distance minus it is the rim gap
+    step_length: float
+    weights: np.ndarray  # (4,) the reward terms' weights
+    obs_params: ObsParams
+    reward_params: RewardParams
+    rule_params: RuleParams
+
+
+class StepOut(NamedTuple):
+    """What :func:`after_physics` writes for its ``m`` rows."""
+
+    obs: np.ndarray  # (m, D) float32
+    floats: np.ndarray  # (m, 7): the reward terms (4), the reward, the ended period's path length, separation
+    flags: np.ndarray  # (m, 3) bool: terminated, truncated, period end
+    outcome: np.ndarray  # (m,) int8
+    period_steps: np.ndarray  # (m,) int64
 
 
 @njit(cache=True)
-def after_physics(slots, before, hit_static, hit_robot, positions, headings, velocities, goals, in_space, geometry,
-                  sonar, steps, path_length, min_separation, num_steps, clear, front, weights, codes, lo, hi, ci, cf,
-                  obs, floats, flags, outcome, period_steps):
+def after_physics(slots, before, hit_static, hit_robot, robots, tallies, clear, geometry, sonar, params, out):
     """Motion bookkeeping, sensing, clearance, reward terms and reward, observations and period rules of the
     rows ``slots`` that moved (``before`` their positions before the step; ``hit_*`` their contacts).
 
-    Writes what the separate kernels give: ``obs`` ``(m, D)``; ``floats`` ``(m, 7)``: the reward terms, the
-    reward, the ended period's path length and separation; ``flags`` ``(m, 3)``: terminated, truncated,
-    period end; ``outcome``; ``period_steps``. Returns the number of rows with an outcome.
+    ``robots`` (:class:`swarmpqa._kernels.Robots`), ``tallies`` (:class:`swarmpqa._step_kernels.Tallies`) and
+    ``clear`` (per world) are updated in place; ``params`` is a :class:`StepParams`, ``out`` a
+    :class:`StepOut` (records as plain tuples: :mod:`swarmpqa._records`). Returns the number of rows with an
+    outcome.
     """
-    n, lifelong, crash_ends, max_steps = ci[0], ci[1] != 0, ci[2] != 0, ci[3]
-    off_hit, off_head, off_speed, off_goal, off_nb, off_mask = ci[4:10]
-    goal_radius, two_radius, step_length, d_min, d_max = cf[0], cf[1], cf[2], cf[3], cf[4]
-    k_static, k_dynamic, arrival, collision, step_cost = cf[5], cf[6], cf[7], cf[8], cf[9]
-    max_range, neighbor_range, diagonal = cf[10], cf[11], cf[12]
+    positions, headings, velocities, goals, in_space = robots
+    steps, path_length, min_separation, num_steps = tallies
+    n, goal_radius, two_radius, step_length, weights, obs_params, reward_params, rule_params = params
+    obs, floats, flags, outcome, period_steps = out
     m = slots.shape[0]
-    n_rays = sonar.ray_angles.shape[0]
-    k = sonar.k
+    ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
+    n_rays = ray_angles.shape[0]
     moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
     arrived = np.empty(m, np.bool_)
     motion(slots, before, positions, goals, goal_radius, velocities, moved, dist_before, dist_after, arrived, steps,
            path_length)
-    ranges = np.empty((m, n_rays))
-    kinds = np.empty((m, n_rays), np.int64)
-    ids = np.empty((m, n_rays), np.int64)
-    nb_idx = np.empty((m, k), np.int64)
-    nb_dist = np.empty((m, k))
-    clearance = np.empty(m)
-    cast(positions, headings, in_space, slots, n, geometry, sonar, ranges, kinds, ids, nb_idx, nb_dist, clearance)
+    ranges, kinds, ids = np.empty((m, n_rays)), np.empty((m, n_rays), np.int64), np.empty((m, n_rays), np.int64)
+    nb_idx, nb_dist, clearance = np.empty((m, k), np.int64), np.empty((m, k)), np.empty(m)
+    cast(positions, headings, in_space, slots, n, geometry, sonar, (ranges, kinds, ids, nb_idx, nb_dist, clearance))
     gaps = np.empty((m, k))
     for o in range(m):
         for j in range(k):
             gaps[o, j] = nb_dist[o, j] - two_radius
     clear_worlds(slots, n, clearance, nb_dist, two_radius, step_length, clear)
     terms = floats[:, :4]
-    _terms(ranges, kinds, gaps, front, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max,
-           k_static, k_dynamic, step_length, arrival, collision, step_cost, terms)
+    _terms(ranges, kinds, gaps, hit_static, hit_robot, arrived, dist_before, dist_after, reward_params, terms)
     weighted_sum(terms, weights, floats[:, 4])
-    assemble_obs(slots, positions, headings, velocities, goals, ranges, kinds, nb_idx, moved, max_range, step_length,
-                 neighbor_range, diagonal, off_hit, off_head, off_speed, off_goal, off_nb, off_mask, lo, hi, obs)
-    return rules(slots, n, arrived, hit_static, hit_robot, gaps, lifelong, crash_ends, max_steps, codes, num_steps,
-                 min_separation, steps, path_length, flags[:, 0], flags[:, 1], outcome, flags[:, 2], period_steps,
-                 floats[:, 5], floats[:, 6])
+    assemble_obs(slots, robots, ranges, kinds, nb_idx, moved, obs_params, obs)
+    ends = (flags[:, 0], flags[:, 1], outcome, flags[:, 2], period_steps, floats[:, 5], floats[:, 6])  # PeriodRows
+    return rules(slots, arrived, hit_static, hit_robot, gaps, rule_params, tallies, ends)

@@ -9,11 +9,51 @@ O(robots x local density), so the cost per robot stays flat as the swarm grows.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
+
+
+class Robots(NamedTuple):
+    """The robots' state arrays of a batch, one row per slot (updated in place by the step)."""
+
+    positions: np.ndarray  # (S, 2)
+    headings: np.ndarray  # (S,) radians
+    velocities: np.ndarray  # (S, 2) the last step's displacement
+    goals: np.ndarray  # (S, 2)
+    in_space: np.ndarray  # (S,) bool: in its period (in its world)
+
+
+class SonarOut(NamedTuple):
+    """What :func:`cast` writes for its ``m`` observers (row ``o`` belongs to ``observers[o]``)."""
+
+    ranges: np.ndarray  # (m, R) rim-to-hit distance
+    kinds: np.ndarray  # (m, R) HIT_* codes
+    ids: np.ndarray  # (m, R) index hit, -1 for nothing
+    nb_idx: np.ndarray  # (m, k) neighbour slots nearest first, -1 where empty
+    nb_dist: np.ndarray  # (m, k) centre-to-centre distances, inf where empty
+    clearance: np.ndarray  # (m,) rim gap to the nearest wall/obstacle, capped
+
+
+class ObsParams(NamedTuple):
+    """The constants of :func:`assemble_obs`: the scales of the normalised columns, the column offsets of
+    :mod:`swarmpqa.layout` and the per-column clip bounds."""
+
+    max_range: float
+    step_length: float
+    nb_range: float
+    diagonal: float
+    off_hit: int
+    off_head: int
+    off_speed: int
+    off_goal: int
+    off_nb: int
+    off_mask: int
+    lo: np.ndarray  # (D,)
+    hi: np.ndarray  # (D,)
 
 
 @njit(cache=True)
@@ -80,17 +120,18 @@ def _robot_buckets(pos, in_space, base, n, cell, nx, ny):
 
 
 @njit(cache=True)
-def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, ranges, kinds, ids, nb_idx, nb_dist, clearance):
-    """Fill ``ranges/kinds/ids`` (m, R), ``nb_idx/nb_dist`` (m, k) and ``clearance`` (m,) for the ``observers``.
+def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
+    """Fill ``out`` (a :class:`SonarOut`: ranges/kinds/ids (m, R), nb_idx/nb_dist (m, k), clearance (m,))
+    for the ``observers``.
 
     Robots are slots of a flat batch: slot ``s`` is robot ``s % n_per_world`` of world ``s // n_per_world``
     (one world: slot = robot index); ``observers`` are ascending slots, and robots see only robots and
     obstacles of their own world. ``geo`` is a :class:`swarmpqa.sensors.Geometry` (row ``w`` = world ``w``),
     ``sonar`` a :class:`swarmpqa.sensors.SonarParams`.
     """
-    ray_angles, radius, max_range = sonar.ray_angles, sonar.radius, sonar.max_range
-    width, height, k, nb_range = sonar.width, sonar.height, sonar.k, sonar.nb_range
-    ob_cell, ob_nx, ob_ny = sonar.ob_cell, sonar.ob_nx, sonar.ob_ny
+    ranges, kinds, ids, nb_idx, nb_dist, clearance = out
+    ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
+    start, items, cx, cy, rad, circle, e0, e1, ax_, ay_, ex_, ey_ = geo
     n_rays = ray_angles.shape[0]
     t_cap = radius + max_range
     # robot buckets (cell >= both the ray reach and the neighbour range, so 3x3 cells suffice)
@@ -105,10 +146,9 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, ranges, kinds, i
         if i // n_per_world != world:
             world = i // n_per_world
             rstart, ritems = _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny)
-            ob_start, ob_items = geo.start[world], geo.items[world]
-            ob_cx, ob_cy, ob_rad, ob_circle = geo.cx[world], geo.cy[world], geo.rad[world], geo.circle[world]
-            ob_e0, ob_e1, ax, ay, ex, ey = geo.e0[world], geo.e1[world], geo.ax[world], geo.ay[world], \
-                geo.ex[world], geo.ey[world]
+            ob_start, ob_items = start[world], items[world]
+            ob_cx, ob_cy, ob_rad, ob_circle = cx[world], cy[world], rad[world], circle[world]
+            ob_e0, ob_e1, ax, ay, ex, ey = e0[world], e1[world], ax_[world], ay_[world], ex_[world], ey_[world]
         px, py = pos[i, 0], pos[i, 1]
         for q in range(n_rays):
             a = hd[i] + ray_angles[q]
@@ -196,15 +236,17 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, ranges, kinds, i
         for q in range(n_rays):
             v = ranges[o, q] - radius
             ranges[o, q] = min(max(v, 0.0), max_range)
-        clearance[o] = _static_clearance(px, py, radius, width, height, sonar.clearance_cap, ob_start, ob_items,
-                                         ob_cell, ob_nx, ob_ny, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1,
-                                         ax, ay, ex, ey)
+        clearance[o] = _static_clearance(px, py, sonar, geo, world)
 
 
 @njit(cache=True)
-def assemble_obs(idx, pos, hd, vel, goals, ranges, kinds, nb_idx, moved, max_range, step_length, nb_range,
-                 diag, off_hit, off_head, off_speed, off_goal, off_nb, off_mask, lo, hi, obs):
-    """Write the flat observation rows (see :mod:`swarmpqa.layout`) of robots ``idx`` into ``obs``."""
+def assemble_obs(idx, robots, ranges, kinds, nb_idx, moved, params, obs):
+    """Write the flat observation rows (see :mod:`swarmpqa.layout`) of robots ``idx`` into ``obs``
+    (``robots`` a :class:`Robots`, ``params`` an :class:`ObsParams`)."""
+    positions, headings, velocities, goals, in_space = robots
+    (max_range, step_length, nb_range, diagonal, off_hit, off_head, off_speed, off_goal, off_nb, off_mask,
+     lo, hi) = params
+    pos, hd, vel, diag = positions, headings, velocities, diagonal
     m, n_rays = ranges.shape
     k = nb_idx.shape[1]
     for o in range(m):
@@ -243,9 +285,15 @@ def assemble_obs(idx, pos, hd, vel, goals, ranges, kinds, nb_idx, moved, max_ran
 
 
 @njit(cache=True)
-def _static_clearance(px, py, radius, width, height, limit, ob_start, ob_items, ob_cell, ob_nx, ob_ny, ob_cx, ob_cy,
-                      ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey):
-    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) in any direction, capped at ``limit``."""
+def _static_clearance(px, py, sonar, geo, world):
+    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) of ``world`` in any direction, capped at
+    ``clearance_cap``."""
+    ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
+    start, items, cx, cy, rad, circle, e0, e1, ax_, ay_, ex_, ey_ = geo
+    limit = clearance_cap
+    ob_start, ob_items, ob_cx, ob_cy, ob_rad = start[world], items[world], cx[world], cy[world], rad[world]
+    ob_circle, ob_e0, ob_e1 = circle[world], e0[world], e1[world]
+    ax, ay, ex, ey = ax_[world], ay_[world], ex_[world], ey_[world]
     best = min(px, width - px, py, height - py) - radius
     if best > limit:
         best = limit

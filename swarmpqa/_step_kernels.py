@@ -9,9 +9,42 @@ cost per robot stays flat for many.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+
+class RuleParams(NamedTuple):
+    """The constants of the period rules (:func:`rules`)."""
+
+    n: int  # robots per world
+    lifelong: bool  # an arrival gives a new goal instead of ending the period
+    crash_ends: bool  # a crash ends the robot's period
+    max_steps: int  # the episode's step limit
+    codes: np.ndarray  # (3,) int8 outcome codes: goal, collision, timeout
+
+
+class Tallies(NamedTuple):
+    """The running counts the rules read and advance in place: per slot the period's steps, path length and
+    nearest robot gap so far; per world the episode's step count."""
+
+    steps: np.ndarray  # (S,) int64
+    path_length: np.ndarray  # (S,)
+    min_separation: np.ndarray  # (S,)
+    num_steps: np.ndarray  # (E,) int64
+
+
+class PeriodRows(NamedTuple):
+    """What :func:`rules` writes per row: the flags, the outcome code and the ended period's totals."""
+
+    terminated: np.ndarray  # (m,) bool
+    truncated: np.ndarray  # (m,) bool
+    outcome: np.ndarray  # (m,) int8
+    period_end: np.ndarray  # (m,) bool
+    period_steps: np.ndarray  # (m,) int64
+    period_path: np.ndarray  # (m,)
+    period_separation: np.ndarray  # (m,)
 
 
 @njit(cache=True)
@@ -53,16 +86,18 @@ def clear_worlds(slots, n, clearance, nb_dist, two_radius, step, clear):
 
 
 @njit(cache=True)
-def rules(slots, n, arrived, hit_static, hit_robot, gaps, lifelong, crash_ends, max_steps, codes, num_steps,
-          min_separation, steps, path_length, term, trunc, outcome, period_end, period_steps, period_path,
-          period_sep):
-    """The period rules of one step; returns how many rows have an outcome.
+def rules(slots, arrived, hit_static, hit_robot, gaps, params, tallies, out):
+    """The period rules of one step (``params`` a :class:`RuleParams`, ``tallies`` the :class:`Tallies`
+    advanced in place, ``out`` the :class:`PeriodRows` written); returns how many rows have an outcome.
 
     Advances each stepping world's step count, folds the nearest robot gap into the running minimum,
     and per row sets terminated (goal unless lifelong; a crash when ``crash_ends``), truncated (step
     limit), the outcome code (``codes`` = goal, collision, timeout; 0 none) and, where the period ended
     (terminated, truncated or a lifelong arrival), that period's steps, path length and separation.
     """
+    n, lifelong, crash_ends, max_steps, codes = params
+    steps, path_length, min_separation, num_steps = tallies
+    terminated, truncated, outcome, period_end, period_steps, period_path, period_separation = out
     m = slots.shape[0]
     w_prev = -1
     for o in range(m):
@@ -78,15 +113,15 @@ def rules(slots, n, arrived, hit_static, hit_robot, gaps, lifelong, crash_ends, 
         crashed = hit_static[o] or hit_robot[o]
         t = (arrived[o] and not lifelong) or (crashed and crash_ends)
         tr = (not t) and num_steps[s // n] >= max_steps
-        term[o], trunc[o] = t, tr
+        terminated[o], truncated[o] = t, tr
         outcome[o] = codes[0] if arrived[o] else codes[1] if crashed else codes[2] if tr else 0
         if outcome[o] != 0:
             ends += 1
         period_end[o] = t or tr or (arrived[o] and lifelong)
         if period_end[o]:
-            period_steps[o], period_path[o], period_sep[o] = steps[s], path_length[s], min_separation[s]
+            period_steps[o], period_path[o], period_separation[o] = steps[s], path_length[s], min_separation[s]
         else:
-            period_steps[o], period_path[o], period_sep[o] = 0, 0.0, np.inf
+            period_steps[o], period_path[o], period_separation[o] = 0, 0.0, np.inf
     return ends
 
 

@@ -24,10 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from swarmpqa._records import plain
 from swarmpqa._step_kernels import weighted_sum
 from swarmpqa.codes import HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 from swarmpqa.config import SwarmConfig
@@ -47,6 +49,20 @@ class StepOutcome:
     dist_after: np.ndarray  # (m,)
 
 
+class RewardParams(NamedTuple):
+    """The constants of the compiled terms (:meth:`RewardTerms.params`)."""
+
+    front: np.ndarray  # (n_front,) int64: the rays the static and dynamic terms sum over
+    d_min: float
+    d_max: float
+    k_static: float
+    k_dynamic: float
+    step_length: float
+    arrival: float
+    collision: float
+    step_cost: float
+
+
 def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float,
         front: Sequence[int] | None = None) -> np.ndarray:
     """The paper's eq. (1) per row of ``distances`` (m, R): -1, -k*sum(1/d) in band, or 0.
@@ -64,8 +80,10 @@ def eq1(distances: np.ndarray, d_min: float, d_max: float, k: float,
 
 
 @njit(cache=True)
-def _terms(ranges, kinds, gaps, front, hit_static, hit_robot, arrived, dist_before, dist_after, d_min, d_max, k_s,
-           k_d, step, arrival, collision, step_cost, out):
+def _terms(ranges, kinds, gaps, hit_static, hit_robot, arrived, dist_before, dist_after, params, out):
+    """The four terms (see the module docstring) of every row into ``out`` (m, 4); ``params`` is a
+    :class:`RewardParams`."""
+    front, d_min, d_max, k_static, k_dynamic, step_length, arrival, collision, step_cost = params
     m = ranges.shape[0]
     for o in range(m):
         s_col, s_sum, d_col, d_sum = False, 0.0, False, 0.0
@@ -88,13 +106,13 @@ def _terms(ranges, kinds, gaps, front, hit_static, hit_robot, arrived, dist_befo
                 d_col = True
             elif d <= d_max:
                 d_sum += 1.0 / d
-        out[o, 0] = -1.0 if (s_col or hit_static[o]) else -k_s * s_sum
-        out[o, 1] = -1.0 if (d_col or hit_robot[o]) else -k_d * d_sum
+        out[o, 0] = -1.0 if (s_col or hit_static[o]) else -k_static * s_sum
+        out[o, 1] = -1.0 if (d_col or hit_robot[o]) else -k_dynamic * d_sum
         if arrived[o]:
             out[o, 2] = arrival
             out[o, 3] = arrival
         else:
-            out[o, 2] = min(max((dist_before[o] - dist_after[o]) / step, -1.0), 1.0)
+            out[o, 2] = min(max((dist_before[o] - dist_after[o]) / step_length, -1.0), 1.0)
             out[o, 3] = collision if (hit_static[o] or hit_robot[o]) else step_cost
 
 
@@ -115,12 +133,17 @@ class RewardTerms:
 
     def __call__(self, out: StepOutcome) -> np.ndarray:
         """Columns in :attr:`names` order."""
-        c = self.config
         res = np.empty((len(out.ranges), len(self.names)))
-        _terms(out.ranges, out.kinds, out.nb_gap, self.front, out.hit_static, out.hit_robot, out.arrived,
-               out.dist_before, out.dist_after, c.sensors.d_min, c.sensors.d_max, self.k_static, self.k_dynamic,
-               c.robot.step_length, c.rewards.arrival, c.rewards.collision, c.rewards.step_cost, res)
+        _terms(out.ranges, out.kinds, out.nb_gap, out.hit_static, out.hit_robot, out.arrived, out.dist_before,
+               out.dist_after, plain(self.params()), res)
         return res
+
+    def params(self) -> RewardParams:
+        """The constants of the compiled terms, from this instance's current attributes."""
+        c = self.config
+        return RewardParams(self.front, float(c.sensors.d_min), float(c.sensors.d_max), float(self.k_static),
+                            float(self.k_dynamic), float(c.robot.step_length), float(c.rewards.arrival),
+                            float(c.rewards.collision), float(c.rewards.step_cost))
 
     def scalar(self, terms: np.ndarray) -> np.ndarray:
         """The weighted sum of the terms (``config.rewards.weights``), added in column order.

@@ -194,6 +194,6 @@ class SonarModel:
         nb_idx = np.empty((m, self.k), np.int64)
         nb_dist = np.empty((m, self.k))
         clearance = np.empty(m)
-        _kernels.cast(positions, headings, in_space, observers, n_per_world, geometry, self.params, ranges, kinds,
-                      ids, nb_idx, nb_dist, clearance)
+        _kernels.cast(positions, headings, in_space, observers, n_per_world, tuple(geometry), tuple(self.params),
+                      (ranges, kinds, ids, nb_idx, nb_dist, clearance))  # records as plain tuples (SonarOut)
         return Readings(observers, ranges, kinds, ids, nb_idx, nb_dist, clearance)

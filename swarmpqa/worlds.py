@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmpqa import _fused_step, _kernels, _step_kernels
+from swarmpqa._records import plain
 from swarmpqa.codes import (
     OBSTACLE,
     OUTCOME_COLLISION,
@@ -82,14 +83,8 @@ class WorldBatch:
         slots = num_worlds * n
         self.layout = ObsLayout.from_config(config)
         self._obs_size = self.layout.size
-        self._obs_lo, self._obs_hi = self.layout.bounds()
-        sl = self.layout.slices
-        self._obs_offsets = tuple(sl[k].start for k in ("hit_kind", "heading", "speed", "goal", "neighbors",
-                                                          "neighbor_mask"))
         self._turns = np.asarray(config.robot.turn_angles)
-        self._diag = float(np.hypot(config.world.width, config.world.height))
         self._two_radius = 2 * config.robot.radius
-        self._codes = np.array([OUTCOME_GOAL, OUTCOME_COLLISION, OUTCOME_TIMEOUT], np.int8)
         self.rngs = [np.random.default_rng() for _ in range(num_worlds)]
         self.worlds: list[PhysicsWorld | None] = [None] * num_worlds
         self.free: list[FreeSpace | None] = [None] * num_worlds
@@ -100,37 +95,43 @@ class WorldBatch:
         self.in_space = np.zeros(slots, bool)  # the robot is in its period (in its world)
         self.goals = np.zeros((slots, 2))
         self.velocities = np.zeros((slots, 2))
-        self.tracker = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
+        self.tracker = t = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
         self.num_steps = np.zeros(num_worlds, np.int64)
         self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
         self._no_hits: dict[int, np.ndarray] = {}  # m -> read-only zeros (the hit columns of a contact-free step)
+        # the kernels' records: the state arrays (never rebound, updated in place) and the constants
+        # (as plain tuples: swarmpqa._records)
+        self._robots = plain(_kernels.Robots(positions=self.positions, headings=self.headings,
+                                             velocities=self.velocities, goals=self.goals, in_space=self.in_space))
+        self._tallies = plain(_step_kernels.Tallies(steps=t.steps, path_length=t.path_length,
+                                                    min_separation=t.min_separation, num_steps=self.num_steps))
+        obs_params = self._pack_obs()
+        rule_params = _step_kernels.RuleParams(
+            n=n, lifelong=bool(config.scenario.lifelong), crash_ends=bool(config.crash_ends_period),
+            max_steps=int(config.max_steps),
+            codes=np.array([OUTCOME_GOAL, OUTCOME_COLLISION, OUTCOME_TIMEOUT], np.int8))
+        self._obs_params, self._rule_params = plain(obs_params), plain(rule_params)
         # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
         self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
         if self._fused:
-            self._pack_fused()
+            self._step_params = plain(_fused_step.StepParams(
+                n=n, goal_radius=float(config.robot.goal_radius), two_radius=float(self._two_radius),
+                step_length=float(config.robot.step_length), weights=reward_terms.weights, obs_params=obs_params,
+                reward_params=reward_terms.params(), rule_params=rule_params))
 
     @property
     def n_actions(self) -> int:
         return len(self._turns)
 
-    def _pack_fused(self) -> None:
-        """The arguments of :func:`swarmpqa._fused_step.after_physics` that stay (arrays updated in place):
-        the pose arrays before the geometry, the rest after it (see its ``INTS`` and ``FLOATS``)."""
-        cfg, rt, t = self.config, self.reward_terms, self.tracker
-        ints = {"n": self.n, "lifelong": int(cfg.scenario.lifelong), "crash_ends": int(cfg.crash_ends_period),
-                "max_steps": cfg.max_steps}
-        ints.update(zip(("off_hit", "off_head", "off_speed", "off_goal", "off_nb", "off_mask"), self._obs_offsets))
-        floats = {"goal_radius": cfg.robot.goal_radius, "two_radius": self._two_radius,
-                  "step_length": float(cfg.robot.step_length), "d_min": cfg.sensors.d_min,
-                  "d_max": cfg.sensors.d_max, "k_static": rt.k_static, "k_dynamic": rt.k_dynamic,
-                  "arrival": cfg.rewards.arrival, "collision": cfg.rewards.collision,
-                  "step_cost": cfg.rewards.step_cost, "max_range": cfg.sensors.max_range,
-                  "neighbor_range": cfg.sensors.neighbor_range, "diagonal": self._diag}
-        self._fused_state = (self.positions, self.headings, self.velocities, self.goals, self.in_space)
-        self._fused_args = (self.sensor_model.params, t.steps, t.path_length, t.min_separation, self.num_steps,
-                            self.clear, rt.front, rt.weights, self._codes, self._obs_lo, self._obs_hi,
-                            np.array([ints[k] for k in _fused_step.INTS], np.int64),
-                            np.array([floats[k] for k in _fused_step.FLOATS], np.float64))
+    def _pack_obs(self) -> _kernels.ObsParams:
+        """The constants of :func:`swarmpqa._kernels.assemble_obs` (column offsets from :attr:`layout`)."""
+        cfg, sl = self.config, self.layout.slices
+        lo, hi = self.layout.bounds()
+        offsets = (sl[k].start for k in ("hit_kind", "heading", "speed", "goal", "neighbors", "neighbor_mask"))
+        off = dict(zip(("off_hit", "off_head", "off_speed", "off_goal", "off_nb", "off_mask"), map(int, offsets)))
+        return _kernels.ObsParams(max_range=float(cfg.sensors.max_range), step_length=float(cfg.robot.step_length),
+                                  nb_range=float(cfg.sensors.neighbor_range),
+                                  diagonal=float(np.hypot(cfg.world.width, cfg.world.height)), **off, lo=lo, hi=hi)
 
     def world_slots(self, worlds: np.ndarray) -> np.ndarray:
         """All slots of ``worlds`` (ascending world indices), ascending."""
@@ -225,12 +226,12 @@ class WorldBatch:
         rows = StepRows(slots, obs, terms, self.reward_terms.scalar(terms), np.empty(m, bool), np.empty(m, bool),
                         np.empty(m, np.int8), partner, np.empty(m, bool), np.empty(m, np.int64), np.empty(m),
                         np.empty(m), contacts)
-        t = self.tracker  # steps and path length were counted by the motion kernel
-        ends = _step_kernels.rules(slots, self.n, arrived, hit_static, hit_robot, gaps, cfg.scenario.lifelong,
-                                   cfg.crash_ends_period, cfg.max_steps, self._codes, self.num_steps,
-                                   t.min_separation, t.steps, t.path_length, rows.terminated, rows.truncated,
-                                   rows.outcome, rows.period_end, rows.period_steps, rows.period_path,
-                                   rows.period_separation)
+        # steps and path length were counted by the motion kernel
+        ends = _step_kernels.rules(slots, arrived, hit_static, hit_robot, gaps, self._rule_params, self._tallies,
+                                   plain(_step_kernels.PeriodRows(
+                                       terminated=rows.terminated, truncated=rows.truncated, outcome=rows.outcome,
+                                       period_end=rows.period_end, period_steps=rows.period_steps,
+                                       period_path=rows.period_path, period_separation=rows.period_separation)))
         rows.ends = ends
         if ends:
             self._end_periods(rows, metrics)
@@ -245,8 +246,9 @@ class WorldBatch:
         floats = np.empty((m, 7))  # terms (4), reward, period path, period separation
         flags = np.empty((m, 3), bool)  # terminated, truncated, period end
         outcome, period_steps = np.empty(m, np.int8), np.empty(m, np.int64)
-        ends = _fused_step.after_physics(slots, before, hit_static, hit_robot, *self._fused_state, self.bank.geometry,
-                                         *self._fused_args, obs, floats, flags, outcome, period_steps)
+        ends = _fused_step.after_physics(slots, before, hit_static, hit_robot, self._robots, self._tallies,
+                                         self.clear, tuple(self.bank.geometry), tuple(self.sensor_model.params),
+                                         self._step_params, (obs, floats, flags, outcome, period_steps))  # StepOut
         rows = StepRows(slots, obs, floats[:, :4], floats[:, 4], flags[:, 0], flags[:, 1], outcome, partner,
                         flags[:, 2], period_steps, floats[:, 5], floats[:, 6], contacts, ends=ends)
         if ends:
@@ -344,12 +346,9 @@ class WorldBatch:
 
     def _observe(self, slots: np.ndarray, readings: Readings, moved: np.ndarray) -> np.ndarray:
         """The (m, D) float32 observations of ``slots`` (layout: :mod:`swarmpqa.layout`)."""
-        cfg = self.config
         obs = np.empty((len(slots), self.layout.size), np.float32)
-        _kernels.assemble_obs(
-            slots, self.positions, self.headings, self.velocities, self.goals, readings.ranges, readings.kinds,
-            readings.nb_index, np.asarray(moved, float), cfg.sensors.max_range, cfg.robot.step_length,
-            cfg.sensors.neighbor_range, self._diag, *self._obs_offsets, self._obs_lo, self._obs_hi, obs)
+        _kernels.assemble_obs(slots, self._robots, readings.ranges, readings.kinds, readings.nb_index,
+                              np.asarray(moved, float), self._obs_params, obs)
         return obs
 
 

@@ -8,9 +8,22 @@ from __future__ import annotations
 
 import heapq
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+
+class Fill(NamedTuple):
+    """The state and targets of one obstacle fill (:func:`place_obstacle`)."""
+
+    occ: np.ndarray  # (rows, cols) bool, updated in place: the cells covered so far
+    keep_out: np.ndarray  # (rows, cols) bool: cells no random obstacle may cover (any shape when unused)
+    use_keep_out: bool
+    cell: float  # the grid's cell size
+    total: int  # cells in the grid
+    target: float  # the covered fraction sought
+    tol: float  # how far above it a candidate may push it
 
 
 @njit(cache=True)
@@ -99,13 +112,15 @@ def raster_mask(cx, cy, reach, vx, vy, inflate, r0, r1, c0, c1, cell):
 
 
 @njit(cache=True)
-def place_obstacle(cx, cy, radius, vx, vy, cell, n_rows, n_cols, occ, keep_out, use_keep_out, covered, total, target,
-                   tol):
-    """One candidate of ``geometry.generate_obstacles``: rasterise it (``rasterise``: its bounding rows and
-    cols, then :func:`raster_mask`), reject it when it covers no cell, touches ``keep_out`` (when
-    ``use_keep_out``) or would push the covered fraction above ``target + tol``; else mark its cells in
-    ``occ`` and return the new count of covered cells (-1: rejected). The arithmetic is that of the numpy
-    steps it replaced, so the same candidates are kept."""
+def place_obstacle(cx, cy, radius, vx, vy, covered, fill):
+    """One candidate of ``geometry.generate_obstacles`` (centre, bounding radius, outline ``vx``/``vy``):
+    rasterise it (``rasterise``: its bounding rows and cols, then :func:`raster_mask`), reject it when it
+    covers no cell, touches ``fill.keep_out`` (when ``fill.use_keep_out``) or would push the covered
+    fraction (``covered`` cells so far) above ``fill.target + fill.tol``; else mark its cells in
+    ``fill.occ`` and return the new count of covered cells (-1: rejected). ``fill`` is a :class:`Fill`.
+    The arithmetic is that of the numpy steps it replaced, so the same candidates are kept."""
+    occ, keep_out, use_keep_out, cell, total, target, tol = fill
+    n_rows, n_cols = occ.shape
     reach = radius + 0.0
     r0 = max(int((cy - reach) / cell), 0)
     r1 = min(int((cy + reach) / cell) + 1, n_rows)

@@ -225,7 +225,9 @@ def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: 
     target = config.obstacle_density
     tol = 0.005
     covered = int(occ.sum())
-    no_keep_out = np.zeros((0, 0), bool)
+    fill = tuple(_grid_kernels.Fill(occ=occ, keep_out=np.zeros((0, 0), bool) if keep_out is None else keep_out,
+                                    use_keep_out=keep_out is not None, cell=float(grid.cell), total=int(total),
+                                    target=float(target), tol=tol))  # a plain tuple (swarmpqa._records)
     tries = 0
     while covered / total < target - tol:
         tries += 1
@@ -240,9 +242,7 @@ def generate_obstacles(config: WorldConfig, rng: np.random.Generator, keep_out: 
             v = np.asarray(ob.vertices, float)
             vx, vy = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
         got = _grid_kernels.place_obstacle(float(ob.center[0]), float(ob.center[1]), float(ob.radius), vx, vy,
-                                      float(grid.cell), grid.shape[0], grid.shape[1], occ, no_keep_out
-                                      if keep_out is None else keep_out, keep_out is not None, covered, total,
-                                      float(target), tol)
+                                           covered, fill)
         if got < 0:
             continue
         covered = got
