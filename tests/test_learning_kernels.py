@@ -86,9 +86,9 @@ def _select(mode, states, allowed, q_rows, n_rows, priors, stochastic, sel, gen_
     selection = SEL.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, priors,
                               np.zeros(nb, bool) if prior_tie is None else prior_tie, experienced)
     applicable = np.ones((n, nb), bool) if applicable is None else applicable
-    return SEL.select(coord, selection, stochastic, q_rows, n_rows, cq[0], cq[1], np.zeros(n, np.int64),
-                      np.zeros(n, np.int64), states, allowed, applicable, gen_c, gen_b,
-                      np.zeros(n, np.int64) if group is None else group)
+    return SEL.select(coord, selection, stochastic, (q_rows, n_rows, cq[0], cq[1]),
+                      (np.zeros(n, np.int64), np.zeros(n, np.int64), states, allowed, applicable),
+                      (gen_c, gen_b, np.zeros(n, np.int64) if group is None else group))
 
 
 @NUMPY_IS_LIBM
@@ -178,15 +178,15 @@ def test_rows_of_several_learners_draw_what_each_learner_draws_alone(stochastic)
                               True)
     tables = group.astype(np.int64)
     base = np.zeros(n, np.int64)
-    together = SEL.select(coord, selection, stochastic, q_rows, n_rows, cq, cn, tables, base, states, allowed,
-                          applicable, gens_c, gens_b, group)
+    together = SEL.select(coord, selection, stochastic, (q_rows, n_rows, cq, cn),
+                          (tables, base, states, allowed, applicable), (gens_c, gens_b, group))
     for g in range(3):
         rows = np.flatnonzero(group == g)
         twin_c = generator_handle(gens[3 + g][2])[None]
         twin_b = generator_handle(gens[g][2])[None]
-        alone = SEL.select(coord, selection, stochastic, q_rows, n_rows, cq, cn, tables[rows], base[rows],
-                           states[rows], allowed[rows], applicable[rows], twin_c, twin_b,
-                           np.zeros(len(rows), np.int64))
+        alone = SEL.select(coord, selection, stochastic, (q_rows, n_rows, cq, cn),
+                           (tables[rows], base[rows], states[rows], allowed[rows], applicable[rows]),
+                           (twin_c, twin_b, np.zeros(len(rows), np.int64)))
         assert np.array_equal(together[0][rows], alone[0]) and np.array_equal(together[1][rows], alone[1])
         assert gens[g][0].random() == gens[g][2].random() and gens[3 + g][0].random() == gens[3 + g][2].random()
 

@@ -12,6 +12,10 @@ import pytest
 import swarmpqa
 from swarmpqa import _fused_step, _kernels, _step_kernels, rewards, sensors
 from swarmpqa._records import plain
+from swarmpqa.learning import _kernels as _lk
+from swarmpqa.learning import _select_kernels as _sel
+from swarmpqa.learning.batch import Context
+from swarmpqa.learning.qtable import QTable
 from swarmpqa.world import _grid_kernels
 
 # kernel -> {parameter: the record it is}
@@ -26,6 +30,13 @@ TAKES = {
                                 "params": _fused_step.StepParams, "out": _fused_step.StepOut,
                                 "sonar": sensors.SonarParams},
     _grid_kernels.place_obstacle: {"fill": _grid_kernels.Fill},
+    _lk.q_update: {"table": _lk.Table},
+    _lk.table_shape: {"table": _lk.Table},
+    _sel._mode: {"coord": _sel.Coordination},
+    _sel._choose_behaviour: {"coord": _sel.Coordination},
+    _sel.select: {"sel": _sel.Selection, "rows": _sel.TableRows, "ctx": Context, "draws": _sel.Draws},
+    _sel.update: {"table": _lk.Table, "step": _sel.Transition, "behaviours": _sel.BehaviourUpdate,
+                  "coordinator": _sel.CoordinatorUpdate},
 }
 
 
@@ -66,3 +77,10 @@ def test_the_env_hands_its_kernels_plain_records():
     for rec in (batch._robots, batch._tallies, batch._obs_params, batch._rule_params, batch._step_params):
         assert type(rec) is tuple
     assert batch._robots[0] is batch.positions  # the state arrays themselves, updated in place
+
+
+def test_a_q_table_hands_its_record_in_field_order():
+    q = QTable(2, 5, 3, gamma=0.8)
+    rec = _lk.Table(*q.record())
+    assert rec.q_flat is q._q_flat and rec.n_flat is q._n_flat
+    assert (rec.n_actions, rec.n_states, rec.gamma) == (3, 5, 0.8) and type(rec.gamma) is float

@@ -20,12 +20,23 @@ them in, so the generators are consumed exactly as by the numpy path.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 _INV_TWO_PI = 1.0 / (2 * math.pi)
 _HIT_ROBOT = 3.0
+
+
+class Table(NamedTuple):
+    """A Q table as the kernels see it (:meth:`swarmpqa.learning.qtable.QTable.record`)."""
+
+    q_flat: np.ndarray  # (tables * n_states * n_actions,) the values, row-major
+    n_flat: np.ndarray  # the same shape: visit counts
+    n_actions: int
+    n_states: int  # rows per table
+    gamma: float
 
 
 @njit(cache=True)
@@ -152,14 +163,24 @@ def encode(values, cols, thresholds, term_col, term_weight, bias):
 
 
 @njit(cache=True)
-def q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group, valid, valid_idx, gamma, lr, unique):
-    """One batch of Q updates (``QTable.targets`` then ``QTable.apply``) on the flat tables ``qf``, ``nf``.
+def table_shape(table):
+    """``(n_actions, n_states)`` of a :class:`Table` record."""
+    q_flat, n_flat, n_actions, n_states, gamma = table
+    return n_actions, n_states
+
+
+@njit(cache=True)
+def q_update(table, flat, next_rows, rewards, terminal, group, valid, valid_idx, lr, unique):
+    """One batch of Q updates (``QTable.targets`` then ``QTable.apply``) on ``table`` (a :class:`Table`, as a
+    plain tuple: :mod:`swarmpqa._records`).
 
     Transition ``t`` moves entry ``flat[t]`` towards ``rewards[t] + gamma * max Q(next_rows[t], .)``
     (the max over the actions ``valid[valid_idx[t]]`` allows, with no bootstrap where
     ``terminal[t // group]``). Every target is read before any entry changes. ``lr <= 0`` means the
     visit-count rate ``1 / (1 + n)``; a constant rate is only handled here when ``unique``.
     """
+    q_flat, n_flat, n_actions, n_states, gamma = table
+    qf, nf = q_flat, n_flat
     m = flat.shape[0]
     target = np.empty(m)
     masked = valid.shape[0] > 0

@@ -31,7 +31,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from swarmpqa.learning._kernels import q_update
+from swarmpqa.learning._kernels import q_update, table_shape
 
 
 @intrinsic
@@ -267,35 +267,62 @@ class Selection(NamedTuple):
     experienced: bool
 
 
+class TableRows(NamedTuple):
+    """The Q rows the selection reads: the behaviours' and the coordinator's values and visit counts."""
+
+    q_rows: np.ndarray  # (tables * S, A)
+    n_rows: np.ndarray  # (tables * S, A)
+    cq_rows: np.ndarray  # (tables * S_c, B); empty when the coordinator does not learn
+    cn_rows: np.ndarray  # (tables * S_c, B)
+
+
+class Draws(NamedTuple):
+    """Where the selection's uniforms come from: generator handles per learner and each row's learner."""
+
+    gens_c: np.ndarray  # (L, 2) the coordinators' generators (unused unless it samples)
+    gens_b: np.ndarray  # (L, 2) the behaviours' generators
+    group: np.ndarray  # (m,) int64 the learner of each row
+
+
+@njit(cache=True)
+def _mode(coord):
+    """The :class:`Coordination` record's ``mode``."""
+    mode, epsilon, q_scale, prior_scale, choice_table, order, prior_table, n_states, goal, fallback = coord
+    return mode
+
+
 @njit(cache=True)
 def _choose_behaviour(coord, i, s, applicable, cq_rows, cn_rows, table, u):
     """Row ``i``'s driving behaviour in coordinator state ``s`` (see :class:`Coordination`)."""
-    mode = coord.mode
+    mode, epsilon, q_scale, prior_scale, choice_table, order, prior_table, n_states, goal, fallback = coord
     ok = applicable[i]
     if mode == FIXED:
-        return _fixed(coord.choice_table, s, ok, coord.order)
+        return _fixed(choice_table, s, ok, order)
     if mode == SUBTASK:
-        c = coord.choice_table[s]
-        if c == coord.goal and coord.fallback >= 0 and not ok[c]:
-            return coord.fallback
+        c = choice_table[s]
+        if c == goal and fallback >= 0 and not ok[c]:
+            return fallback
         return c
-    r = table * coord.n_states + s
+    r = table * n_states + s
     if mode == GREEDY:
-        return _greedy(cq_rows[r], ok, cn_rows[r], True, coord.prior_table[s], True, 0.0)
+        return _greedy(cq_rows[r], ok, cn_rows[r], True, prior_table[s], True, 0.0)
     nb = ok.shape[0]
     zc = np.empty(nb)
-    _coordinator_row(zc, cq_rows[r], coord.prior_table[s], ok, coord.q_scale, coord.prior_scale)
+    _coordinator_row(zc, cq_rows[r], prior_table[s], ok, q_scale, prior_scale)
     for b in range(nb):
         zc[b] = math.exp(zc[b])
-    if coord.epsilon != 0:
-        _mix_epsilon(zc, ok, coord.epsilon)
+    if epsilon != 0:
+        _mix_epsilon(zc, ok, epsilon)
     return _draw(zc, u)
 
 
 @njit(cache=True)
-def select(coord, sel, stochastic, q_rows, n_rows, cq_rows, cn_rows, tables, base, states, allowed, applicable,
-           gens_c, gens_b, group):
+def select(coord, sel, stochastic, rows, ctx, draws):
     """``LayeredQAgent._select``: the behaviour and the action of every robot, with libm's ``exp``.
+
+    Records (as plain tuples, :mod:`swarmpqa._records`): ``coord`` a :class:`Coordination`, ``sel`` a
+    :class:`Selection`, ``rows`` :class:`TableRows`, ``ctx`` the rows' ``swarmpqa.learning.batch.Context``,
+    ``draws`` :class:`Draws`.
 
     Row ``i`` reads behaviour ``j``'s Q row ``base[i] + states[i, j]`` and prior row ``states[i, j + B + 1]``,
     the coordinator's row ``tables[i] * n_states + states[i, B]``; it draws from the generators
@@ -304,10 +331,15 @@ def select(coord, sel, stochastic, q_rows, n_rows, cq_rows, cn_rows, tables, bas
     what that learner alone would draw, and the batch-wide parts of the draw (the epsilon mix and the floor
     apply to all rows of a batch when any row needs them, as ``strategies.weights``) are taken per group.
     """
+    q_rows, n_rows, cq_rows, cn_rows = rows
+    tables, base, states, allowed, applicable = ctx
+    gens_c, gens_b, group = draws
+    q_scale, prior_scale, epsilon, floor, uses_prior, fade, priors, prior_tie, experienced = sel
+    mode = _mode(coord)
     n = tables.shape[0]
     nb = allowed.shape[1]
     na = allowed.shape[2]
-    u_c = _row_uniforms(gens_c, group) if coord.mode == SAMPLED else np.empty(n)
+    u_c = _row_uniforms(gens_c, group) if mode == SAMPLED else np.empty(n)
     u_b = _row_uniforms(gens_b, group)
     behaviour = np.empty(n, np.int64)
     for i in range(n):
@@ -317,28 +349,28 @@ def select(coord, sel, stochastic, q_rows, n_rows, cq_rows, cn_rows, tables, bas
         for i in range(n):
             c = behaviour[i]
             r = base[i] + states[i, c]
-            actions[i] = _greedy(q_rows[r], allowed[i, c], n_rows[r], sel.experienced,
-                                 sel.priors[states[i, c + nb + 1]], sel.prior_tie[c], u_b[i])
+            actions[i] = _greedy(q_rows[r], allowed[i, c], n_rows[r], experienced, priors[states[i, c + nb + 1]],
+                                 prior_tie[c], u_b[i])
         return behaviour, actions
     n_groups = gens_b.shape[0]
     any_eps = np.zeros(n_groups, np.bool_)
     any_floor = np.zeros(n_groups, np.bool_)
     for i in range(n):
-        any_eps[group[i]] |= sel.epsilon[behaviour[i]] != 0
-        any_floor[group[i]] |= sel.floor[behaviour[i]] != 0
+        any_eps[group[i]] |= epsilon[behaviour[i]] != 0
+        any_floor[group[i]] |= floor[behaviour[i]] != 0
     z = np.empty(na)
     for i in range(n):
         c = behaviour[i]
         r = base[i] + states[i, c]
-        fade = _fade(n_rows[r], sel.fade) if sel.uses_prior else 1.0
-        _behaviour_row(z, q_rows[r], sel.q_scale[c], sel.uses_prior, sel.priors[states[i, c + nb + 1]],
-                       sel.prior_scale[c], fade, allowed[i, c])
+        faded = _fade(n_rows[r], fade) if uses_prior else 1.0
+        _behaviour_row(z, q_rows[r], q_scale[c], uses_prior, priors[states[i, c + nb + 1]], prior_scale[c], faded,
+                       allowed[i, c])
         for a in range(na):
             z[a] = math.exp(z[a])
         if any_eps[group[i]]:
-            _mix_epsilon(z, allowed[i, c], sel.epsilon[c])
+            _mix_epsilon(z, allowed[i, c], epsilon[c])
         if any_floor[group[i]]:
-            _floor(z, allowed[i, c], sel.floor[c])
+            _floor(z, allowed[i, c], floor[c])
         actions[i] = _draw(z, u_b[i])
     return behaviour, actions
 
@@ -356,16 +388,59 @@ def exp_all(z):
 NONE, EVERY, ACTIVE = 0, 1, 2
 
 
+class Transition(NamedTuple):
+    """One step of every row, as :func:`update` learns from it (the contexts before and after the step)."""
+
+    base: np.ndarray  # (m,) first Q row of each row's table
+    states: np.ndarray  # (m, 2B + 1) behaviour states, coordinator state, prior rows
+    next_base: np.ndarray
+    next_states: np.ndarray
+    actions: np.ndarray  # (m,) the actions taken
+    terms: np.ndarray  # (m, T) the reward terms
+    terminal: np.ndarray  # (m,) bool: no bootstrap
+    next_allowed: np.ndarray  # (m, B, A) C-contiguous: the actions each behaviour may take next
+    tables: np.ndarray  # (m,) the coordinator table of each row
+    behaviour: np.ndarray  # (m,) the behaviour that drove
+    next_applicable: np.ndarray  # (m, B) C-contiguous: the behaviours the coordinator may pick next
+
+
+class BehaviourUpdate(NamedTuple):
+    """Which behaviour columns learn: ``mode`` ``EVERY`` (all), ``ACTIVE`` (``cols[i]`` of row ``i``) or
+    ``NONE``; ``term_cols[j]`` is the reward term behaviour ``j`` learns from."""
+
+    mode: int
+    cols: np.ndarray  # (m,) int64 (``ACTIVE`` only)
+    term_cols: np.ndarray  # (B,) int64
+
+
+class CoordinatorUpdate(NamedTuple):
+    """Whether and from what the coordinator learns: its state column, and its rewards -- ``given`` or,
+    when ``term >= 0``, ``weight * terms[:, term]`` (one product, exact whatever order a dot product would
+    sum the zeros in)."""
+
+    learns: bool
+    col: int  # the coordinator state's column of ``states``
+    given: np.ndarray  # (m,) rewards (used when ``term < 0``)
+    term: int
+    weight: float
+
+
 @njit(cache=True)
-def update(qf, nf, n_actions, gamma, lr, unique, mode, cols, base, states, next_base, next_states, acts, terms,
-           term_cols, terminal, next_allowed, coord, cqf, cnf, n_behaviours, n_states_c, tables, coord_col, behaviour,
-           coord_rewards, coord_term, coord_weight, next_applicable, coord_gamma):
+def update(table, coord_table, step, behaviours, coordinator, lr, unique):
     """One step's Q updates (``LayeredQAgent._update``): the behaviours' -- every behaviour column of every
     robot (``EVERY``, transitions robot-major), the column ``cols[i]`` of robot ``i`` (``ACTIVE``) or none
-    -- then, when ``coord``, the coordinator's; each through :func:`q_update` with the bootstrap max over
-    the next step's allowed actions and applicable behaviours. The coordinator's rewards are
-    ``coord_rewards``, or, when ``coord_term >= 0``, ``coord_weight * terms[:, coord_term]`` (the weighted sum
-    of a single term: one product, exact whatever order a dot product would sum the zeros in)."""
+    -- then, when the coordinator learns, the coordinator's; each through :func:`q_update` with the
+    bootstrap max over the next step's allowed actions and applicable behaviours.
+
+    Records (plain tuples, :mod:`swarmpqa._records`): ``table`` and ``coord_table`` :class:`Table` (the
+    behaviours' and the coordinator's), ``step`` a :class:`Transition`, ``behaviours`` a
+    :class:`BehaviourUpdate`, ``coordinator`` a :class:`CoordinatorUpdate`; ``lr <= 0`` the visit-count rate.
+    """
+    q_flat, n_flat, n_actions, n_states, gamma = table
+    (base, states, next_base, next_states, actions, terms, terminal, next_allowed, tables, behaviour,
+     next_applicable) = step
+    mode, cols, term_cols = behaviours
+    learns, col, given, term, weight = coordinator
     n = base.shape[0]
     nb = term_cols.shape[0]
     if mode != NONE:
@@ -378,25 +453,25 @@ def update(qf, nf, n_actions, gamma, lr, unique, mode, cols, base, states, next_
         for t in range(m):
             i = t // group
             j = t % group if mode == EVERY else cols[i]
-            flat[t] = (base[i] + states[i, j]) * n_actions + acts[i]
+            flat[t] = (base[i] + states[i, j]) * n_actions + actions[i]
             next_rows[t] = next_base[i] + next_states[i, j]
             rewards[t] = terms[i, term_cols[j]]
             valid_idx[t] = i * nb + j
-        q_update(qf, nf, n_actions, flat, next_rows, rewards, terminal, group,
-                 next_allowed.reshape(n * nb, n_actions), valid_idx, gamma, lr, unique)
-    if coord:
+        q_update(table, flat, next_rows, rewards, terminal, group, next_allowed.reshape(n * nb, n_actions),
+                 valid_idx, lr, unique)
+    if learns:
+        n_behaviours, n_states_c = table_shape(coord_table)
         flat = np.empty(n, np.int64)
         next_rows = np.empty(n, np.int64)
         valid_idx = np.empty(n, np.int64)
         for i in range(n):
             row = tables[i] * n_states_c
-            flat[i] = (row + states[i, coord_col]) * n_behaviours + behaviour[i]
-            next_rows[i] = row + next_states[i, coord_col]
+            flat[i] = (row + states[i, col]) * n_behaviours + behaviour[i]
+            next_rows[i] = row + next_states[i, col]
             valid_idx[i] = i
-        rewards = coord_rewards
-        if coord_term >= 0:
+        rewards = given
+        if term >= 0:
             rewards = np.empty(n)
             for i in range(n):
-                rewards[i] = terms[i, coord_term] * coord_weight
-        q_update(cqf, cnf, n_behaviours, flat, next_rows, rewards, terminal, 1, next_applicable, valid_idx,
-                 coord_gamma, lr, unique)
+                rewards[i] = terms[i, term] * weight
+        q_update(coord_table, flat, next_rows, rewards, terminal, 1, next_applicable, valid_idx, lr, unique)

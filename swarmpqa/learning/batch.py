@@ -29,6 +29,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.compiled import generator_handle
 
@@ -37,7 +38,7 @@ _NO_INT = np.zeros(0, np.int64)
 _NO_FLOAT = np.zeros(0)
 _NO_ROWS = np.zeros((0, 1))
 _NO_COUNTS = np.zeros((0, 1), np.int32)
-_NO_FLAT_COUNTS = np.zeros(0, np.int32)
+_NO_TABLE = tuple(_k.Table(q_flat=_NO_FLOAT, n_flat=np.zeros(0, np.int32), n_actions=1, n_states=1, gamma=0.0))
 
 
 class Context(NamedTuple):
@@ -171,8 +172,8 @@ class LearnerBatch:
         gens_b = self._gens[0 if training else 1]
         gens_c = self._gens[2 if training else 3] if self.coordinator_learns and stochastic else _NO_GEN
         coord, sel = self._records(agent)
-        return _sel.select(coord, sel, stochastic, self.q_rows, self.n_rows, self.cq_rows, self.cn_rows, ctx.tables,
-                           ctx.base, ctx.states, ctx.allowed, ctx.applicable, gens_c, gens_b, slots)
+        return _sel.select(coord, sel, stochastic, (self.q_rows, self.n_rows, self.cq_rows, self.cn_rows),
+                           tuple(ctx), (gens_c, gens_b, slots))  # TableRows, Context, Draws as plain tuples
 
     def _records(self, agent: Any) -> tuple:
         """The kernels' records for the mode ``agent`` is in (every learner of the batch has the same)."""
@@ -196,24 +197,26 @@ class LearnerBatch:
         learns = self.coordinator_learns and agent.subtask is None
         rewards = _NO_FLOAT
         q = agent.qtable
+        coord_table = _NO_TABLE
         if learns:
             cq = agent.coordinator.qtable
-            cqf, cnf, c_actions, c_states, c_gamma = self._cq.reshape(-1), self._cn.reshape(-1), cq.n_actions, \
-                cq.n_states, cq.gamma
+            coord_table = tuple(_k.Table(q_flat=self._cq.reshape(-1), n_flat=self._cn.reshape(-1),
+                                         n_actions=cq.n_actions, n_states=cq.n_states, gamma=float(cq.gamma)))
             if term < 0:  # several weighted terms: numpy's dot, per learner (BLAS rounds by its rows)
                 rewards = np.empty(len(slots))
                 bounds = segments_of(slots).tolist()
                 for a, b in zip(bounds[:-1], bounds[1:]):
                     rewards[a:b] = terms[a:b].dot(agent._coord_w)
-        else:
-            cqf, cnf, c_actions, c_states, c_gamma = _NO_FLOAT, _NO_FLAT_COUNTS, 1, 1, 0.0
         lr = q.learning_rate
-        _sel.update(self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.gamma, 0.0 if lr is None else float(lr),
-                    not self.config.shared_table, mode, _NO_INT if cols is None else np.asarray(cols, np.int64),
-                    ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, agent.layer.term_columns, terminal,
-                    np.ascontiguousarray(nxt.allowed), learns, cqf, cnf, c_actions, c_states, ctx.tables,
-                    len(agent.behaviours), behaviour, rewards, term, weight, np.ascontiguousarray(nxt.applicable),
-                    c_gamma)
+        table = tuple(_k.Table(q_flat=self._q.reshape(-1), n_flat=self._n.reshape(-1), n_actions=q.n_actions,
+                               n_states=q.n_states, gamma=float(q.gamma)))
+        # per-step records as plain tuples in field order (see CompiledStep.update)
+        transition = (ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, terminal,  # Transition
+                      np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
+        learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
+        _sel.update(table, coord_table, transition, learn_cols,  # BehaviourUpdate
+                    (learns, len(agent.behaviours), rewards, term, float(weight)),  # CoordinatorUpdate
+                    0.0 if lr is None else float(lr), not self.config.shared_table)
 
     def _any_agent(self, slots: np.ndarray) -> Any:
         agent = self.agents[int(slots[0])] if len(slots) else next(a for a in self.agents if a is not None)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from swarmpqa.learning import _context_kernels as _ck
+from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.features import not_finite
 
@@ -40,6 +41,7 @@ _NO_COUNTS = np.zeros((0, 1), np.int32)
 _NO_REF = np.zeros((0, 0))
 _NO_FLAT_COUNTS = np.zeros(0, np.int32)
 _NO_GEN = np.zeros((0, 2), np.intp)
+_NO_TABLE = tuple(_k.Table(q_flat=_NO_FLOAT, n_flat=_NO_FLAT_COUNTS, n_actions=1, n_states=1, gamma=0.0))
 _ZEROS: dict[int, np.ndarray] = {}
 
 
@@ -221,15 +223,17 @@ class CompiledStep:
         goal = agent.behaviours.index("goal") if "goal" in agent.behaviours else -1
         if agent.subtask is not None:
             table, fallback = self._subtask_table(agent)
-            return _sel.Coordination(_sel.SUBTASK, 0.0, 0.0, 0.0, table, self._order, _NO_ROWS, 0, goal, fallback)
+            return tuple(_sel.Coordination(_sel.SUBTASK, 0.0, 0.0, 0.0, table, self._order, _NO_ROWS, 0, goal,
+                                           fallback))
         if not coord.learns:
-            return _sel.Coordination(_sel.FIXED, 0.0, 0.0, 0.0, coord.choice_table, self._order, _NO_ROWS, 0, goal, -1)
+            return tuple(_sel.Coordination(_sel.FIXED, 0.0, 0.0, 0.0, coord.choice_table, self._order, _NO_ROWS, 0,
+                                           goal, -1))
         mode, eps, q_scale, prior_scale = _sel.GREEDY, 0.0, 0.0, 0.0
         if agent.training or cfg.evaluation == "stochastic":
             s = coord.strategy
             mode, eps, q_scale, prior_scale = _sel.SAMPLED, float(s.epsilon), float(s.q_scale), float(s.prior_scale)
-        return _sel.Coordination(mode, eps, q_scale, prior_scale, coord.choice_table, self._order, coord.prior_table,
-                                 coord.qtable.n_states, goal, -1)
+        return tuple(_sel.Coordination(mode, eps, q_scale, prior_scale, coord.choice_table, self._order,
+                                       coord.prior_table, coord.qtable.n_states, goal, -1))
 
     def _subtask_table(self, agent: Any) -> tuple[np.ndarray, int]:
         """Two-phase pre-training's choice per coordinator state and its fallback (``LayeredQAgent``'s rule)."""
@@ -255,8 +259,8 @@ class CompiledStep:
         sel = layer._train if training else layer._frozen
         fade = float(cfg.prior_fade) if training and sel.uses_prior else 0.0
         prior_tie = layer._uses_prior & (cfg.greedy_fallback == "prior")
-        return _sel.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, layer._prior_rows,
-                              prior_tie, cfg.greedy_scope == "experienced")
+        return tuple(_sel.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, layer._prior_rows,
+                                    prior_tie, cfg.greedy_scope == "experienced"))
 
     def generators(self, agent: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(coordinator, behaviours)`` generator handles ``(1, 2)`` of ``agent`` for its current mode."""
@@ -274,9 +278,10 @@ class CompiledStep:
         cq_rows, cn_rows = (coord.qtable.q_rows, coord.qtable.n_rows) if coord.learns else (_NO_ROWS, _NO_COUNTS)
         gen_c, gen_b = self.generators(agent)
         stochastic = agent.training or agent.config.evaluation == "stochastic"
-        return _sel.select(self.coordination(agent), self.selection(agent), stochastic, q.q_rows, q.n_rows, cq_rows,
-                           cn_rows, ctx.tables, ctx.base, ctx.states, ctx.allowed, ctx.applicable, gen_c, gen_b,
-                           _zeros(len(ctx.tables)))
+        return _sel.select(self.coordination(agent), self.selection(agent), stochastic,
+                           (q.q_rows, q.n_rows, cq_rows, cn_rows),  # TableRows
+                           (ctx.tables, ctx.base, ctx.states, ctx.allowed, ctx.applicable),  # batch.Context
+                           (gen_c, gen_b, _zeros(len(ctx.tables))))  # Draws
 
     def update(self, agent: Any, ctx: Any, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
                nxt: Any, terminal: np.ndarray) -> bool:
@@ -292,18 +297,19 @@ class CompiledStep:
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
         term, weight = self._coord_term
         rewards = _NO_FLOAT
+        coord_table = _NO_TABLE
         if learns:
             cq = coord.qtable
-            cqf, cnf, c_actions, c_states, c_gamma = cq._q_flat, cq._n_flat, cq.n_actions, cq.n_states, cq.gamma
             if cq.learning_rate != lr:
                 return False
+            coord_table = cq.record()
             if term < 0:
                 rewards = terms.dot(agent._coord_w)  # BLAS, as the numpy formulation sums the weighted terms
-        else:
-            cqf, cnf, c_actions, c_states, c_gamma = _NO_FLOAT, _NO_FLAT_COUNTS, 1, 1, 0.0
-        _sel.update(q._q_flat, q._n_flat, q.n_actions, q.gamma, 0.0 if lr is None else float(lr), unique, mode,
-                    _NO_INT if cols is None else np.asarray(cols, np.int64), ctx.base, ctx.states, nxt.base,
-                    nxt.states, acts, terms, agent.layer.term_columns, terminal, np.ascontiguousarray(nxt.allowed),
-                    learns, cqf, cnf, c_actions, c_states, ctx.tables, self._nb, behaviour, rewards, term, weight,
-                    np.ascontiguousarray(nxt.applicable), c_gamma)
+        # per-step records as plain tuples in field order (built by keyword they cost ~1 us each a step)
+        step = (ctx.base, ctx.states, nxt.base, nxt.states, acts, terms, terminal,  # Transition
+                np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
+        learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
+        _sel.update(q.record(), coord_table, step, learn_cols,  # BehaviourUpdate
+                    (learns, self._nb, rewards, term, float(weight)),  # CoordinatorUpdate
+                    0.0 if lr is None else float(lr), unique)
         return True

@@ -127,9 +127,13 @@ class QTable:
             return
         if valid is None:
             valid, valid_idx = _NO_MASK, _NO_INDEX
-        _k.q_update(self._q_flat, self._n_flat, self.n_actions, flat, next_rows,
-                    np.asarray(rewards, dtype=float), terminal, group, valid, valid_idx, self.gamma,
-                    0.0 if lr is None else float(lr), unique)
+        _k.q_update(self.record(), flat, next_rows, np.asarray(rewards, dtype=float), terminal, group, valid,
+                    valid_idx, 0.0 if lr is None else float(lr), unique)
+
+    def record(self) -> tuple:
+        """This table as the kernels take it: a :class:`swarmpqa.learning._kernels.Table` as a plain tuple
+        (:mod:`swarmpqa._records`), over the current flat arrays."""
+        return self._q_flat, self._n_flat, self.n_actions, self.n_states, float(self.gamma)  # Table's fields
 
     def _arange(self, m: int) -> np.ndarray:
         got = self._aranges.get(m)
