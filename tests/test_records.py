@@ -12,6 +12,7 @@ import pytest
 import swarmpqa
 from swarmpqa import _fused_step, _kernels, _step_kernels, rewards, sensors
 from swarmpqa._records import plain
+from swarmpqa.learning import _context_kernels as _ck
 from swarmpqa.learning import _kernels as _lk
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.batch import Context
@@ -31,6 +32,9 @@ TAKES = {
                                 "sonar": sensors.SonarParams},
     _grid_kernels.place_obstacle: {"fill": _grid_kernels.Fill},
     _lk.q_update: {"table": _lk.Table},
+    _lk.features: {"params": _lk.FeatureParams},
+    _ck.prepare: {"params": _lk.FeatureParams},
+    _ck._finish: {"params": _ck.ContextParams},
     _lk.table_shape: {"table": _lk.Table},
     _sel._mode: {"coord": _sel.Coordination},
     _sel._choose_behaviour: {"coord": _sel.Coordination},

@@ -21,6 +21,7 @@ product). ``tests/test_learning_kernels.py`` checks both against numpy bit for b
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -32,14 +33,58 @@ _HIT_NOTHING = 0.0
 _HIT_ROBOT = 3.0
 STATIC, DYNAMIC, GOAL = 0, 1, 2  # behaviour kinds of ``context``'s ``kinds_at``
 
-# the header of ``context``'s packed constants ``ci`` (ints; ``*0`` entries are offsets into ``ci``, ``cf``
-# or ``cb``) and ``cf`` (floats); CompiledStep packs them, the names document the packing
-CONTEXT_INTS = ("first_turn", "n_turns", "col_front", "col_cone", "shield", "ranges0", "kinds0", "n_rays", "nb0",
-                "k_neighbors", "mask0", "any_turnaround", "col_static_turn", "col_dynamic_turn", "col_nb_present0",
-                "goal", "order0", "coord_col", "n_behaviours", "n_actions", "n_outputs", "n_groups",
-                "front0", "cone0", "cone1", "kinds_at", "gout0", "gcol0", "gweight0", "gstart0", "bias0",
-                "cos0", "sin0", "px0", "py0", "thresholds0", "forward0", "goal_turns0", "mask_table0")
-CONTEXT_FLOATS = ("max_range", "radius", "neighbor_range", "step_length", "need_static", "need_robot", "window")
+
+
+class ContextParams(NamedTuple):
+    """The constants of :func:`_finish` (``CompiledStep`` builds them from the learner's components): the
+    feature layout, the shield's geometry, the action rules, the state encoder's threshold groups and the
+    coordinator's applicability table."""
+
+    first_turn: int  # the first turn column of the feature values
+    n_turns: int
+    col_front: int  # the front_range and cone_range columns (minima over ``front`` / ``cone`` rays)
+    col_cone: int
+    shield: bool
+    ranges0: int  # the observation's ranges, hit kinds, neighbours and neighbour mask
+    kinds0: int
+    n_rays: int
+    nb0: int
+    k_neighbors: int
+    mask0: int
+    any_turnaround: bool
+    col_static_turn: int
+    col_dynamic_turn: int  # -1 without the dynamic prior's column
+    col_nb_present0: int
+    goal: int  # goal approach's behaviour index, -1 without it
+    order0: int  # the first behaviour of the coordinator's fallback order
+    coord_col: int  # the coordinator state's output column
+    n_behaviours: int
+    n_actions: int
+    n_outputs: int  # state columns: one per behaviour, the coordinator's, the prior rows
+    n_groups: int  # threshold groups of the encoder
+    max_range: float
+    radius: float
+    neighbor_range: float
+    step_length: float
+    need_static: float  # squared clearance the shield needs from an obstacle hit, and from a robot
+    need_robot: float
+    window: float  # the turn window of the action rules
+    front: np.ndarray  # (F,) int64 front rays
+    cone: np.ndarray  # (C,) int64 danger-cone rays
+    kinds_at: np.ndarray  # (B,) int64 STATIC / DYNAMIC / GOAL per behaviour
+    gout: np.ndarray  # (G,) int64 per threshold group: the output column, the value column, the weight
+    gcol: np.ndarray
+    gweight: np.ndarray
+    gstart: np.ndarray  # (G + 1,) int64 group bounds into ``thresholds``
+    bias: np.ndarray  # (n_outputs,) int64
+    ray_cos: np.ndarray  # (R,) the rays' directions
+    ray_sin: np.ndarray
+    px: np.ndarray  # (A,) each action's next position relative to the robot
+    py: np.ndarray
+    thresholds: np.ndarray  # sorted within each group
+    is_forward: np.ndarray  # (A,) bool: the forward actions of the rules
+    is_goal_turn: np.ndarray  # (A,) bool: goal approach's actions
+    mask_table: np.ndarray  # (S_c * B,) bool: the behaviours applicable per coordinator state
 
 
 @intrinsic
@@ -88,19 +133,16 @@ NOT_FINITE, BAD_ROBOT, REPEATED_ROBOT, SAME_AS_REF = 1, 2, 4, 8
 
 
 @njit(cache=True)
-def prepare(x, ref, robots, ref_robots, n_names, distinct, ints, floats):
+def prepare(x, ref, robots, ref_robots, n_names, distinct, params):
     """Rows ``x`` as float64 (a copy) with their static repulsion weights ``w`` ``(n, R)``, feature values
     ``(n, C)`` (turn, front and cone columns to fill) and the angles' arguments ``yx`` ``(2, n, m)`` (``y``
     then ``x``; column 2, the static ``F``, to fill once ``F = w @ away`` is known), and flags:
     ``NOT_FINITE`` (a NaN or inf), ``BAD_ROBOT`` (an index outside ``[0, n_names)``), ``REPEATED_ROBOT``
     (an index twice, checked when ``distinct``), ``SAME_AS_REF`` (``x`` and ``robots`` equal ``ref`` and
-    ``ref_robots`` bit for bit). ``ints`` and ``floats`` are ``FeatureExtractor``'s kernel constants, then
-    ``1 / max_range``."""
-    ranges0, kinds0, n_rays, speed_col, goal_dist_col = ints[0], ints[1], ints[2], ints[3], ints[4]
-    heading_col, goal_col, nb0, k_all, kd, mask0 = ints[5], ints[6], ints[7], ints[8], ints[9], ints[10]
-    want_dyn, n_cols = ints[11] != 0, ints[12]
-    max_range, d_min, neighbor_range, diagonal = floats[0], floats[1], floats[2], floats[3]
-    scale, two_radius, inv_neighbor_range, inv_range = floats[4], floats[5], floats[6], floats[7]
+    ``ref_robots`` bit for bit). ``params`` is ``FeatureExtractor``'s
+    :class:`swarmpqa.learning._kernels.FeatureParams` (a plain tuple)."""
+    (ranges0, kinds0, n_rays, speed_col, goal_dist_col, heading_col, goal_col, nb0, k_all, kd, mask0, want_dyn,
+     n_cols, max_range, d_min, neighbor_range, diagonal, scale, two_radius, inv_neighbor_range, inv_range) = params
     n, d = x.shape
     out = np.empty((n, d))
     flags = 0
@@ -181,23 +223,21 @@ def prepare(x, ref, robots, ref_robots, n_names, distinct, ints, floats):
 
 
 @njit(cache=True)
-def _finish(x, values, angles, ci, cf, cb):
+def _finish(x, values, angles, params):
     """States ``(n, K)``, allowed actions ``(n, B, A)`` and applicable behaviours ``(n, B)`` of the rows
     ``x``, from their feature ``values`` (turn, front and cone columns still to fill, filled here in place)
-    and ``angles``. ``ci``, ``cf`` and ``cb`` pack the constants (int, float and bool; see ``CONTEXT_INTS``
-    and ``CompiledStep``), so that a call costs little to dispatch.
+    and ``angles``; ``params`` is a :class:`ContextParams` (as a plain tuple: :mod:`swarmpqa._records`).
 
     The states are the encoder's integer-valued sums (``StateEncoder.encode``) counted in integers: exact,
     so equal to the float sums in any order.
     """
-    first_turn, n_turns, col_front, col_cone, shield = ci[0], ci[1], ci[2], ci[3], ci[4] != 0
-    ranges0, kinds0, n_rays, nb0, k_nb, mask0, any_turnaround = ci[5], ci[6], ci[7], ci[8], ci[9], ci[10], ci[11] != 0
-    col_static_turn, col_dyn_turn, col_present0 = ci[12], ci[13], ci[14]
-    goal, order0, coord_col, nb, n_act, n_out, n_groups = ci[15], ci[16], ci[17], ci[18], ci[19], ci[20], ci[21]
-    front0, cone0, cone1, kinds_at, gout0, gcol0, gweight0, gstart0, bias0 = ci[22:31]
-    cos0, sin0, px0, py0, thr0, forward0, goal_turns0, mask_table0 = ci[31:39]
-    max_range, radius, neighbor_range, step_length = cf[0], cf[1], cf[2], cf[3]
-    need_static, need_robot, window = cf[4], cf[5], cf[6]
+    (first_turn, n_turns, col_front, col_cone, shield, ranges0, kinds0, n_rays, nb0, k_neighbors, mask0,
+     any_turnaround, col_static_turn, col_dynamic_turn, col_nb_present0, goal, order0, coord_col, n_behaviours,
+     n_actions, n_outputs, n_groups, max_range, radius, neighbor_range, step_length, need_static, need_robot, window,
+     front, cone, kinds_at, gout, gcol, gweight, gstart, bias, ray_cos, ray_sin, px, py, thresholds, is_forward,
+     is_goal_turn, mask_table) = params
+    nb, n_act, n_out, k_nb = n_behaviours, n_actions, n_outputs, k_neighbors
+    col_dyn_turn, col_present0 = col_dynamic_turn, col_nb_present0
     n = x.shape[0]
     states = np.empty((n, n_out), np.int64)
     allowed = np.empty((n, nb, n_act), np.bool_)
@@ -207,8 +247,8 @@ def _finish(x, values, angles, ci, cf, cb):
     forward = np.int64(0)
     goal_turns = np.int64(0)
     for a in range(n_act):
-        forward |= np.int64(cb[forward0 + a]) << a
-        goal_turns |= np.int64(cb[goal_turns0 + a]) << a
+        forward |= np.int64(is_forward[a]) << a
+        goal_turns |= np.int64(is_goal_turn[a]) << a
     for i in range(n):
         # the feature values' last columns (FeatureExtractor._compute); a turn is (angle / 2 pi) % 1, which
         # for |angle| <= pi is t + 1 below 0, else t + 0 (-0 -> +0), bit for bit
@@ -216,36 +256,36 @@ def _finish(x, values, angles, ci, cf, cb):
             t = angles[i, a] * _INV_TWO_PI
             values[i, first_turn + a] = t + 1.0 if t < 0.0 else t + 0.0
         lo = np.inf
-        for t in range(front0, cone0):
-            v = values[i, ci[t]]
+        for t in range(front.shape[0]):
+            v = values[i, front[t]]
             if v < lo or v != v:
                 lo = v
         values[i, col_front] = lo
         lo = np.inf
-        for t in range(cone0, cone1):
-            v = values[i, ci[t]]
+        for t in range(cone.shape[0]):
+            v = values[i, cone[t]]
             if v < lo or v != v:
                 lo = v
         values[i, col_cone] = lo
         # the states (StateEncoder.encode): per group of terms on one column with one weight, the number of
         # its (sorted) thresholds <= the value, found by bisection in long groups (a NaN passes none)
         for k in range(n_out):
-            states[i, k] = ci[bias0 + k]
+            states[i, k] = bias[k]
         for g in range(n_groups):
-            v = values[i, ci[gcol0 + g]]
-            lo, hi = ci[gstart0 + g], ci[gstart0 + g + 1]
+            v = values[i, gcol[g]]
+            lo, hi = gstart[g], gstart[g + 1]
             first = lo
             if hi - lo > 4:
                 while lo < hi:
                     mid = (lo + hi) >> 1
-                    if v >= cf[thr0 + mid]:
+                    if v >= thresholds[mid]:
                         lo = mid + 1
                     else:
                         hi = mid
             else:
-                while lo < hi and v >= cf[thr0 + lo]:
+                while lo < hi and v >= thresholds[lo]:
                     lo += 1
-            states[i, ci[gout0 + g]] += (lo - first) * ci[gweight0 + g]
+            states[i, gout[g]] += (lo - first) * gweight[g]
         # the shield (Shield.safe), as a bit set of actions
         safe = every
         if shield:
@@ -254,11 +294,11 @@ def _finish(x, values, angles, ci, cf, cb):
                 if kind == _HIT_NOTHING or kind == _HIT_ROBOT:
                     continue
                 dist = x[i, ranges0 + r] * max_range + radius
-                hx = dist * cf[cos0 + r]
-                hy = dist * cf[sin0 + r]
+                hx = dist * ray_cos[r]
+                hy = dist * ray_sin[r]
                 for a in range(n_act):
-                    dx = hx - cf[px0 + a]
-                    dy = hy - cf[py0 + a]
+                    dx = hx - px[a]
+                    dy = hy - py[a]
                     if dx * dx + dy * dy < need_static:
                         safe &= ~(one << a)
             for j in range(k_nb):
@@ -268,15 +308,15 @@ def _finish(x, values, angles, ci, cf, cb):
                 qx = x[i, b] * neighbor_range + x[i, b + 2] * step_length
                 qy = x[i, b + 1] * neighbor_range + x[i, b + 3] * step_length
                 for a in range(n_act):
-                    ex = qx - cf[px0 + a]
-                    ey = qy - cf[py0 + a]
+                    ex = qx - px[a]
+                    ey = qy - py[a]
                     if ex * ex + ey * ey < need_robot:
                         safe &= ~(one << a)
         # the action rules (ActionRules.allowed)
         stuck = (safe & forward) == 0
         goal_safe = True
         for j in range(nb):
-            kind = ci[kinds_at + j]
+            kind = kinds_at[j]
             if kind == GOAL:
                 base = goal_turns
                 m = safe & base
@@ -300,9 +340,9 @@ def _finish(x, values, angles, ci, cf, cb):
             for a in range(n_act):
                 allowed[i, j, a] = (m >> a) & one != 0
         # the behaviours the coordinator may pick (FixedPriorityCoordinator.applicable)
-        row = mask_table0 + states[i, coord_col] * nb
+        row = states[i, coord_col] * nb
         for j in range(nb):
-            applicable[i, j] = cb[row + j]
+            applicable[i, j] = mask_table[row + j]
         if goal >= 0 and not goal_safe:
             applicable[i, goal] = False
             some = False
@@ -314,7 +354,7 @@ def _finish(x, values, angles, ci, cf, cb):
 
 
 @njit(cache=True)
-def context_fused(x, values, yx, f, ci, cf, cb):
+def context_fused(x, values, yx, f, params):
     """:func:`_finish` from ``prepare``'s ``yx`` and ``F = w @ away`` ``(n, 2)``: ``F`` (``+ 0.0``, so that
     ``-0`` reads as ``+0``) goes into column 2, and the angles are libm's ``atan2``."""
     n, m = yx.shape[1], yx.shape[2]
@@ -324,7 +364,7 @@ def context_fused(x, values, yx, f, ci, cf, cb):
         yx[1, i, 2] = f[i, 0] + 0.0
         for a in range(m):
             angles[i, a] = math.atan2(yx[0, i, a], yx[1, i, a])
-    return _finish(x, values, angles, ci, cf, cb)
+    return _finish(x, values, angles, params)
 
 
 @njit(cache=True)
@@ -346,11 +386,11 @@ def in_range(a, hi):
 
 
 @njit(cache=True)
-def context_rows(x, robots, n_names, alone, ints, floats, away, ci, cf, cb):
+def context_rows(x, robots, n_names, alone, features, away, params):
     """:func:`prepare`, :func:`static_repulsion` and :func:`context_fused` in one call, for a caller that
     keeps no reference rows and has checked its robots (:class:`swarmpqa.learning.batch.LearnerBatch`):
     ``(states, allowed, applicable, flags)``; ``alone`` marks the rows whose learner has only them."""
-    x64, w, values, yx, flags = prepare(x, _NO_REF, robots, _NO_INT, n_names, False, ints, floats)
+    x64, w, values, yx, flags = prepare(x, _NO_REF, robots, _NO_INT, n_names, False, features)
     f = static_repulsion(w, away, alone, np.empty((w.shape[0], 2)))
-    states, allowed, applicable = context_fused(x64, values, yx, f, ci, cf, cb)
+    states, allowed, applicable = context_fused(x64, values, yx, f, params)
     return states, allowed, applicable, flags

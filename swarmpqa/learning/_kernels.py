@@ -29,6 +29,33 @@ _INV_TWO_PI = 1.0 / (2 * math.pi)
 _HIT_ROBOT = 3.0
 
 
+class FeatureParams(NamedTuple):
+    """The constants of the feature kernels (:func:`features`, ``_context_kernels.prepare``): the observation
+    layout's columns, the feature matrix's width and the sensor geometry (``FeatureExtractor`` builds it)."""
+
+    ranges0: int  # the observation's first range, hit kind, speed, goal distance, heading, goal columns
+    kinds0: int
+    n_rays: int
+    speed_col: int
+    goal_dist_col: int
+    heading_col: int
+    goal_col: int
+    nb0: int  # its first neighbour column
+    k_all: int  # neighbour slots in the observation
+    kd: int  # neighbours the features describe
+    mask0: int  # its neighbour mask
+    want_dyn: bool  # the dynamic prior's repulsion angle is wanted
+    n_cols: int  # feature columns
+    max_range: float
+    d_min: float
+    neighbor_range: float
+    diagonal: float
+    scale: float  # predict * step_length / neighbor_range: a neighbour's predicted offset per velocity unit
+    two_radius: float
+    inv_neighbor_range: float
+    inv_range: float  # 1 / max_range
+
+
 class Table(NamedTuple):
     """A Q table as the kernels see it (:meth:`swarmpqa.learning.qtable.QTable.record`)."""
 
@@ -56,20 +83,16 @@ def static_weights(x, ranges0, kinds0, n_rays, max_range, d_min, inv_range):
 
 
 @njit(cache=True)
-def features(x, f, ints, floats):
+def features(x, f, params):
     """From observations ``x`` and the static repulsion ``f`` ``(n, 2)``: the feature values ``(n, C)``
     without the turn columns, the ``(y, x)`` arguments ``(n, 3 + kd [+ 1])`` of the angles, and the
-    dynamic-clear flags ``(n,)``. ``ints`` and ``floats`` pack the layout and the sensor constants (one
-    array each, so a call costs little to dispatch; see ``FeatureExtractor``).
+    dynamic-clear flags ``(n,)``. ``params`` is ``FeatureExtractor``'s :class:`FeatureParams` (a plain tuple).
 
     The angles themselves come from numpy's ``arctan2`` (its vectorised implementation rounds differently
     from libm's ``atan2`` in the last bit), then :func:`turns_and_states` finishes the values.
     """
-    ranges0, kinds0, n_rays, speed_col, goal_dist_col = ints[0], ints[1], ints[2], ints[3], ints[4]
-    heading_col, goal_col, nb0, k_all, kd, mask0 = ints[5], ints[6], ints[7], ints[8], ints[9], ints[10]
-    want_dyn, n_cols = ints[11] != 0, ints[12]
-    max_range, d_min, neighbor_range, diagonal = floats[0], floats[1], floats[2], floats[3]
-    scale, two_radius, inv_neighbor_range = floats[4], floats[5], floats[6]
+    (ranges0, kinds0, n_rays, speed_col, goal_dist_col, heading_col, goal_col, nb0, k_all, kd, mask0, want_dyn,
+     n_cols, max_range, d_min, neighbor_range, diagonal, scale, two_radius, inv_neighbor_range, inv_range) = params
     n = x.shape[0]
     n_ang = 3 + kd + (1 if want_dyn else 0)
     values = np.empty((n, n_cols))

@@ -16,6 +16,11 @@ The kernels take libm's ``exp`` and ``atan2``, and so does the numpy formulation
 (``tests/test_learning_compiled.py`` checks it step by step wherever numba does not vectorise with SVML);
 the kernels' numbers are the learner's on every machine.
 
+The kernels take named records as plain tuples (:mod:`swarmpqa._records`): the feature extractor's
+``FeatureParams``, the ``ContextParams`` built here from the encoder, the rules, the shield and the
+coordinator, each Q table's ``Table`` (``QTable.record``), and the ``Coordination`` and ``Selection`` of the
+learner's current mode.
+
 Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
 learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the
 numbers each would have alone. One rule still runs in numpy: a constant learning rate on a shared table
@@ -84,11 +89,11 @@ class CompiledStep:
         sl = lay.slices
         nb = len(agent.behaviours)
         self._away = ex._away
-        self._prepare_args = (ex._kernel_ints, np.append(ex._kernel_floats, ex._inv_range))
+        self._features = ex.kernel_params
         self._nb = nb
         coordinator = agent.coordinator
         self._order = np.array(coordinator._order, np.int64)
-        self._context_args = self._pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator)
+        self._context = self._pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator)
         weights = [(t, w) for t, w in agent.config.coordinator_reward if w != 0]
         from swarmpqa.learning.behaviours import TERMS
 
@@ -121,8 +126,9 @@ class CompiledStep:
         return got[1]
 
     @staticmethod
-    def _pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator):
-        """``(ci, cf, cb)``: the constants of ``_step_kernels.context``, packed (see ``CONTEXT_INTS``)."""
+    def _pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator) -> tuple:
+        """The :class:`~swarmpqa.learning._context_kernels.ContextParams` of ``_context_kernels._finish``, as
+        a plain tuple (:mod:`swarmpqa._records`)."""
         shield = rules.shield
         turns = np.asarray(g.turn_angles, dtype=float)
         ray = np.asarray(g.ray_angles, dtype=float)
@@ -137,59 +143,49 @@ class CompiledStep:
                               np.round(enc._term_weight).astype(np.int64).tolist()):
             groups.setdefault((k, c, w), []).append(t)
         keys = sorted(groups)
-        thresholds = [t for key in keys for t in sorted(groups[key])]
-        n_out = len(enc._bias)
-        ints = {"first_turn": lay.n_rays + 3, "n_turns": 3 + ex.kd + (1 if ex.want_dynamic_prior else 0),
-                "col_front": cols["front_range"], "col_cone": cols["cone_range"], "shield": int(shield is not None),
-                "ranges0": sl["ranges"].start, "kinds0": sl["hit_kind"].start, "n_rays": lay.n_rays,
-                "nb0": sl["neighbors"].start, "k_neighbors": lay.k_neighbors, "mask0": sl["neighbor_mask"].start,
-                "any_turnaround": int(rules.any_turnaround), "col_static_turn": cols["static_turn"],
-                "col_dynamic_turn": cols.get("dynamic_turn", -1), "col_nb_present0": cols.get("nb_present0", -1),
-                "goal": -1 if coordinator._goal is None else coordinator._goal, "order0": coordinator._order[0],
-                "coord_col": nb, "n_behaviours": nb, "n_actions": len(turns), "n_outputs": n_out,
-                "n_groups": len(keys)}
-        int_parts = {"front0": ex._front, "cone0": ex._cone,
-                     "kinds_at": [{"static": _ck.STATIC, "dynamic": _ck.DYNAMIC, "goal": _ck.GOAL}[b]
-                                  for b in agent.behaviours],
-                     "gout0": [k for k, _, _ in keys], "gcol0": [c for _, c, _ in keys],
-                     "gweight0": [w for _, _, w in keys],
-                     "gstart0": np.cumsum([0] + [len(groups[key]) for key in keys]), "bias0": np.round(enc._bias)}
-        at = len(_ck.CONTEXT_INTS)
-        offsets = {}
-        for name, part in int_parts.items():
-            offsets[name] = at
-            at += len(part)
-        offsets["cone1"] = offsets["cone0"] + len(ex._cone)
-        float_parts = {"cos0": ray_cos, "sin0": ray_sin, "px0": px, "py0": py, "thresholds0": thresholds}
-        floats = [g.max_range, g.radius, g.neighbor_range, g.step_length, 0.0, 0.0, rules._window]
         margin = shield.margin if shield is not None else g.d_min
-        floats[4], floats[5] = (g.radius + margin) ** 2, (2 * g.radius + margin) ** 2
-        at = len(floats)
-        for name, part in float_parts.items():
-            offsets[name] = at
-            at += len(part)
-        bool_parts = {"forward0": rules.forward, "goal_turns0": rules.goal_turns,
-                      "mask_table0": np.asarray(coordinator.mask_table, bool).ravel()}
-        at = 0
-        for name, part in bool_parts.items():
-            offsets[name] = at
-            at += len(part)
-        header = [ints[k] if k in ints else offsets[k] for k in _ck.CONTEXT_INTS]
-        ci = np.concatenate([np.array(header, np.int64)] + [np.asarray(v, np.int64) for v in int_parts.values()])
-        cf = np.concatenate([np.array(floats, np.float64)] + [np.asarray(v, np.float64) for v in float_parts.values()])
-        cb = np.concatenate([np.asarray(v, bool) for v in bool_parts.values()])
-        return ci, cf, cb
+
+        def ints(values: Any) -> np.ndarray:
+            return np.ascontiguousarray(values, np.int64)
+
+        def floats(values: Any) -> np.ndarray:
+            return np.ascontiguousarray(values, np.float64)
+
+        return tuple(_ck.ContextParams(
+            first_turn=lay.n_rays + 3, n_turns=3 + ex.kd + (1 if ex.want_dynamic_prior else 0),
+            col_front=cols["front_range"], col_cone=cols["cone_range"], shield=shield is not None,
+            ranges0=sl["ranges"].start, kinds0=sl["hit_kind"].start, n_rays=lay.n_rays, nb0=sl["neighbors"].start,
+            k_neighbors=lay.k_neighbors, mask0=sl["neighbor_mask"].start, any_turnaround=bool(rules.any_turnaround),
+            col_static_turn=cols["static_turn"], col_dynamic_turn=cols.get("dynamic_turn", -1),
+            col_nb_present0=cols.get("nb_present0", -1),
+            goal=-1 if coordinator._goal is None else int(coordinator._goal),
+            order0=int(coordinator._order[0]), coord_col=nb, n_behaviours=nb, n_actions=len(turns),
+            n_outputs=len(enc._bias), n_groups=len(keys),
+            max_range=float(g.max_range), radius=float(g.radius), neighbor_range=float(g.neighbor_range),
+            step_length=float(g.step_length), need_static=float((g.radius + margin) ** 2),
+            need_robot=float((2 * g.radius + margin) ** 2), window=float(rules._window),
+            front=ints(ex._front), cone=ints(ex._cone),
+            kinds_at=ints([{"static": _ck.STATIC, "dynamic": _ck.DYNAMIC, "goal": _ck.GOAL}[b]
+                           for b in agent.behaviours]),
+            gout=ints([k for k, _, _ in keys]), gcol=ints([c for _, c, _ in keys]),
+            gweight=ints([w for _, _, w in keys]),
+            gstart=ints(np.cumsum([0] + [len(groups[key]) for key in keys])), bias=ints(np.round(enc._bias)),
+            ray_cos=floats(ray_cos), ray_sin=floats(ray_sin), px=floats(px), py=floats(py),
+            thresholds=floats([t for key in keys for t in sorted(groups[key])]),
+            is_forward=np.ascontiguousarray(rules.forward, bool),
+            is_goal_turn=np.ascontiguousarray(rules.goal_turns, bool),
+            mask_table=np.ascontiguousarray(np.asarray(coordinator.mask_table, bool).ravel())))
 
     # ------------------------------------------------------------------ per step
     def prepare(self, x: np.ndarray, robots: np.ndarray, n_names: int, distinct: bool,
                 ref: np.ndarray = _NO_REF, ref_robots: np.ndarray = _NO_INT) -> tuple:
         """``_context_kernels.prepare`` of the rows ``x``: ``(rows, w, values, yx, flags)``."""
-        return _ck.prepare(x, ref, robots, ref_robots, n_names, distinct, *self._prepare_args)
+        return _ck.prepare(x, ref, robots, ref_robots, n_names, distinct, self._features)
 
     def context(self, x: np.ndarray, names: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(states, allowed, applicable)`` of the stacked observations ``x`` of robots ``names``
         (``LayeredQAgent._context``); NaN or inf raise ``stack_observations``' ``ValueError``."""
-        x64, w, values, yx, flags = _ck.prepare(x, _NO_REF, _zeros(len(x)), _NO_INT, 1, False, *self._prepare_args)
+        x64, w, values, yx, flags = _ck.prepare(x, _NO_REF, _zeros(len(x)), _NO_INT, 1, False, self._features)
         if flags & _ck.NOT_FINITE:
             raise not_finite(x, list(names) if names is not None else list(range(len(x))))
         return self.context_from(x64, w, values, yx)
@@ -208,14 +204,13 @@ class CompiledStep:
             sizes = np.diff(segments)
             alone[segments[:-1][sizes == 1]] = True
         f = _ck.static_repulsion(w, self._away, alone, np.empty((n, 2)))
-        return _ck.context_fused(x, values, yx, f, *self._context_args)
+        return _ck.context_fused(x, values, yx, f, self._context)
 
     def context_rows(self, x: np.ndarray, robots: np.ndarray, n_names: int, alone: np.ndarray) -> tuple:
         """``(states, allowed, applicable, flags)`` of rows ``x`` in one kernel call (no reference rows, no
         check of repeated robots); ``alone`` marks the rows formed as a one-row product (see
         :meth:`context_from`)."""
-        ints, floats = self._prepare_args
-        return _ck.context_rows(x, robots, n_names, alone, ints, floats, self._away, *self._context_args)
+        return _ck.context_rows(x, robots, n_names, alone, self._features, self._away, self._context)
 
     def coordination(self, agent: Any) -> _sel.Coordination:
         """The coordinator's record for the kernels, as the learner stands (training flag, sub-task)."""

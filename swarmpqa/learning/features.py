@@ -180,12 +180,14 @@ class FeatureExtractor:
         self.columns = {name: i for i, name in enumerate(names)}
         self._min_col = self.columns["min_range"]
         g = geometry
-        self._kernel_ints = np.array([self._ranges.start, self._kinds.start, r, self._speed, self._goal_dist,
-                                      h, g_start, self._nb.start, self.k_all, kd, self._mask.start,
-                                      int(self.want_dynamic_prior), len(self.columns)], np.int64)
-        self._kernel_floats = np.array([g.max_range, g.d_min, g.neighbor_range, g.diagonal,
-                                        self.predict * g.step_length / g.neighbor_range, 2 * g.radius,
-                                        1.0 / g.neighbor_range], np.float64)
+        self.kernel_params = tuple(_k.FeatureParams(  # the feature kernels' record, a plain tuple
+            ranges0=int(self._ranges.start), kinds0=int(self._kinds.start), n_rays=int(r), speed_col=int(self._speed),
+            goal_dist_col=int(self._goal_dist), heading_col=int(h), goal_col=int(g_start), nb0=int(self._nb.start),
+            k_all=int(self.k_all), kd=int(kd), mask0=int(self._mask.start), want_dyn=bool(self.want_dynamic_prior),
+            n_cols=len(self.columns), max_range=float(g.max_range), d_min=float(g.d_min),
+            neighbor_range=float(g.neighbor_range), diagonal=float(g.diagonal),
+            scale=float(self.predict * g.step_length / g.neighbor_range), two_radius=float(2 * g.radius),
+            inv_neighbor_range=float(1.0 / g.neighbor_range), inv_range=float(self._inv_range)))
 
     def __call__(self, x: np.ndarray) -> Features:
         values, angles, dyn_clear = self._compute(x)
@@ -207,7 +209,7 @@ class FeatureExtractor:
         r = lay.n_rays
         w = _k.static_weights(x, self._ranges.start, self._kinds.start, r, g.max_range, g.d_min, self._inv_range)
         f = w @ self._away  # (n, 2) the paper's F
-        values, ys, xs, dyn_clear = _k.features(x, f, self._kernel_ints, self._kernel_floats)
+        values, ys, xs, dyn_clear = _k.features(x, f, self.kernel_params)
         angles = libm.arctan2(ys, xs)  # heading, goal, static F, robots..., [dynamic F]
         _k.fill_turns(values, angles, r + 3)
         np.min(values.take(self._front, axis=1), axis=1, out=values[:, -2])  # front_range
