@@ -1,5 +1,6 @@
 """The one driver of every study's ``__main__``: the run directory (:mod:`experiments.rundir`), config, the
-runs (resuming finished ones), the report, and what is printed at the start and the end."""
+runs (resuming finished ones), the report, and what is printed at the start and the end. A study is a
+:class:`Study` record of its own parts; ``python -m experiments.crowd`` is ``drive(crowd.study.STUDY, args)``."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import functools
 import sys
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,35 +20,59 @@ from experiments.runner import ResultStore, execute, run_key
 ReportFn = Callable[[Path, list[Mapping], argparse.Namespace, Collection[str]], Mapping[str, Any]]
 
 
-def drive(experiment: str, args: argparse.Namespace, specs: Sequence[Any], run_fn: Callable[[Any], dict], *,
-          identity: Mapping[str, Any], write_config: Callable[[Path, argparse.Namespace, Sequence[Any]], Path],
-          build_report: ReportFn, terminal_table: Callable[[Mapping[str, Any]], str],
-          out_arg: str | None = None, **execute_options: Any) -> int:
-    """Run ``specs`` with ``run_fn`` in this invocation's run directory and report; returns the exit status
-    (2, with the reason on stderr, when the run directory cannot be used). With ``out_arg``, ``run_fn`` is
-    called as ``run_fn(spec, **{out_arg: run_directory})``, for files a run keeps beside its record (the
-    record stays a function of the spec)."""
+def _no_options(args: argparse.Namespace) -> Mapping[str, Any]:
+    return {}
+
+
+@dataclass(frozen=True)
+class Study:
+    """What a study hands the driver; everything else (its flags, specs, runs, tables, figures, summary)
+    stays in the study's own package (``experiments.crowd``, ``experiments.paper``).
+
+    ``name`` prefixes the run directory; ``make_specs`` and ``identity`` turn the parsed flags into the runs
+    and into what a resumed run directory must match; ``run`` flies one spec (called with ``out_arg=`` the
+    run directory where a run keeps files beside its record); ``write_config`` writes the full config,
+    ``build_report`` the report of the finished records (and returns its summary), ``terminal_table`` the
+    summary's lines for the terminal; ``execute_options`` the flags' options of
+    :func:`experiments.runner.execute` (backend, batching).
+    """
+
+    name: str
+    make_specs: Callable[[argparse.Namespace], Sequence[Any]]
+    identity: Callable[[argparse.Namespace], Mapping[str, Any]]
+    run: Callable[..., dict]
+    write_config: Callable[[Path, argparse.Namespace, Sequence[Any]], Path]
+    build_report: ReportFn
+    terminal_table: Callable[[Mapping[str, Any]], str]
+    out_arg: str | None = None
+    execute_options: Callable[[argparse.Namespace], Mapping[str, Any]] = _no_options
+
+
+def drive(study: Study, args: argparse.Namespace) -> int:
+    """Run ``study``'s specs for the parsed flags ``args`` in this invocation's run directory and report;
+    returns the exit status (2, with the reason on stderr, when the run directory cannot be used)."""
+    specs = study.make_specs(args)
     try:
-        with run_directory(args.out, experiment, identity) as (out, resumed):
+        with run_directory(args.out, study.name, study.identity(args)) as (out, resumed):
             print(f"run directory: {out}{' (resuming an earlier run)' if resumed else ''}", flush=True)
-            if out_arg:
-                run_fn = functools.partial(run_fn, **{out_arg: str(out)})
-            return _run(experiment, args, specs, run_fn, out, write_config, build_report, terminal_table,
-                        execute_options)
+            run_fn = functools.partial(study.run, **{study.out_arg: str(out)}) if study.out_arg else study.run
+            return _run(study, args, specs, run_fn, out)
     except RunDirError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 
 
-def _run(experiment, args, specs, run_fn, out, write_config, build_report, terminal_table, execute_options) -> int:
-    write_config(out, args, specs)
+def _run(study: Study, args: argparse.Namespace, specs: Sequence[Any], run_fn: Callable[[Any], dict],
+         out: Path) -> int:
+    study.write_config(out, args, specs)
     store = ResultStore(out)
     reused = {run_key(s) for s in specs if store.load(s) is not None}
     t0 = time.perf_counter()
-    records = execute(specs, run_fn, out, workers=args.workers, desc=f"{experiment} runs",
-                      progress=not args.no_progress, provenance={"git": git_revision()["commit"]}, **execute_options)
-    summary = build_report(out, records, args, reused)
-    print(terminal_table(summary))
+    records = execute(specs, run_fn, out, workers=args.workers, desc=f"{study.name} runs",
+                      progress=not args.no_progress, provenance={"git": git_revision()["commit"]},
+                      **study.execute_options(args))
+    summary = study.build_report(out, records, args, reused)
+    print(study.terminal_table(summary))
     print(f"finished {len(records)} runs ({len(reused)} reused) in {time.perf_counter() - t0:.0f} s; "
           f"report: {out / 'report.html'} (text: {out / 'summary.md'})")
     print(f"run directory: {out}")

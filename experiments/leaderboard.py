@@ -218,8 +218,8 @@ def leaderboard_markdown(results: Sequence[Mapping[str, Any]], per_seed: Sequenc
 
 def main(argv: list[str] | None = None) -> int:
     from experiments.crowd import args as crowd
-    from experiments.crowd.report import build_report, terminal_table, write_run_config
-    from experiments.crowd.run import BATCHING, run_crowd
+    from experiments.crowd.report import build_report
+    from experiments.crowd.study import STUDY
     from experiments.driver import drive
 
     cli.limit_threads()
@@ -243,10 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"leaderboard: {out / 'leaderboard.md'} (and leaderboard.html)")
         return summary
 
-    batching = dataclasses.replace(BATCHING, size=crowd_args.batch_size) if crowd_args.batch_size else None
-    return drive(EXPERIMENT, crowd_args, crowd.make_specs(crowd_args), run_crowd, identity=crowd.identity(crowd_args),
-                 write_config=write_run_config, build_report=report, terminal_table=terminal_table, out_arg="out_dir",
-                 backend=crowd_args.backend, address=crowd_args.address, batching=batching)
+    return drive(dataclasses.replace(STUDY, name=EXPERIMENT, build_report=report), crowd_args)
 
 
 if __name__ == "__main__":

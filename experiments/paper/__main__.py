@@ -6,19 +6,13 @@ import sys
 
 from experiments import cli
 from experiments.driver import drive
-from experiments.paper.args import identity, make_specs, parse_args
-from experiments.paper.report import build_report, write_run_config
-from experiments.paper.run import run_paper
-from experiments.paper.spec import EXPERIMENT
-from experiments.paper.summary import terminal_table
+from experiments.paper.args import parse_args
+from experiments.paper.study import STUDY
 
 
 def main(argv: list[str] | None = None) -> int:
     cli.limit_threads()
-    args = parse_args(argv)
-    return drive(EXPERIMENT, args, make_specs(args), run_paper, identity=identity(args),
-                 write_config=write_run_config,
-                 build_report=build_report, terminal_table=terminal_table)
+    return drive(STUDY, parse_args(argv))
 
 
 if __name__ == "__main__":
