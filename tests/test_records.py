@@ -33,6 +33,7 @@ TAKES = {
     _grid_kernels.place_obstacle: {"fill": _grid_kernels.Fill},
     _lk.q_update: {"table": _lk.Table},
     _lk.features: {"params": _lk.FeatureParams},
+    _lk.feature_row: {"params": _lk.FeatureParams},
     _ck.prepare: {"params": _lk.FeatureParams},
     _ck._finish: {"params": _ck.ContextParams},
     _lk.table_shape: {"table": _lk.Table},

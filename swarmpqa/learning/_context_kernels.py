@@ -28,6 +28,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from swarmpqa.learning._kernels import feature_row
+
 _INV_TWO_PI = 1.0 / (2 * math.pi)
 _HIT_NOTHING = 0.0
 _HIT_ROBOT = 3.0
@@ -174,51 +176,10 @@ def prepare(x, ref, robots, ref_robots, n_names, distinct, params):
     yx = np.empty((2, n, n_ang))
     for i in range(n):
         row = out[i]
-        mn = np.inf
-        for r in range(n_rays):  # _kernels.static_weights and features: the ranges, robots read as clear
+        for r in range(n_rays):  # _kernels.static_weights: robots read as clear
             v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
             w[i, r] = 1.0 / max(v, d_min) - inv_range
-            values[i, r] = v
-            if v < mn:
-                mn = v
-        yx[0, i, 0] = row[heading_col + 1]
-        yx[1, i, 0] = row[heading_col]
-        yx[0, i, 1] = row[goal_col + 1]
-        yx[1, i, 1] = row[goal_col]
-        c = n_rays
-        values[i, c] = mn
-        values[i, c + 1] = row[speed_col]
-        values[i, c + 2] = row[goal_dist_col] * diagonal
-        for j in range(kd):
-            b = nb0 + 4 * j
-            yx[0, i, 3 + j] = row[b + 1]
-            yx[1, i, 3 + j] = row[b]
-        if want_dyn:
-            dx = 0.0
-            dy = 0.0
-            for j in range(k_all):
-                b = nb0 + 4 * j
-                px = row[b] + scale * row[b + 2]
-                py = row[b + 1] + scale * row[b + 3]
-                pd = math.hypot(px, py)
-                gap = max(pd * neighbor_range - two_radius, d_min)
-                wd = 1.0 / gap - inv_neighbor_range if row[mask0 + j] > 0.5 else 0.0
-                wd = max(wd, 0.0)
-                m = max(pd, 1e-9)
-                dx += wd * px / m
-                dy += wd * py / m
-            yx[0, i, n_ang - 1] = -dy + 0.0
-            yx[1, i, n_ang - 1] = -dx + 0.0
-        c = n_rays + 3 + n_ang
-        if kd:
-            for j in range(kd):
-                b = nb0 + 4 * j
-                values[i, c + j] = math.hypot(row[b], row[b + 1]) * neighbor_range
-                values[i, c + kd + j] = 1.0 if (row[b] * row[b + 2] + row[b + 1] * row[b + 3]) < 0 else 0.0
-                values[i, c + 2 * kd + j] = row[mask0 + j]
-            values[i, c + 3 * kd] = values[i, c] if row[mask0] > 0.5 else np.inf
-        else:
-            values[i, c] = np.inf
+        feature_row(row, params, values[i], yx[0, i], yx[1, i])
     return out, w, values, yx, flags
 
 

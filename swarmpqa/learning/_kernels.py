@@ -83,10 +83,71 @@ def static_weights(x, ranges0, kinds0, n_rays, max_range, d_min, inv_range):
 
 
 @njit(cache=True)
+def feature_row(row, params, values, ys, xs):
+    """One observation ``row``'s feature values ``values`` ``(C,)`` (turn, front and cone columns left to
+    fill) and the ``(y, x)`` arguments ``ys``, ``xs`` ``(3 + kd [+ 1],)`` of its angles (column 2, the static
+    repulsion ``F``, left to the caller); returns whether no neighbour repels it (the dynamic prior's
+    clear flag; True without that prior). ``params`` is a :class:`FeatureParams` (a plain tuple)."""
+    (ranges0, kinds0, n_rays, speed_col, goal_dist_col, heading_col, goal_col, nb0, k_all, kd, mask0, want_dyn,
+     n_cols, max_range, d_min, neighbor_range, diagonal, scale, two_radius, inv_neighbor_range, inv_range) = params
+    n_ang = 3 + kd + (1 if want_dyn else 0)
+    mn = np.inf
+    for r in range(n_rays):  # the ranges, robots read as clear
+        v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
+        values[r] = v
+        if v < mn:
+            mn = v
+    ys[0] = row[heading_col + 1]
+    xs[0] = row[heading_col]
+    ys[1] = row[goal_col + 1]
+    xs[1] = row[goal_col]
+    c = n_rays
+    values[c] = mn
+    values[c + 1] = row[speed_col]
+    values[c + 2] = row[goal_dist_col] * diagonal
+    for j in range(kd):
+        b = nb0 + 4 * j
+        ys[3 + j] = row[b + 1]
+        xs[3 + j] = row[b]
+    clear = True
+    if want_dyn:
+        dx = 0.0
+        dy = 0.0
+        for j in range(k_all):
+            b = nb0 + 4 * j
+            px = row[b] + scale * row[b + 2]
+            py = row[b + 1] + scale * row[b + 3]
+            pd = math.hypot(px, py)
+            gap = max(pd * neighbor_range - two_radius, d_min)
+            wd = 1.0 / gap - inv_neighbor_range if row[mask0 + j] > 0.5 else 0.0
+            wd = max(wd, 0.0)
+            m = max(pd, 1e-9)
+            dx += wd * px / m
+            dy += wd * py / m
+        dx = -dx + 0.0
+        dy = -dy + 0.0
+        ys[n_ang - 1] = dy
+        xs[n_ang - 1] = dx
+        clear = not (abs(dx) > 0 or abs(dy) > 0)
+    c = n_rays + 3 + n_ang
+    if kd:
+        for j in range(kd):
+            b = nb0 + 4 * j
+            values[c + j] = math.hypot(row[b], row[b + 1]) * neighbor_range
+            values[c + kd + j] = 1.0 if (row[b] * row[b + 2] + row[b + 1] * row[b + 3]) < 0 else 0.0
+            values[c + 2 * kd + j] = row[mask0 + j]
+        values[c + 3 * kd] = values[c] if row[mask0] > 0.5 else np.inf
+    else:
+        values[c] = np.inf
+    return clear
+
+
+@njit(cache=True)
 def features(x, f, params):
     """From observations ``x`` and the static repulsion ``f`` ``(n, 2)``: the feature values ``(n, C)``
     without the turn columns, the ``(y, x)`` arguments ``(n, 3 + kd [+ 1])`` of the angles, and the
-    dynamic-clear flags ``(n,)``. ``params`` is ``FeatureExtractor``'s :class:`FeatureParams` (a plain tuple).
+    dynamic-clear flags ``(n,)`` (:func:`feature_row` of every row). ``params`` is ``FeatureExtractor``'s
+    :class:`FeatureParams` (a plain tuple).
 
     The angles themselves come from numpy's ``arctan2`` (its vectorised implementation rounds differently
     from libm's ``atan2`` in the last bit), then :func:`turns_and_states` finishes the values.
@@ -100,60 +161,10 @@ def features(x, f, params):
     xs_all = np.empty((n, n_ang))
     dyn_clear = np.ones(n, np.bool_)
     for i in range(n):
-        row = x[i]
-        ys = ys_all[i]
-        xs = xs_all[i]
-        mn = np.inf
-        for r in range(n_rays):
-            v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
-            values[i, r] = v
-            if v < mn:
-                mn = v
-        fx = f[i, 0] + 0.0
-        fy = f[i, 1] + 0.0
-        ys[0] = row[heading_col + 1]
-        xs[0] = row[heading_col]
-        ys[1] = row[goal_col + 1]
-        xs[1] = row[goal_col]
-        ys[2] = fy
-        xs[2] = fx
-        c = n_rays
-        values[i, c] = mn
-        values[i, c + 1] = row[speed_col]
-        values[i, c + 2] = row[goal_dist_col] * diagonal
-        for j in range(kd):
-            b = nb0 + 4 * j
-            ys[3 + j] = row[b + 1]
-            xs[3 + j] = row[b]
-        if want_dyn:
-            dx = 0.0
-            dy = 0.0
-            for j in range(k_all):
-                b = nb0 + 4 * j
-                px = row[b] + scale * row[b + 2]
-                py = row[b + 1] + scale * row[b + 3]
-                pd = math.hypot(px, py)
-                gap = max(pd * neighbor_range - two_radius, d_min)
-                wd = 1.0 / gap - inv_neighbor_range if row[mask0 + j] > 0.5 else 0.0
-                wd = max(wd, 0.0)
-                m = max(pd, 1e-9)
-                dx += wd * px / m
-                dy += wd * py / m
-            dx = -dx + 0.0
-            dy = -dy + 0.0
-            ys[n_ang - 1] = dy
-            xs[n_ang - 1] = dx
-            dyn_clear[i] = not (abs(dx) > 0 or abs(dy) > 0)
-        c = n_rays + 3 + n_ang
-        if kd:
-            for j in range(kd):
-                b = nb0 + 4 * j
-                values[i, c + j] = math.hypot(row[b], row[b + 1]) * neighbor_range
-                values[i, c + kd + j] = 1.0 if (row[b] * row[b + 2] + row[b + 1] * row[b + 3]) < 0 else 0.0
-                values[i, c + 2 * kd + j] = row[mask0 + j]
-            values[i, c + 3 * kd] = values[i, c] if row[mask0] > 0.5 else np.inf
-        else:
-            values[i, c] = np.inf
+        ys, xs = ys_all[i], xs_all[i]
+        dyn_clear[i] = feature_row(x[i], params, values[i], ys, xs)
+        ys[2] = f[i, 1] + 0.0
+        xs[2] = f[i, 0] + 0.0
     return values, ys_all, xs_all, dyn_clear
 
 
