@@ -38,6 +38,8 @@ from policies.torchrl_vector import GROUP, SwarmTorchRLEnv
 from policies.training import Session, Snapshot
 from swarmpqa import validation as check
 
+CRITIC_LOSSES = ("smooth_l1", "l2", "l1")
+
 
 @dataclass(frozen=True)
 class MAPPOTrainConfig:
@@ -57,18 +59,23 @@ class MAPPOTrainConfig:
     max_grad_norm: float = 1.0
     normalize_advantage: bool = False
     centralised_critic: bool = True
+    critic_loss: str = "smooth_l1"  # or "l2" (SB3's), "l1"
+    critic_coef: float = 1.0
+    mask_finished: bool = True  # leave the padding of finished robots (until their world resets) out of the loss
     device: str = "cpu"
 
     def __post_init__(self) -> None:
         for name in ("steps_per_batch", "epochs", "minibatch_size"):
             object.__setattr__(self, name, check.integer(getattr(self, name), f"mappo.{name}", lo=1))
         object.__setattr__(self, "hidden", layer_widths(self.hidden, "mappo.hidden"))
-        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+        for name in ("lr", "clip_epsilon", "max_grad_norm", "critic_coef"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, lo_open=True))
         for name in ("gamma", "lmbda"):
             object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, hi=1))
         object.__setattr__(self, "entropy_coef", check.number(self.entropy_coef, "mappo.entropy_coef", lo=0))
-        for name in ("normalize_advantage", "centralised_critic"):
+        if self.critic_loss not in CRITIC_LOSSES:
+            raise ValueError(f"mappo.critic_loss must be one of {list(CRITIC_LOSSES)}, got {self.critic_loss!r}")
+        for name in ("normalize_advantage", "centralised_critic", "mask_finished"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"mappo.{name} must be a bool, got {getattr(self, name)!r}")
         pick_device(self.device, "mappo.device")  # refuses a device this build or machine lacks
@@ -80,6 +87,15 @@ class MAPPOTrainConfig:
         if unknown:
             raise ValueError(f"unknown mappo option(s) {unknown}; known: {sorted(known)}")
         return cls(**options)
+
+
+def _masked_mean(losses: torch.Tensor, sample: Any, mask_finished: bool) -> torch.Tensor:
+    """The mean of the per-robot ``losses`` ``(B, N)`` over the robots that acted (``mask_finished``: a robot
+    whose period had ended before the step is padding until its world resets), else over every slot."""
+    if not mask_finished:
+        return losses.mean()
+    acted = (~sample.get((GROUP, "done"))).reshape(losses.shape).to(losses.dtype)
+    return (losses * acted).sum() / acted.sum().clamp(min=1.0)
 
 
 def _mlp(inputs: int, outputs: int, n_agents: int, hidden: tuple[int, ...], centralised: bool) -> MultiAgentMLP:
@@ -108,7 +124,8 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
     critic = TensorDictModule(_mlp(dim, 1, n, cfg.hidden, centralised=cfg.centralised_critic).to(device),
                               in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")])
     loss = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=cfg.clip_epsilon,
-                       entropy_coeff=cfg.entropy_coef, normalize_advantage=cfg.normalize_advantage)
+                       entropy_coeff=cfg.entropy_coef, normalize_advantage=cfg.normalize_advantage,
+                       loss_critic_type=cfg.critic_loss, critic_coeff=cfg.critic_coef, reduction="none")
     loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), sample_log_prob=(GROUP, "sample_log_prob"),
                   value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda)
@@ -138,8 +155,10 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
             buffer.extend(batch.reshape(-1))
             for _ in range(cfg.epochs):
                 for _ in range(max(1, frames // buffer.batch_size)):
-                    parts = loss(buffer.sample())
-                    total = parts["loss_objective"] + parts["loss_critic"] + parts["loss_entropy"]
+                    sample = buffer.sample()
+                    parts = loss(sample)
+                    total = _masked_mean(parts["loss_objective"] + parts["loss_critic"] + parts["loss_entropy"],
+                                         sample, cfg.mask_finished)
                     optim.zero_grad()
                     total.backward()
                     nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)

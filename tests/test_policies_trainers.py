@@ -112,6 +112,25 @@ def test_trainers_reject_options_they_do_not_have_and_the_wrong_env():
         training.train("mappo", _venv("mappo"), 0, 10, lambda p, s: None, hidden=())
 
 
+def test_mappo_leaves_the_padding_of_finished_robots_out_of_its_loss():
+    pytest.importorskip("torchrl")
+    from tensordict import TensorDict
+
+    from policies.mappo_trainer import GROUP, MAPPOTrainConfig, _masked_mean
+    losses = torch.tensor([[1.0, 5.0, 9.0], [2.0, 4.0, 6.0]])
+    done = torch.tensor([[False, True, False], [False, False, True]])[..., None]  # ended before the step
+    sample = TensorDict({GROUP: TensorDict({"done": done}, batch_size=(2, 3))}, batch_size=(2,))
+    assert _masked_mean(losses, sample, True).item() == pytest.approx((1 + 9 + 2 + 4) / 4)
+    assert _masked_mean(losses, sample, False).item() == pytest.approx(27 / 6)
+    every_done = TensorDict({GROUP: TensorDict({"done": torch.ones(2, 3, 1, dtype=torch.bool)}, batch_size=(2, 3))},
+                            batch_size=(2,))
+    assert _masked_mean(losses, every_done, True).item() == 0.0  # no robot acted: no gradient, no NaN
+    with pytest.raises(ValueError, match="mappo.critic_loss"):
+        MAPPOTrainConfig(critic_loss="huber")
+    with pytest.raises(ValueError, match="mappo.mask_finished"):
+        MAPPOTrainConfig(mask_finished="yes")
+
+
 @pytest.mark.parametrize("name", list(NEEDS))
 def test_a_device_this_machine_lacks_is_refused_naming_the_field(name):
     pytest.importorskip(NEEDS[name])
