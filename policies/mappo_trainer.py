@@ -39,6 +39,7 @@ from policies.training import Session, Snapshot
 from swarmpqa import validation as check
 
 CRITIC_LOSSES = ("smooth_l1", "l2", "l1")
+INITS = ("default", "orthogonal")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ class MAPPOTrainConfig:
     critic_loss: str = "smooth_l1"  # or "l2" (SB3's), "l1"
     critic_coef: float = 1.0
     mask_finished: bool = True  # leave the padding of finished robots (until their world resets) out of the loss
+    init: str = "default"  # or "orthogonal": SB3's (hidden layers gain sqrt 2, the policy head 0.01, the value head 1)
     device: str = "cpu"
 
     def __post_init__(self) -> None:
@@ -75,6 +77,8 @@ class MAPPOTrainConfig:
         object.__setattr__(self, "entropy_coef", check.number(self.entropy_coef, "mappo.entropy_coef", lo=0))
         if self.critic_loss not in CRITIC_LOSSES:
             raise ValueError(f"mappo.critic_loss must be one of {list(CRITIC_LOSSES)}, got {self.critic_loss!r}")
+        if self.init not in INITS:
+            raise ValueError(f"mappo.init must be one of {list(INITS)}, got {self.init!r}")
         for name in ("normalize_advantage", "centralised_critic", "mask_finished"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"mappo.{name} must be a bool, got {getattr(self, name)!r}")
@@ -96,6 +100,17 @@ def _masked_mean(losses: torch.Tensor, sample: Any, mask_finished: bool) -> torc
         return losses.mean()
     acted = (~sample.get((GROUP, "done"))).reshape(losses.shape).to(losses.dtype)
     return (losses * acted).sum() / acted.sum().clamp(min=1.0)
+
+
+def _orthogonal(net: MultiAgentMLP, head_gain: float) -> None:
+    """SB3's initialisation of an MLP: orthogonal weights, gain sqrt(2) in the hidden layers and
+    ``head_gain`` in the last one, zero biases (on the MLP's parameters, ``net.params``: TorchRL keeps its
+    modules on the meta device)."""
+    layers = sorted({key[0] for key in net.params.keys(True, True)}, key=int)
+    with torch.no_grad():
+        for k, name in enumerate(layers):
+            nn.init.orthogonal_(net.params[name, "weight"], gain=head_gain if k == len(layers) - 1 else 2**0.5)
+            nn.init.zeros_(net.params[name, "bias"])
 
 
 def _mlp(inputs: int, outputs: int, n_agents: int, hidden: tuple[int, ...], centralised: bool) -> MultiAgentMLP:
@@ -121,8 +136,11 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
         spec=env.full_action_spec[GROUP, "action"], in_keys=[(GROUP, "logits")], out_keys=[(GROUP, "action")],
         distribution_class=torch.distributions.Categorical, return_log_prob=True,
         log_prob_key=(GROUP, "sample_log_prob"))
-    critic = TensorDictModule(_mlp(dim, 1, n, cfg.hidden, centralised=cfg.centralised_critic).to(device),
-                              in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")])
+    critic_net = _mlp(dim, 1, n, cfg.hidden, centralised=cfg.centralised_critic).to(device)
+    if cfg.init == "orthogonal":
+        _orthogonal(actor_net, 0.01)
+        _orthogonal(critic_net, 1.0)
+    critic = TensorDictModule(critic_net, in_keys=[(GROUP, "observation")], out_keys=[(GROUP, "state_value")])
     loss = ClipPPOLoss(actor_network=actor, critic_network=critic, clip_epsilon=cfg.clip_epsilon,
                        entropy_coeff=cfg.entropy_coef, normalize_advantage=cfg.normalize_advantage,
                        loss_critic_type=cfg.critic_loss, critic_coeff=cfg.critic_coef, reduction="none")

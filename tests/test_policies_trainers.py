@@ -129,6 +129,20 @@ def test_mappo_leaves_the_padding_of_finished_robots_out_of_its_loss():
         MAPPOTrainConfig(critic_loss="huber")
     with pytest.raises(ValueError, match="mappo.mask_finished"):
         MAPPOTrainConfig(mask_finished="yes")
+    with pytest.raises(ValueError, match="mappo.init"):
+        MAPPOTrainConfig(init="xavier")
+
+
+def test_mappo_orthogonal_init_is_sb3s():
+    pytest.importorskip("torchrl")
+    from policies.mappo_trainer import _mlp, _orthogonal
+    net = _mlp(10, 6, 4, (32, 32), centralised=False)
+    _orthogonal(net, 0.01)
+    with torch.no_grad():
+        hidden, head = net.params["2", "weight"], net.params["4", "weight"]
+        assert torch.allclose(hidden @ hidden.T, 2 * torch.eye(32), atol=1e-5)  # orthogonal, gain sqrt(2)
+        assert torch.allclose(head @ head.T, 1e-4 * torch.eye(6), atol=1e-8)  # the policy head's gain 0.01
+        assert all(float(net.params[k, "bias"].abs().max()) == 0.0 for k in ("0", "2", "4"))
 
 
 @pytest.mark.parametrize("name", list(NEEDS))
