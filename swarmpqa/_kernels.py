@@ -149,6 +149,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
             ob_start, ob_items = start[world], items[world]
             ob_cx, ob_cy, ob_rad, ob_circle = cx[world], cy[world], rad[world], circle[world]
             ob_e0, ob_e1, ax, ay, ex, ey = e0[world], e1[world], ax_[world], ay_[world], ex_[world], ey_[world]
+            here = (ob_start, ob_items, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey)  # Geometry row
         px, py = pos[i, 0], pos[i, 1]
         for q in range(n_rays):
             a = hd[i] + ray_angles[q]
@@ -236,7 +237,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         for q in range(n_rays):
             v = ranges[o, q] - radius
             ranges[o, q] = min(max(v, 0.0), max_range)
-        clearance[o] = _static_clearance(px, py, sonar, geo, world)
+        clearance[o] = _static_clearance(px, py, sonar, here)
 
 
 @njit(cache=True)
@@ -285,31 +286,29 @@ def assemble_obs(idx, robots, ranges, kinds, nb_idx, moved, params, obs):
 
 
 @njit(cache=True)
-def _static_clearance(px, py, sonar, geo, world):
-    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) of ``world`` in any direction, capped at
-    ``clearance_cap``."""
+def _static_clearance(px, py, sonar, geo):
+    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) in any direction, capped at
+    ``clearance_cap``; ``geo`` is its world's row of the :class:`swarmpqa.sensors.Geometry` (as :func:`cast`
+    slices it once per world)."""
     ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
-    start, items, cx, cy, rad, circle, e0, e1, ax_, ay_, ex_, ey_ = geo
+    start, items, cx, cy, rad, circle, e0, e1, ax, ay, ex, ey = geo
     limit = clearance_cap
-    ob_start, ob_items, ob_cx, ob_cy, ob_rad = start[world], items[world], cx[world], cy[world], rad[world]
-    ob_circle, ob_e0, ob_e1 = circle[world], e0[world], e1[world]
-    ax, ay, ex, ey = ax_[world], ay_[world], ex_[world], ey_[world]
     best = min(px, width - px, py, height - py) - radius
     if best > limit:
         best = limit
     col = min(max(int(px / ob_cell), 0), ob_nx - 1)
     row = min(max(int(py / ob_cell), 0), ob_ny - 1)
     c = row * ob_nx + col
-    for s in range(ob_start[c], ob_start[c + 1]):
-        j = ob_items[s]
-        dc = math.sqrt((ob_cx[j] - px) ** 2 + (ob_cy[j] - py) ** 2)
-        if dc - ob_rad[j] - radius >= best:
+    for s in range(start[c], start[c + 1]):
+        j = items[s]
+        dc = math.sqrt((cx[j] - px) ** 2 + (cy[j] - py) ** 2)
+        if dc - rad[j] - radius >= best:
             continue
-        if ob_circle[j]:
-            d = dc - ob_rad[j] - radius
+        if circle[j]:
+            d = dc - rad[j] - radius
         else:
             d2 = np.inf
-            for e in range(ob_e0[j], ob_e1[j]):
+            for e in range(e0[j], e1[j]):
                 qx, qy = px - ax[e], py - ay[e]
                 ll = ex[e] * ex[e] + ey[e] * ey[e]
                 t = (qx * ex[e] + qy * ey[e]) / ll if ll > 0 else 0.0

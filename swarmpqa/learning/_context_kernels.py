@@ -28,13 +28,12 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from swarmpqa.learning._kernels import feature_row
+from swarmpqa.learning._kernels import feature_row, static_weights
 
 _INV_TWO_PI = 1.0 / (2 * math.pi)
 _HIT_NOTHING = 0.0
 _HIT_ROBOT = 3.0
 STATIC, DYNAMIC, GOAL = 0, 1, 2  # behaviour kinds of ``context``'s ``kinds_at``
-
 
 
 class ContextParams(NamedTuple):
@@ -171,15 +170,11 @@ def prepare(x, ref, robots, ref_robots, n_names, distinct, params):
     if same:
         flags |= SAME_AS_REF
     n_ang = 3 + kd + (1 if want_dyn else 0)
-    w = np.empty((n, n_rays))
+    w = static_weights(out, ranges0, kinds0, n_rays, max_range, d_min, inv_range)
     values = np.empty((n, n_cols))
     yx = np.empty((2, n, n_ang))
     for i in range(n):
-        row = out[i]
-        for r in range(n_rays):  # _kernels.static_weights: robots read as clear
-            v = max_range if row[kinds0 + r] == _HIT_ROBOT else row[ranges0 + r] * max_range
-            w[i, r] = 1.0 / max(v, d_min) - inv_range
-        feature_row(row, params, values[i], yx[0, i], yx[1, i])
+        feature_row(out[i], params, values[i], yx[0, i], yx[1, i])
     return out, w, values, yx, flags
 
 

@@ -200,16 +200,15 @@ class LearnerBatch:
         coord_table = _NO_TABLE
         if learns:
             cq = agent.coordinator.qtable
-            coord_table = tuple(_k.Table(q_flat=self._cq.reshape(-1), n_flat=self._cn.reshape(-1),
-                                         n_actions=cq.n_actions, n_states=cq.n_states, gamma=float(cq.gamma)))
+            coord_table = (self._cq.reshape(-1), self._cn.reshape(-1), cq.n_actions, cq.n_states,  # Table's fields
+                           float(cq.gamma))
             if term < 0:  # several weighted terms: numpy's dot, per learner (BLAS rounds by its rows)
                 rewards = np.empty(len(slots))
                 bounds = segments_of(slots).tolist()
                 for a, b in zip(bounds[:-1], bounds[1:]):
                     rewards[a:b] = terms[a:b].dot(agent._coord_w)
         lr = q.learning_rate
-        table = tuple(_k.Table(q_flat=self._q.reshape(-1), n_flat=self._n.reshape(-1), n_actions=q.n_actions,
-                               n_states=q.n_states, gamma=float(q.gamma)))
+        table = (self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.n_states, float(q.gamma))  # Table's fields
         # per-step records as plain tuples in field order (see CompiledStep.update)
         transition = (ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, terminal,  # Transition
                       np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
