@@ -18,14 +18,12 @@ BenchMARL's own folder (CSV logs, checkpoint), ``policy/`` (load it with
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from experiments.cli import check_training_args, checked, limit_threads, writable_out_dir
-from experiments.provenance import PACKAGES, package_versions
+from examples._common import evaluate, parse_args
+from experiments.cli import check_training_args, limit_threads, writable_out_dir
 
 
 @dataclass(frozen=True)
@@ -35,16 +33,17 @@ class Args:
     agents: int = 4
     density: float = 0.1
     max_steps: int = 100
-    frames: int = 6000
+    frames: int = field(default=6000, metadata={"help": "env steps of training"})
     frames_per_batch: int = 1000
     hidden: tuple[int, ...] = (64, 64)
     lr: float = 3e-4
     eval_episodes: int = 5
     seed: int = 0
-    device: str = "cpu"
-    out: str | None = None
-    vector: bool = False  # collect from the batched env (SwarmVectorTask) instead of PettingZoo copies
-    n_envs: int = 2  # worlds collected from at once
+    device: str = field(default="cpu", metadata={"help": "torch device for sampling and training"})
+    out: str | None = field(default=None, metadata={"help": "output folder (default runs/benchmarl_mappo)"})
+    vector: bool = field(default=False, metadata={
+        "help": "collect from the batched env (one TorchRL env of --n-envs worlds)"})
+    n_envs: int = field(default=2, metadata={"help": "worlds collected from at once"})
 
     def __post_init__(self) -> None:
         check_training_args(self, ("agents", "max_steps", "frames", "frames_per_batch", "eval_episodes",
@@ -54,29 +53,9 @@ class Args:
 
 
 def parse(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    d = Args()
-    p.add_argument("--agents", type=int, default=d.agents)
-    p.add_argument("--density", type=float, default=d.density)
-    p.add_argument("--max-steps", type=int, default=d.max_steps)
-    p.add_argument("--frames", type=int, default=d.frames, help="env steps of training")
-    p.add_argument("--frames-per-batch", type=int, default=d.frames_per_batch)
-    p.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden))
-    p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--device", default=d.device, help="torch device for sampling and training")
-    p.add_argument("--out", default=None, help="output folder (default runs/benchmarl_mappo)")
-    p.add_argument("--vector", action="store_true",
-                   help="collect from the batched env (one TorchRL env of --n-envs worlds)")
-    p.add_argument("--n-envs", type=int, default=d.n_envs, help="worlds collected from at once")
-    p.add_argument("--quick", action="store_true", help="a few hundred frames (smoke test)")
-    ns = p.parse_args(argv)
-    if ns.quick:
-        ns.frames, ns.frames_per_batch, ns.max_steps, ns.eval_episodes = 400, 200, 40, 1
-    return checked(p, lambda: Args(
-        ns.agents, ns.density, ns.max_steps, ns.frames, ns.frames_per_batch, tuple(ns.hidden), ns.lr,
-        ns.eval_episodes, ns.seed, ns.device, ns.out, ns.vector, ns.n_envs))
+    return parse_args(Args, argv, __doc__.split("\n\n")[0],
+                      quick={"frames": 400, "frames_per_batch": 200, "max_steps": 40, "eval_episodes": 1},
+                      quick_help="a few hundred frames (smoke test)")
 
 
 def train(args: Args, out: Path):
@@ -120,8 +99,6 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse(argv)
     out = writable_out_dir(args.out, "benchmarl_mappo")
 
-    from policies.common import rollout, summarise
-    from policies.random import make as make_random
     from policies.torchrl_mappo import MAPPOPolicy
     from swarmpqa import parallel_env
 
@@ -129,25 +106,11 @@ def main(argv: list[str] | None = None) -> dict:
     experiment = train(args, out)
     train_s = time.perf_counter() - t0
     env = parallel_env(n_agents=args.agents, obstacle_density=args.density, max_steps=args.max_steps)
-    policy = MAPPOPolicy.from_benchmarl(experiment, env, seed=args.seed)
-    policy.train(False)
-    policy.save(out / "policy")
-    seeds = 10_000 + args.seed * 1000  # evaluation maps never seen in training
-    result = {
-        "args": asdict(args), "provenance": package_versions((*PACKAGES, "benchmarl", "torchrl", "tensordict")),
-        "train_seconds": train_s, "frames": args.frames,
-        "mappo": summarise(rollout(env, policy, args.eval_episodes, seed=seeds)),
-        "random": summarise(rollout(env, make_random(env, seed=args.seed), args.eval_episodes, seed=seeds)),
-        "policy_dir": str(out / "policy"), "benchmarl_dir": str(experiment.folder_name),
-    }
-    (out / "eval.json").write_text(json.dumps(result, indent=1))
-    print(f"trained {args.frames} frames in {train_s:.0f} s; greedy evaluation on {args.eval_episodes} maps:")
-    for name in ("mappo", "random"):
-        r = result[name]
-        print(f"  {name:7s} success {r['success']:.2f}  collision {r['collision']:.2f}  timeout "
-              f"{r['timeout']:.2f}  return {r['return']:.2f}")
-    print(f"policy: {out / 'policy'} (make_policy('mappo', env, path=...)); results: {out / 'eval.json'}")
-    return result
+    return evaluate(args, out, "mappo", MAPPOPolicy.from_benchmarl(experiment, env, seed=args.seed), env,
+                    extras=("benchmarl", "torchrl", "tensordict"),
+                    trained={"train_seconds": train_s, "frames": args.frames,
+                             "benchmarl_dir": str(experiment.folder_name)},
+                    trained_text=f"trained {args.frames} frames in {train_s:.0f} s", registry_name="mappo")
 
 
 if __name__ == "__main__":

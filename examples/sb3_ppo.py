@@ -16,13 +16,11 @@ random policy. Output under ``--out`` (default ``runs/sb3_ppo``): ``ppo.zip`` (S
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
-from experiments.cli import check_training_args, checked, limit_threads, writable_out_dir
-from experiments.provenance import PACKAGES, package_versions
+from examples._common import evaluate, parse_args
+from experiments.cli import check_training_args, limit_threads, writable_out_dir
 
 
 @dataclass(frozen=True)
@@ -32,42 +30,24 @@ class Args:
     agents: int = 4
     density: float = 0.1
     max_steps: int = 200
-    timesteps: int = 100_000
-    n_envs: int = 2
-    n_steps: int = 256
+    timesteps: int = field(default=100_000, metadata={"help": "robot-steps of training"})
+    n_envs: int = field(default=2, metadata={"help": "env copies (each gives n_agents sub-envs)"})
+    n_steps: int = field(default=256, metadata={"help": "PPO rollout length per sub-env"})
     hidden: tuple[int, ...] = (64, 64)
     lr: float = 3e-4
     eval_episodes: int = 5
     seed: int = 0
-    device: str = "cpu"
-    out: str | None = None
+    device: str = field(default="cpu", metadata={"help": "torch device for PPO"})
+    out: str | None = field(default=None, metadata={"help": "output folder (default runs/sb3_ppo)"})
 
     def __post_init__(self) -> None:
         check_training_args(self, ("agents", "max_steps", "timesteps", "n_envs", "n_steps", "eval_episodes"))
 
 
 def parse(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    d = Args()
-    p.add_argument("--agents", type=int, default=d.agents)
-    p.add_argument("--density", type=float, default=d.density)
-    p.add_argument("--max-steps", type=int, default=d.max_steps)
-    p.add_argument("--timesteps", type=int, default=d.timesteps, help="robot-steps of training")
-    p.add_argument("--n-envs", type=int, default=d.n_envs, help="env copies (each gives n_agents sub-envs)")
-    p.add_argument("--n-steps", type=int, default=d.n_steps, help="PPO rollout length per sub-env")
-    p.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden))
-    p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--device", default=d.device, help="torch device for PPO")
-    p.add_argument("--out", default=None, help="output folder (default runs/sb3_ppo)")
-    p.add_argument("--quick", action="store_true", help="a couple of thousand steps (smoke test)")
-    ns = p.parse_args(argv)
-    if ns.quick:
-        ns.timesteps, ns.n_steps, ns.max_steps, ns.eval_episodes = 2048, 128, 40, 1
-    return checked(p, lambda: Args(
-        ns.agents, ns.density, ns.max_steps, ns.timesteps, ns.n_envs, ns.n_steps, tuple(ns.hidden),
-        ns.lr, ns.eval_episodes, ns.seed, ns.device, ns.out))
+    return parse_args(Args, argv, __doc__.split("\n\n")[0],
+                      quick={"timesteps": 2048, "n_steps": 128, "max_steps": 40, "eval_episodes": 1},
+                      quick_help="a couple of thousand steps (smoke test)")
 
 
 def train(args: Args):
@@ -95,8 +75,6 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse(argv)
     out = writable_out_dir(args.out, "sb3_ppo")
 
-    from policies.common import rollout, summarise
-    from policies.random import make as make_random
     from policies.sb3 import SB3Policy
     from swarmpqa import parallel_env
 
@@ -105,26 +83,12 @@ def main(argv: list[str] | None = None) -> dict:
     train_s = time.perf_counter() - t0
     model.save(str(out / "ppo.zip"))
     env = parallel_env(n_agents=args.agents, obstacle_density=args.density, max_steps=args.max_steps)
-    policy = SB3Policy(model.policy, seed=args.seed, env=env)
-    policy.train(False)
-    policy.save(out / "policy")
-    seeds = 10_000 + args.seed * 1000  # evaluation maps never seen in training
-    result = {
-        "args": asdict(args), "provenance": package_versions((*PACKAGES, "stable-baselines3", "supersuit")),
-        "train_seconds": train_s, "timesteps": int(model.num_timesteps),
-        "ppo": summarise(rollout(env, policy, args.eval_episodes, seed=seeds)),
-        "random": summarise(rollout(env, make_random(env, seed=args.seed), args.eval_episodes, seed=seeds)),
-        "policy_dir": str(out / "policy"), "model": str(out / "ppo.zip"),
-    }
-    (out / "eval.json").write_text(json.dumps(result, indent=1))
-    print(f"trained {model.num_timesteps} robot-steps in {train_s:.0f} s; greedy evaluation on "
-          f"{args.eval_episodes} maps:")
-    for name in ("ppo", "random"):
-        r = result[name]
-        print(f"  {name:7s} success {r['success']:.2f}  collision {r['collision']:.2f}  timeout "
-              f"{r['timeout']:.2f}  return {r['return']:.2f}")
-    print(f"policy: {out / 'policy'} (make_policy('sb3_ppo', env, path=...)); results: {out / 'eval.json'}")
-    return result
+    return evaluate(args, out, "ppo", SB3Policy(model.policy, seed=args.seed, env=env), env,
+                    extras=("stable-baselines3", "supersuit"),
+                    trained={"train_seconds": train_s, "timesteps": int(model.num_timesteps),
+                             "model": str(out / "ppo.zip")},
+                    trained_text=f"trained {model.num_timesteps} robot-steps in {train_s:.0f} s",
+                    registry_name="sb3_ppo")
 
 
 if __name__ == "__main__":
