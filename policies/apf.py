@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -72,11 +72,7 @@ class APFConfig:
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> APFConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown apf option(s) {unknown}; known: {sorted(known)}")
-        return cls(**options)
+        return check.from_options(cls, "apf", options)
 
 
 def _gradient(dist: np.ndarray, influence: float, gain: float) -> np.ndarray:

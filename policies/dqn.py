@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -92,11 +92,7 @@ class DQNConfig:
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> DQNConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown dqn option(s) {unknown}; known: {sorted(known)}")
-        return cls(**options)
+        return check.from_options(cls, "dqn", options)
 
 
 class _Learner:

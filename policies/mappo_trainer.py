@@ -19,7 +19,7 @@ from __future__ import annotations
 import copy
 import logging
 import warnings
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -67,30 +67,20 @@ class MAPPOTrainConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        for name in ("steps_per_batch", "epochs", "minibatch_size"):
-            object.__setattr__(self, name, check.integer(getattr(self, name), f"mappo.{name}", lo=1))
-        object.__setattr__(self, "hidden", layer_widths(self.hidden, "mappo.hidden"))
-        for name in ("lr", "clip_epsilon", "max_grad_norm", "critic_coef"):
-            object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, lo_open=True))
-        for name in ("gamma", "lmbda"):
-            object.__setattr__(self, name, check.number(getattr(self, name), f"mappo.{name}", lo=0, hi=1))
-        object.__setattr__(self, "entropy_coef", check.number(self.entropy_coef, "mappo.entropy_coef", lo=0))
-        if self.critic_loss not in CRITIC_LOSSES:
-            raise ValueError(f"mappo.critic_loss must be one of {list(CRITIC_LOSSES)}, got {self.critic_loss!r}")
-        if self.init not in INITS:
-            raise ValueError(f"mappo.init must be one of {list(INITS)}, got {self.init!r}")
-        for name in ("normalize_advantage", "centralised_critic", "mask_finished"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"mappo.{name} must be a bool, got {getattr(self, name)!r}")
+        check.each(self, "mappo", ("steps_per_batch", "epochs", "minibatch_size"), check.integer, lo=1)
+        check.each(self, "mappo", ("hidden",), layer_widths)
+        check.each(self, "mappo", ("lr", "clip_epsilon", "max_grad_norm", "critic_coef"), check.number, lo=0,
+                   lo_open=True)
+        check.each(self, "mappo", ("gamma", "lmbda"), check.number, lo=0, hi=1)
+        check.each(self, "mappo", ("entropy_coef",), check.number, lo=0)
+        check.each(self, "mappo", ("critic_loss",), check.choice, options=CRITIC_LOSSES)
+        check.each(self, "mappo", ("init",), check.choice, options=INITS)
+        check.each(self, "mappo", ("normalize_advantage", "centralised_critic", "mask_finished"), check.boolean)
         pick_device(self.device, "mappo.device")  # refuses a device this build or machine lacks
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> MAPPOTrainConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown mappo option(s) {unknown}; known: {sorted(known)}")
-        return cls(**options)
+        return check.from_options(cls, "mappo", options)
 
 
 def _masked_mean(losses: torch.Tensor, sample: Any, mask_finished: bool) -> torch.Tensor:

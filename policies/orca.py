@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -80,11 +80,7 @@ class ORCAConfig:
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> ORCAConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown orca option(s) {unknown}; known: {sorted(known)}")
-        return cls(**options)
+        return check.from_options(cls, "orca", options)
 
 
 def _ccw(poly: np.ndarray) -> np.ndarray:

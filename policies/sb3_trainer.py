@@ -12,7 +12,7 @@ holds its hyper-parameters (every field an option of ``train``). The snapshot is
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 from stable_baselines3 import PPO
@@ -41,24 +41,17 @@ class PPOTrainConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        for name in ("n_steps", "batch_size", "n_epochs"):
-            object.__setattr__(self, name, check.integer(getattr(self, name), f"sb3_ppo.{name}", lo=2 if
-                                                         name == "batch_size" else 1))
-        object.__setattr__(self, "hidden", layer_widths(self.hidden, "sb3_ppo.hidden"))
-        for name in ("lr", "clip_range"):
-            object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, lo_open=True))
-        for name in ("gamma", "gae_lambda"):
-            object.__setattr__(self, name, check.number(getattr(self, name), f"sb3_ppo.{name}", lo=0, hi=1))
-        object.__setattr__(self, "ent_coef", check.number(self.ent_coef, "sb3_ppo.ent_coef", lo=0))
+        check.each(self, "sb3_ppo", ("n_steps", "n_epochs"), check.integer, lo=1)
+        check.each(self, "sb3_ppo", ("batch_size",), check.integer, lo=2)
+        check.each(self, "sb3_ppo", ("hidden",), layer_widths)
+        check.each(self, "sb3_ppo", ("lr", "clip_range"), check.number, lo=0, lo_open=True)
+        check.each(self, "sb3_ppo", ("gamma", "gae_lambda"), check.number, lo=0, hi=1)
+        check.each(self, "sb3_ppo", ("ent_coef",), check.number, lo=0)
         pick_device(self.device, "sb3_ppo.device")  # refuses a device this build or machine lacks
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> PPOTrainConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown sb3_ppo option(s) {unknown}; known: {sorted(known)}")
-        return cls(**options)
+        return check.from_options(cls, "sb3_ppo", options)
 
 
 def config_for(budget: int, num_envs: int, n_agents: int, **options: Any) -> PPOTrainConfig:

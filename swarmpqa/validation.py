@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ValueCheck", "boolean", "choice", "fail", "integer", "is_integer", "is_number", "number",
-           "sequence"]
+__all__ = ["ValueCheck", "boolean", "choice", "each", "fail", "from_options", "integer", "is_integer",
+           "is_number", "number", "sequence"]
 
 ValueCheck = Callable[[Any, str], Any]
 
@@ -119,3 +119,28 @@ def sequence(value: Any, name: str, item: ValueCheck, *, min_len: int = 0, max_l
     if not min_len <= len(value) <= max_len:
         fail(name, must, value)
     return tuple(item(x, f"{name}[{i}]") for i, x in enumerate(value))
+
+
+def each(obj: Any, prefix: str, names: Sequence[str], rule: Callable[..., Any], **bounds: Any) -> None:
+    """Pass each field ``names`` of the frozen dataclass ``obj`` through ``rule(value, "prefix.name",
+    **bounds)`` and store what it returns (the plain value), so a config's ``__post_init__`` states its
+    rules as one line per group: ``each(self, "mappo", ("lr", "clip_epsilon"), number, lo=0, lo_open=True)``.
+    A field that is ``None`` stays ``None`` when ``bounds`` has ``optional=True``."""
+    optional = bounds.pop("optional", False)
+    for name in names:
+        value = getattr(obj, name)
+        if optional and value is None:
+            continue
+        object.__setattr__(obj, name, rule(value, f"{prefix}.{name}" if prefix else name, **bounds))
+
+
+def from_options(cls: type, prefix: str, options: Any) -> Any:
+    """``cls(**options)`` for a config dataclass, an option it lacks being a ``ValueError`` that names the
+    unknown keys and lists the known ones (``"unknown mappo option(s) ['lr_'] ; known: [...]"``)."""
+    import dataclasses
+
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ValueError(f"unknown {prefix} option(s) {unknown}; known: {sorted(known)}")
+    return cls(**options)
