@@ -7,11 +7,11 @@ end must be equal, over configurations that reach every branch of the kernels.
 
 import numpy as np
 import pytest
+from _flights import flown_observations, fly_in_lockstep, symmetric_readings
 from _libm_probe import libm_matches_numpy
 
 from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered
-from swarmpqa.learning.features import stack_observations
 
 # the numpy formulation and the kernels both take libm's exp and atan2 (swarmpqa.libm): they agree bit for bit
 # wherever numba does not vectorise with SVML
@@ -61,19 +61,7 @@ def test_compiled_and_numpy_steps_agree_action_for_action(name, layout):
     options = dict(options)
     n_agents = options.pop("n_agents", 6)
     env, fast, slow = _pair(layout, strategy, options, 3, n_agents)
-    for episode, training in enumerate((True, True, False)):
-        fast.train(training)
-        slow.train(training)
-        obs, infos = env.reset(seed=100 + episode)
-        fast.reset(obs, infos)
-        slow.reset(obs, infos)
-        while env.agents:
-            a = fast.act(obs, infos)
-            assert slow.act(obs, infos) == a
-            nxt, rew, term, trunc, infos = env.step(a)
-            fast.learn(obs, a, rew, nxt, term, trunc, infos)
-            slow.learn(obs, a, rew, nxt, term, trunc, infos)
-            obs = nxt
+    fly_in_lockstep(env, fast, slow, (100, 101, 102), training=(True, True, False))
     assert np.array_equal(fast.qtable.q, slow.qtable.q) and np.array_equal(fast.qtable.n, slow.qtable.n)
     if fast.coordinator.learns:
         assert np.array_equal(fast.coordinator.qtable.q, slow.coordinator.qtable.q)
@@ -84,20 +72,9 @@ def test_compiled_context_equals_the_numpy_context_on_edge_observations():
     """Symmetric readings (F with an exact zero component), nothing in view, robots at the shield's edge."""
     env = parallel_env(n_agents=16, obstacle_density=0.2)
     agent = make_layered(env, seed=0, strategy="pqa_all", dynamic_neighbors=2)
-    obs, infos = env.reset(seed=0)
-    rows = []
-    for _ in range(40):
-        actions = agent.act(obs, infos)
-        if not actions:
-            break
-        rows.append(stack_observations(obs, list(obs), agent.geometry.layout.size))
-        obs, _, _, _, infos = env.step(actions)
-    x = np.vstack(rows)
+    x = flown_observations(env, agent)
     ex = agent.extractor
-    r = ex.g.layout.n_rays
-    sym = x[:64].copy()
-    half = np.random.default_rng(0).choice([0.1, 0.3, 1.0], size=(64, r // 2 + 1))
-    sym[:, ex._ranges] = np.concatenate([half, half[:, -2::-1]], axis=1)[:, :r]
+    sym = symmetric_readings(x, ex)
     clear = x[:8].copy()
     clear[:, ex._ranges], clear[:, ex._kinds] = 1.0, 0.0
     x = np.vstack([x, sym, clear])
@@ -117,17 +94,7 @@ def test_compiled_sub_task_rule_equals_the_numpy_formulation(subtask):
     env, fast, slow = _pair("front", "pqa_all", {}, 5, n_agents=6)
     for agent in (fast, slow):
         agent.subtask = subtask
-    for episode in range(2):
-        obs, infos = env.reset(seed=200 + episode)
-        fast.reset(obs, infos)
-        slow.reset(obs, infos)
-        while env.agents:
-            a = fast.act(obs, infos)
-            assert slow.act(obs, infos) == a
-            nxt, rew, term, trunc, infos = env.step(a)
-            fast.learn(obs, a, rew, nxt, term, trunc, infos)
-            slow.learn(obs, a, rew, nxt, term, trunc, infos)
-            obs = nxt
+    fly_in_lockstep(env, fast, slow, (200, 201))
     assert np.array_equal(fast.qtable.q, slow.qtable.q) and np.array_equal(fast.qtable.n, slow.qtable.n)
     assert np.array_equal(fast.coordinator.qtable.n, slow.coordinator.qtable.n)
     assert fast.qtable.n.sum() > 0

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
+from _flights import flown_observations, symmetric_readings
 from _libm_probe import libm_matches_numpy
 
 import swarmpqa
 from swarmpqa.learning import _select_kernels as SEL
 from swarmpqa.learning.agent import make_layered
 from swarmpqa.learning.compiled import generator_handle
-from swarmpqa.learning.features import stack_observations
 from swarmpqa.learning.qtable import QTable
 from swarmpqa.learning.strategies import MixedSelector, greedy_choice, make_strategy, sample, weights
 
@@ -18,19 +18,8 @@ def test_features_and_states_equal_the_numpy_reference_on_env_observations(strat
     env = swarmpqa.parallel_env(n_agents=16, obstacle_density=0.2)
     agent = make_layered(env, seed=0, strategy=strategy)
     ex = agent.extractor
-    obs, infos = env.reset(seed=0)
-    rows = []
-    for _ in range(40):
-        actions = agent.act(obs, infos)
-        if not actions:
-            break
-        rows.append(stack_observations(obs, list(obs), ex.g.layout.size))
-        obs, _, _, _, infos = env.step(actions)
-    x = np.vstack(rows)
-    sym = x[:64].copy()  # left-right symmetric readings: F has an exact zero component
-    r = ex.g.layout.n_rays
-    half = np.random.default_rng(0).choice([0.1, 0.3, 1.0], size=(64, r // 2 + 1))
-    sym[:, ex._ranges] = np.concatenate([half, half[:, -2::-1]], axis=1)[:, :r]
+    x = flown_observations(env, agent)
+    sym = symmetric_readings(x, ex)  # left-right symmetric readings: F has an exact zero component
     x = np.vstack([x, sym])
     fast, ref = ex(x), ex.reference(x)
     assert np.array_equal(fast.values, ref.values)

@@ -29,6 +29,7 @@ import numpy as np
 
 from experiments import cli, variants
 from experiments.runner import derive_seeds
+from swarmpqa import validation as check
 
 EXPERIMENT = "paper"
 _SEED_HI = 2**31 - 1
@@ -81,21 +82,15 @@ class PaperSpec:
     def __post_init__(self) -> None:
         _, strategy = cli.canonical_method(self.policy, self.strategy)  # raises on an unknown strategy
         object.__setattr__(self, "strategy", strategy)
+        check.each(self, "PaperSpec", ("density",), check.number, lo=0, hi=0.5)
+        check.each(self, "PaperSpec", ("seed", "start_point"), check.integer, lo=0)
+        check.each(self, "PaperSpec", ("periods", "max_steps", "eval_every", "eval_episodes", "eval_max_steps"),
+                   check.integer, lo=1)
+        check.each(self, "PaperSpec", ("ramp",), check.number, lo=0, hi=1)
+        check.each(self, "PaperSpec", ("sensor_layout",), check.choice, options=(SENSOR_LAYOUT, OTHER_LAYOUT))
         checks = [
-            ("density", 0.0 <= self.density <= 0.5, "must be in [0, 0.5]"),
-            ("seed", isinstance(self.seed, int) and self.seed >= 0, "must be an int >= 0"),
-            ("start_point", isinstance(self.start_point, int) and self.start_point >= 0, "must be an int >= 0"),
-            ("periods", isinstance(self.periods, int) and self.periods >= 1, "must be an int >= 1"),
-            ("max_steps", isinstance(self.max_steps, int) and self.max_steps >= 1, "must be an int >= 1"),
             ("first_distance", 0 < self.first_distance <= self.final_distance, "must be > 0 and <= final_distance"),
             ("final_distance", self.final_distance < 600.0, "must be below the arena width"),
-            ("ramp", 0.0 <= self.ramp <= 1.0, "must be in [0, 1]"),
-            ("eval_every", isinstance(self.eval_every, int) and self.eval_every >= 1, "must be an int >= 1"),
-            ("eval_episodes", isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "must be an int >= 1"),
-            ("eval_max_steps", isinstance(self.eval_max_steps, int) and self.eval_max_steps >= 1,
-             "must be an int >= 1"),
-            ("sensor_layout", self.sensor_layout in (SENSOR_LAYOUT, OTHER_LAYOUT),
-             f"must be {SENSOR_LAYOUT!r} or {OTHER_LAYOUT!r}"),
             *variants.check(self.policy, self.training, self.phase_one_periods, self.phase_two, self.learner,
                             cli.LAYERED),
         ]
