@@ -23,21 +23,10 @@ import math
 import os
 import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
 
-
-def _time_loop(step: Callable[[], int], seconds: float, min_steps: int) -> float:
-    """Agent-steps per second of ``step`` (returns agents stepped) over at least ``seconds``."""
-    n, k = 0, 0
-    t0 = time.perf_counter()
-    while True:
-        n += step()
-        k += 1
-        el = time.perf_counter() - t0
-        if el >= seconds and k >= min_steps:
-            return n / el
+from experiments.bench.timing import rate
 
 
 def swarm_runner(n_agents: int, seed: int = 0):
@@ -167,9 +156,9 @@ def main(argv: list[str] | None = None) -> None:
         peer = None if args.no_mpe2 else mpe2_runner(n)
         a, b = [], []
         for _ in range(args.repeats):
-            a.append(_time_loop(ours, args.seconds, 5))
+            a.append(rate(ours, args.seconds, 5))
             if peer is not None:
-                b.append(_time_loop(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
+                b.append(rate(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
         ra, rb = statistics.median(a), (statistics.median(b) if b else float("nan"))
         rows.append((n, ra, rb, reset_ms))
         print(f"  measured n={n}", flush=True)
@@ -196,7 +185,7 @@ def main(argv: list[str] | None = None) -> None:
         for k in range(args.repeats):  # each seed's run beside a run of the peer: both see the same load
             runs.append(paper_rules_rates(n, args.rule_steps or max(300, 30000 // n), seed=k))
             if peer is not None:
-                peer_rates.append(_time_loop(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
+                peer_rates.append(rate(peer, args.seconds if n <= 128 else args.seconds / 2, 2))
         rb = statistics.median(peer_rates) if peer_rates else rb_steady
         steps_only, with_resets = (statistics.median(r[i] for r in runs) for i in (0, 1))
         reset_ms = statistics.median(r[2] for r in runs)

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.bench.timing import timed
 from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered_pqa
 from swarmpqa.learning.behaviours import TERMS
@@ -112,19 +113,12 @@ def _replay(agent: Any, record: list, env: Any = None, seed: int = 0) -> tuple[l
             continue
         o, inf, actions, rew, nxt, term, trunc, nxt_inf = step
         if env is not None:
-            t0 = _clock()
-            env.step(actions)
-            envs.append(_clock() - t0)
+            envs.append(timed(env.step, actions, clock=_clock))
         if fresh:
             agent.reset(o, inf)
             fresh = False
-        t0 = _clock()
-        agent.act(o, inf)
-        t1 = _clock()
-        agent.learn(o, actions, rew, nxt, term, trunc, nxt_inf)
-        t2 = _clock()
-        acts.append(t1 - t0)
-        learns.append(t2 - t1)
+        acts.append(timed(agent.act, o, inf, clock=_clock))
+        learns.append(timed(agent.learn, o, actions, rew, nxt, term, trunc, nxt_inf, clock=_clock))
     return acts, learns, envs
 
 
@@ -141,17 +135,10 @@ def _replay_arrays(agent: Any, rows: list, record: list | None = None, env: Any 
                 env.reset()
             continue
         if env is not None:
-            t0 = _clock()
-            env.step(record[k][2])
-            envs.append(_clock() - t0)
+            envs.append(timed(env.step, record[k][2], clock=_clock))
         x, actions, terms, nx, term, trunc, robots = step
-        t0 = _clock()
-        agent.act_arrays(x, robots)
-        t1 = _clock()
-        agent.learn_arrays(x, actions, terms, nx, term, trunc, robots)
-        t2 = _clock()
-        acts.append(t1 - t0)
-        learns.append(t2 - t1)
+        acts.append(timed(agent.act_arrays, x, robots, clock=_clock))
+        learns.append(timed(agent.learn_arrays, x, actions, terms, nx, term, trunc, robots, clock=_clock))
     return acts, learns, envs
 
 

@@ -28,20 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.bench.timing import rate
 from experiments.cli import limit_threads
 
 STEADY = dict(obstacle_density=0.1, crash_ends_period=False, lifelong=True, max_steps=10**9)
-
-
-def _rate(step: Callable[[], int], seconds: float, min_steps: int = 3) -> float:
-    """Agent-steps per second of ``step`` (returns agents stepped) over at least ``seconds``."""
-    n, k, t0 = 0, 0, time.perf_counter()
-    while True:
-        n += step()
-        k += 1
-        el = time.perf_counter() - t0
-        if el >= seconds and k >= min_steps:
-            return n / el
 
 
 def swarm_vector_runner(num_envs: int, n_agents: int = 8, seed: int = 0, options: dict | None = None
@@ -103,9 +93,9 @@ def env_rows(worlds: list[int], repeats: int, seconds: float, n_agents: int = 8)
         peer = vmas_runner(e, n_agents)
         a, b, c = [], [], []
         for _ in range(repeats):
-            a.append(_rate(ours, seconds))
-            b.append(_rate(rules, seconds))
-            c.append(_rate(peer, seconds))
+            a.append(rate(ours, seconds))
+            b.append(rate(rules, seconds))
+            c.append(rate(peer, seconds))
         rows.append((e, statistics.median(a), statistics.median(b), statistics.median(c)))
         print(f"  measured {e} worlds", flush=True)
     return rows

@@ -164,18 +164,12 @@ def _greedy(q, ok, counts, use_experienced, prior, use_prior, u):
 def _coordinator_row(z, q, prior, ok, q_scale, prior_scale):
     """``strategies.weights`` of the coordinator up to its ``exp``: ``q_scale * Q``, plus the prior (times
     ``prior_scale`` unless it is 1; none when it is 0), masked at ``-inf``, minus the row's max, into ``z``."""
-    mx = -np.inf
     for b in range(z.shape[0]):
         v = q[b] * q_scale
         if prior_scale != 0.0:
             v = v + (prior[b] if prior_scale == 1.0 else prior[b] * prior_scale)
-        if not ok[b]:
-            v = -np.inf
         z[b] = v
-        if v > mx or v != v:
-            mx = v
-    for b in range(z.shape[0]):
-        z[b] = z[b] - mx
+    _mask_and_shift(z, ok)
 
 
 @njit(cache=True)
@@ -183,18 +177,27 @@ def _behaviour_row(z, q, q_scale, uses_prior, prior, prior_scale, fade, ok):
     """``MixedSelector.weights`` of one row up to its ``exp``: ``q_scale * Q (+ prior_scale * fade * prior)``,
     masked at ``-inf``, minus the row's max, into ``z`` (``fade``: the fading prior's factor, 1.0 for none;
     a product with 1.0 is exact)."""
-    mx = -np.inf
     for a in range(z.shape[0]):
         v = q[a] * q_scale
         if uses_prior:
             v = v + (prior[a] * fade) * prior_scale
-        if not ok[a]:
-            v = -np.inf
         z[a] = v
+    _mask_and_shift(z, ok)
+
+
+@njit(cache=True)
+def _mask_and_shift(z, ok):
+    """The end of a softmax row's logits: ``-inf`` where not ``ok``, then minus the row's max (a NaN, once
+    seen, is the max, so it spreads as numpy's ``max`` spreads it)."""
+    mx = -np.inf
+    for i in range(z.shape[0]):
+        if not ok[i]:
+            z[i] = -np.inf
+        v = z[i]
         if v > mx or v != v:
             mx = v
-    for a in range(z.shape[0]):
-        z[a] = z[a] - mx
+    for i in range(z.shape[0]):
+        z[i] = z[i] - mx
 
 
 @njit(cache=True)
