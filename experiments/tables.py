@@ -79,6 +79,11 @@ def banner(quick: bool, seeds: int, min_units: int) -> list[str]:
     return []
 
 
+def opening(title: str, quick: bool, seeds: int, min_units: int) -> list[str]:
+    """A summary's first lines: its ``# title`` heading, then the :func:`banner` (if any)."""
+    return [f"# {title}", "", *banner(quick, seeds, min_units)]
+
+
 def plural(n: int, word: str, words: str | None = None) -> str:
     """``"1 seed"``, ``"5 seeds"`` (``words``: an irregular plural)."""
     return f"{n} {word if n == 1 else words or word + 's'}"

@@ -27,7 +27,7 @@ from experiments.crowd.metrics import (
 from experiments.crowd.spec import eval_schedule
 from experiments.crowd.tables import find_test
 from experiments.learning_speed import DEFINITION, speed_markdown
-from experiments.tables import banner, caption, fmt_diff, fmt_metric, group_by, markdown_table, plural
+from experiments.tables import caption, fmt_diff, fmt_metric, group_by, markdown_table, opening, plural
 
 # the final metrics, in three tables of a readable width
 TABLES = (
@@ -88,8 +88,7 @@ def title(methods: Sequence[str]) -> str:
 
 
 def header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, int], family_size: int) -> list[str]:
-    lines = [f"# {title(methods)}", ""]
-    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
+    lines = opening(title(methods), args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
         f"Every robot learns at once and every other robot is a moving obstacle to it. Methods: "
         f"{', '.join(shown(m) for m in methods)}; scenarios {', '.join(args.scenario)}; densities "
@@ -360,8 +359,7 @@ def study_header(args: Namespace, methods: Sequence[str], heldout: Mapping[str, 
     from experiments.crowd.endpoints import THRESHOLD
 
     settings = [panel_name(tuple(s)) for s in args.settings]
-    lines = [f"# {title(methods)}", ""]
-    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
+    lines = opening(title(methods), args.quick, args.seeds, stats.MIN_UNITS)
     lines += [
         f"**Design.** Every robot of a world learns at once and every other robot is a moving obstacle to it. "
         f"Settings: {'; '.join(settings)}. Methods: {', '.join(shown(m) for m in methods)}. "

@@ -13,7 +13,7 @@ from experiments import stats
 from experiments.learning_speed import DEFINITION, speed_markdown
 from experiments.paper.metrics import LABELS, METRICS
 from experiments.paper.tables import density_comparison, find_test
-from experiments.tables import banner, caption, fmt_diff, fmt_metric, markdown_table, plural
+from experiments.tables import caption, fmt_diff, fmt_metric, markdown_table, opening, plural
 
 CLAIMS = (
     ("steps_completed", "PQA needs fewer steps to complete the task than RA (conditional: completed periods)"),
@@ -50,8 +50,8 @@ AGGREGATION = ("Each cell: the mean over seeds of one value per seed (a seed's v
 
 def header(args: Namespace, strategies: Sequence[str], densities: Sequence[float],
            family: Mapping[str, int]) -> list[str]:
-    lines = ["# Paper reproduction: PQA vs RA, one robot among static obstacles (Fig. 5-7)", ""]
-    lines += banner(args.quick, args.seeds, stats.MIN_UNITS)
+    lines = opening("Paper reproduction: PQA vs RA, one robot among static obstacles (Fig. 5-7)", args.quick,
+                    args.seeds, stats.MIN_UNITS)
     lines += [
         f"Protocol: {plural(args.seeds, 'world')} per density x {plural(args.start_points, 'start point')} x "
         f"{plural(args.periods, 'training period')}, at most {args.max_steps} steps a period, curriculum of start "
