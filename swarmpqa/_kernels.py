@@ -97,6 +97,18 @@ def _ray_circle(px, py, ux, uy, cx, cy, r):
 
 
 @njit(cache=True)
+def _wall(p, u, extent, far, near):
+    """Distance along a ray from coordinate ``p`` with direction component ``u`` to the arena wall it meets
+    on that axis (``extent``: the far wall's coordinate) and that wall's id (``far`` or ``near``); ``inf``
+    and -1 when the ray runs parallel to both."""
+    if u > 1e-12:
+        return (extent - p) / u, far
+    if u < -1e-12:
+        return -p / u, near
+    return np.inf, -1
+
+
+@njit(cache=True)
 def _robot_buckets(pos, in_space, base, n, cell, nx, ny):
     """CSR buckets of the robots ``base .. base + n - 1`` that are in the world, in index order."""
     start = np.zeros(nx * ny + 1, np.int64)
@@ -156,18 +168,8 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
             ux, uy = math.cos(a), math.sin(a)
             best, kind, ident = t_cap, HIT_NOTHING, -1
             # walls
-            if ux > 1e-12:
-                t, w = (width - px) / ux, 1
-            elif ux < -1e-12:
-                t, w = -px / ux, 3
-            else:
-                t, w = np.inf, -1
-            if uy > 1e-12:
-                ty, wy = (height - py) / uy, 2
-            elif uy < -1e-12:
-                ty, wy = -py / uy, 0
-            else:
-                ty, wy = np.inf, -1
+            t, w = _wall(px, ux, width, 1, 3)
+            ty, wy = _wall(py, uy, height, 2, 0)
             if ty < t:
                 t, w = ty, wy
             if t < best:

@@ -211,18 +211,8 @@ def _finish(x, values, angles, params):
         for a in range(n_turns):
             t = angles[i, a] * _INV_TWO_PI
             values[i, first_turn + a] = t + 1.0 if t < 0.0 else t + 0.0
-        lo = np.inf
-        for t in range(front.shape[0]):
-            v = values[i, front[t]]
-            if v < lo or v != v:
-                lo = v
-        values[i, col_front] = lo
-        lo = np.inf
-        for t in range(cone.shape[0]):
-            v = values[i, cone[t]]
-            if v < lo or v != v:
-                lo = v
-        values[i, col_cone] = lo
+        values[i, col_front] = _min_at(values[i], front)
+        values[i, col_cone] = _min_at(values[i], cone)
         # the states (StateEncoder.encode): per group of terms on one column with one weight, the number of
         # its (sorted) thresholds <= the value, found by bisection in long groups (a NaN passes none)
         for k in range(n_out):
@@ -307,6 +297,17 @@ def _finish(x, values, angles, params):
             if not some:
                 applicable[i, order0] = True
     return states, allowed, applicable
+
+
+@njit(cache=True)
+def _min_at(row, cols):
+    """``row[cols].min()`` with numpy's NaN rule (a NaN, once met, is the minimum); ``inf`` for no columns."""
+    lo = np.inf
+    for t in range(cols.shape[0]):
+        v = row[cols[t]]
+        if v < lo or v != v:
+            lo = v
+    return lo
 
 
 @njit(cache=True)

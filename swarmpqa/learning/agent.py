@@ -14,16 +14,9 @@ coordinator alike), the selection :mod:`~swarmpqa.learning.strategies`' (drawn b
 :mod:`~swarmpqa.learning.actions`', the states :mod:`~swarmpqa.learning.discretize`'s; this module only
 wires them for one step.
 
-Usage (the :class:`swarmpqa.policy.Policy` protocol)::
-
-    agent = make_layered_pqa(env, seed=0)
-    obs, infos = env.reset(seed=0)
-    agent.reset(obs, infos)
-    while env.agents:
-        actions = agent.act(obs, infos)
-        nxt, rew, term, trunc, infos = env.step(actions)
-        agent.learn(obs, actions, rew, nxt, term, trunc, infos)
-        obs = nxt
+Usage: ``agent = make_layered_pqa(env, seed=0)``, then the :class:`swarmpqa.policy.Policy` protocol's loop
+(``reset`` once per episode, then ``act``, ``env.step``, ``learn`` until ``env.agents`` is empty; the loop
+is shown in :mod:`swarmpqa.policy`).
 
 ``act`` answers only for robots still in their period (it skips robots whose ``infos`` outcome ended the
 period, or, without infos, those ``learn`` saw terminate), so the swarm may shrink as robots finish.
