@@ -31,6 +31,24 @@ def symmetric_readings(x: np.ndarray, extractor, n: int = 64, seed: int = 0) -> 
     return sym
 
 
+def fly(env, agent, seed, *, learn=True, pass_infos=True, options=None) -> list[dict]:
+    """One episode of ``agent`` on ``env`` from ``seed`` (learning after every step unless ``learn`` is
+    false; ``infos`` withheld from ``act`` when ``pass_infos`` is false); the action dict of every step,
+    each checked to answer exactly the robots still in the episode."""
+    obs, infos = env.reset(seed=seed, options=options)
+    agent.reset(obs, infos)
+    log = []
+    while env.agents:
+        actions = agent.act(obs, infos if pass_infos else None)
+        assert sorted(actions) == sorted(env.agents)
+        log.append(actions)
+        nxt, rew, term, trunc, infos = env.step(actions)
+        if learn:
+            agent.learn(obs, actions, rew, nxt, term, trunc, infos)
+        obs = nxt
+    return log
+
+
 def fly_in_lockstep(env, fast, slow, seeds, training=None) -> None:
     """Fly ``fast`` and ``slow`` on ``env`` from each of ``seeds`` (training or not per ``training``, left
     as they are when ``None``), asserting the same actions at every step and letting both learn."""

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _flights import fly
 
 from swarmpqa import parallel_env
 from swarmpqa.learning import LayeredQAgent, make_layered, make_layered_pqa, make_layered_ra
@@ -14,18 +15,7 @@ def _env(n=4, density=0.1, steps=120, **kw):
 
 def _episode(env, agent, seed, learn=True, pass_infos=True, options=None):
     """Run one episode; returns the list of per-step action dicts."""
-    obs, infos = env.reset(seed=seed, options=options)
-    agent.reset(obs, infos)
-    log = []
-    while env.agents:
-        actions = agent.act(obs, infos if pass_infos else None)
-        assert sorted(actions) == sorted(env.agents)
-        log.append(actions)
-        nxt, rew, term, trunc, infos = env.step(actions)
-        if learn:
-            agent.learn(obs, actions, rew, nxt, term, trunc, infos)
-        obs = nxt
-    return log
+    return fly(env, agent, seed, learn=learn, pass_infos=pass_infos, options=options)
 
 
 def test_factories_and_registry_build_policies():

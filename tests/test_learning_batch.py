@@ -4,6 +4,7 @@ import copy
 
 import numpy as np
 import pytest
+from _flights import fly
 
 from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered
@@ -31,17 +32,7 @@ def _envs(k, n_agents=6, density=0.2):
 def _fly_alone(env, agent, seed, training):
     """One episode through the dict methods; the actions of every step."""
     agent.train(training)
-    obs, infos = env.reset(seed=seed, options={"keep_map": True})
-    agent.reset(obs, infos)
-    log = []
-    while env.agents:
-        a = agent.act(obs, infos)
-        log.append(a)
-        nxt, rew, term, trunc, infos = env.step(a)
-        if training:
-            agent.learn(obs, a, rew, nxt, term, trunc, infos)
-        obs = nxt
-    return log
+    return fly(env, agent, seed, learn=training, options={"keep_map": True})
 
 
 def _fly_together(envs, batch, slots, seeds, training):

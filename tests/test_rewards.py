@@ -75,14 +75,21 @@ def test_goal_and_task_terms():
     assert t["goal"] == CFG.rewards.arrival and t["task"] == CFG.rewards.arrival
 
 
+def _random_outcome(rng, m, r):
+    """``m`` random robots' step outcomes with ``r`` rays: readings, hit kinds, half the neighbour gaps in
+    range, nobody colliding or arriving, each 2 units nearer its goal."""
+    ranges = rng.uniform(0, 80, (m, r))
+    kinds = rng.integers(0, 4, (m, r))
+    gaps = np.where(rng.random((m, 4)) < 0.5, rng.uniform(0, 80, (m, 4)), np.inf)
+    return StepOutcome(ranges, kinds, gaps, np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, bool),
+                       np.full(m, 50.0), np.full(m, 48.0))
+
+
 def test_kernel_matches_reference_on_random_states():
     rng = np.random.default_rng(0)
     m = 200
-    ranges = rng.uniform(0, 80, (m, R))
-    kinds = rng.integers(0, 4, (m, R))
-    gaps = np.where(rng.random((m, 4)) < 0.5, rng.uniform(0, 80, (m, 4)), np.inf)
-    out = StepOutcome(ranges, kinds, gaps, np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, bool),
-                      np.full(m, 50.0), np.full(m, 48.0))
+    out = _random_outcome(rng, m, R)
+    ranges, kinds, gaps = out.ranges, out.kinds, out.nb_gap
     res = RewardTerms(CFG)(out)
     s = CFG.sensors
     static_d = np.where((kinds == HIT_WALL) | (kinds == HIT_OBSTACLE), ranges, np.inf)
@@ -151,11 +158,8 @@ def test_kernel_matches_reference_over_the_front_readings(config):
     rng = np.random.default_rng(1)
     s = config.sensors
     m, r, front = 300, s.n_rays, s.front_rays
-    ranges = rng.uniform(0, 80, (m, r))
-    kinds = rng.integers(0, 4, (m, r))
-    gaps = np.where(rng.random((m, 4)) < 0.5, rng.uniform(0, 80, (m, 4)), np.inf)
-    out = StepOutcome(ranges, kinds, gaps, np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, bool),
-                      np.full(m, 50.0), np.full(m, 48.0))
+    out = _random_outcome(rng, m, r)
+    ranges, kinds, gaps = out.ranges, out.kinds, out.nb_gap
     res = RewardTerms(config)(out)
     n_front = len(front)
     static_d = np.where((kinds == HIT_WALL) | (kinds == HIT_OBSTACLE), ranges, np.inf)
