@@ -26,16 +26,25 @@ noise and 84 % with 0.2; at 10 %, 84 % and 95 %). Everything is batched over the
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from policies.common import check_seed, env_config, live_only, obs_layout, stack, turn_angles, wrap_angle
+from policies.common import (
+    check_config,
+    check_seed,
+    env_config,
+    live_only,
+    obs_layout,
+    save_config,
+    stack,
+    turn_angles,
+    wrap_angle,
+)
 from swarmpqa import libm
 from swarmpqa import validation as check
 from swarmpqa.codes import HIT_NOTHING, HIT_ROBOT
@@ -184,19 +193,11 @@ class APFPolicy(PolicyBase):
         self._reversed = set()
 
     def save(self, path: str | Path) -> None:
-        Path(path).mkdir(parents=True, exist_ok=True)
-        (Path(path) / "apf.json").write_text(json.dumps({"policy": "apf", "config": asdict(self.config)}))
+        save_config(path, "apf", self.config)
 
     def load(self, path: str | Path) -> None:
         """Read the gains written by :meth:`save`; they must match this policy's (it learns nothing)."""
-        file = Path(path) / "apf.json"
-        try:
-            meta = json.loads(file.read_text())
-            cfg = APFConfig(**meta["config"])
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            raise ValueError(f"cannot read apf checkpoint {str(file)!r}: {err}") from err
-        if cfg != self.config:
-            raise ValueError(f"apf checkpoint {str(file)!r} has config {cfg}, this policy {self.config}")
+        check_config(path, "apf", self.config)
 
 
 def make(env: Any, seed: int | None = None, **options: Any) -> APFPolicy:

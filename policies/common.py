@@ -5,9 +5,12 @@ Everything here is numpy only (no torch), so the classical policies stay importa
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -167,3 +170,21 @@ def summarise(results: Iterable[Mapping[str, Any]]) -> dict[str, float]:
     results = list(results)
     keys = ("steps", "return", "success", "collision", "timeout", "steps_per_s")
     return {k: float(np.mean([r[k] for r in results])) for k in keys}
+
+
+def save_config(path: str | Path, policy: str, config: Any) -> None:
+    """Write a policy that learns nothing as its config: ``path/<policy>.json``."""
+    Path(path).mkdir(parents=True, exist_ok=True)
+    (Path(path) / f"{policy}.json").write_text(json.dumps({"policy": policy, "config": asdict(config)}))
+
+
+def check_config(path: str | Path, policy: str, config: Any) -> None:
+    """Read what :func:`save_config` wrote and check it is ``config`` (a policy that learns nothing loads
+    only its own settings); an unreadable file or another config is a ``ValueError`` naming the file."""
+    file = Path(path) / f"{policy}.json"
+    try:
+        cfg = type(config)(**json.loads(file.read_text())["config"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"cannot read {policy} checkpoint {str(file)!r}: {err}") from err
+    if cfg != config:
+        raise ValueError(f"{policy} checkpoint {str(file)!r} has config {cfg}, this policy {config}")

@@ -26,16 +26,15 @@ change per map) and lazily when the obstacle list changes. Needs the ``orca`` ex
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from policies.common import env_config, live_only, turn_angles, unwrap
+from policies.common import check_config, env_config, live_only, save_config, turn_angles, unwrap
 from swarmpqa import validation as check
 from swarmpqa.policy import PolicyBase
 
@@ -279,17 +278,11 @@ class ORCAPolicy(PolicyBase):
         return {a: int(k) for a, k in zip(agents, choice)}
 
     def save(self, path: str | Path) -> None:
-        Path(path).mkdir(parents=True, exist_ok=True)
-        (Path(path) / "orca.json").write_text(json.dumps({"policy": "orca", "config": asdict(self.config)}))
+        save_config(path, "orca", self.config)
 
     def load(self, path: str | Path) -> None:
-        file = Path(path) / "orca.json"
-        try:
-            cfg = ORCAConfig(**json.loads(file.read_text())["config"])
-        except (OSError, ValueError, KeyError, TypeError) as err:
-            raise ValueError(f"cannot read orca checkpoint {str(file)!r}: {err}") from err
-        if cfg != self.config:
-            raise ValueError(f"orca checkpoint {str(file)!r} has config {cfg}, this policy {self.config}")
+        """Read the gains written by :meth:`save`; they must match this policy's (it learns nothing)."""
+        check_config(path, "orca", self.config)
 
 
 def make(env: Any, seed: int | None = None, **options: Any) -> ORCAPolicy:

@@ -70,6 +70,12 @@ from swarmpqa.worlds import WorldBatch, components
 _INT_TYPES = {int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32, np.uint64}
 
 
+
+def _batch_view(name: str, doc: str) -> property:
+    """A read-only property that is the single world's batch attribute ``name`` (the env is one world of
+    :class:`~swarmpqa.worlds.WorldBatch`)."""
+    return property(lambda self: getattr(self.batch, name), doc=doc)
+
 class SwarmEnv(ParallelEnv):
     """Multi-robot adaptive path planning among static obstacles (see the module docstring)."""
 
@@ -135,25 +141,11 @@ class SwarmEnv(ParallelEnv):
         """The :class:`~swarmpqa.sensors.StaticGeometry` of the current map."""
         return self.batch.geometry[0]
 
-    @property
-    def positions(self) -> np.ndarray:
-        return self.batch.positions
-
-    @property
-    def headings(self) -> np.ndarray:
-        return self.batch.headings
-
-    @property
-    def goals(self) -> np.ndarray:
-        return self.batch.goals
-
-    @property
-    def velocities(self) -> np.ndarray:
-        return self.batch.velocities
-
-    @property
-    def tracker(self):
-        return self.batch.tracker
+    positions = _batch_view("positions", "(n, 2) robot centres, world units.")
+    headings = _batch_view("headings", "(n,) robot headings, radians.")
+    goals = _batch_view("goals", "(n, 2) the robots' goals.")
+    velocities = _batch_view("velocities", "(n, 2) the robots' velocities of the last step.")
+    tracker = _batch_view("tracker", "The episode's contact and outcome tracker.")
 
     @property
     def num_steps(self) -> int:

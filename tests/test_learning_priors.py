@@ -45,20 +45,17 @@ def test_case_2_repulsion_straight_back_turns_around(deg):
     assert pqa_ranking(rad(deg), TURNS)[0] == A180
 
 
-@pytest.mark.parametrize("deg", [90.0, 100.0, 120.0, 140.0, 164.0])
-def test_case_3_obstacle_front_right_prefers_left_turns(deg):
-    assert pqa_case(rad(deg)) == 3
-    order = pqa_ranking(rad(deg), TURNS)
-    assert order[:2] == [AP40, AP20]
-    assert order.index(A0) < order.index(AM20) < order.index(AM40)
+# case 3: obstacle front right, left turns first; case 4: front left, right turns first (the mirror image)
+SIDE_CASES = [(3, deg, (AP40, AP20), (A0, AM20, AM40)) for deg in (90.0, 100.0, 120.0, 140.0, 164.0)] + \
+             [(4, deg, (AM40, AM20), (A0, AP20, AP40)) for deg in (196.0, 220.0, 240.0, 260.0, 270.0)]
 
 
-@pytest.mark.parametrize("deg", [196.0, 220.0, 240.0, 260.0, 270.0])
-def test_case_4_obstacle_front_left_prefers_right_turns(deg):
-    assert pqa_case(rad(deg)) == 4
+@pytest.mark.parametrize(("case", "deg", "first", "then"), SIDE_CASES)
+def test_cases_3_and_4_obstacle_to_one_side_prefer_turns_to_the_other(case, deg, first, then):
+    assert pqa_case(rad(deg)) == case
     order = pqa_ranking(rad(deg), TURNS)
-    assert order[:2] == [AM40, AM20]
-    assert order.index(A0) < order.index(AP20) < order.index(AP40)
+    assert order[:2] == list(first)
+    assert order.index(then[0]) < order.index(then[1]) < order.index(then[2])
 
 
 def test_cases_3_and_4_full_rank_at_their_centres():

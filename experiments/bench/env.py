@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from experiments.bench.timing import rate
+from experiments.bench.timing import int_list, rate
 
 
 def swarm_runner(n_agents: int, seed: int = 0):
@@ -129,14 +129,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--worlds", default="1024", help="world counts of the batched-env vs VMAS table ('' skips it)")
     p.add_argument("--mappo-frames", type=int, default=6000, help="frames of each MAPPO throughput run (0 skips)")
     args = p.parse_args(argv)
-    try:
-        counts = [int(x) for x in args.agents.split(",") if x.strip()]
-    except ValueError:
-        p.error(f"--agents must be comma-separated integers, got {args.agents!r}")
-    try:
-        worlds = [int(x) for x in args.worlds.split(",") if x.strip()]
-    except ValueError:
-        p.error(f"--worlds must be comma-separated integers, got {args.worlds!r}")
+    counts = int_list(p, args.agents, "--agents")
+    worlds = int_list(p, args.worlds, "--worlds")
     if not counts or min(counts) < 1 or args.repeats < 1 or args.seconds <= 0 \
             or any(x is not None and x < 1 for x in (args.rule_steps, args.learner_steps)) \
             or min(worlds, default=1) < 1 or args.mappo_frames < 0:

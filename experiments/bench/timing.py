@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections.abc import Callable
 from typing import Any
@@ -24,3 +25,11 @@ def timed(f: Callable[..., Any], *args: Any, clock: Callable[[], float] = time.p
     t0 = clock()
     f(*args)
     return clock() - t0
+
+
+def int_list(parser: argparse.ArgumentParser, text: str, flag: str) -> list[int]:
+    """``"8,32,128"`` as ints (``""``: none); anything else is ``parser.error`` naming ``flag``."""
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        parser.error(f"{flag} must be comma-separated integers, got {text!r}")

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.bench.timing import rate
+from experiments.bench.timing import int_list, rate
 from experiments.cli import limit_threads
 
 STEADY = dict(obstacle_density=0.1, crash_ends_period=False, lifelong=True, max_steps=10**9)
@@ -126,10 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--mappo-frames", type=int, default=6000, help="MAPPO frames per run (0: skip MAPPO)")
     p.add_argument("--mappo-envs", type=int, default=8, help="worlds MAPPO collects from at once")
     args = p.parse_args(argv)
-    try:
-        worlds = [int(x) for x in args.worlds.split(",") if x.strip()]
-    except ValueError:
-        p.error(f"--worlds must be comma-separated integers, got {args.worlds!r}")
+    worlds = int_list(p, args.worlds, "--worlds")
     if not worlds or min(worlds) < 1 or args.agents < 1 or args.repeats < 1 or args.seconds <= 0 \
             or args.mappo_frames < 0 or args.mappo_envs < 1:
         p.error("--worlds, --agents, --repeats, --mappo-envs must be >= 1, --seconds > 0, --mappo-frames >= 0")
