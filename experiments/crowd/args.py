@@ -88,6 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=USAGE,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    for add in (_setting_args, _budget_args, _learner_args, _run_args):
+        add(p)
+    return p
+
+
+def _setting_args(parser: argparse.ArgumentParser) -> None:
+    """Which settings and which methods: robots, scenarios, densities, policies and strategies."""
+    p = parser.add_argument_group("settings and methods")
     strategies = ", ".join(cli.STRATEGY_CHOICES)
     p.add_argument("--agents", type=cli.list_of(int, "agent count", lo=1, hi=256), default=None,
                    help=(f"robots per world: one count N runs the default study's ladder (N, 2N, 4N robots on "
@@ -114,6 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "the cross product of --scenario, --densities and --agents)")
     p.add_argument("--dynamic-avoidance", action="store_true",
                    help=f"the dynamic-avoidance subtask: settings {DYNAMIC} and budget {DYNAMIC_BUDGET} unless given")
+
+
+def _budget_args(parser: argparse.ArgumentParser) -> None:
+    """How much: seeds, training budget, evaluation schedule, trainers and their device."""
+    p = parser.add_argument_group("seeds and budget")
     p.add_argument("--seeds", type=cli.bounded_int(1, 1000), default=None,
                    help=f"seeds (maps and learners) per setting (default {DEFAULT['seeds']})")
     p.add_argument("--first-seed", type=cli.bounded_int(0, 10**9), default=0,
@@ -149,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default=None,
                    help="torch device the policies with a trainer train on: cpu (default), cuda, cuda:1 or auto (the "
                         "GPU when one is present); evaluation flies on the CPU")
+
+
+def _learner_args(parser: argparse.ArgumentParser) -> None:
+    """How the layered learner trains: schedule, its arms (--learner) and masks for the other policies."""
+    p = parser.add_argument_group("learner arms")
     p.add_argument("--training", type=cli.list_of(str, "training schedule", choices=variants.SCHEDULES),
                    default=None,
                    help="training schedules of the layered learner, comma-separated: online (everything learns "
@@ -169,6 +187,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "POLICY+shield beside the bare ones (shield: the layered learner's one-step safety filter, "
                         "swarmpqa.masks; a trained policy trains bare and is evaluated behind it); the layered "
                         "learner has its own (--learner shield=false flies it bare)")
+
+
+def _run_args(parser: argparse.ArgumentParser) -> None:
+    """Where and how the run executes: output, workers, batching, backend, progress."""
+    p = parser.add_argument_group("execution")
     p.add_argument("--quick", action="store_true", help=f"tiny budget for smoke tests: {QUICK}")
     p.add_argument("--out", default=None,
                    help="run directory to write or resume (default: a new runs/crowd-<hash>-<time>)")
@@ -181,7 +204,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--no-gif", action="store_true", help="skip the GIF of an evaluation episode")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -204,13 +226,33 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.training = [variants.ONLINE]
     if args.budget and args.train_periods:
         parser.error("--budget and --train-periods are two schedules: give one of them")
-    from swarmpqa.policy import registered_policies
-
     if args.eval_every_steps is None:
         from experiments.crowd.spec import eval_periods, eval_steps
 
         points = eval_steps(args.budget) if args.budget else eval_periods(args.train_periods, args.eval_every)
         args.eval_every_steps = max(1, round(args.train_steps / max(1, len(points) - 1)))
+    _check_policies(parser, args)
+    args.learner = _learner_arms(parser, args)
+    if args.mask and not any(p not in LAYERED_POLICIES for p, _, _ in arms(args)):
+        parser.error("--mask: no arm to mask (it applies to policies other than the layered learner, which has "
+                     "its own shield: --learner shield=false flies it bare)")
+    args.trainer = _trainer_options(parser, args)
+    if args.device:
+        _check_device(parser, args)
+    if args.address and args.backend != "ray":
+        parser.error("--address needs --backend ray")
+    args.settings = [list(s) for s in settings(args)]
+    try:
+        _check_checkpoints(make_specs(args))
+    except ValueError as err:  # e.g. more robots than the free space allows, a checkpoint for other robots
+        parser.error(str(err))
+    return args
+
+
+def _check_policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``--policy``: registered names, ``NAME:PATH`` only for trained policies, checkpoints named apart."""
+    from swarmpqa.policy import registered_policies
+
     known = registered_policies()
     labels = set()
     for entry in args.policy:
@@ -224,6 +266,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if path and label in labels:
             parser.error(f"--policy: two checkpoints are both called {label!r}: give folders of different names")
         labels.add(label)
+
+
+def _learner_arms(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[str]:
+    """``--learner``: each arm's overrides in canonical text, each differing from the default and the others."""
     try:
         parsed = [variants.parse_overrides(t) for t in args.learner]
     except ValueError as err:
@@ -231,33 +277,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for text, overrides in zip(args.learner, parsed):
         if variants.same_as_default(overrides):
             parser.error(f"--learner {text}: this arm is the default learner itself (it runs anyway)")
-    args.learner = [variants.canonical(o) for o in parsed]
-    if len(set(args.learner)) < len(args.learner) or "" in args.learner:
+    arms_ = [variants.canonical(o) for o in parsed]
+    if len(set(arms_)) < len(arms_) or "" in arms_:
         parser.error("--learner: each arm must differ from the others and from the default")
-    if args.mask and not any(p not in LAYERED_POLICIES for p, _, _ in arms(args)):
-        parser.error("--mask: no arm to mask (it applies to policies other than the layered learner, which has "
-                     "its own shield: --learner shield=false flies it bare)")
-    args.trainer = _trainer_options(parser, args)
-    if args.device:
-        try:
-            from policies.qnet import pick_device
-        except ImportError as err:
-            parser.error(f"--device needs torch ({err})")
-        try:
-            pick_device(args.device, "--device")
-        except ValueError as err:
-            parser.error(str(err))
-        if not any(p in trained_policies() for p, _, extra in arms(args) if "checkpoint" not in extra):
-            parser.error("--device: no policy of the study trains in the run "
-                         f"({', '.join(sorted(trained_policies()))} do)")
-    if args.address and args.backend != "ray":
-        parser.error("--address needs --backend ray")
-    args.settings = [list(s) for s in settings(args)]
+    return arms_
+
+
+def _check_device(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``--device``: one this torch build and machine have, and a policy of the study that trains on it."""
     try:
-        _check_checkpoints(make_specs(args))
-    except ValueError as err:  # e.g. more robots than the free space allows, a checkpoint for other robots
+        from policies.qnet import pick_device
+    except ImportError as err:
+        parser.error(f"--device needs torch ({err})")
+    try:
+        pick_device(args.device, "--device")
+    except ValueError as err:
         parser.error(str(err))
-    return args
+    if not any(p in trained_policies() for p, _, extra in arms(args) if "checkpoint" not in extra):
+        parser.error("--device: no policy of the study trains in the run "
+                     f"({', '.join(sorted(trained_policies()))} do)")
 
 
 def _trainer_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, str]:
