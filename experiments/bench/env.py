@@ -117,6 +117,23 @@ def paper_rules_rates(n_agents: int, steps: int, seed: int = 0) -> tuple[float, 
 
 
 def main(argv: list[str] | None = None) -> None:
+    args, counts, worlds = _parse(argv)
+    if not args.no_mpe2:
+        spread = mpe2_spread()  # fails here, before any measurement, when the peer is missing
+        print(f"peer: {spread.__name__}")
+    if worlds:
+        from experiments.bench.vector import require_vmas
+
+        require_vmas("experiments.bench", "--worlds ''")
+    print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
+    rows = steady_table(counts, args)
+    default_rules_table(rows, args)
+    batched(worlds, args)
+    learner_table(rows, args)
+
+
+def _parse(argv: list[str] | None) -> tuple[argparse.Namespace, list[int], list[int]]:
+    """The command line: the arguments, the agent counts and the world counts (checked)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--agents", default="8,32,128,512", help="comma-separated agent counts")
     p.add_argument("--repeats", type=int, default=5, help="interleaved repeats per env (median reported)")
@@ -136,14 +153,11 @@ def main(argv: list[str] | None = None) -> None:
             or min(worlds, default=1) < 1 or args.mappo_frames < 0:
         p.error("--agents and --worlds must be positive, --repeats >= 1, --seconds > 0, --rule-steps and "
                 "--learner-steps >= 1, --mappo-frames >= 0")
-    if not args.no_mpe2:
-        spread = mpe2_spread()  # fails here, before any measurement, when the peer is missing
-        print(f"peer: {spread.__name__}")
-    if worlds:
-        from experiments.bench.vector import require_vmas
+    return args, counts, worlds
 
-        require_vmas("experiments.bench", "--worlds ''")
-    print(f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}  (one process, random actions)")
+
+def steady_table(counts: list[int], args: argparse.Namespace) -> list[tuple[int, float, float, float]]:
+    """Measure and print the steady-state table; its rows ``(agents, ours, MPE2, first reset ms)``."""
     rows = []
     for n in counts:
         ours, reset_ms, _ = swarm_runner(n)
@@ -167,6 +181,11 @@ def main(argv: list[str] | None = None) -> None:
         ratio = ra / rb if rb == rb else float("nan")
         print(f"| {n} | {ra:,.0f} | {rb:,.0f} | {ratio:.1f}x | {n / ra * 1e6:,.0f} | {ra / base:.2f} | "
               f"{reset_ms:.0f} |")
+    return rows
+
+
+def default_rules_table(rows: list[tuple[int, float, float, float]], args: argparse.Namespace) -> None:
+    """Measure and print the default rules' rates (steps only and with resets) beside MPE2."""
     print()
     print("Default rules (a crash ends a robot's period; the episode resets when all have finished):")
     print()
@@ -185,7 +204,10 @@ def main(argv: list[str] | None = None) -> None:
         reset_ms = statistics.median(r[2] for r in runs)
         print(f"| {n} | {steps_only:,.0f} | {steps_only / rb:.1f}x | {with_resets:,.0f} | {with_resets / rb:.1f}x | "
               f"{reset_ms:.1f} | {rb:,.0f} |")
-    batched(worlds, args)
+
+
+def learner_table(rows: list[tuple[int, float, float, float]], args: argparse.Namespace) -> None:
+    """Measure and print the layered learner's cost beside the env step it serves."""
     try:
         from experiments.bench.learner import measure_learner
     except ImportError:
