@@ -60,77 +60,89 @@ def write_run_config(out: Path, args: Namespace, specs: Sequence[CrowdSpec]) -> 
 def build_report(out: Path, records: list[Mapping], args: Namespace,
                  reused_keys: Collection[str] = ()) -> dict[str, Any]:
     """Write every table, figure, ``summary.md`` and ``report.html``; return what the terminal table needs."""
+    t = _write_tables(out, records, args)
+    figs, replay_note = _write_figures(out, records, args, t)
+    note = provenance.reuse_note(records, reused_keys)
+    neighbor_range = make_env(CrowdSpec(**records[0]["spec"])).config.sensors.neighbor_range if records else math.nan
+    results, tests = t["results"], t["tests"]
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    settings = list(dict.fromkeys(tuple(r[k] for k in ("scenario", "density", "n_agents")) for r in results))
+    learner_lines = [*learner.phase_one_section(t["phase_one"]), *learner.diagnostics_section(t["diagnostics"])]
+    if t["budget_mode"]:
+        text = study_markdown(results, tests, t["endpoints"], heldout_counts(records), args, replay_note, figs,
+                              note, neighbor_range, learner_lines, notes=checkpoint_notes(records))
+    else:
+        learner_lines = [*learner.variants_section(tests, methods, settings, comparison_sentence), *learner_lines]
+        text = summary_markdown(results, tests, t["learning_speed"], heldout_counts(records), args, replay_note,
+                                figs, note, neighbor_range, curve=t["eval_curve"], learner_lines=learner_lines,
+                                notes=checkpoint_notes(records))
+    atomic_write_text(out / "summary.md", text)
+    report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
+    return {"results": results, "seeds": t["per_seed"], "tests": tests, "speed": t["learning_speed"],
+            "figures": figs, "quick": bool(args.quick), "report": out / "report.html"}
+
+
+def _write_tables(out: Path, records: list[Mapping], args: Namespace) -> dict[str, Any]:
+    """Every table of the study from the runs' records, each written as ``<name>.csv``: the pooled robot,
+    team and progress rows, the evaluation curves, the endpoints (budget schedule) or learning speed
+    (period schedule), per-seed values, results, tests, the learner's diagnostics and phase one."""
     raw = collect_tables(records, SPEC_COLUMNS)
     robots, teams, progress = raw.get("robots", []), raw.get("teams", []), raw.get("progress", [])
-    for row in robots + teams + progress:
+    for row in robots + teams + progress + raw.get("diagnostics", []) + raw.get("phase_one", []):
         row["method"] = method_of(row)
-    atomic_write_csv(out / "robots.csv", robots)
-    atomic_write_csv(out / "teams.csv", teams)
-    atomic_write_csv(out / "progress.csv", progress)
-    curve_seeds = tables.eval_curve_seed_table(robots, teams, args.max_steps, progress)
-    curve = tables.eval_curve_table(curve_seeds)
-    for row in raw.get("diagnostics", []) + raw.get("phase_one", []):
-        row["method"] = method_of(row)
-    budget_mode = bool(getattr(args, "budget", 0))
-    endpoint_rows: list[dict] = []
-    if budget_mode:  # the pre-registered endpoints and their three families of tests
+    for name, rows in (("robots", robots), ("teams", teams), ("progress", progress)):
+        atomic_write_csv(out / f"{name}.csv", rows)
+    t: dict[str, Any] = {"budget_mode": bool(getattr(args, "budget", 0)), "robots": robots}
+    t["eval_curve_per_seed"] = curve_seeds = tables.eval_curve_seed_table(robots, teams, args.max_steps, progress)
+    t["eval_curve"] = tables.eval_curve_table(curve_seeds)
+    t["endpoints"] = []
+    if t["budget_mode"]:  # the pre-registered endpoints and their three families of tests
         speed, speed_seeds = [], []
-        endpoint_rows = endpoints.endpoint_table(curve_seeds, robots, args.budget, raw.get("diagnostics", []))
-        tests = headline.endpoint_tests(endpoint_rows, smoke=args.quick)
+        t["endpoints"] = endpoints.endpoint_table(curve_seeds, robots, args.budget, raw.get("diagnostics", []))
+        t["tests"] = headline.endpoint_tests(t["endpoints"], smoke=args.quick)
     else:
         speed, speed_seeds = tables.speed_tables(curve_seeds, censor=args.train_periods + max(1, args.eval_every))
-    seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
-    results = tables.results_table(seeds)
+    t["learning_speed"] = speed
+    t["per_seed"] = seeds = tables.seed_table(curve_seeds, robots, speed_seeds)
+    t["results"] = tables.results_table(seeds)
     periods = max([r["period"] for r in robots if r["phase"] == "train"], default=0) + 1
-    train_curves = tables.train_curves_table(robots, max(1, (args.train_periods or periods) // 10))
-    if not budget_mode:
-        tests = stats.adjust(tables.tests_table(seeds, robots), family="crowd summary", smoke=args.quick)
-    diagnostics = learner.diagnostics_table(raw.get("diagnostics", []))
-    phase_one = learner.phase_one_table(raw.get("phase_one", []))
-    for name, rows in (("eval_curve_per_seed", curve_seeds), ("eval_curve", curve), ("learning_speed", speed),
-                       ("endpoints", endpoint_rows), ("per_seed", seeds), ("results", results),
-                       ("train_curves", train_curves), ("tests", tests), ("diagnostics", diagnostics),
-                       ("phase_one", phase_one)):
-        if rows or name not in ("diagnostics", "phase_one", "endpoints", "learning_speed"):
-            atomic_write_csv(out / f"{name}.csv", rows)
+    t["train_curves"] = tables.train_curves_table(robots, max(1, (args.train_periods or periods) // 10))
+    if not t["budget_mode"]:
+        t["tests"] = stats.adjust(tables.tests_table(seeds, robots), family="crowd summary", smoke=args.quick)
+    t["diagnostics"] = learner.diagnostics_table(raw.get("diagnostics", []))
+    t["phase_one"] = learner.phase_one_table(raw.get("phase_one", []))
+    for name in ("eval_curve_per_seed", "eval_curve", "learning_speed", "endpoints", "per_seed", "results",
+                 "train_curves", "tests", "diagnostics", "phase_one"):
+        if t[name] or name not in ("diagnostics", "phase_one", "endpoints", "learning_speed"):
+            atomic_write_csv(out / f"{name}.csv", t[name])
+    return t
+
+
+def _write_figures(out: Path, records: list[Mapping], args: Namespace, t: Mapping[str, Any]
+                   ) -> tuple[dict[str, str], str]:
+    """The study's figures (learning curves, final bars, congestion, replays); their keys and the replay note."""
     figs = {}
-    if budget_mode:
+    if t["budget_mode"]:
         from experiments.crowd.args import EVAL_ROBOT_EPISODES
 
         per_point = (f"{args.eval_episodes} held-out tasks per point" if args.eval_episodes else
                      f"about {EVAL_ROBOT_EPISODES} held-out robot-episodes per point")
-        key = figures.steps_figure(out, curve, per_point, args.budget)
+        key = figures.steps_figure(out, t["eval_curve"], per_point, args.budget)
         if key:
             figs["steps"] = key
     else:
-        learning = figures.learning_figure(out, curve, train_curves, speed, args.eval_every, args.eval_episodes)
+        learning = figures.learning_figure(out, t["eval_curve"], t["train_curves"], t["learning_speed"],
+                                           args.eval_every, args.eval_episodes)
         if learning:
             figs["learning"] = learning
-    experience = figures.experience_figure(out, curve)
+    experience = figures.experience_figure(out, t["eval_curve"])
     if experience:
         figs["experience"] = experience
-    figs.update(figures.final_bars(out, results, seeds))
-    figs.update(figures.congestion_figures(out, results))
+    figs.update(figures.final_bars(out, t["results"], t["per_seed"]))
+    figs.update(figures.congestion_figures(out, t["results"]))
     replay_figs, replay_note = figures.replay_figures(out, records, make_gif=not args.no_gif)
     figs.update(replay_figs)
-    note = provenance.reuse_note(records, reused_keys)
-    neighbor_range = make_env(CrowdSpec(**records[0]["spec"])).config.sensors.neighbor_range if records else math.nan
-    methods = list(dict.fromkeys(r["method"] for r in results))
-    settings = list(dict.fromkeys(tuple(r[k] for k in ("scenario", "density", "n_agents")) for r in results))
-    learner_lines = [*learner.variants_section(tests, methods, settings, comparison_sentence),
-                     *learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
-    if budget_mode:
-        learner_lines = [*learner.phase_one_section(phase_one), *learner.diagnostics_section(diagnostics)]
-        text = study_markdown(results, tests, endpoint_rows, heldout_counts(records), args, replay_note, figs, note,
-                              neighbor_range, learner_lines, notes=checkpoint_notes(records))
-    else:
-        text = summary_markdown(results, tests, speed, heldout_counts(records), args, replay_note, figs, note,
-                                neighbor_range, curve=curve, learner_lines=learner_lines,
-                                notes=checkpoint_notes(records))
-    atomic_write_text(out / "summary.md", text)
-    report_html.write_report(out / "report.html", text.splitlines()[0].lstrip("# "), text, figures.captions(figs))
-    return {"results": results, "seeds": seeds, "tests": tests, "speed": speed, "figures": figs,
-            "quick": bool(args.quick), "report": out / "report.html"}
+    return figs, replay_note
 
 
 def heldout_counts(records: Sequence[Mapping]) -> dict[str, int]:
