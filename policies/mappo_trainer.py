@@ -114,11 +114,9 @@ def config_for(budget: int, num_envs: int, n_agents: int, **options: Any) -> MAP
     return MAPPOTrainConfig.from_options(dict(options))
 
 
-def train(session: Session, seed: int, **options: Any) -> Snapshot:
-    """Train MAPPO on ``session.env`` (a batched env without autoreset) until the budget is spent."""
-    cfg = MAPPOTrainConfig.from_options(options)
-    device = pick_device(cfg.device, "mappo.device")
-    env = SwarmTorchRLEnv(venv=session.env, device=device)
+def _ppo_loss(env: Any, cfg: MAPPOTrainConfig, device: Any) -> tuple[nn.Module, Any, ClipPPOLoss]:
+    """The shared actor (its MLP and TorchRL's probabilistic actor) and the clipped PPO loss with its
+    critic and GAE, per ``cfg``, for the robots of ``env``."""
     n, dim = env.n_agents, env.venv.single_observation_space.shape[0]
     actor_net = _mlp(dim, int(env.venv.single_action_space.n), n, cfg.hidden, centralised=False).to(device)
     actor = ProbabilisticActor(
@@ -137,6 +135,15 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
     loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), sample_log_prob=(GROUP, "sample_log_prob"),
                   value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.lmbda)
+    return actor_net, actor, loss
+
+
+def train(session: Session, seed: int, **options: Any) -> Snapshot:
+    """Train MAPPO on ``session.env`` (a batched env without autoreset) until the budget is spent."""
+    cfg = MAPPOTrainConfig.from_options(options)
+    device = pick_device(cfg.device, "mappo.device")
+    env = SwarmTorchRLEnv(venv=session.env, device=device)
+    actor_net, actor, loss = _ppo_loss(env, cfg, device)
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     frames = cfg.steps_per_batch * env.batch_size.numel()
     buffer = ReplayBuffer(storage=LazyTensorStorage(frames, device=device), sampler=SamplerWithoutReplacement(),
