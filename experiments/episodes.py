@@ -86,19 +86,7 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
     """
     obs, infos = env.reset(seed=seed, options=dict(options) if options else None)
     policy.reset(obs, infos)
-    names = list(env.possible_agents)
-    index = {a: i for i, a in enumerate(names)}
-    n = len(names)
-    contacts = {a: Counter() for a in names}
-    returns = dict.fromkeys(names, 0.0)
-    metrics: dict[str, Mapping[str, Any]] = {}
-    outcomes: dict[str, str | None] = dict.fromkeys(names, None)
-    done_at = np.zeros(n, dtype=int)
-    starts = np.array(env.positions, float, copy=True)
-    goals = np.array(env.goals, float, copy=True)
-    headings = np.array(env.headings, float, copy=True)
-    pos_log = [starts.copy()] if record else None
-    act_log: list[np.ndarray] = []
+    log = _EpisodeLog(env, record)
     steps = agent_steps = 0
     want = list(snapshots)
     taken: list = []
@@ -112,32 +100,62 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
         while want and agent_steps >= want[0]:
             taken.append((agent_steps, snapshot(policy, env)))
             want.pop(0)
+        log.add(env, actions, rew, term, trunc, infos, steps)
+        obs = nxt
+    robots = log.robot_rows()
+    ep = Episode(robots, _team_row(robots, steps), done_at=log.done_at, starts=log.starts, goals=log.goals,
+                 headings=log.headings, snapshots=taken)
+    if record:
+        ep.positions = np.stack(log.positions)
+        ep.actions = np.stack(log.actions) if log.actions else np.zeros((0, len(log.names)), np.int64)
+    return ep
+
+
+class _EpisodeLog:
+    """What :func:`run_episode` gathers per robot step by step: returns, contacts by partner, the env's
+    final metrics, outcomes and the step each robot left at; the starts, goals and headings of the reset;
+    with ``record`` the positions after every step and the actions (-1 for a robot that did not act)."""
+
+    def __init__(self, env: Any, record: bool) -> None:
+        self.names = list(env.possible_agents)
+        self.index = {a: i for i, a in enumerate(self.names)}
+        self.contacts = {a: Counter() for a in self.names}
+        self.returns = dict.fromkeys(self.names, 0.0)
+        self.metrics: dict[str, Mapping[str, Any]] = {}
+        self.outcomes: dict[str, str | None] = dict.fromkeys(self.names, None)
+        self.done_at = np.zeros(len(self.names), dtype=int)
+        self.starts = np.array(env.positions, float, copy=True)
+        self.goals = np.array(env.goals, float, copy=True)
+        self.headings = np.array(env.headings, float, copy=True)
+        self.record = record
+        self.positions = [self.starts.copy()] if record else []
+        self.actions: list[np.ndarray] = []
+
+    def add(self, env: Any, actions: Mapping, rew: Mapping, term: Mapping, trunc: Mapping, infos: Mapping,
+            steps: int) -> None:
+        """Tally one parallel step (the ``steps``-th)."""
         for a, r in rew.items():
-            returns[a] += float(r)
+            self.returns[a] += float(r)
         for a, info in infos.items():
             for ev in info.get("events", ()):
-                contacts[a][ev.get("partner")] += 1
+                self.contacts[a][ev.get("partner")] += 1
             if "metrics" in info:
-                metrics[a] = info["metrics"]
+                self.metrics[a] = info["metrics"]
         for a in actions:
             if term.get(a) or trunc.get(a):
-                outcomes[a] = infos.get(a, {}).get("outcome") or ("timeout" if trunc.get(a) else "collision")
-                done_at[index[a]] = steps
-        if record:
-            pos_log.append(np.array(env.positions, float, copy=True))
-            row = np.full(n, -1, dtype=np.int64)
+                self.outcomes[a] = infos.get(a, {}).get("outcome") or ("timeout" if trunc.get(a) else "collision")
+                self.done_at[self.index[a]] = steps
+        if self.record:
+            self.positions.append(np.array(env.positions, float, copy=True))
+            row = np.full(len(self.names), -1, dtype=np.int64)
             for a, act in actions.items():
-                row[index[a]] = int(act)
-            act_log.append(row)
-        obs = nxt
-    robots = [_robot_row(i, a, metrics.get(a), outcomes[a], done_at[i], contacts[a], returns[a])
-              for i, a in enumerate(names)]
-    team = _team_row(robots, steps)
-    ep = Episode(robots, team, done_at=done_at, starts=starts, goals=goals, headings=headings, snapshots=taken)
-    if record:
-        ep.positions = np.stack(pos_log)
-        ep.actions = np.stack(act_log) if act_log else np.zeros((0, n), np.int64)
-    return ep
+                row[self.index[a]] = int(act)
+            self.actions.append(row)
+
+    def robot_rows(self) -> list[dict[str, Any]]:
+        """One row per robot of the finished episode (:func:`_robot_row`)."""
+        return [_robot_row(i, a, self.metrics.get(a), self.outcomes[a], self.done_at[i], self.contacts[a],
+                           self.returns[a]) for i, a in enumerate(self.names)]
 
 
 def _robot_row(i: int, name: str, m: Mapping[str, Any] | None, outcome: str | None, done_at: int,
