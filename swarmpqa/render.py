@@ -200,7 +200,6 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
     windows and interactive state are left alone.
     """
     from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Polygon
 
     traj = np.asarray(trajectories, float)
@@ -217,25 +216,13 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
             ax.add_patch(Polygon(np.asarray(ob.vertices), closed=True, color="0.35"))
     used = {"start", "goal"}
     for i in range(traj.shape[1]):
-        col = np.array(_COLORS[i % len(_COLORS)]) / 255
-        ax.plot(traj[:, i, 0], traj[:, i, 1], "-", color=col, lw=1.4, zorder=2)
-        if radius:
-            ax.add_patch(Circle(traj[0, i], radius, fill=False, color=col, lw=0.8, zorder=2))
-        ax.plot(*traj[0, i], MARKERS["start"][0], color=col, ms=6, mec="k", mew=0.6, zorder=4)  # over a goal
-        if i < len(goals):
-            ax.plot(*goals[i], MARKERS["goal"][0], color=col, ms=13, mec="k", mew=0.6, zorder=3)
         end = END_MARKER.get(outcomes[i]) if outcomes is not None and i < len(outcomes) else None
+        _draw_robot(ax, traj[:, i], goals[i] if i < len(goals) else None, np.array(_COLORS[i % len(_COLORS)]) / 255,
+                    radius, end)
         if end:
             used.add(end)
-            style = {"reached": {"ms": 8, "mec": "k", "mew": 1.2}, "collision": {"ms": 10, "mec": "k", "mew": 0.8},
-                     "timeout": {"ms": 8, "mfc": "none", "mec": col, "mew": 2}}[end]
-            ax.plot(*traj[-1, i], MARKERS[end][0], color=col, zorder=4, **style)
-    handles = [Line2D([], [], color="0.3", lw=1.4, label="path (colour: robot)")]
-    for name, (marker, text) in MARKERS.items():
-        if name in used:
-            hollow = {"mfc": "none", "mec": "0.3", "mew": 2} if name == "timeout" else {"mec": "k", "mew": 0.6}
-            handles.append(Line2D([], [], ls="none", marker=marker, color="0.55", ms=9, label=text, **hollow))
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+    fig.legend(handles=_legend_handles(used), loc="outside lower center", ncols=len(used) + 1, fontsize=8,
+               frameon=False)
     ax.set_xlim(0, w)
     ax.set_ylim(0, h)
     ax.set_aspect("equal")
@@ -250,6 +237,36 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
     fig.savefig(tmp, dpi=110)
     tmp.replace(path)
     return path
+
+
+def _draw_robot(ax: Any, path: np.ndarray, goal: np.ndarray | None, col: np.ndarray, radius: float | None,
+                end: str | None) -> None:
+    """One robot's flown ``path`` ((T, 2)), its body at the start (with ``radius``), its start and goal
+    markers and, for an ``end`` of :data:`END_MARKER`, how its period ended."""
+    from matplotlib.patches import Circle
+
+    ax.plot(path[:, 0], path[:, 1], "-", color=col, lw=1.4, zorder=2)
+    if radius:
+        ax.add_patch(Circle(path[0], radius, fill=False, color=col, lw=0.8, zorder=2))
+    ax.plot(*path[0], MARKERS["start"][0], color=col, ms=6, mec="k", mew=0.6, zorder=4)  # over a goal
+    if goal is not None:
+        ax.plot(*goal, MARKERS["goal"][0], color=col, ms=13, mec="k", mew=0.6, zorder=3)
+    if end:
+        style = {"reached": {"ms": 8, "mec": "k", "mew": 1.2}, "collision": {"ms": 10, "mec": "k", "mew": 0.8},
+                 "timeout": {"ms": 8, "mfc": "none", "mec": col, "mew": 2}}[end]
+        ax.plot(*path[-1], MARKERS[end][0], color=col, zorder=4, **style)
+
+
+def _legend_handles(used: set[str]) -> list[Any]:
+    """The legend: the path line, then the markers of :data:`MARKERS` that the figure ``used``."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="0.3", lw=1.4, label="path (colour: robot)")]
+    for name, (marker, text) in MARKERS.items():
+        if name in used:
+            hollow = {"mfc": "none", "mec": "0.3", "mew": 2} if name == "timeout" else {"mec": "k", "mew": 0.6}
+            handles.append(Line2D([], [], ls="none", marker=marker, color="0.55", ms=9, label=text, **hollow))
+    return handles
 
 
 def plot_episode(env: Any, path: str | Path, title: str | None = None) -> Path:
