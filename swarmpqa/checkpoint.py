@@ -176,26 +176,11 @@ def _write_unnamed(folder: Path, target: Path, parts: list[bytes]) -> bool:
 
 
 def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np.ndarray]]:
+    """A slot's sequence number, meta and arrays, every byte checked (size, magic, checksum, header,
+    the arrays' layout) before anything is trusted; any flaw is a ``ValueError`` naming the file."""
     path = Path(path)
     where = str(path)
-    try:
-        if not path.is_file():
-            raise ValueError(f"checkpoint slot {where!r} is not a file")
-        size = path.stat().st_size
-        if size > MAX_FILE:
-            raise ValueError(f"checkpoint slot {where!r} holds {size:,} bytes, more than any checkpoint "
-                             f"({MAX_FILE:,}): not read")
-        data = path.read_bytes()
-    except OSError as err:
-        raise ValueError(f"cannot read checkpoint {where!r}: {err}") from err
-    if not data.startswith(MAGIC):
-        raise ValueError(f"{where!r} is not a swarmpqa checkpoint (no {MAGIC[:-1].decode()!r} line)")
-    rest = data[len(MAGIC):]
-    line, sep, body = rest.partition(b"\n")
-    if not sep or len(line) != 64:
-        raise ValueError(f"{where!r} is corrupt: no checksum line")
-    if hashlib.sha256(body).hexdigest().encode() != line:
-        raise ValueError(f"{where!r} is corrupt: its content does not match its checksum")
+    body = _checked_body(path, where)
     size, sep, rest = body.partition(b"\n")
     if not sep or not size.isdigit() or int(size) > min(len(rest), MAX_HEADER):
         raise ValueError(f"{where!r} is corrupt: bad header length")
@@ -210,7 +195,35 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
     meta, entries, seq = header.get("meta"), header.get("arrays"), header.get("sequence")
     if not isinstance(meta, dict) or not isinstance(entries, list) or type(seq) is not int or seq < 0:
         raise ValueError(f"{where!r} is corrupt: header without sequence (an int >= 0), meta or arrays")
-    blob = memoryview(rest)[n:]
+    return seq, meta, _read_arrays(memoryview(rest)[n:], entries, where)
+
+
+def _checked_body(path: Path, where: str) -> bytes:
+    """The bytes after a slot's magic and checksum lines, once the file is a bounded regular file that
+    starts with the magic and whose content matches its checksum."""
+    try:
+        if not path.is_file():
+            raise ValueError(f"checkpoint slot {where!r} is not a file")
+        size = path.stat().st_size
+        if size > MAX_FILE:
+            raise ValueError(f"checkpoint slot {where!r} holds {size:,} bytes, more than any checkpoint "
+                             f"({MAX_FILE:,}): not read")
+        data = path.read_bytes()
+    except OSError as err:
+        raise ValueError(f"cannot read checkpoint {where!r}: {err}") from err
+    if not data.startswith(MAGIC):
+        raise ValueError(f"{where!r} is not a swarmpqa checkpoint (no {MAGIC[:-1].decode()!r} line)")
+    line, sep, body = data[len(MAGIC):].partition(b"\n")
+    if not sep or len(line) != 64:
+        raise ValueError(f"{where!r} is corrupt: no checksum line")
+    if hashlib.sha256(body).hexdigest().encode() != line:
+        raise ValueError(f"{where!r} is corrupt: its content does not match its checksum")
+    return body
+
+
+def _read_arrays(blob: memoryview, entries: list, where: str) -> dict[str, np.ndarray]:
+    """The arrays the header's ``entries`` declare, each checked (known dtype, a shape that fits the data,
+    offsets that tile ``blob`` exactly) before its bytes are copied out."""
     arrays: dict[str, np.ndarray] = {}
     offset = 0
     for e in entries:
@@ -235,7 +248,7 @@ def _read_slot(path: Path, kind: str) -> tuple[int, dict[str, Any], dict[str, np
         offset += nbytes
     if offset != len(blob):
         raise ValueError(f"{where!r} is corrupt: {len(blob) - offset} bytes after the last array")
-    return seq, meta, arrays
+    return arrays
 
 
 def fingerprint(folder: str | Path) -> str:
