@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Generator, Sequence
+from collections.abc import Generator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -221,37 +221,12 @@ class _Engine:
         key = self.group[lane]
         order = np.argsort(key, kind="stable")
         lane, robot, key = lane[order], robot[order], key[order]
-        cuts = np.flatnonzero(key[1:] != key[:-1]) + 1
-        bounds = [0, *cuts.tolist(), len(lane)]
-        actions = np.zeros((self.L, self.n), np.int64)
-        behaviour = np.empty(len(lane), np.int64)
-        done_groups = []
         t_learn = time.perf_counter()
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            g, learn = divmod(int(key[a]), 2)
-            learn = learn == 0
-            ln, rb = lane[a:b], robot[a:b]
-            slots = ln if learn else ln + self.L
-            batch = self.batches[g]
-            alone = np.bincount(ln, minlength=self.L)[ln] == 1  # a lane's only robot: a one-row product
-            ctx = (self._training_context(g, ln, rb, slots, alone) if learn
-                   else batch.context(self.obs[ln, rb], slots, rb, alone))
-            bh, acts = batch.select(ctx, slots, learn)
-            actions[ln, rb] = acts
-            behaviour[a:b] = bh
-            if learn:
-                done_groups.append((g, ln, rb, slots, ctx, bh, acts, alone))
+        actions, behaviour, learning = self._select(lane, robot, key)
         t_env = time.perf_counter()
         obs, rew, term, trunc, infos = self.venv.step(actions)
         t_back = time.perf_counter()
-        for g, ln, rb, slots, ctx, bh, acts, alone in done_groups:
-            batch = self.batches[g]
-            nxt = batch.context(obs[ln, rb], slots, rb, alone)
-            terminal = term[ln, rb]
-            terms = np.ascontiguousarray(infos["reward_terms"][ln, rb][:, self.terms])
-            batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
-            self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
-            self.fresh[ln] = False
+        self._learn(learning, obs, term, trunc, infos)
         t_done = time.perf_counter()
         self.timing["learner"] += (t_env - t_learn) + (t_done - t_back)
         self.timing["env"] += t_back - t_env
@@ -272,6 +247,43 @@ class _Engine:
             lanes = finished.tolist()
             self._advance(lanes, [self._episode(k) for k in lanes])
         return True
+
+    def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+        """Every live robot's action, group by group (``key``: sorted learner group and training flag): the
+        ``(L, n)`` actions, each row's driving behaviour, and what the training groups' updates need."""
+        cuts = np.flatnonzero(key[1:] != key[:-1]) + 1
+        bounds = [0, *cuts.tolist(), len(lane)]
+        actions = np.zeros((self.L, self.n), np.int64)
+        behaviour = np.empty(len(lane), np.int64)
+        learning = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            g, learn = divmod(int(key[a]), 2)
+            learn = learn == 0
+            ln, rb = lane[a:b], robot[a:b]
+            slots = ln if learn else ln + self.L
+            batch = self.batches[g]
+            alone = np.bincount(ln, minlength=self.L)[ln] == 1  # a lane's only robot: a one-row product
+            ctx = (self._training_context(g, ln, rb, slots, alone) if learn
+                   else batch.context(self.obs[ln, rb], slots, rb, alone))
+            bh, acts = batch.select(ctx, slots, learn)
+            actions[ln, rb] = acts
+            behaviour[a:b] = bh
+            if learn:
+                learning.append((g, ln, rb, slots, ctx, bh, acts, alone))
+        return actions, behaviour, learning
+
+    def _learn(self, learning: list, obs: np.ndarray, term: np.ndarray, trunc: np.ndarray,
+               infos: Mapping[str, Any]) -> None:
+        """The training groups' updates on the step's outcome; each keeps its next context for the next
+        selection (``pending``)."""
+        for g, ln, rb, slots, ctx, bh, acts, alone in learning:
+            batch = self.batches[g]
+            nxt = batch.context(obs[ln, rb], slots, rb, alone)
+            terminal = term[ln, rb]
+            terms = np.ascontiguousarray(infos["reward_terms"][ln, rb][:, self.terms])
+            batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
+            self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
+            self.fresh[ln] = False
 
     def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray,
                           alone: np.ndarray) -> Context:
