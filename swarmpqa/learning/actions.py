@@ -23,6 +23,7 @@ policy it can follow.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +52,18 @@ class ActionRules:
         self.any_turnaround = config.turnaround == "any"
         self._window = math.radians(config.turnaround_deg) / (2 * math.pi) + 1e-12  # in turns
         self._max_range = geometry.max_range
+        self._geometry = geometry
         self._cols = columns
         self._index = {b: i for i, b in enumerate(self.behaviours)}
+
+    def kernel_params(self) -> dict[str, Any]:
+        """The rules' part of the context kernel's ``ContextParams``: the shield's (without a shield the same
+        geometry, unused but for its shape, and ``shield=False``), the turnaround rule and window, and the
+        forward and goal-approach turns."""
+        shield = self.shield if self.shield is not None else Shield(self._geometry)
+        return dict(shield.kernel_params(), shield=self.shield is not None, any_turnaround=bool(self.any_turnaround),
+                    window=float(self._window), is_forward=np.ascontiguousarray(self.forward, bool),
+                    is_goal_turn=np.ascontiguousarray(self.goal_turns, bool))
 
     def safe(self, x: np.ndarray) -> np.ndarray:
         """``(n, A)``: the shield's safe actions (all, without a shield)."""

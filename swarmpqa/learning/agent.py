@@ -108,7 +108,7 @@ class LayeredQAgent(ArrayInterface):
         self.encoder = StateEncoder(self.discretisers + [self.coord_discretiser] + self.layer.prior_indexers,
                                     [*self.layer.offsets.tolist()] + [0] * (nb + 1), self.extractor.columns)
         weights = dict(cfg.coordinator_reward)
-        self._coord_w = np.array([weights.get(t, 0.0) for t in TERMS])
+        self.coordinator_weights = np.array([weights.get(t, 0.0) for t in TERMS])  # (T,) the coordinator's reward
         self._n_cols = 2 * len(self.behaviours) + 1
         self._aranges: dict[int, np.ndarray] = {}
         self._tables_of: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}  # (tables, base) per names
@@ -318,7 +318,7 @@ class LayeredQAgent(ArrayInterface):
         allowed = ctx.allowed[np.arange(n), behaviour]
         return behaviour, self.layer.select(behaviour, rows, prior, allowed, self.training)
 
-    def _learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
+    def learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
         """Which behaviours learn from this step: None = all columns (off-policy), else per-row column
         (an empty array: none)."""
         if self.subtask is not None:
@@ -331,7 +331,7 @@ class LayeredQAgent(ArrayInterface):
                 nxt: _Context, terminal: np.ndarray) -> None:
         if self.compiled is not None and self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal):
             return
-        cols = self._learning_columns(behaviour)
+        cols = self.learning_columns(behaviour)
         unique = not self.config.shared_table
         q, nb, n = self.qtable, len(self.behaviours), len(acts)
         if cols is None:  # every behaviour learns from this step with its own reward: one (n, B) batch
@@ -350,7 +350,7 @@ class LayeredQAgent(ArrayInterface):
             q.batch_update(rows * q.n_actions + acts, next_rows, r, terminal, 1, valid, self._arange(n), unique)
         if self.coordinator.learns and self.subtask is None:
             c = len(self.behaviours)
-            self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self._coord_w),
+            self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self.coordinator_weights),
                                    nxt.states[:, c], terminal, nxt.applicable, unique)
 
     def _arange(self, m: int) -> np.ndarray:

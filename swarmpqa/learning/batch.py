@@ -124,16 +124,13 @@ class LearnerBatch:
 
     @staticmethod
     def _rehome(qt: Any, q: np.ndarray, n: np.ndarray, lo: int, t: int) -> None:
-        q[lo:lo + t] = qt.q
-        n[lo:lo + t] = qt.n
-        qt.q, qt.n = q[lo:lo + t], n[lo:lo + t]
-        qt._views()
+        qt.rehome(q[lo:lo + t], n[lo:lo + t])
 
     def refresh(self, slot: int) -> None:
         """Re-read ``slot``'s generators (after the learner was reseeded or loaded)."""
         agent = self.agents[slot]
         coord = agent.coordinator
-        rngs = [agent.layer._train._rngs[0], agent.layer.eval_rng]
+        rngs = [agent.layer.train_rng, agent.layer.eval_rng]
         if coord.learns:
             rngs += [coord.strategy.rng, coord.eval_rng]
         for k, rng in enumerate(rngs):
@@ -191,9 +188,9 @@ class LearnerBatch:
             return
         agent = self._any_agent(slots)
         step = self.step
-        cols = agent._learning_columns(behaviour)
+        cols = agent.learning_columns(behaviour)
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
-        term, weight = step._coord_term
+        term, weight = step.coord_term
         learns = self.coordinator_learns and agent.subtask is None
         rewards = _NO_FLOAT
         q = agent.qtable
@@ -206,7 +203,7 @@ class LearnerBatch:
                 rewards = np.empty(len(slots))
                 bounds = segments_of(slots).tolist()
                 for a, b in zip(bounds[:-1], bounds[1:]):
-                    rewards[a:b] = terms[a:b].dot(agent._coord_w)
+                    rewards[a:b] = terms[a:b].dot(agent.coordinator_weights)
         lr = q.learning_rate
         table = (self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.n_states, float(q.gamma))  # Table's fields
         # per-step records as plain tuples in field order (see CompiledStep.update)

@@ -107,6 +107,22 @@ class BehaviourLayer:
         self.eval_rng = eval_rng
         self._uses_prior = np.array([s.uses_prior for s in self.strategies])
 
+    @property
+    def train_rng(self) -> np.random.Generator:
+        """The generator the behaviours draw from while training (:meth:`set_generators`)."""
+        return self._train.rng
+
+    def selection(self, training: bool) -> tuple:
+        """The selection kernel's ``Selection`` record (a plain tuple) for training or evaluation, the
+        numbers :meth:`select` draws with: the mode's strategy constants, the fading prior's ``c`` (0 when
+        it does not fade or evaluation), the stacked prior rows, which behaviours break greedy ties by the
+        prior, and whether greedy evaluation keeps to experienced actions."""
+        cfg = self.config
+        sel = self._train if training else self._frozen
+        fade = float(cfg.prior_fade) if training and sel.uses_prior else 0.0
+        prior_tie = self._uses_prior & (cfg.greedy_fallback == "prior")
+        return (*sel.kernel_params(), fade, self._prior_rows, prior_tie, cfg.greedy_scope == "experienced")
+
     # ------------------------------------------------------------------ per step
     def select(self, which: np.ndarray, rows: np.ndarray, prior_rows: np.ndarray, allowed: np.ndarray,
                training: bool) -> np.ndarray:

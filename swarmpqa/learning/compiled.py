@@ -17,9 +17,11 @@ The kernels take libm's ``exp`` and ``atan2``, and so does the numpy formulation
 the kernels' numbers are the learner's on every machine.
 
 The kernels take named records as plain tuples (:mod:`swarmpqa._records`): the feature extractor's
-``FeatureParams``, the ``ContextParams`` built here from the encoder, the rules, the shield and the
-coordinator, each Q table's ``Table`` (``QTable.record``), and the ``Coordination`` and ``Selection`` of the
-learner's current mode.
+``FeatureParams``; the ``ContextParams``, assembled from the part each component hands over through a
+public method (``FeatureExtractor.context_params``, ``StateEncoder.kernel_groups``,
+``ActionRules.kernel_params`` with the shield's, ``FixedPriorityCoordinator.kernel_params``); each Q table's
+``Table`` (``QTable.record``); and the ``Coordination`` and ``Selection`` (``BehaviourLayer.selection``) of
+the learner's current mode. No component's private state is read here.
 
 Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
 learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the
@@ -83,22 +85,23 @@ class CompiledStep:
     generators, training flag) at each call, so seeding, loading and copying the learner need no rebuild."""
 
     def __init__(self, agent: Any) -> None:
-        ex, enc, rules, g = agent.extractor, agent.encoder, agent.rules, agent.geometry
-        cols = ex.columns
-        lay = g.layout
-        sl = lay.slices
+        ex, coordinator = agent.extractor, agent.coordinator
         nb = len(agent.behaviours)
-        self._away = ex._away
+        self._away = ex.away
         self._features = ex.kernel_params
         self._nb = nb
-        coordinator = agent.coordinator
-        self._order = np.array(coordinator._order, np.int64)
-        self._context = self._pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator)
+        self._order = coordinator.order
+        # each component hands over its part of the context kernel's constants
+        kinds = {"static": _ck.STATIC, "dynamic": _ck.DYNAMIC, "goal": _ck.GOAL}
+        self._context = tuple(_ck.ContextParams(
+            **ex.context_params(), **agent.encoder.kernel_groups(), **agent.rules.kernel_params(),
+            **coordinator.kernel_params(), coord_col=nb, n_behaviours=nb, n_actions=len(agent.geometry.turn_angles),
+            kinds_at=np.ascontiguousarray([kinds[b] for b in agent.behaviours], np.int64)))
         weights = [(t, w) for t, w in agent.config.coordinator_reward if w != 0]
         from swarmpqa.learning.behaviours import TERMS
 
         # a single weighted term is one product: the kernel forms it (several go through numpy's dot)
-        self._coord_term = (TERMS.index(weights[0][0]), float(weights[0][1])) if len(weights) == 1 else (-1, 0.0)
+        self.coord_term = (TERMS.index(weights[0][0]), float(weights[0][1])) if len(weights) == 1 else (-1, 0.0)
         self._gens: dict[int, tuple[Any, np.ndarray]] = {}
         self._subtasks: dict[str, tuple[np.ndarray, int]] = {}
 
@@ -106,11 +109,7 @@ class CompiledStep:
     def build(cls, agent: Any) -> CompiledStep | None:
         """The compiled step of ``agent``, or ``None`` where its state encoder is not integer-valued (the
         compiled encoder sums in integers)."""
-        enc = agent.encoder
-        weights = np.concatenate([enc._term_weight, enc._bias])
-        if not (np.all(weights == np.round(weights)) and np.all(np.abs(weights) < 2.0**52)):
-            return None
-        return cls(agent)
+        return cls(agent) if agent.encoder.integer_valued else None
 
     def __getstate__(self) -> dict:  # copies and pickles drop the generator addresses (they are per object)
         state = dict(self.__dict__)
@@ -124,57 +123,6 @@ class CompiledStep:
         if got is None or got[0] is not rng:
             got = self._gens[id(rng)] = (rng, generator_handle(rng)[None])
         return got[1]
-
-    @staticmethod
-    def _pack_context(agent, ex, enc, rules, g, cols, lay, sl, nb, coordinator) -> tuple:
-        """The :class:`~swarmpqa.learning._context_kernels.ContextParams` of ``_context_kernels._finish``, as
-        a plain tuple (:mod:`swarmpqa._records`)."""
-        shield = rules.shield
-        turns = np.asarray(g.turn_angles, dtype=float)
-        ray = np.asarray(g.ray_angles, dtype=float)
-        if shield is not None:
-            ray_cos, ray_sin, px, py = shield._cos, shield._sin, shield._px, shield._py
-        else:
-            ray_cos, ray_sin = np.cos(ray), np.sin(ray)
-            px, py = g.step_length * np.cos(turns), g.step_length * np.sin(turns)
-        # terms on one column with one weight, for one output, form a group: sorted thresholds
-        groups: dict[tuple[int, int, int], list[float]] = {}
-        for k, c, t, w in zip(enc._term_col.tolist(), enc._cols.tolist(), enc._thresholds.tolist(),
-                              np.round(enc._term_weight).astype(np.int64).tolist()):
-            groups.setdefault((k, c, w), []).append(t)
-        keys = sorted(groups)
-        margin = shield.margin if shield is not None else g.d_min
-
-        def ints(values: Any) -> np.ndarray:
-            return np.ascontiguousarray(values, np.int64)
-
-        def floats(values: Any) -> np.ndarray:
-            return np.ascontiguousarray(values, np.float64)
-
-        return tuple(_ck.ContextParams(
-            first_turn=lay.n_rays + 3, n_turns=3 + ex.kd + (1 if ex.want_dynamic_prior else 0),
-            col_front=cols["front_range"], col_cone=cols["cone_range"], shield=shield is not None,
-            ranges0=sl["ranges"].start, kinds0=sl["hit_kind"].start, n_rays=lay.n_rays, nb0=sl["neighbors"].start,
-            k_neighbors=lay.k_neighbors, mask0=sl["neighbor_mask"].start, any_turnaround=bool(rules.any_turnaround),
-            col_static_turn=cols["static_turn"], col_dynamic_turn=cols.get("dynamic_turn", -1),
-            col_nb_present0=cols.get("nb_present0", -1),
-            goal=-1 if coordinator._goal is None else int(coordinator._goal),
-            order0=int(coordinator._order[0]), coord_col=nb, n_behaviours=nb, n_actions=len(turns),
-            n_outputs=len(enc._bias), n_groups=len(keys),
-            max_range=float(g.max_range), radius=float(g.radius), neighbor_range=float(g.neighbor_range),
-            step_length=float(g.step_length), need_static=float((g.radius + margin) ** 2),
-            need_robot=float((2 * g.radius + margin) ** 2), window=float(rules._window),
-            front=ints(ex._front), cone=ints(ex._cone),
-            kinds_at=ints([{"static": _ck.STATIC, "dynamic": _ck.DYNAMIC, "goal": _ck.GOAL}[b]
-                           for b in agent.behaviours]),
-            gout=ints([k for k, _, _ in keys]), gcol=ints([c for _, c, _ in keys]),
-            gweight=ints([w for _, _, w in keys]),
-            gstart=ints(np.cumsum([0] + [len(groups[key]) for key in keys])), bias=ints(np.round(enc._bias)),
-            ray_cos=floats(ray_cos), ray_sin=floats(ray_sin), px=floats(px), py=floats(py),
-            thresholds=floats([t for key in keys for t in sorted(groups[key])]),
-            is_forward=np.ascontiguousarray(rules.forward, bool),
-            is_goal_turn=np.ascontiguousarray(rules.goal_turns, bool),
-            mask_table=np.ascontiguousarray(np.asarray(coordinator.mask_table, bool).ravel())))
 
     # ------------------------------------------------------------------ per step
     def prepare(self, x: np.ndarray, robots: np.ndarray, n_names: int, distinct: bool,
@@ -249,19 +197,13 @@ class CompiledStep:
 
     def selection(self, agent: Any) -> _sel.Selection:
         """The behaviour layer's record for the kernels, as the learner stands (training or evaluation)."""
-        layer, cfg = agent.layer, agent.config
-        training = agent.training
-        sel = layer._train if training else layer._frozen
-        fade = float(cfg.prior_fade) if training and sel.uses_prior else 0.0
-        prior_tie = layer._uses_prior & (cfg.greedy_fallback == "prior")
-        return tuple(_sel.Selection(sel._qs, sel._ps, sel._eps, sel._floor, sel.uses_prior, fade, layer._prior_rows,
-                                    prior_tie, cfg.greedy_scope == "experienced"))
+        return agent.layer.selection(agent.training)
 
     def generators(self, agent: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(coordinator, behaviours)`` generator handles ``(1, 2)`` of ``agent`` for its current mode."""
         coord, layer = agent.coordinator, agent.layer
         stochastic = agent.training or agent.config.evaluation == "stochastic"
-        gen_b = self._gen(layer._train._rngs[0] if agent.training else layer.eval_rng)
+        gen_b = self._gen(layer.train_rng if agent.training else layer.eval_rng)
         gen_c = _NO_GEN
         if coord.learns and agent.subtask is None and stochastic:
             gen_c = self._gen(coord.strategy.rng if agent.training else coord.eval_rng)
@@ -288,9 +230,9 @@ class CompiledStep:
         learns = coord.learns and agent.subtask is None
         if lr is not None and not unique:
             return False
-        cols = agent._learning_columns(behaviour)
+        cols = agent.learning_columns(behaviour)
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
-        term, weight = self._coord_term
+        term, weight = self.coord_term
         rewards = _NO_FLOAT
         coord_table = _NO_TABLE
         if learns:
@@ -299,7 +241,7 @@ class CompiledStep:
                 return False
             coord_table = cq.record()
             if term < 0:
-                rewards = terms.dot(agent._coord_w)  # BLAS, as the numpy formulation sums the weighted terms
+                rewards = terms.dot(agent.coordinator_weights)  # BLAS, as the numpy formulation sums the weighted terms
         # per-step records as plain tuples in field order (built by keyword they cost ~1 us each a step)
         step = (ctx.base, ctx.states, nxt.base, nxt.states, acts, terms, terminal,  # Transition
                 np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))

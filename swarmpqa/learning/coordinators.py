@@ -27,6 +27,8 @@ is a table lookup.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from swarmpqa.learning.config import LayeredQConfig
@@ -57,6 +59,17 @@ class FixedPriorityCoordinator:
         self._goal = self._index.get("goal")
         # the order in which a masked-out choice falls back: static, dynamic, goal
         self._order = [self._index[b] for b in ("static", "dynamic", "goal") if b in self._index]
+
+    @property
+    def order(self) -> np.ndarray:
+        """``(B',)`` int64: the behaviours a masked-out choice falls back to, in order (static, dynamic, goal)."""
+        return np.array(self._order, np.int64)
+
+    def kernel_params(self) -> dict[str, Any]:
+        """The coordinator's part of the context kernel's ``ContextParams``: goal approach's index (-1 without
+        it), the first fallback and the applicability table ``(S * B,)``."""
+        return dict(goal=-1 if self._goal is None else int(self._goal), order0=int(self._order[0]),
+                    mask_table=np.ascontiguousarray(np.asarray(self.mask_table, bool).ravel()))
 
     def _applicable_table(self, config: LayeredQConfig, static_lv: np.ndarray, robot_lv: np.ndarray) -> np.ndarray:
         n_states, nb = len(static_lv), len(self.behaviours)

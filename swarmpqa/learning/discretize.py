@@ -26,6 +26,7 @@ coordinator       static danger 3 (within 60 degrees ahead) x robot danger 3 x 4
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -227,6 +228,29 @@ class StateEncoder:
 
     def __call__(self, f: Features) -> np.ndarray:
         return self.encode(f.values)
+
+    @property
+    def integer_valued(self) -> bool:
+        """Whether every term weight and bias is an integer the compiled encoder can sum exactly."""
+        weights = np.concatenate([self._term_weight, self._bias])
+        return bool(np.all(weights == np.round(weights)) and np.all(np.abs(weights) < 2.0**52))
+
+    def kernel_groups(self) -> dict[str, Any]:
+        """The encoder's part of the context kernel's ``ContextParams``: the terms that feed one output
+        column from one value column with one weight form a group of sorted thresholds (a state column is
+        its bias plus, per group, the weight times the number of the group's thresholds at or below the
+        value). Needs :attr:`integer_valued`."""
+        groups: dict[tuple[int, int, int], list[float]] = {}
+        for k, c, t, w in zip(self._term_col.tolist(), self._cols.tolist(), self._thresholds.tolist(),
+                              np.round(self._term_weight).astype(np.int64).tolist()):
+            groups.setdefault((k, c, w), []).append(t)
+        keys = sorted(groups)
+        ints = lambda v: np.ascontiguousarray(v, np.int64)  # noqa: E731
+        return dict(n_outputs=len(self._bias), n_groups=len(keys), gout=ints([k for k, _, _ in keys]),
+                    gcol=ints([c for _, c, _ in keys]), gweight=ints([w for _, _, w in keys]),
+                    gstart=ints(np.cumsum([0] + [len(groups[key]) for key in keys])),
+                    bias=ints(np.round(self._bias)),
+                    thresholds=np.ascontiguousarray([t for key in keys for t in sorted(groups[key])], np.float64))
 
     def encode(self, values: np.ndarray) -> np.ndarray:
         """The states of a bare ``(n, C)`` feature matrix (one compiled pass, :func:`reference` in numpy)."""

@@ -189,6 +189,27 @@ class FeatureExtractor:
             scale=float(self.predict * g.step_length / g.neighbor_range), two_radius=float(2 * g.radius),
             inv_neighbor_range=float(1.0 / g.neighbor_range), inv_range=float(self._inv_range)))
 
+    @property
+    def away(self) -> np.ndarray:
+        """``(R, 2)`` the unit vectors from each ray's hit back to the robot, zero for the rays outside the
+        front half: the static repulsion ``F`` is ``w @ away`` (eq. 3)."""
+        return self._away
+
+    def context_params(self) -> dict[str, Any]:
+        """The feature layout's part of the context kernel's ``ContextParams``: where the turn columns and the
+        front and cone minima sit, the observation's slices, the sensing geometry, the front and cone rays."""
+        lay, g, cols = self.g.layout, self.g, self.columns
+        sl = lay.slices
+        ints = lambda v: np.ascontiguousarray(v, np.int64)  # noqa: E731
+        return dict(first_turn=lay.n_rays + 3, n_turns=3 + self.kd + (1 if self.want_dynamic_prior else 0),
+                    col_front=cols["front_range"], col_cone=cols["cone_range"], ranges0=sl["ranges"].start,
+                    kinds0=sl["hit_kind"].start, n_rays=lay.n_rays, nb0=sl["neighbors"].start,
+                    k_neighbors=lay.k_neighbors, mask0=sl["neighbor_mask"].start,
+                    col_static_turn=cols["static_turn"], col_dynamic_turn=cols.get("dynamic_turn", -1),
+                    col_nb_present0=cols.get("nb_present0", -1), max_range=float(g.max_range),
+                    radius=float(g.radius), neighbor_range=float(g.neighbor_range), step_length=float(g.step_length),
+                    front=ints(self._front), cone=ints(self._cone))
+
     def __call__(self, x: np.ndarray) -> Features:
         values, angles, dyn_clear = self._compute(x)
         feats = Features(values, self.columns, static_alpha=angles[:, 2],

@@ -55,6 +55,14 @@ class QTable:
         self.n = np.zeros((self.n_tables, self.n_states, self.n_actions), dtype=np.int32)  # visits
         self._views()
 
+    def rehome(self, q: np.ndarray, n: np.ndarray) -> None:
+        """Keep the values and counts in ``q`` and ``n`` from now on (views into a batch's stacked tables, of
+        this table's shape), copying the current ones there first."""
+        q[...] = self.q
+        n[...] = self.n
+        self.q, self.n = q, n
+        self._views()
+
     def _views(self) -> None:
         """The flat views of ``q`` and ``n`` (rebuilt after a copy: deepcopy and pickle do not keep views)."""
         self.q_rows = self.q.reshape(-1, self.n_actions)  # views: (T*S, A) rows, (T*S*A,) entries

@@ -20,6 +20,7 @@ rest, and the learner's Q-values are learned and bootstrapped over the same allo
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +52,13 @@ class Shield:
         self.neighbor_range, self.step_length = g.neighbor_range, g.step_length
         self._need_static = (g.radius + self.margin) ** 2
         self._need_robot = (2 * g.radius + self.margin) ** 2
+
+    def kernel_params(self) -> dict[str, Any]:
+        """The shield's part of the context kernel's ``ContextParams``: the rays' directions, each action's
+        new centre and the squared clearances it needs from an obstacle hit and from a robot."""
+        f = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
+        return dict(shield=True, ray_cos=f(self._cos), ray_sin=f(self._sin), px=f(self._px), py=f(self._py),
+                    need_static=float(self._need_static), need_robot=float(self._need_robot))
 
     def safe(self, x: np.ndarray) -> np.ndarray:
         """``(n, A)`` bool: the actions whose move keeps the clearance from every sensed point."""

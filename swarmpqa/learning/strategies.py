@@ -276,6 +276,16 @@ class MixedSelector:
         # a parameter every strategy shares is passed as a scalar (no per-row gather)
         self._uniform = {id(v): bool((v == v[0]).all()) for v in (self._qs, self._ps, self._eps, self._floor)}
 
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator the first behaviour draws from (the layer gives every behaviour the same one)."""
+        return self._rngs[0]
+
+    def kernel_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """The per-behaviour constants the selection kernel draws with: ``(q_scale, prior_scale, epsilon,
+        floor, uses_prior)``, the first fields of its ``Selection`` record."""
+        return self._qs, self._ps, self._eps, self._floor, self.uses_prior
+
     def _per_row(self, values: np.ndarray, which: np.ndarray):
         """A scalar when every strategy agrees, else the per-row values."""
         return float(values[0]) if self._uniform[id(values)] else values.take(which)
