@@ -114,3 +114,12 @@ def test_bench_trainers_times_every_trainer_and_prints_its_table(capsys):
     assert all(float(ln.split("|")[3].replace(",", "")) > 0 for ln in rows)
     with pytest.raises(SystemExit):
         bench_trainers.main(["--policy", "apf"])
+
+
+def test_bench_trainers_sets_our_mappo_beside_benchmarl_on_the_same_collections():
+    pytest.importorskip("torchrl")
+    pytest.importorskip("benchmarl")
+    from experiments.bench import trainers as bench_trainers
+
+    ours, theirs = bench_trainers.benchmarl_pair(worlds=2, steps=600)
+    assert ours > 0 and theirs > 0

@@ -7,6 +7,12 @@ steps; every world on one map, tasks from a seeded stream, as the crowd study tr
 :func:`policies.training.train`, and prints the agent-steps per second of training (the session's own
 clock: the reports' time left out) and the updates made. The trainers interleave within each repeat;
 medians over ``--repeats``. Trainer options (``--trainer POLICY:KEY=VALUE,...``) as in the crowd study.
+
+``--benchmarl`` adds our MAPPO trainer against BenchMARL's own MAPPO (``examples.benchmarl_mappo.train``) on
+the same batched env, in frames (world-steps) per second: the same worlds, 64 steps of every world per
+collection, 4 epochs of 4 minibatches over it, 64x64 MLPs, a centralised critic, and BenchMARL flying as
+many frames as ours did; ours on the session's clock, BenchMARL's over its whole ``train`` call (set-up
+included, a few percent of it).
 """
 
 from __future__ import annotations
@@ -14,6 +20,9 @@ from __future__ import annotations
 import argparse
 import itertools
 import statistics
+import tempfile
+import time
+from pathlib import Path
 from typing import Any
 
 from experiments import cli, variants
@@ -34,6 +43,25 @@ def measure(name: str, worlds: int, steps: int, options: dict[str, Any], seed: i
     return {"agent_steps": p.agent_steps, "seconds": p.seconds, "updates": p.updates}
 
 
+STEPS_PER_BATCH = 64  # MAPPOTrainConfig's default: steps of every world per collection
+
+
+def benchmarl_pair(worlds: int, steps: int, seed: int = 0) -> tuple[float, float]:
+    """Frames per second of our MAPPO trainer and of BenchMARL's MAPPO, the same collection and updates."""
+    from examples.benchmarl_mappo import Args, train
+
+    per_batch = STEPS_PER_BATCH * worlds
+    ours = measure("mappo", worlds, steps, {"minibatch_size": max(per_batch // 4, 1)}, seed)
+    frames = int(ours["updates"]) * per_batch  # the collections ours trained on
+    args = Args(agents=8, density=0.1, max_steps=400, frames=max(frames, per_batch), frames_per_batch=per_batch,
+                hidden=(64, 64), eval_episodes=1, seed=seed, vector=True, n_envs=worlds)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        train(args, Path(tmp))
+        theirs = args.frames / (time.perf_counter() - t0)
+    return frames / ours["seconds"], theirs
+
+
 def main(argv: list[str] | None = None) -> int:
     cli.limit_threads()
     from swarmpqa.policy import trainable_policies
@@ -45,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=cli.bounded_int(1, 10**9), default=30_000, help="agent-steps per run")
     parser.add_argument("--repeats", type=cli.bounded_int(1, 100), default=3)
     parser.add_argument("--trainer", action="append", default=[], metavar="POLICY:KEY=VALUE[,KEY=VALUE]")
+    parser.add_argument("--benchmarl", action="store_true",
+                        help="also our MAPPO against BenchMARL's MAPPO on the batched env, frames/s")
     args = parser.parse_args(argv)
     names = args.policy or list(trainable_policies())
     for name in names:
@@ -68,7 +98,22 @@ def main(argv: list[str] | None = None) -> int:
             secs = statistics.median(r["seconds"] for r in runs[name])
             upd = statistics.median(r["updates"] for r in runs[name])
             print(f"| {name} | {worlds} | {rate:,.0f} | {secs:.1f} | {upd:.0f} |", flush=True)
+    if args.benchmarl:
+        print_benchmarl(args.worlds, args.steps, args.repeats)
     return 0
+
+
+def print_benchmarl(worlds: list[int], steps: int, repeats: int) -> None:
+    """The table of :func:`benchmarl_pair`, medians of ``repeats`` (the two alternate within a repeat)."""
+    print()
+    print(f"MAPPO frames (world-steps) per second on the batched env, ours vs BenchMARL 1.x (8 robots, "
+          f"{STEPS_PER_BATCH} steps a world per collection, 4 x 4 minibatches; medians of {repeats})")
+    print("| worlds | ours frames/s | BenchMARL frames/s | ours / BenchMARL |")
+    print("|---:|---:|---:|---:|")
+    for w in worlds:
+        pairs = [benchmarl_pair(w, steps) for _ in range(repeats)]
+        ours, theirs = (statistics.median(p[i] for p in pairs) for i in (0, 1))
+        print(f"| {w} | {ours:,.0f} | {theirs:,.0f} | {ours / theirs:.2f}x |", flush=True)
 
 
 if __name__ == "__main__":
