@@ -108,8 +108,8 @@ def print_benchmarl(worlds: list[int], steps: int, repeats: int) -> None:
     print()
     from importlib.metadata import version
 
-    print(f"MAPPO frames (world-steps) per second on the batched env, ours vs BenchMARL {version('benchmarl')} (8 robots, "
-          f"{STEPS_PER_BATCH} steps a world per collection, 4 x 4 minibatches; medians of {repeats})")
+    print(f"MAPPO frames (world-steps) per second on the batched env, ours vs BenchMARL {version('benchmarl')} "
+          f"(8 robots, {STEPS_PER_BATCH} steps a world per collection, 4 x 4 minibatches; medians of {repeats})")
     print("| worlds | ours frames/s | BenchMARL frames/s | ours / BenchMARL |")
     print("|---:|---:|---:|---:|")
     for w in worlds:
