@@ -19,6 +19,7 @@ CONFIGS = {
                                              "coordinator_reward": {"task": 1.0, "goal": 0.5}}),
     "pqa-fixed": ("pqa_fixed", {}),
     "stochastic-eval": ("pqa", {"evaluation": "stochastic"}),
+    "constant-rate-shared": ("ra", {"learning_rate": 0.2}),
 }
 
 

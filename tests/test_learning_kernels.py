@@ -180,12 +180,17 @@ def test_rows_of_several_learners_draw_what_each_learner_draws_alone(stochastic)
         assert gens[g][0].random() == gens[g][2].random() and gens[3 + g][0].random() == gens[3 + g][2].random()
 
 
-@pytest.mark.parametrize("unique, lr", [(True, None), (False, None), (True, 0.3)])
+@pytest.mark.parametrize("unique, lr", [(True, None), (False, None), (True, 0.3), (False, 0.3)])
 def test_compiled_update_equals_targets_then_apply(unique, lr):
+    """The kernel's update is ``QTable.apply`` of ``QTable.targets`` (the numpy formulation), duplicates
+    included: a constant rate on a shared table moves an entry hit k times 1 - (1 - lr)^k towards the
+    mean of its targets (libm's ``pow`` in the kernel; numpy's own ``power`` may round the last bit
+    otherwise on AVX-512 machines, hence the tolerance there)."""
     rng = np.random.default_rng(2)
     fast, ref = (QTable(2, 5, 3, 0.9, lr) for _ in range(2))
     mask = rng.random((5, 3)) < 0.7
     mask[:, 0] = True
+    repeated = False
     for _ in range(30):
         m = 6
         tables = np.arange(m) % 2 if unique else rng.integers(0, 2, m)
@@ -198,8 +203,14 @@ def test_compiled_update_equals_targets_then_apply(unique, lr):
             tables, states, acts, nxt, rew, term = (v[keep] for v in (tables, states, acts, nxt, rew, term))
         fast.update(tables, states, acts, rew, nxt, term, unique=unique, valid_next=mask[nxt])
         flat = ref.rows(tables, states) * 3 + acts
+        repeated = repeated or len(set(flat.tolist())) < len(flat)
         ref.apply(flat, ref.targets(rew, ref.rows(tables, nxt), term, mask[nxt]), unique)
-    assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.n, ref.n)
+    assert np.array_equal(fast.n, ref.n)
+    assert unique or repeated  # the batches hit some entries more than once
+    if lr is not None and not unique:
+        np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-12)
+    else:
+        assert np.array_equal(fast.q, ref.q)
 
 
 def test_static_repulsion_rounds_as_numpys_blas_product():

@@ -211,7 +211,9 @@ def q_update(table, flat, next_rows, rewards, terminal, group, valid, valid_idx,
     Transition ``t`` moves entry ``flat[t]`` towards ``rewards[t] + gamma * max Q(next_rows[t], .)``
     (the max over the actions ``valid[valid_idx[t]]`` allows, with no bootstrap where
     ``terminal[t // group]``). Every target is read before any entry changes. ``lr <= 0`` means the
-    visit-count rate ``1 / (1 + n)``; a constant rate is only handled here when ``unique``.
+    visit-count rate ``1 / (1 + n)``, else the constant rate ``lr``; an entry that several transitions of
+    the batch hit (``unique`` false) takes them at once, as ``QTable.apply`` does: the visit-count rate
+    averages them into the running mean, the constant rate moves ``1 - (1 - lr)^k`` of the way to their mean.
     """
     q_flat, n_flat, n_actions, n_states, gamma = table
     qf, nf = q_flat, n_flat
@@ -247,6 +249,19 @@ def q_update(table, flat, next_rows, rewards, terminal, group, valid, valid_idx,
         n_old[t] = nf[flat[t]]
     for t in range(m):
         nf[flat[t]] += 1
+    if lr > 0:  # QTable.apply's constant-rate formula, in its operation order
+        for t in range(m):
+            qf[flat[t]] = 0.0
+        for t in range(m):
+            qf[flat[t]] += target[t]
+        out = np.empty(m)
+        for t in range(m):
+            k = nf[flat[t]] - n_old[t]
+            keep = (1.0 - lr) ** float(k)
+            out[t] = keep * q_old[t] + (1.0 - keep) * qf[flat[t]] / k
+        for t in range(m):
+            qf[flat[t]] = out[t]
+        return
     for t in range(m):
         qf[flat[t]] = q_old[t] * (n_old[t] + 1)
     for t in range(m):

@@ -437,7 +437,8 @@ def update(table, coord_table, step, behaviours, coordinator, lr, unique):
 
     Records (plain tuples, :mod:`swarmpqa._records`): ``table`` and ``coord_table`` :class:`Table` (the
     behaviours' and the coordinator's), ``step`` a :class:`Transition`, ``behaviours`` a
-    :class:`BehaviourUpdate`, ``coordinator`` a :class:`CoordinatorUpdate`; ``lr <= 0`` the visit-count rate.
+    :class:`BehaviourUpdate`, ``coordinator`` a :class:`CoordinatorUpdate`; ``lr <= 0`` the visit-count rate,
+    else the constant rate, on per-robot (``unique``) and shared tables alike.
     """
     q_flat, n_flat, n_actions, n_states, gamma = table
     (base, states, next_base, next_states, actions, terms, terminal, next_allowed, tables, behaviour,

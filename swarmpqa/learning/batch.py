@@ -20,7 +20,7 @@ learner works as before; a copy owns its own arrays again. Training rows and eva
 separate calls (:meth:`select` with ``training``), since the two modes select differently.
 
 Not served here (``ValueError`` on :meth:`attach`): learners of another configuration or env than the
-first, a learner without a compiled step, and a constant learning rate on a shared table.
+first, and a learner without a compiled step.
 """
 
 from __future__ import annotations
@@ -76,8 +76,6 @@ class LearnerBatch:
             raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
         if template.compiled is None:
             raise ValueError("a LearnerBatch needs learners with a compiled step (an integer-valued state encoder)")
-        if template.qtable.learning_rate is not None and template.config.shared_table:
-            raise ValueError("a LearnerBatch does not serve a constant learning rate on a shared table")
         self.capacity = int(capacity)
         self.config, self.env_config = template.config, template.env_config
         self.n_robots = len(template.agent_names)

@@ -25,8 +25,9 @@ the learner's current mode. No component's private state is read here.
 
 Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
 learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the
-numbers each would have alone. One rule still runs in numpy: a constant learning rate on a shared table
-(the batch formula of ``QTable.batch_update``; ``update`` returns ``False``).
+numbers each would have alone. Every update rule runs in the kernels, a constant learning rate on a shared
+table too (``QTable.apply``'s batch formula for entries several robots hit in one step); ``update`` returns
+``False`` only for a coordinator whose learning rate differs from the behaviours'.
 """
 
 from __future__ import annotations
@@ -228,8 +229,6 @@ class CompiledStep:
         unique = not agent.config.shared_table
         lr = q.learning_rate
         learns = coord.learns and agent.subtask is None
-        if lr is not None and not unique:
-            return False
         cols = agent.learning_columns(behaviour)
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
         term, weight = self.coord_term

@@ -125,14 +125,6 @@ class QTable:
         width ``n_actions``) limits its bootstrap max.
         """
         lr = self.learning_rate
-        if lr is not None and not unique:  # the constant-rate batch formula stays in numpy
-            m = len(flat)
-            shape = (m // group, group)
-            mask = None if valid is None else valid.take(valid_idx, axis=0).reshape(*shape, self.n_actions)
-            target = self.targets(np.asarray(rewards, float).reshape(shape), np.reshape(next_rows, shape),
-                                  terminal, mask)
-            self.apply(flat, target.ravel(), unique)
-            return
         if valid is None:
             valid, valid_idx = _NO_MASK, _NO_INDEX
         _k.q_update(self.record(), flat, next_rows, np.asarray(rewards, dtype=float), terminal, group, valid,
