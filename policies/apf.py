@@ -72,12 +72,10 @@ class APFConfig:
     safety: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("k_att", "k_rep", "k_robot", "predict", "noise", "reverse_cone"):
-            object.__setattr__(self, name, check.number(getattr(self, name), f"apf.{name}", lo=0))
-        for name in ("influence", "robot_influence", "margin"):
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, check.number(getattr(self, name), f"apf.{name}", lo=0, lo_open=True))
-        object.__setattr__(self, "safety", check.boolean(self.safety, "apf.safety"))
+        check.each(self, "apf", ("k_att", "k_rep", "k_robot", "predict", "noise", "reverse_cone"), check.number, lo=0)
+        check.each(self, "apf", ("influence", "robot_influence", "margin"), check.number, lo=0, lo_open=True,
+                   optional=True)
+        check.each(self, "apf", ("safety",), check.boolean)
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any]) -> APFConfig:

@@ -70,11 +70,11 @@ from swarmpqa.worlds import WorldBatch, components
 _INT_TYPES = {int, np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32, np.uint64}
 
 
-
 def _batch_view(name: str, doc: str) -> property:
     """A read-only property that is the single world's batch attribute ``name`` (the env is one world of
     :class:`~swarmpqa.worlds.WorldBatch`)."""
     return property(lambda self: getattr(self.batch, name), doc=doc)
+
 
 class SwarmEnv(ParallelEnv):
     """Multi-robot adaptive path planning among static obstacles (see the module docstring)."""

@@ -19,6 +19,7 @@ The rules, the same everywhere:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from numbers import Integral, Real
@@ -136,9 +137,7 @@ def each(obj: Any, prefix: str, names: Sequence[str], rule: Callable[..., Any], 
 
 def from_options(cls: type, prefix: str, options: Any) -> Any:
     """``cls(**options)`` for a config dataclass, an option it lacks being a ``ValueError`` that names the
-    unknown keys and lists the known ones (``"unknown mappo option(s) ['lr_'] ; known: [...]"``)."""
-    import dataclasses
-
+    unknown keys and lists the known ones (``"unknown mappo option(s) ['lr_']; known: [...]"``)."""
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(options) - known)
     if unknown:
