@@ -105,9 +105,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def print_benchmarl(worlds: list[int], steps: int, repeats: int) -> None:
     """The table of :func:`benchmarl_pair`, medians of ``repeats`` (the two alternate within a repeat)."""
-    print()
     from importlib.metadata import version
 
+    print()
     print(f"MAPPO frames (world-steps) per second on the batched env, ours vs BenchMARL {version('benchmarl')} "
           f"(8 robots, {STEPS_PER_BATCH} steps a world per collection, 4 x 4 minibatches; medians of {repeats})")
     print("| worlds | ours frames/s | BenchMARL frames/s | ours / BenchMARL |")

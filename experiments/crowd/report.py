@@ -92,7 +92,7 @@ def _write_tables(out: Path, records: list[Mapping], args: Namespace) -> dict[st
         row["method"] = method_of(row)
     for name, rows in (("robots", robots), ("teams", teams), ("progress", progress)):
         atomic_write_csv(out / f"{name}.csv", rows)
-    t: dict[str, Any] = {"budget_mode": bool(getattr(args, "budget", 0)), "robots": robots}
+    t: dict[str, Any] = {"budget_mode": bool(getattr(args, "budget", 0))}
     t["eval_curve_per_seed"] = curve_seeds = tables.eval_curve_seed_table(robots, teams, args.max_steps, progress)
     t["eval_curve"] = tables.eval_curve_table(curve_seeds)
     t["endpoints"] = []
