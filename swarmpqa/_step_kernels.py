@@ -126,33 +126,6 @@ def rules(slots, arrived, hit_static, hit_robot, gaps, params, tallies, out):
 
 
 @njit(cache=True)
-def glide(moving, new_headings, step, positions, headings):
-    """Straight moves of ``step`` along the new headings (the contact-free step of the physics world)."""
-    for o in range(moving.shape[0]):
-        i = moving[o]
-        headings[i] = new_headings[o]
-        positions[i, 0] += step * math.cos(new_headings[o])
-        positions[i, 1] += step * math.sin(new_headings[o])
-
-
-@njit(cache=True)
-def glide_poses(moving, new_headings, step, positions, headings, pose, rows, robots, angle_col, pos_col):
-    """:func:`glide` then :func:`pose_records` (one world's glide step in one call)."""
-    glide(moving, new_headings, step, positions, headings)
-    pose_records(pose, rows, robots, headings, positions, angle_col, pos_col)
-
-
-@njit(cache=True)
-def pose_records(pose, rows, robots, headings, positions, angle_col, pos_col):
-    """The physics world's pose records: robot ``robots[r]``'s angle and position into row ``rows[r]``."""
-    for r in range(rows.shape[0]):
-        i = robots[r]
-        pose[rows[r], angle_col] = headings[i]
-        pose[rows[r], pos_col] = positions[i, 0]
-        pose[rows[r], pos_col + 1] = positions[i, 1]
-
-
-@njit(cache=True)
 def weighted_sum(terms, weights, out):
     """``out[o] = terms[o, 0] * weights[0] + terms[o, 1] * weights[1] + ...``, added left to right."""
     for o in range(terms.shape[0]):
@@ -160,19 +133,3 @@ def weighted_sum(terms, weights, out):
         for j in range(1, terms.shape[1]):
             acc += terms[o, j] * weights[j]
         out[o] = acc
-
-
-@njit(cache=True)
-def solver_records(moving, new_headings, step, headings, rec, rows, robots, robot_row, angle_col, vel_col):
-    """Turn the ``moving`` robots and fill the physics world's body records for a solver step: every
-    robot's angle, velocity ``step`` along the new heading for the moving ones, zero for the others."""
-    for o in range(moving.shape[0]):
-        headings[moving[o]] = new_headings[o]
-    for r in range(rows.shape[0]):
-        rec[rows[r], angle_col] = headings[robots[r]]
-        rec[rows[r], vel_col] = 0.0
-        rec[rows[r], vel_col + 1] = 0.0
-    for o in range(moving.shape[0]):
-        rr = robot_row[moving[o]]
-        rec[rr, vel_col] = step * math.cos(new_headings[o])
-        rec[rr, vel_col + 1] = step * math.sin(new_headings[o])

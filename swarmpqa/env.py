@@ -256,7 +256,7 @@ class SwarmEnv(ParallelEnv):
         truncations = dict(zip(agents, rows.truncated.tolist()))
         infos = {a: {"reward_terms": dict(zip(names, row)), "events": [], "outcome": None}
                  for a, row in zip(agents, rows.terms.tolist())}
-        got = rows.contacts.get(0)
+        got = rows.contacts.get(0) if len(rows.pairs) else None
         if got is not None:
             for i in got.by_robot:
                 a = self.possible_agents[i]

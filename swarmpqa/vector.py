@@ -292,8 +292,8 @@ class SwarmVectorEnv:
         if len(slots):
             rows = self.batch.step(slots, acts, metrics=self.metrics)
             obs[slots], rewards[slots] = rows.obs, rows.reward
-            if rows.contacts:
-                self._count_contacts(rows, infos["contacts"], alive)
+            if len(rows.pairs):
+                self._count_contacts(rows.pairs, infos["contacts"], alive)
             if self.metrics and rows.metrics:
                 infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
             term[slots], trunc[slots] = rows.terminated, rows.truncated
@@ -346,14 +346,10 @@ class SwarmVectorEnv:
         return np.asarray(done, dtype=np.int64)
 
     @staticmethod
-    def _count_contacts(rows: Any, out: np.ndarray, alive: np.ndarray) -> None:
+    def _count_contacts(pairs: np.ndarray, out: np.ndarray, alive: np.ndarray) -> None:
         """This step's contact pairs of every robot that acted, by partner kind (``out[w, i, kind - 1]``)."""
-        n = out.shape[1]
-        for w, got in rows.contacts.items():
-            for i, pairs in got.by_robot.items():
-                if alive[w * n + i]:
-                    for kind, _ in pairs:
-                        out[w, i, kind - 1] += 1
+        acted = pairs[alive[pairs[:, 0]]]
+        np.add.at(out.reshape(-1, out.shape[2]), (acted[:, 0], acted[:, 1] - 1), 1)
 
     def _validate(self, actions: Any, alive: np.ndarray) -> np.ndarray:
         """The actions of the live slots, in slot order; ``ValueError`` naming the first bad entry."""

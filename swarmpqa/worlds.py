@@ -9,8 +9,9 @@ exactly the trajectory of a single env with the same generator and actions.
 
 Robots are *slots* of flat arrays: slot ``s`` is robot ``s % n`` of world ``s // n`` (``n`` robots per
 world), so the compiled kernels (sensing, motion bookkeeping, reward terms, observation assembly) run
-once per step over all robots of all worlds. Physics stays one pymunk space per world, stepped in a
-loop; worlds in which nothing can touch take the contact-free fast path, batched over those worlds.
+once per step over all robots of all worlds. Physics stays one pymunk space per world; one compiled call
+steps them all (:mod:`swarmpqa.world._solver`), worlds in which nothing can touch on the contact-free
+fast path.
 """
 
 from __future__ import annotations
@@ -22,14 +23,11 @@ import numpy as np
 from swarmpqa import _fused_step, _kernels, _step_kernels
 from swarmpqa._records import plain
 from swarmpqa.codes import (
-    OBSTACLE,
     OUTCOME_COLLISION,
     OUTCOME_GOAL,
     OUTCOME_TIMEOUT,
     OUTCOMES,
     PARTNER_NAMES,
-    ROBOT,
-    WALL,
 )
 from swarmpqa.config import SwarmConfig
 from swarmpqa.layout import ObsLayout
@@ -38,8 +36,9 @@ from swarmpqa.reset_options import ResetOptions, check_on_map
 from swarmpqa.rewards import RewardTerms, StepOutcome
 from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
+from swarmpqa.world import _solver
 from swarmpqa.world.freespace import FreeSpace
-from swarmpqa.world.physics import Contacts, PhysicsWorld
+from swarmpqa.world.physics import MAX_SETTLE, SETTLE_TOLERANCE, Contacts, PhysicsWorld
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -63,9 +62,15 @@ class StepRows:
     period_steps: np.ndarray  # (m,) steps of the period that ended (0 elsewhere)
     period_path: np.ndarray  # (m,) path length flown in it
     period_separation: np.ndarray  # (m,) its smallest rim gap to another robot (inf: none seen)
-    contacts: dict[int, Contacts] = field(default_factory=dict)  # world -> its contacts, worlds with any
+    pairs: np.ndarray  # (k, 3) int64 the step's contacts: (slot, partner kind, partner id), sorted, unique
+    n: int  # robots per world (slot s is robot s % n of world s // n)
     metrics: dict[int, dict] = field(default_factory=dict)  # row -> PeriodTracker.finish dict (if asked)
     ends: int = -1  # rows with an outcome (0: no period ended, no crash), -1 when not counted
+
+    @property
+    def contacts(self) -> dict[int, Contacts]:
+        """World -> its contacts (worlds with any), built from :attr:`pairs`."""
+        return {w: Contacts.from_pairs(self.pairs, self.n, w) for w in np.unique(self.pairs[:, 0] // self.n).tolist()}
 
 
 class WorldBatch:
@@ -90,6 +95,12 @@ class WorldBatch:
         self.free: list[FreeSpace | None] = [None] * num_worlds
         self.geometry: list[StaticGeometry | None] = [None] * num_worlds
         self.bank = GeometryBank(num_worlds, config)
+        # the C addresses of every world's pymunk objects (set on reset), for the compiled solver step
+        self._bodies = _solver.Bodies(space=np.zeros(num_worlds, np.int64), body=np.zeros(slots, np.int64),
+                                      ident=np.zeros(slots, np.uint64),
+                                      static_ident=np.zeros((num_worlds, 0), np.uint64),
+                                      static_kind=np.zeros((num_worlds, 0), np.int64),
+                                      static_index=np.zeros((num_worlds, 0), np.int64))
         self.positions = np.zeros((slots, 2))
         self.headings = np.zeros(slots)
         self.in_space = np.zeros(slots, bool)  # the robot is in its period (in its world)
@@ -98,11 +109,11 @@ class WorldBatch:
         self.tracker = t = PeriodTracker(slots, goal_radius=config.robot.goal_radius)
         self.num_steps = np.zeros(num_worlds, np.int64)
         self.clear = np.zeros(num_worlds, bool)  # the world's next step provably touches nothing
-        self._no_hits: dict[int, np.ndarray] = {}  # m -> read-only zeros (the hit columns of a contact-free step)
         # the kernels' records: the state arrays (never rebound, updated in place) and the constants
         # (as plain tuples: swarmpqa._records)
         self._robots = plain(_kernels.Robots(positions=self.positions, headings=self.headings,
                                              velocities=self.velocities, goals=self.goals, in_space=self.in_space))
+        self._poses = plain(_solver.Poses(positions=self.positions, headings=self.headings, in_space=self.in_space))
         self._tallies = plain(_step_kernels.Tallies(steps=t.steps, path_length=t.path_length,
                                                     min_separation=t.min_separation, num_steps=self.num_steps))
         obs_params = self._pack_obs()
@@ -111,6 +122,8 @@ class WorldBatch:
             max_steps=int(config.max_steps),
             codes=np.array([OUTCOME_GOAL, OUTCOME_COLLISION, OUTCOME_TIMEOUT], np.int8))
         self._obs_params, self._rule_params = plain(obs_params), plain(rule_params)
+        self._solver_params = plain(_solver.params(n, config.robot.step_length, config.robot.n_substeps,
+                                                   SETTLE_TOLERANCE, MAX_SETTLE))
         # the package's own sensor and rewards: the step's bookkeeping in one kernel call (same numbers)
         self._fused = type(sensor_model) is SonarModel and type(reward_terms) is RewardTerms
         if self._fused:
@@ -171,6 +184,7 @@ class WorldBatch:
         # the world writes its poses straight into the batch arrays
         world.positions, world.headings, world.in_space = self.positions[sl], self.headings[sl], self.in_space[sl]
         self.worlds[w], self.free[w] = world, free
+        self._set_addresses(w, world.addresses)
         if not keep:
             self.geometry[w] = geometry
             self.bank.set(w, geometry)
@@ -179,6 +193,20 @@ class WorldBatch:
         slots = np.arange(sl.start, sl.stop)
         self.tracker.begin(slots, starts, self.goals[sl])
         self.num_steps[w] = 0
+
+    def _set_addresses(self, w: int, own: _solver.Bodies) -> None:
+        """World ``w``'s row of the batch's address tables (``own``: its world's one-world tables); the
+        static columns grow to the largest map seen."""
+        sl = slice(w * self.n, (w + 1) * self.n)
+        b = self._bodies
+        b.space[w], b.body[sl], b.ident[sl] = own.space[0], own.body, own.ident
+        k = own.static_ident.shape[1]
+        if k > b.static_ident.shape[1]:
+            grow = [np.pad(a, ((0, 0), (0, k - a.shape[1]))) for a in b[3:]]
+            b = self._bodies = b._replace(static_ident=grow[0], static_kind=grow[1], static_index=grow[2])
+        b.static_kind[w] = 0
+        b.static_ident[w, :k], b.static_kind[w, :k], b.static_index[w, :k] = (
+            own.static_ident[0], own.static_kind[0], own.static_index[0])
 
     def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
                  ) -> tuple[list, FreeSpace, Placement, StaticGeometry]:
@@ -209,14 +237,14 @@ class WorldBatch:
         m = len(slots)
         before, turned = np.empty((m, 2)), np.empty(m)
         _step_kernels.turn(slots, actions, self._turns, self.headings, self.positions, before, turned)
-        contacts = self._physics(slots, turned)
+        pairs, hits = self._physics(slots, turned)
         if self._fused:
-            return self._after_physics(slots, before, contacts, metrics)
+            return self._after_physics(slots, before, pairs, hits, metrics)
         moved, dist_before, dist_after = np.empty(m), np.empty(m), np.empty(m)
         arrived = np.empty(m, bool)
         _kernels.motion(slots, before, self.positions, self.goals, cfg.robot.goal_radius, self.velocities, moved,
                         dist_before, dist_after, arrived, self.tracker.steps, self.tracker.path_length)
-        hit_static, hit_robot, partner = self._hits(slots, contacts)
+        hit_static, hit_robot, partner = hits.hit_static, hits.hit_robot, hits.partner
         readings = self._sense(slots)
         gaps = readings.nb_dist - self._two_radius
         self._update_clear(slots, readings)
@@ -225,7 +253,7 @@ class WorldBatch:
         obs = self._observe(slots, readings, moved)
         rows = StepRows(slots, obs, terms, self.reward_terms.scalar(terms), np.empty(m, bool), np.empty(m, bool),
                         np.empty(m, np.int8), partner, np.empty(m, bool), np.empty(m, np.int64), np.empty(m),
-                        np.empty(m), contacts)
+                        np.empty(m), pairs, self.n)
         # steps and path length were counted by the motion kernel
         ends = _step_kernels.rules(slots, arrived, hit_static, hit_robot, gaps, self._rule_params, self._tallies,
                                    plain(_step_kernels.PeriodRows(
@@ -237,10 +265,10 @@ class WorldBatch:
             self._end_periods(rows, metrics)
         return rows
 
-    def _after_physics(self, slots: np.ndarray, before: np.ndarray, contacts: dict[int, Contacts],
+    def _after_physics(self, slots: np.ndarray, before: np.ndarray, pairs: np.ndarray, hits: _solver.SolverOut,
                        metrics: bool) -> StepRows:
         """The rest of :meth:`step` in one kernel call (:mod:`swarmpqa._fused_step`; the same numbers)."""
-        hit_static, hit_robot, partner = self._hits(slots, contacts, shared=True)
+        hit_static, hit_robot, partner = hits.hit_static, hits.hit_robot, hits.partner
         m = len(slots)
         obs = np.empty((m, self._obs_size), np.float32)
         floats = np.empty((m, 7))  # terms (4), reward, period path, period separation
@@ -250,58 +278,23 @@ class WorldBatch:
                                          self.clear, tuple(self.bank.geometry), tuple(self.sensor_model.params),
                                          self._step_params, (obs, floats, flags, outcome, period_steps))  # StepOut
         rows = StepRows(slots, obs, floats[:, :4], floats[:, 4], flags[:, 0], flags[:, 1], outcome, partner,
-                        flags[:, 2], period_steps, floats[:, 5], floats[:, 6], contacts, ends=ends)
+                        flags[:, 2], period_steps, floats[:, 5], floats[:, 6], pairs, self.n, ends=ends)
         if ends:
             self._end_periods(rows, metrics)
         return rows
 
-    def _physics(self, slots: np.ndarray, turned: np.ndarray) -> dict[int, Contacts]:
-        """Move every world's robots: one solver step per world, or the contact-free glide."""
-        n, config = self.n, self.config
-        contacts: dict[int, Contacts] = {}
-        if self.num_worlds == 1:  # the single env: skip the grouping
-            world = self.worlds[0]
-            got = world.glide(slots, turned) if self.clear[0] else world.step(slots, turned)
-            if got.by_robot:
-                contacts[0] = got
-            return contacts
-        bounds = _step_kernels.world_bounds(slots, n, self.num_worlds)
-        worlds = np.flatnonzero(bounds[1:] > bounds[:-1])
-        glide = self.clear[worlds]
-        if glide.any():  # nothing within reach anywhere in these worlds: straight moves, all at once
-            gliding = worlds[glide].tolist()
-            rows = np.concatenate([np.arange(bounds[w], bounds[w + 1]) for w in gliding])
-            PhysicsWorld.glide_positions(config, self.positions, self.headings, slots[rows], turned[rows])
-            for w in gliding:
-                self.worlds[w].sync_poses(slots[bounds[w]:bounds[w + 1]] - w * n)
-        for w in worlds[~glide].tolist():
-            a, b = bounds[w], bounds[w + 1]
-            got = self.worlds[w].step(slots[a:b] - w * n, turned[a:b])
-            if got.by_robot:
-                contacts[w] = got
-        return contacts
-
-    def _hits(self, slots: np.ndarray, contacts: dict[int, Contacts], shared: bool = False) -> tuple[np.ndarray, ...]:
-        """Per row: touched a wall/obstacle, touched a robot, kind of the first partner (0: none). With
-        ``shared`` a step without contacts gets read-only zeros for the first two (the kernels only read)."""
+    def _physics(self, slots: np.ndarray, turned: np.ndarray) -> tuple[np.ndarray, _solver.SolverOut]:
+        """Move every stepping world's robots (:func:`swarmpqa.world._solver.physics`: the solver step, or
+        the contact-free glide where :attr:`clear`), roll back the rare world whose settle steps failed.
+        Returns the step's contact rows and the kernel's record (the hit columns per row)."""
         m = len(slots)
-        if not contacts and shared:  # a fresh partner column (it goes into the step's rows)
-            none = self._no_hits.get(m)
-            if none is None:
-                none = self._no_hits[m] = np.zeros(m, bool)
-                none.flags.writeable = False
-            return none, none, np.zeros(m, np.int8)
-        hit_static, hit_robot, partner = np.zeros(m, bool), np.zeros(m, bool), np.zeros(m, np.int8)
-        for w, got in contacts.items():
-            for i, pairs in got.by_robot.items():
-                k = int(np.searchsorted(slots, w * self.n + i))
-                if k >= m or slots[k] != w * self.n + i:
-                    continue  # a robot that did not act (pushed while out of its period: cannot happen today)
-                kinds = {kind for kind, _ in pairs}
-                hit_static[k] = bool(kinds & {WALL, OBSTACLE})
-                hit_robot[k] = ROBOT in kinds
-                partner[k] = min(pairs)[0]
-        return hit_static, hit_robot, partner
+        out = _solver.SolverOut(np.empty(m, bool), np.empty(m, bool), np.empty(m, np.int8),
+                                np.zeros(self.num_worlds, bool), np.zeros(len(self.in_space), bool))
+        pairs = _solver.physics(slots, turned, self.clear, plain(self._bodies), self._poses, _solver.CHIPMUNK,
+                                _solver.scratch(), self._solver_params, out)
+        for w in np.flatnonzero(out.failed).tolist():
+            self.worlds[w].roll_back(np.flatnonzero(out.deep[w * self.n:(w + 1) * self.n]))
+        return pairs, out
 
     def _end_periods(self, rows: StepRows, metrics: bool) -> None:
         """Rows with an outcome: robots whose period ended leave their world (or, lifelong, get a new goal);

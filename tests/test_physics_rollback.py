@@ -24,10 +24,11 @@ def test_roll_back_also_returns_robots_that_took_the_place():
     env.reset(seed=0, options={"starts": [[100.0, 100.0], [112.0, 100.0]], "goals": [[300, 300], [400, 300]]})
     w = env.world
     start = w.positions.copy()
-    # robot 1 now sits where robot 0 started; robot 0 is "wedged" and goes back
-    w.teleport(1, np.array([101.0, 100.0]))
-    w.teleport(0, np.array([130.0, 100.0]))
-    w._deep = [0]
-    w._roll_back(start)
+    # robot 1 now sits where robot 0 started; robot 0 is "wedged" and goes back (the arrays keep the start)
+    for i, xy in ((1, (101.0, 100.0)), (0, (130.0, 100.0))):
+        w.bodies[i].position = xy
+        w.space.reindex_shapes_for_body(w.bodies[i])
+    w.roll_back(np.array([0]))
     pos = np.array([tuple(b.position) for b in w.bodies])
     np.testing.assert_allclose(pos, start)
+    np.testing.assert_allclose(w.positions, start)

@@ -17,7 +17,7 @@ from swarmpqa.learning import _kernels as _lk
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.batch import Context
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.world import _grid_kernels
+from swarmpqa.world import _grid_kernels, _solver
 
 # kernel -> {parameter: the record it is}
 TAKES = {
@@ -31,6 +31,15 @@ TAKES = {
                                 "params": _fused_step.StepParams, "out": _fused_step.StepOut,
                                 "sonar": sensors.SonarParams},
     _grid_kernels.place_obstacle: {"fill": _grid_kernels.Fill},
+    _solver._owner: {"bodies": _solver.Bodies},
+    _solver._set: {"scratch": _solver.Scratch},
+    _solver._collect: {"scratch": _solver.Scratch, "params": _solver.SolverParams},
+    _solver._arbiters: {"chipmunk": _solver.Chipmunk, "scratch": _solver.Scratch},
+    **{k: {"bodies": _solver.Bodies, "poses": _solver.Poses, "chipmunk": _solver.Chipmunk, "scratch": _solver.Scratch,
+           "params": _solver.SolverParams} for k in (_solver._glide, _solver._solve)},
+    _solver._command: {"bodies": _solver.Bodies, "poses": _solver.Poses, "chipmunk": _solver.Chipmunk,
+                       "scratch": _solver.Scratch, "params": _solver.SolverParams},
+    _solver.physics: {"out": _solver.SolverOut, "params": _solver.SolverParams},
     _lk.q_update: {"table": _lk.Table},
     _lk.features: {"params": _lk.FeatureParams},
     _lk.feature_row: {"params": _lk.FeatureParams},

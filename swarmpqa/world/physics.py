@@ -1,14 +1,13 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
 A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
-leaks across episodes. The pymunk batch buffers are the exception: pymunk never frees the C arrays of
-a ``pymunk.batch.Buffer``, so a buffer made per world leaked about 150 bytes per reset each (plus the
-arrays it had grown); they are made once per thread (:data:`_BUFFERS`) and reused by every world, with
-the batch calls' descriptors built once beside them (pymunk's wrappers build one per call).
+leaks across episodes. The step itself runs compiled (:mod:`swarmpqa.world._solver`, one call for every
+world of a batch that steps), calling chipmunk through pymunk's own C functions; this class builds the
+space, keeps its pymunk objects alive and hands the kernel their addresses (:attr:`addresses`).
 
-Contacts are collected into a per-step :class:`Contacts` record, never stored on
-shapes: the space's contact list is read in one batch call after every sub-step (no Python collision
-callbacks); every wall and obstacle sits on its own static body, so the body ids name the partner.
+Contacts are collected into a per-step :class:`Contacts` record, never stored on shapes: the space's
+contact list is read after every sub-step (no Python collision callbacks); every wall and obstacle sits
+on its own static body, so the body ids name the partner.
 
 One control step: every live robot gets its new heading and a velocity of ``step_length`` per time
 unit, the space is stepped ``n_substeps`` times (dt = 1 / n_substeps), then velocities are zeroed and
@@ -25,63 +24,19 @@ they would be reported as contacts of a step in which nothing touched.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
-import pymunk.batch as pbatch
-from pymunk._chipmunk import ffi, lib
 
-from swarmpqa import _step_kernels
+from swarmpqa._records import plain
 from swarmpqa.codes import OBSTACLE, PARTNER_NAMES, ROBOT, WALL
 from swarmpqa.config import SwarmConfig
+from swarmpqa.world import _solver
 from swarmpqa.world.geometry import Obstacle
 
-_F = pbatch.BodyFields
-_READ = _F.BODY_ID | _F.POSITION
-_WRITE = _F.ANGLE | _F.VELOCITY
-_W_LAYOUT = pbatch.get_body_layout(_WRITE)
-_AF = pbatch.ArbiterFields
-_A_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 | _AF.DISTANCE_2
-_A_LAYOUT = pbatch.get_arbiter_layout(_A_FIELDS)
-_A_INT_STRIDE, _A_FLOAT_STRIDE = _A_LAYOUT.int_stride, _A_LAYOUT.float_stride
-_SET_BODIES = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
-_GET_BODIES = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
-_GET_ARBITERS = ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")
 SETTLE_TOLERANCE = 0.05  # largest overlap (world units) a settled step may leave
 MAX_SETTLE = 12  # settle sub-steps at most per control step
-_W_ANGLE, _W_VEL, _W_STRIDE = _W_LAYOUT[_F.ANGLE][0], _W_LAYOUT[_F.VELOCITY][0], _W_LAYOUT.float_stride
-_POSE = _F.ANGLE | _F.POSITION
-_P_LAYOUT = pbatch.get_body_layout(_POSE)
-_P_ANGLE, _P_POS, _P_STRIDE = _P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0], _P_LAYOUT.float_stride
-
-
-def _batch_data(fields, buf: pbatch.Buffer):
-    """The descriptor that pymunk's batch calls build on every call, built once (same C iterators)."""
-    data = ffi.new("pmBatchedData *")
-    data.fields = fields.value
-    data.floatArray = buf._float_arr
-    data.intArray = buf._int_arr
-    return data
-
-
-class _Buffers(threading.local):
-    """The batch buffers of this thread: ``read`` (body ids, positions) and ``arbiters`` grow as needed;
-    ``write`` points at the writing world's own numpy records just before each write (never read into:
-    pymunk would try to grow the numpy memory). Each has the descriptors of the calls made on it."""
-
-    def __init__(self) -> None:
-        self.read = pbatch.Buffer()
-        self.arbiters = pbatch.Buffer()
-        self.write = pbatch.Buffer()
-        self.read_pos = _batch_data(_READ, self.read)
-        self.read_arbiters = _batch_data(_A_FIELDS, self.arbiters)
-        self.write_velocity = _batch_data(_WRITE, self.write)
-        self.write_pose = _batch_data(_POSE, self.write)
-
-
-_BUFFERS = _Buffers()
 _probe = pymunk.Circle(pymunk.Body(1.0, 1.0), 1.0)
 _DEFAULT_FRICTIONLESS = _probe.friction == 0.0 and _probe.elasticity == 0.0
 del _probe
@@ -103,6 +58,15 @@ class Contacts:
 
     def add(self, robot: int, kind: int, ident: int) -> None:
         self.by_robot.setdefault(robot, set()).add((kind, ident))
+
+    @classmethod
+    def from_pairs(cls, pairs: np.ndarray, n: int, world: int = 0) -> Contacts:
+        """The contacts of ``world`` among a step's (slot, partner kind, partner id) rows (``n`` robots
+        per world; slot ``s`` is robot ``s - world * n``)."""
+        contacts = cls()
+        for s, kind, ident in pairs[(pairs[:, 0] // n) == world].tolist() if len(pairs) else ():
+            contacts.add(s - world * n, kind, ident)
+        return contacts
 
     def events(self, robot: int) -> list[dict]:
         """The robot's contacts as event dicts, sorted for determinism."""
@@ -161,203 +125,70 @@ class PhysicsWorld:
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
         self.in_space = np.ones(len(self.bodies), bool)
-        self._body_ptrs = [b._body for b in self.bodies]
-        self._id_to_index = {b.id: i for i, b in enumerate(self.bodies)}
-        self._deep: list[int] = []  # robots in an overlap deeper than SETTLE_TOLERANCE at the last read
-        self._pending: set[tuple[int, int]] = set()
-        self._order = self._space_order()
-        self._order_stale = False
+        # robots are dynamic bodies of mass 1 and infinite moment, the rest static: what pymunk's
+        # Space.step would check before its first step holds, and the kernel steps chipmunk directly
+        space._bodies_to_check.clear()
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.headings = np.array(headings, dtype=float).reshape(-1)
-
-    # ------------------------------------------------------------------ contacts
-    def _collect(self, last: int | None = None) -> float:
-        """Keep the body-id pairs of the contacts in the arbiter buffer (one batch read, no callbacks).
-
-        Without ``last`` the buffer is refilled from the space now. Returns the deepest overlap among the
-        records from ``last`` on (the last sub-step's; 0 when nothing overlaps). A step has a handful of
-        contacts at most, so plain Python on the decoded lists beats numpy's per-call overhead here.
-        """
-        buf = _BUFFERS.arbiters
-        if last is None:
-            buf.clear()
-            lib.cpSpaceEachCachedArbiter(self.space._space, _GET_ARBITERS, _BUFFERS.read_arbiters)
-            last = 0
-        self._deep = []
-        if not buf._int_arr.num:
-            return 0.0
-        ints = memoryview(buf.int_buf()).cast("P").tolist()
-        floats = memoryview(buf.float_buf()).cast("d").tolist()
-        pending = self._pending
-        deepest = 0.0
-        si, sf = _A_INT_STRIDE, _A_FLOAT_STRIDE
-        for r in range(len(ints) // si):
-            a, b = ints[r * si], ints[r * si + 1]
-            pending.add((a, b))
-            if r < last:
-                continue
-            d = floats[r * sf] if ints[r * si + 2] < 2 else min(floats[r * sf], floats[r * sf + 1])
-            deepest = min(deepest, d)
-            if d < -SETTLE_TOLERANCE:  # robots in this overlap (static partners are not robots)
-                self._deep += [self._owner[x][1] for x in (a, b) if self._owner[x][0] == ROBOT]
-        return -deepest
-
-    def _contacts_of_step(self) -> Contacts:
-        """Map the collected body-id pairs to (robot, partner kind, partner id), deduplicated."""
-        contacts = Contacts()
-        owner = self._owner
-        for a, b in self._pending:
-            ka, ia = owner[a]
-            kb, ib = owner[b]
-            if ka == ROBOT:
-                contacts.add(ia, kb, ib)
-            if kb == ROBOT:
-                contacts.add(ib, ka, ia)
-        self._pending = set()
-        return contacts
+        statics = [(ident, kind, index) for ident, (kind, index) in self._owner.items() if kind != ROBOT]
+        self.addresses = _solver.Bodies(
+            space=np.array([_solver.address(space._space)], np.int64),
+            body=np.array([_solver.address(b._body) for b in self.bodies], np.int64),
+            ident=np.array([b.id for b in self.bodies], np.uint64),
+            static_ident=np.array([[x for x, _, _ in statics]], np.uint64),
+            static_kind=np.array([[k for _, k, _ in statics]], np.int64),
+            static_index=np.array([[j for _, _, j in statics]], np.int64))
+        self._params = plain(_solver.params(len(self.bodies), config.robot.step_length, config.robot.n_substeps,
+                                            SETTLE_TOLERANCE, MAX_SETTLE))
 
     # ------------------------------------------------------------------ stepping
-    def _space_order(self) -> np.ndarray:
-        """Robot index of each body in the space's internal order (used by the batch API).
+    def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
+        """Turn the robots ``moving`` (ascending indices) to ``new_headings`` and move them one step forward.
 
-        The batch API also lists the static body (index -1 here); it is written with its own
-        zero angle and velocity and its position is ignored.
+        Robots in the space that are not ``moving`` get zero velocity (they may still be pushed).
         """
-        buf = _BUFFERS.read
-        buf.clear()
-        pbatch.get_space_bodies(self.space, _F.BODY_ID, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()
-        order = np.array([self._id_to_index.get(int(i), -1) for i in ids], dtype=np.int64)
-        self._robot_rows = np.flatnonzero(order >= 0)
-        self._row_robot = order[self._robot_rows]
-        self._robot_row = np.full(len(self.bodies), -1, np.int64)  # record row of each robot in the space
-        self._robot_row[self._row_robot] = self._robot_rows
-        # one record per body (static ones keep zero angle and velocity); the buffer shares its memory
-        self._rec = np.zeros((len(order), _W_STRIDE))
-        self._pose = np.zeros((len(order), _P_STRIDE))  # static bodies stay at the origin, angle 0
-        # their C views, made once (what pymunk's Buffer.set_float_buf makes on every call)
-        self._rec_c = ffi.from_buffer("cpFloat[]", self._rec.reshape(-1))
-        self._pose_c = ffi.from_buffer("cpFloat[]", self._pose.reshape(-1))
-        return order
-
-    def _write(self, angles: np.ndarray, vel: np.ndarray) -> None:
-        """Set angle and velocity of every body in the space (rows in robot-index order)."""
-        rec, rows, robots = self._rec, self._robot_rows, self._row_robot
-        rec[rows, _W_ANGLE] = angles[robots]
-        rec[rows, _W_VEL] = vel[robots, 0]
-        rec[rows, _W_VEL + 1] = vel[robots, 1]
-        self._set_bodies(_BUFFERS.write_velocity, self._rec_c)
-
-    def _set_bodies(self, data, records) -> None:
-        """Write ``records`` (the C view of ``_rec`` or ``_pose``: one row per body in space order) through
-        this thread's write buffer: ``pbatch.set_space_bodies`` with the descriptor ``data`` (its fields)
-        built once, and ``Buffer.set_float_buf`` done by hand on the view made once."""
-        buf = _BUFFERS.write
-        buf._float_buf = records  # = buf.set_float_buf(array), then the iterator reads from 0
-        arr = buf._float_arr
-        arr.arr = records
-        arr.max = n = len(records)
-        arr.num = 0
-        lib.cpSpaceEachBody(self.space._space, _SET_BODIES, data)
-        arr.num = n
-
-    def _space_step(self, dt: float) -> None:
-        """``space.step(dt)``; straight into chipmunk when the wrapper has nothing of its own to do
-        (no body to check, no shape removed since the last step: nothing is added or removed mid-step)."""
-        space = self.space
-        if space._bodies_to_check or space._removed_shapes:
-            space.step(dt)
-        else:
-            lib.cpSpaceStep(space._space, dt)
+        return self._move(moving, new_headings, False)
 
     def glide(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
         """The step of :meth:`step` when nothing can touch: move straight, without the solver.
 
         The caller guarantees it (every robot's clearance exceeds one step, every robot gap two
         steps), so pymunk would move each body by exactly ``step_length`` along its heading and find no
-        contact; this writes that result into the bodies in one batch call instead. Moved shapes are
-        reindexed so that pymunk queries on :attr:`space` between steps see the robots where they are
-        (a solver step refreshes the index itself; a glide would leave it one step behind).
+        contact; this writes that result into the bodies instead. Moved shapes are reindexed so that
+        pymunk queries on :attr:`space` between steps see the robots where they are (a solver step
+        refreshes the index itself; a glide would leave it one step behind).
         """
-        if self._order_stale:
-            self._order, self._order_stale = self._space_order(), False
+        return self._move(moving, new_headings, True)
+
+    def _move(self, moving: np.ndarray, new_headings: np.ndarray, glide: bool) -> Contacts:
         moving = np.asarray(moving, np.int64)
-        _step_kernels.glide_poses(moving, new_headings, self._step_length, self.positions, self.headings, self._pose,
-                                  self._robot_rows, self._row_robot, _P_ANGLE, _P_POS)  # = glide_positions, sync
-        self._set_bodies(_BUFFERS.write_pose, self._pose_c)
-        ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
-        for i in moving.tolist():
-            reindex(ptr, bodies[i])
-        return Contacts()
+        m = len(moving)
+        out = _solver.SolverOut(np.empty(m, bool), np.empty(m, bool), np.empty(m, np.int8), np.zeros(1, bool),
+                                np.zeros(len(self.bodies), bool))
+        pairs = _solver.physics(moving, np.asarray(new_headings, float), np.array([glide]), plain(self.addresses),
+                                (self.positions, self.headings, self.in_space), _solver.CHIPMUNK,
+                                _solver.scratch(), self._params, out)
+        if out.failed[0]:
+            self.roll_back(np.flatnonzero(out.deep))
+        return Contacts.from_pairs(pairs, len(self.bodies))
 
-    @staticmethod
-    def glide_positions(config: SwarmConfig, positions: np.ndarray, headings: np.ndarray, moving: np.ndarray,
-                        new_headings: np.ndarray) -> None:
-        """The arithmetic of :meth:`glide` on pose arrays (rows ``moving``), for one world or many at once."""
-        _step_kernels.glide(np.asarray(moving, np.int64), new_headings, float(config.robot.step_length), positions,
-                            headings)
+    def roll_back(self, deep: np.ndarray) -> None:
+        """After settle sub-steps that left an overlap (robots ``deep`` in it): return the robots the solver
+        could not push free (wedged in a narrowing gap) to their start, then read every pose.
 
-    def sync_poses(self, moving: np.ndarray) -> None:
-        """Write the pose arrays into the bodies (one batch call) and reindex the ``moving`` ones."""
-        if self._order_stale:
-            self._order, self._order_stale = self._space_order(), False
-        _step_kernels.pose_records(self._pose, self._robot_rows, self._row_robot, self.headings, self.positions,
-                                   _P_ANGLE, _P_POS)
-        self._set_bodies(_BUFFERS.write_pose, self._pose_c)
-        ptr, bodies, reindex = self.space._space, self._body_ptrs, lib.cpSpaceReindexShapesForBody
-        for i in np.asarray(moving).tolist():  # = space.reindex_shapes_for_body(self.bodies[i])
-            reindex(ptr, bodies[i])
-
-    def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
-        """Turn the robots ``moving`` (indices) to ``new_headings`` and move them one step forward.
-
-        Robots in the space that are not ``moving`` get zero velocity (they may still be pushed).
-        """
-        self._pending = set()
-        if self._order_stale:
-            self._order, self._order_stale = self._space_order(), False
-        cfg = self.config.robot
-        start = self.positions  # unchanged until the final read below (the roll-back's start of step)
-        _step_kernels.solver_records(np.asarray(moving, np.int64), new_headings, float(cfg.step_length),
-                                     self.headings, self._rec, self._robot_rows, self._row_robot, self._robot_row,
-                                     _W_ANGLE, _W_VEL)
-        self._set_bodies(_BUFFERS.write_velocity, self._rec_c)
-        dt = 1.0 / cfg.n_substeps
-        buf, ptr, arbiters = _BUFFERS.arbiters, self.space._space, _BUFFERS.read_arbiters
-        buf.clear()
-        for _ in range(cfg.n_substeps):  # every sub-step's contacts are appended to one buffer
-            self._space_step(dt)
-            last = buf._int_arr.num
-            lib.cpSpaceEachCachedArbiter(ptr, _GET_ARBITERS, arbiters)
-        depth = self._collect(last // _A_INT_STRIDE)
-        if depth > SETTLE_TOLERANCE:  # positions are where the last overlap was measured
-            zero = np.zeros_like(self.positions)
-            for _ in range(MAX_SETTLE):  # settle: resolve residual overlap with zero commanded velocity
-                self._write(self.headings, zero)
-                self._space_step(dt)
-                if self._collect() <= SETTLE_TOLERANCE:
-                    break
-            else:
-                self._roll_back(start)
-        buf = _BUFFERS.read
-        buf.clear()
-        lib.cpSpaceEachBody(self.space._space, _GET_BODIES, _BUFFERS.read_pos)  # = pbatch.get_space_bodies(.., _READ)
-        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
-        self.positions[self._row_robot] = xy[self._robot_rows]
-        return self._contacts_of_step()
-
-    def _roll_back(self, start: np.ndarray) -> None:
-        """Return robots the solver could not push free (wedged in a narrowing gap) to their start.
-
-        Every robot's start of step was free of walls and obstacles, so a rolled-back robot can only
-        overlap robots that moved into its place; those are rolled back too, until no two robots
+        :attr:`positions` still hold the start of the step (the kernel leaves a failed world's poses
+        unread). Every robot's start of step was free of walls and obstacles, so a rolled-back robot can
+        only overlap robots that moved into its place; those are rolled back too, until no two robots
         overlap. No solver step follows (its stale push-out velocity would move the robots again).
         """
-        back = set(self._deep)
-        todo = list(back)
-        pos = self._current_positions()
-        two_r = 2 * self.config.robot.radius - SETTLE_TOLERANCE
+        start = self.positions
+        back = {int(i) for i in deep}
+        todo = sorted(back)
+        pos = start.copy()
         live = np.flatnonzero(self.in_space)
+        for i in live.tolist():
+            pos[i] = tuple(self.bodies[i].position)
+        two_r = 2 * self.config.robot.radius - SETTLE_TOLERANCE
         while todo:
             for i in todo:
                 pos[i] = start[i]
@@ -370,23 +201,16 @@ class PhysicsWorld:
             body.position = (float(start[i, 0]), float(start[i, 1]))
             body.velocity = (0.0, 0.0)
             self.space.reindex_shapes_for_body(body)
-
-    def _current_positions(self) -> np.ndarray:
-        buf = _BUFFERS.read
-        buf.clear()
-        pbatch.get_space_bodies(self.space, _READ, buf)
-        xy = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
-        pos = self.positions.copy()
-        pos[self._row_robot] = xy[self._robot_rows]
-        return pos
+        self.positions[live] = pos[live]
 
     def remove(self, index: int) -> None:
         """Take robot ``index`` out of the space (it finished its period); its last pose is kept."""
         if self.in_space[index]:
             body = self.bodies[index]
             self.space.remove(body, *body.shapes)
+            # pymunk keeps removed shapes alive until its next Space.step; this world's bodies keep them
+            self.space._removed_shapes.clear()
             self.in_space[index] = False
-            self._order_stale = True  # rebuilt once, at the next step, however many robots leave now
 
     def teleport(self, index: int, position: np.ndarray) -> None:
         """Move robot ``index`` to ``position`` (lifelong goals and tests); updates the array too."""
