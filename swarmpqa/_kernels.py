@@ -151,6 +151,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
     rnx = int(width / rcell) + 1
     rny = int(height / rcell) + 1
     world = -1
+    dirs = np.empty((n_rays, 2))  # the observer's ray directions (cos, sin), formed once per robot
     rstart = np.zeros(1, np.int64)
     ritems = np.zeros(0, np.int64)
     for o in range(observers.shape[0]):
@@ -166,6 +167,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         for q in range(n_rays):
             a = hd[i] + ray_angles[q]
             ux, uy = math.cos(a), math.sin(a)
+            dirs[q, 0], dirs[q, 1] = ux, uy
             best, kind, ident = t_cap, HIT_NOTHING, -1
             # walls
             t, w = _wall(px, ux, width, 1, 3)
@@ -230,8 +232,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
                     if d > t_cap + radius:
                         continue
                     for q in range(n_rays):
-                        a = hd[i] + ray_angles[q]
-                        t = _ray_circle(px, py, math.cos(a), math.sin(a), pos[j, 0], pos[j, 1], radius)
+                        t = _ray_circle(px, py, dirs[q, 0], dirs[q, 1], pos[j, 0], pos[j, 1], radius)
                         if t < ranges[o, q]:
                             ranges[o, q] = t
                             kinds[o, q] = HIT_ROBOT

@@ -291,14 +291,15 @@ class SwarmVectorEnv:
         infos["episode_steps"] = self.batch.num_steps.copy()
         if len(slots):
             rows = self.batch.step(slots, acts, metrics=self.metrics)
-            obs[slots], rewards[slots] = rows.obs, rows.reward
+            at = slice(None) if len(slots) == E * N else slots  # every robot acted: slices copy faster
+            obs[at], rewards[at] = rows.obs, rows.reward
             if len(rows.pairs):
                 self._count_contacts(rows.pairs, infos["contacts"], alive)
             if self.metrics and rows.metrics:
                 infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
-            term[slots], trunc[slots] = rows.terminated, rows.truncated
-            flat["reward_terms"][slots] = rows.terms
-            flat["outcome"][slots], flat["partner"][slots] = rows.outcome, rows.partner
+            term[at], trunc[at] = rows.terminated, rows.truncated
+            flat["reward_terms"][at] = rows.terms
+            flat["outcome"][at], flat["partner"][at] = rows.outcome, rows.partner
             ended = slots[rows.period_end]
             flat["period_end"][ended] = True
             flat["period_steps"][ended] = rows.period_steps[rows.period_end]

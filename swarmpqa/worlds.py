@@ -316,8 +316,8 @@ class WorldBatch:
     def _new_goal(self, w: int, i: int) -> None:
         s = w * self.n + i
         free = self.free[w]
-        cand = free.cell_centers(free.main_placeable())
-        d = np.linalg.norm(cand - self.positions[s], axis=1)
+        cand = free.main_placeable_centers()
+        d = free.distances_to_main_placeable(self.positions[s])
         pool = np.flatnonzero(d >= self.config.scenario.min_start_goal_distance)
         if not len(pool):
             pool = np.arange(len(cand))

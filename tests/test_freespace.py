@@ -120,6 +120,19 @@ def test_main_placeable_cells_are_mutually_reachable():
         assert np.isfinite(d) and d >= np.linalg.norm(g - s) - 2 * CELL
 
 
+def test_main_placeable_centers_are_formed_once_and_read_only():
+    cfg = config_from_kwargs(obstacle_density=0.2)
+    free = FreeSpace(cfg, generate_obstacles(cfg.world, np.random.default_rng(5)))
+    got = free.main_placeable_centers()
+    np.testing.assert_array_equal(got, free.cell_centers(free.main_placeable()))
+    assert free.main_placeable_centers() is got and not got.flags.writeable
+    with pytest.raises(ValueError):
+        got[0, 0] = -1.0
+    points = [np.array([37.5, 211.25]), np.array([0.1, 399.9]), np.array([1e-9, 3.0])]
+    for xy in points + list(np.random.default_rng(0).uniform([0, 0], [600, 400], size=(50, 2))):
+        np.testing.assert_array_equal(free.distances_to_main_placeable(xy), np.linalg.norm(got - xy, axis=1))
+
+
 def test_distance_field_is_cached_per_goal_cell():
     free = FreeSpace(CFG, [rect(300.0, 200.0, 10.0, 200.0)])
     f1 = free.distance_field(np.array([100.0, 100.0]))

@@ -59,6 +59,8 @@ class FreeSpace:
         self.main_label = int(sizes.argmax()) if n else 0
         self._graph = None
         self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._main_centers: np.ndarray | None = None
+        self._main_columns: np.ndarray | None = None
 
     # ------------------------------------------------------------------ placement
     def cell_centers(self, mask: np.ndarray) -> np.ndarray:
@@ -69,6 +71,24 @@ class FreeSpace:
     def main_placeable(self) -> np.ndarray:
         """Placement cells in the largest connected component (all mutually reachable)."""
         return self.placeable & (self.labels == self.main_label)
+
+    def main_placeable_centers(self) -> np.ndarray:
+        """:meth:`cell_centers` of :meth:`main_placeable` (read-only), formed once per map: every lifelong
+        goal is drawn from them."""
+        if self._main_centers is None:
+            self._main_centers = self.cell_centers(self.main_placeable())
+            self._main_centers.flags.writeable = False
+        return self._main_centers
+
+    def distances_to_main_placeable(self, xy: np.ndarray) -> np.ndarray:
+        """Euclidean distances from the point ``xy`` to every :meth:`main_placeable_centers` row: the numbers
+        of ``np.linalg.norm(centers - xy, axis=1)`` (the same products, sum and root), over contiguous
+        coordinate columns formed once per map."""
+        if self._main_columns is None:
+            self._main_columns = np.ascontiguousarray(self.main_placeable_centers().T)
+        xs, ys = self._main_columns
+        dx, dy = xs - xy[0], ys - xy[1]
+        return np.sqrt(dx * dx + dy * dy)
 
     def _cell(self, xy) -> tuple[int, int]:
         """``grid.index`` of one finite point in plain arithmetic (the same division and truncation)."""
