@@ -101,6 +101,8 @@ class WorldBatch:
                                       static_ident=np.zeros((num_worlds, 0), np.uint64),
                                       static_kind=np.zeros((num_worlds, 0), np.int64),
                                       static_index=np.zeros((num_worlds, 0), np.int64))
+        self._bodies_plain = tuple(self._bodies)  # as the kernel takes it (swarmpqa._records)
+        self._failed, self._deep = np.zeros(num_worlds, bool), np.zeros(slots, bool)  # the solver's roll-back flags
         self.positions = np.zeros((slots, 2))
         self.headings = np.zeros(slots)
         self.in_space = np.zeros(slots, bool)  # the robot is in its period (in its world)
@@ -204,6 +206,7 @@ class WorldBatch:
         if k > b.static_ident.shape[1]:
             grow = [np.pad(a, ((0, 0), (0, k - a.shape[1]))) for a in b[3:]]
             b = self._bodies = b._replace(static_ident=grow[0], static_kind=grow[1], static_index=grow[2])
+            self._bodies_plain = tuple(b)
         b.static_kind[w] = 0
         b.static_ident[w, :k], b.static_kind[w, :k], b.static_index[w, :k] = (
             own.static_ident[0], own.static_kind[0], own.static_index[0])
@@ -288,12 +291,13 @@ class WorldBatch:
         the contact-free glide where :attr:`clear`), roll back the rare world whose settle steps failed.
         Returns the step's contact rows and the kernel's record (the hit columns per row)."""
         m = len(slots)
-        out = _solver.SolverOut(np.empty(m, bool), np.empty(m, bool), np.empty(m, np.int8),
-                                np.zeros(self.num_worlds, bool), np.zeros(len(self.in_space), bool))
-        pairs = _solver.physics(slots, turned, self.clear, plain(self._bodies), self._poses, _solver.CHIPMUNK,
-                                _solver.scratch(), self._solver_params, out)
-        for w in np.flatnonzero(out.failed).tolist():
-            self.worlds[w].roll_back(np.flatnonzero(out.deep[w * self.n:(w + 1) * self.n]))
+        hits = np.empty((2, m), bool)
+        out = _solver.SolverOut(hits[0], hits[1], np.empty(m, np.int8), self._failed, self._deep)
+        pairs, failed = _solver.physics(slots, turned, self.clear, self._bodies_plain, self._poses,
+                                        _solver.CHIPMUNK, _solver.scratch(), self._solver_params, tuple(out))
+        if failed:
+            for w in np.flatnonzero(out.failed).tolist():
+                self.worlds[w].roll_back(np.flatnonzero(out.deep[w * self.n:(w + 1) * self.n]))
         return pairs, out
 
     def _end_periods(self, rows: StepRows, metrics: bool) -> None:

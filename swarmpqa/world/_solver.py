@@ -8,9 +8,11 @@ than the tolerance, the positions read back -- and the contacts of the step come
 ``(slot, partner kind, partner id)`` rows, with each acting robot's hit flags.
 
 The kernel calls chipmunk inside pymunk's own compiled library, by the C addresses of its functions
-(:data:`CHIPMUNK`), handed in as ctypes function pointers: numba compiles calls through them, and since
-they are arguments, not globals, the compiled code is cached on disk and the addresses are read at run
-time. Every function called takes pointers and doubles only (no struct by value, so the calls follow
+(:data:`CHIPMUNK`), handed in as plain integers and called through the typed pointer casts of
+:func:`_call_pd`, :func:`_call_pp` and :func:`_call_ppp`: since the addresses are arguments, not globals,
+the compiled code is cached on disk and the addresses are read at run time (ctypes function pointers as
+arguments would do the same, but numba's dispatcher takes ~12 us a call to type them). Every function
+called takes pointers and doubles only (no struct by value, so the calls follow
 every platform's C convention): bodies are written and read one at a time through pymunk's batch
 iterators, whose buffers live in :class:`Scratch`. The worlds' pymunk objects are kept alive by their
 :class:`~swarmpqa.world.physics.PhysicsWorld`; the kernel only sees their addresses (:class:`Bodies`).
@@ -18,13 +20,13 @@ iterators, whose buffers live in :class:`Scratch`. The worlds' pymunk objects ar
 
 from __future__ import annotations
 
-import ctypes
 import math
 import threading
 from typing import NamedTuple
 
 import numpy as np
 import pymunk.batch as pbatch
+from llvmlite import ir
 from numba import carray, njit, types
 from numba.extending import intrinsic
 from pymunk._chipmunk import ffi, lib
@@ -37,30 +39,26 @@ def address(pointer) -> int:
     return int(ffi.cast("uintptr_t", pointer))
 
 
-def _function(name: str, *argtypes):
-    return ctypes.CFUNCTYPE(None, *argtypes)(address(ffi.addressof(lib, name)))
-
-
-_P, _D = ctypes.c_void_p, ctypes.c_double
+def _function(name: str) -> int:
+    return address(ffi.addressof(lib, name))
 
 
 class Chipmunk(NamedTuple):
-    """The C functions :func:`physics` calls (pymunk's compiled chipmunk)."""
+    """The C addresses of the functions :func:`physics` calls (pymunk's compiled chipmunk), all ``void``."""
 
-    space_step: object  # cpSpaceStep(space, dt)
-    each_arbiter: object  # cpSpaceEachCachedArbiter(space, iterator, data)
-    reindex: object  # cpSpaceReindexShapesForBody(space, body): the spatial index follows a moved body
-    set_body: object  # pmSpaceBodySetIteratorFuncBatched(body, data): pop the body's fields off data's floats
-    get_body: object  # pmSpaceBodyGetIteratorFuncBatched(body, data): push them onto data's floats
-    arbiter_iterator: int  # address of pmSpaceArbiterIteratorFuncBatched (each_arbiter's iterator)
+    space_step: int  # cpSpaceStep(space, dt)
+    each_arbiter: int  # cpSpaceEachCachedArbiter(space, iterator, data)
+    reindex: int  # cpSpaceReindexShapesForBody(space, body): the spatial index follows a moved body
+    set_body: int  # pmSpaceBodySetIteratorFuncBatched(body, data): pop the body's fields off data's floats
+    get_body: int  # pmSpaceBodyGetIteratorFuncBatched(body, data): push them onto data's floats
+    arbiter_iterator: int  # pmSpaceArbiterIteratorFuncBatched (each_arbiter's iterator)
 
 
 CHIPMUNK = Chipmunk(
-    space_step=_function("cpSpaceStep", _P, _D), each_arbiter=_function("cpSpaceEachCachedArbiter", _P, _P, _P),
-    reindex=_function("cpSpaceReindexShapesForBody", _P, _P),
-    set_body=_function("pmSpaceBodySetIteratorFuncBatched", _P, _P),
-    get_body=_function("pmSpaceBodyGetIteratorFuncBatched", _P, _P),
-    arbiter_iterator=address(ffi.addressof(lib, "pmSpaceArbiterIteratorFuncBatched")))
+    space_step=_function("cpSpaceStep"), each_arbiter=_function("cpSpaceEachCachedArbiter"),
+    reindex=_function("cpSpaceReindexShapesForBody"), set_body=_function("pmSpaceBodySetIteratorFuncBatched"),
+    get_body=_function("pmSpaceBodyGetIteratorFuncBatched"),
+    arbiter_iterator=_function("pmSpaceArbiterIteratorFuncBatched"))
 
 _F, _AF = pbatch.BodyFields, pbatch.ArbiterFields
 _VELOCITY_FIELDS = _F.ANGLE | _F.VELOCITY
@@ -182,6 +180,42 @@ def _pointer(typingctx, addr):
     return types.voidptr(addr), codegen
 
 
+def _codegen(argtypes: str):
+    """Code for ``f(fn, *args)``: call the C function at address ``fn`` (an integer) as ``void fn(args)``,
+    argument ``k`` a pointer (``argtypes[k] == "p"``, from an integer) or a double (``"d"``)."""
+    def codegen(context, builder, signature, values):
+        ptr, dbl = ir.IntType(8).as_pointer(), ir.DoubleType()
+        params = [ptr if t == "p" else dbl for t in argtypes]
+        target = builder.inttoptr(values[0], ir.FunctionType(ir.VoidType(), params).as_pointer())
+        builder.call(target, [builder.inttoptr(v, ptr) if t == "p" else v for t, v in zip(argtypes, values[1:])])
+        return context.get_dummy_value()
+    return codegen
+
+
+@intrinsic
+def _call_pd(typingctx, fn, a, x):
+    """``fn(a, x)``: cpSpaceStep(space, dt)."""
+    if isinstance(fn, types.Integer) and isinstance(a, types.Integer) and isinstance(x, types.Float):
+        return types.none(fn, a, x), _codegen("pd")
+    return None
+
+
+@intrinsic
+def _call_pp(typingctx, fn, a, b):
+    """``fn(a, b)``: reindex(space, body), set_body / get_body(body, data)."""
+    if all(isinstance(t, types.Integer) for t in (fn, a, b)):
+        return types.none(fn, a, b), _codegen("pp")
+    return None
+
+
+@intrinsic
+def _call_ppp(typingctx, fn, a, b, c):
+    """``fn(a, b, c)``: each_arbiter(space, iterator, data)."""
+    if all(isinstance(t, types.Integer) for t in (fn, a, b, c)):
+        return types.none(fn, a, b, c), _codegen("ppp")
+    return None
+
+
 @njit(cache=True)
 def _count(array_head):
     """The ``num`` field of a pymunk batch array (int at offset 0), as a writable view."""
@@ -218,7 +252,7 @@ def _set(fn, body, data, scratch, angle, x, y, columns):
     records[columns[1]] = x
     records[columns[1] + 1] = y
     _count(head)[0] = 0
-    fn(body, data)
+    _call_pp(fn, body, data)
 
 
 @njit(cache=True)
@@ -261,7 +295,7 @@ def _arbiters(space, chipmunk, scratch, keep):
     if not keep:
         _count(arbiter_ints)[0] = 0
         _count(arbiter_floats)[0] = 0
-    each_arbiter(space, arbiter_iterator, arbiters)
+    _call_ppp(each_arbiter, space, arbiter_iterator, arbiters)
 
 
 @njit(cache=True)
@@ -282,7 +316,7 @@ def _glide(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params):
         if in_space[s]:
             _set(set_body, body[s], set_pose, scratch, headings[s], positions[s, 0], positions[s, 1], pose_columns)
     for k in range(rows[0], rows[1]):
-        reindex(space[w], body[slots[k]])
+        _call_pp(reindex, space[w], body[slots[k]])
 
 
 @njit(cache=True)
@@ -323,7 +357,7 @@ def _solve(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, pen
     _count(arbiter_floats)[0] = 0
     last = 0
     for _ in range(substeps):  # every sub-step's contacts are appended to one buffer
-        space_step(space[w], dt)
+        _call_pd(space_step, space[w], dt)
         last = _count(arbiter_ints)[0]
         _arbiters(space[w], chipmunk, scratch, True)
     pend, fill, depth = _collect(w, last // strides[0], bodies, scratch, params, pend, 0, deep)
@@ -331,7 +365,7 @@ def _solve(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, pen
         settled = False
         for _ in range(max_settle):
             _command(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, False)
-            space_step(space[w], dt)
+            _call_pd(space_step, space[w], dt)
             _arbiters(space[w], chipmunk, scratch, False)
             pend, fill, depth = _collect(w, 0, bodies, scratch, params, pend, fill, deep)
             if depth <= tolerance:
@@ -342,7 +376,7 @@ def _solve(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, pen
     for s in range(w * n, (w + 1) * n):
         if in_space[s]:
             _count(head)[0] = 0
-            get_body(body[s], get_position)
+            _call_pp(get_body, body[s], get_position)
             positions[s, 0] = records[0]
             positions[s, 1] = records[1]
     return pend, fill, False
@@ -373,11 +407,14 @@ def _keys(w, n, bodies, pend, fill, out, count):
 def physics(slots, turned, clear, bodies, poses, chipmunk, scratch, params, out):
     """Move the robots of ``slots`` (ascending; every live robot of the worlds that step) to the headings
     ``turned``: worlds flagged in ``clear`` glide, the others take the solver step. Writes the poses and
-    ``out`` (:class:`SolverOut`); returns the step's contacts, (k, 3) int64 rows (slot, partner kind,
-    partner id), sorted and unique."""
+    ``out`` (:class:`SolverOut`: ``failed`` is cleared first, ``deep`` written for failed worlds only);
+    returns the step's contacts, (k, 3) int64 rows (slot, partner kind, partner id), sorted and unique,
+    and the number of failed worlds."""
     hit_static, hit_robot, partner, failed, deep = out
     n, step_length, substeps, tolerance, max_settle, velocity_columns, pose_columns, strides = params
     m = slots.shape[0]
+    failed[:] = False
+    n_failed = 0
     pend = np.empty((64, 2), np.uint64)
     keys, count = np.empty(64, np.int64), 0
     here = np.zeros(n, np.bool_)
@@ -394,6 +431,7 @@ def physics(slots, turned, clear, bodies, poses, chipmunk, scratch, params, out)
                                        pend, here)
             if stuck:
                 failed[w] = True
+                n_failed += 1
                 deep[w * n:(w + 1) * n] = here
             keys, count = _keys(w, n, bodies, pend, fill, keys, count)
         a = b
@@ -412,4 +450,4 @@ def physics(slots, turned, clear, bodies, poses, chipmunk, scratch, params, out)
                 partner[k] = kind
             hit_static[k] = hit_static[k] or kind == WALL or kind == OBSTACLE
             hit_robot[k] = hit_robot[k] or kind == ROBOT
-    return pairs
+    return pairs, n_failed

@@ -165,10 +165,10 @@ class PhysicsWorld:
         m = len(moving)
         out = _solver.SolverOut(np.empty(m, bool), np.empty(m, bool), np.empty(m, np.int8), np.zeros(1, bool),
                                 np.zeros(len(self.bodies), bool))
-        pairs = _solver.physics(moving, np.asarray(new_headings, float), np.array([glide]), plain(self.addresses),
-                                (self.positions, self.headings, self.in_space), _solver.CHIPMUNK,
-                                _solver.scratch(), self._params, out)
-        if out.failed[0]:
+        pairs, failed = _solver.physics(moving, np.asarray(new_headings, float), np.array([glide]),
+                                        plain(self.addresses), (self.positions, self.headings, self.in_space),
+                                        _solver.CHIPMUNK, _solver.scratch(), self._params, out)
+        if failed:
             self.roll_back(np.flatnonzero(out.deep))
         return Contacts.from_pairs(pairs, len(self.bodies))
 
