@@ -7,65 +7,26 @@ contacts of each read off the space's cached arbiters, the settle sub-steps whil
 than the tolerance, the positions read back -- and the contacts of the step come out as sorted
 ``(slot, partner kind, partner id)`` rows, with each acting robot's hit flags.
 
-The kernel calls chipmunk inside pymunk's own compiled library, by the C addresses of its functions
-(:data:`CHIPMUNK`), handed in as plain integers and called through the typed pointer casts of
-:func:`_call_pd`, :func:`_call_pp` and :func:`_call_ppp`: since the addresses are arguments, not globals,
-the compiled code is cached on disk and the addresses are read at run time (ctypes function pointers as
-arguments would do the same, but numba's dispatcher takes ~12 us a call to type them). Every function
-called takes pointers and doubles only (no struct by value, so the calls follow
-every platform's C convention): bodies are written and read one at a time through pymunk's batch
-iterators, whose buffers live in :class:`Scratch`. The worlds' pymunk objects are kept alive by their
-:class:`~swarmpqa.world.physics.PhysicsWorld`; the kernel only sees their addresses (:class:`Bodies`).
+The kernel calls chipmunk inside pymunk's own compiled library by the C addresses of its functions,
+through :mod:`swarmpqa.world._chipmunk` (:data:`CHIPMUNK`, the per-thread buffers :class:`Scratch`). The
+worlds' pymunk objects are kept alive by their :class:`~swarmpqa.world.physics.PhysicsWorld`; the kernel
+only sees their addresses (:class:`Bodies`).
 """
 
 from __future__ import annotations
 
 import math
-import threading
 from typing import NamedTuple
 
 import numpy as np
-import pymunk.batch as pbatch
-from llvmlite import ir
-from numba import carray, njit, types
-from numba.extending import intrinsic
-from pymunk._chipmunk import ffi, lib
+from numba import njit
 
 from swarmpqa.codes import OBSTACLE, ROBOT, WALL
+from swarmpqa.world import _chipmunk as cm
+from swarmpqa.world._chipmunk import ARBITER_FIELDS, CHIPMUNK, Chipmunk, Scratch, address, scratch
 
-
-def address(pointer) -> int:
-    """The C address of a cffi pointer, as a Python int."""
-    return int(ffi.cast("uintptr_t", pointer))
-
-
-def _function(name: str) -> int:
-    return address(ffi.addressof(lib, name))
-
-
-class Chipmunk(NamedTuple):
-    """The C addresses of the functions :func:`physics` calls (pymunk's compiled chipmunk), all ``void``."""
-
-    space_step: int  # cpSpaceStep(space, dt)
-    each_arbiter: int  # cpSpaceEachCachedArbiter(space, iterator, data)
-    reindex: int  # cpSpaceReindexShapesForBody(space, body): the spatial index follows a moved body
-    set_body: int  # pmSpaceBodySetIteratorFuncBatched(body, data): pop the body's fields off data's floats
-    get_body: int  # pmSpaceBodyGetIteratorFuncBatched(body, data): push them onto data's floats
-    arbiter_iterator: int  # pmSpaceArbiterIteratorFuncBatched (each_arbiter's iterator)
-
-
-CHIPMUNK = Chipmunk(
-    space_step=_function("cpSpaceStep"), each_arbiter=_function("cpSpaceEachCachedArbiter"),
-    reindex=_function("cpSpaceReindexShapesForBody"), set_body=_function("pmSpaceBodySetIteratorFuncBatched"),
-    get_body=_function("pmSpaceBodyGetIteratorFuncBatched"),
-    arbiter_iterator=_function("pmSpaceArbiterIteratorFuncBatched"))
-
-_F, _AF = pbatch.BodyFields, pbatch.ArbiterFields
-_VELOCITY_FIELDS = _F.ANGLE | _F.VELOCITY
-_POSE_FIELDS = _F.ANGLE | _F.POSITION
-ARBITER_FIELDS = _AF.BODY_A_ID | _AF.BODY_B_ID | _AF.CONTACT_COUNT | _AF.DISTANCE_1 | _AF.DISTANCE_2
-_V_LAYOUT, _P_LAYOUT = pbatch.get_body_layout(_VELOCITY_FIELDS), pbatch.get_body_layout(_POSE_FIELDS)
-_A_LAYOUT = pbatch.get_arbiter_layout(ARBITER_FIELDS)
+__all__ = ["ARBITER_FIELDS", "CHIPMUNK", "Bodies", "Chipmunk", "Poses", "Scratch", "SolverOut", "SolverParams",
+           "address", "params", "physics", "scratch"]
 
 
 class Bodies(NamedTuple):
@@ -100,19 +61,6 @@ class SolverParams(NamedTuple):
     strides: tuple  # (ints, floats) per arbiter record
 
 
-class Scratch(NamedTuple):
-    """Addresses of one thread's batch-iterator buffers (:func:`scratch`)."""
-
-    head: int  # pmFloatArray whose arr is ``records``: set_body pops from it, get_body pushes onto it
-    records: np.ndarray  # (8,) float64 one body's fields
-    set_velocity: int  # pmBatchedData: angle and velocity from ``head``
-    set_pose: int  # pmBatchedData: angle and position from ``head``
-    get_position: int  # pmBatchedData: position onto ``head``
-    arbiters: int  # pmBatchedData of the arbiter records (chipmunk grows its arrays)
-    arbiter_ints: int  # its pmIntArray
-    arbiter_floats: int  # its pmFloatArray
-
-
 class SolverOut(NamedTuple):
     """What :func:`physics` writes besides the poses."""
 
@@ -123,112 +71,13 @@ class SolverOut(NamedTuple):
     deep: np.ndarray  # (S,) bool: robots in that overlap (rows of failed worlds)
 
 
-class _Thread(threading.local):
-    """The buffers of :class:`Scratch` for this thread, kept alive with it."""
-
-    def __init__(self) -> None:
-        self.records = np.zeros(8)
-        self.floats = ffi.new("pmFloatArray *")
-        self.floats.max = len(self.records)  # never reached: one body's fields at a time, from 0
-        self.floats.arr = ffi.cast("double *", self.records.ctypes.data)
-        self.ints_records = np.zeros(8, np.uint64)
-        self.ints = ffi.new("pmIntArray *")
-        self.ints.max = len(self.ints_records)
-        self.ints.arr = ffi.cast("uintptr_t *", self.ints_records.ctypes.data)
-        self.arbiter_buffer = pbatch.Buffer()
-        self.data = [self._data(fields, self.ints, self.floats)
-                     for fields in (_VELOCITY_FIELDS, _POSE_FIELDS, _F.POSITION)]
-        buf = self.arbiter_buffer
-        self.data.append(self._data(ARBITER_FIELDS, buf._int_arr, buf._float_arr))
-        self.scratch = Scratch(address(self.floats), self.records, *(address(d) for d in self.data),
-                               address(buf._int_arr), address(buf._float_arr))
-
-    @staticmethod
-    def _data(fields, ints, floats):
-        data = ffi.new("pmBatchedData *")
-        data.fields = fields.value
-        data.intArray = ints
-        data.floatArray = floats
-        return data
-
-
-_THREAD = _Thread()
-
-
-def scratch() -> Scratch:
-    """This thread's buffers (each thread that steps worlds gets its own)."""
-    return _THREAD.scratch
-
-
 def params(n: int, step_length: float, substeps: int, tolerance: float, max_settle: int) -> SolverParams:
     """The kernel's constants, with the record offsets of pymunk's batch layouts."""
     return SolverParams(n=n, step_length=float(step_length), substeps=int(substeps), tolerance=float(tolerance),
                         max_settle=int(max_settle),
-                        velocity_columns=(_V_LAYOUT[_F.ANGLE][0], _V_LAYOUT[_F.VELOCITY][0]),
-                        pose_columns=(_P_LAYOUT[_F.ANGLE][0], _P_LAYOUT[_F.POSITION][0]),
-                        strides=(_A_LAYOUT.int_stride, _A_LAYOUT.float_stride))
-
-
-@intrinsic
-def _pointer(typingctx, addr):
-    """The integer ``addr`` as a ``void *`` (for :func:`numba.carray`)."""
-    if not isinstance(addr, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.voidptr))
-    return types.voidptr(addr), codegen
-
-
-def _codegen(argtypes: str):
-    """Code for ``f(fn, *args)``: call the C function at address ``fn`` (an integer) as ``void fn(args)``,
-    argument ``k`` a pointer (``argtypes[k] == "p"``, from an integer) or a double (``"d"``)."""
-    def codegen(context, builder, signature, values):
-        ptr, dbl = ir.IntType(8).as_pointer(), ir.DoubleType()
-        params = [ptr if t == "p" else dbl for t in argtypes]
-        target = builder.inttoptr(values[0], ir.FunctionType(ir.VoidType(), params).as_pointer())
-        builder.call(target, [builder.inttoptr(v, ptr) if t == "p" else v for t, v in zip(argtypes, values[1:])])
-        return context.get_dummy_value()
-    return codegen
-
-
-@intrinsic
-def _call_pd(typingctx, fn, a, x):
-    """``fn(a, x)``: cpSpaceStep(space, dt)."""
-    if isinstance(fn, types.Integer) and isinstance(a, types.Integer) and isinstance(x, types.Float):
-        return types.none(fn, a, x), _codegen("pd")
-    return None
-
-
-@intrinsic
-def _call_pp(typingctx, fn, a, b):
-    """``fn(a, b)``: reindex(space, body), set_body / get_body(body, data)."""
-    if all(isinstance(t, types.Integer) for t in (fn, a, b)):
-        return types.none(fn, a, b), _codegen("pp")
-    return None
-
-
-@intrinsic
-def _call_ppp(typingctx, fn, a, b, c):
-    """``fn(a, b, c)``: each_arbiter(space, iterator, data)."""
-    if all(isinstance(t, types.Integer) for t in (fn, a, b, c)):
-        return types.none(fn, a, b, c), _codegen("ppp")
-    return None
-
-
-@njit(cache=True)
-def _count(array_head):
-    """The ``num`` field of a pymunk batch array (int at offset 0), as a writable view."""
-    return carray(_pointer(array_head), 1, np.int32)
-
-
-@njit(cache=True)
-def _records(array_head):
-    """The ``num`` records of a pymunk batch array as raw 8-byte words (its ``arr`` pointer at offset 8,
-    read now: chipmunk may have moved it while growing the array)."""
-    num = carray(_pointer(array_head), 1, np.int32)[0]
-    arr = carray(_pointer(array_head), 2, np.int64)[1]
-    return carray(_pointer(arr), num, np.uint64), carray(_pointer(arr), num, np.float64)
+                        velocity_columns=(cm.V_LAYOUT[cm.F.ANGLE][0], cm.V_LAYOUT[cm.F.VELOCITY][0]),
+                        pose_columns=(cm.P_LAYOUT[cm.F.ANGLE][0], cm.P_LAYOUT[cm.F.POSITION][0]),
+                        strides=(cm.A_LAYOUT.int_stride, cm.A_LAYOUT.float_stride))
 
 
 @njit(cache=True)
@@ -251,8 +100,8 @@ def _set(fn, body, data, scratch, angle, x, y, columns):
     records[columns[0]] = angle
     records[columns[1]] = x
     records[columns[1] + 1] = y
-    _count(head)[0] = 0
-    _call_pp(fn, body, data)
+    cm.count(head)[0] = 0
+    cm.call_pp(fn, body, data)
 
 
 @njit(cache=True)
@@ -264,8 +113,8 @@ def _collect(w, first, bodies, scratch, params, pend, fill, deep):
     n, step_length, substeps, tolerance, max_settle, velocity_columns, pose_columns, strides = params
     si, sf = strides
     deep[:] = False
-    ints = _records(arbiter_ints)[0]
-    floats = _records(arbiter_floats)[1]
+    ints = cm.records(arbiter_ints)[0]
+    floats = cm.records(arbiter_floats)[1]
     deepest = 0.0
     for r in range(ints.shape[0] // si):
         a, b = ints[r * si], ints[r * si + 1]
@@ -293,9 +142,9 @@ def _arbiters(space, chipmunk, scratch, keep):
     space_step, each_arbiter, reindex, set_body, get_body, arbiter_iterator = chipmunk
     head, records, set_velocity, set_pose, get_position, arbiters, arbiter_ints, arbiter_floats = scratch
     if not keep:
-        _count(arbiter_ints)[0] = 0
-        _count(arbiter_floats)[0] = 0
-    _call_ppp(each_arbiter, space, arbiter_iterator, arbiters)
+        cm.count(arbiter_ints)[0] = 0
+        cm.count(arbiter_floats)[0] = 0
+    cm.call_ppp(each_arbiter, space, arbiter_iterator, arbiters)
 
 
 @njit(cache=True)
@@ -316,7 +165,7 @@ def _glide(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params):
         if in_space[s]:
             _set(set_body, body[s], set_pose, scratch, headings[s], positions[s, 0], positions[s, 1], pose_columns)
     for k in range(rows[0], rows[1]):
-        _call_pp(reindex, space[w], body[slots[k]])
+        cm.call_pp(reindex, space[w], body[slots[k]])
 
 
 @njit(cache=True)
@@ -353,19 +202,19 @@ def _solve(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, pen
     n, step_length, substeps, tolerance, max_settle, velocity_columns, pose_columns, strides = params
     _command(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, True)
     dt = 1.0 / substeps
-    _count(arbiter_ints)[0] = 0
-    _count(arbiter_floats)[0] = 0
+    cm.count(arbiter_ints)[0] = 0
+    cm.count(arbiter_floats)[0] = 0
     last = 0
     for _ in range(substeps):  # every sub-step's contacts are appended to one buffer
-        _call_pd(space_step, space[w], dt)
-        last = _count(arbiter_ints)[0]
+        cm.call_pd(space_step, space[w], dt)
+        last = cm.count(arbiter_ints)[0]
         _arbiters(space[w], chipmunk, scratch, True)
     pend, fill, depth = _collect(w, last // strides[0], bodies, scratch, params, pend, 0, deep)
     if depth > tolerance:  # settle: resolve residual overlap with zero commanded velocity
         settled = False
         for _ in range(max_settle):
             _command(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, False)
-            _call_pd(space_step, space[w], dt)
+            cm.call_pd(space_step, space[w], dt)
             _arbiters(space[w], chipmunk, scratch, False)
             pend, fill, depth = _collect(w, 0, bodies, scratch, params, pend, fill, deep)
             if depth <= tolerance:
@@ -375,8 +224,8 @@ def _solve(w, rows, slots, turned, bodies, poses, chipmunk, scratch, params, pen
             return pend, fill, True
     for s in range(w * n, (w + 1) * n):
         if in_space[s]:
-            _count(head)[0] = 0
-            _call_pp(get_body, body[s], get_position)
+            cm.count(head)[0] = 0
+            cm.call_pp(get_body, body[s], get_position)
             positions[s, 0] = records[0]
             positions[s, 1] = records[1]
     return pend, fill, False
