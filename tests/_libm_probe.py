@@ -1,6 +1,6 @@
 """Whether the numpy formulation of the layered learner rounds as its kernels do on this machine.
 
-The numpy formulation (``agent.compiled = None``, the oracle the kernels are checked against) takes its
+The numpy formulation (``tests/_numpy_learner.py``, the oracle the kernels are checked against) takes its
 ``exp`` and ``arctan2`` from :mod:`swarmpqa.libm`, the C library's, as the kernels do, so the two agree bit
 for bit on every machine (numpy's own AVX-512 loops, which round otherwise, are not on either path), unless
 numba vectorises with SVML. The tests that compare the two run where :func:`libm_matches_numpy` holds and

@@ -20,6 +20,8 @@ CONFIGS = {
     "pqa-fixed": ("pqa_fixed", {}),
     "stochastic-eval": ("pqa", {"evaluation": "stochastic"}),
     "constant-rate-shared": ("ra", {"learning_rate": 0.2}),
+    # the coordinator's table at its own rate (set on its QTable: no config field sets it apart)
+    "coordinator-own-rate": ("pqa", {"coordinator_rate": 0.5}),
 }
 
 
@@ -82,9 +84,14 @@ def _fly_together(envs, batch, slots, seeds, training):
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_a_batch_of_learners_steps_as_each_learner_alone(name):
     strategy, options = CONFIGS[name]
+    options = dict(options)
+    coordinator_rate = options.pop("coordinator_rate", None)
     k = 3
     envs = _envs(k)
     alone = [make_layered(envs[i], seed=10 + i, strategy=strategy, **options) for i in range(k)]
+    if coordinator_rate is not None:
+        for agent in alone:
+            agent.coordinator.qtable.learning_rate = coordinator_rate
     together = [copy.deepcopy(a) for a in alone]
     batch = LearnerBatch(together[0], capacity=2 * k)
     slots = [2 * i + 1 for i in range(k)]  # slots out of order and with gaps

@@ -1,14 +1,16 @@
 """The compiled step of the layered learner takes the actions and leaves the tables of the numpy formulation.
 
-Two learners with the same seed watch the same episodes: one runs the compiled step (the default), the
-other the numpy formulation (``agent.compiled = None``). Every action of every step and the tables at the
-end must be equal, over configurations that reach every branch of the kernels.
+Two learners with the same seed watch the same episodes: one runs the compiled step (the learner's only
+step), the other the numpy formulation of the tests (``_numpy_learner.numpy_twin``, the oracle). Every
+action of every step and the tables at the end must be equal, over configurations that reach every branch
+of the kernels.
 """
 
 import numpy as np
 import pytest
 from _flights import flown_observations, fly_in_lockstep, symmetric_readings
 from _libm_probe import libm_matches_numpy
+from _numpy_learner import NumpyLayeredQAgent, numpy_twin
 
 from swarmpqa import parallel_env
 from swarmpqa.learning import make_layered
@@ -48,9 +50,8 @@ CONFIGS = {
 def _pair(layout, strategy, options, seed, n_agents=6):
     env = parallel_env(n_agents=n_agents, obstacle_density=0.2, sensor_layout=layout, max_steps=80)
     fast = make_layered(env, seed=seed, strategy=strategy, **options)
-    slow = make_layered(env, seed=seed, strategy=strategy, **options)
-    slow.compiled = None
-    assert fast.compiled is not None
+    slow = numpy_twin(make_layered(env, seed=seed, strategy=strategy, **options))
+    assert isinstance(slow, NumpyLayeredQAgent) and not isinstance(fast, NumpyLayeredQAgent)
     return env, fast, slow
 
 
@@ -98,3 +99,28 @@ def test_compiled_sub_task_rule_equals_the_numpy_formulation(subtask):
     assert np.array_equal(fast.qtable.q, slow.qtable.q) and np.array_equal(fast.qtable.n, slow.qtable.n)
     assert np.array_equal(fast.coordinator.qtable.n, slow.coordinator.qtable.n)
     assert fast.qtable.n.sum() > 0
+
+
+def test_a_coordinator_at_its_own_learning_rate_learns_in_the_kernel_as_in_numpy():
+    """The coordinator's table keeps its own rate in the update kernel (its record carries it)."""
+    env, fast, slow = _pair("front", "pqa", {"learning_rate": 0.2}, 7)
+    for agent in (fast, slow):
+        agent.coordinator.qtable.learning_rate = 0.7
+    fly_in_lockstep(env, fast, slow, (300, 301), training=(True, True))
+    assert np.array_equal(fast.qtable.q, slow.qtable.q)
+    assert np.array_equal(fast.coordinator.qtable.q, slow.coordinator.qtable.q)
+    assert fast.coordinator.qtable.n.sum() > 0
+
+
+def test_a_state_encoder_with_fractional_weights_is_rejected_by_name():
+    """A state is a table row: a discretiser whose terms do not sum to integers gets a clear error."""
+    from swarmpqa.learning.compiled import CompiledStep
+    from swarmpqa.learning.discretize import StateEncoder
+
+    env = parallel_env(n_agents=2)
+    agent = make_layered(env, seed=0)
+    d = agent.discretisers[0]
+    d.terms = [(c, t, w + 0.5) for c, t, w in d.terms]
+    agent.encoder = StateEncoder([d], [0], agent.extractor.columns)
+    with pytest.raises(ValueError, match="state encoder's term weights and biases must be integers"):
+        CompiledStep(agent)

@@ -426,6 +426,7 @@ class CoordinatorUpdate(NamedTuple):
     given: np.ndarray  # (m,) rewards (used when ``term < 0``)
     term: int
     weight: float
+    lr: float  # the coordinator table's rate (``<= 0`` the visit-count rate)
 
 
 @njit(cache=True)
@@ -437,14 +438,15 @@ def update(table, coord_table, step, behaviours, coordinator, lr, unique):
 
     Records (plain tuples, :mod:`swarmpqa._records`): ``table`` and ``coord_table`` :class:`Table` (the
     behaviours' and the coordinator's), ``step`` a :class:`Transition`, ``behaviours`` a
-    :class:`BehaviourUpdate`, ``coordinator`` a :class:`CoordinatorUpdate`; ``lr <= 0`` the visit-count rate,
-    else the constant rate, on per-robot (``unique``) and shared tables alike.
+    :class:`BehaviourUpdate`, ``coordinator`` a :class:`CoordinatorUpdate`; ``lr`` the behaviours' rate (the
+    coordinator's is its record's): ``<= 0`` the visit-count rate, else the constant rate, on per-robot
+    (``unique``) and shared tables alike.
     """
     q_flat, n_flat, n_actions, n_states, gamma = table
     (base, states, next_base, next_states, actions, terms, terminal, next_allowed, tables, behaviour,
      next_applicable) = step
     mode, cols, term_cols = behaviours
-    learns, col, given, term, weight = coordinator
+    learns, col, given, term, weight, lr_ = coordinator  # lr_: the coordinator table's rate
     n = base.shape[0]
     nb = term_cols.shape[0]
     if mode != NONE:
@@ -478,4 +480,4 @@ def update(table, coord_table, step, behaviours, coordinator, lr, unique):
             rewards = np.empty(n)
             for i in range(n):
                 rewards[i] = terms[i, term] * weight
-        q_update(coord_table, flat, next_rows, rewards, terminal, 1, next_applicable, valid_idx, lr, unique)
+        q_update(coord_table, flat, next_rows, rewards, terminal, 1, next_applicable, valid_idx, lr_, unique)

@@ -3,16 +3,17 @@
 Each robot runs the paper's layered architecture (its Figs. 1-2): three basic behaviours -- static
 avoidance, dynamic avoidance, goal approach -- each a tabular Q-learner on its own state abstraction and
 its own reward term, and a coordinator that picks which behaviour acts. All robots are served at once:
-one ``(n, D)`` observation array per step, one feature pass, one state encoding, one set of allowed-action
-masks, one Q gather, one vectorised draw, one batched update. The tables of all behaviours live in one
-:class:`~swarmpqa.learning.qtable.QTable` (behaviour ``j`` owns the state range
-``[offset_j, offset_j + n_states_j)``), shared by the swarm (``shared_table``) or one per robot.
+one ``(n, D)`` observation array per step, and a step of three compiled kernel calls -- context (features,
+states, allowed actions, applicable behaviours), selection, update (:mod:`swarmpqa.learning.compiled`).
+The tables of all behaviours live in one :class:`~swarmpqa.learning.qtable.QTable` (behaviour ``j`` owns
+the state range ``[offset_j, offset_j + n_states_j)``), shared by the swarm (``shared_table``) or one per
+robot.
 
-Who owns which rule: the update is :class:`~swarmpqa.learning.qtable.QTable`'s (behaviours and
-coordinator alike), the selection :mod:`~swarmpqa.learning.strategies`' (drawn by
+Who owns which rule's parameters: the update :class:`~swarmpqa.learning.qtable.QTable` (behaviours and
+coordinator alike), the selection :mod:`~swarmpqa.learning.strategies` (through
 :class:`~swarmpqa.learning.behaviours.BehaviourLayer` and the coordinator), the allowed actions
-:mod:`~swarmpqa.learning.actions`', the states :mod:`~swarmpqa.learning.discretize`'s; this module only
-wires them for one step.
+:mod:`~swarmpqa.learning.actions`, the states :mod:`~swarmpqa.learning.discretize`; each hands the kernels a
+record of its own, and this module only wires them for one step.
 
 Usage: ``agent = make_layered_pqa(env, seed=0)``, then the :class:`swarmpqa.policy.Policy` protocol's loop
 (``reset`` once per episode, then ``act``, ``env.step``, ``learn`` until ``env.agents`` is empty; the loop
@@ -109,8 +110,6 @@ class LayeredQAgent(ArrayInterface):
                                     [*self.layer.offsets.tolist()] + [0] * (nb + 1), self.extractor.columns)
         weights = dict(cfg.coordinator_reward)
         self.coordinator_weights = np.array([weights.get(t, 0.0) for t in TERMS])  # (T,) the coordinator's reward
-        self._n_cols = 2 * len(self.behaviours) + 1
-        self._aranges: dict[int, np.ndarray] = {}
         self._tables_of: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}  # (tables, base) per names
         self.training = True
         self.subtask: str | None = None  # set by two-phase pre-training (swarmpqa.learning.training)
@@ -121,8 +120,8 @@ class LayeredQAgent(ArrayInterface):
         self.coordinator: FixedPriorityCoordinator | None = None
         self.seed(seed)
         self.reset()
-        # the step as compiled kernels, the same numbers (None: the numpy formulation below runs)
-        self.compiled: CompiledStep | None = CompiledStep.build(self)
+        # the step: compiled kernel calls (their numpy oracle lives in the tests)
+        self.compiled = CompiledStep(self)
 
     def seed(self, seed: int | None) -> None:
         """Reseed the generators: behaviours' training draws, coordinator's, evaluation draws."""
@@ -277,46 +276,12 @@ class LayeredQAgent(ArrayInterface):
             if len(self._tables_of) > 64:  # swarms shrink and regrow: keep the recent sets only
                 self._tables_of.clear()
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
-        compiled = self.compiled
-        x = stack_observations(observations, names, self.geometry.layout.size, fallback, compiled is None)
-        if compiled is not None:  # it checks the values (NaN, inf) itself
-            return _Context(names, got[0], got[1], *compiled.context(x, names))
-        values = self.extractor.values(x)
-        states = self.encoder.encode(values)
-        allowed, goal_safe = self.rules.allowed(x, values)
-        applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
-        return _Context(names, got[0], got[1], states, allowed, applicable)
-
-    def _rows_of(self, n: int) -> np.ndarray:
-        """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""
-        got = self._aranges.get(n)
-        if got is None:
-            got = self._aranges[n] = np.arange(n, dtype=np.int64) * self._n_cols
-        return got
-
-    def _choose_behaviour(self, ctx: _Context) -> np.ndarray:
-        coord_states = ctx.states[:, len(self.behaviours)]
-        if self.subtask is None:
-            return self.coordinator.choose(coord_states, ctx.tables, self.training, ctx.applicable)
-        if self.subtask == "goal":
-            return np.full(len(ctx.names), self.behaviours.index("goal"), np.int64)
-        levels = self.coord_discretiser.levels(coord_states)
-        choice = self.coordinator.choose_from_levels(*levels, allowed=frozenset((self.subtask, "goal")))
-        goal = self.behaviours.index("goal")
-        # where the shield leaves goal approach no action, the sub-task's behaviour drives
-        return np.where(ctx.applicable[:, goal] | (choice != goal), choice, self.behaviours.index(self.subtask))
+        # the context kernel checks the values (NaN, inf) itself
+        x = stack_observations(observations, names, self.geometry.layout.size, fallback, check_finite=False)
+        return _Context(names, got[0], got[1], *self.compiled.context(x, names))
 
     def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
-        got = self.compiled.select(self, ctx) if self.compiled is not None else None
-        if got is not None:
-            return got
-        behaviour = self._choose_behaviour(ctx)
-        n = len(behaviour)
-        at = self._rows_of(n) + behaviour
-        rows = ctx.base + ctx.states.take(at)
-        prior = ctx.states.take(at + len(self.behaviours) + 1)
-        allowed = ctx.allowed[np.arange(n), behaviour]
-        return behaviour, self.layer.select(behaviour, rows, prior, allowed, self.training)
+        return self.compiled.select(self, ctx)
 
     def learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
         """Which behaviours learn from this step: None = all columns (off-policy), else per-row column
@@ -329,32 +294,7 @@ class LayeredQAgent(ArrayInterface):
 
     def _update(self, ctx: _Context, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
                 nxt: _Context, terminal: np.ndarray) -> None:
-        if self.compiled is not None and self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal):
-            return
-        cols = self.learning_columns(behaviour)
-        unique = not self.config.shared_table
-        q, nb, n = self.qtable, len(self.behaviours), len(acts)
-        if cols is None:  # every behaviour learns from this step with its own reward: one (n, B) batch
-            rows = ctx.base[:, None] + ctx.states[:, :nb]
-            next_rows = nxt.base[:, None] + nxt.states[:, :nb]
-            r = terms.take(self.layer.term_columns, axis=1)
-            flat = (rows * q.n_actions + acts[:, None]).ravel()
-            valid = nxt.allowed.reshape(n * nb, q.n_actions)
-            q.batch_update(flat, next_rows.ravel(), r.ravel(), terminal, nb, valid, self._arange(n * nb), unique)
-        elif len(cols):
-            at = self._rows_of(n) + cols
-            rows = ctx.base + ctx.states.take(at)
-            next_rows = nxt.base + nxt.states.take(at)
-            r = terms[np.arange(n), self.layer.term_columns[cols]]
-            valid = nxt.allowed[np.arange(n), cols]
-            q.batch_update(rows * q.n_actions + acts, next_rows, r, terminal, 1, valid, self._arange(n), unique)
-        if self.coordinator.learns and self.subtask is None:
-            c = len(self.behaviours)
-            self.coordinator.learn(ctx.tables, ctx.states[:, c], behaviour, terms.dot(self.coordinator_weights),
-                                   nxt.states[:, c], terminal, nxt.applicable, unique)
-
-    def _arange(self, m: int) -> np.ndarray:
-        return self.qtable._arange(m)
+        self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal)
 
     def _actions(self, actions: Mapping[str, int], names: list[str]) -> np.ndarray:
         try:

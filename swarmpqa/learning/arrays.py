@@ -115,26 +115,12 @@ class ArrayInterface:
         else:
             r = _ints(robots, n, "robots")
         distinct = not self.config.shared_table
-        step = self.compiled
-        if step is None:  # the numpy formulation (no compiled step for this learner)
-            return self._prepare_numpy(x, r, name, ref, ref_robots, distinct)
-        x64, w, values, yx, flags = step.prepare(x, r, len(self.agent_names), distinct,
+        x64, w, values, yx, flags = self.compiled.prepare(x, r, len(self.agent_names), distinct,
                                                  _NO_ROWS if ref is None else ref,
                                                  _NO_INT if ref_robots is None else ref_robots)
         if flags & (_ck.NOT_FINITE | _ck.BAD_ROBOT | _ck.REPEATED_ROBOT):
             self._reject(x64, r, name, flags)
         return x64, (w, values, yx), r, bool(flags & _ck.SAME_AS_REF)
-
-    def _prepare_numpy(self: Any, x, r, name, ref, ref_robots, distinct):
-        x64 = np.array(x, dtype=np.float64)
-        flags = 0 if np.isfinite(x64.sum()) else _ck.NOT_FINITE
-        flags |= _ck.BAD_ROBOT if len(r) and (r.min() < 0 or r.max() >= len(self.agent_names)) else 0
-        flags |= _ck.REPEATED_ROBOT if distinct and len(np.unique(r)) != len(r) else 0
-        if flags:
-            self._reject(x64, r, name, flags)
-        same = ref is not None and np.array_equal(ref, x64) and np.array_equal(ref_robots, r) and \
-            np.array_equal(np.signbit(ref), np.signbit(x64))
-        return x64, None, r, same
 
     def _reject(self: Any, x: np.ndarray, robots: np.ndarray, name: str, flags: int) -> None:
         if flags & _ck.NOT_FINITE:
@@ -163,13 +149,7 @@ class ArrayInterface:
             tables = base = _zeros(n)
         else:
             tables, base = robots, robots * self.qtable.n_states
-        if self.compiled is not None:
-            return context(range(n), tables, base, *self.compiled.context_from(x, *feats))
-        values = self.extractor.values(x)
-        states = self.encoder.encode(values)
-        allowed, goal_safe = self.rules.allowed(x, values)
-        applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
-        return context(range(n), tables, base, states, allowed, applicable)
+        return context(range(n), tables, base, *self.compiled.context_from(x, *feats))
 
 
 _CONTEXT: list = []

@@ -20,7 +20,7 @@ learner works as before; a copy owns its own arrays again. Training rows and eva
 separate calls (:meth:`select` with ``training``), since the two modes select differently.
 
 Not served here (``ValueError`` on :meth:`attach`): learners of another configuration or env than the
-first, and a learner without a compiled step.
+first.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 
 from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning import _select_kernels as _sel
-from swarmpqa.learning.compiled import generator_handle
+from swarmpqa.learning.compiled import generator_handle, rate
 
 _NO_GEN = np.zeros((0, 2), np.intp)
 _NO_INT = np.zeros(0, np.int64)
@@ -74,8 +74,6 @@ class LearnerBatch:
     def __init__(self, template: Any, capacity: int) -> None:
         if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
             raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
-        if template.compiled is None:
-            raise ValueError("a LearnerBatch needs learners with a compiled step (an integer-valued state encoder)")
         self.capacity = int(capacity)
         self.config, self.env_config = template.config, template.env_config
         self.n_robots = len(template.agent_names)
@@ -109,9 +107,8 @@ class LearnerBatch:
         its ``QTable`` arrays become views of it (whatever held the slot before is overwritten)."""
         if not 0 <= slot < self.capacity:
             raise ValueError(f"slot must lie in [0, {self.capacity}), got {slot!r}")
-        if agent.config != self.config or agent.env_config != self.env_config or agent.compiled is None:
-            raise ValueError("every learner of a LearnerBatch must have the batch's config and env config and a "
-                             "compiled step")
+        if agent.config != self.config or agent.env_config != self.env_config:
+            raise ValueError("every learner of a LearnerBatch must have the batch's config and env config")
         t = self.tables_per_slot
         lo = slot * t
         self._rehome(agent.qtable, self._q, self._n, lo, t)
@@ -193,24 +190,25 @@ class LearnerBatch:
         rewards = _NO_FLOAT
         q = agent.qtable
         coord_table = _NO_TABLE
+        coord_lr = 0.0
         if learns:
             cq = agent.coordinator.qtable
             coord_table = (self._cq.reshape(-1), self._cn.reshape(-1), cq.n_actions, cq.n_states,  # Table's fields
                            float(cq.gamma))
+            coord_lr = rate(cq.learning_rate)
             if term < 0:  # several weighted terms: numpy's dot, per learner (BLAS rounds by its rows)
                 rewards = np.empty(len(slots))
                 bounds = segments_of(slots).tolist()
                 for a, b in zip(bounds[:-1], bounds[1:]):
                     rewards[a:b] = terms[a:b].dot(agent.coordinator_weights)
-        lr = q.learning_rate
         table = (self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.n_states, float(q.gamma))  # Table's fields
         # per-step records as plain tuples in field order (see CompiledStep.update)
         transition = (ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, terminal,  # Transition
                       np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
         learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
         _sel.update(table, coord_table, transition, learn_cols,  # BehaviourUpdate
-                    (learns, len(agent.behaviours), rewards, term, float(weight)),  # CoordinatorUpdate
-                    0.0 if lr is None else float(lr), not self.config.shared_table)
+                    (learns, len(agent.behaviours), rewards, term, float(weight), coord_lr),  # CoordinatorUpdate
+                    rate(q.learning_rate), not self.config.shared_table)
 
     def _any_agent(self, slots: np.ndarray) -> Any:
         agent = self.agents[int(slots[0])] if len(slots) else next(a for a in self.agents if a is not None)

@@ -1,20 +1,21 @@
-"""The layered learner's step as a handful of compiled kernel calls (:class:`CompiledStep`).
+"""The layered learner's step: a handful of compiled kernel calls (:class:`CompiledStep`).
 
-:class:`~swarmpqa.learning.agent.LayeredQAgent` wires its components -- features, state encoder, action
-rules, coordinator, behaviour layer, Q-tables -- with small numpy operations, one component at a time;
-that formulation documents the maths. This module runs the step through the kernels of
-:mod:`swarmpqa.learning._context_kernels` and :mod:`swarmpqa.learning._select_kernels`, which define it:
+The kernels of :mod:`swarmpqa.learning._context_kernels` and :mod:`swarmpqa.learning._select_kernels` *are*
+the learner's step -- :class:`~swarmpqa.learning.agent.LayeredQAgent` and
+:class:`~swarmpqa.learning.batch.LearnerBatch` run nothing else:
 
 * context: observation rows -> states, allowed actions, applicable behaviours in three kernel calls (the
-  static repulsion rounded as the numpy formulation's BLAS product rounds it);
+  static repulsion rounded as a BLAS product ``w @ away`` rounds it);
 * selection: one kernel call (the coordinator's choice, two-phase pre-training's sub-task rule, the
   behaviours' draw with the fading prior, or the greedy choice);
-* update of the behaviours and the coordinator: one kernel call.
+* update of the behaviours and the coordinator: one kernel call, each table at its own learning rate.
 
-The kernels take libm's ``exp`` and ``atan2``, and so does the numpy formulation (through
-:mod:`swarmpqa.libm`, not numpy's own AVX-512 loops), which gives the same numbers bit for bit
-(``tests/test_learning_compiled.py`` checks it step by step wherever numba does not vectorise with SVML);
-the kernels' numbers are the learner's on every machine.
+The same step written component by component in numpy -- features, state encoder, action rules,
+coordinator, behaviour layer, Q-tables, each through its own numpy methods -- lives in the tests
+(``tests/_numpy_learner.py``) as the oracle the kernels are checked against, step by step and table by
+table (``tests/test_learning_compiled.py``). Both take libm's ``exp`` and ``atan2`` (the oracle through
+:mod:`swarmpqa.libm`, not numpy's own AVX-512 loops), so they agree bit for bit wherever numba does not
+vectorise with SVML; the kernels' numbers are the learner's on every machine.
 
 The kernels take named records as plain tuples (:mod:`swarmpqa._records`): the feature extractor's
 ``FeatureParams``; the ``ContextParams``, assembled from the part each component hands over through a
@@ -26,8 +27,7 @@ the learner's current mode. No component's private state is read here.
 Every kernel call may serve many learners at once (:mod:`swarmpqa.learning.batch`): each row carries its
 learner's tables (``base``, ``tables``) and generators (``group``), so a batch of learners steps with the
 numbers each would have alone. Every update rule runs in the kernels, a constant learning rate on a shared
-table too (``QTable.apply``'s batch formula for entries several robots hit in one step); ``update`` returns
-``False`` only for a coordinator whose learning rate differs from the behaviours'.
+table too (``QTable.apply``'s batch formula for entries several robots hit in one step).
 """
 
 from __future__ import annotations
@@ -86,6 +86,9 @@ class CompiledStep:
     generators, training flag) at each call, so seeding, loading and copying the learner need no rebuild."""
 
     def __init__(self, agent: Any) -> None:
+        if not agent.encoder.integer_valued:
+            raise ValueError("the state encoder's term weights and biases must be integers (a state is a table "
+                             "row, summed in integers by the context kernel)")
         ex, coordinator = agent.extractor, agent.coordinator
         nb = len(agent.behaviours)
         self._away = ex.away
@@ -105,12 +108,6 @@ class CompiledStep:
         self.coord_term = (TERMS.index(weights[0][0]), float(weights[0][1])) if len(weights) == 1 else (-1, 0.0)
         self._gens: dict[int, tuple[Any, np.ndarray]] = {}
         self._subtasks: dict[str, tuple[np.ndarray, int]] = {}
-
-    @classmethod
-    def build(cls, agent: Any) -> CompiledStep | None:
-        """The compiled step of ``agent``, or ``None`` where its state encoder is not integer-valued (the
-        compiled encoder sums in integers)."""
-        return cls(agent) if agent.encoder.integer_valued else None
 
     def __getstate__(self) -> dict:  # copies and pickles drop the generator addresses (they are per object)
         state = dict(self.__dict__)
@@ -222,30 +219,32 @@ class CompiledStep:
                            (gen_c, gen_b, _zeros(len(ctx.tables))))  # Draws
 
     def update(self, agent: Any, ctx: Any, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
-               nxt: Any, terminal: np.ndarray) -> bool:
-        """``LayeredQAgent._update`` in one kernel call; ``False`` (nothing done) where it does not apply."""
+               nxt: Any, terminal: np.ndarray) -> None:
+        """``LayeredQAgent._update`` in one kernel call."""
         q = agent.qtable
         coord = agent.coordinator
         unique = not agent.config.shared_table
-        lr = q.learning_rate
         learns = coord.learns and agent.subtask is None
         cols = agent.learning_columns(behaviour)
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
         term, weight = self.coord_term
         rewards = _NO_FLOAT
         coord_table = _NO_TABLE
+        coord_lr = 0.0
         if learns:
             cq = coord.qtable
-            if cq.learning_rate != lr:
-                return False
-            coord_table = cq.record()
+            coord_table, coord_lr = cq.record(), rate(cq.learning_rate)
             if term < 0:
-                rewards = terms.dot(agent.coordinator_weights)  # BLAS, as the numpy formulation sums the weighted terms
+                rewards = terms.dot(agent.coordinator_weights)  # BLAS, as the oracle sums the weighted terms
         # per-step records as plain tuples in field order (built by keyword they cost ~1 us each a step)
         step = (ctx.base, ctx.states, nxt.base, nxt.states, acts, terms, terminal,  # Transition
                 np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
         learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
         _sel.update(q.record(), coord_table, step, learn_cols,  # BehaviourUpdate
-                    (learns, self._nb, rewards, term, float(weight)),  # CoordinatorUpdate
-                    0.0 if lr is None else float(lr), unique)
-        return True
+                    (learns, self._nb, rewards, term, float(weight), coord_lr),  # CoordinatorUpdate
+                    rate(q.learning_rate), unique)
+
+
+def rate(learning_rate: float | None) -> float:
+    """A table's learning rate as the update kernel takes it: ``0.0`` for the visit-count schedule."""
+    return 0.0 if learning_rate is None else float(learning_rate)
