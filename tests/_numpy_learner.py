@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmpqa.learning.agent import LayeredQAgent, _Context
+from swarmpqa.learning.agent import LayeredQAgent
+from swarmpqa.learning.compiled import StepContext
 from swarmpqa.learning.features import stack_observations
 
 
@@ -23,7 +24,7 @@ class NumpyLayeredQAgent(LayeredQAgent):
     """A :class:`LayeredQAgent` whose context, selection and update are the numpy formulation (its
     ``compiled`` step is built but not run by the dict methods)."""
 
-    def _context(self, observations, names, fallback=None) -> _Context:
+    def _context(self, observations, names, fallback=None) -> StepContext:
         key = tuple(names)
         got = self._tables_of.get(key)
         if got is None:
@@ -35,13 +36,13 @@ class NumpyLayeredQAgent(LayeredQAgent):
         states = self.encoder.encode(values)
         allowed, goal_safe = self.rules.allowed(x, values)
         applicable = self.coordinator.applicable(states[:, len(self.behaviours)], goal_safe)
-        return _Context(names, got[0], got[1], states, allowed, applicable)
+        return StepContext(names, got[0], got[1], states, allowed, applicable)
 
     def _rows_of(self, n: int) -> np.ndarray:
         """Flat offset of each row of the ``(n, 2B + 1)`` encoded states."""
         return np.arange(n, dtype=np.int64) * (2 * len(self.behaviours) + 1)
 
-    def _choose_behaviour(self, ctx: _Context) -> np.ndarray:
+    def _choose_behaviour(self, ctx: StepContext) -> np.ndarray:
         coord_states = ctx.states[:, len(self.behaviours)]
         if self.subtask is None:
             return self.coordinator.choose(coord_states, ctx.tables, self.training, ctx.applicable)
@@ -53,7 +54,7 @@ class NumpyLayeredQAgent(LayeredQAgent):
         # where the shield leaves goal approach no action, the sub-task's behaviour drives
         return np.where(ctx.applicable[:, goal] | (choice != goal), choice, self.behaviours.index(self.subtask))
 
-    def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
+    def _select(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
         behaviour = self._choose_behaviour(ctx)
         n = len(behaviour)
         at = self._rows_of(n) + behaviour
@@ -62,8 +63,8 @@ class NumpyLayeredQAgent(LayeredQAgent):
         allowed = ctx.allowed[np.arange(n), behaviour]
         return behaviour, self.layer.select(behaviour, rows, prior, allowed, self.training)
 
-    def _update(self, ctx: _Context, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
-                nxt: _Context, terminal: np.ndarray) -> None:
+    def _update(self, ctx: StepContext, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
+                nxt: StepContext, terminal: np.ndarray) -> None:
         cols = self.learning_columns(behaviour)
         unique = not self.config.shared_table
         q, nb, n = self.qtable, len(self.behaviours), len(acts)

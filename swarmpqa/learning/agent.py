@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from itertools import chain, repeat
 from pathlib import Path
 from typing import Any
@@ -45,29 +44,12 @@ from swarmpqa.config import SwarmConfig
 from swarmpqa.learning.actions import ActionRules
 from swarmpqa.learning.arrays import ArrayInterface
 from swarmpqa.learning.behaviours import TERMS, BehaviourLayer
-from swarmpqa.learning.compiled import CompiledStep
+from swarmpqa.learning.compiled import CompiledStep, StepContext
 from swarmpqa.learning.config import LayeredQConfig, make_config
 from swarmpqa.learning.coordinators import FixedPriorityCoordinator, LearnedCoordinator
 from swarmpqa.learning.discretize import CoordinatorDiscretiser, StateEncoder
 from swarmpqa.learning.features import FeatureExtractor, SensorGeometry, stack_observations
 from swarmpqa.learning.strategies import make_strategy
-
-
-@dataclass(slots=True)
-class _Context:
-    """What one observation dict turned into (rows follow ``names``)."""
-
-    names: list[str]
-    tables: np.ndarray  # (n,) table of each robot
-    base: np.ndarray  # (n,) first row of that table in the flat (T*S, A) view
-    states: np.ndarray  # (n, 2B + 1): behaviour states (offsets included), coordinator state, prior rows
-    allowed: np.ndarray  # (n, B, A) the actions each behaviour may choose
-    applicable: np.ndarray  # (n, B) the behaviours the coordinator may pick
-
-    def subset(self, keep: np.ndarray) -> _Context:
-        pick = np.flatnonzero(keep)
-        return _Context([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
-                        self.allowed[keep], self.applicable[keep])
 
 
 class LayeredQAgent(ArrayInterface):
@@ -252,7 +234,7 @@ class LayeredQAgent(ArrayInterface):
             return self._crash_ends
         return True
 
-    def _context_for(self, observations: Mapping[str, Any], names: list[str]) -> _Context:
+    def _context_for(self, observations: Mapping[str, Any], names: list[str]) -> StepContext:
         pending = self._pending
         if pending is not None and pending[0] is observations:
             ctx, done, live = pending[1:]
@@ -263,7 +245,7 @@ class LayeredQAgent(ArrayInterface):
         return self._context(observations, names)
 
     def _context(self, observations: Mapping[str, Any], names: list[str],
-                 fallback: Mapping[str, Any] | None = None) -> _Context:
+                 fallback: Mapping[str, Any] | None = None) -> StepContext:
         key = tuple(names)
         got = self._tables_of.get(key)
         if got is None:
@@ -278,9 +260,9 @@ class LayeredQAgent(ArrayInterface):
             got = self._tables_of[key] = (tables, tables * self.qtable.n_states)
         # the context kernel checks the values (NaN, inf) itself
         x = stack_observations(observations, names, self.geometry.layout.size, fallback, check_finite=False)
-        return _Context(names, got[0], got[1], *self.compiled.context(x, names))
+        return StepContext(names, got[0], got[1], *self.compiled.context(x, names))
 
-    def _select(self, ctx: _Context) -> tuple[np.ndarray, np.ndarray]:
+    def _select(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
         return self.compiled.select(self, ctx)
 
     def learning_columns(self, behaviour: np.ndarray) -> np.ndarray | None:
@@ -292,8 +274,8 @@ class LayeredQAgent(ArrayInterface):
             return np.empty(0, np.int64)
         return None if self.config.off_policy else behaviour
 
-    def _update(self, ctx: _Context, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
-                nxt: _Context, terminal: np.ndarray) -> None:
+    def _update(self, ctx: StepContext, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
+                nxt: StepContext, terminal: np.ndarray) -> None:
         self.compiled.update(self, ctx, behaviour, acts, terms, nxt, terminal)
 
     def _actions(self, actions: Mapping[str, int], names: list[str]) -> np.ndarray:

@@ -37,7 +37,7 @@ import numpy as np
 
 from swarmpqa.learning import _context_kernels as _ck
 from swarmpqa.learning.behaviours import TERMS
-from swarmpqa.learning.compiled import _zeros
+from swarmpqa.learning.compiled import StepContext, _zeros
 
 
 class ArrayInterface:
@@ -143,25 +143,12 @@ class ArrayInterface:
         return None
 
     def _array_context(self: Any, x: np.ndarray, feats: Any, robots: np.ndarray) -> Any:
-        context = _context_class()
         n = len(robots)
         if self.config.shared_table:
             tables = base = _zeros(n)
         else:
             tables, base = robots, robots * self.qtable.n_states
-        return context(range(n), tables, base, *self.compiled.context_from(x, *feats))
-
-
-_CONTEXT: list = []
-
-
-def _context_class() -> type:
-    """``agent._Context`` (imported on first use: the agent module imports this one)."""
-    if not _CONTEXT:
-        from swarmpqa.learning.agent import _Context
-
-        _CONTEXT.append(_Context)
-    return _CONTEXT[0]
+        return StepContext(range(n), tables, base, *self.compiled.context_from(x, *feats))
 
 
 _NO_ROWS = np.zeros((0, 0))

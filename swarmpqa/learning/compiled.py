@@ -33,6 +33,7 @@ table too (``QTable.apply``'s batch formula for entries several robots hit in on
 from __future__ import annotations
 
 import ctypes
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -78,6 +79,24 @@ def generator_handle(rng: np.random.Generator) -> np.ndarray:
     with (``Generator.random`` calls the same function on the same state). Valid while ``rng`` lives."""
     c = rng.bit_generator.ctypes
     return np.array([ctypes.cast(c.next_double, ctypes.c_void_p).value, c.state_address], np.intp)
+
+
+@dataclass(slots=True)
+class StepContext:
+    """What a step's observation rows turned into (:meth:`CompiledStep.context`): rows follow ``names``
+    (the robots' names for the dict methods, the row numbers for the array methods)."""
+
+    names: Any
+    tables: np.ndarray  # (n,) table of each robot
+    base: np.ndarray  # (n,) first row of that table in the flat (T*S, A) view
+    states: np.ndarray  # (n, 2B + 1): behaviour states (offsets included), coordinator state, prior rows
+    allowed: np.ndarray  # (n, B, A) the actions each behaviour may choose
+    applicable: np.ndarray  # (n, B) the behaviours the coordinator may pick
+
+    def subset(self, keep: np.ndarray) -> StepContext:
+        pick = np.flatnonzero(keep)
+        return StepContext([self.names[i] for i in pick], self.tables[keep], self.base[keep], self.states[keep],
+                           self.allowed[keep], self.applicable[keep])
 
 
 class CompiledStep:
