@@ -7,8 +7,9 @@ it returns is the run's result. Two drivers fly plans:
 
 * :func:`fly_alone` -- one plan on one :class:`~swarmpqa.env.SwarmEnv` through the PettingZoo dicts and
   :func:`~experiments.episodes.run_episode`, the loop every other policy is measured with;
-* :func:`fly` -- many plans of one setting at once: run ``k`` flies in world ``k`` of one
-  :func:`swarmpqa.vector_env` (its map kept, its tasks reset by seed), every learner sits in a slot of one
+* :func:`fly` -- many plans at once: run ``k`` flies in world ``k`` of one :func:`swarmpqa.vector_env`
+  (its map kept, its tasks reset by seed; the worlds may draw their maps from different settings, the
+  env's ``world_configs``), every learner sits in a slot of one
   :class:`~swarmpqa.learning.batch.LearnerBatch`, and each step is one env step and a few kernel calls for
   all runs together. Runs move on independently: one may be training while another flies an evaluation.
 
@@ -89,8 +90,8 @@ def fly_alone(plan: Plan, env: Any, map_seed: int) -> Any:
 # ---------------------------------------------------------------------------------------------- many runs
 def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv, timing: dict | None = None) -> list[Any]:
     """Fly every ``(map_seed, plan)`` of ``runs`` at once, run ``k`` in world ``k`` of ``venv`` (a batched env
-    of ``len(runs)`` worlds of the runs' setting, ``autoreset=False``, ``metrics=True``); return the plans'
-    results in order. The runs' learners may differ in configuration (strategy, overrides): each
+    of ``len(runs)`` worlds, world ``k`` drawing run ``k``'s maps, ``autoreset=False``, ``metrics=True``);
+    return the plans' results in order. The runs' learners may differ in configuration (strategy, overrides): each
     configuration has its own :class:`LearnerBatch`, and all share the env's steps. ``timing`` (a dict) is
     filled with the seconds spent in the learners' kernel calls (``learner``), in the env's steps (``env``),
     in all (``total``) and the agent-steps flown (``agent_steps``)."""
@@ -192,7 +193,7 @@ class _Engine:
             raise ValueError("a Flight's agent must be in training mode exactly when it learns")
         if self.lane_batch[k] < 0:
             for g, batch in enumerate(self.batches):
-                if batch.config == agent.config and batch.env_config == agent.env_config:
+                if batch.serves(agent):
                     self.lane_batch[k] = g
                     break
             else:

@@ -64,10 +64,18 @@ costly, hence off by default).
 ``reset(seed=s)`` seeds world ``w`` with ``s + w`` (Gymnasium's vector convention); ``seed`` may also
 be a sequence of ``num_envs`` seeds. Unseeded resets continue every world's generator.
 
+## Worlds of several maps
+``world_configs`` (one :class:`~swarmpqa.config.SwarmConfig` per world) lets the worlds draw their maps
+differently -- obstacle density, shapes and sizes, scenario (:data:`swarmpqa.world_configs.MAP_FIELDS`,
+read at resets only) -- while every step follows ``config``; a world config that differs from ``config``
+in anything else is refused (``ValueError`` naming the world and the field). World ``w`` then follows
+the single env of ``world_configs[w]`` exactly. ``swarmpqa.vector_env(..., world_options=[...])`` takes
+the per-world flat options.
+
 ## Arguments
 ``SwarmVectorEnv(num_envs, config=None, scenario=None, reward_terms=None, sensor_model=None,
-autoreset=True, tasks=None, metrics=False)``; ``swarmpqa.vector_env(num_envs, n_agents, autoreset=True,
-tasks=None, metrics=False, **flat_options)``.
+autoreset=True, tasks=None, metrics=False, world_configs=None)``; ``swarmpqa.vector_env(num_envs,
+n_agents, autoreset=True, tasks=None, metrics=False, world_options=None, **flat_options)``.
 ``reset`` options are those of ``SwarmEnv.reset`` for every world, with ``starts``/``goals``/``headings``
 shaped ``(num_envs, n_agents, ...)``, checked as :mod:`swarmpqa.reset_options` says before any world
 changes; what needs a world's new map is checked on it, and a world rejected there is left as it was
@@ -87,8 +95,9 @@ from swarmpqa.config import SwarmConfig, config_from_kwargs
 from swarmpqa.layout import ObsLayout
 from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
-from swarmpqa.scenarios import Scenario
+from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
+from swarmpqa.world_configs import check_world_configs
 from swarmpqa.worlds import WorldBatch, components
 
 TaskSource = Callable[[int], tuple[int, Mapping[str, Any]]]  # world -> (reset seed, reset options)
@@ -105,7 +114,8 @@ class SwarmVectorEnv:
 
     def __init__(self, num_envs: int, config: SwarmConfig | None = None, scenario: Scenario | None = None,
                  reward_terms: RewardTerms | None = None, sensor_model: SonarModel | None = None,
-                 autoreset: bool = True, tasks: TaskSource | None = None, metrics: bool = False) -> None:
+                 autoreset: bool = True, tasks: TaskSource | None = None, metrics: bool = False,
+                 world_configs: Sequence[SwarmConfig] | None = None) -> None:
         if tasks is not None and not callable(tasks):
             raise ValueError(f"tasks must be a callable world -> (seed, options) or None, got {type(tasks).__name__}")
         self.tasks = tasks
@@ -130,7 +140,16 @@ class SwarmVectorEnv:
         self.render_mode = None  # no rendering of a batch (render a SwarmEnv of the same seed instead)
         self.scenario, self.reward_terms, self.sensor_model = components(self.config, scenario, reward_terms,
                                                                          sensor_model)
-        self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model)
+        scenarios = None
+        if world_configs is not None:
+            if scenario is not None:
+                raise ValueError("pass scenario or world_configs, not both (each world's scenario is its config's)")
+            world_configs = check_world_configs(self.config, world_configs, self.num_envs)
+            made = {c.scenario.name: make_scenario(c.scenario.name) for c in world_configs}
+            scenarios = [made[c.scenario.name] for c in world_configs]
+        self.world_configs = world_configs if world_configs is not None else [self.config] * self.num_envs
+        self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model,
+                                world_configs, scenarios)
         self.obs_layout = self.batch.layout
         self.reward_names = tuple(self.reward_terms.names)
         lo, hi = self.obs_layout.bounds()
@@ -396,7 +415,11 @@ def _reason(err: BaseException) -> str:
 
 
 def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, tasks: TaskSource | None = None,
-               metrics: bool = False, **options: Any) -> SwarmVectorEnv:
-    """A :class:`SwarmVectorEnv` of ``num_envs`` worlds from flat options (as :func:`swarmpqa.parallel_env`)."""
-    return SwarmVectorEnv(num_envs, config_from_kwargs(n_agents=n_agents, **options), autoreset=autoreset,
-                          tasks=tasks, metrics=metrics)
+               metrics: bool = False, world_options: Sequence[Mapping[str, Any]] | None = None,
+               **options: Any) -> SwarmVectorEnv:
+    """A :class:`SwarmVectorEnv` of ``num_envs`` worlds from flat options (as :func:`swarmpqa.parallel_env`);
+    ``world_options`` (one mapping per world) changes world ``w``'s map options (``obstacle_density``,
+    ``scenario``, ...: :data:`swarmpqa.world_configs.MAP_FIELDS`) over ``options``."""
+    config = config_from_kwargs(n_agents=n_agents, **options)
+    worlds = None if world_options is None else [config.replace(**dict(o)) for o in world_options]
+    return SwarmVectorEnv(num_envs, config, autoreset=autoreset, tasks=tasks, metrics=metrics, world_configs=worlds)

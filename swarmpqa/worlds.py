@@ -16,6 +16,7 @@ fast path.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,12 +79,18 @@ class WorldBatch:
 
     Components (scenario generator, reward terms, sensor model) are shared by the worlds; every world
     has its own ``numpy`` generator (:attr:`rngs`), pymunk world, free-space grid and static geometry.
+    ``world_configs`` (optional, one per world) lets worlds draw their maps differently: world ``w``'s
+    resets follow ``world_configs[w]`` and ``scenarios[w]`` (configs that differ from ``config`` in
+    :data:`swarmpqa.world_configs.MAP_FIELDS` only, checked by the caller); every step follows ``config``.
     """
 
     def __init__(self, config: SwarmConfig, num_worlds: int, scenario: Scenario, reward_terms: RewardTerms,
-                 sensor_model: SonarModel) -> None:
+                 sensor_model: SonarModel, world_configs: Sequence[SwarmConfig] | None = None,
+                 scenarios: Sequence[Scenario] | None = None) -> None:
         self.config, self.num_worlds = config, num_worlds
         self.scenario, self.reward_terms, self.sensor_model = scenario, reward_terms, sensor_model
+        self.world_configs = list(world_configs) if world_configs is not None else [config] * num_worlds
+        self.scenarios = list(scenarios) if scenarios is not None else [scenario] * num_worlds
         n = self.n = config.scenario.n_agents
         slots = num_worlds * n
         self.layout = ObsLayout.from_config(config)
@@ -160,7 +167,7 @@ class WorldBatch:
         the map is checked on it (:func:`swarmpqa.reset_options.check_on_map`), and a rejected reset
         leaves the world and its generator as they were. Call :meth:`observe_reset` for the first
         observations."""
-        cfg, opts = self.config, opts if opts is not None else ResetOptions()
+        cfg, opts = self.world_configs[w], opts if opts is not None else ResetOptions()
         keep = opts.keep_map and self.worlds[w] is not None
         if keep:
             check_on_map(opts, self.worlds[w].obstacles, cfg, new_map=False)
@@ -169,9 +176,9 @@ class WorldBatch:
         try:
             if keep:
                 obstacles, free = self.worlds[w].obstacles, self.free[w]
-                placement = self.scenario.place(cfg, rng, free, opts.start_distance, opts.goals)
+                placement = self.scenarios[w].place(cfg, rng, free, opts.start_distance, opts.goals)
             else:
-                obstacles, free, placement, geometry = self._new_map(rng, opts.start_distance, opts.goals)
+                obstacles, free, placement, geometry = self._new_map(w, rng, opts.start_distance, opts.goals)
                 check_on_map(opts, obstacles, cfg, new_map=True)
         except BaseException:
             rng.bit_generator.state = saved
@@ -211,15 +218,16 @@ class WorldBatch:
         b.static_ident[w, :k], b.static_kind[w, :k], b.static_index[w, :k] = (
             own.static_ident[0], own.static_kind[0], own.static_index[0])
 
-    def _new_map(self, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
+    def _new_map(self, w: int, rng: np.random.Generator, start_distance: float | None, goals: np.ndarray | None
                  ) -> tuple[list, FreeSpace, Placement, StaticGeometry]:
+        cfg, scenario = self.world_configs[w], self.scenarios[w]
         last: Exception | None = None
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
-            obstacles = self.scenario.obstacles(self.config, rng)
-            geometry = StaticGeometry(obstacles, self.config)  # packs the outlines once for the sonar and here
-            free = FreeSpace(self.config, obstacles, geometry)
+            obstacles = scenario.obstacles(cfg, rng)
+            geometry = StaticGeometry(obstacles, cfg)  # packs the outlines once for the sonar and here
+            free = FreeSpace(cfg, obstacles, geometry)
             try:
-                return obstacles, free, self.scenario.place(self.config, rng, free, start_distance, goals), geometry
+                return obstacles, free, scenario.place(cfg, rng, free, start_distance, goals), geometry
             except ValueError as err:
                 last = err
         raise ValueError(f"could not build a map with reachable starts and goals: {last}")

@@ -47,14 +47,27 @@ def test_crowded_settings_fly_the_same_together(scenario, n):
         assert _canon(got) == _canon(run_crowd(spec))
 
 
-def test_batching_keys_the_setting_and_leaves_other_policies_alone():
+def test_runs_of_several_settings_fly_the_same_in_one_batch():
+    """Settings that differ in their maps only (scenario, density) share one batched env and one learner
+    batch per learner configuration; every run still gets its result alone."""
+    specs = [_spec("pqa", 0, scenario="random", density=0.1), _spec("ra", 0, scenario="circle_swap", density=0.0),
+             _spec("pqa", 1, scenario="random", density=0.3), _spec("ra", 2, scenario="doorway", density=0.1),
+             _spec("pqa", 0, scenario="circle_swap", density=0.2)]
+    assert len({batch_key(s) for s in specs}) == 1
+    for spec, got in zip(specs, run_crowd_batch(specs)):
+        assert _canon(got) == _canon(run_crowd(spec)), spec.label()
+
+
+def test_batching_keys_the_robots_and_step_limit_and_leaves_other_policies_alone():
     assert batch_key(_spec("pqa")) == batch_key(_spec("ra", 3, learner="shield=False"))
+    assert batch_key(_spec("pqa")) == batch_key(_spec("pqa", scenario="doorway", density=0.1))
     assert batch_key(_spec("pqa")) != batch_key(_spec("pqa", n_agents=6))
+    assert batch_key(_spec("pqa")) != batch_key(_spec("pqa", max_steps=91))
     apf = CrowdSpec("apf", "-", "random", 0.2, 5, 0, 0, 2, 90)
     assert batch_key(apf) is None and BATCHING.key(apf) is None
-    with pytest.raises(ValueError, match="one setting"):
+    with pytest.raises(ValueError, match="one robot count and step limit"):
         run_crowd_batch([_spec(n_agents=5), _spec(n_agents=6)])
-    with pytest.raises(ValueError, match="one setting"):
+    with pytest.raises(ValueError, match="one robot count and step limit"):
         run_crowd_batch([apf])
 
 

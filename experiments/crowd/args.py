@@ -198,8 +198,9 @@ def _run_args(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=cli.bounded_int(1, 512), default=cli.default_workers(),
                    help="local worker processes, or local Ray CPUs (default: the CPUs available)")
     p.add_argument("--batch-size", type=cli.bounded_int(0, 4096), default=64,
-                   help="runs of one setting flown together as one unit of work (default 64; 0: every run alone "
-                        "through the PettingZoo dicts, the reference path; the results are the same)")
+                   help="runs flown together as one unit of work, settings of one robot count and step limit "
+                        "mixed (default 64; 0: every run alone through the PettingZoo dicts, the reference "
+                        "path; the results are the same)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="process pool (default) or ray")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--no-gif", action="store_true", help="skip the GIF of an evaluation episode")

@@ -56,23 +56,26 @@ def batchable(spec: CrowdSpec) -> bool:
 
 
 def batch_key(spec: CrowdSpec) -> tuple | None:
-    """Runs with the same key can fly in one batch -- one setting; the learners' configurations may differ
-    -- and ``None`` for a run that flies alone (not :func:`batchable`)."""
+    """Runs with the same key can fly in one batch -- settings with the same robots and step limit: the
+    scenario and density only draw each world's map (:data:`swarmpqa.world_configs.MAP_FIELDS`), and the
+    learners' configurations may differ -- and ``None`` for a run that flies alone (not :func:`batchable`)."""
     if not batchable(spec):
         return None
-    return (spec.scenario, spec.density, spec.n_agents, spec.max_steps)
+    return (spec.n_agents, spec.max_steps)
 
 
 def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
-    """:func:`run_crowd` of every spec (all :func:`batchable`, one :func:`batch_key`), flown together."""
+    """:func:`run_crowd` of every spec (all :func:`batchable`, one :func:`batch_key`), flown together: run
+    ``k`` in world ``k`` of one batched env whose world ``k`` draws its maps as the run's setting does."""
     specs = list(specs)
     if not specs:
         return []
     if len({batch_key(s) for s in specs}) != 1 or batch_key(specs[0]) is None:
-        raise ValueError("run_crowd_batch flies layered learners of one setting only")
+        raise ValueError("run_crowd_batch flies layered learners of one robot count and step limit only")
     from swarmpqa.vector import vector_env
 
-    venv = vector_env(len(specs), autoreset=False, metrics=True, **env_options(specs[0]))
+    maps = [{k: v for k, v in env_options(s).items() if k in ("scenario", "obstacle_density")} for s in specs]
+    venv = vector_env(len(specs), autoreset=False, metrics=True, world_options=maps, **env_options(specs[0]))
     runs = []
     for s in specs:
         runs.append((run_seeds(s)["map"], crowd_plan(s, make_env(s))))

@@ -20,7 +20,8 @@ learner works as before; a copy owns its own arrays again. Training rows and eva
 separate calls (:meth:`select` with ``training``), since the two modes select differently.
 
 Not served here (``ValueError`` on :meth:`attach`): learners of another configuration or env than the
-first.
+first -- envs that differ in what draws their maps only (:data:`swarmpqa.world_configs.MAP_FIELDS`:
+obstacle density, scenario, ...) count as one, since the learner reads none of it.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import numpy as np
 from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.compiled import generator_handle, rate
+from swarmpqa.world_configs import step_part
 
 _NO_GEN = np.zeros((0, 2), np.intp)
 _NO_INT = np.zeros(0, np.int64)
@@ -76,6 +78,7 @@ class LearnerBatch:
             raise ValueError(f"capacity must be an int >= 1, got {capacity!r}")
         self.capacity = int(capacity)
         self.config, self.env_config = template.config, template.env_config
+        self._env_step = step_part(template.env_config)  # learners of worlds that differ in their maps only share
         self.n_robots = len(template.agent_names)
         self.step = template.compiled  # constants only: every learner of the configuration has the same
         q = template.qtable
@@ -107,8 +110,9 @@ class LearnerBatch:
         its ``QTable`` arrays become views of it (whatever held the slot before is overwritten)."""
         if not 0 <= slot < self.capacity:
             raise ValueError(f"slot must lie in [0, {self.capacity}), got {slot!r}")
-        if agent.config != self.config or agent.env_config != self.env_config:
-            raise ValueError("every learner of a LearnerBatch must have the batch's config and env config")
+        if not self.serves(agent):
+            raise ValueError("every learner of a LearnerBatch must have the batch's config and env config (but "
+                             "for the fields that draw maps: swarmpqa.world_configs.MAP_FIELDS)")
         t = self.tables_per_slot
         lo = slot * t
         self._rehome(agent.qtable, self._q, self._n, lo, t)
@@ -116,6 +120,12 @@ class LearnerBatch:
             self._rehome(agent.coordinator.qtable, self._cq, self._cn, lo, t)
         self.agents[slot] = agent
         self.refresh(slot)
+
+    def serves(self, agent: Any) -> bool:
+        """Whether ``agent`` may sit in this batch: the batch's learner config, and an env config that differs
+        from the batch's in the fields that draw maps at most (the learner does not read them)."""
+        return agent.config == self.config and (agent.env_config == self.env_config or
+                                                step_part(agent.env_config) == self._env_step)
 
     @staticmethod
     def _rehome(qt: Any, q: np.ndarray, n: np.ndarray, lo: int, t: int) -> None:
