@@ -209,7 +209,9 @@ class ResultStore:
         # the same tables with the same column order
         record = json.loads(json.dumps(record, sort_keys=True))
         record["sha256"] = _content_sha256(record)
-        atomic_write_json(self.path(record["key"]), record)
+        # plain already, so written as is in json's C-encoded one-line form (an indented dump runs json's
+        # Python encoder: ~3x slower on a run's ~0.5 MB of rows)
+        atomic_write_text(self.path(record["key"]), json.dumps(record, sort_keys=True) + "\n")
         return record
 
 

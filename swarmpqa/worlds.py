@@ -188,7 +188,7 @@ class WorldBatch:
         goals = placement.goals if opts.goals is None else opts.goals
         headings = placement.headings if opts.headings is None else opts.headings
         sl = slice(w * self.n, (w + 1) * self.n)
-        world = PhysicsWorld(cfg, obstacles, starts, wrap(headings))
+        world = PhysicsWorld(cfg, obstacles, starts, wrap(headings), self.worlds[w] if keep else None)
         self.positions[sl], self.headings[sl], self.in_space[sl] = world.positions, world.headings, True
         # the world writes its poses straight into the batch arrays
         world.positions, world.headings, world.in_space = self.positions[sl], self.headings[sl], self.in_space[sl]

@@ -178,6 +178,33 @@ def test_fresh_space_per_reset_and_identical_rollouts():
     assert ev_a == ev_c
 
 
+def test_a_kept_map_world_takes_over_the_previous_pymunk_objects_with_a_new_builds_numbers():
+    """On a kept map the new world moves the previous one's bodies and shapes into a new space (robots
+    reset, their solver bias cleared): every later step equals a world built from scratch, bit for bit."""
+    env = parallel_env(n_agents=12, obstacle_density=0.3, crash_ends_period=False, max_steps=200)
+    env.reset(seed=5)
+    old, cfg = env.world, env.config
+    rng = np.random.default_rng(0)
+    for _ in range(60):  # a crowded map: contacts leave bias velocities in the bodies
+        old.step(np.arange(12), rng.uniform(-np.pi, np.pi, 12))
+    old.remove(3)
+    starts = env.unwrapped.batch.free[0].main_placeable_centers()[::97][:12]  # new starts on the map
+    headings = rng.uniform(-np.pi, np.pi, 12)
+    bodies = list(old.bodies)
+    kept = PhysicsWorld(cfg, old.obstacles, starts, headings, previous=old)
+    fresh = PhysicsWorld(cfg, old.obstacles, starts, headings)
+    assert kept.bodies == bodies and not old.space.shapes
+    assert len(kept.space.shapes) == len(fresh.space.shapes) == 12 + 4 + len(old.obstacles)
+    seen = 0
+    for _ in range(80):
+        heads = rng.uniform(-np.pi, np.pi, 12)
+        a, b = kept.step(np.arange(12), heads), fresh.step(np.arange(12), heads)
+        np.testing.assert_array_equal(kept.positions, fresh.positions)
+        assert a.by_robot == b.by_robot
+        seen += len(a.by_robot)
+    assert seen  # there were contacts to compare
+
+
 def test_physics_world_direct_step_and_teleport():
     cfg = SwarmConfig()
     world = PhysicsWorld(cfg, [circle(200.0, 200.0, 10.0)], np.array([[100.0, 100.0], [300.0, 300.0]]),

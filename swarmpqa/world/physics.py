@@ -1,9 +1,14 @@
 """The pymunk world: walls, static obstacles and robot bodies, stepped in physics sub-steps.
 
 A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every env reset, so nothing
-leaks across episodes. The step itself runs compiled (:mod:`swarmpqa.world._solver`, one call for every
-world of a batch that steps), calling chipmunk through pymunk's own C functions; this class builds the
-space, keeps its pymunk objects alive and hands the kernel their addresses (:attr:`addresses`).
+leaks across episodes; on a kept map (``previous``) it takes the previous world's pymunk bodies and
+shapes over into its new space, in the order a new build adds them, with the robots reset to a new
+body's state -- the same space as a new build (chipmunk numbers shapes by the order a space receives
+them), without the Python cost of making ~50 pymunk objects.
+
+The step itself runs compiled (:mod:`swarmpqa.world._solver`, one call for every world of a batch that
+steps), calling chipmunk through pymunk's own C functions; this class builds the space, keeps its pymunk
+objects alive and hands the kernel their addresses (:attr:`addresses`).
 
 Contacts are collected into a per-step :class:`Contacts` record, never stored on shapes: the space's
 contact list is read after every sub-step (no Python collision callbacks); every wall and obstacle sits
@@ -24,6 +29,7 @@ they would be reported as contacts of a step in which nothing touched.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,15 +83,16 @@ class PhysicsWorld:
     """Robots and static geometry in one pymunk ``Space``.
 
     Robot ``i`` of the env is body ``i`` here. Positions and headings live in the numpy arrays
-    :attr:`positions` and :attr:`headings`, synchronised after every step.
+    :attr:`positions` and :attr:`headings`, synchronised after every step. ``previous`` (optional) is the
+    world this one replaces on the same map (the same obstacle objects and robot count): its pymunk objects
+    move into the new space, and it must not be stepped again.
     """
 
     def __init__(self, config: SwarmConfig, obstacles: list[Obstacle], positions: np.ndarray,
-                 headings: np.ndarray) -> None:
+                 headings: np.ndarray, previous: PhysicsWorld | None = None) -> None:
         self.config = config
         self.obstacles = list(obstacles)
         self._step_length = float(config.robot.step_length)
-        w, h = config.world.width, config.world.height
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
@@ -96,31 +103,29 @@ class PhysicsWorld:
         self.space = space
         # every wall and obstacle sits on its own static body, so a contact's body ids name its partner
         self._owner: dict[int, tuple[int, int]] = {}
-        t = 10.0
-        for i, (a, b) in enumerate([((-t, -t), (w + t, -t)), ((w + t, -t), (w + t, h + t)),
-                                    ((w + t, h + t), (-t, h + t)), ((-t, h + t), (-t, -t))]):
-            body = pymunk.Body(body_type=pymunk.Body.STATIC)
-            seg = pymunk.Segment(body, a, b, t)
-            _frictionless(seg)
-            space.add(body, seg)
-            self._owner[body.id] = (WALL, i)
-        for j, ob in enumerate(self.obstacles):
-            body = pymunk.Body(body_type=pymunk.Body.STATIC)
-            if ob.vertices is None:
-                shape = pymunk.Circle(body, ob.radius, ob.center)
-            else:
-                shape = pymunk.Poly(body, ob.vertices, radius=0.0)
-            _frictionless(shape)
-            space.add(body, shape)
-            self._owner[body.id] = (OBSTACLE, j)
-        self.bodies: list[pymunk.Body] = []
+        same_map = previous is not None and len(previous.obstacles) == len(self.obstacles) and \
+            all(map(operator.is_, previous.obstacles, self.obstacles))
+        reuse = same_map and len(previous.bodies) == len(positions)
+        self._statics = self._move_statics(previous) if reuse else self._add_statics()
         r = config.robot.radius
+        self.bodies: list[pymunk.Body] = []
         for i, (p, a) in enumerate(zip(positions, headings)):
-            body = pymunk.Body(1.0, float("inf"))
+            if reuse:  # the previous world's body, taken out of its space and reset to a new body's state
+                body = previous.bodies[i]
+                shape, = body.shapes
+                if previous.in_space[i]:
+                    previous.space.remove(body, shape)
+                # a zero-length position update clears the solver's bias velocities (chipmunk applies a
+                # step's overlap correction at the next step's position update), then the velocity
+                pymunk.Body.update_position(body, 0.0)
+                body.velocity = (0.0, 0.0)
+            else:
+                body = pymunk.Body(1.0, float("inf"))
             body.position = (float(p[0]), float(p[1]))
             body.angle = float(a)
-            shape = pymunk.Circle(body, r)
-            _frictionless(shape)
+            if not reuse:
+                shape = pymunk.Circle(body, r)
+                _frictionless(shape)
             space.add(body, shape)
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
@@ -140,6 +145,36 @@ class PhysicsWorld:
             static_index=np.array([[j for _, _, j in statics]], np.int64))
         self._params = plain(_solver.params(len(self.bodies), config.robot.step_length, config.robot.n_substeps,
                                             SETTLE_TOLERANCE, MAX_SETTLE))
+
+    def _add_statics(self) -> list[tuple[pymunk.Body, pymunk.Shape]]:
+        """The four walls and the obstacles, each on a new static body, added to the space in that order."""
+        w, h = self.config.world.width, self.config.world.height
+        t = 10.0
+        made = []
+        for i, (a, b) in enumerate([((-t, -t), (w + t, -t)), ((w + t, -t), (w + t, h + t)),
+                                    ((w + t, h + t), (-t, h + t)), ((-t, h + t), (-t, -t))]):
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            made.append((body, pymunk.Segment(body, a, b, t), WALL, i))
+        for j, ob in enumerate(self.obstacles):
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            shape = pymunk.Circle(body, ob.radius, ob.center) if ob.vertices is None else \
+                pymunk.Poly(body, ob.vertices, radius=0.0)
+            made.append((body, shape, OBSTACLE, j))
+        for body, shape, kind, index in made:
+            _frictionless(shape)
+            self.space.add(body, shape)
+            self._owner[body.id] = (kind, index)
+        return [(body, shape) for body, shape, _, _ in made]
+
+    def _move_statics(self, previous: PhysicsWorld) -> list[tuple[pymunk.Body, pymunk.Shape]]:
+        """The previous world's walls and obstacles (the same map), moved into this space in the order they
+        were first added: chipmunk numbers shapes by the order a space receives them, so the space is the
+        one :meth:`_add_statics` would build, without building a pymunk object (~1 ms a reset saved)."""
+        for body, shape in previous._statics:
+            previous.space.remove(body, shape)
+            self.space.add(body, shape)
+            self._owner[body.id] = previous._owner[body.id]
+        return previous._statics
 
     # ------------------------------------------------------------------ stepping
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
