@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from experiments import _flight_kernels as _fk
 from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode, snapshot
-from swarmpqa.codes import OUTCOME_COLLISION, OUTCOME_TIMEOUT, OUTCOMES
+from swarmpqa.codes import OUTCOMES
 from swarmpqa.learning.batch import Context, LearnerBatch
 from swarmpqa.learning.behaviours import TERMS
 from swarmpqa.vector import SwarmVectorEnv
@@ -308,39 +309,18 @@ class _Engine:
         return Context(*parts)
 
     def _book(self, lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos) -> None:
-        """The step's accounting for every lane's episode (returns, contacts, outcomes, metrics) and probes."""
-        stepped = np.zeros(self.L, bool)
-        stepped[lane] = True
-        self.steps += stepped
-        self.returns += rew  # 0 for robots that did not act
-        self.contacts += infos["contacts"]
-        ended = term[lane, robot] | trunc[lane, robot]
-        code = infos["outcome"][lane, robot].astype(np.int64)
-        el, er = lane[ended], robot[ended]
-        fallback = np.where(trunc[el, er], OUTCOME_TIMEOUT, OUTCOME_COLLISION)
-        self.outcome[el, er] = np.where(code[ended] > 0, code[ended], fallback)
-        self.done_at[el, er] = self.steps[el]
+        """The step's accounting for every lane's episode (returns, contacts, outcomes, metrics) and probes:
+        one kernel call (:func:`experiments._flight_kernels.book`) but for the metrics dicts and records."""
+        stepped = _fk.book((lane, robot, behaviour, learn_row),  # Rows
+                           (rew, term, trunc, infos["outcome"], infos["contacts"]),  # Outcome
+                           (self.steps, self.returns, self.contacts, self.outcome, self.done_at,  # Tallies
+                            self.counts, self.switches, self.ended, self.last))
         for (k, i), m in infos.get("period_metrics", {}).items():
             self.metrics[k][i] = m
         for k, (positions, acts) in self.records.items():
             if stepped[k]:
                 positions.append(self.venv.positions[k].copy())
                 acts.append(np.where(alive_row(lane, robot, k, self.n), actions[k], -1))
-        # the probes (Probe.on_act, on_learn, end_episode): who drove, switches, who drove at a period's end
-        nb = self.nb
-        flat = lane * nb + behaviour
-        self.counts += np.bincount(flat, minlength=self.L * nb).reshape(self.L, nb)
-        prev = self.last[lane, robot]
-        self.switches += np.bincount(lane, weights=(prev >= 0) & (prev != behaviour), minlength=self.L).astype(np.int64)
-        self.last[lane, robot] = behaviour
-        # training counts every step with an outcome, an evaluation each robot's final outcome
-        counted = np.where(learn_row, code > 0, ended)
-        final = np.where(code > 0, code, np.where(trunc[lane, robot], OUTCOME_TIMEOUT, OUTCOME_COLLISION))
-        outcome = np.where(learn_row, code, final)
-        c = counted
-        idx = (lane[c] * len(OUTCOMES) + outcome[c] - 1) * nb + behaviour[c]
-        self.ended += np.bincount(idx, minlength=self.ended.size).reshape(self.ended.shape)
-        self.last[el, er] = -1
 
     def _flush_probe(self, k: int, flight: Flight) -> None:
         probe = flight.probe

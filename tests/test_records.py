@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import swarmpqa
+from experiments import _flight_kernels
 from swarmpqa import _fused_step, _kernels, _step_kernels, rewards, sensors
 from swarmpqa._records import plain
 from swarmpqa.learning import _context_kernels as _ck
@@ -21,6 +22,8 @@ from swarmpqa.world import _grid_kernels, _solver
 
 # kernel -> {parameter: the record it is}
 TAKES = {
+    _flight_kernels.book: {"rows": _flight_kernels.Rows, "step": _flight_kernels.Outcome,
+                           "tallies": _flight_kernels.Tallies},
     _kernels.cast: {"geo": sensors.Geometry, "sonar": sensors.SonarParams, "out": _kernels.SonarOut},
     _kernels._static_clearance: {"geo": sensors.Geometry, "sonar": sensors.SonarParams},
     _kernels.assemble_obs: {"robots": _kernels.Robots, "params": _kernels.ObsParams},

@@ -1,0 +1,93 @@
+"""The flights engine's per-step book-keeping as one compiled call (:func:`book`).
+
+Every batched step of :func:`experiments.flights.fly` adds the step to each lane's episode under way --
+steps, returns, contacts, each robot's outcome and the step it finished at -- and to the probes'
+counters (robot-steps by driving behaviour, behaviour switches, who drove at a period's end). Written as
+numpy operations that is some thirty small array calls a step, each costing more than its arithmetic;
+here it is one loop over the step's rows. ``tests/test_experiments_flight_kernels.py`` checks it against
+the numpy formulation number for number.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from swarmpqa.codes import OUTCOME_COLLISION, OUTCOME_TIMEOUT
+
+
+class Rows(NamedTuple):
+    """The step's rows: robot ``robot[i]`` of lane ``lane[i]`` acted, driven by ``behaviour[i]``; the row
+    belongs to a training flight where ``learning[i]``."""
+
+    lane: np.ndarray  # (m,) int64
+    robot: np.ndarray  # (m,) int64
+    behaviour: np.ndarray  # (m,) int64
+    learning: np.ndarray  # (m,) bool
+
+
+class Outcome(NamedTuple):
+    """What the batched env returned for the step, ``(L, n, ...)`` per lane and robot."""
+
+    rewards: np.ndarray  # (L, n) float, 0 where the robot did not act
+    terminated: np.ndarray  # (L, n) bool
+    truncated: np.ndarray  # (L, n) bool
+    outcome: np.ndarray  # (L, n) int: 0 none, else 1 + OUTCOMES index
+    contacts: np.ndarray  # (L, n, 3) int: this step's contacts by partner kind
+
+
+class Tallies(NamedTuple):
+    """The engine's running counts, updated in place."""
+
+    steps: np.ndarray  # (L,) int64 steps of each lane's episode
+    returns: np.ndarray  # (L, n) float
+    contacts: np.ndarray  # (L, n, 3) int64
+    outcome: np.ndarray  # (L, n) int64 the robot's outcome code at its period's end
+    done_at: np.ndarray  # (L, n) int64 the episode step it ended at
+    counts: np.ndarray  # (L, B) int64 robot-steps by driving behaviour
+    switches: np.ndarray  # (L,) int64 steps whose behaviour differs from the robot's previous one
+    ended: np.ndarray  # (L, O, B) int64 (outcome, behaviour) of counted outcomes
+    last: np.ndarray  # (L, n) int64 each robot's previous behaviour, -1 for none
+
+
+@njit(cache=True)
+def book(rows, step, tallies):
+    """Add one step to ``tallies`` (a :class:`Tallies`) from ``rows`` (:class:`Rows`) and ``step``
+    (:class:`Outcome`); returns ``(L,)`` bool, the lanes that stepped. A training row counts every outcome
+    its step reports, an evaluation row its robot's final one (the step limit or a crash where the env
+    reports none); a robot whose period ended has no previous behaviour."""
+    lane, robot, behaviour, learning = rows
+    rewards, terminated, truncated, outcome_, contacts_ = step  # the trailing _: the step's, not the tallies'
+    steps, returns, contacts, outcome, done_at, counts, switches, ended, last = tallies
+    n_lanes, n = rewards.shape
+    stepped = np.zeros(n_lanes, np.bool_)
+    for i in range(lane.shape[0]):
+        stepped[lane[i]] = True
+    for k in range(n_lanes):
+        if stepped[k]:
+            steps[k] += 1
+        for r in range(n):
+            returns[k, r] += rewards[k, r]
+            for c in range(contacts.shape[2]):
+                contacts[k, r, c] += contacts_[k, r, c]
+    for i in range(lane.shape[0]):
+        k, r, b = lane[i], robot[i], behaviour[i]
+        code = np.int64(outcome_[k, r])
+        done = terminated[k, r] or truncated[k, r]
+        final = code if code > 0 else (OUTCOME_TIMEOUT if truncated[k, r] else OUTCOME_COLLISION)
+        if done:
+            outcome[k, r] = final
+            done_at[k, r] = steps[k]
+        counts[k, b] += 1
+        prev = last[k, r]
+        if prev >= 0 and prev != b:
+            switches[k] += 1
+        last[k, r] = -1 if done else b
+        if learning[i]:
+            if code > 0:
+                ended[k, code - 1, b] += 1
+        elif done:
+            ended[k, final - 1, b] += 1
+    return stepped

@@ -1,0 +1,67 @@
+"""The flights engine's book-keeping kernel equals its numpy formulation, number for number."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from experiments import _flight_kernels as _fk
+from swarmpqa.codes import OUTCOME_COLLISION, OUTCOME_TIMEOUT, OUTCOMES
+
+
+def _numpy_book(rows, step, t):
+    """The book-keeping as numpy operations (the engine's formulation before it was compiled)."""
+    lane, robot, behaviour, learn_row = rows
+    rew, term, trunc, outcome_in, contacts_in = step
+    steps, returns, contacts, outcome, done_at, counts, switches, ended, last = t
+    L, nb = len(steps), counts.shape[1]
+    stepped = np.zeros(L, bool)
+    stepped[lane] = True
+    steps += stepped
+    returns += rew
+    contacts += contacts_in
+    done = term[lane, robot] | trunc[lane, robot]
+    code = outcome_in[lane, robot].astype(np.int64)
+    el, er = lane[done], robot[done]
+    fallback = np.where(trunc[el, er], OUTCOME_TIMEOUT, OUTCOME_COLLISION)
+    outcome[el, er] = np.where(code[done] > 0, code[done], fallback)
+    done_at[el, er] = steps[el]
+    counts += np.bincount(lane * nb + behaviour, minlength=L * nb).reshape(L, nb)
+    prev = last[lane, robot]
+    switches += np.bincount(lane, weights=(prev >= 0) & (prev != behaviour), minlength=L).astype(np.int64)
+    last[lane, robot] = behaviour
+    counted = np.where(learn_row, code > 0, done)
+    final = np.where(code > 0, code, np.where(trunc[lane, robot], OUTCOME_TIMEOUT, OUTCOME_COLLISION))
+    out = np.where(learn_row, code, final)
+    idx = (lane[counted] * len(OUTCOMES) + out[counted] - 1) * nb + behaviour[counted]
+    ended += np.bincount(idx, minlength=ended.size).reshape(ended.shape)
+    last[el, er] = -1
+    return stepped
+
+
+def _tallies(L, n, nb, rng):
+    return [rng.integers(0, 9, L), rng.normal(size=(L, n)), rng.integers(0, 3, (L, n, 3)),
+            rng.integers(0, 4, (L, n)), rng.integers(0, 50, (L, n)), rng.integers(0, 9, (L, nb)),
+            rng.integers(0, 9, L), rng.integers(0, 9, (L, len(OUTCOMES), nb)), rng.integers(-1, nb, (L, n))]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_book_kernel_equals_the_numpy_formulation(seed):
+    rng = np.random.default_rng(seed)
+    L, n, nb = 7, 5, 3
+    alive = rng.random((L, n)) < 0.6
+    alive[rng.integers(L)] = False  # a lane with no flight this step
+    lane, robot = (a.astype(np.int64) for a in np.nonzero(alive))
+    m = len(lane)
+    rows = (lane, robot, rng.integers(0, nb, m), rng.random(m) < 0.5)
+    term, trunc = rng.random((L, n)) < 0.2, rng.random((L, n)) < 0.1
+    step = (np.where(alive, rng.normal(size=(L, n)), 0.0), term & alive, trunc & alive,
+            np.where(alive & (rng.random((L, n)) < 0.3), rng.integers(1, len(OUTCOMES) + 1, (L, n)), 0).astype(np.int8),
+            np.where(alive[..., None], rng.integers(0, 2, (L, n, 3)), 0))
+    want = _tallies(L, n, nb, np.random.default_rng(100 + seed))
+    got = [a.copy() for a in want]
+    stepped_want = _numpy_book(rows, step, want)
+    stepped_got = _fk.book(rows, step, tuple(got))
+    assert np.array_equal(stepped_got, stepped_want)
+    for name, a, b in zip(_fk.Tallies._fields, got, want):
+        assert np.array_equal(a, b), name
