@@ -97,7 +97,7 @@ from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
-from swarmpqa.world_configs import check_world_configs
+from swarmpqa.world_configs import check_world_configs, world_configs_from_options
 from swarmpqa.worlds import WorldBatch, components
 
 TaskSource = Callable[[int], tuple[int, Mapping[str, Any]]]  # world -> (reset seed, reset options)
@@ -421,5 +421,5 @@ def vector_env(num_envs: int, n_agents: int = 8, autoreset: bool = True, tasks: 
     ``world_options`` (one mapping per world) changes world ``w``'s map options (``obstacle_density``,
     ``scenario``, ...: :data:`swarmpqa.world_configs.MAP_FIELDS`) over ``options``."""
     config = config_from_kwargs(n_agents=n_agents, **options)
-    worlds = None if world_options is None else [config.replace(**dict(o)) for o in world_options]
+    worlds = None if world_options is None else world_configs_from_options(config, world_options)
     return SwarmVectorEnv(num_envs, config, autoreset=autoreset, tasks=tasks, metrics=metrics, world_configs=worlds)

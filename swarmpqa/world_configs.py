@@ -12,7 +12,8 @@ period rules), so learners of such worlds share one :class:`~swarmpqa.learning.b
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from swarmpqa.config import SwarmConfig, WorldConfig
 
@@ -46,6 +47,23 @@ def check_world_configs(config: SwarmConfig, world_configs: Sequence[SwarmConfig
             raise ValueError(f"world_configs[{w}] differs from the batch's config in {_first_difference(mine, want)}"
                              f"; worlds of one batch may differ only in {', '.join(f'{s}.{f}' for s, f in MAP_FIELDS)}")
     return got
+
+
+def world_configs_from_options(config: SwarmConfig, world_options: Sequence[Mapping[str, Any]]) -> list[SwarmConfig]:
+    """One config per mapping of flat options (``{"scenario": "doorway", "obstacle_density": 0.1}``), each
+    ``config`` with those options changed; ``ValueError`` naming ``world_options[w]`` for anything else."""
+    if isinstance(world_options, (str, bytes, Mapping)) or not isinstance(world_options, Sequence):
+        raise ValueError(f"world_options must be a sequence of mappings (one per world), got "
+                         f"{type(world_options).__name__}")
+    out = []
+    for w, options in enumerate(world_options):
+        if not isinstance(options, Mapping):
+            raise ValueError(f"world_options[{w}] must be a mapping of flat options, got {type(options).__name__}")
+        try:
+            out.append(config.replace(**options))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"world_options[{w}]: {err}") from None
+    return out
 
 
 def _first_difference(a: SwarmConfig, b: SwarmConfig) -> str:

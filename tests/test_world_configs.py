@@ -40,6 +40,14 @@ def test_world_configs_that_differ_in_a_step_field_are_refused_by_name():
         SwarmVectorEnv(1, base, scenario=make_scenario("random"), world_configs=[base])
     with pytest.raises(ValueError, match="n_agents"):
         vector_env(2, n_agents=4, world_options=[{}, {"n_agents": 5}])
+    with pytest.raises(ValueError, match=r"world_options\[1\]: unknown option 'densty'"):
+        vector_env(2, world_options=[{}, {"densty": 0.2}])
+    with pytest.raises(ValueError, match=r"world_options\[0\] must be a mapping"):
+        vector_env(1, world_options=[0.2])
+    with pytest.raises(ValueError, match="world_options must be a sequence of mappings"):
+        vector_env(1, world_options={"obstacle_density": 0.2})
+    with pytest.raises(ValueError, match=r"world_options\[0\]: .*world.obstacle_density"):
+        vector_env(1, world_options=[{"obstacle_density": float("nan")}])
 
 
 def test_every_world_follows_the_single_env_of_its_own_map_options():
