@@ -147,7 +147,6 @@ class SwarmVectorEnv:
             world_configs = check_world_configs(self.config, world_configs, self.num_envs)
             made = {c.scenario.name: make_scenario(c.scenario.name) for c in world_configs}
             scenarios = [made[c.scenario.name] for c in world_configs]
-        self.world_configs = world_configs if world_configs is not None else [self.config] * self.num_envs
         self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model,
                                 world_configs, scenarios)
         self.obs_layout = self.batch.layout
@@ -287,6 +286,11 @@ class SwarmVectorEnv:
             except ValueError as err:
                 raise ValueError(f"world {w}: {err}") from err
         return out
+
+    @property
+    def world_configs(self) -> list[SwarmConfig]:
+        """Each world's config (what its resets draw its map from; ``config`` for every world by default)."""
+        return self.batch.world_configs
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:

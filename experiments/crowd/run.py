@@ -74,8 +74,9 @@ def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
         raise ValueError("run_crowd_batch flies layered learners of one robot count and step limit only")
     from swarmpqa.vector import vector_env
 
-    maps = [{k: v for k, v in env_options(s).items() if k in ("scenario", "obstacle_density")} for s in specs]
-    venv = vector_env(len(specs), autoreset=False, metrics=True, world_options=maps, **env_options(specs[0]))
+    # every run's own options: they differ in what draws a world's map only (batch_key)
+    venv = vector_env(len(specs), autoreset=False, metrics=True, world_options=[env_options(s) for s in specs],
+                      **env_options(specs[0]))
     runs = []
     for s in specs:
         runs.append((run_seeds(s)["map"], crowd_plan(s, make_env(s))))

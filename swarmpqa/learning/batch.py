@@ -30,17 +30,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmpqa.learning import _kernels as _k
 from swarmpqa.learning import _select_kernels as _sel
-from swarmpqa.learning.compiled import generator_handle, rate
+from swarmpqa.learning.compiled import _NO_COUNTS, _NO_GEN, _NO_ROWS, _NO_TABLE, generator_handle
 from swarmpqa.world_configs import step_part
-
-_NO_GEN = np.zeros((0, 2), np.intp)
-_NO_INT = np.zeros(0, np.int64)
-_NO_FLOAT = np.zeros(0)
-_NO_ROWS = np.zeros((0, 1))
-_NO_COUNTS = np.zeros((0, 1), np.int32)
-_NO_TABLE = tuple(_k.Table(q_flat=_NO_FLOAT, n_flat=np.zeros(0, np.int32), n_actions=1, n_states=1, gamma=0.0))
 
 
 class Context(NamedTuple):
@@ -192,33 +184,20 @@ class LearnerBatch:
         if not len(slots):
             return
         agent = self._any_agent(slots)
-        step = self.step
-        cols = agent.learning_columns(behaviour)
-        mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
-        term, weight = step.coord_term
         learns = self.coordinator_learns and agent.subtask is None
-        rewards = _NO_FLOAT
         q = agent.qtable
-        coord_table = _NO_TABLE
-        coord_lr = 0.0
+        table = (self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.n_states, float(q.gamma))  # Table's fields
+        coord_table, rewards = _NO_TABLE, None
         if learns:
             cq = agent.coordinator.qtable
             coord_table = (self._cq.reshape(-1), self._cn.reshape(-1), cq.n_actions, cq.n_states,  # Table's fields
                            float(cq.gamma))
-            coord_lr = rate(cq.learning_rate)
-            if term < 0:  # several weighted terms: numpy's dot, per learner (BLAS rounds by its rows)
+            if self.step.coord_term[0] < 0:  # several weighted terms: numpy's dot per learner (BLAS rounds by rows)
                 rewards = np.empty(len(slots))
                 bounds = segments_of(slots).tolist()
                 for a, b in zip(bounds[:-1], bounds[1:]):
                     rewards[a:b] = terms[a:b].dot(agent.coordinator_weights)
-        table = (self._q.reshape(-1), self._n.reshape(-1), q.n_actions, q.n_states, float(q.gamma))  # Table's fields
-        # per-step records as plain tuples in field order (see CompiledStep.update)
-        transition = (ctx.base, ctx.states, nxt.base, nxt.states, actions, terms, terminal,  # Transition
-                      np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
-        learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
-        _sel.update(table, coord_table, transition, learn_cols,  # BehaviourUpdate
-                    (learns, len(agent.behaviours), rewards, term, float(weight), coord_lr),  # CoordinatorUpdate
-                    rate(q.learning_rate), not self.config.shared_table)
+        self.step.update(agent, ctx, behaviour, actions, terms, nxt, terminal, (table, coord_table), rewards)
 
     def _any_agent(self, slots: np.ndarray) -> Any:
         agent = self.agents[int(slots[0])] if len(slots) else next(a for a in self.agents if a is not None)

@@ -238,30 +238,31 @@ class CompiledStep:
                            (gen_c, gen_b, _zeros(len(ctx.tables))))  # Draws
 
     def update(self, agent: Any, ctx: Any, behaviour: np.ndarray, acts: np.ndarray, terms: np.ndarray,
-               nxt: Any, terminal: np.ndarray) -> None:
-        """``LayeredQAgent._update`` in one kernel call."""
-        q = agent.qtable
+               nxt: Any, terminal: np.ndarray, tables: tuple | None = None, rewards: np.ndarray | None = None
+               ) -> None:
+        """``LayeredQAgent._update`` in one kernel call. ``tables`` (the behaviours' and the coordinator's
+        ``Table`` records) and ``rewards`` (the coordinator's, where its reward weighs several terms) default
+        to the agent's own tables and one product over all rows; a :class:`~swarmpqa.learning.batch.LearnerBatch`
+        passes its shared tables and one product per learner."""
         coord = agent.coordinator
-        unique = not agent.config.shared_table
         learns = coord.learns and agent.subtask is None
         cols = agent.learning_columns(behaviour)
         mode = _sel.EVERY if cols is None else (_sel.ACTIVE if len(cols) else _sel.NONE)
         term, weight = self.coord_term
-        rewards = _NO_FLOAT
-        coord_table = _NO_TABLE
-        coord_lr = 0.0
-        if learns:
-            cq = coord.qtable
-            coord_table, coord_lr = cq.record(), rate(cq.learning_rate)
-            if term < 0:
-                rewards = terms.dot(agent.coordinator_weights)  # BLAS, as the oracle sums the weighted terms
+        if tables is None:
+            tables = (agent.qtable.record(), coord.qtable.record() if learns else _NO_TABLE)
+        if not learns or term >= 0:
+            rewards = _NO_FLOAT
+        elif rewards is None:
+            rewards = terms.dot(agent.coordinator_weights)  # BLAS, as the oracle sums the weighted terms
         # per-step records as plain tuples in field order (built by keyword they cost ~1 us each a step)
         step = (ctx.base, ctx.states, nxt.base, nxt.states, acts, terms, terminal,  # Transition
                 np.ascontiguousarray(nxt.allowed), ctx.tables, behaviour, np.ascontiguousarray(nxt.applicable))
         learn_cols = (mode, _NO_INT if cols is None else np.asarray(cols, np.int64), agent.layer.term_columns)
-        _sel.update(q.record(), coord_table, step, learn_cols,  # BehaviourUpdate
+        coord_lr = rate(coord.qtable.learning_rate) if learns else 0.0
+        _sel.update(tables[0], tables[1], step, learn_cols,  # BehaviourUpdate
                     (learns, self._nb, rewards, term, float(weight), coord_lr),  # CoordinatorUpdate
-                    rate(q.learning_rate), unique)
+                    rate(agent.qtable.learning_rate), not agent.config.shared_table)
 
 
 def rate(learning_rate: float | None) -> float:

@@ -92,7 +92,6 @@ class PhysicsWorld:
                  headings: np.ndarray, previous: PhysicsWorld | None = None) -> None:
         self.config = config
         self.obstacles = list(obstacles)
-        self._step_length = float(config.robot.step_length)
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
@@ -103,29 +102,14 @@ class PhysicsWorld:
         self.space = space
         # every wall and obstacle sits on its own static body, so a contact's body ids name its partner
         self._owner: dict[int, tuple[int, int]] = {}
-        same_map = previous is not None and len(previous.obstacles) == len(self.obstacles) and \
-            all(map(operator.is_, previous.obstacles, self.obstacles))
-        reuse = same_map and len(previous.bodies) == len(positions)
+        reuse = previous is not None and len(previous.bodies) == len(positions) and \
+            len(previous.obstacles) == len(self.obstacles) and all(map(operator.is_, previous.obstacles, obstacles))
         self._statics = self._move_statics(previous) if reuse else self._add_statics()
-        r = config.robot.radius
         self.bodies: list[pymunk.Body] = []
         for i, (p, a) in enumerate(zip(positions, headings)):
-            if reuse:  # the previous world's body, taken out of its space and reset to a new body's state
-                body = previous.bodies[i]
-                shape, = body.shapes
-                if previous.in_space[i]:
-                    previous.space.remove(body, shape)
-                # a zero-length position update clears the solver's bias velocities (chipmunk applies a
-                # step's overlap correction at the next step's position update), then the velocity
-                pymunk.Body.update_position(body, 0.0)
-                body.velocity = (0.0, 0.0)
-            else:
-                body = pymunk.Body(1.0, float("inf"))
+            body, shape = self._take_robot(previous, i) if reuse else self._new_robot()
             body.position = (float(p[0]), float(p[1]))
             body.angle = float(a)
-            if not reuse:
-                shape = pymunk.Circle(body, r)
-                _frictionless(shape)
             space.add(body, shape)
             self._owner[body.id] = (ROBOT, i)
             self.bodies.append(body)
@@ -175,6 +159,26 @@ class PhysicsWorld:
             self.space.add(body, shape)
             self._owner[body.id] = previous._owner[body.id]
         return previous._statics
+
+    def _new_robot(self) -> tuple[pymunk.Body, pymunk.Shape]:
+        """A robot: a dynamic body of mass 1 and infinite moment, and its circle."""
+        body = pymunk.Body(1.0, float("inf"))
+        shape = pymunk.Circle(body, self.config.robot.radius)
+        _frictionless(shape)
+        return body, shape
+
+    @staticmethod
+    def _take_robot(previous: PhysicsWorld, i: int) -> tuple[pymunk.Body, pymunk.Shape]:
+        """Robot ``i`` of the previous world, out of its space and in a new robot's state: a zero-length
+        position update clears the solver's bias velocities (chipmunk applies a step's overlap correction
+        at the next step's position update), then the velocity."""
+        body = previous.bodies[i]
+        shape, = body.shapes
+        if previous.in_space[i]:
+            previous.space.remove(body, shape)
+        pymunk.Body.update_position(body, 0.0)
+        body.velocity = (0.0, 0.0)
+        return body, shape
 
     # ------------------------------------------------------------------ stepping
     def step(self, moving: np.ndarray, new_headings: np.ndarray) -> Contacts:
