@@ -223,8 +223,9 @@ class _Engine:
         key = self.group[lane]
         order = np.argsort(key, kind="stable")
         lane, robot, key = lane[order], robot[order], key[order]
+        per_lane = np.bincount(lane, minlength=self.L)
         t_learn = time.perf_counter()
-        actions, behaviour, learning = self._select(lane, robot, key)
+        actions, behaviour, learning = self._select(lane, robot, key, per_lane[lane] == 1)
         t_env = time.perf_counter()
         obs, rew, term, trunc, infos = self.venv.step(actions)
         t_back = time.perf_counter()
@@ -236,7 +237,6 @@ class _Engine:
         self.obs = obs
         learn_row = (key % 2) == 0
         self._book(lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos)
-        per_lane = np.bincount(lane, minlength=self.L)
         self.agent_steps += per_lane
         for k, (want, taken) in self.snapshots.items():
             while want and self.agent_steps[k] >= want[0]:
@@ -250,9 +250,11 @@ class _Engine:
             self._advance(lanes, [self._episode(k) for k in lanes])
         return True
 
-    def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
-        """Every live robot's action, group by group (``key``: sorted learner group and training flag): the
-        ``(L, n)`` actions, each row's driving behaviour, and what the training groups' updates need."""
+    def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray, alone: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, list]:
+        """Every live robot's action, group by group (``key``: sorted learner group and training flag;
+        ``alone``: the rows that are their lane's only one, a one-row product): the ``(L, n)`` actions, each
+        row's driving behaviour, and what the training groups' updates need."""
         cuts = np.flatnonzero(key[1:] != key[:-1]) + 1
         bounds = [0, *cuts.tolist(), len(lane)]
         actions = np.zeros((self.L, self.n), np.int64)
@@ -261,17 +263,16 @@ class _Engine:
         for a, b in zip(bounds[:-1], bounds[1:]):
             g, learn = divmod(int(key[a]), 2)
             learn = learn == 0
-            ln, rb = lane[a:b], robot[a:b]
+            ln, rb, one = lane[a:b], robot[a:b], alone[a:b]  # a lane's rows all lie in its one group
             slots = ln if learn else ln + self.L
             batch = self.batches[g]
-            alone = np.bincount(ln, minlength=self.L)[ln] == 1  # a lane's only robot: a one-row product
-            ctx = (self._training_context(g, ln, rb, slots, alone) if learn
-                   else batch.context(self.obs[ln, rb], slots, rb, alone))
+            ctx = (self._training_context(g, ln, rb, slots, one) if learn
+                   else batch.context(self.obs[ln, rb], slots, rb, one))
             bh, acts = batch.select(ctx, slots, learn)
             actions[ln, rb] = acts
             behaviour[a:b] = bh
             if learn:
-                learning.append((g, ln, rb, slots, ctx, bh, acts, alone))
+                learning.append((g, ln, rb, slots, ctx, bh, acts, one))
         return actions, behaviour, learning
 
     def _learn(self, learning: list, obs: np.ndarray, term: np.ndarray, trunc: np.ndarray,

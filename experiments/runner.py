@@ -124,11 +124,11 @@ def atomic_write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
             for k in row:
                 seen.setdefault(k, None)
         fieldnames = list(seen)
+    fieldnames = list(fieldnames)
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(fieldnames), extrasaction="raise", lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: _csv_cell(row.get(k)) for k in fieldnames})
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(fieldnames)
+    writer.writerows([_csv_cell(row.get(k)) for k in fieldnames] for row in rows)
     return atomic_write_text(path, buf.getvalue())
 
 
@@ -139,6 +139,8 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
 
 
 def _csv_cell(v: Any) -> Any:
+    if type(v) is str or type(v) is int:  # most cells: written as they are
+        return v
     if v is None:
         return ""
     if isinstance(v, float) and not np.isfinite(v):

@@ -309,9 +309,7 @@ class SwarmVectorEnv:
         rewards = np.zeros(E * N)
         term, trunc = np.zeros(E * N, bool), np.zeros(E * N, bool)
         infos = self._fresh_infos()
-        flat = {k: v.reshape((E * N,) + v.shape[2:]) for k, v in infos.items()
-                if isinstance(v, np.ndarray) and v.shape[:2] == (E, N)}
-        infos["episode_steps"] = self.batch.num_steps.copy()
+        flat = {k: infos[k].reshape(E * N, *infos[k].shape[2:]) for k in _PER_ROBOT}  # rows of the (E, N) entries
         if len(slots):
             rows = self.batch.step(slots, acts, metrics=self.metrics)
             at = slice(None) if len(slots) == E * N else slots  # every robot acted: slices copy faster
@@ -381,7 +379,7 @@ class SwarmVectorEnv:
         arr = np.asarray(actions)
         if arr.shape != shape:
             raise ValueError(f"actions must be an array of shape {shape}, got {arr.shape}")
-        if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool:
+        if arr.dtype.kind not in "iu":  # integers (bool is kind "b")
             raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
         live = arr.reshape(-1)[alive].astype(np.int64)
         bad = (live < 0) | (live >= self.batch.n_actions)
@@ -411,6 +409,11 @@ class SwarmVectorEnv:
 
     def close(self) -> None:
         """Nothing to release (kept for the vector-env protocol)."""
+
+
+# the infos entries :meth:`SwarmVectorEnv.step` fills row by row (world-major robot rows)
+_PER_ROBOT = ("alive", "reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
+              "period_min_separation")
 
 
 def _reason(err: BaseException) -> str:

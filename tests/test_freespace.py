@@ -174,3 +174,23 @@ def test_astar_shortest_paths_match_the_dijkstra_field(seed):
         field = free.distance_field(goal)
         want = [field[free.grid.index(s)] for s in starts]
         np.testing.assert_allclose(astar, want, rtol=1e-9)
+
+
+def test_shortest_path_answers_are_kept_per_cell_pair_and_bounded(monkeypatch):
+    from swarmpqa.world import _grid_kernels
+
+    cfg = config_from_kwargs(obstacle_density=0.2)
+    obs = generate_obstacles(cfg.world, np.random.default_rng(3))
+    free = FreeSpace(cfg, obs)
+    pts = free.cell_centers(free.main_placeable())
+    pairs = [(pts[i], pts[-1 - i]) for i in range(5)]
+    want = [FreeSpace(cfg, obs).shortest_path(s, g) for s, g in pairs]
+    calls = []
+    astar = _grid_kernels.astar
+    monkeypatch.setattr(_grid_kernels, "astar", lambda *a: calls.append(a) or astar(*a))
+    free.PATH_CACHE_SIZE = 3
+    got = [free.shortest_path(s, g) for s, g in pairs]
+    assert got == want and len(calls) == 5 and len(free._paths) == 3  # the two oldest dropped
+    nudged = [free.shortest_path(s + 0.1, g - 0.1) for s, g in pairs[2:]]  # the same cells: kept answers
+    assert nudged == want[2:] and len(calls) == 5
+    assert free.shortest_path(*pairs[0]) == want[0] and len(calls) == 6  # dropped: searched again

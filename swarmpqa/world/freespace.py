@@ -34,6 +34,7 @@ class FreeSpace:
     """
 
     FIELD_CACHE_BYTES = 512 * 2**20
+    PATH_CACHE_SIZE = 2**16  # (start cell, goal cell) lengths kept: a study's evaluations fly the same tasks again
 
     def __init__(self, config: SwarmConfig, obstacles: list[Obstacle], geometry: Any = None) -> None:
         """``geometry``: the map's :class:`swarmpqa.sensors.StaticGeometry` when the caller has it (its
@@ -59,6 +60,7 @@ class FreeSpace:
         self.main_label = int(sizes.argmax()) if n else 0
         self._graph = None
         self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._paths: dict[tuple[int, int, int, int], float] = {}
         self._main_centers: np.ndarray | None = None
         self._main_columns: np.ndarray | None = None
 
@@ -148,7 +150,8 @@ class FreeSpace:
 
         A* (compiled) on the same 8-connected passable grid as :meth:`distance_field`, so one query
         explores only the cells near the straight line instead of the whole map; a cached distance
-        field is used when one exists for this goal.
+        field is used when one exists for this goal, and a query's answer is kept for its (start cell,
+        goal cell) pair (the grid path depends only on the cells).
         """
         (rs, cs), (rg, cg) = self._cell(start), self._cell(goal)  # = grid.index of each point
         label = self.labels[rs, cs]
@@ -158,5 +161,11 @@ class FreeSpace:
         if key in self._fields:
             d = float(self._fields[key][rs, cs])
         else:
-            d = float(_grid_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
+            cells = (rs, cs, rg, cg)
+            d = self._paths.get(cells)
+            if d is None:
+                d = float(_grid_kernels.astar(self.passable, rs, cs, rg, cg, self.grid.cell))
+                if len(self._paths) >= self.PATH_CACHE_SIZE:
+                    del self._paths[next(iter(self._paths))]  # the oldest entry
+                self._paths[cells] = d
         return d if math.isfinite(d) else float("nan")

@@ -154,10 +154,10 @@ class PhysicsWorld:
         """The previous world's walls and obstacles (the same map), moved into this space in the order they
         were first added: chipmunk numbers shapes by the order a space receives them, so the space is the
         one :meth:`_add_statics` would build, without building a pymunk object (~1 ms a reset saved)."""
-        for body, shape in previous._statics:
-            previous.space.remove(body, shape)
-            self.space.add(body, shape)
-            self._owner[body.id] = previous._owner[body.id]
+        objects = [o for pair in previous._statics for o in pair]
+        previous.space.remove(*objects)
+        self.space.add(*objects)  # bodies first, then the shapes, each in the order given
+        self._owner.update((ident, owner) for ident, owner in previous._owner.items() if owner[0] != ROBOT)
         return previous._statics
 
     def _new_robot(self) -> tuple[pymunk.Body, pymunk.Shape]:
