@@ -298,7 +298,7 @@ class _Engine:
             return batch.context(self.obs[lanes, robots], slots, robots, alone)
         nxt, done, was = pending
         keep = ~done & ~self.fresh[was] & (self.group[was] == 2 * g)
-        kept = nxt.take(keep)
+        kept = nxt if keep.all() else nxt.take(keep)  # every row kept: the update's arrays, read-only from here
         if not new.any():
             return kept
         fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new], alone[new])

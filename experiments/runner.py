@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import math
 import multiprocessing
 import os
 import signal
@@ -152,6 +153,11 @@ def _csv_cell(v: Any) -> Any:
 
 def json_ready(x: Any) -> Any:
     """``x`` with numpy scalars/arrays made plain and non-finite floats made ``None`` (what JSON can hold)."""
+    t = type(x)
+    if t is str or t is int or t is bool or x is None:  # the plain cells of a run's rows, first
+        return x
+    if t is float:
+        return x if math.isfinite(x) else None
     if isinstance(x, Mapping):
         return {str(k): json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -209,8 +215,10 @@ class ResultStore:
                   "provenance": self.provenance}
         # the record as a resumed run will read it back (keys sorted), so that fresh and resumed runs give
         # the same tables with the same column order
-        record = json.loads(json.dumps(record, sort_keys=True))
-        record["sha256"] = _content_sha256(record)
+        text = json.dumps(record, sort_keys=True, allow_nan=False)
+        record = json.loads(text)
+        record["sha256"] = hashlib.sha256(text.encode()).hexdigest()  # = _content_sha256(record): plain JSON
+        # dumps the same text again after a round trip
         # plain already, so written as is in json's C-encoded one-line form (an indented dump runs json's
         # Python encoder: ~3x slower on a run's ~0.5 MB of rows)
         atomic_write_text(self.path(record["key"]), json.dumps(record, sort_keys=True) + "\n")

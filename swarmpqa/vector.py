@@ -97,6 +97,7 @@ from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
+from swarmpqa.vector_infos import PER_ROBOT, count_contacts, fresh_infos
 from swarmpqa.world_configs import check_world_configs, world_configs_from_options
 from swarmpqa.worlds import WorldBatch, components
 
@@ -309,13 +310,13 @@ class SwarmVectorEnv:
         rewards = np.zeros(E * N)
         term, trunc = np.zeros(E * N, bool), np.zeros(E * N, bool)
         infos = self._fresh_infos()
-        flat = {k: infos[k].reshape(E * N, *infos[k].shape[2:]) for k in _PER_ROBOT}  # rows of the (E, N) entries
+        flat = {k: infos[k].reshape(E * N, *infos[k].shape[2:]) for k in PER_ROBOT}  # rows of the (E, N) entries
         if len(slots):
             rows = self.batch.step(slots, acts, metrics=self.metrics)
             at = slice(None) if len(slots) == E * N else slots  # every robot acted: slices copy faster
             obs[at], rewards[at] = rows.obs, rows.reward
             if len(rows.pairs):
-                self._count_contacts(rows.pairs, infos["contacts"], alive)
+                count_contacts(rows.pairs, infos["contacts"], alive)
             if self.metrics and rows.metrics:
                 infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
             term[at], trunc[at] = rows.terminated, rows.truncated
@@ -367,12 +368,6 @@ class SwarmVectorEnv:
                 done.append(w)
         return np.asarray(done, dtype=np.int64)
 
-    @staticmethod
-    def _count_contacts(pairs: np.ndarray, out: np.ndarray, alive: np.ndarray) -> None:
-        """This step's contact pairs of every robot that acted, by partner kind (``out[w, i, kind - 1]``)."""
-        acted = pairs[alive[pairs[:, 0]]]
-        np.add.at(out.reshape(-1, out.shape[2]), (acted[:, 0], acted[:, 1] - 1), 1)
-
     def _validate(self, actions: Any, alive: np.ndarray) -> np.ndarray:
         """The actions of the live slots, in slot order; ``ValueError`` naming the first bad entry."""
         shape = (self.num_envs, self.n_agents)
@@ -390,30 +385,11 @@ class SwarmVectorEnv:
         return live
 
     def _fresh_infos(self) -> dict[str, np.ndarray]:
-        E, N = self.num_envs, self.n_agents
-        return {
-            "alive": np.zeros((E, N), bool),
-            "reward_terms": np.zeros((E, N, len(self.reward_names))),
-            "outcome": np.zeros((E, N), np.int8),
-            "partner": np.zeros((E, N), np.int8),
-            "period_end": np.zeros((E, N), bool),
-            "period_steps": np.zeros((E, N), np.int64),
-            "period_path_length": np.zeros((E, N)),
-            "period_min_separation": np.full((E, N), np.nan),
-            "contacts": np.zeros((E, N, 3), np.int64),
-            **({"period_metrics": {}} if self.metrics else {}),
-            "episode_steps": self.batch.num_steps.copy(),
-            "final_obs": np.zeros((E, N, self.obs_layout.size), np.float32),
-            "_final_obs": np.zeros(E, bool),
-        }
+        return fresh_infos(self.num_envs, self.n_agents, len(self.reward_names), self.obs_layout.size,
+                           self.batch.num_steps, self.metrics)
 
     def close(self) -> None:
         """Nothing to release (kept for the vector-env protocol)."""
-
-
-# the infos entries :meth:`SwarmVectorEnv.step` fills row by row (world-major robot rows)
-_PER_ROBOT = ("alive", "reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
-              "period_min_separation")
 
 
 def _reason(err: BaseException) -> str:

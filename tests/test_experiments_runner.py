@@ -279,3 +279,14 @@ def test_a_batch_that_loses_a_result_is_an_error(tmp_path):
     with pytest.raises(TypeError, match="returned 1 results"):
         runner.execute([ToySpec("a", 0), ToySpec("a", 1)], toy_run, tmp_path, progress=False,
                        batching=runner.Batching(toy_key, short_batch))
+
+
+def test_a_saved_record_carries_the_checksum_a_load_recomputes(tmp_path):
+    store = runner.ResultStore(tmp_path, {"rev": "x"})
+    result = {"rows": [{"a": 1, "b": 0.1 + 0.2, "c": None, "d": True, "e": "s", "f": np.float32(0.5),
+                        "g": np.arange(3), "h": float("nan"), "i": (1, 2.5)}], "n": np.int64(7)}
+    record = store.save(ToySpec("z", 3), result, 1.0)
+    assert record["sha256"] == runner._content_sha256(record)
+    assert store.load(ToySpec("z", 3)) == record
+    assert record["result"]["rows"][0] == {"a": 1, "b": 0.1 + 0.2, "c": None, "d": True, "e": "s", "f": 0.5,
+                                           "g": [0, 1, 2], "h": None, "i": [1, 2.5]}
