@@ -120,6 +120,16 @@ def test_main_placeable_cells_are_mutually_reachable():
         assert np.isfinite(d) and d >= np.linalg.norm(g - s) - 2 * CELL
 
 
+def test_main_placeable_mask_and_cells_are_formed_once_and_read_only():
+    cfg = config_from_kwargs(obstacle_density=0.2)
+    free = FreeSpace(cfg, generate_obstacles(cfg.world, np.random.default_rng(5)))
+    mask, cells = free.main_placeable(), free.main_placeable_cells()
+    np.testing.assert_array_equal(mask, free.placeable & (free.labels == free.main_label))
+    np.testing.assert_array_equal(cells, np.argwhere(mask))
+    assert free.main_placeable() is mask and free.main_placeable_cells() is cells
+    assert not mask.flags.writeable and not cells.flags.writeable
+
+
 def test_main_placeable_centers_are_formed_once_and_read_only():
     cfg = config_from_kwargs(obstacle_density=0.2)
     free = FreeSpace(cfg, generate_obstacles(cfg.world, np.random.default_rng(5)))

@@ -72,8 +72,8 @@ class _Sampler:
 
     def __init__(self, free: FreeSpace, sep: float, rng: np.random.Generator) -> None:
         self.free, self.sep, self.rng = free, sep, rng
-        self.mask = free.main_placeable().copy()
-        self.cells = np.argwhere(self.mask)  # (F, 2) rows, cols
+        self.mask = free.main_placeable().copy()  # still-free cells, updated as points are taken
+        self.cells = free.main_placeable_cells()  # (F, 2) rows, cols
         if not len(self.cells):
             raise ValueError("no free space to place robots: lower world.obstacle_density")
         cell = free.grid.cell

@@ -61,6 +61,8 @@ class FreeSpace:
         self._graph = None
         self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
         self._paths: dict[tuple[int, int, int, int], float] = {}
+        self._main_mask: np.ndarray | None = None
+        self._main_cells: np.ndarray | None = None
         self._main_centers: np.ndarray | None = None
         self._main_columns: np.ndarray | None = None
 
@@ -71,8 +73,19 @@ class FreeSpace:
         return np.stack([(cols + 0.5) * self.grid.cell, (rows + 0.5) * self.grid.cell], axis=1)
 
     def main_placeable(self) -> np.ndarray:
-        """Placement cells in the largest connected component (all mutually reachable)."""
-        return self.placeable & (self.labels == self.main_label)
+        """Placement cells in the largest connected component (all mutually reachable); read-only, formed
+        once per map (every placement starts from it)."""
+        if self._main_mask is None:
+            self._main_mask = self.placeable & (self.labels == self.main_label)
+            self._main_mask.flags.writeable = False
+        return self._main_mask
+
+    def main_placeable_cells(self) -> np.ndarray:
+        """``np.argwhere`` of :meth:`main_placeable`: its cells' (row, col), row-major; read-only, once per map."""
+        if self._main_cells is None:
+            self._main_cells = np.argwhere(self.main_placeable())
+            self._main_cells.flags.writeable = False
+        return self._main_cells
 
     def main_placeable_centers(self) -> np.ndarray:
         """:meth:`cell_centers` of :meth:`main_placeable` (read-only), formed once per map: every lifelong

@@ -127,8 +127,8 @@ class PhysicsWorld:
             static_ident=np.array([[x for x, _, _ in statics]], np.uint64),
             static_kind=np.array([[k for _, k, _ in statics]], np.int64),
             static_index=np.array([[j for _, _, j in statics]], np.int64))
-        self._params = plain(_solver.params(len(self.bodies), config.robot.step_length, config.robot.n_substeps,
-                                            SETTLE_TOLERANCE, MAX_SETTLE))
+        self._params = previous._params if reuse and previous.config is config else plain(_solver.params(
+            len(self.bodies), config.robot.step_length, config.robot.n_substeps, SETTLE_TOLERANCE, MAX_SETTLE))
 
     def _add_statics(self) -> list[tuple[pymunk.Body, pymunk.Shape]]:
         """The four walls and the obstacles, each on a new static body, added to the space in that order."""
