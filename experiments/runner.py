@@ -217,8 +217,8 @@ class ResultStore:
         # the same tables with the same column order
         text = json.dumps(record, sort_keys=True, allow_nan=False)
         record = json.loads(text)
-        record["sha256"] = hashlib.sha256(text.encode()).hexdigest()  # = _content_sha256(record): plain JSON
-        # dumps the same text again after a round trip
+        # = _content_sha256(record): plain JSON dumps to the same text again after a round trip
+        record["sha256"] = hashlib.sha256(text.encode()).hexdigest()
         # plain already, so written as is in json's C-encoded one-line form (an indented dump runs json's
         # Python encoder: ~3x slower on a run's ~0.5 MB of rows)
         atomic_write_text(self.path(record["key"]), json.dumps(record, sort_keys=True) + "\n")
