@@ -128,6 +128,7 @@ def test_main_placeable_mask_and_cells_are_formed_once_and_read_only():
     np.testing.assert_array_equal(cells, np.argwhere(mask))
     assert free.main_placeable() is mask and free.main_placeable_cells() is cells
     assert not mask.flags.writeable and not cells.flags.writeable
+    assert not any(a.flags.writeable for a in (free.passable, free.placeable, free.labels))  # what they rest on
 
 
 def test_main_placeable_centers_are_formed_once_and_read_only():

@@ -58,6 +58,8 @@ class FreeSpace:
         sizes = np.bincount(self.labels.ravel(), minlength=n + 1)
         sizes[0] = 0
         self.main_label = int(sizes.argmax()) if n else 0
+        for mask in (self.passable, self.placeable, self.labels):  # read-only: the caches below rest on them
+            mask.flags.writeable = False
         self._graph = None
         self._fields: OrderedDict[int, np.ndarray] = OrderedDict()
         self._paths: dict[tuple[int, int, int, int], float] = {}
