@@ -15,20 +15,20 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from swarmpqa.config import SwarmConfig, WorldConfig
+from swarmpqa.config import SwarmConfig
 
 # (section, field) of every config field that only a reset reads: what a world's map is drawn from
 MAP_FIELDS: tuple[tuple[str, str], ...] = (
     ("world", "obstacle_density"), ("world", "obstacle_shapes"), ("world", "obstacle_size"), ("scenario", "name"))
-_DEFAULT_WORLD = WorldConfig()
-
-
 def step_part(config: SwarmConfig) -> SwarmConfig:
     """``config`` with its :data:`MAP_FIELDS` at their defaults: what stepping a world (and a learner in it)
     depends on. Two worlds with equal step parts can share a batch."""
-    world = dataclasses.replace(config.world, **{f: getattr(_DEFAULT_WORLD, f) for s, f in MAP_FIELDS if s == "world"})
-    scenario = dataclasses.replace(config.scenario, name="random")
-    return dataclasses.replace(config, world=world, scenario=scenario)
+    sections = {}
+    for section in dict.fromkeys(s for s, _ in MAP_FIELDS):
+        part = getattr(config, section)
+        default = type(part)()
+        sections[section] = dataclasses.replace(part, **{f: getattr(default, f) for s, f in MAP_FIELDS if s == section})
+    return dataclasses.replace(config, **sections)
 
 
 def check_world_configs(config: SwarmConfig, world_configs: Sequence[SwarmConfig], num_worlds: int
