@@ -119,14 +119,18 @@ class PhysicsWorld:
         space._bodies_to_check.clear()
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.headings = np.array(headings, dtype=float).reshape(-1)
-        statics = [(ident, kind, index) for ident, (kind, index) in self._owner.items() if kind != ROBOT]
-        self.addresses = _solver.Bodies(
-            space=np.array([_solver.address(space._space)], np.int64),
-            body=np.array([_solver.address(b._body) for b in self.bodies], np.int64),
-            ident=np.array([b.id for b in self.bodies], np.uint64),
-            static_ident=np.array([[x for x, _, _ in statics]], np.uint64),
-            static_kind=np.array([[k for _, k, _ in statics]], np.int64),
-            static_index=np.array([[j for _, _, j in statics]], np.int64))
+        here = np.array([_solver.address(space._space)], np.int64)
+        if reuse:  # the same bodies in the same order: only the space is new
+            self.addresses = previous.addresses._replace(space=here)
+        else:
+            statics = [(ident, kind, index) for ident, (kind, index) in self._owner.items() if kind != ROBOT]
+            self.addresses = _solver.Bodies(
+                space=here,
+                body=np.array([_solver.address(b._body) for b in self.bodies], np.int64),
+                ident=np.array([b.id for b in self.bodies], np.uint64),
+                static_ident=np.array([[x for x, _, _ in statics]], np.uint64),
+                static_kind=np.array([[k for _, k, _ in statics]], np.int64),
+                static_index=np.array([[j for _, _, j in statics]], np.int64))
         self._params = previous._params if reuse and previous.config is config else plain(_solver.params(
             len(self.bodies), config.robot.step_length, config.robot.n_substeps, SETTLE_TOLERANCE, MAX_SETTLE))
 
