@@ -97,7 +97,7 @@ from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
-from swarmpqa.vector_infos import PER_ROBOT, count_contacts, fresh_infos
+from swarmpqa.vector_infos import SCATTERED, fresh_infos, scatter_rows
 from swarmpqa.world_configs import check_world_configs, world_configs_from_options
 from swarmpqa.worlds import WorldBatch, components
 
@@ -151,6 +151,7 @@ class SwarmVectorEnv:
         self.batch = WorldBatch(self.config, self.num_envs, self.scenario, self.reward_terms, self.sensor_model,
                                 world_configs, scenarios)
         self.obs_layout = self.batch.layout
+        self._obs_size = self.obs_layout.size
         self.reward_names = tuple(self.reward_terms.names)
         lo, hi = self.obs_layout.bounds()
         self.single_observation_space = spaces.Box(lo, hi, dtype=np.float32)
@@ -305,33 +306,23 @@ class SwarmVectorEnv:
         alive = self.batch.in_space.copy()
         slots = np.flatnonzero(alive)
         acts = self._validate(actions, alive)
-        E, N, D = self.num_envs, self.n_agents, self.obs_layout.size
+        E, N, D = self.num_envs, self.n_agents, self._obs_size
         obs = np.zeros((E * N, D), np.float32)
         rewards = np.zeros(E * N)
         term, trunc = np.zeros(E * N, bool), np.zeros(E * N, bool)
         infos = self._fresh_infos()
-        flat = {k: infos[k].reshape(E * N, *infos[k].shape[2:]) for k in PER_ROBOT}  # rows of the (E, N) entries
+        finished = np.zeros(E, bool)
         if len(slots):
             rows = self.batch.step(slots, acts, metrics=self.metrics)
-            at = slice(None) if len(slots) == E * N else slots  # every robot acted: slices copy faster
-            obs[at], rewards[at] = rows.obs, rows.reward
-            if len(rows.pairs):
-                count_contacts(rows.pairs, infos["contacts"], alive)
+            scatter_rows(slots, (rows.obs, rows.reward, rows.terminated, rows.truncated, rows.terms, rows.outcome,
+                                 rows.partner, rows.period_end, rows.period_steps, rows.period_path,
+                                 rows.period_separation),
+                         rows.pairs, alive, self.batch.in_space,
+                         (obs, rewards, term, trunc, *(infos[k] for k in SCATTERED), finished))
             if self.metrics and rows.metrics:
                 infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
-            term[at], trunc[at] = rows.terminated, rows.truncated
-            flat["reward_terms"][at] = rows.terms
-            flat["outcome"][at], flat["partner"][at] = rows.outcome, rows.partner
-            ended = slots[rows.period_end]
-            flat["period_end"][ended] = True
-            flat["period_steps"][ended] = rows.period_steps[rows.period_end]
-            flat["period_path_length"][ended] = rows.period_path[rows.period_end]
-            sep = rows.period_separation[rows.period_end]
-            flat["period_min_separation"][ended] = np.where(np.isfinite(sep), sep, np.nan)
             infos["episode_steps"] = self.batch.num_steps.copy()
-        flat["alive"][:] = alive
         obs = obs.reshape(E, N, D)
-        finished = ~self.batch.in_space.reshape(E, N).any(axis=1) & alive.reshape(E, N).any(axis=1)
         if self.autoreset and finished.any():
             infos["final_obs"][finished] = obs[finished]
             infos["_final_obs"][:] = finished
@@ -376,16 +367,18 @@ class SwarmVectorEnv:
             raise ValueError(f"actions must be an array of shape {shape}, got {arr.shape}")
         if arr.dtype.kind not in "iu":  # integers (bool is kind "b")
             raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
-        live = arr.reshape(-1)[alive].astype(np.int64)
-        bad = (live < 0) | (live >= self.batch.n_actions)
-        if bad.any():
+        live = arr.reshape(-1)[alive]
+        if live.dtype != np.int64:
+            live = live.astype(np.int64)
+        if len(live) and (live.min() < 0 or live.max() >= self.batch.n_actions):
+            bad = (live < 0) | (live >= self.batch.n_actions)
             w, i = divmod(int(np.flatnonzero(alive)[np.argmax(bad)]), self.n_agents)
             raise ValueError(f"action for world {w} robot {i} must be in [0, {self.batch.n_actions}), "
                              f"got {int(arr[w, i])}")
         return live
 
     def _fresh_infos(self) -> dict[str, np.ndarray]:
-        return fresh_infos(self.num_envs, self.n_agents, len(self.reward_names), self.obs_layout.size,
+        return fresh_infos(self.num_envs, self.n_agents, len(self.reward_names), self._obs_size,
                            self.batch.num_steps, self.metrics)
 
     def close(self) -> None:

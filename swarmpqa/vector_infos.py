@@ -2,16 +2,23 @@
 
 Every step and reset hands back new arrays (a caller may keep them), all zero, NaN or False until the
 step fills them: :func:`fresh_infos` makes them, :data:`PER_ROBOT` names those the step fills row by row
-(world-major robot rows), :func:`count_contacts` tallies a step's contact pairs by partner kind.
+(world-major robot rows), and :func:`scatter_rows` writes a step's rows into the outputs and those
+entries (:data:`SCATTERED`, in its order), the contacts tallied by partner kind, in one compiled call.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 # the (num_envs, n_agents, ...) entries a step fills row by row
 PER_ROBOT = ("alive", "reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
              "period_min_separation")
+# the infos entries scatter_rows fills, in the order of its ``out``
+SCATTERED = ("reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
+             "period_min_separation", "contacts", "alive")
 
 
 def fresh_infos(num_envs: int, n_agents: int, n_terms: int, obs_size: int, episode_steps: np.ndarray,
@@ -36,8 +43,55 @@ def fresh_infos(num_envs: int, n_agents: int, n_terms: int, obs_size: int, episo
     }
 
 
-def count_contacts(pairs: np.ndarray, out: np.ndarray, alive: np.ndarray) -> None:
-    """Add this step's contact ``pairs`` (rows ``(robot slot, partner kind)``, kinds 1 robot, 2 obstacle,
-    3 wall) of every robot that acted (``alive``, per slot) to ``out[w, i, kind - 1]``."""
-    acted = pairs[alive[pairs[:, 0]]]
-    np.add.at(out.reshape(-1, out.shape[2]), (acted[:, 0], acted[:, 1] - 1), 1)
+@njit(cache=True)
+def scatter_rows(slots, rows, pairs, alive, in_space, out):
+    """Write one step's rows into the step's outputs (zeroed, flat over world-major robot slots) and infos
+    (the ``(num_envs, n_agents, ...)`` arrays of :func:`fresh_infos`), and flag the worlds the step finished.
+
+    ``slots`` (ascending) are the robots that acted, ``rows`` their
+    ``(obs, reward, terminated, truncated, terms, outcome, partner, period_end, period_steps, period_path,
+    period_separation)`` columns (:class:`swarmpqa.worlds.StepRows`' fields), ``pairs`` the step's contact
+    rows ``(slot, partner kind, id)``, ``alive`` and ``in_space`` the robots in their worlds before and after
+    the step (flat). ``out`` is ``(obs, rewards, terminated, truncated, reward_terms, outcome,
+    partner, period_end, period_steps, period_path_length, period_min_separation, contacts, alive,
+    finished)``: the ended periods' entries are written where a period ended (an unfinite separation as
+    NaN), each contact pair of a robot that acted counted under its partner kind (1 robot, 2 obstacle,
+    3 wall: column kind - 1; a robot touching two obstacles counts two), ``finished[w]`` set for each world that
+    had robots before the step and has none after it. Plain copies: the same numbers as numpy's scatter."""
+    (obs_rows, reward, terminated, truncated, terms, outcome, partner, period_end, period_steps, period_path,
+     period_sep) = rows
+    (obs, rewards, term, trunc, reward_terms, outc, part, pend, psteps, ppath, psep, contacts, alive_out,
+     finished) = out
+    n = alive_out.shape[1]
+    d, t = obs.shape[1], reward_terms.shape[2]
+    for r in range(slots.shape[0]):
+        s = slots[r]
+        w, i = s // n, s % n
+        for c in range(d):
+            obs[s, c] = obs_rows[r, c]
+        for c in range(t):
+            reward_terms[w, i, c] = terms[r, c]
+        rewards[s] = reward[r]
+        term[s] = terminated[r]
+        trunc[s] = truncated[r]
+        outc[w, i] = outcome[r]
+        part[w, i] = partner[r]
+        if period_end[r]:
+            pend[w, i] = True
+            psteps[w, i] = period_steps[r]
+            ppath[w, i] = period_path[r]
+            v = period_sep[r]
+            psep[w, i] = v if math.isfinite(v) else np.nan
+    for p in range(pairs.shape[0]):
+        s = pairs[p, 0]
+        if alive[s]:
+            contacts[s // n, s % n, pairs[p, 1] - 1] += 1
+    for w in range(finished.shape[0]):
+        before = False
+        after = False
+        for i in range(n):
+            s = w * n + i
+            alive_out[w, i] = alive[s]
+            before = before or alive[s]
+            after = after or in_space[s]
+        finished[w] = before and not after
