@@ -1,11 +1,12 @@
-"""The flights engine's per-step book-keeping as one compiled call (:func:`book`).
+"""The flights engine's per-step book-keeping as compiled calls: the step's rows (:func:`rows_of`), the
+episodes' tallies (:func:`book`) and the lanes that finished (:func:`finished_lanes`).
 
 Every batched step of :func:`experiments.flights.fly` adds the step to each lane's episode under way --
 steps, returns, contacts, each robot's outcome and the step it finished at -- and to the probes'
 counters (robot-steps by driving behaviour, behaviour switches, who drove at a period's end). Written as
 numpy operations that is some thirty small array calls a step, each costing more than its arithmetic;
-here it is one loop over the step's rows. ``tests/test_experiments_flight_kernels.py`` checks it against
-the numpy formulation number for number.
+here it is one loop over the step's rows. ``tests/test_experiments_flight_kernels.py`` checks each kernel
+against its numpy formulation number for number.
 """
 
 from __future__ import annotations
@@ -91,3 +92,53 @@ def book(rows, step, tallies):
         elif done:
             ended[k, final - 1, b] += 1
     return stepped
+
+
+@njit(cache=True)
+def rows_of(in_space, group):
+    """The step's rows: every robot in its world (``in_space`` ``(L, n)``) of every lane in flight
+    (``group[k] >= 0``, the lane's learner group), ordered by group, then lane, then robot -- the order of
+    a stable sort by group of the rows in lane-major order. Returns ``(lane, robot, key, per_lane, alone,
+    bounds)``: each row's lane, robot and group, each lane's row count, the rows that are their lane's only
+    one, and the row bounds ``[0, ..., m]`` of the groups."""
+    n_lanes, n = in_space.shape
+    per_lane = np.zeros(n_lanes, np.int64)
+    m = 0
+    top = -1
+    for k in range(n_lanes):
+        if group[k] >= 0:
+            for r in range(n):
+                if in_space[k, r]:
+                    per_lane[k] += 1
+            m += per_lane[k]
+            top = max(top, group[k])
+    lane, robot, key = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64)
+    alone = np.empty(m, np.bool_)
+    cuts = [0]
+    o = 0
+    for g in range(top + 1):
+        start = o
+        for k in range(n_lanes):
+            if group[k] != g:
+                continue
+            for r in range(n):
+                if in_space[k, r]:
+                    lane[o], robot[o], key[o], alone[o] = k, r, g, per_lane[k] == 1
+                    o += 1
+        if o > start:
+            cuts.append(o)
+    return lane, robot, key, per_lane, alone, np.array(cuts, np.int64)
+
+
+@njit(cache=True)
+def finished_lanes(per_lane, in_space):
+    """The lanes that had rows this step (``per_lane > 0``) and have no robot left in their world."""
+    out = []
+    for k in range(per_lane.shape[0]):
+        if per_lane[k] > 0:
+            left = False
+            for r in range(in_space.shape[1]):
+                left = left or in_space[k, r]
+            if not left:
+                out.append(k)
+    return out

@@ -216,16 +216,12 @@ class _Engine:
     def step(self) -> bool:
         """One env step of every lane in flight; False when every plan has finished."""
         t0 = time.perf_counter()
-        if not (self.group >= 0).any():
+        if self.group.max() < 0:
             return False
-        alive = self.venv.batch.in_space.reshape(self.L, self.n)
-        lane, robot = np.nonzero(alive & (self.group >= 0)[:, None])
-        key = self.group[lane]
-        order = np.argsort(key, kind="stable")
-        lane, robot, key = lane[order], robot[order], key[order]
-        per_lane = np.bincount(lane, minlength=self.L)
+        lane, robot, key, per_lane, alone, bounds = _fk.rows_of(self.venv.batch.in_space.reshape(self.L, self.n),
+                                                                self.group)
         t_learn = time.perf_counter()
-        actions, behaviour, learning = self._select(lane, robot, key, per_lane[lane] == 1)
+        actions, behaviour, learning = self._select(lane, robot, key, alone, bounds.tolist())
         t_env = time.perf_counter()
         obs, rew, term, trunc, infos = self.venv.step(actions)
         t_back = time.perf_counter()
@@ -242,21 +238,18 @@ class _Engine:
             while want and self.agent_steps[k] >= want[0]:
                 taken.append((int(self.agent_steps[k]), snapshot(self.flights[k].agent)))
                 want.pop(0)
-        dt = time.perf_counter() - t0
-        self.seconds += dt * per_lane / len(lane)
-        finished = np.flatnonzero((per_lane > 0) & ~self.venv.batch.in_space.reshape(self.L, self.n).any(axis=1))
-        if len(finished):
-            lanes = finished.tolist()
+        self.seconds += per_lane * ((time.perf_counter() - t0) / len(lane))
+        lanes = _fk.finished_lanes(per_lane, self.venv.batch.in_space.reshape(self.L, self.n))
+        if lanes:
             self._advance(lanes, [self._episode(k) for k in lanes])
         return True
 
-    def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray, alone: np.ndarray
+    def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray, alone: np.ndarray, bounds: list[int]
                 ) -> tuple[np.ndarray, np.ndarray, list]:
-        """Every live robot's action, group by group (``key``: sorted learner group and training flag;
-        ``alone``: the rows that are their lane's only one, a one-row product): the ``(L, n)`` actions, each
-        row's driving behaviour, and what the training groups' updates need."""
-        cuts = np.flatnonzero(key[1:] != key[:-1]) + 1
-        bounds = [0, *cuts.tolist(), len(lane)]
+        """Every live robot's action, group by group (``key``: sorted learner group and training flag, the
+        groups' rows between consecutive ``bounds``; ``alone``: the rows that are their lane's only one, a
+        one-row product): the ``(L, n)`` actions, each row's driving behaviour, and what the training groups'
+        updates need."""
         actions = np.zeros((self.L, self.n), np.int64)
         behaviour = np.empty(len(lane), np.int64)
         learning = []

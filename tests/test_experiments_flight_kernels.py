@@ -65,3 +65,37 @@ def test_the_book_kernel_equals_the_numpy_formulation(seed):
     assert np.array_equal(stepped_got, stepped_want)
     for name, a, b in zip(_fk.Tallies._fields, got, want):
         assert np.array_equal(a, b), name
+
+
+def _numpy_rows(in_space, group):
+    """The step's rows as numpy operations (the engine's formulation before it was compiled)."""
+    lane, robot = np.nonzero(in_space & (group >= 0)[:, None])
+    key = group[lane]
+    order = np.argsort(key, kind="stable")
+    lane, robot, key = lane[order], robot[order], key[order]
+    per_lane = np.bincount(lane, minlength=len(group))
+    bounds = [0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(lane)] if len(lane) else [0]
+    return lane, robot, key, per_lane, per_lane[lane] == 1, bounds
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_rows_kernel_equals_the_numpy_formulation(seed):
+    rng = np.random.default_rng(seed)
+    L, n = 9, 4
+    in_space = rng.random((L, n)) < 0.5
+    in_space[rng.integers(L)] = [True, False, False, False]  # a lane with one robot left
+    group = rng.integers(-1, 4, L)  # -1: no flight; groups 0..3 in any lane order, some absent
+    got = _fk.rows_of(in_space, group)
+    want = _numpy_rows(in_space, group)
+    for name, a, b in zip(("lane", "robot", "key", "per_lane", "alone"), got, want):
+        assert np.array_equal(a, b), name
+    assert got[5].tolist() == want[5]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_finished_lanes_are_those_that_stepped_and_have_no_robot_left(seed):
+    rng = np.random.default_rng(seed)
+    per_lane = rng.integers(0, 3, 12)
+    after = rng.random((12, 3)) < 0.3
+    want = np.flatnonzero((per_lane > 0) & ~after.any(axis=1)).tolist()
+    assert _fk.finished_lanes(per_lane, after) == want
