@@ -218,10 +218,10 @@ class ResultStore:
         text = json.dumps(record, sort_keys=True, allow_nan=False)
         record = json.loads(text)
         # = _content_sha256(record): plain JSON dumps to the same text again after a round trip
-        record["sha256"] = hashlib.sha256(text.encode()).hexdigest()
-        # plain already, so written as is in json's C-encoded one-line form (an indented dump runs json's
-        # Python encoder: ~3x slower on a run's ~0.5 MB of rows)
-        atomic_write_text(self.path(record["key"]), json.dumps(record, sort_keys=True) + "\n")
+        record["sha256"] = sha = hashlib.sha256(text.encode()).hexdigest()
+        # written as the text already dumped, the checksum appended as its last key (one line: an indented
+        # dump runs json's Python encoder, ~3x slower on a run's ~0.5 MB of rows)
+        atomic_write_text(self.path(record["key"]), f'{text[:-1]}, "sha256": "{sha}"}}\n')
         return record
 
 
