@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pymunk
 import pytest
 
 from swarmpqa import parallel_env
@@ -137,7 +138,8 @@ def test_crash_ends_the_period_and_leaves_the_world(layout_env):
     assert term["robot_0"] and infos["robot_0"]["outcome"] == "collision"
     assert infos["robot_0"]["metrics"]["partner"] == "wall"
     assert not env.world.in_space[0] and env.world.in_space[1]
-    assert len(env.world.space.bodies) == n_bodies - 1
+    assert len(env.world.space.bodies) == len(env.world.space.shapes) == n_bodies - 1
+    assert env.world.bodies[0].space is None and env.world.shapes[0].space is None
     # the removed robot no longer moves nor collides
     p = env.positions[0].copy()
     env.step({"robot_1": STRAIGHT})
@@ -193,8 +195,11 @@ def test_a_kept_map_world_takes_over_the_previous_pymunk_objects_with_a_new_buil
     bodies = list(old.bodies)
     kept = PhysicsWorld(cfg, old.obstacles, starts, headings, previous=old)
     fresh = PhysicsWorld(cfg, old.obstacles, starts, headings)
-    assert kept.bodies == bodies and not old.space.shapes
+    assert kept.bodies == bodies and not old.space.shapes and not old.space.bodies
     assert len(kept.space.shapes) == len(fresh.space.shapes) == 12 + 4 + len(old.obstacles)
+    # pymunk's own records follow the objects: each knows its new space, pymunk's queries and removal work
+    assert all(o.space is kept.space for o in [*kept.space.bodies, *kept.space.shapes])
+    assert kept.space.point_query_nearest(tuple(starts[0]), 1.0, pymunk.ShapeFilter()).shape is kept.shapes[0]
     seen = 0
     for _ in range(80):
         heads = rng.uniform(-np.pi, np.pi, 12)

@@ -4,7 +4,9 @@ A new :class:`PhysicsWorld` (and so a new ``pymunk.Space``) is built on every en
 leaks across episodes; on a kept map (``previous``) it takes the previous world's pymunk bodies and
 shapes over into its new space, in the order a new build adds them, with the robots reset to a new
 body's state -- the same space as a new build (chipmunk numbers shapes by the order a space receives
-them), without the Python cost of making ~50 pymunk objects.
+them), without the Python cost of making ~50 pymunk objects; the moves (and a finished robot's removal)
+are chipmunk's own calls, with pymunk's records of which object is in which space kept as its
+``Space.add`` / ``Space.remove`` keep them, but without their per-object checks.
 
 The step itself runs compiled (:mod:`swarmpqa.world._solver`, one call for every world of a batch that
 steps), calling chipmunk through pymunk's own C functions; this class builds the space, keeps its pymunk
@@ -30,10 +32,12 @@ they would be reported as contacts of a step in which nothing touched.
 from __future__ import annotations
 
 import operator
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import lib as _cp
 
 from swarmpqa._records import plain
 from swarmpqa.codes import OBSTACLE, PARTNER_NAMES, ROBOT, WALL
@@ -104,15 +108,21 @@ class PhysicsWorld:
         self._owner: dict[int, tuple[int, int]] = {}
         reuse = previous is not None and len(previous.bodies) == len(positions) and \
             len(previous.obstacles) == len(self.obstacles) and all(map(operator.is_, previous.obstacles, obstacles))
-        self._statics = self._move_statics(previous) if reuse else self._add_statics()
-        self.bodies: list[pymunk.Body] = []
-        for i, (p, a) in enumerate(zip(positions, headings)):
-            body, shape = self._take_robot(previous, i) if reuse else self._new_robot()
-            body.position = (float(p[0]), float(p[1]))
-            body.angle = float(a)
-            space.add(body, shape)
-            self._owner[body.id] = (ROBOT, i)
-            self.bodies.append(body)
+        if reuse:
+            self._statics, self.bodies, self.shapes = previous._statics, list(previous.bodies), list(previous.shapes)
+            self._take_over(previous, positions, headings)
+            self._owner = dict(previous._owner)  # the same bodies: the same owners
+        else:
+            self._statics = self._add_statics()
+            self.bodies, self.shapes = [], []
+            for i, (p, a) in enumerate(zip(positions, headings)):
+                body, shape = self._new_robot()
+                body.position = (float(p[0]), float(p[1]))
+                body.angle = float(a)
+                space.add(body, shape)
+                self._owner[body.id] = (ROBOT, i)
+                self.bodies.append(body)
+                self.shapes.append(shape)
         self.in_space = np.ones(len(self.bodies), bool)
         # robots are dynamic bodies of mass 1 and infinite moment, the rest static: what pymunk's
         # Space.step would check before its first step holds, and the kernel steps chipmunk directly
@@ -154,34 +164,53 @@ class PhysicsWorld:
             self._owner[body.id] = (kind, index)
         return [(body, shape) for body, shape, _, _ in made]
 
-    def _move_statics(self, previous: PhysicsWorld) -> list[tuple[pymunk.Body, pymunk.Shape]]:
-        """The previous world's walls and obstacles (the same map), moved into this space in the order they
-        were first added: chipmunk numbers shapes by the order a space receives them, so the space is the
-        one :meth:`_add_statics` would build, without building a pymunk object (~1 ms a reset saved)."""
-        objects = [o for pair in previous._statics for o in pair]
-        previous.space.remove(*objects)
-        self.space.add(*objects)  # bodies first, then the shapes, each in the order given
-        self._owner.update((ident, owner) for ident, owner in previous._owner.items() if owner[0] != ROBOT)
-        return previous._statics
+    def _take_over(self, previous: PhysicsWorld, positions: np.ndarray, headings: np.ndarray) -> None:
+        """The previous world's walls, obstacles and robots moved into this space (the same map): the
+        chipmunk calls of pymunk's ``previous.space.remove`` and ``self.space.add`` in the order a new build
+        makes them -- the statics out, their bodies in, then their shapes (chipmunk numbers shapes by the
+        order a space receives them), then each robot out, reset to a new body's state, posed and in -- so
+        the space is the one a new build makes; the two ``Space`` objects' records (their object sets,
+        each object's space) are left as those calls leave them, without pymunk's per-object checks and
+        property calls (~0.35 ms a reset of 8 robots on 45 obstacles).
+
+        A robot's reset: a zero-length position update clears the solver's bias velocities (chipmunk
+        applies a step's overlap correction at the next step's position update), then the velocity."""
+        old, new = previous.space, self.space
+        o, n = old._space, new._space
+        for body, shape in self._statics:
+            _cp.cpSpaceRemoveBody(o, body._body)
+            _cp.cpSpaceRemoveShape(o, shape._shape)
+        for body, _ in self._statics:
+            _cp.cpSpaceAddBody(n, body._body)
+        for _, shape in self._statics:
+            _cp.cpSpaceAddShape(n, shape._shape)
+        for i, (body, shape, p, a) in enumerate(zip(self.bodies, self.shapes, positions, headings)):
+            cb = body._body
+            if previous.in_space[i]:
+                _cp.cpSpaceRemoveBody(o, cb)
+                _cp.cpSpaceRemoveShape(o, shape._shape)
+            _cp.cpBodyUpdatePosition(cb, 0.0)
+            _cp.cpBodySetVelocity(cb, (0.0, 0.0))
+            _cp.cpBodySetPosition(cb, (float(p[0]), float(p[1])))
+            _cp.cpBodySetAngle(cb, float(a))
+            _cp.cpSpaceAddBody(n, cb)
+            _cp.cpSpaceAddShape(n, shape._shape)
+        ref = weakref.ref(new)
+        bodies = [b for b, _ in self._statics] + self.bodies
+        shapes = [s for _, s in self._statics] + self.shapes
+        for obj in bodies + shapes:
+            object.__setattr__(obj, "_space", ref)
+        new._bodies.update(dict.fromkeys(bodies))
+        new._shapes.update(dict.fromkeys(shapes))
+        old._bodies.clear()
+        old._shapes.clear()
+        old._bodies_to_check.clear()
 
     def _new_robot(self) -> tuple[pymunk.Body, pymunk.Shape]:
         """A robot: a dynamic body of mass 1 and infinite moment, and its circle."""
         body = pymunk.Body(1.0, float("inf"))
         shape = pymunk.Circle(body, self.config.robot.radius)
         _frictionless(shape)
-        return body, shape
-
-    @staticmethod
-    def _take_robot(previous: PhysicsWorld, i: int) -> tuple[pymunk.Body, pymunk.Shape]:
-        """Robot ``i`` of the previous world, out of its space and in a new robot's state: a zero-length
-        position update clears the solver's bias velocities (chipmunk applies a step's overlap correction
-        at the next step's position update), then the velocity."""
-        body = previous.bodies[i]
-        shape, = body.shapes
-        if previous.in_space[i]:
-            previous.space.remove(body, shape)
-        pymunk.Body.update_position(body, 0.0)
-        body.velocity = (0.0, 0.0)
         return body, shape
 
     # ------------------------------------------------------------------ stepping
@@ -248,11 +277,13 @@ class PhysicsWorld:
 
     def remove(self, index: int) -> None:
         """Take robot ``index`` out of the space (it finished its period); its last pose is kept."""
-        if self.in_space[index]:
-            body = self.bodies[index]
-            self.space.remove(body, *body.shapes)
-            # pymunk keeps removed shapes alive until its next Space.step; this world's bodies keep them
-            self.space._removed_shapes.clear()
+        if self.in_space[index]:  # pymunk's Space.remove(body, shape): its chipmunk calls and records
+            body, shape, space = self.bodies[index], self.shapes[index], self.space
+            _cp.cpSpaceRemoveBody(space._space, body._body)
+            _cp.cpSpaceRemoveShape(space._space, shape._shape)
+            for obj, objects in ((body, space._bodies), (shape, space._shapes)):
+                object.__setattr__(obj, "_space", None)
+                del objects[obj]
             self.in_space[index] = False
 
     def teleport(self, index: int, position: np.ndarray) -> None:
