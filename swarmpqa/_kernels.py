@@ -164,35 +164,44 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
             ob_e0, ob_e1, ax, ay, ex, ey = e0[world], e1[world], ax_[world], ay_[world], ex_[world], ey_[world]
             here = (ob_start, ob_items, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey)  # Geometry row
         px, py = pos[i, 0], pos[i, 1]
-        for q in range(n_rays):
+        for q in range(n_rays):  # walls first: each ray's best hit so far, in ranges / kinds / ids
             a = hd[i] + ray_angles[q]
             ux, uy = math.cos(a), math.sin(a)
             dirs[q, 0], dirs[q, 1] = ux, uy
             best, kind, ident = t_cap, HIT_NOTHING, -1
-            # walls
             t, w = _wall(px, ux, width, 1, 3)
             ty, wy = _wall(py, uy, height, 2, 0)
             if ty < t:
                 t, w = ty, wy
             if t < best:
                 best, kind, ident = t, HIT_WALL, w
-            # static obstacles in this robot's bucket
-            col = min(max(int(px / ob_cell), 0), ob_nx - 1)
-            row = min(max(int(py / ob_cell), 0), ob_ny - 1)
-            c = row * ob_nx + col
-            for s in range(ob_start[c], ob_start[c + 1]):
-                j = ob_items[s]
-                dx, dy = ob_cx[j] - px, ob_cy[j] - py
+            ranges[o, q], kinds[o, q], ids[o, q] = best, kind, ident
+        # static obstacles in this robot's bucket, each against every ray in bucket order (so each ray meets
+        # its candidates in the order a ray-by-ray pass would: the same hits, ties to the first)
+        col = min(max(int(px / ob_cell), 0), ob_nx - 1)
+        row = min(max(int(py / ob_cell), 0), ob_ny - 1)
+        c = row * ob_nx + col
+        for s in range(ob_start[c], ob_start[c + 1]):
+            j = ob_items[s]
+            dx, dy = ob_cx[j] - px, ob_cy[j] - py
+            rj = ob_rad[j]
+            d2 = dx * dx + dy * dy
+            far = t_cap + rj + 1.0
+            if d2 > far * far:  # beyond every ray's reach by a margin far above rounding: no ray can hit it
+                continue
+            for q in range(n_rays):
+                ux, uy = dirs[q, 0], dirs[q, 1]
+                best = ranges[o, q]
                 proj = dx * ux + dy * uy
                 # cull: obstacle entirely behind the ray or farther than the best hit
-                if proj + ob_rad[j] < 0.0 or proj - ob_rad[j] > best:
+                if proj + rj < 0.0 or proj - rj > best:
                     continue
-                if dx * dx + dy * dy - proj * proj > ob_rad[j] * ob_rad[j]:
+                if d2 - proj * proj > rj * rj:
                     continue
                 if ob_circle[j]:
-                    t = _ray_circle(px, py, ux, uy, ob_cx[j], ob_cy[j], ob_rad[j])
+                    t = _ray_circle(px, py, ux, uy, ob_cx[j], ob_cy[j], rj)
                     if t < best:
-                        best, kind, ident = t, HIT_OBSTACLE, j
+                        ranges[o, q], kinds[o, q], ids[o, q] = t, HIT_OBSTACLE, j
                     continue
                 for e in range(ob_e0[j], ob_e1[j]):
                     qx, qy = ax[e] - px, ay[e] - py
@@ -202,10 +211,8 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
                     t = (qx * ey[e] - qy * ex[e]) / den
                     sv = (qx * uy - qy * ux) / den
                     if t >= 0.0 and 0.0 <= sv <= 1.0 and t < best:
-                        best, kind, ident = t, HIT_OBSTACLE, j
-            ranges[o, q] = best
-            kinds[o, q] = kind
-            ids[o, q] = ident
+                        best = t
+                        ranges[o, q], kinds[o, q], ids[o, q] = t, HIT_OBSTACLE, j
         # robots in the 3x3 neighbouring cells: rays and k nearest
         for kk in range(k):
             nb_idx[o, kk] = -1
