@@ -97,7 +97,7 @@ from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
-from swarmpqa.vector_infos import SCATTERED, fresh_infos, scatter_rows
+from swarmpqa.vector_infos import SCATTERED, fresh_infos, live_actions, scatter_rows
 from swarmpqa.world_configs import check_world_configs, world_configs_from_options
 from swarmpqa.worlds import WorldBatch, components
 
@@ -304,8 +304,7 @@ class SwarmVectorEnv:
             raise ValueError(f"worlds {worlds} finished but their autoreset failed ({err}); "
                              "reset them with reset_worlds (a seed, options, or a working task source)")
         alive = self.batch.in_space.copy()
-        slots = np.flatnonzero(alive)
-        acts = self._validate(actions, alive)
+        slots, acts = self._validate(actions, alive)
         E, N, D = self.num_envs, self.n_agents, self._obs_size
         obs = np.zeros((E * N, D), np.float32)
         rewards = np.zeros(E * N)
@@ -359,23 +358,23 @@ class SwarmVectorEnv:
                 done.append(w)
         return np.asarray(done, dtype=np.int64)
 
-    def _validate(self, actions: Any, alive: np.ndarray) -> np.ndarray:
-        """The actions of the live slots, in slot order; ``ValueError`` naming the first bad entry."""
+    def _validate(self, actions: Any, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The live slots and their actions, in slot order; ``ValueError`` naming the first bad entry."""
         shape = (self.num_envs, self.n_agents)
         arr = np.asarray(actions)
         if arr.shape != shape:
             raise ValueError(f"actions must be an array of shape {shape}, got {arr.shape}")
         if arr.dtype.kind not in "iu":  # integers (bool is kind "b")
             raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
-        live = arr.reshape(-1)[alive]
-        if live.dtype != np.int64:
-            live = live.astype(np.int64)
-        if len(live) and (live.min() < 0 or live.max() >= self.batch.n_actions):
-            bad = (live < 0) | (live >= self.batch.n_actions)
-            w, i = divmod(int(np.flatnonzero(alive)[np.argmax(bad)]), self.n_agents)
+        flat = arr.reshape(-1)
+        if flat.dtype != np.int64:
+            flat = flat.astype(np.int64)  # (an unsigned entry past int64's range turns negative: refused too)
+        slots, live, bad = live_actions(flat, alive, self.batch.n_actions)
+        if bad >= 0:
+            w, i = divmod(int(bad), self.n_agents)
             raise ValueError(f"action for world {w} robot {i} must be in [0, {self.batch.n_actions}), "
                              f"got {int(arr[w, i])}")
-        return live
+        return slots, live
 
     def _fresh_infos(self) -> dict[str, np.ndarray]:
         return fresh_infos(self.num_envs, self.n_agents, len(self.reward_names), self._obs_size,

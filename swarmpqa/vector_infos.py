@@ -3,7 +3,8 @@
 Every step and reset hands back new arrays (a caller may keep them), all zero, NaN or False until the
 step fills them: :func:`fresh_infos` makes them, :data:`PER_ROBOT` names those the step fills row by row
 (world-major robot rows), and :func:`scatter_rows` writes a step's rows into the outputs and those
-entries (:data:`SCATTERED`, in its order), the contacts tallied by partner kind, in one compiled call.
+entries (:data:`SCATTERED`, in its order), the contacts tallied by partner kind, in one compiled call;
+:func:`live_actions` reads a step's actions of the robots that act, and finds the first bad one.
 """
 
 from __future__ import annotations
@@ -95,3 +96,23 @@ def scatter_rows(slots, rows, pairs, alive, in_space, out):
             before = before or alive[s]
             after = after or in_space[s]
         finished[w] = before and not after
+
+
+@njit(cache=True)
+def live_actions(actions, alive, n_actions):
+    """``(slots, live, bad)``: the robots that act (``alive``, flat), their entries of the flat integer
+    ``actions`` as int64, and the first of them outside ``[0, n_actions)`` (-1 for none)."""
+    m = 0
+    for s in range(alive.shape[0]):
+        m += alive[s]
+    slots, live = np.empty(m, np.int64), np.empty(m, np.int64)
+    bad = -1
+    o = 0
+    for s in range(alive.shape[0]):
+        if alive[s]:
+            a = actions[s]
+            if bad < 0 and (a < 0 or a >= n_actions):
+                bad = s
+            slots[o], live[o] = s, a
+            o += 1
+    return slots, live, bad

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmpqa import vector_env
-from swarmpqa.vector_infos import PER_ROBOT, SCATTERED, fresh_infos, scatter_rows
+from swarmpqa.vector_infos import PER_ROBOT, SCATTERED, fresh_infos, live_actions, scatter_rows
 
 
 def test_fresh_infos_are_new_empty_arrays_of_the_documented_shapes():
@@ -70,3 +70,11 @@ def test_every_per_robot_entry_is_what_a_step_returns():
     for k in PER_ROBOT:
         assert infos[k].shape[:2] == (2, 3)
     assert infos["alive"].all()
+
+
+def test_live_actions_reads_the_acting_robots_and_names_the_first_bad_one():
+    alive = np.array([True, False, True, True, False, True])
+    slots, live, bad = live_actions(np.array([5, 9, 0, 3, -4, 2]), alive, 6)
+    assert slots.tolist() == [0, 2, 3, 5] and live.tolist() == [5, 0, 3, 2] and bad == -1  # 9, -4: not acting
+    assert live_actions(np.array([5, 9, 6, -1, 0, 2]), alive, 6)[2] == 2  # 6 is out of range; -1 comes later
+    assert live_actions(np.array([1, 1, 1, -1, 1, 1]), alive, 6)[2] == 3
