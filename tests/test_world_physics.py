@@ -200,6 +200,8 @@ def test_a_kept_map_world_takes_over_the_previous_pymunk_objects_with_a_new_buil
     # pymunk's own records follow the objects: each knows its new space, pymunk's queries and removal work
     assert all(o.space is kept.space for o in [*kept.space.bodies, *kept.space.shapes])
     assert kept.space.point_query_nearest(tuple(starts[0]), 1.0, pymunk.ShapeFilter()).shape is kept.shapes[0]
+    old.remove(0)  # the replaced world holds none of its bodies now: removing there leaves the new world be
+    assert kept.bodies[0].space is kept.space and len(kept.space.bodies) == 12 + 4 + len(old.obstacles)
     seen = 0
     for _ in range(80):
         heads = rng.uniform(-np.pi, np.pi, 12)

@@ -171,7 +171,7 @@ class PhysicsWorld:
         order a space receives them), then each robot out, reset to a new body's state, posed and in -- so
         the space is the one a new build makes; the two ``Space`` objects' records (their object sets,
         each object's space) are left as those calls leave them, without pymunk's per-object checks and
-        property calls (~0.35 ms a reset of 8 robots on 45 obstacles).
+        property calls (which cost ~0.35 ms a kept-map reset of 8 robots at 20 % obstacles).
 
         A robot's reset: a zero-length position update clears the solver's bias velocities (chipmunk
         applies a step's overlap correction at the next step's position update), then the velocity."""
@@ -277,8 +277,10 @@ class PhysicsWorld:
 
     def remove(self, index: int) -> None:
         """Take robot ``index`` out of the space (it finished its period); its last pose is kept."""
-        if self.in_space[index]:  # pymunk's Space.remove(body, shape): its chipmunk calls and records
-            body, shape, space = self.bodies[index], self.shapes[index], self.space
+        body, shape, space = self.bodies[index], self.shapes[index], self.space
+        # pymunk's Space.remove(body, shape): its chipmunk calls and records (a world replaced on its map no
+        # longer holds its bodies: nothing to remove there)
+        if self.in_space[index] and _cp.cpSpaceContainsBody(space._space, body._body):
             _cp.cpSpaceRemoveBody(space._space, body._body)
             _cp.cpSpaceRemoveShape(space._space, shape._shape)
             for obj, objects in ((body, space._bodies), (shape, space._shapes)):
