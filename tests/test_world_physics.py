@@ -202,6 +202,8 @@ def test_a_kept_map_world_takes_over_the_previous_pymunk_objects_with_a_new_buil
     assert kept.space.point_query_nearest(tuple(starts[0]), 1.0, pymunk.ShapeFilter()).shape is kept.shapes[0]
     old.remove(0)  # the replaced world holds none of its bodies now: removing there leaves the new world be
     assert kept.bodies[0].space is kept.space and len(kept.space.bodies) == 12 + 4 + len(old.obstacles)
+    again = PhysicsWorld(cfg, old.obstacles, starts, headings, previous=old)  # nothing left to take: a new build
+    assert again.bodies[0] is not kept.bodies[0] and kept.bodies[0].space is kept.space
     seen = 0
     for _ in range(80):
         heads = rng.uniform(-np.pi, np.pi, 12)

@@ -107,7 +107,8 @@ class PhysicsWorld:
         # every wall and obstacle sits on its own static body, so a contact's body ids name its partner
         self._owner: dict[int, tuple[int, int]] = {}
         reuse = previous is not None and len(previous.bodies) == len(positions) and \
-            len(previous.obstacles) == len(self.obstacles) and all(map(operator.is_, previous.obstacles, obstacles))
+            len(previous.obstacles) == len(self.obstacles) and all(map(operator.is_, previous.obstacles, obstacles)) \
+            and bool(previous.space._shapes)  # (a world already replaced holds nothing to take over)
         if reuse:
             self._statics, self.bodies, self.shapes = previous._statics, list(previous.bodies), list(previous.shapes)
             self._take_over(previous, positions, headings)
