@@ -99,8 +99,9 @@ def rows_of(in_space, group):
     """The step's rows: every robot in its world (``in_space`` ``(L, n)``) of every lane in flight
     (``group[k] >= 0``, the lane's learner group), ordered by group, then lane, then robot -- the order of
     a stable sort by group of the rows in lane-major order. Returns ``(lane, robot, key, per_lane, alone,
-    bounds)``: each row's lane, robot and group, each lane's row count, the rows that are their lane's only
-    one, and the row bounds ``[0, ..., m]`` of the groups."""
+    bounds, learning)``: each row's lane, robot and group, each lane's row count, the rows that are their
+    lane's only one, the row bounds ``[0, ..., m]`` of the groups, and the rows of training flights (an even
+    group: ``2 * batch + 0``)."""
     n_lanes, n = in_space.shape
     per_lane = np.zeros(n_lanes, np.int64)
     m = 0
@@ -113,7 +114,7 @@ def rows_of(in_space, group):
             m += per_lane[k]
             top = max(top, group[k])
     lane, robot, key = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64)
-    alone = np.empty(m, np.bool_)
+    alone, learning = np.empty(m, np.bool_), np.empty(m, np.bool_)
     cuts = [0]
     o = 0
     for g in range(top + 1):
@@ -123,11 +124,11 @@ def rows_of(in_space, group):
                 continue
             for r in range(n):
                 if in_space[k, r]:
-                    lane[o], robot[o], key[o], alone[o] = k, r, g, per_lane[k] == 1
+                    lane[o], robot[o], key[o], alone[o], learning[o] = k, r, g, per_lane[k] == 1, g % 2 == 0
                     o += 1
         if o > start:
             cuts.append(o)
-    return lane, robot, key, per_lane, alone, np.array(cuts, np.int64)
+    return lane, robot, key, per_lane, alone, np.array(cuts, np.int64), learning
 
 
 @njit(cache=True)

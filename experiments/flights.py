@@ -128,8 +128,10 @@ class _Engine:
         self.batches: list[LearnerBatch] = []
         self.lane_batch = np.full(L, -1, np.int64)
         self.group = np.full(L, -1, np.int64)  # 2 * batch + (0 training, 1 evaluation); -1: no flight
+        self.flying = L  # lanes whose plan has not finished
         self.fresh = np.ones(L, bool)  # no context kept yet for the lane's robots
-        self.terms = [venv.reward_names.index(t) for t in TERMS]
+        terms = [venv.reward_names.index(t) for t in TERMS]
+        self.terms = None if terms == list(range(len(venv.reward_names))) else terms  # None: the env's own order
         self.obs = np.zeros((L, n, venv.obs_layout.size), np.float32)
         self.pending: dict[int, tuple[Context, np.ndarray, np.ndarray]] = {}  # batch -> last update's next contexts
         # the episode under way in every lane
@@ -164,6 +166,7 @@ class _Engine:
                 flight = next(self.plans[k]) if ep is None else self.plans[k].send(ep)
             except StopIteration as stop:
                 self.flights[k], self.results[k], self.group[k] = None, stop.value, -1
+                self.flying -= 1
                 continue
             self._attach(k, flight)
             self.flights[k] = flight
@@ -216,10 +219,10 @@ class _Engine:
     def step(self) -> bool:
         """One env step of every lane in flight; False when every plan has finished."""
         t0 = time.perf_counter()
-        if self.group.max() < 0:
+        if not self.flying:
             return False
-        lane, robot, key, per_lane, alone, bounds = _fk.rows_of(self.venv.batch.in_space.reshape(self.L, self.n),
-                                                                self.group)
+        lane, robot, key, per_lane, alone, bounds, learning_rows = _fk.rows_of(
+            self.venv.batch.in_space.reshape(self.L, self.n), self.group)
         t_learn = time.perf_counter()
         actions, behaviour, learning = self._select(lane, robot, key, alone, bounds.tolist())
         t_env = time.perf_counter()
@@ -231,8 +234,7 @@ class _Engine:
         self.timing["env"] += t_back - t_env
         self.timing["agent_steps"] += len(lane)
         self.obs = obs
-        learn_row = (key % 2) == 0
-        self._book(lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos)
+        self._book(lane, robot, behaviour, learning_rows, actions, rew, term, trunc, infos)
         self.agent_steps += per_lane
         for k, (want, taken) in self.snapshots.items():
             while want and self.agent_steps[k] >= want[0]:
@@ -276,7 +278,9 @@ class _Engine:
             batch = self.batches[g]
             nxt = batch.context(obs[ln, rb], slots, rb, alone)
             terminal = term[ln, rb]
-            terms = np.ascontiguousarray(infos["reward_terms"][ln, rb][:, self.terms])
+            terms = infos["reward_terms"][ln, rb]  # a new array, rows in order
+            if self.terms is not None:
+                terms = np.ascontiguousarray(terms[:, self.terms])
             batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
             self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
             self.fresh[ln] = False

@@ -75,7 +75,7 @@ def _numpy_rows(in_space, group):
     lane, robot, key = lane[order], robot[order], key[order]
     per_lane = np.bincount(lane, minlength=len(group))
     bounds = [0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(lane)] if len(lane) else [0]
-    return lane, robot, key, per_lane, per_lane[lane] == 1, bounds
+    return lane, robot, key, per_lane, per_lane[lane] == 1, bounds, (key % 2) == 0
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -90,6 +90,7 @@ def test_the_rows_kernel_equals_the_numpy_formulation(seed):
     for name, a, b in zip(("lane", "robot", "key", "per_lane", "alone"), got, want):
         assert np.array_equal(a, b), name
     assert got[5].tolist() == want[5]
+    assert np.array_equal(got[6], want[6])  # the training rows
 
 
 @pytest.mark.parametrize("seed", range(4))
