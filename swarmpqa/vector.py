@@ -97,7 +97,7 @@ from swarmpqa.reset_options import ResetOptions, parse_reset_options
 from swarmpqa.rewards import RewardTerms
 from swarmpqa.scenarios import Scenario, make_scenario
 from swarmpqa.sensors import SonarModel
-from swarmpqa.vector_infos import SCATTERED, fresh_infos, live_actions, scatter_rows
+from swarmpqa.vector_infos import PER_ROBOT, fresh_infos, live_actions, scatter_rows
 from swarmpqa.world_configs import check_world_configs, world_configs_from_options
 from swarmpqa.worlds import WorldBatch, components
 
@@ -317,7 +317,7 @@ class SwarmVectorEnv:
                                  rows.partner, rows.period_end, rows.period_steps, rows.period_path,
                                  rows.period_separation),
                          rows.pairs, alive, self.batch.in_space,
-                         (obs, rewards, term, trunc, *(infos[k] for k in SCATTERED), finished))
+                         (obs, rewards, term, trunc, *(infos[k] for k in PER_ROBOT), finished))
             if self.metrics and rows.metrics:
                 infos["period_metrics"] = {divmod(int(rows.slots[k]), N): m for k, m in rows.metrics.items()}
             infos["episode_steps"] = self.batch.num_steps.copy()

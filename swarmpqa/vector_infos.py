@@ -2,8 +2,8 @@
 
 Every step and reset hands back new arrays (a caller may keep them), all zero, NaN or False until the
 step fills them: :func:`fresh_infos` makes them, :data:`PER_ROBOT` names those the step fills row by row
-(world-major robot rows), and :func:`scatter_rows` writes a step's rows into the outputs and those
-entries (:data:`SCATTERED`, in its order), the contacts tallied by partner kind, in one compiled call;
+(world-major robot rows, in the order :func:`scatter_rows` takes them), and :func:`scatter_rows` writes a
+step's rows into the outputs and those entries, the contacts tallied by partner kind, in one compiled call;
 :func:`live_actions` reads a step's actions of the robots that act, and finds the first bad one.
 """
 
@@ -14,11 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
-# the (num_envs, n_agents, ...) entries a step fills row by row
-PER_ROBOT = ("alive", "reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
-             "period_min_separation")
-# the infos entries scatter_rows fills, in the order of its ``out``
-SCATTERED = ("reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
+# the (num_envs, n_agents, ...) entries a step fills row by row, in the order of scatter_rows' ``out``
+PER_ROBOT = ("reward_terms", "outcome", "partner", "period_end", "period_steps", "period_path_length",
              "period_min_separation", "contacts", "alive")
 
 

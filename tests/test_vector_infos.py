@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarmpqa import vector_env
-from swarmpqa.vector_infos import PER_ROBOT, SCATTERED, fresh_infos, live_actions, scatter_rows
+from swarmpqa.vector_infos import PER_ROBOT, fresh_infos, live_actions, scatter_rows
 
 
 def test_fresh_infos_are_new_empty_arrays_of_the_documented_shapes():
@@ -27,7 +27,7 @@ def _scatter(slots, pairs, alive, in_space, E=2, N=3, D=2, T=4, sep=None):
             np.full(m, 7), np.full(m, 2.5), np.full(m, np.inf) if sep is None else np.asarray(sep, float))
     infos = fresh_infos(E, N, T, D, np.zeros(E, np.int64), metrics=False)
     out = (np.zeros((E * N, D), np.float32), np.zeros(E * N), np.zeros(E * N, bool), np.zeros(E * N, bool),
-           *(infos[k] for k in SCATTERED), np.zeros(E, bool))
+           *(infos[k] for k in PER_ROBOT), np.zeros(E, bool))
     scatter_rows(np.asarray(slots, np.int64), rows, np.asarray(pairs, np.int64).reshape(-1, 3), np.asarray(alive),
                  np.asarray(in_space), out)
     return rows, infos, out
