@@ -20,6 +20,8 @@ from swarmpqa.config import SwarmConfig
 # (section, field) of every config field that only a reset reads: what a world's map is drawn from
 MAP_FIELDS: tuple[tuple[str, str], ...] = (
     ("world", "obstacle_density"), ("world", "obstacle_shapes"), ("world", "obstacle_size"), ("scenario", "name"))
+
+
 def step_part(config: SwarmConfig) -> SwarmConfig:
     """``config`` with its :data:`MAP_FIELDS` at their defaults: what stepping a world (and a learner in it)
     depends on. Two worlds with equal step parts can share a batch."""
