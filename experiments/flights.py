@@ -3,7 +3,9 @@
 A study's run is a sequence of episodes -- training periods, greedy evaluations of a frozen copy -- that
 the run's *plan* asks for one at a time. A plan is a generator: it yields a :class:`Flight` (which learner
 flies which task, learning or not) and receives the :class:`~experiments.episodes.Episode` it gave; what
-it returns is the run's result. Two drivers fly plans:
+it returns is the run's result. A plan may also hand a sub-plan to fly beside it (:class:`Fork`: an
+evaluation of a frozen copy, which cannot change what the run trains after it) and wait for its sub-plans
+(:class:`Join`). Two drivers fly plans:
 
 * :func:`fly_alone` -- one plan on one :class:`~swarmpqa.env.SwarmEnv` through the PettingZoo dicts and
   :func:`~experiments.episodes.run_episode`, the loop every other policy is measured with;
@@ -11,7 +13,9 @@ it returns is the run's result. Two drivers fly plans:
   (its map kept, its tasks reset by seed; the worlds may draw their maps from different settings, the
   env's ``world_configs``), every learner sits in a slot of one
   :class:`~swarmpqa.learning.batch.LearnerBatch`, and each step is one env step and a few kernel calls for
-  all runs together. Runs move on independently: one may be training while another flies an evaluation.
+  all runs together. Runs move on independently: one may be training while another flies an evaluation,
+  and a run's forks fly in more worlds on its map (when the env has them) while the run trains on: the
+  steps a study takes are then its longest training chain's, not the sum of every run's flights.
 
 Both give every run the same result (``tests/test_experiments_flights.py`` compares them table for table):
 each learner meets exactly the observations, draws and updates it would alone, its rows in the order it
@@ -37,7 +41,7 @@ from swarmpqa.learning.batch import Context, LearnerBatch
 from swarmpqa.learning.behaviours import TERMS
 from swarmpqa.vector import SwarmVectorEnv
 
-Plan = Generator["Flight", Episode, Any]
+Plan = Generator["Flight | Fork | Join", "Episode | None", Any]  # each Flight is sent its Episode, the rest None
 _CONTACT_COLS = [("robot", "obstacle", "wall").index(p) for p in PARTNERS]  # vector env's kinds -> PARTNERS
 
 
@@ -64,42 +68,80 @@ class Timed(Episode):
     seconds: float = 0.0
 
 
+@dataclass(frozen=True)
+class Fork:
+    """A plan's request to fly the sub-plan ``plan`` beside itself: :func:`fly` starts it in a free lane of the
+    run (another world on the run's map) and goes on with the parent at once; without a free lane, and in
+    :func:`fly_alone`, the sub-plan flies first, to its end, in the parent's lane. Either way the parent
+    receives ``None``. A sub-plan must not depend on what its parent flies after the fork (an evaluation of a
+    frozen copy does not); it leaves its results where the parent reads them after a :class:`Join`."""
+
+    plan: Plan
+
+
+@dataclass(frozen=True)
+class Join:
+    """A plan's request to wait until every sub-plan it forked has finished (the parent then receives ``None``)."""
+
+
+JOIN = Join()
+
+
 # ---------------------------------------------------------------------------------------------- one run
 def fly_alone(plan: Plan, env: Any, map_seed: int) -> Any:
-    """Fly ``plan`` on ``env`` (reset once with ``map_seed`` to build the run's map) through the dicts."""
+    """Fly ``plan`` on ``env`` (reset once with ``map_seed`` to build the run's map) through the dicts, each
+    :class:`Fork` where the plan asks for it."""
     env.reset(seed=map_seed)
+    return _fly_alone(plan, env)
+
+
+def _fly_alone(plan: Plan, env: Any) -> Any:
     try:
-        flight = next(plan)
+        request = next(plan)
         while True:
-            agent = flight.agent
-            own = getattr(agent, "probe", None)
-            if flight.probe is not None:
-                agent.probe = flight.probe
-            t0 = time.perf_counter()
-            ep = run_episode(env, agent, seed=flight.seed, options={"keep_map": True}, learn=flight.learn,
-                             record=flight.record, snapshots=flight.snapshots)
-            seconds = time.perf_counter() - t0
-            if flight.probe is not None and not flight.learn:  # no learn calls: the runner names the outcomes
-                names = env.possible_agents
-                flight.probe.end_episode({names[r["robot"]]: r["outcome"] for r in ep.robots})
-            agent.probe = own
-            flight = plan.send(Timed(**vars(ep), seconds=seconds))
+            if isinstance(request, Fork):
+                _fly_alone(request.plan, env)
+                request = plan.send(None)
+            elif isinstance(request, Join):
+                request = plan.send(None)
+            else:
+                request = plan.send(_flight_alone(request, env))
     except StopIteration as stop:
         return stop.value
 
 
+def _flight_alone(flight: Flight, env: Any) -> Timed:
+    agent = flight.agent
+    own = getattr(agent, "probe", None)
+    if flight.probe is not None:
+        agent.probe = flight.probe
+    t0 = time.perf_counter()
+    ep = run_episode(env, agent, seed=flight.seed, options={"keep_map": True}, learn=flight.learn,
+                     record=flight.record, snapshots=flight.snapshots)
+    seconds = time.perf_counter() - t0
+    if flight.probe is not None and not flight.learn:  # no learn calls: the runner names the outcomes
+        names = env.possible_agents
+        flight.probe.end_episode({names[r["robot"]]: r["outcome"] for r in ep.robots})
+    agent.probe = own
+    return Timed(**vars(ep), seconds=seconds)
+
+
 # ---------------------------------------------------------------------------------------------- many runs
 def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv, timing: dict | None = None) -> list[Any]:
-    """Fly every ``(map_seed, plan)`` of ``runs`` at once, run ``k`` in world ``k`` of ``venv`` (a batched env
-    of ``len(runs)`` worlds, world ``k`` drawing run ``k``'s maps, ``autoreset=False``, ``metrics=True``);
-    return the plans' results in order. The runs' learners may differ in configuration (strategy, overrides): each
-    configuration has its own :class:`LearnerBatch`, and all share the env's steps. ``timing`` (a dict) is
-    filled with the seconds spent in the learners' kernel calls (``learner``), in the env's steps (``env``),
-    in all (``total``) and the agent-steps flown (``agent_steps``)."""
-    if venv.num_envs != len(runs) or venv.autoreset or not venv.metrics:
-        raise ValueError("fly needs a vector env of one world per run, autoreset=False and metrics=True")
+    """Fly every ``(map_seed, plan)`` of ``runs`` at once, run ``k`` in world ``k`` of ``venv`` and its
+    :class:`Fork`\\ s in worlds ``k + R``, ``k + 2R``, ... (``venv``: a batched env of a multiple of
+    ``R = len(runs)`` worlds, world ``k + iR`` drawing run ``k``'s maps, ``autoreset=False``,
+    ``metrics=True``); return the plans' results in order. The runs' learners may differ in configuration
+    (strategy, overrides): each configuration has its own :class:`LearnerBatch`, and all share the env's
+    steps. ``timing`` (a dict) is filled with the seconds spent in the learners' kernel calls (``learner``),
+    in the env's steps (``env``), in all (``total``) and the agent-steps flown (``agent_steps``)."""
+    R = len(runs)
+    if not R or venv.num_envs % R or venv.autoreset or not venv.metrics:
+        raise ValueError("fly needs a vector env of one world per run (or of a multiple of the runs), "
+                         "autoreset=False and metrics=True")
     engine = _Engine(venv, [plan for _, plan in runs])
-    venv.reset(seed=[int(s) for s, _ in runs])  # every run's map (and a first placement, as the single env)
+    # every lane's map: its run's (and a first placement, as the single env)
+    venv.reset(seed=[int(runs[k % R][0]) for k in range(venv.num_envs)])
     engine.start()
     t0 = time.perf_counter()
     while engine.step():
@@ -112,23 +154,30 @@ def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv, timing: dict | N
 class _Engine:
     """The step loop of :func:`fly` (see the module docstring).
 
-    Lane ``k`` is run ``k``: world ``k`` of the env, slot ``k`` of its configuration's learner batch for the
-    training learner and slot ``L + k`` for the frozen copy an evaluation flies. Each step's rows are the
-    live robots of every lane in flight, grouped by (batch, training or evaluation), lanes in order
-    within a group, robots in order within a lane: each group is one context, one selection and (training)
-    one update call.
+    Lane ``k`` is world ``k`` of the env and slot ``k`` of its configuration's learner batch for the training
+    learner, slot ``L + k`` for the frozen copy an evaluation flies. Run ``r`` (of ``R``) flies in lane ``r``
+    and its :class:`Fork`\\ s in the free lanes among ``r + R``, ``r + 2R``, ...: each lane holds a stack of
+    plans, the one on top flying (a sub-plan flown in its parent's lane sits above the parent). Each step's
+    rows are the live robots of every lane in flight, grouped by (batch, training or evaluation), lanes in
+    order within a group, robots in order within a lane: each group is one context, one selection and
+    (training) one update call.
     """
 
     def __init__(self, venv: SwarmVectorEnv, plans: list[Plan]) -> None:
         self.venv = venv
         self.plans = plans
         L, n = self.L, self.n = venv.num_envs, venv.n_agents
+        self.R = len(plans)
         self.flights: list[Flight | None] = [None] * L
-        self.results: list[Any] = [None] * L
+        self.results: list[Any] = [None] * self.R
+        self.stacks: list[list[Plan]] = [[] for _ in range(L)]  # each lane's plans, the flying one last
+        self.forks = [0] * self.R  # each run's sub-plans flying in other lanes
+        self.joining: dict[int, int] = {}  # run -> its lane waiting at a Join
+        self.resets: list[tuple[int, int]] = []  # (lane, seed) of the flights to start
         self.batches: list[LearnerBatch] = []
         self.lane_batch = np.full(L, -1, np.int64)
         self.group = np.full(L, -1, np.int64)  # 2 * batch + (0 training, 1 evaluation); -1: no flight
-        self.flying = L  # lanes whose plan has not finished
+        self.flying = 0  # lanes with a plan
         self.fresh = np.ones(L, bool)  # no context kept yet for the lane's robots
         terms = [venv.reward_names.index(t) for t in TERMS]
         self.terms = None if terms == list(range(len(venv.reward_names))) else terms  # None: the env's own order
@@ -156,25 +205,75 @@ class _Engine:
 
     # ------------------------------------------------------------------ flights
     def start(self) -> None:
-        self._advance(list(range(self.L)), [None] * self.L)
+        for r, plan in enumerate(self.plans):
+            self._push(r, plan)
+        self._start_flights()
 
-    def _advance(self, lanes: list[int], episodes: list[Episode | None]) -> None:
-        """Hand each lane's finished episode to its plan (or start it) and reset the worlds of the next flights."""
-        worlds, seeds = [], []
+    def _advance(self, lanes: list[int], episodes: list[Episode]) -> None:
+        """Hand each lane's finished episode to its plan and reset the worlds of the next flights."""
         for k, ep in zip(lanes, episodes):
+            self.flights[k], self.group[k] = None, -1
+            self._resume(k, ep)
+        self._start_flights()
+
+    def _push(self, k: int, plan: Plan) -> None:
+        """Start ``plan`` on top of lane ``k``'s stack."""
+        if not self.stacks[k]:
+            self.flying += 1
+        self.stacks[k].append(plan)
+        self._resume(k, None, first=True)
+
+    def _resume(self, k: int, value: Episode | None, first: bool = False) -> None:
+        """Send ``value`` to the plan on top of lane ``k`` (``first``: start it) and follow its requests until
+        it asks for a flight (queued in :attr:`resets`), waits at a :class:`Join`, or the lane runs empty."""
+        stack, r = self.stacks[k], k % self.R
+        while True:
             try:
-                flight = next(self.plans[k]) if ep is None else self.plans[k].send(ep)
+                request = next(stack[-1]) if first else stack[-1].send(value)
             except StopIteration as stop:
-                self.flights[k], self.results[k], self.group[k] = None, stop.value, -1
-                self.flying -= 1
-                continue
-            self._attach(k, flight)
-            self.flights[k] = flight
-            self.group[k] = 2 * self.lane_batch[k] + (0 if flight.learn else 1)
-            worlds.append(k)
-            seeds.append(int(flight.seed))
-        if not worlds:
+                stack.pop()
+                if stack:  # a sub-plan flown in its parent's lane: the parent goes on
+                    first, value = False, None
+                    continue
+                self._emptied(k, r, stop.value)
+                return
+            first, value = False, None
+            if isinstance(request, Fork):
+                lane = next((j for j in range(r + self.R, self.L, self.R) if not self.stacks[j]), None)
+                if lane is None:  # every lane of the run busy: the sub-plan flies here first
+                    stack.append(request.plan)
+                    first = True
+                else:
+                    self.forks[r] += 1
+                    self._push(lane, request.plan)
+            elif isinstance(request, Join):
+                if self.forks[r]:
+                    self.joining[r] = k
+                    return
+            else:
+                self._attach(k, request)
+                self.flights[k] = request
+                self.group[k] = 2 * self.lane_batch[k] + (0 if request.learn else 1)
+                self.resets.append((k, int(request.seed)))
+                return
+
+    def _emptied(self, k: int, r: int, value: Any) -> None:
+        """Lane ``k`` of run ``r`` has no plan left: the run's result (its own lane) or one fork fewer."""
+        self.flying -= 1
+        if k == r:
+            self.results[r] = value
             return
+        self.forks[r] -= 1
+        if not self.forks[r] and r in self.joining:
+            self._resume(self.joining.pop(r), None)
+
+    def _start_flights(self) -> None:
+        """Reset the worlds of the flights asked for (:attr:`resets`) and clear their lanes' tallies."""
+        if not self.resets:
+            return
+        self.resets.sort()
+        worlds, seeds = [k for k, _ in self.resets], [s for _, s in self.resets]
+        self.resets = []
         w = np.array(worlds)
         obs, _ = self.venv.reset_worlds(w, seed=seeds, options={"keep_map": True})
         self.obs[w] = obs[w]

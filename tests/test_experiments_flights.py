@@ -75,3 +75,29 @@ def test_fly_needs_one_world_per_run_and_the_metrics():
     venv = swarmpqa.vector_env(2, n_agents=3, autoreset=False)
     with pytest.raises(ValueError, match="metrics=True"):
         fly([(0, iter(())), (1, iter(()))], venv)
+    three = swarmpqa.vector_env(3, n_agents=3, autoreset=False, metrics=True)
+    with pytest.raises(ValueError, match="a multiple of the runs"):
+        fly([(0, iter(())), (1, iter(()))], three)
+
+
+def test_forks_fly_beside_training_in_more_worlds_and_change_nothing_but_the_steps(monkeypatch):
+    """A run's evaluations fork into the run's other worlds while it trains on (or fly in its own lane when
+    they are all busy: eval_every=1 asks for an evaluation every period, each longer than one): the results
+    are the same with 1, 2 or 3 worlds a run, and the batch takes fewer steps with more."""
+    from swarmpqa.vector import SwarmVectorEnv
+
+    calls = []
+    step = SwarmVectorEnv.step
+    monkeypatch.setattr(SwarmVectorEnv, "step", lambda self, a: (calls.append(self.num_envs), step(self, a))[1])
+    specs = [_spec("pqa", 0, eval_every=1), _spec("ra", 1, train_periods=6)]
+    alone = [_canon(run_crowd(s)) for s in specs]
+    steps = []
+    for lanes in (1, 2, 3):
+        calls.clear()
+        got = run_crowd_batch(specs, lanes=lanes)
+        assert [_canon(g) for g in got] == alone, lanes
+        assert set(calls) == {lanes * len(specs)}
+        steps.append(len(calls))
+    assert steps[1] < steps[0] and steps[2] <= steps[1], steps
+    with pytest.raises(ValueError, match="lanes must be a positive integer"):
+        run_crowd_batch(specs, lanes=0)

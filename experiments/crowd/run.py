@@ -34,7 +34,7 @@ from experiments.crowd.spec import (
 )
 from experiments.crowd.trained import run_trained
 from experiments.episodes import frozen_copy
-from experiments.flights import Flight, Plan, fly, fly_alone
+from experiments.flights import JOIN, Flight, Fork, Plan, fly, fly_alone
 from experiments.runner import Batching
 
 
@@ -64,19 +64,24 @@ def batch_key(spec: CrowdSpec) -> tuple | None:
     return (spec.n_agents, spec.max_steps)
 
 
-def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
+def run_crowd_batch(specs: Sequence[CrowdSpec], lanes: int | None = None) -> list[dict[str, Any]]:
     """:func:`run_crowd` of every spec (all :func:`batchable`, one :func:`batch_key`), flown together: run
-    ``k`` in world ``k`` of one batched env whose world ``k`` draws its maps as the run's setting does."""
+    ``k`` in world ``k`` of one batched env whose world ``k`` draws its maps as the run's setting does, and
+    its evaluations beside its training in worlds ``k + R``, ... (``lanes`` worlds a run, default
+    :data:`LANES`; the results do not depend on it, the steps the batch takes do)."""
     specs = list(specs)
+    lanes = LANES if lanes is None else lanes
     if not specs:
         return []
     if len({batch_key(s) for s in specs}) != 1 or batch_key(specs[0]) is None:
         raise ValueError("run_crowd_batch flies layered learners of one robot count and step limit only")
+    if not isinstance(lanes, int) or lanes < 1:
+        raise ValueError(f"run_crowd_batch: lanes must be a positive integer, got {lanes!r}")
     from swarmpqa.vector import vector_env
 
     # every run's own options: they differ in what draws a world's map only (batch_key)
-    venv = vector_env(len(specs), autoreset=False, metrics=True, world_options=[env_options(s) for s in specs],
-                      **env_options(specs[0]))
+    venv = vector_env(lanes * len(specs), autoreset=False, metrics=True,
+                      world_options=[env_options(s) for s in specs] * lanes, **env_options(specs[0]))
     runs = []
     for s in specs:
         runs.append((run_seeds(s)["map"], crowd_plan(s, make_env(s))))
@@ -84,6 +89,8 @@ def run_crowd_batch(specs: Sequence[CrowdSpec]) -> list[dict[str, Any]]:
 
 
 BATCHING = Batching(batch_key, run_crowd_batch, size=64)  # how the study's runs fly together
+LANES = 2  # worlds a run flies in on the batched env: its training, and an evaluation beside it (3: 7 % fewer
+# steps on the default study, for half again the worlds)
 
 
 def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
@@ -108,38 +115,55 @@ def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
         yield from _train_for_budget(run)
     else:
         yield from _train_for_periods(run)
+    yield JOIN
     return run.result()
 
 
 class _Run:
-    """What a run's plan accumulates: its rows, where training stands, the tasks it flew."""
+    """What a run's plan accumulates: its rows (in blocks, one per flown episode or evaluation point, in plan
+    order: an evaluation fills its blocks while the run trains on), where training stands, the tasks it flew."""
 
     def __init__(self, spec: CrowdSpec, env: Any, seeds: dict, policy: Any, probe: Any) -> None:
         self.spec, self.env, self.seeds, self.policy, self.probe = spec, env, seeds, policy, probe
         self.points = spec.eval_points()
         self.robots, self.teams, self.progress, self.diagnostics, self.phase_one = [], [], [], [], []
-        self.train_tasks, self.eval_tasks, self.replay = set(), [], None
+        self.train_tasks, self.eval_tasks, self.replay = set(), {}, None
         self.agent_steps, self.seconds, self.periods = 0, 0.0, 0
 
     def evaluate(self, point: int, frozen: Any, agent_steps: int | None, last: bool, period: int | None = None
                  ) -> Plan:
-        """Fly the held-out tasks with ``frozen`` (in evaluation mode) as evaluation point ``point``, taken after
-        ``period`` training periods (default: the periods done)."""
-        spec, seeds = self.spec, self.seeds
+        """A sub-plan (to :class:`~experiments.flights.Fork`): fly the held-out tasks with ``frozen`` (in
+        evaluation mode) as evaluation point ``point``, taken after ``period`` training periods (default: the
+        periods done). What the point reads of training (its progress row, the training diagnostics, which
+        start again) is taken now; the evaluation's rows fill their blocks as it flies."""
+        spec = self.spec
         head = {"point": point, "period": self.periods if period is None else period,
                 "agent_steps": None if spec.checkpoint else agent_steps}
-        eval_probe = None if self.probe is None else type(self.probe)()
+        robots, teams, diagnostics = [], [], []
+        self.robots.append(robots)
+        self.teams.append(teams)
+        self.progress.append({**head, "train_seconds": None if spec.checkpoint else self.seconds})
+        eval_probe = None
+        if self.probe is not None:
+            eval_probe = type(self.probe)()
+            diagnostics.append({**head, "phase": "train", **self.probe.summary(), **self.probe.tables(frozen)})
+            self.probe.clear()
+            self.diagnostics.append(diagnostics)
+        return self._evaluation(head, frozen, last, eval_probe, robots, teams, diagnostics)
+
+    def _evaluation(self, head: dict, frozen: Any, last: bool, probe: Any, robots: list, teams: list,
+                    diagnostics: list) -> Plan:
+        spec, seeds = self.spec, self.seeds
         eps = []
         for e, s in enumerate(seeds["eval"]):
-            ep = yield Flight(frozen, s, learn=False, record=spec.record and last and e == 0, probe=eval_probe)
+            ep = yield Flight(frozen, s, learn=False, record=spec.record and last and e == 0, probe=probe)
             row = {"phase": "eval", **head, "episode": e}
-            self.robots += [{**row, **r} for r in ep.robots]
-            self.teams.append({**row, **ep.team})
+            robots += [{**row, **r} for r in ep.robots]
+            teams.append({**row, **ep.team})
             eps.append(ep)
-        self.progress.append({**head, "train_seconds": None if spec.checkpoint else self.seconds})
-        if self.probe is not None:
-            self.diagnostics += _diagnostics(head, self.probe, eval_probe, frozen)
-        self.eval_tasks = [task_id(ep.starts, ep.goals) for ep in eps]
+        if probe is not None:
+            diagnostics.append({**head, "phase": "eval", **probe.summary()})
+        self.eval_tasks[head["point"]] = [task_id(ep.starts, ep.goals) for ep in eps]
         if last and eps[0].positions is not None:
             self.replay = replay(eps[0], seeds)
 
@@ -150,21 +174,27 @@ class _Run:
         self.seconds += ep.seconds
         self.agent_steps += sum(r["steps"] for r in ep.robots)
         head = {"phase": "train", "period": self.periods, "episode": self.periods}
-        self.robots += [{**head, **r} for r in ep.robots]
-        self.teams.append({**head, **ep.team})
+        self.robots.append([{**head, **r} for r in ep.robots])
+        self.teams.append([{**head, **ep.team}])
         self.train_tasks.add(task_id(ep.starts, ep.goals))
         self.periods += 1
         return ep
 
     def result(self) -> dict[str, Any]:
-        seen = sum(t in self.train_tasks for t in self.eval_tasks)
-        tables = {"robots": self.robots, "teams": self.teams, "progress": self.progress}
+        """The run's tables (call once every evaluation has flown: after a :class:`~experiments.flights.Join`)."""
+        eval_tasks = self.eval_tasks[max(self.eval_tasks)] if self.eval_tasks else []  # the last point's
+        seen = sum(t in self.train_tasks for t in eval_tasks)
+        tables = {"robots": _flat(self.robots), "teams": _flat(self.teams), "progress": self.progress}
         if self.diagnostics:
-            tables["diagnostics"] = self.diagnostics
+            tables["diagnostics"] = _flat(self.diagnostics)
         if self.phase_one:
             tables["phase_one"] = self.phase_one
         return {"tables": tables, "replay": self.replay,
-                "heldout": {"eval_tasks": len(self.eval_tasks), "seen_in_training": seen}}
+                "heldout": {"eval_tasks": len(eval_tasks), "seen_in_training": seen}}
+
+
+def _flat(blocks: list[list]) -> list:
+    return [row for block in blocks for row in block]
 
 
 def _train_for_periods(run: _Run) -> Plan:
@@ -178,7 +208,7 @@ def _train_for_periods(run: _Run) -> Plan:
             else:  # nothing to protect: a fixed policy, a loaded checkpoint or an untrained learner
                 frozen = run.policy
                 frozen.train(False)
-            yield from run.evaluate(run.points.index(p), frozen, run.agent_steps, p == spec.train_periods)
+            yield Fork(run.evaluate(run.points.index(p), frozen, run.agent_steps, p == spec.train_periods))
         if p == spec.train_periods:
             break
         yield from run.train(run.seeds["train"][p])
@@ -194,7 +224,7 @@ def _train_for_budget(run: _Run) -> Plan:
         start = run.agent_steps
         ep = yield from run.train(next(tasks), tuple(t - start for t in grid[done:]))
         for steps, copy_ in ep.snapshots:  # taken during the period just flown
-            yield from run.evaluate(done, copy_, start + steps, done == len(grid) - 1, period=run.periods - 1)
+            yield Fork(run.evaluate(done, copy_, start + steps, done == len(grid) - 1, period=run.periods - 1))
             done += 1
 
 
@@ -206,12 +236,3 @@ def _probe(policy: Any) -> Any:
 
     policy.probe = Probe()
     return policy.probe
-
-
-def _diagnostics(head: dict[str, Any], probe: Any, eval_probe: Any, policy: Any) -> list[dict[str, Any]]:
-    """Two rows at an evaluation point: the training steps since the previous point (with the tables'
-    coverage and Q change) and the greedy evaluation; the training counters start again."""
-    rows = [{**head, "phase": "train", **probe.summary(), **probe.tables(policy)},
-            {**head, "phase": "eval", **eval_probe.summary()}]
-    probe.clear()
-    return rows
