@@ -42,7 +42,7 @@ def _pyplot():
 
 def _save(fig, path: str | Path) -> Path:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=110)
     _pyplot().close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 
