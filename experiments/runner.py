@@ -129,7 +129,7 @@ def atomic_write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]],
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(fieldnames)
-    writer.writerows([_csv_cell(row.get(k)) for k in fieldnames] for row in rows)
+    writer.writerows(list(map(_csv_cell, map(row.get, fieldnames))) for row in rows)
     return atomic_write_text(path, buf.getvalue())
 
 
@@ -140,8 +140,11 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
 
 
 def _csv_cell(v: Any) -> Any:
-    if type(v) is str or type(v) is int:  # most cells: written as they are
+    t = type(v)
+    if t is str or t is int:  # most cells: written as they are
         return v
+    if t is float:
+        return v if math.isfinite(v) else ""
     if v is None:
         return ""
     if isinstance(v, float) and not np.isfinite(v):
