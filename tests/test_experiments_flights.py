@@ -101,3 +101,15 @@ def test_forks_fly_beside_training_in_more_worlds_and_change_nothing_but_the_ste
     assert steps[1] < steps[0] and steps[2] <= steps[1], steps
     with pytest.raises(ValueError, match="lanes must be a positive integer"):
         run_crowd_batch(specs, lanes=0)
+
+
+def test_agent_step_budgets_fork_their_mid_period_snapshots_the_same_with_any_lanes():
+    """The default study's learners train for a budget of agent-steps, evaluated on frozen copies taken
+    mid-period (at 128, 256, ... agent-steps); those evaluations fork beside the training that follows:
+    every run's result is its result alone, with one lane a run or two."""
+    specs = [_spec("pqa", 0, train_periods=0, budget=700), _spec("ra", 1, train_periods=0, budget=700),
+             _spec("pqa", 2, train_periods=0, budget=300, scenario="circle_swap", density=0.1)]
+    alone = [_canon(run_crowd(s)) for s in specs]
+    assert all(len(json.loads(a)["tables"]["progress"]) >= 3 for a in alone)  # 128, 256, ..., the budget
+    for lanes in (1, 2):
+        assert [_canon(g) for g in run_crowd_batch(specs, lanes=lanes)] == alone, lanes
