@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from experiments.collector import few_collections
 from experiments.provenance import git_revision
 from experiments.rundir import RunDirError, run_directory
 from experiments.runner import ResultStore, execute, run_key
@@ -68,10 +69,11 @@ def _run(study: Study, args: argparse.Namespace, specs: Sequence[Any], run_fn: C
     store = ResultStore(out)
     reused = {run_key(s) for s in specs if store.load(s) is not None}
     t0 = time.perf_counter()
-    records = execute(specs, run_fn, out, workers=args.workers, desc=f"{study.name} runs",
-                      progress=not args.no_progress, provenance={"git": git_revision()["commit"]},
-                      **study.execute_options(args))
-    summary = study.build_report(out, records, args, reused)
+    with few_collections():  # the runs flown in this process and the report
+        records = execute(specs, run_fn, out, workers=args.workers, desc=f"{study.name} runs",
+                          progress=not args.no_progress, provenance={"git": git_revision()["commit"]},
+                          **study.execute_options(args))
+        summary = study.build_report(out, records, args, reused)
     print(study.terminal_table(summary))
     print(f"finished {len(records)} runs ({len(reused)} reused) in {time.perf_counter() - t0:.0f} s; "
           f"report: {out / 'report.html'} (text: {out / 'summary.md'})")

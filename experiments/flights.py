@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from experiments import _flight_kernels as _fk
+from experiments.collector import few_collections
 from experiments.episodes import PARTNERS, Episode, _robot_row, _team_row, run_episode, snapshot
 from swarmpqa.codes import OUTCOMES
 from swarmpqa.learning.batch import Context, LearnerBatch
@@ -139,13 +140,14 @@ def fly(runs: Sequence[tuple[int, Plan]], venv: SwarmVectorEnv, timing: dict | N
     if not R or venv.num_envs % R or venv.autoreset or not venv.metrics:
         raise ValueError("fly needs a vector env of one world per run (or of a multiple of the runs), "
                          "autoreset=False and metrics=True")
-    engine = _Engine(venv, [plan for _, plan in runs])
-    # every lane's map: its run's (and a first placement, as the single env)
-    venv.reset(seed=[int(runs[k % R][0]) for k in range(venv.num_envs)])
-    engine.start()
-    t0 = time.perf_counter()
-    while engine.step():
-        pass
+    with few_collections():
+        engine = _Engine(venv, [plan for _, plan in runs])
+        # every lane's map: its run's (and a first placement, as the single env)
+        venv.reset(seed=[int(runs[k % R][0]) for k in range(venv.num_envs)])
+        engine.start()
+        t0 = time.perf_counter()
+        while engine.step():
+            pass
     if timing is not None:
         timing.update(engine.timing, total=time.perf_counter() - t0)
     return engine.results
