@@ -90,7 +90,7 @@ def run_crowd_batch(specs: Sequence[CrowdSpec], lanes: int | None = None) -> lis
 
 BATCHING = Batching(batch_key, run_crowd_batch, size=64)  # how the study's runs fly together
 LANES = 2  # worlds a run flies in on the batched env: its training, and an evaluation beside it (3: 7 % fewer
-# steps on the default study, for half again the worlds)
+# steps on the 40-run study of BENCHMARKS.md, 10 % on a 64-run unit of today's default, for half again the worlds)
 
 
 def crowd_plan(spec: CrowdSpec, env: Any) -> Plan:
