@@ -104,3 +104,22 @@ def test_bad_shapes_and_values_raise():
         q.load_state_dict(np.zeros((1, 3, 2)), np.zeros((1, 3, 2), np.int32))
     with pytest.raises(ValueError, match="non-finite"):
         q.load_state_dict(np.full((1, 2, 2), np.nan), np.zeros((1, 2, 2), np.int32))
+
+
+def test_copies_and_pickles_rebuild_the_views_over_one_copy_of_the_tables():
+    import copy
+    import pickle
+
+    q = QTable(2, 50, 6)
+    q.update(np.array([0, 1]), np.array([3, 7]), np.array([2, 5]), np.array([1.0, -1.0]), np.array([4, 8]),
+             np.array([False, True]))
+    one_table = q.q.nbytes + q.n.nbytes
+    assert len(pickle.dumps(q)) < 1.5 * one_table  # the flat views are not stored beside the tables
+    for c in (copy.deepcopy(q), pickle.loads(pickle.dumps(q))):
+        np.testing.assert_array_equal(c.q, q.q)
+        np.testing.assert_array_equal(c.n, q.n)
+        assert not np.shares_memory(c.q, q.q)
+        for view, base in ((c.q_rows, c.q), (c.n_rows, c.n), (c._q_flat, c.q), (c._n_flat, c.n)):
+            assert np.shares_memory(view, base)  # the copy's views read and write its own tables
+        c.update(np.array([0]), np.array([3]), np.array([2]), np.array([5.0]), np.array([4]), np.array([True]))
+        assert c.q[0, 3, 2] != q.q[0, 3, 2]  # and the original is untouched

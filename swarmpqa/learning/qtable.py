@@ -71,7 +71,14 @@ class QTable:
         self._n_flat = self.n.reshape(-1)
         self._aranges: dict[int, np.ndarray] = {}
 
-    def __setstate__(self, state: dict) -> None:  # copy.deepcopy and pickle: views become copies
+    _VIEWS = ("q_rows", "n_rows", "_q_flat", "_n_flat", "_aranges")
+
+    def __getstate__(self) -> dict:
+        """The state without the views (copy.deepcopy and pickle would copy each as a table of its own:
+        three copies of the values and of the counts); :meth:`__setstate__` rebuilds them."""
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._views()
 
