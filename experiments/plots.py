@@ -13,7 +13,6 @@ constrained layout, so titles, labels and legends do not overlap.
 
 from __future__ import annotations
 
-import io
 import math
 import textwrap
 from collections.abc import Mapping, Sequence
@@ -24,6 +23,9 @@ from typing import Any
 import numpy as np
 
 from experiments.runner import atomic_write_bytes
+from swarmpqa.render import png_bytes
+
+DPI = 110  # every figure's resolution
 
 # {panel title: {series label: (x, mean, low, high)}}
 Curves = Mapping[str, Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]]
@@ -41,10 +43,9 @@ def _pyplot():
 
 
 def _save(fig, path: str | Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    data = png_bytes(fig, DPI)
     _pyplot().close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(path, data)
 
 
 STYLES = ("-", "--", "-.", ":")

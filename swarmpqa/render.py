@@ -12,6 +12,7 @@ diamond (step limit). In a frame a robot still flying is a plain filled circle w
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -234,9 +235,28 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    tmp.write_bytes(png_bytes(fig, 110))
     tmp.replace(path)
     return path
+
+
+def png_bytes(fig: Any, dpi: float) -> bytes:
+    """Matplotlib figure ``fig`` as PNG at ``dpi``: the bytes ``fig.savefig(format="png", dpi=dpi)`` writes,
+    from one draw.
+
+    ``savefig`` draws a figure that has a layout engine twice: once to lay it out, then again to render it
+    with the layout frozen. An Agg canvas draw lays the figure out (constrained layout runs inside the draw)
+    and renders it in one pass at the same dpi, so the file is the same (``tests/test_render.py`` and
+    ``tests/test_experiments_plots.py`` compare the bytes) for about a fifth less time a figure."""
+    from matplotlib import image
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    buf = io.BytesIO()
+    image.imsave(buf, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi)
+    return buf.getvalue()
 
 
 def _draw_robot(ax: Any, path: np.ndarray, goal: np.ndarray | None, col: np.ndarray, radius: float | None,

@@ -59,3 +59,27 @@ def test_equal_series_get_their_own_style():
     plots.draw_panel(ax, plots.Panel("p", {"pqa": zero, "ra": zero, "apf": zero}, "period", "rate"))
     styles = {(ln.get_linestyle(), ln.get_marker()) for ln in ax.lines}
     assert len(styles) == 3 and ax.get_legend() is not None
+
+
+@pytest.mark.parametrize("legend", [False, True])
+def test_one_draw_writes_the_bytes_savefig_writes(legend):
+    """png_bytes draws once; savefig lays out and then draws again: the same file either way, for a grid
+    with a suptitle and a figure legend under the panels (constrained layout moves both)."""
+    import io
+
+    def figure():
+        x = np.array([0.0, 1, 2, 4, 8])
+        panels = [plots.Panel(f"panel {i}\nsecond line", {"pqa": (x, x / 8, x / 9, x / 7), "ra": (x, x / 10, x / 11,
+                              x / 9)}, "training periods", "rate", (-0.02, 1.02), logx=i % 2 == 0,
+                              hlines=((0.5, "target"),)) for i in range(4)]
+        fig, axes = plots._grid(len(panels))
+        for ax, panel in zip(axes, panels):
+            plots.draw_panel(ax, panel, legend=not legend)
+        if legend:
+            fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3)
+        plots._title(fig, "a title long enough to wrap " * 6, 3)
+        return fig
+
+    buf = io.BytesIO()
+    figure().savefig(buf, format="png", dpi=plots.DPI)
+    assert plots.png_bytes(figure(), plots.DPI) == buf.getvalue()

@@ -194,3 +194,23 @@ def test_trajectory_picture_with_outcomes_and_legend(tmp_path):
                                 title="two robots", radius=5.0, outcomes=["goal", "timeout"])
     with Image.open(out) as im:
         assert im.format == "PNG" and im.size[0] > 600
+
+
+def test_png_bytes_is_what_savefig_writes_in_one_draw():
+    """A plain Figure (no pyplot canvas) with constrained layout, an outside legend and a title: the one-draw
+    PNG is byte for byte the file savefig writes after its layout draw."""
+    import io
+
+    from matplotlib.figure import Figure
+
+    def figure():
+        fig = Figure(figsize=(5.0, 4.0), layout="constrained")
+        ax = fig.subplots()
+        ax.plot([0, 1, 2], [2, 0, 1], label="a path")
+        ax.set_title("a title\nover two lines")
+        fig.legend(loc="outside lower center", ncols=2)
+        return fig
+
+    buf = io.BytesIO()
+    figure().savefig(buf, format="png", dpi=110)
+    assert rnd.png_bytes(figure(), 110) == buf.getvalue()
