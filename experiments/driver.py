@@ -16,7 +16,7 @@ from typing import Any
 from experiments.collector import few_collections
 from experiments.provenance import git_revision
 from experiments.rundir import RunDirError, run_directory
-from experiments.runner import ResultStore, execute, run_key
+from experiments.runner import ResultStore, execute
 
 ReportFn = Callable[[Path, list[Mapping], argparse.Namespace, Collection[str]], Mapping[str, Any]]
 
@@ -66,13 +66,13 @@ def drive(study: Study, args: argparse.Namespace) -> int:
 def _run(study: Study, args: argparse.Namespace, specs: Sequence[Any], run_fn: Callable[[Any], dict],
          out: Path) -> int:
     study.write_config(out, args, specs)
-    store = ResultStore(out)
-    reused = {run_key(s) for s in specs if store.load(s) is not None}
+    finished = ResultStore(out).finished(specs)
+    reused = set(finished)
     t0 = time.perf_counter()
     with few_collections():  # the runs flown in this process and the report
         records = execute(specs, run_fn, out, workers=args.workers, desc=f"{study.name} runs",
                           progress=not args.no_progress, provenance={"git": git_revision()["commit"]},
-                          **study.execute_options(args))
+                          finished=finished, **study.execute_options(args))
         summary = study.build_report(out, records, args, reused)
     print(study.terminal_table(summary))
     print(f"finished {len(records)} runs ({len(reused)} reused) in {time.perf_counter() - t0:.0f} s; "

@@ -23,6 +23,7 @@ import json
 import math
 import multiprocessing
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -183,6 +184,22 @@ def _content_sha256(record: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
+_SHA_TAIL = re.compile(r', "sha256": "([0-9a-f]{64})"\}\n\Z')
+
+
+def _intact(text: str, record: Mapping[str, Any]) -> bool:
+    """Whether ``record`` (read from ``text``) carries the checksum of its content. A file as
+    :meth:`ResultStore.save` writes it is the content's canonical JSON with the checksum appended as its
+    last key, so the checksum is checked over the file's own text; any other layout is dumped again
+    (:func:`_content_sha256`: a run's ~0.5 MB of rows, ~10x the time)."""
+    tail = _SHA_TAIL.search(text)
+    if tail is not None and tail.group(1) == record.get("sha256"):
+        body = text[:tail.start()] + "}"
+        if hashlib.sha256(body.encode()).hexdigest() == tail.group(1):
+            return True
+    return record.get("sha256") == _content_sha256(record)
+
+
 class ResultStore:
     """One JSON file per finished run under ``<out>/runs/``; a file counts only if it matches its spec.
 
@@ -202,14 +219,24 @@ class ResultStore:
         """The finished record of ``spec``, or ``None`` if absent, unreadable or made by another spec."""
         key = run_key(spec)
         try:
-            record = json.loads(self.path(key).read_text(encoding="utf-8"))
+            text = self.path(key).read_text(encoding="utf-8")
+            record = json.loads(text)
         except (OSError, ValueError):
             return None
         if not isinstance(record, dict) or record.get("key") != key or record.get("spec") != spec_dict(spec):
             return None
-        if "result" not in record or record.get("sha256") != _content_sha256(record):
+        if "result" not in record or not _intact(text, record):
             return None
         return record
+
+    def finished(self, specs: Iterable[Any]) -> dict[str, dict]:
+        """The finished records of ``specs`` by run key (those :meth:`load` finds)."""
+        records = {}
+        for spec in specs:
+            rec = self.load(spec)
+            if rec is not None:
+                records[rec["key"]] = rec
+        return records
 
     def save(self, spec: Any, result: dict, elapsed_s: float) -> dict:
         """Write the record of a finished run, with the store's provenance (e.g. the code revision)."""
@@ -295,7 +322,7 @@ def _progress(total: int, initial: int, desc: str, enabled: bool):
 def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: int = 1,
             backend: str = "process", address: str | None = None, desc: str = "runs",
             progress: bool = True, provenance: Mapping[str, Any] | None = None,
-            batching: Batching | None = None) -> list[dict]:
+            batching: Batching | None = None, finished: Mapping[str, dict] | None = None) -> list[dict]:
     """Run every spec without a finished result; return all records in the order of ``specs``.
 
     ``workers`` bounds the local process pool (1 runs in this process) or the local Ray instance's CPUs
@@ -303,7 +330,8 @@ def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: in
     with ``provenance`` (say, the git revision) so that a report can tell when resumed runs mix code
     versions: a run's key depends on its spec only. With ``batching`` the runs it keys fly in units of
     several runs (:class:`Batching`); each run's record is what ``fn`` alone gives it, but for the measured
-    seconds (a unit's are shared out over its runs).
+    seconds (a unit's are shared out over its runs). ``finished`` (run key -> record) are the records the
+    caller already read from this store (:meth:`ResultStore.finished`), not read again.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -313,11 +341,7 @@ def execute(specs: Sequence[Any], fn: RunFn, out_dir: str | Path, *, workers: in
     if len(set(keys)) != len(keys):
         raise ValueError("two run specs have the same key; every run must differ in some field")
     store = ResultStore(out_dir, provenance)
-    records: dict[str, dict] = {}
-    for spec, key in zip(specs, keys):
-        rec = store.load(spec)
-        if rec is not None:
-            records[key] = rec
+    records = dict(finished) if finished is not None else store.finished(specs)
     todo = [s for s, k in zip(specs, keys) if k not in records]
     units = units_of(todo, batching, workers if backend == "process" else max(workers, 1))
     batch_fn = None if batching is None else batching.fn

@@ -290,3 +290,29 @@ def test_a_saved_record_carries_the_checksum_a_load_recomputes(tmp_path):
     assert store.load(ToySpec("z", 3)) == record
     assert record["result"]["rows"][0] == {"a": 1, "b": 0.1 + 0.2, "c": None, "d": True, "e": "s", "f": 0.5,
                                            "g": [0, 1, 2], "h": None, "i": [1, 2.5]}
+
+
+def test_the_checksum_is_checked_over_the_saved_text_and_any_other_layout_is_dumped_again(tmp_path):
+    specs = [ToySpec("t", 0)]
+    rec = runner.execute(specs, toy_run, tmp_path, progress=False)[0]
+    path = runner.ResultStore(tmp_path).path(rec["key"])
+    text = path.read_text()
+    assert text.endswith(f', "sha256": "{rec["sha256"]}"}}\n')  # the layout the text check reads
+    total = json.dumps(rec["result"]["total"])
+    path.write_text(text.replace(f'"total": {total}', '"total": 123.0'))  # edited in place, layout kept
+    assert '"total": 123.0' in path.read_text() and runner.ResultStore(tmp_path).load(specs[0]) is None
+    path.write_text(json.dumps(rec, indent=2))  # another layout, content and checksum intact: still finished
+    assert runner.ResultStore(tmp_path).load(specs[0]) == rec
+    data = dict(rec, elapsed_s=rec["elapsed_s"] + 1)  # ... but not once its content changed
+    path.write_text(json.dumps(data, indent=2))
+    assert runner.ResultStore(tmp_path).load(specs[0]) is None
+
+
+def test_records_the_caller_read_are_not_read_again(tmp_path, monkeypatch):
+    specs = [ToySpec("k", s) for s in range(3)]
+    runner.execute(specs[:2], toy_run, tmp_path, progress=False)
+    finished = runner.ResultStore(tmp_path).finished(specs)
+    assert sorted(finished) == sorted(runner.run_key(s) for s in specs[:2])
+    monkeypatch.setattr(runner.ResultStore, "load", lambda self, spec: pytest.fail("read again"))
+    got = runner.execute(specs, toy_run, tmp_path, progress=False, finished=finished)
+    assert [r["key"] for r in got] == [runner.run_key(s) for s in specs] and got[0] == finished[got[0]["key"]]
