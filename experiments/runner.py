@@ -23,7 +23,6 @@ import json
 import math
 import multiprocessing
 import os
-import re
 import signal
 import tempfile
 import threading
@@ -184,20 +183,17 @@ def _content_sha256(record: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
-_SHA_TAIL = re.compile(r', "sha256": "([0-9a-f]{64})"\}\n\Z')
-
-
 def _intact(text: str, record: Mapping[str, Any]) -> bool:
     """Whether ``record`` (read from ``text``) carries the checksum of its content. A file as
     :meth:`ResultStore.save` writes it is the content's canonical JSON with the checksum appended as its
     last key, so the checksum is checked over the file's own text; any other layout is dumped again
     (:func:`_content_sha256`: a run's ~0.5 MB of rows, ~10x the time)."""
-    tail = _SHA_TAIL.search(text)
-    if tail is not None and tail.group(1) == record.get("sha256"):
-        body = text[:tail.start()] + "}"
-        if hashlib.sha256(body.encode()).hexdigest() == tail.group(1):
+    sha = record.get("sha256")
+    tail = f', "sha256": "{sha}"}}\n'
+    if isinstance(sha, str) and text.endswith(tail):
+        if hashlib.sha256((text[:-len(tail)] + "}").encode()).hexdigest() == sha:
             return True
-    return record.get("sha256") == _content_sha256(record)
+    return sha == _content_sha256(record)
 
 
 class ResultStore:
