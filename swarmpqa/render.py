@@ -241,8 +241,8 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
 
 
 def png_bytes(fig: Any, dpi: float) -> bytes:
-    """Matplotlib figure ``fig`` as PNG at ``dpi``: the bytes ``fig.savefig(format="png", dpi=dpi)`` writes,
-    from one draw.
+    """Matplotlib figure ``fig`` as PNG at ``dpi``: the bytes ``fig.savefig(format="png", dpi=dpi)`` writes
+    under matplotlib's default ``savefig.*`` settings (face colour, no transparency), from one draw.
 
     ``savefig`` draws a figure that has a layout engine twice: once to lay it out, then again to render it
     with the layout frozen. An Agg canvas draw lays the figure out (constrained layout runs inside the draw)
