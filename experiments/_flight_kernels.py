@@ -1,12 +1,14 @@
 """The flights engine's per-step book-keeping as compiled calls: the step's rows (:func:`rows_of`), the
-episodes' tallies (:func:`book`) and the lanes that finished (:func:`finished_lanes`).
+episodes' tallies (:func:`book`), the lanes that finished (:func:`finished_lanes`), and the rows a training
+group's update reads (:func:`gather`) and its next selection keeps (:func:`kept_rows`, :func:`merged`).
 
 Every batched step of :func:`experiments.flights.fly` adds the step to each lane's episode under way --
 steps, returns, contacts, each robot's outcome and the step it finished at -- and to the probes'
 counters (robot-steps by driving behaviour, behaviour switches, who drove at a period's end). Written as
 numpy operations that is some thirty small array calls a step, each costing more than its arithmetic;
-here it is one loop over the step's rows. ``tests/test_experiments_flight_kernels.py`` checks each kernel
-against its numpy formulation number for number.
+here it is one loop over the step's rows (and the same for the gathers and masks around the learners'
+calls). ``tests/test_experiments_flight_kernels.py`` checks each kernel against its numpy formulation
+number for number.
 """
 
 from __future__ import annotations
@@ -142,4 +144,66 @@ def finished_lanes(per_lane, in_space):
                 left = left or in_space[k, r]
             if not left:
                 out.append(k)
+    return out
+
+
+@njit(cache=True)
+def gather(lane, robot, obs, terminated, truncated, reward_terms, cols):
+    """The step's outputs at the rows ``(lane[i], robot[i])``, as a training group's update reads them: the
+    observations ``(m, D)``, ``terminated`` ``(m,)``, ``terminated or truncated`` ``(m,)`` (the period ended)
+    and the reward terms ``(m, len(cols))``, columns ``cols`` of the env's ``(L, n, T)`` terms in that order
+    -- what ``obs[lane, robot]``, ``terminated[lane, robot]``, ... give, in one call."""
+    m = lane.shape[0]
+    x = np.empty((m, obs.shape[2]), obs.dtype)
+    terminal = np.empty(m, np.bool_)
+    done = np.empty(m, np.bool_)
+    terms = np.empty((m, cols.shape[0]))
+    for i in range(m):
+        k, r = lane[i], robot[i]
+        x[i] = obs[k, r]
+        terminal[i] = terminated[k, r]
+        done[i] = terminated[k, r] or truncated[k, r]
+        for c in range(cols.shape[0]):
+            terms[i, c] = reward_terms[k, r, cols[c]]
+    return x, terminal, done, terms
+
+
+@njit(cache=True)
+def kept_rows(done, was, fresh, group, training_group, tables, base, states, allowed, applicable):
+    """The rows of a training group's last update whose contexts the next selection keeps -- robot still
+    flying (``~done``), lane not reset since (``~fresh[was]``) and still in this group (``group[was] ==
+    training_group``) -- and the context arrays (``tables, base, states, allowed, applicable``) at those
+    rows: ``(all kept, tables, base, states, allowed, applicable)``, the arrays themselves when every row
+    is kept (what ``Context.take(keep)`` gives, in one call)."""
+    m = done.shape[0]
+    keep = np.empty(m, np.bool_)
+    count = 0
+    for i in range(m):
+        k = was[i]
+        keep[i] = not done[i] and not fresh[k] and group[k] == training_group
+        count += keep[i]
+    if count == m:
+        return True, tables, base, states, allowed, applicable
+    rows = np.empty(count, np.int64)
+    o = 0
+    for i in range(m):
+        if keep[i]:
+            rows[o] = i
+            o += 1
+    return False, tables[rows], base[rows], states[rows], allowed[rows], applicable[rows]
+
+
+@njit(cache=True)
+def merged(new, kept, fresh):
+    """One context array of a group's rows: ``fresh`` (the new flights' rows, where ``new``) and ``kept`` (the
+    others) interleaved in row order -- ``out[~new], out[new] = kept, fresh``."""
+    out = np.empty((new.shape[0],) + kept.shape[1:], kept.dtype)
+    a = b = 0
+    for i in range(new.shape[0]):
+        if new[i]:
+            out[i] = fresh[b]
+            b += 1
+        else:
+            out[i] = kept[a]
+            a += 1
     return out

@@ -181,8 +181,7 @@ class _Engine:
         self.group = np.full(L, -1, np.int64)  # 2 * batch + (0 training, 1 evaluation); -1: no flight
         self.flying = 0  # lanes with a plan
         self.fresh = np.ones(L, bool)  # no context kept yet for the lane's robots
-        terms = [venv.reward_names.index(t) for t in TERMS]
-        self.terms = None if terms == list(range(len(venv.reward_names))) else terms  # None: the env's own order
+        self.terms = np.array([venv.reward_names.index(t) for t in TERMS], np.int64)  # the env's columns of TERMS
         self.obs = np.zeros((L, n, venv.obs_layout.size), np.float32)
         self.pending: dict[int, tuple[Context, np.ndarray, np.ndarray]] = {}  # batch -> last update's next contexts
         # the episode under way in every lane
@@ -377,13 +376,10 @@ class _Engine:
         selection (``pending``)."""
         for g, ln, rb, slots, ctx, bh, acts, alone in learning:
             batch = self.batches[g]
-            nxt = batch.context(obs[ln, rb], slots, rb, alone)
-            terminal = term[ln, rb]
-            terms = infos["reward_terms"][ln, rb]  # a new array, rows in order
-            if self.terms is not None:
-                terms = np.ascontiguousarray(terms[:, self.terms])
+            x, terminal, done, terms = _fk.gather(ln, rb, obs, term, trunc, infos["reward_terms"], self.terms)
+            nxt = batch.context(x, slots, rb, alone)
             batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
-            self.pending[g] = (nxt, terminal | trunc[ln, rb], ln)
+            self.pending[g] = (nxt, done, ln)
             self.fresh[ln] = False
 
     def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray,
@@ -395,17 +391,12 @@ class _Engine:
         if pending is None or new.all():
             return batch.context(self.obs[lanes, robots], slots, robots, alone)
         nxt, done, was = pending
-        keep = ~done & ~self.fresh[was] & (self.group[was] == 2 * g)
-        kept = nxt if keep.all() else nxt.take(keep)  # every row kept: the update's arrays, read-only from here
+        # every row kept: the update's own arrays, read-only from here
+        _, *kept = _fk.kept_rows(done, was, self.fresh, self.group, 2 * g, *nxt)
         if not new.any():
-            return kept
+            return Context(*kept)
         fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new], alone[new])
-        parts = []
-        for a_kept, a_fresh in zip(kept, fresh):
-            out = np.empty((len(lanes),) + a_kept.shape[1:], a_kept.dtype)
-            out[~new], out[new] = a_kept, a_fresh
-            parts.append(out)
-        return Context(*parts)
+        return Context(*(_fk.merged(new, a_kept, a_fresh) for a_kept, a_fresh in zip(kept, fresh)))
 
     def _book(self, lane, robot, behaviour, learn_row, actions, rew, term, trunc, infos) -> None:
         """The step's accounting for every lane's episode (returns, contacts, outcomes, metrics) and probes:

@@ -1,4 +1,4 @@
-"""The flights engine's book-keeping kernel equals its numpy formulation, number for number."""
+"""The flights engine's book-keeping kernels equal their numpy formulations, number for number."""
 
 from __future__ import annotations
 
@@ -100,3 +100,59 @@ def test_the_finished_lanes_are_those_that_stepped_and_have_no_robot_left(seed):
     after = rng.random((12, 3)) < 0.3
     want = np.flatnonzero((per_lane > 0) & ~after.any(axis=1)).tolist()
     assert _fk.finished_lanes(per_lane, after) == want
+
+
+def _rows(rng, L, n, m):
+    flat = np.sort(rng.choice(L * n, size=m, replace=False))
+    return flat // n, flat % n
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_gather_kernel_equals_fancy_indexing(seed):
+    rng = np.random.default_rng(seed)
+    L, n, D, T = 5, 4, 9, 5
+    lane, robot = _rows(rng, L, n, int(rng.integers(0, L * n)))
+    obs = rng.normal(size=(L, n, D)).astype(np.float32)
+    term, trunc = rng.random((L, n)) < 0.3, rng.random((L, n)) < 0.3
+    terms = rng.normal(size=(L, n, T))
+    cols = rng.permutation(T)[:4].astype(np.int64)
+    x, terminal, done, got = _fk.gather(lane, robot, obs, term, trunc, terms, cols)
+    assert x.dtype == np.float32 and np.array_equal(x, obs[lane, robot])
+    assert np.array_equal(terminal, term[lane, robot])
+    assert np.array_equal(done, term[lane, robot] | trunc[lane, robot])
+    assert np.array_equal(got, terms[lane, robot][:, cols])
+
+
+def _context(rng, m):
+    return (rng.integers(0, 50, m), rng.integers(0, 500, m), rng.integers(0, 9, (m, 7)),
+            rng.random((m, 3, 6)) < 0.5, rng.random((m, 3)) < 0.5)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_kept_rows_are_the_numpy_mask_and_take(seed):
+    rng = np.random.default_rng(seed)
+    L, m = 6, int(rng.integers(0, 20))
+    was = np.sort(rng.integers(0, L, m))
+    p = [0.0, 0.3][seed % 2]  # every row kept, or some dropped
+    done, fresh = rng.random(m) < p, rng.random(L) < p
+    group = np.where(rng.random(L) < p, 3, 2).astype(np.int64)
+    ctx = _context(rng, m)
+    every, *kept = _fk.kept_rows(done, was, fresh, group, 2, *ctx)
+    keep = ~done & ~fresh[was] & (group[was] == 2)
+    assert every == keep.all()
+    for a, b in zip(kept, ctx):
+        assert np.array_equal(a, b[keep]) and a.dtype == b.dtype
+        assert (a is b) == bool(keep.all())  # all kept: the arrays themselves
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_merged_rows_interleave_as_masked_assignment_does(seed):
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 15))
+    new = rng.random(m) < 0.4
+    kept, fresh = _context(rng, int((~new).sum())), _context(rng, int(new.sum()))
+    for a, b in zip(kept, fresh):
+        want = np.empty((m,) + a.shape[1:], a.dtype)
+        want[~new], want[new] = a, b
+        got = _fk.merged(new, a, b)
+        assert got.dtype == a.dtype and np.array_equal(got, want)
