@@ -83,7 +83,9 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.slow
 def test_kill_mid_run_loses_no_finished_run(tmp_path):
     out = tmp_path / "crowd"
-    args = [*SMOKE, "--seeds", "4", "--workers", "2", "--out", str(out)]
+    # units of one run: the runs' files land one by one (two workers' units of four equal runs finish, and
+    # are saved, within milliseconds of each other: the kill could come after both)
+    args = [*SMOKE, "--seeds", "4", "--workers", "2", "--batch-size", "1", "--out", str(out)]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "experiments.crowd", *args], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
