@@ -32,7 +32,8 @@ from typing import Any
 
 from experiments import cli, report_html, stats
 from experiments.crowd.metrics import PRIVILEGED, bounds, panel_name, setting_of, shown
-from experiments.runner import BACKENDS, atomic_write_text
+from experiments.files import atomic_write_text
+from experiments.runner import BACKENDS
 from experiments.tables import caption, fmt_ci, markdown_table
 from swarmpqa.masks import MASKS
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.runner import atomic_write_bytes
+from experiments.files import atomic_write_bytes
 from swarmpqa.render import png_bytes
 
 DPI = 110  # every figure's resolution

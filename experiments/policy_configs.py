@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from experiments.runner import json_ready
+from experiments.files import json_ready
 
 
 def _fields(config: Any) -> dict[str, Any]:

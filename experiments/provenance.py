@@ -12,7 +12,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from experiments.runner import atomic_write_json, spec_dict
+from experiments.files import atomic_write_json
+from experiments.runner import spec_dict
 
 PACKAGES = ("swarmpqa", "numpy", "scipy", "gymnasium", "pettingzoo", "pymunk", "numba", "matplotlib", "pillow",
             "tqdm", "ray", "torch", "pyrvo")

@@ -16,7 +16,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-from experiments.runner import atomic_write_text
+from experiments.files import atomic_write_text
 
 MIME = {".png": "image/png", ".gif": "image/gif"}
 _CODE = re.compile(r"`([^`]+)`")

@@ -24,7 +24,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from experiments.runner import atomic_write_json, json_ready
+from experiments.files import atomic_write_json, json_ready
 
 IDENTITY_FILE = "identity.json"
 LOCK_FILE = ".lock"

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from experiments import runner
+from experiments import files, runner
 from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
@@ -135,9 +135,9 @@ def test_batched_and_run_by_run_studies_write_the_same_tables(tmp_path):
         res = _cli(*flags, *extra, "--out", str(tmp_path / name), cwd=tmp_path)
         assert res.returncode == 0, res.stderr[-2000:]
     for table in ("robots.csv", "teams.csv", "endpoints.csv", "diagnostics.csv"):
-        a, b = (runner.read_csv(tmp_path / d / table) for d in ("batched", "alone"))
+        a, b = (files.read_csv(tmp_path / d / table) for d in ("batched", "alone"))
         assert a == b and a, table
     drop = ("train_seconds",)
-    a, b = ([{k: v for k, v in r.items() if k not in drop} for r in runner.read_csv(tmp_path / d / "progress.csv")]
+    a, b = ([{k: v for k, v in r.items() if k not in drop} for r in files.read_csv(tmp_path / d / "progress.csv")]
             for d in ("batched", "alone"))
     assert a == b

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from experiments import runner
+from experiments import files
 from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec
@@ -18,7 +18,7 @@ def test_run_is_a_pure_function_of_its_spec():
     spec = _spec(record=True)
     a, b = run_crowd(spec), run_crowd(spec)
     # NaN-free form (NaN != NaN); the training seconds are measured, everything else computed
-    assert runner.json_ready(without_timings(a)) == runner.json_ready(without_timings(b))
+    assert files.json_ready(without_timings(a)) == files.json_ready(without_timings(b))
     robots = a["tables"]["robots"]
     n_evals = len(spec.eval_points())
     assert spec.eval_points() == [0, 1, 2] and n_evals == 3
@@ -41,13 +41,13 @@ def test_evaluation_does_not_change_training():
     # evaluation flies a deep copy: the training rows are the same whether it evaluates every 10 or 50 periods
     a = run_crowd(_spec(train_periods=50, eval_every=10, max_steps=30))
     b = run_crowd(_spec(train_periods=50, eval_every=50, max_steps=30))
-    assert runner.json_ready(_rows(a, "train")) == runner.json_ready(_rows(b, "train"))
+    assert files.json_ready(_rows(a, "train")) == files.json_ready(_rows(b, "train"))
     assert sorted({r["period"] for r in _rows(a, "eval")}) == [0, 10, 20, 30, 40, 50]
     assert sorted({r["period"] for r in _rows(b, "eval")}) == [0, 50]
     for p in (0, 50):  # the common evaluation points evaluate the same policy on the same tasks
         same = [[{k: v for k, v in r.items() if k != "point"} for r in _rows(res, "eval") if r["period"] == p]
                 for res in (a, b)]
-        assert runner.json_ready(same[0]) == runner.json_ready(same[1])
+        assert files.json_ready(same[0]) == files.json_ready(same[1])
 
 
 def test_evaluation_tasks_are_held_out():

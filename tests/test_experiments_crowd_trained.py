@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments import runner
+from experiments import files
 from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import run_crowd
 from experiments.crowd.spec import CrowdSpec, run_seeds, training_tasks
@@ -31,7 +31,7 @@ def _eval_rows(result, point=None):
     rows = [r for r in result["tables"]["robots"] if r["phase"] == "eval"]
     last = max(r["point"] for r in rows) if point is None else point
     skip = ("point", "period", "agent_steps")
-    return runner.json_ready([{k: v for k, v in r.items() if k not in skip} for r in rows if r["point"] == last])
+    return files.json_ready([{k: v for k, v in r.items() if k not in skip} for r in rows if r["point"] == last])
 
 
 @pytest.mark.parametrize("policy", list(NEEDS))
@@ -62,7 +62,7 @@ def test_a_trained_run_is_a_function_of_its_spec_but_its_seconds():
     pytest.importorskip("stable_baselines3")
     spec = _spec("sb3_ppo", train_steps=300, eval_every_steps=150)
     a, b = run_crowd(spec), run_crowd(spec)
-    assert runner.json_ready(without_timings(a)) == runner.json_ready(without_timings(b))
+    assert files.json_ready(without_timings(a)) == files.json_ready(without_timings(b))
 
 
 def test_deep_policies_train_on_the_layered_learners_tasks_in_order():
@@ -105,7 +105,7 @@ def test_the_study_trains_mappo_sb3_ppo_and_dqn_and_reloads_them_by_name_and_pat
     assert [f.name.split("-")[0] for f in folders] == ["dqn", "mappo", "sb3_ppo"]
     for name in ("learning_experience.png", "progress.csv", "eval_curve.csv"):
         assert (trained / name).exists()
-    curve = runner.read_csv(trained / "eval_curve.csv")
+    curve = files.read_csv(trained / "eval_curve.csv")
     assert {r["method"] for r in curve} == {"layered:pqa", "layered:ra", "mappo", "sb3_ppo", "dqn"}
     assert all(r["agent_steps"] != "" and r["train_seconds"] != "" for r in curve)
     res = _cli("--policy", ",".join(f"{f.name.split('-')[0]}:{f}" for f in folders), "--out",
@@ -116,7 +116,7 @@ def test_the_study_trains_mappo_sb3_ppo_and_dqn_and_reloads_them_by_name_and_pat
     assert summary.count("was trained on") == 3 and "the setting it flies here" in summary
 
     def final(path, method):
-        rows = [r for r in runner.read_csv(path / "robots.csv") if r["phase"] == "eval" and r["method"] == method]
+        rows = [r for r in files.read_csv(path / "robots.csv") if r["phase"] == "eval" and r["method"] == method]
         last = max(int(r["point"]) for r in rows)
         keep = ("seed", "episode", "robot", *ROBOT_FIELDS, "contacts_obstacle", "contacts_wall", "contacts_robot",
                 "return")

@@ -10,8 +10,8 @@ import swarmpqa
 from experiments.crowd.evaluation import without_timings
 from experiments.crowd.run import BATCHING, batch_key, run_crowd, run_crowd_batch
 from experiments.crowd.spec import CrowdSpec
+from experiments.files import json_ready
 from experiments.flights import fly
-from experiments.runner import json_ready
 
 
 def _canon(result: dict) -> str:

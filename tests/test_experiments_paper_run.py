@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from experiments import runner
+from experiments import files
 from experiments.paper.run import PERIOD_FIELDS, run_paper
 from experiments.paper.spec import PaperSpec
 
@@ -11,7 +11,7 @@ def test_run_rows_and_determinism():
     spec = PaperSpec("pqa", 0.1, 0, 0, periods=3, max_steps=80, first_distance=40.0, final_distance=80.0,
                      eval_max_steps=80, eval_every=2, eval_episodes=2)
     a, b = run_paper(spec), run_paper(spec)
-    assert runner.json_ready(a) == runner.json_ready(b)
+    assert files.json_ready(a) == files.json_ready(b)
     rows = a["tables"]["periods"]
     assert [r["period"] for r in rows] == [0, 1, 2] and set(PERIOD_FIELDS) <= set(rows[0])
     phase_one = a["tables"]["phase_one"]  # two-phase training by default: goal approach, then static avoidance
@@ -36,5 +36,5 @@ def test_evaluation_does_not_change_training():
     base = {"periods": 20, "max_steps": 100, "final_distance": 100.0, "eval_max_steps": 60}
     a = run_paper(PaperSpec("pqa", 0.1, 0, 0, eval_every=5, **base))
     b = run_paper(PaperSpec("pqa", 0.1, 0, 0, eval_every=20, **base))
-    assert runner.json_ready(a["tables"]["periods"]) == runner.json_ready(b["tables"]["periods"])
+    assert files.json_ready(a["tables"]["periods"]) == files.json_ready(b["tables"]["periods"])
     assert [r for r in a["tables"]["eval"] if r["period"] in (0, 20)] == b["tables"]["eval"]

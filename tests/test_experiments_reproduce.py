@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from experiments import runner
+from experiments import files, runner
 from experiments.crowd.evaluation import without_timings
 
 
@@ -18,7 +18,7 @@ def _stored(out, spec):
 
 def _as_stored(result):
     """A fresh result as the run file holds it (JSON: tuples as lists, NaN as null)."""
-    return json.loads(json.dumps(runner.json_ready(result)))
+    return json.loads(json.dumps(files.json_ready(result)))
 
 
 def test_crowd_config_json_reproduces_the_run(tmp_path):
@@ -47,7 +47,7 @@ def test_crowd_config_json_reproduces_the_run(tmp_path):
 
     again = crowd_args.specs_from_config(config)
     assert again == specs
-    assert json.loads(json.dumps(runner.json_ready(policy_configs(again)))) == config["policies"]
+    assert json.loads(json.dumps(files.json_ready(policy_configs(again)))) == config["policies"]
     for spec in (again[0], again[-1]):
         assert without_timings(_as_stored(run_crowd(spec))) == without_timings(_stored(tmp_path, spec)["result"])
 

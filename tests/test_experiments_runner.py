@@ -1,4 +1,4 @@
-"""Tests of experiments.runner: keys, seeds, atomic files, skip-finished and the process pool."""
+"""Tests of experiments.runner: keys, seeds, the result store, skip-finished and the process pool."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from experiments import runner
+from experiments import files, runner
 
 
 @dataclass(frozen=True)
@@ -48,17 +48,6 @@ def test_seed_sequence_depends_only_on_material():
     assert s1 == runner.derive_seeds("x", 3, n=4)
     assert s1 != runner.derive_seeds("x", 4, n=4)
     assert len(set(s1)) == 4
-
-
-def test_atomic_csv_and_json_round_trip(tmp_path):
-    rows = [{"a": 1, "b": 0.5}, {"a": 2, "c": "x", "b": float("nan")}]
-    p = runner.atomic_write_csv(tmp_path / "t.csv", rows)
-    back = runner.read_csv(p)
-    assert [r["a"] for r in back] == ["1", "2"] and back[1]["b"] == "" and back[0]["c"] == ""
-    j = runner.atomic_write_json(tmp_path / "t.json",
-                                 {"v": np.float32(1.5), "n": float("inf"), "k": np.int64(3)})
-    assert json.loads(j.read_text()) == {"k": 3, "n": None, "v": 1.5}
-    assert not [q for q in tmp_path.iterdir() if q.name.endswith(".tmp")]
 
 
 def test_execute_skips_finished_and_ignores_corrupt(tmp_path):
@@ -118,8 +107,8 @@ def test_fresh_and_resumed_runs_give_the_same_columns_in_the_same_order(tmp_path
                                   ["name", "seed"])
     expected = [["name", "seed", "a", "m", "z"]] * 3
     assert [list(r) for r in resumed["rows"]] == [list(r) for r in fresh["rows"]] == expected
-    runner.atomic_write_csv(tmp_path / "a.csv", resumed["rows"])
-    runner.atomic_write_csv(tmp_path / "b.csv", fresh["rows"])
+    files.atomic_write_csv(tmp_path / "a.csv", resumed["rows"])
+    files.atomic_write_csv(tmp_path / "b.csv", fresh["rows"])
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
 
 

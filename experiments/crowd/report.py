@@ -19,8 +19,9 @@ from experiments.crowd import endpoints, figures, headline, learner, tables
 from experiments.crowd.metrics import SPEC_COLUMNS, method_of, shown
 from experiments.crowd.spec import CrowdSpec, make_env, run_seeds, trainer_options
 from experiments.crowd.summary import checkpoint_notes, comparison_sentence, study_markdown, summary_markdown
+from experiments.files import atomic_write_csv, atomic_write_text
 from experiments.policy_configs import policy_config, trainer_config
-from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
+from experiments.runner import collect_tables, spec_dict
 from experiments.tables import fmt_metric, markdown_table
 
 

@@ -19,7 +19,8 @@ from typing import Any
 
 from experiments.crowd.evaluation import evaluate, replay, task_id
 from experiments.crowd.spec import CrowdSpec, env_options, make_env, run_seeds, trainer_options, training_tasks
-from experiments.runner import atomic_write_json, run_key
+from experiments.files import atomic_write_json
+from experiments.runner import run_key
 from policies.training import Progress, Snapshot, train
 from swarmpqa.masks import Masked
 from swarmpqa.policy import policy_entry

@@ -12,12 +12,13 @@ from pathlib import Path
 from typing import Any
 
 from experiments import cli, provenance, report_html
+from experiments.files import atomic_write_csv, atomic_write_text
 from experiments.paper import figures, tables
 from experiments.paper.metrics import SPEC_COLUMNS, arm_of
 from experiments.paper.spec import PaperSpec, make_env, task_seeds
 from experiments.paper.summary import summary_markdown
 from experiments.policy_configs import policy_config
-from experiments.runner import atomic_write_csv, atomic_write_text, collect_tables, spec_dict
+from experiments.runner import collect_tables, spec_dict
 
 
 def write_run_config(out: Path, args: Namespace, specs: Sequence[PaperSpec]) -> Path:
