@@ -173,8 +173,8 @@ def kept_rows(done, was, fresh, group, training_group, tables, base, states, all
     """The rows of a training group's last update whose contexts the next selection keeps -- robot still
     flying (``~done``), lane not reset since (``~fresh[was]``) and still in this group (``group[was] ==
     training_group``) -- and the context arrays (``tables, base, states, allowed, applicable``) at those
-    rows: ``(all kept, tables, base, states, allowed, applicable)``, the arrays themselves when every row
-    is kept (what ``Context.take(keep)`` gives, in one call)."""
+    rows: ``(tables, base, states, allowed, applicable)``, the arrays themselves when every row is kept
+    (what ``Context.take(keep)`` gives, in one call)."""
     m = done.shape[0]
     keep = np.empty(m, np.bool_)
     count = 0
@@ -183,14 +183,14 @@ def kept_rows(done, was, fresh, group, training_group, tables, base, states, all
         keep[i] = not done[i] and not fresh[k] and group[k] == training_group
         count += keep[i]
     if count == m:
-        return True, tables, base, states, allowed, applicable
+        return tables, base, states, allowed, applicable
     rows = np.empty(count, np.int64)
     o = 0
     for i in range(m):
         if keep[i]:
             rows[o] = i
             o += 1
-    return False, tables[rows], base[rows], states[rows], allowed[rows], applicable[rows]
+    return tables[rows], base[rows], states[rows], allowed[rows], applicable[rows]
 
 
 @njit(cache=True)

@@ -392,7 +392,7 @@ class _Engine:
             return batch.context(self.obs[lanes, robots], slots, robots, alone)
         nxt, done, was = pending
         # every row kept: the update's own arrays, read-only from here
-        _, *kept = _fk.kept_rows(done, was, self.fresh, self.group, 2 * g, *nxt)
+        kept = _fk.kept_rows(done, was, self.fresh, self.group, 2 * g, *nxt)
         if not new.any():
             return Context(*kept)
         fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new], alone[new])

@@ -137,9 +137,9 @@ def test_the_kept_rows_are_the_numpy_mask_and_take(seed):
     done, fresh = rng.random(m) < p, rng.random(L) < p
     group = np.where(rng.random(L) < p, 3, 2).astype(np.int64)
     ctx = _context(rng, m)
-    every, *kept = _fk.kept_rows(done, was, fresh, group, 2, *ctx)
+    kept = _fk.kept_rows(done, was, fresh, group, 2, *ctx)
     keep = ~done & ~fresh[was] & (group[was] == 2)
-    assert every == keep.all()
+    assert len(kept) == len(ctx)
     for a, b in zip(kept, ctx):
         assert np.array_equal(a, b[keep]) and a.dtype == b.dtype
         assert (a is b) == bool(keep.all())  # all kept: the arrays themselves
