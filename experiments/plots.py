@@ -23,9 +23,7 @@ from typing import Any
 import numpy as np
 
 from experiments.files import atomic_write_bytes
-from swarmpqa.render import png_bytes
-
-DPI = 110  # every figure's resolution
+from swarmpqa.render import DPI, png_bytes
 
 # {panel title: {series label: (x, mean, low, high)}}
 Curves = Mapping[str, Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]]

@@ -32,6 +32,7 @@ MARKERS = {
     "timeout": ("D", "step limit (timeout)"),
 }
 END_MARKER = {"goal": "reached", "collision": "collision", "timeout": "timeout"}  # outcome -> marker
+DPI = 110  # the resolution of every matplotlib figure the project saves (trajectory pictures, report figures)
 
 
 def _pil():
@@ -235,7 +236,7 @@ def plot_trajectories(obstacles: Sequence[Any], trajectories: np.ndarray, goals:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.png")
-    tmp.write_bytes(png_bytes(fig, 110))
+    tmp.write_bytes(png_bytes(fig, DPI))
     tmp.replace(path)
     return path
 
