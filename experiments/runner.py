@@ -78,13 +78,18 @@ def _content_sha256(record: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
+def _checksum_tail(sha: Any) -> str:
+    """How :meth:`ResultStore.save` ends a record's file: the checksum as the last key of its JSON object."""
+    return f', "sha256": "{sha}"}}\n'
+
+
 def _intact(text: str, record: Mapping[str, Any]) -> bool:
     """Whether ``record`` (read from ``text``) carries the checksum of its content. A file as
     :meth:`ResultStore.save` writes it is the content's canonical JSON with the checksum appended as its
     last key, so the checksum is checked over the file's own text; any other layout is dumped again
     (:func:`_content_sha256`: a run's ~0.5 MB of rows, ~10x the time)."""
     sha = record.get("sha256")
-    tail = f', "sha256": "{sha}"}}\n'
+    tail = _checksum_tail(sha)
     if isinstance(sha, str) and text.endswith(tail):
         if hashlib.sha256((text[:-len(tail)] + "}").encode()).hexdigest() == sha:
             return True
@@ -142,7 +147,7 @@ class ResultStore:
         record["sha256"] = sha = hashlib.sha256(text.encode()).hexdigest()
         # written as the text already dumped, the checksum appended as its last key (one line: an indented
         # dump runs json's Python encoder, ~3x slower on a run's ~0.5 MB of rows)
-        atomic_write_text(self.path(record["key"]), f'{text[:-1]}, "sha256": "{sha}"}}\n')
+        atomic_write_text(self.path(record["key"]), text[:-1] + _checksum_tail(sha))
         return record
 
 
