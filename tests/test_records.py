@@ -18,7 +18,7 @@ from swarmpqa.learning import _kernels as _lk
 from swarmpqa.learning import _select_kernels as _sel
 from swarmpqa.learning.batch import Context
 from swarmpqa.learning.qtable import QTable
-from swarmpqa.world import _grid_kernels, _solver
+from swarmpqa.world import _chipmunk, _grid_kernels, _solver
 
 # kernel -> {parameter: the record it is}
 TAKES = {
@@ -43,6 +43,8 @@ TAKES = {
     _solver._command: {"bodies": _solver.Bodies, "poses": _solver.Poses, "chipmunk": _solver.Chipmunk,
                        "scratch": _solver.Scratch, "params": _solver.SolverParams},
     _solver.physics: {"out": _solver.SolverOut, "params": _solver.SolverParams},
+    _solver.take_over: {"handover": _solver.Handover, "membership": _chipmunk.Membership,
+                        "scratch": _solver.Scratch, "params": _solver.SolverParams},
     _lk.q_update: {"table": _lk.Table},
     _lk.features: {"params": _lk.FeatureParams},
     _lk.feature_row: {"params": _lk.FeatureParams},

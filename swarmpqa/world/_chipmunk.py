@@ -50,6 +50,23 @@ CHIPMUNK = Chipmunk(
     get_body=_function("pmSpaceBodyGetIteratorFuncBatched"),
     arbiter_iterator=_function("pmSpaceArbiterIteratorFuncBatched"))
 
+
+class Membership(NamedTuple):
+    """The C addresses of the chipmunk functions that move objects between spaces (the add functions return
+    their argument, which a kernel's ``void`` call leaves unread)."""
+
+    remove_body: int  # cpSpaceRemoveBody(space, body)
+    remove_shape: int  # cpSpaceRemoveShape(space, shape)
+    add_body: int  # cpSpaceAddBody(space, body)
+    add_shape: int  # cpSpaceAddShape(space, shape)
+    update_position: int  # cpBodyUpdatePosition(body, dt)
+
+
+MEMBERSHIP = Membership(
+    remove_body=_function("cpSpaceRemoveBody"), remove_shape=_function("cpSpaceRemoveShape"),
+    add_body=_function("cpSpaceAddBody"), add_shape=_function("cpSpaceAddShape"),
+    update_position=_function("cpBodyUpdatePosition"))
+
 F, _AF = pbatch.BodyFields, pbatch.ArbiterFields  # F: the body fields
 VELOCITY_FIELDS = F.ANGLE | F.VELOCITY
 POSE_FIELDS = F.ANGLE | F.POSITION
@@ -134,7 +151,7 @@ def _codegen(argtypes: str):
 
 @intrinsic
 def call_pd(typingctx, fn, a, x):
-    """``fn(a, x)``: cpSpaceStep(space, dt)."""
+    """``fn(a, x)``: cpSpaceStep(space, dt), cpBodyUpdatePosition(body, dt)."""
     if isinstance(fn, types.Integer) and isinstance(a, types.Integer) and isinstance(x, types.Float):
         return types.none(fn, a, x), _codegen("pd")
     return None
@@ -142,7 +159,7 @@ def call_pd(typingctx, fn, a, x):
 
 @intrinsic
 def call_pp(typingctx, fn, a, b):
-    """``fn(a, b)``: reindex(space, body), set_body / get_body(body, data)."""
+    """``fn(a, b)``: reindex(space, body), set_body / get_body(body, data), :class:`Membership`'s calls."""
     if all(isinstance(t, types.Integer) for t in (fn, a, b)):
         return types.none(fn, a, b), _codegen("pp")
     return None

@@ -23,10 +23,10 @@ from numba import njit
 
 from swarmpqa.codes import OBSTACLE, ROBOT, WALL
 from swarmpqa.world import _chipmunk as cm
-from swarmpqa.world._chipmunk import ARBITER_FIELDS, CHIPMUNK, Chipmunk, Scratch, address, scratch
+from swarmpqa.world._chipmunk import ARBITER_FIELDS, CHIPMUNK, MEMBERSHIP, Chipmunk, Scratch, address, scratch
 
-__all__ = ["ARBITER_FIELDS", "CHIPMUNK", "Bodies", "Chipmunk", "Poses", "Scratch", "SolverOut", "SolverParams",
-           "address", "params", "physics", "scratch"]
+__all__ = ["ARBITER_FIELDS", "CHIPMUNK", "MEMBERSHIP", "Bodies", "Chipmunk", "Handover", "Poses", "Scratch",
+           "SolverOut", "SolverParams", "address", "params", "physics", "scratch", "take_over"]
 
 
 class Bodies(NamedTuple):
@@ -102,6 +102,47 @@ def _set(fn, body, data, scratch, angle, x, y, columns):
     records[columns[1] + 1] = y
     cm.count(head)[0] = 0
     cm.call_pp(fn, body, data)
+
+
+class Handover(NamedTuple):
+    """The C addresses of a world's pymunk objects that a kept-map reset moves into a new space
+    (:func:`take_over`)."""
+
+    static_body: np.ndarray  # (K,) int64 cpBody* of the walls and obstacles, in the order a new build adds them
+    static_shape: np.ndarray  # (K,) int64 their cpShape*
+    body: np.ndarray  # (n,) int64 the robots' cpBody*
+    shape: np.ndarray  # (n,) int64 their cpShape*
+
+
+@njit(cache=True)
+def take_over(old, new, handover, was_in, positions, headings, membership, set_body, scratch, params):
+    """Move a world's objects (``handover``, a :class:`Handover`) from space ``old`` into space ``new`` with the
+    chipmunk calls a new build makes, in its order: the statics out, their bodies in, then their shapes
+    (chipmunk numbers shapes by the order a space receives them), then each robot out (where ``was_in``),
+    reset and posed at ``positions`` / ``headings``, and in. A robot's reset: a zero-length position update
+    clears the solver's bias velocities (chipmunk applies a step's overlap correction at the next step's
+    position update), then zero velocity, then the pose. ``membership`` is
+    :data:`~swarmpqa.world._chipmunk.MEMBERSHIP`, ``params`` a :class:`SolverParams` (its record offsets)."""
+    static_body, static_shape, body, shape = handover
+    remove_body, remove_shape, add_body, add_shape, update_position = membership
+    head, records, set_velocity, set_pose, get_position, arbiters, arbiter_ints, arbiter_floats = scratch
+    n, step_length, substeps, tolerance, max_settle, velocity_columns, pose_columns, strides = params
+    for k in range(static_body.shape[0]):
+        cm.call_pp(remove_body, old, static_body[k])
+        cm.call_pp(remove_shape, old, static_shape[k])
+    for k in range(static_body.shape[0]):
+        cm.call_pp(add_body, new, static_body[k])
+    for k in range(static_shape.shape[0]):
+        cm.call_pp(add_shape, new, static_shape[k])
+    for i in range(body.shape[0]):
+        if was_in[i]:
+            cm.call_pp(remove_body, old, body[i])
+            cm.call_pp(remove_shape, old, shape[i])
+        cm.call_pd(update_position, body[i], 0.0)
+        _set(set_body, body[i], set_velocity, scratch, headings[i], 0.0, 0.0, velocity_columns)
+        _set(set_body, body[i], set_pose, scratch, headings[i], positions[i, 0], positions[i, 1], pose_columns)
+        cm.call_pp(add_body, new, body[i])
+        cm.call_pp(add_shape, new, shape[i])
 
 
 @njit(cache=True)

@@ -133,6 +133,7 @@ class PhysicsWorld:
         here = np.array([_solver.address(space._space)], np.int64)
         if reuse:  # the same bodies in the same order: only the space is new
             self.addresses = previous.addresses._replace(space=here)
+            self._handover = previous._handover
         else:
             statics = [(ident, kind, index) for ident, (kind, index) in self._owner.items() if kind != ROBOT]
             self.addresses = _solver.Bodies(
@@ -142,6 +143,11 @@ class PhysicsWorld:
                 static_ident=np.array([[x for x, _, _ in statics]], np.uint64),
                 static_kind=np.array([[k for _, k, _ in statics]], np.int64),
                 static_index=np.array([[j for _, _, j in statics]], np.int64))
+            self._handover = plain(_solver.Handover(
+                static_body=np.array([_solver.address(b._body) for b, _ in self._statics], np.int64),
+                static_shape=np.array([_solver.address(sh._shape) for _, sh in self._statics], np.int64),
+                body=self.addresses.body,
+                shape=np.array([_solver.address(sh._shape) for sh in self.shapes], np.int64)))
         self._params = previous._params if reuse and previous.config is config else plain(_solver.params(
             len(self.bodies), config.robot.step_length, config.robot.n_substeps, SETTLE_TOLERANCE, MAX_SETTLE))
 
@@ -168,34 +174,15 @@ class PhysicsWorld:
     def _take_over(self, previous: PhysicsWorld, positions: np.ndarray, headings: np.ndarray) -> None:
         """The previous world's walls, obstacles and robots moved into this space (the same map): the
         chipmunk calls of pymunk's ``previous.space.remove`` and ``self.space.add`` in the order a new build
-        makes them -- the statics out, their bodies in, then their shapes (chipmunk numbers shapes by the
-        order a space receives them), then each robot out, reset to a new body's state, posed and in -- so
-        the space is the one a new build makes; the two ``Space`` objects' records (their object sets,
-        each object's space) are left as those calls leave them, without pymunk's per-object checks and
-        property calls (which cost ~0.35 ms a kept-map reset of 8 robots at 20 % obstacles).
-
-        A robot's reset: a zero-length position update clears the solver's bias velocities (chipmunk
-        applies a step's overlap correction at the next step's position update), then the velocity."""
+        makes them, each robot reset to a new body's state and posed, in one compiled call
+        (:func:`swarmpqa.world._solver.take_over`) -- so the space is the one a new build makes; the two
+        ``Space`` objects' records (their object sets, each object's space) are left as those calls leave
+        them, without pymunk's per-object checks and property calls."""
         old, new = previous.space, self.space
-        o, n = old._space, new._space
-        for body, shape in self._statics:
-            _cp.cpSpaceRemoveBody(o, body._body)
-            _cp.cpSpaceRemoveShape(o, shape._shape)
-        for body, _ in self._statics:
-            _cp.cpSpaceAddBody(n, body._body)
-        for _, shape in self._statics:
-            _cp.cpSpaceAddShape(n, shape._shape)
-        for i, (body, shape, p, a) in enumerate(zip(self.bodies, self.shapes, positions, headings)):
-            cb = body._body
-            if previous.in_space[i]:
-                _cp.cpSpaceRemoveBody(o, cb)
-                _cp.cpSpaceRemoveShape(o, shape._shape)
-            _cp.cpBodyUpdatePosition(cb, 0.0)
-            _cp.cpBodySetVelocity(cb, (0.0, 0.0))
-            _cp.cpBodySetPosition(cb, (float(p[0]), float(p[1])))
-            _cp.cpBodySetAngle(cb, float(a))
-            _cp.cpSpaceAddBody(n, cb)
-            _cp.cpSpaceAddShape(n, shape._shape)
+        _solver.take_over(_solver.address(old._space), _solver.address(new._space), previous._handover,
+                          previous.in_space, np.asarray(positions, float).reshape(-1, 2),
+                          np.asarray(headings, float).reshape(-1), _solver.MEMBERSHIP, _solver.CHIPMUNK.set_body,
+                          _solver.scratch(), previous._params)
         ref = weakref.ref(new)
         bodies = [b for b, _ in self._statics] + self.bodies
         shapes = [s for _, s in self._statics] + self.shapes
