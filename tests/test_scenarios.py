@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from swarmpqa import parallel_env
 from swarmpqa.config import SCENARIOS, config_from_kwargs
 from swarmpqa.scenarios import SCENARIO_TYPES, CircleSwapScenario, make_scenario
+from swarmpqa.world import _grid_kernels
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.geometry import Grid, occupancy
+
+PLACEMENTS_DIGEST = "7e96bf881d94dfbd"  # test_random_placements_are_pinned
 
 
 def _min_pair_distance(p: np.ndarray) -> float:
@@ -147,3 +154,32 @@ def test_unknown_scenario_names_the_field():
     with pytest.raises(ValueError, match="scenario.name"):
         make_scenario("maze")
     assert set(SCENARIO_TYPES) == set(SCENARIOS)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 11), st.integers(0, 7), st.integers(0, 4), st.integers(0, 2**32 - 1))
+def test_carving_a_placed_point_clears_the_disc_window_as_numpy_slicing_does(r, c, k, seed):
+    """``_grid_kernels.carve`` is ``mask[r0:r1, c0:c1] &= ~disc[window]`` of the disc centred on (r, c), clipped."""
+    rng = np.random.default_rng(seed)
+    mask = rng.random((12, 8)) < 0.7
+    disc = rng.random((2 * k + 1, 2 * k + 1)) < 0.6
+    want = mask.copy()
+    h, w = mask.shape
+    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
+    want[r0:r1, c0:c1] &= ~disc[r0 - r + k:r1 - r + k, c0 - c + k:c1 - c + k]
+    _grid_kernels.carve(mask, disc, r, c)
+    np.testing.assert_array_equal(mask, want)
+
+
+def test_random_placements_are_pinned():
+    """The sampler's draws, on a fixed map and generator: a digest of the placements (starts, goals, headings)
+    of a few generators -- what a change of the sampler's arithmetic or its draws would change."""
+    env = parallel_env(n_agents=8, obstacle_density=0.2)
+    env.reset(seed=7)
+    batch = env.unwrapped.batch
+    digest = hashlib.sha256()
+    for seed in range(20):
+        p = batch.scenarios[0].place(batch.world_configs[0], np.random.default_rng(seed), batch.free[0])
+        for a in (p.starts, p.goals, p.headings):
+            digest.update(np.ascontiguousarray(a, np.float64).tobytes())
+    assert digest.hexdigest()[:16] == PLACEMENTS_DIGEST

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarmpqa.config import SwarmConfig
+from swarmpqa.world import _grid_kernels
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.geometry import Obstacle, generate_obstacles
 
@@ -51,16 +52,18 @@ class Scenario:
         sampler = _Sampler(free, 2 * config.robot.radius + config.scenario.clearance, rng)
         dist = start_distance if start_distance is not None else config.scenario.start_distance
         if goals is None:
-            goals = [sampler.draw(lambda p: True, "goal") for _ in range(n)]
+            goals = [sampler.draw(None, "goal") for _ in range(n)]
         else:
             goals = [np.asarray(g, float) for g in goals]
             for g in goals:
                 sampler.block(g)
         starts = []
+        lo = config.scenario.min_start_goal_distance
         for g in goals:
             if dist is None:
-                lo = config.scenario.min_start_goal_distance
-                starts.append(sampler.draw(lambda p, g=g, lo=lo: np.hypot(*(p - g)) >= lo, "start", soft=True))
+                gx, gy = float(g[0]), float(g[1])
+                starts.append(sampler.draw(lambda x, y, gx=gx, gy=gy: np.hypot(x - gx, y - gy) >= lo, "start",
+                                           soft=True))
             else:
                 starts.append(sampler.ring(g, dist))
         headings = rng.uniform(-np.pi, np.pi, n)
@@ -68,7 +71,11 @@ class Scenario:
 
 
 class _Sampler:
-    """Draws separated points from the free cells of a :class:`FreeSpace` by rejection."""
+    """Draws separated points from the free cells of a :class:`FreeSpace` by rejection.
+
+    A point is a cell centre ``((col + 0.5) * cell, (row + 0.5) * cell)``; the draws' arithmetic is on
+    Python floats (the same IEEE operations as on numpy's), so the points are the same whichever form ran.
+    """
 
     def __init__(self, free: FreeSpace, sep: float, rng: np.random.Generator) -> None:
         self.free, self.sep, self.rng = free, sep, rng
@@ -76,7 +83,7 @@ class _Sampler:
         self.cells = free.main_placeable_cells()  # (F, 2) rows, cols
         if not len(self.cells):
             raise ValueError("no free space to place robots: lower world.obstacle_density")
-        cell = free.grid.cell
+        cell = self.cell = float(free.grid.cell)
         self.reach = int(np.ceil(sep / cell))
         off = np.arange(-self.reach, self.reach + 1) * cell
         self.disc = off[:, None] ** 2 + off[None, :] ** 2 < sep**2
@@ -84,27 +91,31 @@ class _Sampler:
     def _xy(self, rc: np.ndarray) -> np.ndarray:
         return (rc[::-1] + 0.5) * self.free.grid.cell
 
-    def _take(self, rc: np.ndarray) -> np.ndarray:
-        r, c, k = int(rc[0]), int(rc[1]), self.reach
-        h, w = self.mask.shape
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, h), max(c - k, 0), min(c + k + 1, w)
-        self.mask[r0:r1, c0:c1] &= ~self.disc[r0 - r + k:r1 - r + k, c0 - c + k:c1 - c + k]
-        return self._xy(rc)
+    def _take(self, r: int, c: int) -> np.ndarray:
+        """Take cell ``(r, c)``: the disc around it leaves the mask; its centre is returned."""
+        _grid_kernels.carve(self.mask, self.disc, r, c)
+        return np.array([(c + 0.5) * self.cell, (r + 0.5) * self.cell])
 
     def block(self, point: np.ndarray) -> None:
         """Keep the disc around ``point`` (a given goal) free of other placements."""
-        self._take(np.array(self.free.grid.index(np.asarray(point, float))))
+        r, c = self.free.grid.index(np.asarray(point, float))
+        self._take(int(r), int(c))
 
     def draw(self, pred, what: str, soft: bool = False) -> np.ndarray:
+        """A free cell's centre drawn uniformly from the cells, by rejection, where ``pred(x, y)`` holds
+        (``None``: anywhere)."""
+        cells, mask, rng, n, cell = self.cells, self.mask, self.rng, len(self.cells), self.cell
         for _ in range(2000):
-            rc = self.cells[int(self.rng.integers(len(self.cells)))]
-            if self.mask[rc[0], rc[1]] and pred(self._xy(rc)):
-                return self._take(rc)
+            r, c = cells[int(rng.integers(n))].tolist()
+            if mask[r, c] and (pred is None or pred((c + 0.5) * cell, (r + 0.5) * cell)):
+                return self._take(r, c)
         left = np.argwhere(self.mask)  # exhaustive fallback, still deterministic
-        ok = [rc for rc in left if pred(self._xy(rc))] or (list(left) if soft else [])
+        ok = [(int(r), int(c)) for r, c in left
+              if pred is None or pred((c + 0.5) * cell, (r + 0.5) * cell)] or ([tuple(map(int, rc)) for rc in left]
+                                                                              if soft else [])
         if not ok:
             raise ValueError(f"cannot place every robot's {what} (scenario.n_agents) apart in the free space")
-        return self._take(ok[int(self.rng.integers(len(ok)))])
+        return self._take(*ok[int(self.rng.integers(len(ok)))])
 
     def ring(self, goal: np.ndarray, dist: float) -> np.ndarray:
         """A free point about ``dist`` from ``goal`` (the nearest achievable distance if none is)."""
@@ -115,10 +126,10 @@ class _Sampler:
             p = goal + dist * np.array([np.cos(t), np.sin(t)])
             r, c = grid.index(p)
             if self.mask[r, c] and abs(np.hypot(*(self._xy(np.array([r, c])) - goal)) - dist) <= tol:
-                return self._take(np.array([r, c]))
+                return self._take(int(r), int(c))
         left = np.argwhere(self.mask)
         if not len(left):
             raise ValueError("cannot place every robot's start (scenario.n_agents) apart in the free space")
         gap = np.abs(np.hypot(*((left[:, ::-1] + 0.5) * grid.cell - goal).T) - dist)
         pool = np.flatnonzero(gap <= gap.min() + grid.cell)
-        return self._take(left[pool[int(self.rng.integers(len(pool)))]])
+        return self._take(*(int(v) for v in left[pool[int(self.rng.integers(len(pool)))]]))

@@ -168,3 +168,16 @@ def occupancy_packed(cx, cy, rad, e0, e1, ax, ay, inflate, cell, n_rows, n_cols)
                 if mask[r, c]:
                     occ[r0 + r, c0 + c] = True
     return occ
+
+
+@njit(cache=True)
+def carve(mask, disc, r, c):
+    """Clear in ``mask`` the cells under ``disc`` ``(2k + 1, 2k + 1)`` centred on cell ``(r, c)`` (clipped to the
+    grid): ``mask[r0:r1, c0:c1] &= ~disc[...]`` of the overlapping window, the cells a placed point keeps
+    other placements out of."""
+    h, w = mask.shape
+    k = disc.shape[0] // 2
+    for i in range(max(r - k, 0), min(r + k + 1, h)):
+        for j in range(max(c - k, 0), min(c + k + 1, w)):
+            if disc[i - r + k, j - c + k]:
+                mask[i, j] = False
