@@ -1,6 +1,7 @@
 """The flights engine's per-step book-keeping as compiled calls: the step's rows (:func:`rows_of`), the
-episodes' tallies (:func:`book`), the lanes that finished (:func:`finished_lanes`), and the rows a training
-group's update reads (:func:`gather`) and its next selection keeps (:func:`kept_rows`, :func:`merged`).
+episodes' tallies (:func:`book`), the lanes that finished (:func:`finished_lanes`), and the rows a learner
+batch's next contexts and update read (:func:`gather`) and its next selection keeps (:func:`kept_rows`,
+:func:`merged`).
 
 Every batched step of :func:`experiments.flights.fly` adds the step to each lane's episode under way --
 steps, returns, contacts, each robot's outcome and the step it finished at -- and to the probes'
@@ -148,15 +149,19 @@ def finished_lanes(per_lane, in_space):
 
 
 @njit(cache=True)
-def gather(lane, robot, obs, terminated, truncated, reward_terms, cols):
-    """The step's outputs at the rows ``(lane[i], robot[i])``, as a training group's update reads them: the
-    observations ``(m, D)``, ``terminated`` ``(m,)``, ``terminated or truncated`` ``(m,)`` (the period ended)
-    and the reward terms ``(m, len(cols))``, columns ``cols`` of the env's ``(L, n, T)`` terms in that order
-    -- what ``obs[lane, robot]``, ``terminated[lane, robot]``, ... give, in one call."""
+def gather(lane, robot, learning, alone, in_space, obs, terminated, truncated, reward_terms, cols):
+    """The step's outputs at the rows ``(lane[i], robot[i])`` of one learner batch, as its next context call
+    and its update read them: the observations ``(m, D)``, ``terminated`` ``(m,)``, ``terminated or
+    truncated`` ``(m,)`` (the period ended), the reward terms ``(m, len(cols))`` (columns ``cols`` of the env's
+    ``(L, n, T)`` terms in that order) -- what ``obs[lane, robot]``, ``terminated[lane, robot]``, ... give, in
+    one call -- and each row's one-row flag for the context: a training row's (``learning``) is this step's
+    ``alone`` (its update's next context is formed over this step's rows), an evaluation row's whether its lane
+    has one robot left in its world (``in_space`` ``(L, n)`` after the step), as the next step's rows have."""
     m = lane.shape[0]
     x = np.empty((m, obs.shape[2]), obs.dtype)
     terminal = np.empty(m, np.bool_)
     done = np.empty(m, np.bool_)
+    one = np.empty(m, np.bool_)
     terms = np.empty((m, cols.shape[0]))
     for i in range(m):
         k, r = lane[i], robot[i]
@@ -165,14 +170,21 @@ def gather(lane, robot, obs, terminated, truncated, reward_terms, cols):
         done[i] = terminated[k, r] or truncated[k, r]
         for c in range(cols.shape[0]):
             terms[i, c] = reward_terms[k, r, cols[c]]
-    return x, terminal, done, terms
+        if learning[i]:
+            one[i] = alone[i]
+        else:
+            left = 0
+            for j in range(in_space.shape[1]):
+                left += in_space[k, j]
+            one[i] = left == 1
+    return x, terminal, done, terms, one
 
 
 @njit(cache=True)
-def kept_rows(done, was, fresh, group, training_group, tables, base, states, allowed, applicable):
-    """The rows of a training group's last update whose contexts the next selection keeps -- robot still
+def kept_rows(done, was, fresh, group, key, tables, base, states, allowed, applicable):
+    """The rows of a group's last context call whose contexts the next selection keeps -- robot still
     flying (``~done``), lane not reset since (``~fresh[was]``) and still in this group (``group[was] ==
-    training_group``) -- and the context arrays (``tables, base, states, allowed, applicable``) at those
+    key``) -- and the context arrays (``tables, base, states, allowed, applicable``) at those
     rows: ``(tables, base, states, allowed, applicable)``, the arrays themselves when every row is kept
     (what ``Context.take(keep)`` gives, in one call)."""
     m = done.shape[0]
@@ -180,7 +192,7 @@ def kept_rows(done, was, fresh, group, training_group, tables, base, states, all
     count = 0
     for i in range(m):
         k = was[i]
-        keep[i] = not done[i] and not fresh[k] and group[k] == training_group
+        keep[i] = not done[i] and not fresh[k] and group[k] == key
         count += keep[i]
     if count == m:
         return tables, base, states, allowed, applicable

@@ -324,11 +324,11 @@ class _Engine:
         lane, robot, key, per_lane, alone, bounds, learning_rows = _fk.rows_of(
             self.venv.batch.in_space.reshape(self.L, self.n), self.group)
         t_learn = time.perf_counter()
-        actions, behaviour, learning = self._select(lane, robot, key, alone, bounds.tolist())
+        actions, behaviour, stepped = self._select(lane, robot, key, alone, bounds.tolist())
         t_env = time.perf_counter()
         obs, rew, term, trunc, infos = self.venv.step(actions)
         t_back = time.perf_counter()
-        self._learn(learning, obs, term, trunc, infos)
+        self._learn(stepped, lane, robot, learning_rows, alone, obs, term, trunc, infos)
         t_done = time.perf_counter()
         self.timing["learner"] += (t_env - t_learn) + (t_done - t_back)
         self.timing["env"] += t_back - t_env
@@ -347,52 +347,63 @@ class _Engine:
         return True
 
     def _select(self, lane: np.ndarray, robot: np.ndarray, key: np.ndarray, alone: np.ndarray, bounds: list[int]
-                ) -> tuple[np.ndarray, np.ndarray, list]:
+                ) -> tuple[np.ndarray, np.ndarray, dict]:
         """Every live robot's action, group by group (``key``: sorted learner group and training flag, the
         groups' rows between consecutive ``bounds``; ``alone``: the rows that are their lane's only one, a
-        one-row product): the ``(L, n)`` actions, each row's driving behaviour, and what the training groups'
-        updates need."""
+        one-row product): the ``(L, n)`` actions, each row's driving behaviour, and per learner batch the
+        step's groups -- training, then evaluation: the two groups of a batch are adjacent -- with what the
+        batch's next context call and update need."""
         actions = np.zeros((self.L, self.n), np.int64)
         behaviour = np.empty(len(lane), np.int64)
-        learning = []
+        stepped: dict[int, list] = {}
         for a, b in zip(bounds[:-1], bounds[1:]):
-            g, learn = divmod(int(key[a]), 2)
+            group = int(key[a])
+            g, learn = divmod(group, 2)
             learn = learn == 0
-            ln, rb, one = lane[a:b], robot[a:b], alone[a:b]  # a lane's rows all lie in its one group
+            ln, rb = lane[a:b], robot[a:b]  # a lane's rows all lie in its one group
             slots = ln if learn else ln + self.L
-            batch = self.batches[g]
-            ctx = (self._training_context(g, ln, rb, slots, one) if learn
-                   else batch.context(self.obs[ln, rb], slots, rb, one))
-            bh, acts = batch.select(ctx, slots, learn)
+            ctx = self._context(group, ln, rb, slots, alone[a:b])
+            bh, acts = self.batches[g].select(ctx, slots, learn)
             actions[ln, rb] = acts
             behaviour[a:b] = bh
-            if learn:
-                learning.append((g, ln, rb, slots, ctx, bh, acts, one))
-        return actions, behaviour, learning
+            stepped.setdefault(g, []).append((group, a, b, slots, ctx, bh, acts))
+        return actions, behaviour, stepped
 
-    def _learn(self, learning: list, obs: np.ndarray, term: np.ndarray, trunc: np.ndarray,
-               infos: Mapping[str, Any]) -> None:
-        """The training groups' updates on the step's outcome; each keeps its next context for the next
-        selection (``pending``)."""
-        for g, ln, rb, slots, ctx, bh, acts, alone in learning:
+    def _learn(self, stepped: dict, lane: np.ndarray, robot: np.ndarray, learning: np.ndarray, alone: np.ndarray,
+               obs: np.ndarray, term: np.ndarray, trunc: np.ndarray, infos: Mapping[str, Any]) -> None:
+        """Each learner batch's next contexts of the step's rows in one call -- a training row's for its update
+        (formed over this step's rows), an evaluation row's for the next selection (over the next step's) --
+        and the training group's update; each group keeps its next contexts for its next selection
+        (``pending``)."""
+        for g, groups in stepped.items():
             batch = self.batches[g]
-            x, terminal, done, terms = _fk.gather(ln, rb, obs, term, trunc, infos["reward_terms"], self.terms)
-            nxt = batch.context(x, slots, rb, alone)
-            batch.update(ctx, bh, acts, terms, nxt, terminal, slots)
-            self.pending[g] = (nxt, done, ln)
+            a, c = groups[0][1], groups[-1][2]
+            ln, rb = lane[a:c], robot[a:c]
+            slots = groups[0][3] if len(groups) == 1 else np.concatenate([groups[0][3], groups[1][3]])
+            x, terminal, done, terms, one = _fk.gather(ln, rb, learning[a:c], alone[a:c],
+                                                       self.venv.batch.in_space.reshape(self.L, self.n), obs, term,
+                                                       trunc, infos["reward_terms"], self.terms)
+            nxt = batch.context(x, slots, rb, one)
+            for group, lo, hi, own, ctx, bh, acts in groups:
+                rows = slice(lo - a, hi - a)
+                mine = nxt if len(groups) == 1 else Context(*(v[rows] for v in nxt))
+                if group % 2 == 0:  # training: the update of the step's rows
+                    batch.update(ctx, bh, acts, terms[rows], mine, terminal[rows], own)
+                self.pending[group] = (mine, done[rows], ln[rows])
             self.fresh[ln] = False
 
-    def _training_context(self, g: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray,
-                          alone: np.ndarray) -> Context:
-        """The training rows' contexts: kept from the last update for robots still flying, fresh for new flights."""
-        batch = self.batches[g]
+    def _context(self, group: int, lanes: np.ndarray, robots: np.ndarray, slots: np.ndarray, alone: np.ndarray
+                 ) -> Context:
+        """A group's rows' contexts: kept from the group's last context call for robots still flying, fresh for
+        new flights."""
+        batch = self.batches[group // 2]
         new = self.fresh[lanes]
-        pending = self.pending.get(g)
+        pending = self.pending.get(group)
         if pending is None or new.all():
             return batch.context(self.obs[lanes, robots], slots, robots, alone)
         nxt, done, was = pending
-        # every row kept: the update's own arrays, read-only from here
-        kept = _fk.kept_rows(done, was, self.fresh, self.group, 2 * g, *nxt)
+        # every row kept: the last call's own arrays, read-only from here
+        kept = _fk.kept_rows(done, was, self.fresh, self.group, group, *nxt)
         if not new.any():
             return Context(*kept)
         fresh = batch.context(self.obs[lanes[new], robots[new]], slots[new], robots[new], alone[new])

@@ -116,11 +116,14 @@ def test_the_gather_kernel_equals_fancy_indexing(seed):
     term, trunc = rng.random((L, n)) < 0.3, rng.random((L, n)) < 0.3
     terms = rng.normal(size=(L, n, T))
     cols = rng.permutation(T)[:4].astype(np.int64)
-    x, terminal, done, got = _fk.gather(lane, robot, obs, term, trunc, terms, cols)
+    learning, alone = rng.random(len(lane)) < 0.5, rng.random(len(lane)) < 0.5
+    in_space = rng.random((L, n)) < [0.0, 0.2, 0.9, 1.0][seed % 4]
+    x, terminal, done, got, one = _fk.gather(lane, robot, learning, alone, in_space, obs, term, trunc, terms, cols)
     assert x.dtype == np.float32 and np.array_equal(x, obs[lane, robot])
     assert np.array_equal(terminal, term[lane, robot])
     assert np.array_equal(done, term[lane, robot] | trunc[lane, robot])
     assert np.array_equal(got, terms[lane, robot][:, cols])
+    assert np.array_equal(one, np.where(learning, alone, in_space.sum(axis=1)[lane] == 1))
 
 
 def _context(rng, m):
