@@ -98,6 +98,18 @@ def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
     assert out.count("\n") == 3 and "| 3 | 2 |" in out
 
 
+def test_bench_resets_times_the_reset_and_its_parts_and_prints_its_table(capsys):
+    from experiments.bench import resets as bench_resets
+
+    got = bench_resets.measure(3, 0.1, resets=5)
+    assert set(got) == {"reset_us", "place_us", "physics_us"} and all(v > 0 for v in got.values())
+    assert bench_resets.main(["--agents", "3", "--densities", "0.1", "--resets", "3", "--repeats", "1"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 3 and "| 3 | 0.1 |" in out
+    with pytest.raises(SystemExit):
+        bench_resets.main(["--densities", "dense"])
+
+
 def test_bench_trainers_times_every_trainer_and_prints_its_table(capsys):
     pytest.importorskip("torchrl")
     pytest.importorskip("stable_baselines3")
