@@ -161,8 +161,10 @@ class _Engine:
     and its :class:`Fork`\\ s in the free lanes among ``r + R``, ``r + 2R``, ...: each lane holds a stack of
     plans, the one on top flying (a sub-plan flown in its parent's lane sits above the parent). Each step's
     rows are the live robots of every lane in flight, grouped by (batch, training or evaluation), lanes in
-    order within a group, robots in order within a lane: each group is one context, one selection and
-    (training) one update call.
+    order within a group, robots in order within a lane: each group is one selection and (training) one
+    update call, and each batch one context call after the env step -- its training rows' next contexts for
+    the update and its evaluation rows' for the next selection, which every group keeps for its robots still
+    flying (new flights' rows get theirs at their first selection).
     """
 
     def __init__(self, venv: SwarmVectorEnv, plans: list[Plan]) -> None:
