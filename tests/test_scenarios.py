@@ -16,8 +16,6 @@ from swarmpqa.world import _grid_kernels
 from swarmpqa.world.freespace import FreeSpace
 from swarmpqa.world.geometry import Grid, occupancy
 
-PLACEMENTS_DIGEST = "7e96bf881d94dfbd"  # test_random_placements_are_pinned
-
 
 def _min_pair_distance(p: np.ndarray) -> float:
     if len(p) < 2:
@@ -171,15 +169,26 @@ def test_carving_a_placed_point_clears_the_disc_window_as_numpy_slicing_does(r, 
     np.testing.assert_array_equal(mask, want)
 
 
-def test_random_placements_are_pinned():
+@pytest.mark.parametrize("options, seeds, digest, fallback", [
+    (dict(n_agents=8, obstacle_density=0.2), 20, "7e96bf881d94dfbd", False),
+    # a start must lie 120 of the half diagonal's 125 from its goal: the rejection loop runs out and the
+    # exhaustive fallback draws
+    (dict(n_agents=6, width=200.0, height=150.0, obstacle_density=0.1, min_start_goal_distance=120.0), 10,
+     "d69743de21f8861b", True),
+])
+def test_random_placements_are_pinned(monkeypatch, options, seeds, digest, fallback):
     """The sampler's draws, on a fixed map and generator: a digest of the placements (starts, goals, headings)
     of a few generators -- what a change of the sampler's arithmetic or its draws would change."""
-    env = parallel_env(n_agents=8, obstacle_density=0.2)
-    env.reset(seed=7)
+    env = parallel_env(**options)
+    env.reset(seed=7 if not fallback else 0)
     batch = env.unwrapped.batch
-    digest = hashlib.sha256()
-    for seed in range(20):
+    exhaustive = []
+    argwhere = np.argwhere
+    monkeypatch.setattr(np, "argwhere", lambda a: exhaustive.append(1) or argwhere(a))
+    got = hashlib.sha256()
+    for seed in range(seeds):
         p = batch.scenarios[0].place(batch.world_configs[0], np.random.default_rng(seed), batch.free[0])
         for a in (p.starts, p.goals, p.headings):
-            digest.update(np.ascontiguousarray(a, np.float64).tobytes())
-    assert digest.hexdigest()[:16] == PLACEMENTS_DIGEST
+            got.update(np.ascontiguousarray(a, np.float64).tobytes())
+    assert got.hexdigest()[:16] == digest
+    assert bool(exhaustive) == fallback
