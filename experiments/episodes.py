@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -32,7 +33,7 @@ class Episode:
     after each step (only when recorded), ``done_at``: ``(n,)`` the step each robot left at, ``actions``:
     ``(T, n)`` ints (-1 for robots no longer live), ``starts``/``goals``/``headings`` at reset.
     ``snapshots``: frozen copies of the policy taken during the episode (``run_episode``'s ``snapshots``),
-    as ``(agent-steps, copy)`` pairs.
+    as ``(agent-steps, seconds, copy)``: the episode's agent-steps and wall-clock seconds when it was taken.
     """
 
     robots: list[dict[str, Any]]
@@ -82,8 +83,10 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
     ``record`` the positions after every step and the actions are kept for pictures and replays.
     ``snapshots`` (ascending agent-step counts) asks for a frozen copy of the policy (:func:`frozen_copy`,
     without its probe) after the first step at which the episode's agent-steps (robots that acted, summed
-    over the steps) reach each count; counts the episode does not reach are not taken.
+    over the steps) reach each count (with the seconds since the call began); counts the episode does not
+    reach are not taken.
     """
+    t0 = time.perf_counter()
     obs, infos = env.reset(seed=seed, options=dict(options) if options else None)
     policy.reset(obs, infos)
     log = _EpisodeLog(env, record)
@@ -98,7 +101,7 @@ def run_episode(env: Any, policy: Any, *, seed: int | None = None, options: Mapp
         steps += 1
         agent_steps += len(actions)
         while want and agent_steps >= want[0]:
-            taken.append((agent_steps, snapshot(policy, env)))
+            taken.append((agent_steps, time.perf_counter() - t0, snapshot(policy, env)))
             want.pop(0)
         log.add(env, actions, rew, term, trunc, infos, steps)
         obs = nxt

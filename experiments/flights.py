@@ -338,11 +338,11 @@ class _Engine:
         self.obs = obs
         self._book(lane, robot, behaviour, learning_rows, actions, rew, term, trunc, infos)
         self.agent_steps += per_lane
+        self.seconds += per_lane * ((time.perf_counter() - t0) / len(lane))
         for k, (want, taken) in self.snapshots.items():
             while want and self.agent_steps[k] >= want[0]:
-                taken.append((int(self.agent_steps[k]), snapshot(self.flights[k].agent)))
+                taken.append((int(self.agent_steps[k]), float(self.seconds[k]), snapshot(self.flights[k].agent)))
                 want.pop(0)
-        self.seconds += per_lane * ((time.perf_counter() - t0) / len(lane))
         lanes = _fk.finished_lanes(per_lane, self.venv.batch.in_space.reshape(self.L, self.n))
         if lanes:
             self._advance(lanes, [self._episode(k) for k in lanes])

@@ -103,6 +103,19 @@ def test_forks_fly_beside_training_in_more_worlds_and_change_nothing_but_the_ste
         run_crowd_batch(specs, lanes=0)
 
 
+def test_a_mid_period_snapshot_is_charged_the_training_seconds_before_it():
+    """An evaluation point of an agent-step budget is a copy taken mid-period: its ``train_seconds`` are the
+    training seconds up to that copy, not to the end of its period -- so they grow with the agent-steps, point
+    by point, whichever driver flies the run."""
+    spec = _spec("pqa", 0, train_periods=0, budget=700)
+    for result in (run_crowd(spec), run_crowd_batch([spec])[0]):
+        progress = sorted(result["tables"]["progress"], key=lambda r: r["point"])
+        steps = [r["agent_steps"] for r in progress]
+        seconds = [r["train_seconds"] for r in progress]
+        assert len(progress) >= 3 and steps == sorted(set(steps))
+        assert all(0 < a < b for a, b in zip(seconds, seconds[1:])), seconds
+
+
 def test_agent_step_budgets_fork_their_mid_period_snapshots_the_same_with_any_lanes():
     """The default study's learners train for a budget of agent-steps, evaluated on frozen copies taken
     mid-period (at 128, 256, ... agent-steps); those evaluations fork beside the training that follows:

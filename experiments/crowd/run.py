@@ -130,19 +130,21 @@ class _Run:
         self.train_tasks, self.eval_tasks, self.replay = set(), {}, None
         self.agent_steps, self.seconds, self.periods = 0, 0.0, 0
 
-    def evaluate(self, point: int, frozen: Any, agent_steps: int | None, last: bool, period: int | None = None
-                 ) -> Plan:
+    def evaluate(self, point: int, frozen: Any, agent_steps: int | None, last: bool, period: int | None = None,
+                 seconds: float | None = None) -> Plan:
         """A sub-plan (to :class:`~experiments.flights.Fork`): fly the held-out tasks with ``frozen`` (in
         evaluation mode) as evaluation point ``point``, taken after ``period`` training periods (default: the
-        periods done). What the point reads of training (its progress row, the training diagnostics, which
-        start again) is taken now; the evaluation's rows fill their blocks as it flies."""
+        periods done) and ``seconds`` of training (default: the seconds so far). What the point reads of
+        training (its progress row, the training diagnostics, which start again) is taken now; the
+        evaluation's rows fill their blocks as it flies."""
         spec = self.spec
         head = {"point": point, "period": self.periods if period is None else period,
                 "agent_steps": None if spec.checkpoint else agent_steps}
         robots, teams, diagnostics = [], [], []
         self.robots.append(robots)
         self.teams.append(teams)
-        self.progress.append({**head, "train_seconds": None if spec.checkpoint else self.seconds})
+        trained = self.seconds if seconds is None else seconds
+        self.progress.append({**head, "train_seconds": None if spec.checkpoint else trained})
         eval_probe = None
         if self.probe is not None:
             eval_probe = type(self.probe)()
@@ -223,8 +225,10 @@ def _train_for_budget(run: _Run) -> Plan:
     while done < len(grid):
         start = run.agent_steps
         ep = yield from run.train(next(tasks), tuple(t - start for t in grid[done:]))
-        for steps, copy_ in ep.snapshots:  # taken during the period just flown
-            yield Fork(run.evaluate(done, copy_, start + steps, done == len(grid) - 1, period=run.periods - 1))
+        before = run.seconds - ep.seconds  # the training seconds of the periods before this one
+        for steps, seconds, copy_ in ep.snapshots:  # taken during the period just flown
+            yield Fork(run.evaluate(done, copy_, start + steps, done == len(grid) - 1, period=run.periods - 1,
+                                    seconds=before + seconds))
             done += 1
 
 
