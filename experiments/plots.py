@@ -25,8 +25,6 @@ import numpy as np
 from experiments.files import atomic_write_bytes
 from swarmpqa.render import DPI, png_bytes
 
-# {panel title: {series label: (x, mean, low, high)}}
-Curves = Mapping[str, Mapping[str, tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]]]
 # {panel title: {category: {series label: (mean, low, high)}}}
 Bars = Mapping[str, Mapping[Any, Mapping[str, tuple[float, float, float]]]]
 
@@ -158,13 +156,6 @@ def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = N
                        fontsize=9)
     _title(fig, title, min(cols, len(panels)))
     return _save(fig, path)
-
-
-def plot_curves(panels: Curves, path: str | Path, xlabel: str, ylabel: str, title: str | None = None,
-                logx: bool = False, ylim: tuple[float, float] | None = None) -> Path:
-    """One panel per entry, all with the same axis labels (see :func:`plot_panels`)."""
-    return plot_panels([Panel(str(t), series, xlabel, ylabel, ylim, logx) for t, series in panels.items()], path,
-                       title)
 
 
 def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str,

@@ -19,6 +19,32 @@ def test_no_figure_without_data(tmp_path):
     assert figures.replay_figures(tmp_path, [{"result": {}}], make_gif=False)[0] == {}
 
 
+def test_congestion_figures_share_one_legend_and_one_look_per_method(tmp_path, monkeypatch):
+    """Every panel shows the same methods, so the figure has one legend under the panels, and each method keeps
+    its line style, marker and colour in every panel -- also where another method is missing from a panel."""
+    from experiments import plots
+
+    drawn = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.append(fig) or path)
+    rows = []
+    for scenario, methods in (("random", ("layered:pqa", "layered:ra", "apf")), ("doorway", ("layered:ra", "apf"))):
+        for method in methods:
+            for n in (8, 16):
+                row = {"method": method, "scenario": scenario, "density": 0.1, "n_agents": n}
+                for metric in ("completion", "contacts_robot", "min_separation", "met_rate", "team_success"):
+                    row.update({metric: 0.5, f"{metric}_lo": 0.4, f"{metric}_hi": 0.6})
+                rows.append(row)
+    figs = figures.congestion_figures(tmp_path, rows)
+    assert len(figs) == len(drawn) == 5
+    fig = drawn[0]
+    assert len(fig.legends) == 1 and not any(ax.get_legend() for ax in fig.axes)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["layered:pqa", "layered:ra", "apf"]
+    looks = [{line.get_label(): (line.get_linestyle(), line.get_marker(), line.get_color()) for line in ax.lines}
+             for ax in fig.axes if ax.get_visible()]
+    assert set(looks[1]) == {"layered:ra", "apf"}
+    assert all(looks[0][m] == looks[1][m] for m in looks[1])
+
+
 def test_replay_of_a_recorded_episode_matches(tmp_path):
     spec = CrowdSpec("layered", "pqa", "random", 0.1, 2, 0, 1, 1, 30, eval_every=1, record=True)
     records = runner.execute([spec], run_crowd, tmp_path, progress=False)

@@ -21,8 +21,9 @@ def _is_image(path, fmt):
 
 def test_curves_and_bars(tmp_path):
     x = np.arange(5)
-    curves = {"10%": {"pqa": (x, x * 1.0, x - 1.0, x + 1.0), "ra": (x, x * 0.5, x * np.nan, x * np.nan)}}
-    assert _is_image(plots.plot_curves(curves, tmp_path / "c.png", "period", "rate", title="t " * 200), "PNG")
+    series = {"pqa": (x, x * 1.0, x - 1.0, x + 1.0), "ra": (x, x * 0.5, x * np.nan, x * np.nan)}
+    panel = plots.Panel("10%", series, "period", "rate")
+    assert _is_image(plots.plot_panels([panel], tmp_path / "c.png", title="t " * 200), "PNG")
     bars = {"steps": {"10%": {"pqa": (3.0, 2.0, 4.0), "ra": (5.0, np.nan, np.nan)},
                       "20%": {"pqa": (4, 3, 5)}}, "empty": {"10%": {"pqa": (np.nan, np.nan, np.nan)}}}
     assert _is_image(plots.plot_bars(bars, tmp_path / "b.png", "steps"), "PNG")

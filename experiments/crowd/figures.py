@@ -70,9 +70,12 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     :data:`MAX_LEARNING_ROWS`): every learning method, tabular and deep, at equal experience and at equal
     time. ``None`` when no method has two evaluation points."""
     rows_out = []
+    methods = sorted({r["method"] for r in curve}, key=_order)
+    styles = {shown(m): method_style(m, j) for j, m in enumerate(methods)}  # one look per method, every panel
     for setting, grp in list(group_by(curve, list(SETTING)).items())[:MAX_LEARNING_ROWS]:
         steps, secs = {}, {}
-        for (method,), rows in group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items():
+        for (method,), rows in sorted(group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items(),
+                                      key=lambda kv: _order(kv[0][0])):
             if len(rows) > 1:
                 x, *ys = _series(rows, "agent_steps", "completion")
                 steps[shown(method)] = ([v / 1000 for v in x], *ys)
@@ -81,14 +84,15 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
             name = panel_name(setting)
             rows_out += [plots.Panel(f"{name}\ngreedy completion at equal experience", steps,
                                      "thousand agent-steps of training (live robots)", "completion rate",
-                                     (-0.02, 1.02)),
+                                     (-0.02, 1.02), styles=styles),
                          plots.Panel(f"{name}\ngreedy completion at equal time", secs,
-                                     "wall-clock seconds of training", "completion rate", (-0.02, 1.02))]
+                                     "wall-clock seconds of training", "completion rate", (-0.02, 1.02),
+                                     styles=styles)]
     if not rows_out:
         return None
     title = ("Greedy completion on the held-out tasks against the training experience and time before each "
              "evaluation; mean over seeds, band: 95 % t-interval over seeds (none from one seed)")
-    return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2)
+    return plots.plot_panels(rows_out, out / "learning_experience.png", title=title, cols=2, shared_legend=True)
 
 
 STRATEGY_LOOK = {"pqa": ("o", "C0"), "ra": ("s", "C1"), "pqa_all": ("^", "C2"), "boltzmann": ("D", "C3"),
@@ -177,16 +181,21 @@ def congestion_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     if len({r["n_agents"] for r in results}) < 2:
         return {}
     figs = {}
+    methods = sorted({r["method"] for r in results}, key=_order)
+    styles = {shown(m): method_style(m, j) for j, m in enumerate(methods)}  # one look per method, every panel
     for metric in ("completion", "contacts_robot", "min_separation", "met_rate", "team_success"):
-        panels: dict[str, dict[str, tuple]] = {}
-        for key, grp in group_by(results, ["method", "scenario", "density"]).items():
+        series: dict[str, dict[str, tuple]] = {}
+        for key, grp in group_by(sorted(results, key=lambda r: _order(r["method"])),
+                                 ["method", "scenario", "density"]).items():
             grp = sorted(grp, key=lambda r: r["n_agents"])
-            panels.setdefault(f"{key[1]}, {100 * key[2]:g} % obstacles", {})[shown(key[0])] = _series(
+            series.setdefault(f"{key[1]}, {100 * key[2]:g} % obstacles", {})[shown(key[0])] = _series(
                 grp, "n_agents", metric)
-        figs[f"congestion_{metric}"] = plots.plot_curves(
-            panels, out / f"congestion_{metric}.png", "robots in the world (log scale)", METRICS[metric][0],
+        panels = [plots.Panel(name, s, "robots in the world (log scale)", METRICS[metric][0], logx=True,
+                              styles=styles) for name, s in series.items()]
+        figs[f"congestion_{metric}"] = plots.plot_panels(
+            panels, out / f"congestion_{metric}.png",
             title=f"{METRICS[metric][0]} against the robot count: mean over seeds, band: 95 % t-interval "
-                  "over seeds", logx=True)
+                  "over seeds", shared_legend=True)
     return figs
 
 
