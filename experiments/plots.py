@@ -161,12 +161,14 @@ def plot_panels(panels: Sequence[Panel], path: str | Path, title: str | None = N
 def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float, float]]], ylabel: str,
               points: Mapping[Any, Mapping[str, Sequence[float]]] | None = None, top: float | None = None) -> None:
     """One panel of grouped bars: categories on x, one bar per series within a category, its value written
-    above it (inside a tall bar whose axis ends at ``top``) and a black error bar where its interval exists;
+    above it (inside a tall bar whose axis ends at ``top``; upright when more than four bars share a
+    category) and a black error bar where its interval exists;
     ``points`` (per category and series: the per-seed values) are drawn over their bar as small dots; a bar
     of height 0 keeps a visible outline. ``top`` (a rate's 1) ends the axis there, the legend then goes
     below the panel."""
     labels = list(dict.fromkeys(s for c in cats.values() for s in c))
     width = 0.8 / max(len(labels), 1)
+    narrow = len(labels) > 4  # a value written across a bar would run into its neighbours': written upright
     drawn = False
     jitter = np.random.default_rng(0)  # fixed: a figure is a function of its tables
     for j, label in enumerate(labels):
@@ -195,7 +197,8 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
             inside = top is not None and m > 0.75 * top
             ax.annotate(f"{m:.3g}", (x, m if inside else (max(m, hi) if np.isfinite(hi) else m)),
                         xytext=(0, -3 if inside else 2), textcoords="offset points", ha="center",
-                        va="top" if inside else "bottom", fontsize=7, color="white" if inside else "black")
+                        va="top" if inside else "bottom", fontsize=7, color="white" if inside else "black",
+                        rotation=90 if narrow else 0)
         ok = np.isfinite(lows) & np.isfinite(highs)
         if ok.any():
             xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
