@@ -158,10 +158,12 @@ def _figure(path: str | Path, caption: str) -> str:
 def page(title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -> str:
     """The whole page: ``markdown`` (a summary) and every figure (``(path, caption)``) embedded. A figure the
     summary places on a line of its own (``![what](learning_curves.png)``, a file of ``figures``) is embedded
-    there, with its caption; the others follow the text."""
+    there, with its caption (which replaces the text's own italic caption line of it, ``*`file.png`: ...*``,
+    if one follows); the others follow the text."""
     by_name = {Path(p).name: (p, caption) for p, caption in figures}
     placed: set[str] = set()
     parts, chunk = [], []
+    just_placed = None  # the figure placed last, while only blank lines followed it
     for line in markdown.splitlines():
         m = _PLACED.match(line.strip())
         if m and m.group(1) in by_name:
@@ -169,8 +171,12 @@ def page(title: str, markdown: str, figures: Sequence[tuple[str | Path, str]]) -
             chunk = []
             parts.append(_figure(*by_name[m.group(1)]))
             placed.add(m.group(1))
+            just_placed = m.group(1)
+        elif just_placed and line.strip().startswith(f"*`{just_placed}`:"):
+            just_placed = None  # the text's own caption of that figure: the figure's caption says it
         else:
             chunk.append(line)
+            just_placed = just_placed if not line.strip() else None
     parts.append(markdown_to_html("\n".join(chunk)))
     figs = "\n".join(_figure(p, c) for p, c in figures if Path(p).name not in placed)
     body = "\n".join(x for x in parts if x)

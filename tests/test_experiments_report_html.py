@@ -41,6 +41,20 @@ def test_figures_are_embedded_and_nothing_else_is_loaded(tmp_path):
         html.data_uri(tmp_path / "x.svg")
 
 
+def test_a_placed_figure_has_one_caption(tmp_path):
+    """The summary places a figure and writes its own italic caption under it (for markdown readers); the page
+    embeds the figure with its figcaption there and leaves that line out -- but not a later line that merely
+    starts the same way after other text."""
+    png = tmp_path / "fig.png"
+    Image.fromarray(np.full((20, 30, 3), 200, np.uint8)).save(png)
+    text = "\n".join(["# t", "", "![a figure](fig.png)", "", "*`fig.png`: the caption in the text.*", "",
+                      "more text", "", "*`fig.png`: quoted later.*"])
+    page = html.page("t", text, [(png, "the caption of the figure")])
+    assert page.count("<figcaption>") == 1 and "the caption of the figure</figcaption>" in page
+    assert "the caption in the text" not in page
+    assert "quoted later" in page and "more text" in page
+
+
 def test_report_opens_in_chromium_with_every_image(tmp_path, browser_check):
     png, gif = tmp_path / "fig.png", tmp_path / "ep.gif"
     Image.fromarray(np.tile(np.arange(200, dtype=np.uint8)[:, None, None], (1, 300, 3))).save(png)
