@@ -70,8 +70,7 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     :data:`MAX_LEARNING_ROWS`): every learning method, tabular and deep, at equal experience and at equal
     time. ``None`` when no method has two evaluation points."""
     rows_out = []
-    methods = sorted({r["method"] for r in curve}, key=_order)
-    styles = {shown(m): method_style(m, j) for j, m in enumerate(methods)}  # one look per method, every panel
+    styles = method_looks(curve)
     for setting, grp in list(group_by(curve, list(SETTING)).items())[:MAX_LEARNING_ROWS]:
         steps, secs = {}, {}
         for (method,), rows in sorted(group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items(),
@@ -110,6 +109,13 @@ def method_style(method: str, j: int) -> tuple[Any, str, str]:
     return ls, mark, colour
 
 
+def method_looks(rows: list[Mapping]) -> dict[str, tuple[Any, str, str]]:
+    """Each method of ``rows`` (by its shown name) and its :func:`method_style`, numbered in legend order over
+    all of them: one look per method in every panel of a figure, whichever methods a panel has."""
+    methods = sorted({r["method"] for r in rows}, key=_order)
+    return {shown(m): method_style(m, j) for j, m in enumerate(methods)}
+
+
 def steps_figure(out: Path, curve: list[Mapping], per_point: str, budget: int) -> Path | None:
     """The key figure: greedy completion on the held-out tasks against training agent-steps (log2 axis, at
     the points of the budget's grid), one panel per setting, every learning method a line (band: 95 %
@@ -118,17 +124,16 @@ def steps_figure(out: Path, curve: list[Mapping], per_point: str, budget: int) -
 
     grid = eval_steps(budget)
     panels = []
+    styles = method_looks(curve)
     for setting, grp in group_by(curve, list(SETTING)).items():  # curve rows come in the study's setting order
-        series, styles, fixed = {}, {}, []
+        series, fixed = {}, []
         by_method = group_by(sorted(grp, key=lambda r: r["point"]), ["method"])
-        for j, ((method,), rows) in enumerate(sorted(by_method.items(), key=lambda kv: _order(kv[0][0]))):
+        for (method,), rows in sorted(by_method.items(), key=lambda kv: _order(kv[0][0])):
             if len(rows) == 1:
                 fixed.append((rows[0]["completion"], f"{shown(method)} (no training)"))
                 continue
-            label = shown(method)
-            series[label] = ([grid[r["point"]] for r in rows],
-                             *([r[c] for r in rows] for c in ("completion", "completion_lo", "completion_hi")))
-            styles[label] = method_style(method, j)
+            series[shown(method)] = ([grid[r["point"]] for r in rows],
+                                     *([r[c] for r in rows] for c in ("completion", "completion_lo", "completion_hi")))
         panels.append(plots.Panel(panel_name(setting), series, "training agent-steps (log2 scale)",
                                   "greedy completion", (0.0, 1.0), logx=True, hlines=tuple(fixed), styles=styles))
     if not panels:
@@ -181,8 +186,7 @@ def congestion_figures(out: Path, results: list[Mapping]) -> dict[str, Path]:
     if len({r["n_agents"] for r in results}) < 2:
         return {}
     figs = {}
-    methods = sorted({r["method"] for r in results}, key=_order)
-    styles = {shown(m): method_style(m, j) for j, m in enumerate(methods)}  # one look per method, every panel
+    styles = method_looks(results)
     for metric in ("completion", "contacts_robot", "min_separation", "met_rate", "team_success"):
         series: dict[str, dict[str, tuple]] = {}
         for key, grp in group_by(sorted(results, key=lambda r: _order(r["method"])),
