@@ -168,7 +168,6 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
     below the panel."""
     labels = list(dict.fromkeys(s for c in cats.values() for s in c))
     width = 0.8 / max(len(labels), 1)
-    narrow = len(labels) > 4  # a value written across a bar would run into its neighbours': written upright
     drawn = False
     jitter = np.random.default_rng(0)  # fixed: a figure is a function of its tables
     for j, label in enumerate(labels):
@@ -193,12 +192,7 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
                     x0 = i + (j - (len(labels) - 1) / 2) * width
                     ax.scatter(x0 + jitter.uniform(-0.25, 0.25, len(vals)) * width, vals, s=6, color="0.1",
                                alpha=0.55, lw=0, zorder=3)
-        for x, m, hi in zip(xs, ms, highs):  # the value, above the bar and its error bar (inside a tall bar)
-            inside = top is not None and m > 0.75 * top
-            ax.annotate(f"{m:.3g}", (x, m if inside else (max(m, hi) if np.isfinite(hi) else m)),
-                        xytext=(0, -3 if inside else 2), textcoords="offset points", ha="center",
-                        va="top" if inside else "bottom", fontsize=7, color="white" if inside else "black",
-                        rotation=90 if narrow else 0)
+        _bar_values(ax, xs, ms, highs, top, upright=len(labels) > 4)
         ok = np.isfinite(lows) & np.isfinite(highs)
         if ok.any():
             xm, mm = np.asarray(xs)[ok], np.asarray(ms)[ok]
@@ -219,6 +213,18 @@ def draw_bars(ax, title: str, cats: Mapping[Any, Mapping[str, tuple[float, float
         high = max(tops) if tops and max(tops) > 0 else 1.0
         ax.set_ylim(min(0.0, min(tops, default=0.0)), 1.35 * high)
         ax.legend(fontsize=8, loc="upper center", ncols=min(len(labels), 4), frameon=False)
+
+
+def _bar_values(ax, xs: Sequence[float], ms: Sequence[float], highs: Sequence[float], top: float | None,
+                upright: bool) -> None:
+    """Each bar's value above it and its error bar (inside a bar taller than 3/4 of ``top``), ``upright`` where
+    the bars are narrow (a value written across would run into its neighbours')."""
+    for x, m, hi in zip(xs, ms, highs):
+        inside = top is not None and m > 0.75 * top
+        ax.annotate(f"{m:.3g}", (x, m if inside else (max(m, hi) if np.isfinite(hi) else m)),
+                    xytext=(0, -3 if inside else 2), textcoords="offset points", ha="center",
+                    va="top" if inside else "bottom", fontsize=7, color="white" if inside else "black",
+                    rotation=90 if upright else 0)
 
 
 def plot_bars(panels: Bars, path: str | Path, ylabel: str, title: str | None = None,
