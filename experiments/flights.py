@@ -185,7 +185,7 @@ class _Engine:
         self.fresh = np.ones(L, bool)  # no context kept yet for the lane's robots
         self.terms = np.array([venv.reward_names.index(t) for t in TERMS], np.int64)  # the env's columns of TERMS
         self.obs = np.zeros((L, n, venv.obs_layout.size), np.float32)
-        self.pending: dict[int, tuple[Context, np.ndarray, np.ndarray]] = {}  # batch -> last update's next contexts
+        self.pending: dict[int, tuple[Context, np.ndarray, np.ndarray]] = {}  # group -> its rows' next contexts
         # the episode under way in every lane
         self.steps = np.zeros(L, np.int64)
         self.seconds = np.zeros(L)
@@ -377,13 +377,13 @@ class _Engine:
         (formed over this step's rows), an evaluation row's for the next selection (over the next step's) --
         and the training group's update; each group keeps its next contexts for its next selection
         (``pending``)."""
+        in_space = self.venv.batch.in_space.reshape(self.L, self.n)  # after the step
         for g, groups in stepped.items():
             batch = self.batches[g]
             a, c = groups[0][1], groups[-1][2]
             ln, rb = lane[a:c], robot[a:c]
             slots = groups[0][3] if len(groups) == 1 else np.concatenate([groups[0][3], groups[1][3]])
-            x, terminal, done, terms, one = _fk.gather(ln, rb, learning[a:c], alone[a:c],
-                                                       self.venv.batch.in_space.reshape(self.L, self.n), obs, term,
+            x, terminal, done, terms, one = _fk.gather(ln, rb, learning[a:c], alone[a:c], in_space, obs, term,
                                                        trunc, infos["reward_terms"], self.terms)
             nxt = batch.context(x, slots, rb, one)
             for group, lo, hi, own, ctx, bh, acts in groups:
