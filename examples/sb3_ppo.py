@@ -54,7 +54,7 @@ def train(args: Args):
     """PPO on the padded, vectorised swarm; returns the trained SB3 model."""
     from stable_baselines3 import PPO
 
-    from policies.sb3 import sb3_vec_env
+    from policies.sb3 import quiet_logger, sb3_vec_env
     from swarmpqa import parallel_env
 
     def make_env():
@@ -65,6 +65,7 @@ def train(args: Args):
     model = PPO("MlpPolicy", vec, n_steps=args.n_steps, batch_size=max(batch // 4, 2), n_epochs=5,
                 learning_rate=args.lr, ent_coef=0.01, seed=args.seed, device=args.device, verbose=0,
                 policy_kwargs={"net_arch": list(args.hidden)})
+    model.set_logger(quiet_logger())
     model.learn(total_timesteps=args.timesteps)
     vec.close()
     return model

@@ -32,6 +32,7 @@ import supersuit as ss
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
@@ -149,6 +150,14 @@ def _rebuild_spec(policy: ActorCriticPolicy) -> dict[str, Any]:
     spec["observation_space"] = {"shape": list(obs.shape), "dtype": str(obs.dtype)}
     spec["action_space"] = {"n": int(act.n), "start": int(act.start)}
     return spec
+
+
+def quiet_logger() -> Logger:
+    """An SB3 logger that writes nothing and makes no folder. Give it to a model (``model.set_logger``)
+    before ``learn``: without one, every ``learn`` call configures SB3's default logger, which creates an
+    empty ``SB3-<date>`` folder in the temp dir even when it logs nothing (one per update of a trainer
+    that learns one rollout a call)."""
+    return Logger(folder=None, output_formats=[])
 
 
 def clone_policy(policy: ActorCriticPolicy) -> ActorCriticPolicy:

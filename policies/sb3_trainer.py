@@ -19,7 +19,7 @@ from stable_baselines3 import PPO
 
 from policies.common import layer_widths
 from policies.qnet import pick_device
-from policies.sb3 import SB3Policy, clone_policy
+from policies.sb3 import SB3Policy, clone_policy, quiet_logger
 from policies.sb3_vector import SwarmSB3VecEnv
 from policies.training import Session, Snapshot
 from swarmpqa import validation as check
@@ -70,6 +70,7 @@ def train(session: Session, seed: int, **options: Any) -> Snapshot:
                 learning_rate=cfg.lr, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
                 ent_coef=cfg.ent_coef, seed=None, device=pick_device(cfg.device, "sb3_ppo.device"), verbose=0,
                 policy_kwargs={"net_arch": list(cfg.hidden)})
+    model.set_logger(quiet_logger())
 
     def snapshot(target_env: Any) -> SB3Policy:
         return SB3Policy(clone_policy(model.policy).to("cpu"), seed=seed, env=target_env)  # evaluated on the CPU

@@ -17,7 +17,7 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
 
 from policies.common import rollout  # noqa: E402
-from policies.sb3 import SB3Policy, load_sb3_policy, sb3_vec_env  # noqa: E402
+from policies.sb3 import SB3Policy, load_sb3_policy, quiet_logger, sb3_vec_env  # noqa: E402
 from swarmpqa import parallel_env  # noqa: E402
 from swarmpqa.policy import make_policy  # noqa: E402
 
@@ -50,6 +50,7 @@ def test_trained_ppo_as_a_swarm_policy_round_trips(tmp_path):
     vec = sb3_vec_env(_make_env, num_vec_envs=1)
     model = PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [32]})
+    model.set_logger(quiet_logger())
     model.learn(192)
     env = _make_env()
     obs, _ = env.reset(seed=0)

@@ -10,6 +10,7 @@ from stable_baselines3.common.utils import check_for_correct_spaces  # noqa: E40
 from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor  # noqa: E402
 
 import swarmpqa  # noqa: E402
+from policies.sb3 import quiet_logger  # noqa: E402
 from policies.sb3_vector import SwarmSB3VecEnv  # noqa: E402
 
 OPTS = dict(obstacle_density=0.2, max_steps=30)
@@ -48,6 +49,7 @@ def test_sb3_checks_and_ppo_learn():
     check_for_correct_spaces(vec, vec.venv.single_observation_space, vec.venv.single_action_space)
     model = PPO("MlpPolicy", VecMonitor(VecCheckNan(vec, raise_exception=True)), n_steps=32, batch_size=64,
                 n_epochs=1, seed=0, verbose=0)
+    model.set_logger(quiet_logger())
     model.learn(256)
     assert model.num_timesteps >= 256
     assert vec.get_attr("n_agents") == [2] * 4 and vec.env_is_wrapped(VecMonitor) == [False] * 4

@@ -5,6 +5,7 @@ that are copies, and their final policies save and load to the same greedy actio
 from __future__ import annotations
 
 import random
+import tempfile
 
 import numpy as np
 import pytest
@@ -65,6 +66,17 @@ def test_trainer_reports_from_zero_to_the_budget_and_records_its_periods(name):
     assert sum(r["steps"] for r in result.finished) <= result.progress.agent_steps
     # no reset beyond one per finished world episode (a library resetting on its own would waste tasks)
     assert result.progress.periods <= len(result.tasks) <= result.progress.periods + 2
+
+
+@pytest.mark.parametrize("name", list(NEEDS))
+def test_training_leaves_the_temp_dir_as_it_found_it(name, tmp_path, monkeypatch):
+    """Training makes no folders as it goes (SB3's default logger made an empty ``SB3-<date>`` folder in the
+    temp dir at every update); a cache a library makes once per process (torch's) is left to it."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    _train(name, budget=100)
+    before = sorted(tmp_path.iterdir())
+    _train(name, budget=200)
+    assert sorted(tmp_path.iterdir()) == before
 
 
 @pytest.mark.parametrize("name", list(NEEDS))
