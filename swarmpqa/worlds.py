@@ -38,7 +38,7 @@ from swarmpqa.rewards import RewardTerms, StepOutcome
 from swarmpqa.scenarios import Placement, Scenario, make_scenario
 from swarmpqa.sensors import GeometryBank, Readings, SonarModel, StaticGeometry
 from swarmpqa.world import _solver
-from swarmpqa.world.freespace import FreeSpace
+from swarmpqa.world.freespace import FreeSpace, FreeSpaces
 from swarmpqa.world.physics import MAX_SETTLE, SETTLE_TOLERANCE, Contacts, PhysicsWorld
 
 
@@ -100,6 +100,7 @@ class WorldBatch:
         self.rngs = [np.random.default_rng() for _ in range(num_worlds)]
         self.worlds: list[PhysicsWorld | None] = [None] * num_worlds
         self.free: list[FreeSpace | None] = [None] * num_worlds
+        self._free_spaces = FreeSpaces(2 * num_worlds + 2)  # worlds on one map share its free space
         self.geometry: list[StaticGeometry | None] = [None] * num_worlds
         self.bank = GeometryBank(num_worlds, config)
         # the C addresses of every world's pymunk objects (set on reset), for the compiled solver step
@@ -225,7 +226,7 @@ class WorldBatch:
         for _ in range(20):  # structured scenarios redraw clutter that blocked a start or goal
             obstacles = scenario.obstacles(cfg, rng)
             geometry = StaticGeometry(obstacles, cfg)  # packs the outlines once for the sonar and here
-            free = FreeSpace(cfg, obstacles, geometry)
+            free = self._free_spaces.get(cfg, obstacles, geometry)
             try:
                 return obstacles, free, scenario.place(cfg, rng, free, start_distance, goals), geometry
             except ValueError as err:

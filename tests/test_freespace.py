@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
+import swarmpqa
 from swarmpqa.config import SwarmConfig, config_from_kwargs
-from swarmpqa.world.freespace import FreeSpace
+from swarmpqa.sensors import StaticGeometry
+from swarmpqa.world.freespace import FreeSpace, FreeSpaces
 from swarmpqa.world.geometry import generate_obstacles, rect
 
 CFG = SwarmConfig()
@@ -205,3 +207,45 @@ def test_shortest_path_answers_are_kept_per_cell_pair_and_bounded(monkeypatch):
     nudged = [free.shortest_path(s + 0.1, g - 0.1) for s, g in pairs[2:]]  # the same cells: kept answers
     assert nudged == want[2:] and len(calls) == 5
     assert free.shortest_path(*pairs[0]) == want[0] and len(calls) == 6  # dropped: searched again
+
+
+def _map(cfg, seed):
+    obstacles = generate_obstacles(cfg.world, np.random.default_rng(seed))
+    return obstacles, StaticGeometry(obstacles, cfg)
+
+
+def test_free_spaces_give_one_free_space_per_map_and_config():
+    cfg = config_from_kwargs(obstacle_density=0.2)
+    spaces = FreeSpaces(8)
+    first = spaces.get(cfg, *_map(cfg, 1))
+    assert spaces.get(cfg, *_map(cfg, 1)) is first  # the same map drawn again (new objects)
+    other = spaces.get(cfg, *_map(cfg, 2))
+    assert other is not first and not np.array_equal(other.passable, first.passable)
+    wider = config_from_kwargs(obstacle_density=0.2, clearance=6.0)  # a field the free space reads
+    assert spaces.get(wider, *_map(cfg, 1)) is not first
+    assert len(spaces) == 3
+    # what a kept free space answers is what a new one answers
+    fresh = FreeSpace(cfg, _map(cfg, 1)[0])
+    for name in ("passable", "placeable", "labels"):
+        assert np.array_equal(getattr(first, name), getattr(fresh, name))
+    pts = fresh.cell_centers(fresh.main_placeable())[::53]
+    assert [first.shortest_path(a, b) for a, b in zip(pts, pts[::-1])] == \
+        [fresh.shortest_path(a, b) for a, b in zip(pts, pts[::-1])]
+
+
+def test_free_spaces_keep_the_most_recently_drawn_maps():
+    cfg = config_from_kwargs(obstacle_density=0.1)
+    spaces = FreeSpaces(2)
+    a, b = spaces.get(cfg, *_map(cfg, 1)), spaces.get(cfg, *_map(cfg, 2))
+    assert spaces.get(cfg, *_map(cfg, 1)) is a  # drawn again: now the most recent
+    spaces.get(cfg, *_map(cfg, 3))  # drops map 2, the least recently drawn
+    assert len(spaces) == 2 and spaces.get(cfg, *_map(cfg, 1)) is a and spaces.get(cfg, *_map(cfg, 2)) is not b
+    with pytest.raises(ValueError, match="size"):
+        FreeSpaces(0)
+
+
+def test_worlds_of_a_batch_on_one_map_share_its_free_space():
+    venv = swarmpqa.vector_env(3, n_agents=2, obstacle_density=0.2)
+    venv.reset(seed=[7, 7, 8])
+    free = venv.batch.free
+    assert free[0] is free[1] and free[2] is not free[0]

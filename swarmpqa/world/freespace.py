@@ -10,6 +10,7 @@ squeeze between corners), and shortest paths are Dijkstra distances on the 8-con
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections import OrderedDict
 from typing import Any
@@ -184,3 +185,49 @@ class FreeSpace:
                     del self._paths[next(iter(self._paths))]  # the oldest entry
                 self._paths[cells] = d
         return d if math.isfinite(d) else float("nan")
+
+
+class FreeSpaces:
+    """The free spaces of the maps a batch of worlds has drawn, one per map, kept for the worlds that draw
+    the same map again: worlds on one map (a study's methods fly the same seeds' maps; a run's training and
+    evaluation worlds share one) then share one :class:`FreeSpace`, its shortest paths and distance fields
+    included, instead of building it and answering every query once per world. A free space is a function
+    of the map's outlines and the config fields it reads, so a shared one answers as a new one would.
+
+    At most ``size`` maps are kept, least recently drawn dropped first (a world keeps its own map's free
+    space however long it flies).
+    """
+
+    def __init__(self, size: int) -> None:
+        if size < 1:
+            raise ValueError(f"size must be at least 1, got {size!r}")
+        self.size = size
+        self._kept: OrderedDict[bytes, FreeSpace] = OrderedDict()
+
+    @staticmethod
+    def key(config: SwarmConfig, geometry: Any) -> bytes:
+        """What a map's free space depends on: the outline arrays of its
+        :class:`swarmpqa.sensors.StaticGeometry` and the arena, cell, radius and clearance of ``config``."""
+        w = config.world
+        h = hashlib.blake2b(digest_size=20)
+        h.update(np.array([w.width, w.height, w.grid_cell, config.robot.radius, config.scenario.clearance],
+                          float).tobytes())
+        for a in (geometry.cx, geometry.cy, geometry.rad, geometry.e0, geometry.e1, geometry.ax, geometry.ay):
+            h.update(np.int64(a.shape[0]).tobytes())
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.digest()
+
+    def get(self, config: SwarmConfig, obstacles: list[Obstacle], geometry: Any) -> FreeSpace:
+        """The free space of the map ``obstacles`` (packed in ``geometry``): a kept one, or a new one."""
+        key = self.key(config, geometry)
+        free = self._kept.get(key)
+        if free is None:
+            free = self._kept[key] = FreeSpace(config, obstacles, geometry)
+            if len(self._kept) > self.size:
+                self._kept.popitem(last=False)
+        else:
+            self._kept.move_to_end(key)
+        return free
+
+    def __len__(self) -> int:
+        return len(self._kept)
