@@ -160,14 +160,11 @@ class Batching:
     function); ``fn(specs)`` returns the results of a unit's specs, in order, each the result the run
     function gives that spec alone; a unit holds at most ``size`` specs. Units are what the backends ship:
     a killed study loses the units in flight, never a finished run (results are saved run by run).
-    ``affinity(spec)`` (optional) names what runs share when they fly together (a crowd run's map): runs of
-    one key and one affinity go into one unit whenever ``size`` allows.
     """
 
     key: Callable[[Any], Any]
     fn: Callable[[list], list]
     size: int = 64
-    affinity: Callable[[Any], Any] | None = None
 
 
 def _timed_call(fn: RunFn, unit: Sequence[Any], batch_fn: Callable[[list], list] | None = None
@@ -186,9 +183,8 @@ def _timed_call(fn: RunFn, unit: Sequence[Any], batch_fn: Callable[[list], list]
 
 def units_of(specs: Sequence[Any], batching: Batching | None, workers: int = 1) -> list[tuple[list, bool]]:
     """The units of work of ``specs``: ``(specs, batched)``. Runs with one :class:`Batching` key form units of
-    at most ``size`` runs, of about equal sizes, each run of one affinity in the same unit as the others
-    where ``size`` allows, and split further so that there are at least ``workers`` units when the runs
-    allow; the rest go one by one."""
+    at most ``size`` runs, split further so that there are at least ``workers`` units when the runs allow;
+    the rest go one by one."""
     if batching is None:
         return [([s], False) for s in specs]
     groups: dict[Any, list] = {}
@@ -199,51 +195,17 @@ def units_of(specs: Sequence[Any], batching: Batching | None, workers: int = 1) 
             alone.append(([s], False))
         else:
             groups.setdefault(k, []).append(s)
-    chunks = [c for group in groups.values() for c in _chunks(_blocks(group, batching), batching.size)]
+    chunks = []
+    for group in groups.values():
+        parts = -(-len(group) // batching.size)
+        chunks += [group[i::parts] for i in range(parts)]
     while len(chunks) + len(alone) < workers:
-        big = max(range(len(chunks)), key=lambda i: sum(map(len, chunks[i])), default=None)
-        if big is None or sum(map(len, chunks[big])) < 2:
+        big = max(range(len(chunks)), key=lambda i: len(chunks[i]), default=None)
+        if big is None or len(chunks[big]) < 2:
             break
-        chunk = chunks.pop(big)
-        if len(chunk) < 2:  # one block: its runs split after all
-            chunk = [[s] for s in chunk[0]]
-        chunks += _chunks(chunk, -(-sum(map(len, chunk)) // 2))
-    return [([s for block in c for s in block], True) for c in chunks] + alone
-
-
-def _blocks(group: list, batching: Batching) -> list[list]:
-    """The runs of ``group`` by affinity (in order of first appearance; each run alone without one), blocks
-    of more than ``size`` runs cut into pieces of ``size``."""
-    if batching.affinity is None:
-        return [[s] for s in group]
-    by: dict[Any, list] = {}
-    for s in group:
-        by.setdefault(batching.affinity(s), []).append(s)
-    size = batching.size
-    return [b[i:i + size] for b in by.values() for i in range(0, len(b), size)]
-
-
-def _chunks(blocks: list[list], size: int) -> list[list[list]]:
-    """``blocks`` (each at most ``size`` runs) packed in order into the fewest units of about equal numbers of
-    runs that keep every block whole and no unit over ``size``."""
-    total = sum(map(len, blocks))
-    parts = max(-(-total // size), 1)
-    chunks: list[list[list]] = []
-    cur: list[list] = []
-    filled = done = 0
-    for block in blocks:
-        if cur and filled + len(block) > size:
-            chunks.append(cur)
-            cur, filled = [], 0
-        cur.append(block)
-        filled += len(block)
-        done += len(block)
-        if done >= round(total * (len(chunks) + 1) / parts):
-            chunks.append(cur)
-            cur, filled = [], 0
-    if cur:
-        chunks.append(cur)
-    return chunks
+        group = chunks.pop(big)
+        chunks += [group[0::2], group[1::2]]
+    return [(c, True) for c in chunks] + alone
 
 
 def _progress(total: int, initial: int, desc: str, enabled: bool):

@@ -249,28 +249,6 @@ def test_units_group_by_key_bound_their_size_and_feed_every_worker():
     assert runner.units_of(specs, None) == [([s], False) for s in specs]
 
 
-def test_units_keep_the_runs_of_one_affinity_together():
-    specs = [ToySpec(name, s, n=2) for s in range(10) for name in ("a", "b", "c")]  # name-major within a seed
-    batching = runner.Batching(toy_key, toy_batch, size=8, affinity=lambda spec: spec.seed)
-    units = runner.units_of(specs, batching, workers=1)
-    flown = [s for u, _ in units for s in u]
-    assert len(flown) == len(specs) and set(flown) == set(specs) and all(len(u) <= 8 for u, _ in units)
-    home = {s: i for i, (u, _) in enumerate(units) for s in u}
-    assert all(home[ToySpec("a", s, n=2)] == home[ToySpec(n, s, n=2)] for s in range(10) for n in "bc")
-    assert sorted(len(u) for u, _ in units) == [6, 6, 6, 6, 6]  # 30 runs, whole blocks of 3, at most 8 a unit
-    # split for the workers at a block boundary
-    two = runner.units_of(specs[:12], runner.Batching(toy_key, toy_batch, size=64, affinity=lambda s: s.seed),
-                          workers=2)
-    assert sorted(len(u) for u, _ in two) == [6, 6] and {s.seed for s in two[0][0]}.isdisjoint(
-        {s.seed for s in two[1][0]})
-    # a block larger than a unit is cut, and a lone block splits for the workers
-    big = [ToySpec("a", s, n=2) for s in range(5)]
-    assert sorted(len(u) for u, _ in runner.units_of(big, runner.Batching(toy_key, toy_batch, size=2,
-                                                                           affinity=lambda s: 0))) == [1, 2, 2]
-    assert sorted(len(u) for u, _ in runner.units_of(big, runner.Batching(toy_key, toy_batch, size=64,
-                                                                           affinity=lambda s: 0), workers=2)) == [2, 3]
-
-
 @pytest.mark.parametrize("workers", [1, 2])
 def test_batched_units_give_the_records_of_runs_alone(tmp_path, workers):
     specs = [ToySpec("a", s, n=2) for s in range(5)] + [ToySpec("alone", 1)]

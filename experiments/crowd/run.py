@@ -88,13 +88,7 @@ def run_crowd_batch(specs: Sequence[CrowdSpec], lanes: int | None = None) -> lis
     return fly(runs, venv)
 
 
-def map_key(spec: CrowdSpec) -> tuple:
-    """What draws a run's maps (its map seed derives from these): the methods of a setting and seed fly the
-    same maps, and in one unit their worlds share each map's free space (its shortest paths)."""
-    return spec.scenario, spec.density, spec.seed
-
-
-BATCHING = Batching(batch_key, run_crowd_batch, size=64, affinity=map_key)  # how the study's runs fly together
+BATCHING = Batching(batch_key, run_crowd_batch, size=64)  # how the study's runs fly together
 LANES = 2  # worlds a run flies in on the batched env: its training, and an evaluation beside it (3: 7 % fewer
 # steps on the 40-run study of BENCHMARKS.md, 10 % on a 64-run unit of today's default, for half again the worlds)
 
