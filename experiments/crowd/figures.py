@@ -73,8 +73,7 @@ def experience_figure(out: Path, curve: list[Mapping]) -> Path | None:
     styles = method_looks(curve)
     for setting, grp in list(group_by(curve, list(SETTING)).items())[:MAX_LEARNING_ROWS]:
         steps, secs = {}, {}
-        for (method,), rows in sorted(group_by(sorted(grp, key=lambda r: r["point"]), ["method"]).items(),
-                                      key=lambda kv: _order(kv[0][0])):
+        for method, rows in _curves_in_order(grp):
             if len(rows) > 1:
                 x, *ys = _series(rows, "agent_steps", "completion")
                 steps[shown(method)] = ([v / 1000 for v in x], *ys)
@@ -127,8 +126,7 @@ def steps_figure(out: Path, curve: list[Mapping], per_point: str, budget: int) -
     styles = method_looks(curve)
     for setting, grp in group_by(curve, list(SETTING)).items():  # curve rows come in the study's setting order
         series, fixed = {}, []
-        by_method = group_by(sorted(grp, key=lambda r: r["point"]), ["method"])
-        for (method,), rows in sorted(by_method.items(), key=lambda kv: _order(kv[0][0])):
+        for method, rows in _curves_in_order(grp):
             if len(rows) == 1:
                 fixed.append((rows[0]["completion"], f"{shown(method)} (no training)"))
                 continue
@@ -142,6 +140,12 @@ def steps_figure(out: Path, curve: list[Mapping], per_point: str, budget: int) -
              f"band: 95 % t-interval over seeds; {per_point}; "
              "solid: the competent learner, dashed: the learner as published; grey lines: methods without training")
     return plots.plot_panels(panels, out / "learning_curves.png", title=title, cols=4, shared_legend=True)
+
+
+def _curves_in_order(grp: list[Mapping]) -> list[tuple[str, list[Mapping]]]:
+    """Each method of one setting's curve rows with its rows by evaluation point, methods in legend order."""
+    by_method = group_by(sorted(grp, key=lambda r: r["point"]), ["method"])
+    return sorted(((method, rows) for (method,), rows in by_method.items()), key=lambda mr: _order(mr[0]))
 
 
 def _order(method: str) -> tuple:
