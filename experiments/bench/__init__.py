@@ -5,6 +5,7 @@ command                                 what it measures
 ======================================= ==========================================================================
 ``python -m experiments.bench``         the env's agent-steps/s against MPE2 ``simple_spread`` (:mod:`.env`)
 ``python -m experiments.bench.vector``  the batched env against VMAS; MAPPO frames/s on it
+``python -m experiments.bench.floors``  chipmunk's steps and the sonar alone beside the batched step and VMAS
 ``python -m experiments.bench.learner`` the layered learner's select + update beside the env step
 ``python -m experiments.bench.flights`` the learners' share of the batched study's step
 ``python -m experiments.bench.trainers`` the deep trainers' agent-steps/s by worlds per collection
