@@ -93,6 +93,11 @@ def test_bench_flights_splits_the_batched_step_and_prints_its_table(capsys):
 
     got = bench_flights.measure(4, runs=2, periods=1)
     assert got["agent_steps"] > 0 and got["learner_us"] > 0 and got["env_us"] > 0 and 0 < got["share"]
+    calls = [got["context_us"], got["select_us"], got["update_us"]]
+    assert all(c > 0 for c in calls) and sum(calls) <= got["learner_us"]  # the calls are part of the learners' time
+    from swarmpqa.learning.batch import LearnerBatch
+
+    assert LearnerBatch.context.__name__ == "context"  # the timing wrappers are gone again
     assert bench_flights.main(["--agents", "3", "--runs", "2", "--periods", "1", "--repeats", "1"]) == 0
     out = capsys.readouterr().out
     assert out.count("\n") == 3 and "| 3 | 2 |" in out

@@ -6,16 +6,20 @@ learners at once (:func:`experiments.flights.fly`), each training for ``periods`
 constant; a crash ends a robot's period, periods of at most 400 steps), and prints per agent-step the
 seconds of the learners' calls (context, selection, update: every kernel call of every learner batch),
 of the env's steps (the batched env, pymunk included) and of the rest of the loop (book-keeping), and the
-learners' share of the env step. Wall-clock seconds of this process (``time.perf_counter``); medians over
-``--repeats``.
+learners' share of the env step. The learners' seconds split by call: :class:`LearnerBatch`'s ``context``,
+``select`` and ``update`` (each a compiled kernel behind a few lines of Python), timed one by one; the rest
+of the learners' seconds is the loop's own Python around them. Wall-clock seconds of this process
+(``time.perf_counter``); medians over ``--repeats``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import statistics
 import time
+from collections.abc import Iterator
 
 from experiments.flights import Flight, fly
 
@@ -25,6 +29,36 @@ def _plan(agent, seeds):
     for s in seeds:
         yield Flight(agent, s, learn=True)
     return None
+
+
+_CALLS = ("context", "select", "update")
+
+
+@contextlib.contextmanager
+def timed_calls() -> Iterator[dict[str, float]]:
+    """Seconds spent in each of :class:`LearnerBatch`'s per-step calls while the block runs (the methods are
+    wrapped for its duration, then restored)."""
+    from swarmpqa.learning.batch import LearnerBatch
+
+    spent = dict.fromkeys(_CALLS, 0.0)
+    originals = {name: getattr(LearnerBatch, name) for name in _CALLS}
+
+    def wrap(name, f):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - t0
+        return timed
+
+    for name, f in originals.items():
+        setattr(LearnerBatch, name, wrap(name, f))
+    try:
+        yield spent
+    finally:
+        for name, f in originals.items():
+            setattr(LearnerBatch, name, f)
 
 
 def measure(n_agents: int, runs: int, periods: int, seed: int = 0) -> dict[str, float]:
@@ -42,12 +76,14 @@ def measure(n_agents: int, runs: int, periods: int, seed: int = 0) -> dict[str, 
     venv = vector_env(runs, autoreset=False, metrics=True, **options)
     timing: dict = {}
     t0 = time.perf_counter()
-    fly(plans, venv, timing)
+    with timed_calls() as calls:
+        fly(plans, venv, timing)
     wall = time.perf_counter() - t0
     steps = max(1, timing["agent_steps"])
     rest = timing["total"] - timing["learner"] - timing["env"]
     return {"agent_steps": steps, "learner_us": 1e6 * timing["learner"] / steps, "env_us": 1e6 * timing["env"] / steps,
-            "rest_us": 1e6 * rest / steps, "share": timing["learner"] / timing["env"], "wall_s": wall}
+            "rest_us": 1e6 * rest / steps, "share": timing["learner"] / timing["env"], "wall_s": wall,
+            **{f"{name}_us": 1e6 * calls[name] / steps for name in _CALLS}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,13 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="measurements per size, medians printed (default 3)")
     args = p.parse_args(argv)
     print("| robots | runs | agent-steps | learner us / agent-step | env us / agent-step | rest us / agent-step "
-          "| learner / env step |")
-    print("|---:|---:|---:|---:|---:|---:|---:|")
+          "| learner / env step | of which context / select / update us |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---|")
     for n in (int(a) for a in args.agents.split(",")):
         got = [measure(n, args.runs, args.periods, seed=r) for r in range(args.repeats)]
         med = {k: statistics.median(g[k] for g in got) for k in got[0]}
         print(f"| {n} | {args.runs} | {med['agent_steps']:,.0f} | {med['learner_us']:.2f} | {med['env_us']:.2f} | "
-              f"{med['rest_us']:.2f} | {100 * med['share']:.0f} % |", flush=True)
+              f"{med['rest_us']:.2f} | {100 * med['share']:.0f} % | {med['context_us']:.2f} / {med['select_us']:.2f} / "
+              f"{med['update_us']:.2f} |", flush=True)
     return 0
 
 
