@@ -29,22 +29,23 @@ def test_chipmunk_steps_move_only_the_worlds_marked():
 def test_parts_time_real_work_and_the_sonar_leaves_the_timed_batch_as_it_was():
     parts = floors.Parts(2, n_agents=2)
     timers = parts.timers()
-    assert set(timers) == {"step", "chipmunk", "sonar"}
+    assert set(timers) == {"step", "chipmunk", "sonar", "one_map"}
     assert all(f() > 0 for f in timers.values())
     batch = parts.timed.batch
     pose = batch.positions.copy(), batch.headings.copy()
     parts.sonar()
+    parts.one_map()
     assert np.array_equal(batch.positions, pose[0]) and np.array_equal(batch.headings, pose[1])
     got = floors.measure(2, 2, repeats=1, seconds=0.01, peer=False)
     assert got["step"] > 0 and got["chipmunk"] > 0 and got["sonar"] > 0 and math.isnan(got["vmas"])
 
 
 def test_table_columns_follow_from_the_parts(capsys):
-    row = {"step": 30.0, "chipmunk": 10.0, "sonar": 8.0, "vmas": 60.0}
+    row = {"step": 30.0, "chipmunk": 10.0, "sonar": 8.0, "one_map": 5.0, "vmas": 60.0}
     floors.print_table([(1024, row)], 8)
     cells = [c.strip() for c in capsys.readouterr().out.splitlines()[-1].strip("|").split("|")]
     # the rest = 30 - 18; step / VMAS = 2x; ceiling = 60 / 18; rest for 3x = 20 - 18
-    assert cells == ["1024", "30.0", "10.0", "8.0", "12.0", "60.0", "2.00x", "3.33x", "2.0"]
+    assert cells == ["1024", "30.0", "10.0", "8.0", "5.0", "12.0", "60.0", "2.00x", "3.33x", "2.0"]
 
 
 def test_main_measures_the_peer_and_rejects_bad_flags(capsys):

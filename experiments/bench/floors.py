@@ -17,6 +17,9 @@ times each alone, interleaved with the whole step, on the same kind of worlds:
   take ``n_substeps`` more ``cpSpaceStep`` calls, timed alone (one compiled loop, no reads or writes; the
   settle sub-steps a deep overlap adds are left out, so this is a lower bound);
 * **sonar alone**: :func:`swarmpqa._kernels.cast` over every robot of the timed batch after its step (read-only);
+  and **on one map**: the same call with every world reading the first world's obstacles (stride-0 rows: one
+  map's geometry stays in cache, the robots where they are), which tells how much of the sonar's time is its
+  geometry rows' cache misses;
 * **VMAS navigation** on CPU, the same worlds x agents, one thread (``experiments.bench.vector``'s peer).
 
 ``ceiling`` is the ratio to VMAS the step would reach if everything but these two parts took no time at all;
@@ -77,7 +80,7 @@ class Parts:
             f()
 
     def timers(self) -> dict[str, Callable[[], float]]:
-        return {"step": self.step, "chipmunk": self.chipmunk, "sonar": self.sonar}
+        return {"step": self.step, "chipmunk": self.chipmunk, "sonar": self.sonar, "one_map": self.one_map}
 
     def _actions(self, rng: np.random.Generator) -> np.ndarray:
         return rng.integers(6, size=(self.num_envs, self.n_agents))
@@ -100,6 +103,12 @@ class Parts:
         return time.perf_counter() - t0
 
     def sonar(self) -> float:
+        return self._cast(self._geometry)
+
+    def one_map(self) -> float:
+        return self._cast(tuple(np.broadcast_to(rows[:1], rows.shape) for rows in self._geometry))
+
+    def _cast(self, geometry: tuple) -> float:
         from swarmpqa import _kernels
 
         batch, sonar = self.timed.batch, self._sonar
@@ -108,8 +117,7 @@ class Parts:
         out = (np.empty((m, rays)), np.empty((m, rays), np.int64), np.empty((m, rays), np.int64),
                np.empty((m, k), np.int64), np.empty((m, k)), np.empty(m))  # SonarOut
         t0 = time.perf_counter()
-        _kernels.cast(batch.positions, batch.headings, batch.in_space, slots, self.n_agents, self._geometry, sonar,
-                      out)
+        _kernels.cast(batch.positions, batch.headings, batch.in_space, slots, self.n_agents, geometry, sonar, out)
         return time.perf_counter() - t0
 
 
@@ -149,12 +157,13 @@ def print_table(rows: list[tuple[int, dict[str, float]]], n_agents: int) -> None
     print()
     print(f"Batched env, {n_agents} robots per world, 1 thread, µs per world-step (medians):")
     print()
-    print("| worlds | whole step | chipmunk alone | sonar alone | the rest | VMAS navigation | step / VMAS | "
-          "ceiling | rest for 3x |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| worlds | whole step | chipmunk alone | sonar alone | sonar on one map | the rest | VMAS navigation | "
+          "step / VMAS | ceiling | rest for 3x |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for e, r in rows:
         fixed = r["chipmunk"] + r["sonar"]
-        print(f"| {e} | {r['step']:.1f} | {r['chipmunk']:.1f} | {r['sonar']:.1f} | {r['step'] - fixed:.1f} | "
+        print(f"| {e} | {r['step']:.1f} | {r['chipmunk']:.1f} | {r['sonar']:.1f} | {r['one_map']:.1f} | "
+              f"{r['step'] - fixed:.1f} | "
               f"{r['vmas']:.1f} | {r['vmas'] / r['step']:.2f}x | {r['vmas'] / fixed:.2f}x | "
               f"{r['vmas'] / 3 - fixed:.1f} |")
 
