@@ -16,6 +16,12 @@ from numba import njit
 
 from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 
+# the columns of an obstacle's row of the packed geometry (one 64-byte line an obstacle: the sonar reads an
+# obstacle's centre, bounding radius, kind and edge range at once) and of an edge's row
+OB_X, OB_Y, OB_RADIUS, OB_CIRCLE, OB_E0, OB_E1 = range(6)
+OB_COLUMNS = 8
+ED_AX, ED_AY, ED_EX, ED_EY = range(4)
+
 
 class Robots(NamedTuple):
     """The robots' state arrays of a batch, one row per slot (updated in place by the step)."""
@@ -60,11 +66,11 @@ class ObsParams(NamedTuple):
 def bucket_obstacles(cx, cy, rad, reach, cell, nx, ny):
     """CSR buckets: obstacle j is listed in every cell within ``reach + rad[j]`` of its centre's box."""
     n = cx.shape[0]
-    counts = np.zeros(nx * ny + 1, np.int64)
+    counts = np.zeros(nx * ny + 1, np.int32)
     for pass_ in range(2):
         fill = counts.copy() if pass_ == 1 else counts
         if pass_ == 1:
-            items = np.empty(counts[-1], np.int64)
+            items = np.empty(counts[-1], np.int32)
         for j in range(n):
             r = reach + rad[j]
             c0 = max(int((cx[j] - r) / cell), 0)
@@ -143,7 +149,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
     """
     ranges, kinds, ids, nb_idx, nb_dist, clearance = out
     ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
-    start, items, cx, cy, rad, circle, e0, e1, ax_, ay_, ex_, ey_ = geo
+    start, items, obstacles, edges = geo
     n_rays = ray_angles.shape[0]
     t_cap = radius + max_range
     # robot buckets (cell >= both the ray reach and the neighbour range, so 3x3 cells suffice)
@@ -159,10 +165,8 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         if i // n_per_world != world:
             world = i // n_per_world
             rstart, ritems = _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny)
-            ob_start, ob_items = start[world], items[world]
-            ob_cx, ob_cy, ob_rad, ob_circle = cx[world], cy[world], rad[world], circle[world]
-            ob_e0, ob_e1, ax, ay, ex, ey = e0[world], e1[world], ax_[world], ay_[world], ex_[world], ey_[world]
-            here = (ob_start, ob_items, ob_cx, ob_cy, ob_rad, ob_circle, ob_e0, ob_e1, ax, ay, ex, ey)  # Geometry row
+            ob_start, ob_items, ob, ed = start[world], items[world], obstacles[world], edges[world]
+            here = (ob_start, ob_items, ob, ed)  # Geometry row
         px, py = pos[i, 0], pos[i, 1]
         for q in range(n_rays):  # walls first: each ray's best hit so far, in ranges / kinds / ids
             a = hd[i] + ray_angles[q]
@@ -183,8 +187,8 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         c = row * ob_nx + col
         for s in range(ob_start[c], ob_start[c + 1]):
             j = ob_items[s]
-            dx, dy = ob_cx[j] - px, ob_cy[j] - py
-            rj = ob_rad[j]
+            dx, dy = ob[j, OB_X] - px, ob[j, OB_Y] - py
+            rj = ob[j, OB_RADIUS]
             d2 = dx * dx + dy * dy
             far = t_cap + rj + 1.0
             if d2 > far * far:  # beyond every ray's reach by a margin far above rounding: no ray can hit it
@@ -198,17 +202,17 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
                     continue
                 if d2 - proj * proj > rj * rj:
                     continue
-                if ob_circle[j]:
-                    t = _ray_circle(px, py, ux, uy, ob_cx[j], ob_cy[j], rj)
+                if ob[j, OB_CIRCLE] != 0.0:
+                    t = _ray_circle(px, py, ux, uy, ob[j, OB_X], ob[j, OB_Y], rj)
                     if t < best:
                         ranges[o, q], kinds[o, q], ids[o, q] = t, HIT_OBSTACLE, j
                     continue
-                for e in range(ob_e0[j], ob_e1[j]):
-                    qx, qy = ax[e] - px, ay[e] - py
-                    den = ux * ey[e] - uy * ex[e]
+                for e in range(int(ob[j, OB_E0]), int(ob[j, OB_E1])):
+                    qx, qy = ed[e, ED_AX] - px, ed[e, ED_AY] - py
+                    den = ux * ed[e, ED_EY] - uy * ed[e, ED_EX]
                     if abs(den) < 1e-12:
                         continue
-                    t = (qx * ey[e] - qy * ex[e]) / den
+                    t = (qx * ed[e, ED_EY] - qy * ed[e, ED_EX]) / den
                     sv = (qx * uy - qy * ux) / den
                     if t >= 0.0 and 0.0 <= sv <= 1.0 and t < best:
                         best = t
@@ -301,7 +305,7 @@ def _static_clearance(px, py, sonar, geo):
     ``clearance_cap``; ``geo`` is its world's row of the :class:`swarmpqa.sensors.Geometry` (as :func:`cast`
     slices it once per world)."""
     ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
-    start, items, cx, cy, rad, circle, e0, e1, ax, ay, ex, ey = geo
+    start, items, ob, ed = geo
     limit = clearance_cap
     best = min(px, width - px, py, height - py) - radius
     if best > limit:
@@ -311,19 +315,21 @@ def _static_clearance(px, py, sonar, geo):
     c = row * ob_nx + col
     for s in range(start[c], start[c + 1]):
         j = items[s]
-        dc = math.sqrt((cx[j] - px) ** 2 + (cy[j] - py) ** 2)
-        if dc - rad[j] - radius >= best:
+        rj = ob[j, OB_RADIUS]
+        dc = math.sqrt((ob[j, OB_X] - px) ** 2 + (ob[j, OB_Y] - py) ** 2)
+        if dc - rj - radius >= best:
             continue
-        if circle[j]:
-            d = dc - rad[j] - radius
+        if ob[j, OB_CIRCLE] != 0.0:
+            d = dc - rj - radius
         else:
             d2 = np.inf
-            for e in range(e0[j], e1[j]):
-                qx, qy = px - ax[e], py - ay[e]
-                ll = ex[e] * ex[e] + ey[e] * ey[e]
-                t = (qx * ex[e] + qy * ey[e]) / ll if ll > 0 else 0.0
+            for e in range(int(ob[j, OB_E0]), int(ob[j, OB_E1])):
+                ex, ey = ed[e, ED_EX], ed[e, ED_EY]
+                qx, qy = px - ed[e, ED_AX], py - ed[e, ED_AY]
+                ll = ex * ex + ey * ey
+                t = (qx * ex + qy * ey) / ll if ll > 0 else 0.0
                 t = min(max(t, 0.0), 1.0)
-                dx, dy = qx - t * ex[e], qy - t * ey[e]
+                dx, dy = qx - t * ex, qy - t * ey
                 d2 = min(d2, dx * dx + dy * dy)
             d = math.sqrt(d2) - radius
         if d < best:

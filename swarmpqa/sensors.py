@@ -37,22 +37,17 @@ class Readings:
 class Geometry(NamedTuple):
     """The static geometry of a batch of worlds, one row per world (what the sonar kernel reads).
 
-    Per-obstacle and per-edge columns are padded to a common capacity; indices stored in ``items``
-    (obstacles) and ``e0``/``e1`` (edges) are local to the row's world.
+    An obstacle's fields lie together in one row of ``obstacles`` (columns :data:`swarmpqa._kernels.OB_X` ...
+    ``OB_E1``: centre, bounding radius, 1.0 for a circle, its edges' range as floats) and an edge's in one row
+    of ``edges`` (``ED_AX`` ... ``ED_EY``: start point and edge vector), so a ray test reads one cache line an
+    obstacle where a column per field would read one line per field (``BENCHMARKS.md``). Rows are padded to a
+    common capacity; indices stored in ``items`` (obstacles) and the edge ranges are local to the row's world.
     """
 
-    start: np.ndarray  # (E, cells + 1) CSR offsets of the obstacle bucket grid
-    items: np.ndarray  # (E, cap_items) obstacle index per bucket entry
-    cx: np.ndarray  # (E, cap_obstacles) bounding-circle centre x
-    cy: np.ndarray  # (E, cap_obstacles)
-    rad: np.ndarray  # (E, cap_obstacles) bounding-circle radius
-    circle: np.ndarray  # (E, cap_obstacles) bool: the obstacle is that circle
-    e0: np.ndarray  # (E, cap_obstacles) first edge of the obstacle's outline
-    e1: np.ndarray  # (E, cap_obstacles) one past its last edge
-    ax: np.ndarray  # (E, cap_edges) edge start x
-    ay: np.ndarray  # (E, cap_edges)
-    ex: np.ndarray  # (E, cap_edges) edge vector x
-    ey: np.ndarray  # (E, cap_edges)
+    start: np.ndarray  # (E, cells + 1) int32 CSR offsets of the obstacle bucket grid
+    items: np.ndarray  # (E, cap_items) int32 obstacle index per bucket entry
+    obstacles: np.ndarray  # (E, cap_obstacles, OB_COLUMNS) float64
+    edges: np.ndarray  # (E, cap_edges, 4) float64
 
 
 class SonarParams(NamedTuple):
@@ -69,10 +64,6 @@ class SonarParams(NamedTuple):
     ob_nx: int
     ob_ny: int
     clearance_cap: float
-
-
-_OBSTACLE_COLUMNS = ("cx", "cy", "rad", "circle", "e0", "e1")
-_EDGE_COLUMNS = ("ax", "ay", "ex", "ey")
 
 
 class StaticGeometry:
@@ -105,12 +96,15 @@ class StaticGeometry:
         reach = config.robot.radius + config.sensors.max_range
         self.start, self.items = _kernels.bucket_obstacles(self.cx, self.cy, self.rad, reach, self.cell,
                                                            self.nx, self.ny)
+        self.obstacles = np.zeros((n, _kernels.OB_COLUMNS))
+        for col, values in ((_kernels.OB_X, self.cx), (_kernels.OB_Y, self.cy), (_kernels.OB_RADIUS, self.rad),
+                            (_kernels.OB_CIRCLE, self.is_circle), (_kernels.OB_E0, e0), (_kernels.OB_E1, e1)):
+            self.obstacles[:, col] = values
+        self.edges = np.stack([self.ax, self.ay, self.ex, self.ey], axis=1)  # ED_AX, ED_AY, ED_EX, ED_EY
 
     def columns(self) -> dict[str, np.ndarray]:
         """The arrays under their :class:`Geometry` names."""
-        return {"start": self.start, "items": self.items, "cx": self.cx, "cy": self.cy, "rad": self.rad,
-                "circle": self.is_circle, "e0": self.e0, "e1": self.e1, "ax": self.ax, "ay": self.ay,
-                "ex": self.ex, "ey": self.ey}
+        return {"start": self.start, "items": self.items, "obstacles": self.obstacles, "edges": self.edges}
 
     def as_batch(self) -> Geometry:
         """This one map as a one-row :class:`Geometry` (views, no copy)."""
@@ -133,13 +127,10 @@ class GeometryBank:
     def __init__(self, num_worlds: int, config: SwarmConfig) -> None:
         cell, nx, ny = bucket_grid(config)
         self.num_worlds = num_worlds
-        self.start = np.zeros((num_worlds, nx * ny + 1), np.int64)
-        self._cols: dict[str, np.ndarray] = {"items": np.zeros((num_worlds, 0), np.int64)}
-        for name in _OBSTACLE_COLUMNS:
-            self._cols[name] = np.zeros((num_worlds, 0), bool if name == "circle" else
-                                        np.int64 if name in ("e0", "e1") else float)
-        for name in _EDGE_COLUMNS:
-            self._cols[name] = np.zeros((num_worlds, 0))
+        self.start = np.zeros((num_worlds, nx * ny + 1), np.int32)
+        self._cols: dict[str, np.ndarray] = {"items": np.zeros((num_worlds, 0), np.int32),
+                                             "obstacles": np.zeros((num_worlds, 0, _kernels.OB_COLUMNS)),
+                                             "edges": np.zeros((num_worlds, 0, 4))}
         self.geometry = self._pack()
 
     def _pack(self) -> Geometry:
@@ -151,7 +142,7 @@ class GeometryBank:
         for name, values in cols.items():
             arr = self._cols[name]
             if len(values) > arr.shape[1]:
-                grown = np.zeros((self.num_worlds, max(len(values), 2 * arr.shape[1])), arr.dtype)
+                grown = np.zeros((self.num_worlds, max(len(values), 2 * arr.shape[1]), *arr.shape[2:]), arr.dtype)
                 grown[:, :arr.shape[1]] = arr
                 self._cols[name] = arr = grown
                 self.geometry = self._pack()
