@@ -115,10 +115,12 @@ def _wall(p, u, extent, far, near):
 
 
 @njit(cache=True)
-def _robot_buckets(pos, in_space, base, n, cell, nx, ny):
-    """CSR buckets of the robots ``base .. base + n - 1`` that are in the world, in index order."""
-    start = np.zeros(nx * ny + 1, np.int64)
-    rc = np.empty(n, np.int64)
+def _robot_buckets(pos, in_space, base, n, cell, nx, ny, start, fill, rc, items):
+    """CSR buckets of the robots ``base .. base + n - 1`` that are in the world, in index order, written into
+    the caller's buffers (``start`` and ``fill``: ``nx * ny + 1`` entries; ``rc`` and ``items``: ``n``; the
+    first ``start[-1]`` entries of ``items`` are the buckets' robots), which one call of :func:`cast` reuses
+    for every world."""
+    start[:] = 0
     for jj in range(n):
         j = base + jj
         if in_space[j]:
@@ -128,13 +130,11 @@ def _robot_buckets(pos, in_space, base, n, cell, nx, ny):
             start[rc[jj] + 1] += 1
     for c in range(nx * ny):
         start[c + 1] += start[c]
-    fill = start.copy()
-    items = np.empty(start[-1], np.int64)
+    fill[:] = start
     for jj in range(n):
         if in_space[base + jj]:
             items[fill[rc[jj]]] = base + jj
             fill[rc[jj]] += 1
-    return start, items
 
 
 @njit(cache=True)
@@ -158,13 +158,13 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
     rny = int(height / rcell) + 1
     world = -1
     dirs = np.empty((n_rays, 2))  # the observer's ray directions (cos, sin), formed once per robot
-    rstart = np.zeros(1, np.int64)
-    ritems = np.zeros(0, np.int64)
+    rstart, rfill = np.zeros(rnx * rny + 1, np.int64), np.zeros(rnx * rny + 1, np.int64)  # robot buckets, per world
+    rc, ritems = np.zeros(n_per_world, np.int64), np.zeros(n_per_world, np.int64)
     for o in range(observers.shape[0]):
         i = observers[o]
         if i // n_per_world != world:
             world = i // n_per_world
-            rstart, ritems = _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny)
+            _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny, rstart, rfill, rc, ritems)
             ob_start, ob_items, ob, ed = start[world], items[world], obstacles[world], edges[world]
             here = (ob_start, ob_items, ob, ed)  # Geometry row
         px, py = pos[i, 0], pos[i, 1]
