@@ -165,8 +165,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         if i // n_per_world != world:
             world = i // n_per_world
             _robot_buckets(pos, in_space, world * n_per_world, n_per_world, rcell, rnx, rny, rstart, rfill, rc, ritems)
-            ob_start, ob_items, ob, ed = start[world], items[world], obstacles[world], edges[world]
-            here = (ob_start, ob_items, ob, ed)  # Geometry row
+            ob_start, ob_items, ob, ed = start[world], items[world], obstacles[world], edges[world]  # its row
         px, py = pos[i, 0], pos[i, 1]
         for q in range(n_rays):  # walls first: each ray's best hit so far, in ranges / kinds / ids
             a = hd[i] + ray_angles[q]
@@ -182,6 +181,8 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
             ranges[o, q], kinds[o, q], ids[o, q] = best, kind, ident
         # static obstacles in this robot's bucket, each against every ray in bucket order (so each ray meets
         # its candidates in the order a ray-by-ray pass would: the same hits, ties to the first)
+        # and the clearance, over the same candidates in the same order
+        gap = min(min(px, width - px, py, height - py) - radius, clearance_cap)
         col = min(max(int(px / ob_cell), 0), ob_nx - 1)
         row = min(max(int(py / ob_cell), 0), ob_ny - 1)
         c = row * ob_nx + col
@@ -190,6 +191,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
             dx, dy = ob[j, OB_X] - px, ob[j, OB_Y] - py
             rj = ob[j, OB_RADIUS]
             d2 = dx * dx + dy * dy
+            gap = _closer(j, px, py, math.sqrt(d2), radius, ob, ed, gap)
             far = t_cap + rj + 1.0
             if d2 > far * far:  # beyond every ray's reach by a margin far above rounding: no ray can hit it
                 continue
@@ -251,7 +253,7 @@ def cast(pos, hd, in_space, observers, n_per_world, geo, sonar, out):
         for q in range(n_rays):
             v = ranges[o, q] - radius
             ranges[o, q] = min(max(v, 0.0), max_range)
-        clearance[o] = _static_clearance(px, py, sonar, here)
+        clearance[o] = gap
 
 
 @njit(cache=True)
@@ -300,41 +302,27 @@ def assemble_obs(idx, robots, ranges, kinds, nb_idx, moved, params, obs):
 
 
 @njit(cache=True)
-def _static_clearance(px, py, sonar, geo):
-    """Rim-to-nearest wall/obstacle distance of a robot at (px, py) in any direction, capped at
-    ``clearance_cap``; ``geo`` is its world's row of the :class:`swarmpqa.sensors.Geometry` (as :func:`cast`
-    slices it once per world)."""
-    ray_angles, radius, max_range, width, height, k, nb_range, ob_cell, ob_nx, ob_ny, clearance_cap = sonar
-    start, items, ob, ed = geo
-    limit = clearance_cap
-    best = min(px, width - px, py, height - py) - radius
-    if best > limit:
-        best = limit
-    col = min(max(int(px / ob_cell), 0), ob_nx - 1)
-    row = min(max(int(py / ob_cell), 0), ob_ny - 1)
-    c = row * ob_nx + col
-    for s in range(start[c], start[c + 1]):
-        j = items[s]
-        rj = ob[j, OB_RADIUS]
-        dc = math.sqrt((ob[j, OB_X] - px) ** 2 + (ob[j, OB_Y] - py) ** 2)
-        if dc - rj - radius >= best:
-            continue
-        if ob[j, OB_CIRCLE] != 0.0:
-            d = dc - rj - radius
-        else:
-            d2 = np.inf
-            for e in range(int(ob[j, OB_E0]), int(ob[j, OB_E1])):
-                ex, ey = ed[e, ED_EX], ed[e, ED_EY]
-                qx, qy = px - ed[e, ED_AX], py - ed[e, ED_AY]
-                ll = ex * ex + ey * ey
-                t = (qx * ex + qy * ey) / ll if ll > 0 else 0.0
-                t = min(max(t, 0.0), 1.0)
-                dx, dy = qx - t * ex, qy - t * ey
-                d2 = min(d2, dx * dx + dy * dy)
-            d = math.sqrt(d2) - radius
-        if d < best:
-            best = d
-    return best
+def _closer(j, px, py, dc, radius, ob, ed, best):
+    """``best``, or the rim gap of a robot at (px, py) to obstacle ``j`` (centre distance ``dc``) where that
+    is smaller: the clearance of :func:`cast` (rim to the nearest wall or obstacle in any direction), one
+    candidate at a time."""
+    rj = ob[j, OB_RADIUS]
+    if dc - rj - radius >= best:
+        return best
+    if ob[j, OB_CIRCLE] != 0.0:
+        d = dc - rj - radius
+    else:
+        d2 = np.inf
+        for e in range(int(ob[j, OB_E0]), int(ob[j, OB_E1])):
+            ex, ey = ed[e, ED_EX], ed[e, ED_EY]
+            qx, qy = px - ed[e, ED_AX], py - ed[e, ED_AY]
+            ll = ex * ex + ey * ey
+            t = (qx * ex + qy * ey) / ll if ll > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            dx, dy = qx - t * ex, qy - t * ey
+            d2 = min(d2, dx * dx + dy * dy)
+        d = math.sqrt(d2) - radius
+    return d if d < best else best
 
 
 @njit(cache=True)
