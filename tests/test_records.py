@@ -25,7 +25,6 @@ TAKES = {
     _flight_kernels.book: {"rows": _flight_kernels.Rows, "step": _flight_kernels.Outcome,
                            "tallies": _flight_kernels.Tallies},
     _kernels.cast: {"geo": sensors.Geometry, "sonar": sensors.SonarParams, "out": _kernels.SonarOut},
-    _kernels._static_clearance: {"geo": sensors.Geometry, "sonar": sensors.SonarParams},
     _kernels.assemble_obs: {"robots": _kernels.Robots, "params": _kernels.ObsParams},
     _step_kernels.rules: {"params": _step_kernels.RuleParams, "tallies": _step_kernels.Tallies,
                           "out": _step_kernels.PeriodRows},
