@@ -1,11 +1,11 @@
 """numba's on-disk kernel caches kept in step with the sources they were compiled from.
 
-numba checks a cached kernel against its own file's modification time only. A kernel that calls a kernel of
-another module (``after_physics`` calls the sonar's ``cast``) or reads another module's constant (the
-``HIT_*`` codes) keeps running the old code from its cache when only that other module changed -- after an
-edit, a ``git pull`` or a reinstall over an old ``__pycache__`` -- and nothing says so: the results are the
-old code's. :func:`refresh` guards against it: it hashes the sources of the project's modules that import
-numba and of every project module those import (transitively), and when the digest differs from the one
+numba checks a cached kernel against its own source file only. A kernel that calls a kernel of another
+module (``after_physics`` calls the sonar's ``cast``) or reads another module's constant (the ``HIT_*``
+codes) keeps running the old code from its cache when only that other module changed -- after an edit, a
+``git pull`` or a reinstall over an old ``__pycache__`` -- and nothing says so: the results are the old
+code's. :func:`refresh` guards against it: it hashes the sources of the project's modules that define kernels
+and of the project modules those import (:func:`kernel_sources`), and when the digest differs from the one
 stamped beside the caches it removes the project's cached kernels (``*.nbi``, ``*.nbc``), which then
 compile afresh on their first call. Importing this module calls it; ``import swarmpqa`` imports it first, before
 any kernel runs.

@@ -21,6 +21,7 @@ from swarmpqa.codes import HIT_NOTHING, HIT_OBSTACLE, HIT_ROBOT, HIT_WALL
 OB_X, OB_Y, OB_RADIUS, OB_CIRCLE, OB_E0, OB_E1 = range(6)
 OB_COLUMNS = 8
 ED_AX, ED_AY, ED_EX, ED_EY = range(4)
+ED_COLUMNS = 4
 
 
 class Robots(NamedTuple):

@@ -47,7 +47,7 @@ class Geometry(NamedTuple):
     start: np.ndarray  # (E, cells + 1) int32 CSR offsets of the obstacle bucket grid
     items: np.ndarray  # (E, cap_items) int32 obstacle index per bucket entry
     obstacles: np.ndarray  # (E, cap_obstacles, OB_COLUMNS) float64
-    edges: np.ndarray  # (E, cap_edges, 4) float64
+    edges: np.ndarray  # (E, cap_edges, ED_COLUMNS) float64
 
 
 class SonarParams(NamedTuple):
@@ -130,7 +130,7 @@ class GeometryBank:
         self.start = np.zeros((num_worlds, nx * ny + 1), np.int32)
         self._cols: dict[str, np.ndarray] = {"items": np.zeros((num_worlds, 0), np.int32),
                                              "obstacles": np.zeros((num_worlds, 0, _kernels.OB_COLUMNS)),
-                                             "edges": np.zeros((num_worlds, 0, 4))}
+                                             "edges": np.zeros((num_worlds, 0, _kernels.ED_COLUMNS))}
         self.geometry = self._pack()
 
     def _pack(self) -> Geometry:

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from experiments.bench.timing import int_list
-from experiments.bench.vector import STEADY, require_vmas, vmas_runner
+from experiments.bench.vector import require_vmas, steady_batch, vmas_runner
 from experiments.cli import limit_threads
 from swarmpqa.world import _chipmunk as cm
 
@@ -54,17 +54,6 @@ def chipmunk_steps(spaces, stepped, space_step, dt, substeps):
                 cm.call_pd(space_step, spaces[w], dt)
 
 
-def _batch(num_envs: int, n_agents: int, seed: int):
-    import swarmpqa
-
-    venv = swarmpqa.vector_env(num_envs, n_agents=n_agents, **STEADY)
-    venv.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    for _ in range(10):
-        venv.step(rng.integers(6, size=(num_envs, n_agents)))
-    return venv, rng
-
-
 class Parts:
     """The timed batch and its twin (``num_envs`` worlds of ``n_agents`` robots, both from ``seed``), and one
     measurement of each part per call, in seconds for the whole batch: :meth:`step` (the whole step),
@@ -72,8 +61,8 @@ class Parts:
 
     def __init__(self, num_envs: int, n_agents: int = 8, seed: int = 0) -> None:
         self.num_envs, self.n_agents = num_envs, n_agents
-        self.timed, self._rng = _batch(num_envs, n_agents, seed)
-        self.twin, self._twin_rng = _batch(num_envs, n_agents, seed)
+        self.timed, self._rng = steady_batch(num_envs, n_agents, seed, warm=10)
+        self.twin, self._twin_rng = steady_batch(num_envs, n_agents, seed, warm=10)
         batch = self.timed.batch
         self._geometry, self._sonar = tuple(batch.bank.geometry), tuple(batch.sensor_model.params)
         for f in self.timers().values():  # compile and warm up

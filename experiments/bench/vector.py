@@ -34,21 +34,28 @@ from experiments.cli import limit_threads
 STEADY = dict(obstacle_density=0.1, crash_ends_period=False, lifelong=True, max_steps=10**9)
 
 
-def swarm_vector_runner(num_envs: int, n_agents: int = 8, seed: int = 0, options: dict | None = None
-                        ) -> Callable[[], int]:
-    """One random-action step of a batched swarm env per call (returns the robots that acted)."""
+def steady_batch(num_envs: int, n_agents: int = 8, seed: int = 0, options: dict | None = None, warm: int = 3):
+    """A batched swarm env (``options``: the steady state unless told) reset from ``seed`` and stepped ``warm``
+    times with random actions, and the generator of its actions."""
     import swarmpqa
 
     venv = swarmpqa.vector_env(num_envs, n_agents=n_agents, **(options or STEADY))
     venv.reset(seed=seed)
     rng = np.random.default_rng(seed)
+    for _ in range(warm):
+        venv.step(rng.integers(6, size=(num_envs, n_agents)))
+    return venv, rng
+
+
+def swarm_vector_runner(num_envs: int, n_agents: int = 8, seed: int = 0, options: dict | None = None
+                        ) -> Callable[[], int]:
+    """One random-action step of a batched swarm env per call (returns the robots that acted)."""
+    venv, rng = steady_batch(num_envs, n_agents, seed, options)
 
     def step() -> int:
         _, _, _, _, infos = venv.step(rng.integers(6, size=(num_envs, n_agents)))
         return int(infos["alive"].sum())
 
-    for _ in range(3):
-        step()
     return step
 
 
